@@ -1,0 +1,78 @@
+//! `bench`: the launcher, offline simulation and benchmarks of the
+//! flexible-joint observer-controller loop.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod design_cmd;
+mod output;
+mod plot;
+mod sim_cmd;
+
+#[derive(Parser)]
+#[command(
+    name = "bench",
+    version,
+    about = "Flexible-joint observer-controller: offline simulation, design and benchmarks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Closed loop offline, in one process, with the controller's own step().
+    Sim(sim_cmd::SimArgs),
+    /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
+    Design(design_cmd::DesignArgs),
+    /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
+    Config(sim_cmd::ConfigArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim(args) => sim_cmd::run(&args),
+        Command::Design(args) => design_cmd::run(&args),
+        Command::Config(args) => sim_cmd::print_config(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench: error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// An error that ends a command: bad input (exit 2) or a failed run (exit 1).
+#[derive(Debug)]
+pub enum Failure {
+    Usage(String),
+    Run(String),
+}
+
+impl Failure {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Usage(_) => 2,
+            Failure::Run(_) => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::Usage(m) | Failure::Run(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<common::config::ConfigError> for Failure {
+    fn from(e: common::config::ConfigError) -> Self {
+        Failure::Usage(e.to_string())
+    }
+}

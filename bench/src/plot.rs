@@ -1,0 +1,188 @@
+//! Pictures: the closed-loop response in the style of the paper's figures.
+
+use std::path::Path;
+
+use common::sim::Row;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::Failure;
+
+/// Most points drawn per series; longer series keep each bucket's min and max,
+/// so that chattering stays visible.
+const MAX_POINTS: usize = 3000;
+
+type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+
+fn decimate(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    if points.len() <= MAX_POINTS {
+        return points;
+    }
+    let bucket = points.len().div_ceil(MAX_POINTS / 2);
+    let mut out = Vec::with_capacity(MAX_POINTS + 2);
+    for chunk in points.chunks(bucket) {
+        let lo = chunk.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        let hi = chunk.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        if lo.0 <= hi.0 {
+            out.extend([*lo, *hi]);
+        } else {
+            out.extend([*hi, *lo]);
+        }
+    }
+    out
+}
+
+fn panel(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    title: &str,
+    y_label: &str,
+    series: Vec<Series>,
+    log_y: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let series: Vec<Series> = series
+        .into_iter()
+        .map(|(n, p, c)| {
+            (
+                n,
+                decimate(p.into_iter().filter(|q| q.1.is_finite()).collect()),
+                c,
+            )
+        })
+        .collect();
+    let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
+    let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    let ys = series.iter().flat_map(|s| s.1.iter().map(|p| p.1));
+    let (mut y0, mut y1) = ys.fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(y), b.max(y)));
+    if x0 > x1 {
+        return Ok(());
+    }
+    let mut chart = ChartBuilder::on(area);
+    chart
+        .caption(title, ("sans-serif", 18))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(62);
+    if log_y {
+        y0 = y0.max(1e-6);
+        y1 = y1.max(y0 * 10.0);
+        let mut c = chart.build_cartesian_2d(x0..x1, (y0..y1 * 1.5).log_scale())?;
+        c.configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(y_label)
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()?;
+        draw_series(&mut c, series, log_y)?;
+    } else {
+        if y1 - y0 < 1e-12 {
+            y0 -= 1.0;
+            y1 += 1.0;
+        }
+        let pad = 0.05 * (y1 - y0);
+        let mut c = chart.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
+        c.configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(y_label)
+            .y_label_formatter(&|v| format!("{v:.3}"))
+            .draw()?;
+        draw_series(&mut c, series, log_y)?;
+    }
+    Ok(())
+}
+
+fn draw_series<'a, X, Y>(
+    c: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    series: Vec<Series>,
+    log_y: bool,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let named = series.len() > 1;
+    for (name, points, color) in series {
+        let pts = points
+            .into_iter()
+            .map(|(x, y)| (x, if log_y { y.max(1e-6) } else { y }));
+        let drawn = c.draw_series(LineSeries::new(pts, color.stroke_width(1)))?;
+        if named {
+            drawn
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
+        }
+    }
+    if named {
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+    }
+    Ok(())
+}
+
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+/// Eight panels: y and yr, u, the four observer errors, θ (log scale), η.
+pub fn response(path: &Path, rows: &[Row], title: &str) -> Result<(), Failure> {
+    draw_response(path, rows, title)
+        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+}
+
+fn draw_response(path: &Path, rows: &[Row], title: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::new(path, (1400, 1500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (head, body) = root.split_vertically(36);
+    head.titled(title, ("sans-serif", 22))?;
+    let panels = body.split_evenly((4, 2));
+    let col = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+    panel(
+        &panels[0],
+        "output y = q2 and reference yr",
+        "rad",
+        vec![
+            ("y", col(&|r| r.y), COLORS[0]),
+            ("yr", col(&|r| r.yr), COLORS[1]),
+        ],
+        false,
+    )?;
+    panel(
+        &panels[1],
+        "torque u",
+        "N·m",
+        vec![("u", col(&|r| r.u), COLORS[0])],
+        false,
+    )?;
+    for i in 0..4 {
+        panel(
+            &panels[2 + i],
+            &format!("observer error z{0} - ẑ{0}", i + 1),
+            "",
+            vec![("", col(&|r| r.z_err[i]), COLORS[i])],
+            false,
+        )?;
+    }
+    let names = ["θ1", "θ2", "θ3", "θ4"];
+    panel(
+        &panels[6],
+        "observer gains θ (log scale)",
+        "",
+        (0..4)
+            .map(|i| (names[i], col(&|r| r.theta[i]), COLORS[i]))
+            .collect(),
+        true,
+    )?;
+    panel(
+        &panels[7],
+        "controller gain η",
+        "",
+        vec![("η", col(&|r| r.eta), COLORS[0])],
+        false,
+    )?;
+    root.present()?;
+    Ok(())
+}

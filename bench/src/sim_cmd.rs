@@ -1,0 +1,112 @@
+//! `bench sim`: the offline closed loop.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use common::cli::ParamArgs;
+use common::sim::Simulation;
+
+use crate::{output, plot, Failure};
+
+#[derive(clap::Args)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub params: ParamArgs,
+    /// Trajectory, one row per control period.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Summary figures (tracking, observer error, chattering) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Figure in the style of the paper's: y and yr, u, observer errors, gains.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(clap::Args)]
+pub struct ConfigArgs {
+    #[command(flatten)]
+    pub params: ParamArgs,
+}
+
+pub fn print_config(args: &ConfigArgs) -> Result<(), Failure> {
+    print!("{}", args.params.resolve()?.to_toml());
+    Ok(())
+}
+
+pub fn run(args: &SimArgs) -> Result<(), Failure> {
+    let cfg = args.params.resolve()?;
+    // Check every output path before the run, so a typo costs no time.
+    for path in [&args.csv, &args.json, &args.plot].into_iter().flatten() {
+        output::check_writable(path)?;
+    }
+    let started = Instant::now();
+    let run = Simulation::new(&cfg)?.run();
+    let elapsed = started.elapsed();
+    let m = &run.metrics;
+    if !args.quiet {
+        println!(
+            "bench sim: {} periods at {} Hz ({} s simulated) in {:.1} ms ({:.0} ns/period)",
+            run.rows.len(),
+            cfg.sim.rate,
+            cfg.sim.duration,
+            elapsed.as_secs_f64() * 1e3,
+            elapsed.as_secs_f64() * 1e9 / run.rows.len() as f64
+        );
+        println!(
+            "  plant Km = {}  k_o = {}  k_c = {}  φ = {}  u_max = {}  π = {:?}",
+            cfg.plant.coeffs().km,
+            cfg.observer.k,
+            cfg.controller.k,
+            cfg.controller.phi,
+            cfg.controller.u_max,
+            cfg.plant.pi
+        );
+        println!(
+            "  tracking |y - yr| on [{} s, end]: rms {:.3e} rad, max {:.3e} rad",
+            m.tracking.settle, m.tracking.rms, m.tracking.max
+        );
+        println!(
+            "  observer |z - ẑ| max on [settle, end]: [{:.2e}, {:.2e}, {:.2e}, {:.2e}]; link angle {:.2e} rad",
+            m.observer_error.max[0],
+            m.observer_error.max[1],
+            m.observer_error.max[2],
+            m.observer_error.max[3],
+            m.observer_error.link_angle_max
+        );
+        println!(
+            "  chattering (TV of u per second): transient [0, 2) s {:.1} N·m/s, steady {:.1} N·m/s; saturated {:.1} % of periods",
+            m.chattering.transient,
+            m.chattering.steady,
+            100.0 * m.saturated_fraction
+        );
+        if !m.finite {
+            println!("  the run diverged: some values are not finite");
+        }
+    }
+    if let Some(path) = &args.csv {
+        output::write_csv(path, &run.rows)?;
+    }
+    if let Some(path) = &args.json {
+        output::write_json(path, &output::sim_summary(&cfg, &run, elapsed))?;
+    }
+    if let Some(path) = &args.plot {
+        plot::response(path, &run.rows, &plot_title(&cfg))?;
+    }
+    Ok(())
+}
+
+fn plot_title(cfg: &common::config::Config) -> String {
+    format!(
+        "Km = {}, k_o = {}, k_c = {}, φ = {}, u_max = {}, {} Hz",
+        cfg.plant.coeffs().km,
+        cfg.observer.k,
+        cfg.controller.k,
+        cfg.controller.phi,
+        cfg.controller.u_max,
+        cfg.sim.rate
+    )
+}

@@ -1,0 +1,170 @@
+//! `bench sim`, `bench design` and `bench config` as a user runs them.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn bench(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(args)
+        .output()
+        .expect("bench runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn sim_writes_csv_json_and_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, json, png) = (
+        dir.path().join("t.csv"),
+        dir.path().join("s.json"),
+        dir.path().join("f.png"),
+    );
+    let out = bench(&[
+        "sim",
+        "--scenario",
+        "fig2",
+        "--preset",
+        "printed",
+        "--duration",
+        "2",
+        "--settle",
+        "1",
+        "--csv",
+        path_str(&csv),
+        "--json",
+        path_str(&json),
+        "--plot",
+        path_str(&png),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1,z_hat2,z_hat3,z_hat4,theta1,theta2,theta3,theta4,eta,s"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 2000);
+    assert!(rows.iter().all(|r| r.len() == 18));
+    assert_eq!(rows[1][0], 0.001);
+    // yr = 1 + cos 2t in its column, θ(0) = Θ, η(0) = 50.
+    assert!((rows[500][2] - (1.0 + (2.0 * 0.5f64).cos())).abs() < 1e-12);
+    assert_eq!(&rows[0][12..17], &[1.0, 150.0, 7500.0, 125000.0, 50.0]);
+
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in ["rms", "max"] {
+        assert!(v["tracking"][key].as_f64().unwrap() >= 0.0);
+    }
+    assert!(v["tracking"]["rms"].as_f64() <= v["tracking"]["max"].as_f64());
+    assert_eq!(v["observer_error"]["max"].as_array().unwrap().len(), 4);
+    assert!(v["chattering"]["transient"].as_f64().unwrap() > 0.0);
+    assert!(v["chattering"]["steady"].as_f64().unwrap() >= 0.0);
+    assert_eq!(v["plant_km"], 4500.0);
+    assert_eq!(v["config"]["observer"]["k"], 50.0);
+
+    let png_bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&png_bytes[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn sim_runs_at_100_khz() {
+    let out = bench(&[
+        "sim",
+        "--rate",
+        "100000",
+        "--duration",
+        "0.2",
+        "--settle",
+        "0.1",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("20000 periods at 100000 Hz"));
+}
+
+#[test]
+fn flags_override_the_config_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(
+        &cfg,
+        "[controller]\nphi = 3.0\nk = 7.0\n[sim]\nrate = 500.0\n",
+    )
+    .unwrap();
+    let out = bench(&["config", "--config", path_str(&cfg), "--phi", "4"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let parsed = common::config::Config::from_toml_str(&text).unwrap();
+    assert_eq!(parsed.controller.phi, 4.0);
+    assert_eq!(parsed.controller.k, 7.0);
+    assert_eq!(parsed.sim.rate, 500.0);
+}
+
+#[test]
+fn bad_input_is_refused_with_exit_code_2_and_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["--rate".into(), "0".into()], "sim.rate"),
+        (vec!["--duration".into(), "-1".into()], "sim.duration"),
+        (vec!["--ko".into(), "nan".into()], "observer.k"),
+        (vec!["--u-max".into(), "-5".into()], "controller.u_max"),
+        (
+            vec!["--csv".into(), "/no/such/folder/t.csv".into()],
+            "/no/such/folder",
+        ),
+        (
+            vec!["--config".into(), path_str(&bad).into()],
+            "motor_inertia",
+        ),
+        (
+            vec!["--config".into(), "/no/such/file.toml".into()],
+            "/no/such/file.toml",
+        ),
+    ];
+    std::fs::write(&bad, "[plant]\nmotor_inertia = 0.0\n").unwrap();
+    for (args, needle) in cases {
+        let mut all = vec!["sim".to_string()];
+        all.extend(args.iter().cloned());
+        let refs: Vec<&str> = all.iter().map(String::as_str).collect();
+        let out = bench(&refs);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(needle), "{args:?}: {}", stderr(&out));
+    }
+    std::fs::write(&bad, "[plant]\nmotor_inertai = 0.05\n").unwrap();
+    let out = bench(&["sim", "--config", path_str(&bad)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("motor_inertai"), "{}", stderr(&out));
+}
+
+#[test]
+fn design_prints_the_paper_gains() {
+    let out = bench(&["design", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["gamma"], serde_json::json!([-13.0, -33.0, -31.0, -10.0]));
+    assert_eq!(v["l"], serde_json::json!([13.0, 33.0, 31.0, 10.0]));
+    assert_eq!(
+        v["switching_gains"],
+        serde_json::json!([1.0, 150.0, 7500.0, 125000.0])
+    );
+    assert!(v["bounds"]["Ok"]["delta"].as_f64().unwrap() > 0.0);
+
+    let text = bench(&["design", "--theta", "20"]);
+    assert!(text.status.success());
+    assert!(String::from_utf8_lossy(&text.stdout).contains("Θ = [1, 60, 1200, 8000]"));
+
+    let bad = bench(&["design", "--b", "1,1,5"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("observer.b") && stderr(&bad).contains("not Hurwitz"));
+}

@@ -1,0 +1,173 @@
+//! The scenario and parameter flags shared by `bench sim`, `bench pair` and
+//! `controller-proc`, so that every one of them reads a run's parameters the
+//! same way: defaults, then `--config FILE`, then `--scenario`, then each flag.
+
+use std::path::PathBuf;
+
+use crate::config::{Config, ConfigError, Scenario};
+use crate::model::Preset;
+use crate::reference::Reference;
+use crate::switching::SwitchingKind;
+
+fn parse_preset(s: &str) -> Result<Preset, String> {
+    match s {
+        "physical" => Ok(Preset::Physical),
+        "printed" => Ok(Preset::Printed),
+        o => Err(format!(
+            "unknown preset '{o}' (expected physical or printed)"
+        )),
+    }
+}
+
+fn parse_pair(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    match parts.as_slice() {
+        [a, b] => {
+            let a: f64 = a.parse().map_err(|e| format!("'{a}': {e}"))?;
+            let b: f64 = b.parse().map_err(|e| format!("'{b}': {e}"))?;
+            if a.is_finite() && b.is_finite() {
+                Ok([a, b])
+            } else {
+                Err(format!("'{s}': both values must be finite"))
+            }
+        }
+        _ => Err(format!("'{s}': expected two numbers, as in 1,1")),
+    }
+}
+
+fn parse_reference(s: &str) -> Result<Reference, String> {
+    match s {
+        "cosine" => Ok(Reference::default()),
+        "step" => Ok(Reference::default_step()),
+        "chirp" => Ok(Reference::default_chirp()),
+        o => Err(format!(
+            "unknown reference '{o}' (expected cosine, step or chirp; set its parameters in --config)"
+        )),
+    }
+}
+
+fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" | "true" => Ok(true),
+        "off" | "false" => Ok(false),
+        o => Err(format!("'{o}': expected on or off")),
+    }
+}
+
+/// Parameter flags; every one overrides the configuration file.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ParamArgs {
+    /// TOML file with any of the parameters (see `bench config` for every key).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// The paper's figure to reproduce: fig1 (k_o = 0.5, k_c = 0.25) or fig2 (k_o = k_c = 50).
+    #[arg(long, value_parser = |s: &str| s.parse::<Scenario>())]
+    pub scenario: Option<Scenario>,
+    /// True plant's Km: physical (k/Jm = 4000) or printed (4500).
+    #[arg(long, value_parser = parse_preset)]
+    pub preset: Option<Preset>,
+    /// Control rate (Hz).
+    #[arg(long, value_name = "HZ", allow_hyphen_values = true)]
+    pub rate: Option<f64>,
+    /// Run length (s).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+    /// Start of the steady-state window for the metrics (s).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub settle: Option<f64>,
+    /// Observer switching slope k_o.
+    #[arg(long, allow_hyphen_values = true)]
+    pub ko: Option<f64>,
+    /// Controller switching slope k_c.
+    #[arg(long, allow_hyphen_values = true)]
+    pub kc: Option<f64>,
+    /// Controller linear gain φ.
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi: Option<f64>,
+    /// Sliding-surface slope ξ.
+    #[arg(long, allow_hyphen_values = true)]
+    pub xi: Option<f64>,
+    /// λ of the observer gains' λ-modification.
+    #[arg(long, allow_hyphen_values = true)]
+    pub lambda_o: Option<f64>,
+    /// ϑ of the observer gains' λ-modification.
+    #[arg(long, allow_hyphen_values = true)]
+    pub vartheta_o: Option<f64>,
+    /// λ of the controller gain's λ-modification.
+    #[arg(long, allow_hyphen_values = true)]
+    pub lambda_c: Option<f64>,
+    /// ϑ of the controller gain's λ-modification.
+    #[arg(long, allow_hyphen_values = true)]
+    pub vartheta_c: Option<f64>,
+    /// Torque limit (N·m); inf for none.
+    #[arg(long, value_name = "NM", allow_hyphen_values = true)]
+    pub u_max: Option<f64>,
+    /// π of the parameter term b βᵀ(y,u) π, in the plant and (as π̂) in the observer, e.g. 1,1.
+    #[arg(long, value_name = "PI1,PI2", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub pi: Option<[f64; 2]>,
+    /// The observer's π̂ alone (after --pi).
+    #[arg(long, value_name = "PI1,PI2", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub pi_hat: Option<[f64; 2]>,
+    /// Switching function of observer and controller: tanh, sign or sigmoid.
+    #[arg(long, value_parser = |s: &str| s.parse::<SwitchingKind>())]
+    pub switching: Option<SwitchingKind>,
+    /// λ-modification of θ and η: on or off (off freezes the gains).
+    #[arg(long, value_parser = parse_on_off)]
+    pub adapt: Option<bool>,
+    /// Reference: cosine (1 + cos 2t), step or chirp.
+    #[arg(long, value_parser = parse_reference)]
+    pub reference: Option<Reference>,
+}
+
+impl ParamArgs {
+    /// The validated configuration these flags describe.
+    pub fn resolve(&self) -> Result<Config, ConfigError> {
+        let mut cfg = match &self.config {
+            Some(path) => Config::from_file(path)?,
+            None => Config::default(),
+        };
+        if let Some(s) = self.scenario {
+            s.apply(&mut cfg);
+        }
+        let set = |slot: &mut f64, v: Option<f64>| {
+            if let Some(v) = v {
+                *slot = v;
+            }
+        };
+        if let Some(p) = self.preset {
+            cfg.plant.preset = p;
+        }
+        set(&mut cfg.sim.rate, self.rate);
+        set(&mut cfg.sim.duration, self.duration);
+        set(&mut cfg.sim.settle, self.settle);
+        set(&mut cfg.observer.k, self.ko);
+        set(&mut cfg.controller.k, self.kc);
+        set(&mut cfg.controller.phi, self.phi);
+        set(&mut cfg.controller.xi, self.xi);
+        set(&mut cfg.observer.lambda, self.lambda_o);
+        set(&mut cfg.observer.vartheta, self.vartheta_o);
+        set(&mut cfg.controller.lambda, self.lambda_c);
+        set(&mut cfg.controller.vartheta, self.vartheta_c);
+        set(&mut cfg.controller.u_max, self.u_max);
+        if let Some(pi) = self.pi {
+            cfg.plant.pi = pi;
+            cfg.observer.pi_hat = pi;
+        }
+        if let Some(pi) = self.pi_hat {
+            cfg.observer.pi_hat = pi;
+        }
+        if let Some(s) = self.switching {
+            cfg.observer.switching = s;
+            cfg.controller.switching = s;
+        }
+        if let Some(a) = self.adapt {
+            cfg.observer.adapt = a;
+            cfg.controller.adapt = a;
+        }
+        if let Some(r) = self.reference {
+            cfg.reference = r;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}

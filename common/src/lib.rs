@@ -1,0 +1,43 @@
+//! Control core of the flexible-joint robot loop.
+//!
+//! Everything the plant process, the controller process and the offline
+//! simulation share: the plant of the paper's eq. (52) ([`model`]), the
+//! observer coordinates ([`transform`]), the adaptive-gain smooth sliding
+//! observer ([`observer`]) and controller ([`controller`]) with their
+//! switching functions ([`switching`]) and λ-modification laws ([`adapt`]),
+//! the references ([`reference`]), the gain design and the paper's bounds
+//! ([`design`]), the per-period [`step`](step::ObserverController::step)
+//! that both the offline simulation and the real-time controller call, the
+//! offline closed loop ([`sim`]) and the TOML configuration ([`config`]).
+//!
+//! The control code knows nothing of IPC. See `../shared/design/model.md`
+//! for the reading of the paper's equations implemented here.
+//!
+//! ```
+//! use common::config::Config;
+//! use common::sim::Simulation;
+//!
+//! let mut cfg = Config::default();
+//! cfg.sim.duration = 1.0;
+//! cfg.sim.settle = 0.5;
+//! let run = Simulation::new(&cfg).unwrap().run();
+//! assert_eq!(run.rows.len(), 1000);
+//! assert!(run.rows.iter().all(|r| r.y.is_finite()));
+//! ```
+
+pub mod adapt;
+pub mod cli;
+pub mod config;
+pub mod controller;
+pub mod design;
+pub mod integrate;
+pub mod model;
+pub mod observer;
+pub mod reference;
+pub mod sim;
+pub mod step;
+pub mod switching;
+pub mod transform;
+
+/// State vectors of the fourth-order plant and observer.
+pub type Vec4 = nalgebra::Vector4<f64>;

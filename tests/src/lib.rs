@@ -1,0 +1,1 @@
+//! Multi-process and command-line integration tests live in `tests/`.

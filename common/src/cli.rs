@@ -72,7 +72,7 @@ pub struct ParamArgs {
     /// Run length (s).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub duration: Option<f64>,
-    /// Start of the steady-state window for the metrics (s).
+    /// Start of the steady-state window for the metrics (s); default 5, or half a shorter run.
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub settle: Option<f64>,
     /// Observer switching slope k_o.
@@ -167,7 +167,80 @@ impl ParamArgs {
         if let Some(r) = self.reference {
             cfg.reference = r;
         }
+        // A run shorter than the default settle time gets its second half as
+        // the steady window, unless --settle says otherwise.
+        if self.settle.is_none() && cfg.sim.settle >= cfg.sim.duration {
+            cfg.sim.settle = cfg.sim.duration / 2.0;
+        }
         cfg.validate()?;
         Ok(cfg)
     }
+}
+
+/// `--core N|none`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CoreArg {
+    Core(usize),
+    None,
+}
+
+impl std::str::FromStr for CoreArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "none" {
+            return Ok(Self::None);
+        }
+        let n: usize = s
+            .parse()
+            .map_err(|_| format!("'{s}': expected a core number or none"))?;
+        if crate::rt::core_exists(n) {
+            Ok(Self::Core(n))
+        } else {
+            Err(format!(
+                "core {n} does not exist or is not available to this process ({} cores online)",
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            ))
+        }
+    }
+}
+
+impl CoreArg {
+    pub fn get(self) -> Option<usize> {
+        match self {
+            Self::Core(n) => Some(n),
+            Self::None => None,
+        }
+    }
+}
+
+impl std::fmt::Display for CoreArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Core(n) => write!(f, "{n}"),
+            Self::None => f.write_str("none"),
+        }
+    }
+}
+
+/// Flags every real-time loop process takes.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LoopArgs {
+    /// Prefix of every service name (`<prefix>/sensor`, ...).
+    #[arg(long, default_value = crate::channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// How to wait for samples: spin, event or hybrid.
+    #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
+    pub wait: crate::wait::WaitStrategy,
+    /// Hybrid wait: stop sleeping this long before a sample is expected (µs).
+    #[arg(long, default_value_t = 50.0, value_name = "US")]
+    pub spin_margin_us: f64,
+    /// mlockall, SCHED_FIFO and 1 ns timer slack; each step reports what it could do.
+    #[arg(long)]
+    pub rt: bool,
+    /// SCHED_FIFO priority with --rt.
+    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub priority: i32,
+    /// Folder for this process's results (JSON, .hgrm, CSV); none: summary on screen only.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }

@@ -26,18 +26,25 @@
 //! ```
 
 pub mod adapt;
+pub mod alloc_count;
+pub mod channel;
 pub mod cli;
 pub mod config;
 pub mod controller;
 pub mod design;
 pub mod integrate;
 pub mod model;
+pub mod msg;
 pub mod observer;
 pub mod reference;
+pub mod report;
+pub mod rt;
 pub mod sim;
+pub mod stats;
 pub mod step;
 pub mod switching;
 pub mod transform;
+pub mod wait;
 
 /// State vectors of the fourth-order plant and observer.
 pub type Vec4 = nalgebra::Vector4<f64>;

@@ -1,4 +1,268 @@
-fn main() {
-    eprintln!("controller-proc: the real-time controller process arrives with issue 3; run `bench sim` for the offline closed loop");
-    std::process::exit(2);
+//! `controller-proc`: the adaptive-gain smooth sliding observer-controller as
+//! a real-time process.
+//!
+//! For each sensor sample on `<prefix>/sensor`: compute the torque with the
+//! same `step()` as `bench sim` (law first, published at once on
+//! `<prefix>/torque`, then the observer's integration over the period, off
+//! the critical path), and publish the observer's state on
+//! `<prefix>/telemetry`. It serves whichever process publishes the sensor
+//! service.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use clap::Parser;
+use common::channel::{self, Kind, ServiceNames};
+use common::cli::{CoreArg, LoopArgs, ParamArgs};
+use common::msg::{flags, SensorSample, Telemetry, TorqueSample};
+use common::report::{self, ControllerReport};
+use common::rt::{self, RtReport};
+use common::stats::LatencyHistogram;
+use common::step::StepOutput;
+use common::wait::{Receiver, WaitStrategy, Waited};
+
+#[global_allocator]
+static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
+
+const MAX_RECORD_ROWS: u64 = 2_000_000;
+
+#[derive(Parser)]
+#[command(
+    name = "controller-proc",
+    version,
+    about = "Real-time adaptive sliding observer-controller process"
+)]
+struct Args {
+    #[command(flatten)]
+    params: ParamArgs,
+    #[command(flatten)]
+    lp: LoopArgs,
+    /// Core to pin to, or none.
+    #[arg(long, default_value = "1")]
+    core: CoreArg,
+    /// How long to wait for the first sensor sample (s).
+    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    wait_for_plant: f64,
+    /// The plant counts as gone after this long without a sample, once running (s).
+    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    plant_timeout: f64,
+}
+
+fn fail(msg: String, code: u8) -> ExitCode {
+    eprintln!("controller-proc: error: {msg}");
+    ExitCode::from(code)
+}
+
+fn main() -> ExitCode {
+    let mut args = Args::parse();
+    if args.params.duration == Some(0.0) {
+        args.params.duration = None;
+    }
+    let cfg = match args.params.resolve() {
+        Ok(c) => c,
+        Err(e) => return fail(e.to_string(), 2),
+    };
+    for (flag, v) in [
+        ("--wait-for-plant", args.wait_for_plant),
+        ("--plant-timeout", args.plant_timeout),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return fail(
+                format!("{flag} {v}: must be a positive number of seconds"),
+                2,
+            );
+        }
+    }
+    if let Some(dir) = &args.lp.out {
+        if !dir.is_dir() {
+            return fail(format!("--out {}: folder does not exist", dir.display()), 2);
+        }
+    }
+    match run(&args, &cfg) {
+        Ok(code) => code,
+        Err(e) => fail(e, 1),
+    }
+}
+
+fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
+    rt::install_stop_handler();
+    let names = ServiceNames::new(&args.lp.prefix).map_err(|e| e.to_string())?;
+    let node = channel::node("controller").map_err(|e| e.to_string())?;
+    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)
+        .map_err(|e| e.to_string())?;
+    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)
+        .map_err(|e| e.to_string())?;
+    let telemetry_svc = channel::pubsub::<Telemetry>(&node, &names.telemetry, Kind::Observation)
+        .map_err(|e| e.to_string())?;
+    let torque_pub = channel::publisher(&torque_svc).map_err(|e| e.to_string())?;
+    let telemetry_pub = channel::publisher(&telemetry_svc).map_err(|e| e.to_string())?;
+    let event = args.lp.wait == WaitStrategy::Event;
+    let torque_notifier = if event {
+        Some(channel::notifier(&node, &names.torque_event).map_err(|e| e.to_string())?)
+    } else {
+        None
+    };
+    let mut sensor_rx = Receiver {
+        subscriber: channel::subscriber(&sensor_svc, 1).map_err(|e| e.to_string())?,
+        listener: if event {
+            Some(channel::listener(&node, &names.sensor_event).map_err(|e| e.to_string())?)
+        } else {
+            None
+        },
+        strategy: args.lp.wait,
+        spin_margin_ns: (args.lp.spin_margin_us * 1e3) as u64,
+        discarded: 0,
+    };
+
+    let rt_report = RtReport::apply(args.core.get(), args.lp.rt, args.lp.priority);
+    for step in &rt_report.steps {
+        eprintln!("controller-proc: {step}");
+    }
+
+    let mut oc = cfg.build_observer_controller().map_err(|e| e.to_string())?;
+    let period_ns = (1e9 / cfg.sim.rate).round() as u64;
+    let keep = if cfg.sim.duration > 0.0 {
+        cfg.sim.cycles().min(MAX_RECORD_ROWS)
+    } else {
+        MAX_RECORD_ROWS
+    };
+    let mut rows = vec![Telemetry::default(); keep as usize];
+    let mut compute = LatencyHistogram::new();
+    let mut jitter = LatencyHistogram::new();
+    let mut rep = ControllerReport {
+        rt: rt_report.steps.clone(),
+        ..Default::default()
+    };
+
+    let mut next_seq: Option<u64> = None;
+    let mut last: Option<(f64, StepOutput)> = None;
+    let mut last_recv: u64 = 0;
+    let mut allocs_at_warmup_end: Option<u64> = None;
+    let mut loans: u64 = 0;
+    let first_deadline = rt::now_ns() + (args.wait_for_plant * 1e9) as u64;
+    let plant_timeout_ns = (args.plant_timeout * 1e9) as u64;
+    rep.end_reason = "end".into();
+    loop {
+        let (deadline, expected) = match next_seq {
+            None => (first_deadline, 0),
+            Some(_) => (last_recv + plant_timeout_ns, last_recv + period_ns),
+        };
+        let floor = next_seq.unwrap_or(0);
+        let s = match sensor_rx.wait(deadline, expected, |s: &SensorSample| s.seq >= floor) {
+            Waited::Got(s) => s,
+            Waited::Stopped => {
+                rep.stopped_by_signal = true;
+                rep.end_reason = "signal".into();
+                break;
+            }
+            Waited::Timeout if next_seq.is_none() => {
+                return Err(format!(
+                    "no plant published on '{}' within {} s (start plant-proc --prefix {})",
+                    names.sensor, args.wait_for_plant, args.lp.prefix
+                ));
+            }
+            Waited::Timeout | Waited::Failed => {
+                rep.end_reason = "plant-gone".into();
+                break;
+            }
+        };
+        let t_recv = rt::now_ns();
+        if s.flags & flags::END != 0 {
+            break;
+        }
+        let warm = s.flags & flags::WARMUP != 0;
+        if !warm && allocs_at_warmup_end.is_none() {
+            allocs_at_warmup_end = Some(common::alloc_count::allocations());
+            loans = 0;
+        }
+        // Periods overwritten before we saw them: the plant held our last
+        // torque over them (its fallback), so the observer coasts the same way.
+        if let (Some(expect), Some((y, out))) = (next_seq, &last) {
+            for _ in expect..s.seq {
+                oc.advance(*y, out);
+                rep.gaps += 1;
+            }
+        }
+        let consecutive = next_seq == Some(s.seq);
+
+        let out = oc.output(s.sim_time);
+        let t_send = rt::now_ns();
+        let torque = TorqueSample {
+            seq: s.seq,
+            t_sample_ns: s.t_sample_ns,
+            t_recv_ns: t_recv,
+            t_send_ns: t_send,
+            u: out.u,
+            flags: 0,
+            reserved: 0,
+        };
+        loans += channel::publish(&torque_pub, torque);
+        if let Some(n) = &torque_notifier {
+            let _ = n.notify();
+        }
+        oc.advance(s.y, &out);
+
+        let tel = Telemetry {
+            seq: s.seq,
+            t_recv_ns: t_recv,
+            t_send_ns: t_send,
+            z_hat: out.z_hat.into(),
+            theta: out.theta.into(),
+            eta: out.eta,
+            s: out.s,
+            yr: out.r.r,
+            u: out.u,
+            compute_ns: t_send - t_recv,
+        };
+        loans += channel::publish(&telemetry_pub, tel);
+        if !warm {
+            compute.record(t_send - t_recv);
+            if consecutive {
+                jitter.record((t_recv - last_recv).abs_diff(period_ns));
+            }
+        }
+        if let Some(slot) = rows.get_mut(rep.answered as usize) {
+            *slot = tel;
+        } else {
+            rep.rows_dropped += 1;
+        }
+        rep.answered += 1;
+        last = Some((s.y, out));
+        last_recv = t_recv;
+        next_seq = Some(s.seq + 1);
+    }
+    rep.allocations_in_cycle =
+        allocs_at_warmup_end.map_or(0, |a| common::alloc_count::allocations() - a);
+    rep.transport_loans_in_cycle = loans;
+    rep.latency_ns.insert("compute".into(), compute.summary());
+    rep.latency_ns
+        .insert("controller_jitter".into(), jitter.summary());
+    rows.truncate(rep.answered.min(keep) as usize);
+    let c = rep.latency_ns["compute"];
+    eprintln!(
+        "controller-proc: {} samples answered ({} gaps), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
+        rep.answered, rep.gaps, c.p50, c.p99, c.max, rep.end_reason
+    );
+    if let Some(dir) = &args.lp.out {
+        write_results(dir, &rep, &rows, &compute, &jitter)
+            .map_err(|e| format!("cannot write results to {}: {e}", dir.display()))?;
+    }
+    Ok(match rep.end_reason.as_str() {
+        "end" => ExitCode::SUCCESS,
+        "signal" => ExitCode::from(130),
+        _ => ExitCode::from(3),
+    })
+}
+
+fn write_results(
+    dir: &Path,
+    rep: &ControllerReport,
+    rows: &[Telemetry],
+    compute: &LatencyHistogram,
+    jitter: &LatencyHistogram,
+) -> std::io::Result<()> {
+    report::write_hgrm(dir, "compute", compute)?;
+    report::write_hgrm(dir, "controller_jitter", jitter)?;
+    report::write_telemetry_csv(&dir.join("controller-telemetry.csv"), rows)?;
+    report::write_json(&dir.join("controller.json"), rep)
 }

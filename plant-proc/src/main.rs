@@ -1,4 +1,362 @@
-fn main() {
-    eprintln!("plant-proc: the real-time plant process arrives with issue 3; run `bench sim` for the offline closed loop");
-    std::process::exit(2);
+//! `plant-proc`: the simulated flexible-joint arm as a real-time process.
+//!
+//! Every period T, on an absolute schedule `t_k = t_0 + k T`: wake, publish
+//! the motor angle on `<prefix>/sensor`, wait for the torque answering it
+//! until `t_k + budget`, apply it (or hold the last one on a miss), integrate
+//! the physics over the period, publish the ground truth on
+//! `<prefix>/plant-state`. Everything is allocated and touched before the
+//! first cycle; the cycle itself only computes, publishes and waits.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use clap::Parser;
+use common::channel::{self, Kind, ServiceNames};
+use common::cli::{CoreArg, LoopArgs, ParamArgs};
+use common::msg::{flags, PlantState, SensorSample, TorqueSample};
+use common::report::{self, PlantReport};
+use common::rt::{self, RtReport};
+use common::stats::LatencyHistogram;
+use common::wait::{Receiver, WaitStrategy, Waited};
+
+#[global_allocator]
+static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
+
+/// Most trajectory rows kept in memory (about 160 MB).
+const MAX_RECORD_ROWS: u64 = 2_000_000;
+
+#[derive(Parser)]
+#[command(
+    name = "plant-proc",
+    version,
+    about = "Real-time flexible-joint plant process"
+)]
+struct Args {
+    #[command(flatten)]
+    params: ParamArgs,
+    #[command(flatten)]
+    lp: LoopArgs,
+    /// Core to pin to, or none.
+    #[arg(long, default_value = "0")]
+    core: CoreArg,
+    /// Deadline for the torque after the sensor sample (µs); default half the period.
+    #[arg(long, value_name = "US", allow_hyphen_values = true)]
+    budget_us: Option<f64>,
+    /// Cycles at the start left out of the statistics.
+    #[arg(long, default_value_t = 200)]
+    warmup_cycles: u64,
+    /// How long to wait for a controller to connect (s).
+    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    wait_for_controller: f64,
+}
+
+fn fail(msg: String, code: u8) -> ExitCode {
+    eprintln!("plant-proc: error: {msg}");
+    ExitCode::from(code)
+}
+
+fn main() -> ExitCode {
+    let mut args = Args::parse();
+    // --duration 0: run until Ctrl-C.
+    let forever = args.params.duration == Some(0.0);
+    if forever {
+        args.params.duration = None;
+    }
+    let cfg = match args.params.resolve() {
+        Ok(c) => c,
+        Err(e) => return fail(e.to_string(), 2),
+    };
+    let period_ns = (1e9 / cfg.sim.rate).round() as u64;
+    let budget_ns = match args.budget_us {
+        None => period_ns / 2,
+        Some(b) if b.is_finite() && b > 0.0 && b * 1e3 <= period_ns as f64 => (b * 1e3) as u64,
+        Some(b) => {
+            return fail(
+                format!(
+                    "--budget-us {b}: must be positive and at most the period ({} µs)",
+                    period_ns as f64 / 1e3
+                ),
+                2,
+            )
+        }
+    };
+    if !(args.wait_for_controller.is_finite() && args.wait_for_controller >= 0.0) {
+        return fail(
+            format!(
+                "--wait-for-controller {}: must be ≥ 0",
+                args.wait_for_controller
+            ),
+            2,
+        );
+    }
+    if let Some(dir) = &args.lp.out {
+        if !dir.is_dir() {
+            return fail(format!("--out {}: folder does not exist", dir.display()), 2);
+        }
+    }
+    let cycles = if forever { u64::MAX } else { cfg.sim.cycles() };
+    match run(&args, &cfg, cycles, period_ns, budget_ns) {
+        Ok(code) => code,
+        Err(e) => fail(e, 1),
+    }
+}
+
+fn run(
+    args: &Args,
+    cfg: &common::config::Config,
+    cycles: u64,
+    period_ns: u64,
+    budget_ns: u64,
+) -> Result<ExitCode, String> {
+    rt::install_stop_handler();
+    let names = ServiceNames::new(&args.lp.prefix).map_err(|e| e.to_string())?;
+    let node = channel::node("plant").map_err(|e| e.to_string())?;
+    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)
+        .map_err(|e| e.to_string())?;
+    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)
+        .map_err(|e| e.to_string())?;
+    let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)
+        .map_err(|e| e.to_string())?;
+    let sensor_pub = channel::publisher(&sensor_svc).map_err(|e| e.to_string())?;
+    let state_pub = channel::publisher(&state_svc).map_err(|e| e.to_string())?;
+    let event = args.lp.wait == WaitStrategy::Event;
+    let sensor_notifier = if event {
+        Some(channel::notifier(&node, &names.sensor_event).map_err(|e| e.to_string())?)
+    } else {
+        None
+    };
+    let mut torque_rx = Receiver {
+        subscriber: channel::subscriber(&torque_svc, 1).map_err(|e| e.to_string())?,
+        listener: if event {
+            Some(channel::listener(&node, &names.torque_event).map_err(|e| e.to_string())?)
+        } else {
+            None
+        },
+        strategy: args.lp.wait,
+        spin_margin_ns: (args.lp.spin_margin_us * 1e3) as u64,
+        discarded: 0,
+    };
+
+    // Wait for a controller: a torque publisher and a sensor subscriber.
+    use iceoryx2::prelude::PortFactory;
+    let give_up = rt::now_ns() + (args.wait_for_controller * 1e9) as u64;
+    loop {
+        let connected = torque_svc.dynamic_config().number_of_publishers() >= 1
+            && sensor_svc.dynamic_config().number_of_subscribers() >= 1;
+        if connected {
+            break;
+        }
+        if rt::stop_requested() {
+            return Ok(ExitCode::from(130));
+        }
+        if rt::now_ns() >= give_up {
+            return Err(format!(
+                "no controller on prefix '{}' after {} s (start controller-proc --prefix {})",
+                args.lp.prefix, args.wait_for_controller, args.lp.prefix
+            ));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+
+    let rt_report = RtReport::apply(args.core.get(), args.lp.rt, args.lp.priority);
+    for step in &rt_report.steps {
+        eprintln!("plant-proc: {step}");
+    }
+
+    let mut plant = cfg.build_plant();
+    let period = 1.0 / cfg.sim.rate;
+    let u_max = cfg.controller.u_max;
+    let keep = cycles.min(MAX_RECORD_ROWS) as usize;
+    // Touch every page of the record now, not in the cycle.
+    let mut rows = vec![PlantState::default(); keep];
+    let mut round_trip = LatencyHistogram::new();
+    let mut p2c = LatencyHistogram::new();
+    let mut c2p = LatencyHistogram::new();
+    let mut wake_jitter = LatencyHistogram::new();
+    let mut rep = PlantReport {
+        rate_hz: cfg.sim.rate,
+        warmup_cycles: args.warmup_cycles,
+        budget_ns,
+        wait: args.lp.wait.to_string(),
+        rt: rt_report.steps.clone(),
+        ..Default::default()
+    };
+
+    let mut u = 0.0;
+    let mut miss_run: u64 = 0;
+    let mut allocs_at_warmup_end = common::alloc_count::allocations();
+    let mut loans: u64 = 0;
+    let t0 = rt::now_ns() + 2_000_000;
+    let mut k: u64 = 0;
+    while k < cycles {
+        if rt::stop_requested() {
+            rep.stopped_by_signal = true;
+            break;
+        }
+        let warm = k < args.warmup_cycles;
+        if k == args.warmup_cycles {
+            allocs_at_warmup_end = common::alloc_count::allocations();
+            loans = 0;
+        }
+        let t_k = t0 + k * period_ns;
+        match args.lp.wait {
+            WaitStrategy::Spin => rt::spin_until_ns(t_k),
+            WaitStrategy::Event => rt::sleep_until_ns(t_k),
+            WaitStrategy::Hybrid => {
+                rt::sleep_until_ns(t_k.saturating_sub(torque_rx.spin_margin_ns));
+                rt::spin_until_ns(t_k);
+            }
+        }
+        let woke = rt::now_ns();
+        let x = plant.state();
+        let sim_time = k as f64 * period;
+        let t_sample = rt::now_ns();
+        let sample = SensorSample {
+            seq: k,
+            t_sample_ns: t_sample,
+            sim_time,
+            y: plant.output(),
+            flags: if warm { flags::WARMUP } else { 0 },
+            reserved: 0,
+        };
+        loans += channel::publish(&sensor_pub, sample);
+        if let Some(n) = &sensor_notifier {
+            let _ = n.notify();
+        }
+
+        let mut state_flags = if warm { flags::WARMUP } else { 0 };
+        let mut t_torque = 0;
+        let stale_before = torque_rx.discarded;
+        match torque_rx.wait(t_sample + budget_ns, t_sample, |t: &TorqueSample| {
+            t.seq == k
+        }) {
+            Waited::Got(t) if t.u.is_finite() => {
+                t_torque = rt::now_ns();
+                u = if t.u.abs() > u_max {
+                    state_flags |= flags::SATURATED;
+                    t.u.clamp(-u_max, u_max)
+                } else {
+                    t.u
+                };
+                miss_run = 0;
+                if !warm {
+                    round_trip.record(t_torque - t_sample);
+                    p2c.record(t.t_recv_ns.saturating_sub(t_sample));
+                    c2p.record(t_torque.saturating_sub(t.t_send_ns));
+                }
+            }
+            Waited::Got(_) => {
+                state_flags |= flags::REJECTED | flags::MISS;
+                miss_run += 1;
+            }
+            Waited::Stopped => {
+                rep.stopped_by_signal = true;
+                break;
+            }
+            Waited::Timeout | Waited::Failed => {
+                state_flags |= flags::MISS;
+                miss_run += 1;
+            }
+        }
+        rep.stale_torques += torque_rx.discarded - stale_before;
+        if miss_run > 0 {
+            if warm {
+                rep.warmup_misses += 1;
+            } else {
+                rep.deadline_misses += 1;
+                rep.longest_miss_run = rep.longest_miss_run.max(miss_run);
+            }
+        }
+        if !warm {
+            wake_jitter.record(woke.saturating_sub(t_k));
+        }
+
+        let state = PlantState {
+            seq: k,
+            t_sample_ns: t_sample,
+            t_torque_ns: t_torque,
+            sim_time,
+            x: x.into(),
+            u,
+            flags: state_flags,
+            miss_run: miss_run.min(u32::MAX as u64) as u32,
+        };
+        plant.step(u, period);
+        loans += channel::publish(&state_pub, state);
+        if let Some(slot) = rows.get_mut(k as usize) {
+            *slot = state;
+        } else {
+            rep.rows_dropped += 1;
+        }
+        k += 1;
+    }
+    rep.cycles = k;
+    rep.allocations_in_cycle = common::alloc_count::allocations() - allocs_at_warmup_end;
+    rep.transport_loans_in_cycle = loans;
+
+    // Tell the controller the run is over (seq = cycles run).
+    {
+        let end = SensorSample {
+            seq: k,
+            t_sample_ns: rt::now_ns(),
+            sim_time: k as f64 * period,
+            y: plant.output(),
+            flags: flags::END,
+            reserved: 0,
+        };
+        channel::publish(&sensor_pub, end);
+    }
+    if let Some(n) = &sensor_notifier {
+        let _ = n.notify();
+    }
+
+    for (name, h) in [
+        ("round_trip", &round_trip),
+        ("plant_to_controller", &p2c),
+        ("controller_to_plant", &c2p),
+        ("plant_wake_jitter", &wake_jitter),
+    ] {
+        rep.latency_ns.insert(name.to_string(), h.summary());
+    }
+    rows.truncate(k.min(keep as u64) as usize);
+    let rt_summary = rep.latency_ns["round_trip"];
+    eprintln!(
+        "plant-proc: {} cycles at {} Hz ({} warm-up), {} misses of a {} µs budget, round trip p50 {} ns p99 {} ns max {} ns",
+        rep.cycles,
+        rep.rate_hz,
+        rep.warmup_cycles,
+        rep.deadline_misses,
+        budget_ns as f64 / 1e3,
+        rt_summary.p50,
+        rt_summary.p99,
+        rt_summary.max
+    );
+    if let Some(dir) = &args.lp.out {
+        write_results(dir, &rep, &rows, [&round_trip, &p2c, &c2p, &wake_jitter])
+            .map_err(|e| format!("cannot write results to {}: {e}", dir.display()))?;
+    }
+    Ok(if rep.stopped_by_signal {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn write_results(
+    dir: &Path,
+    rep: &PlantReport,
+    rows: &[PlantState],
+    hists: [&LatencyHistogram; 4],
+) -> std::io::Result<()> {
+    let names = [
+        "round_trip",
+        "plant_to_controller",
+        "controller_to_plant",
+        "plant_wake_jitter",
+    ];
+    for (name, h) in names.iter().zip(hists) {
+        report::write_hgrm(dir, name, h)?;
+    }
+    report::write_plant_csv(&dir.join("plant-trajectory.csv"), rows)?;
+    report::write_json(&dir.join("plant.json"), rep)
 }

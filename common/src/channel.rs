@@ -1,0 +1,214 @@
+//! Service names and QoS of the loop, in one place, so that every process
+//! opens the services with the same settings.
+//!
+//! Loop channels (sensor, torque): the loop's own subscribers hold one
+//! sample and the newest overwrites it (safe overflow): latest wins, a late
+//! sample never queues up. Observation channels (plant-state, telemetry):
+//! subscribers may hold up to [`OBSERVER_BUFFER`] samples; when one is full
+//! the oldest is overwritten. No publisher ever blocks on a slow subscriber.
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+pub use iceoryx2::service::ipc::Service as Ipc;
+
+/// Default prefix of every service name.
+pub const DEFAULT_PREFIX: &str = "flexjoint";
+/// Most samples an observation subscriber may buffer.
+pub const OBSERVER_BUFFER: usize = 1024;
+/// Largest buffer a loop-channel subscriber may ask for (loggers).
+pub const LOOP_MAX_BUFFER: usize = 64;
+pub const MAX_SUBSCRIBERS: usize = 8;
+pub const MAX_NODES: usize = 16;
+
+/// Why a channel could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum ChannelError {
+    #[error("prefix '{prefix}' does not give a valid service name: {reason}")]
+    BadPrefix { prefix: String, reason: String },
+    #[error("cannot create the iceoryx2 node: {0}")]
+    Node(String),
+    #[error("service '{service}': {what}: {reason}")]
+    Service {
+        service: String,
+        what: &'static str,
+        reason: String,
+    },
+}
+
+/// The service names under one prefix.
+#[derive(Clone, Debug)]
+pub struct ServiceNames {
+    pub prefix: String,
+    pub sensor: ServiceName,
+    pub torque: ServiceName,
+    pub plant_state: ServiceName,
+    pub telemetry: ServiceName,
+    /// Event: "a sensor sample was published" (event-driven wait).
+    pub sensor_event: ServiceName,
+    /// Event: "a torque sample was published" (event-driven wait).
+    pub torque_event: ServiceName,
+}
+
+impl ServiceNames {
+    pub fn new(prefix: &str) -> Result<Self, ChannelError> {
+        let bad = |reason: String| ChannelError::BadPrefix {
+            prefix: prefix.to_string(),
+            reason,
+        };
+        if prefix.is_empty() || prefix.contains(char::is_whitespace) {
+            return Err(bad("it must be non-empty and contain no whitespace".into()));
+        }
+        let name = |suffix: &str| {
+            ServiceName::new(&format!("{prefix}/{suffix}")).map_err(|e| bad(format!("{e:?}")))
+        };
+        Ok(Self {
+            prefix: prefix.to_string(),
+            sensor: name("sensor")?,
+            torque: name("torque")?,
+            plant_state: name("plant-state")?,
+            telemetry: name("telemetry")?,
+            sensor_event: name("sensor-event")?,
+            torque_event: name("torque-event")?,
+        })
+    }
+}
+
+/// Creates the process's node. Signal handling is left to [`crate::rt`].
+pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
+    // iceoryx2 warns on stderr that no config file exists; the defaults are what we want.
+    set_log_level(LogLevel::Error);
+    let node_name = NodeName::new(name).map_err(|e| ChannelError::Node(format!("{e:?}")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| ChannelError::Node(format!("{e:?}")))
+}
+
+/// Which QoS a service gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// sensor, torque: one publisher, latest wins.
+    Loop,
+    /// plant-state, telemetry: one publisher, buffered for loggers.
+    Observation,
+}
+
+/// Opens (or creates) a publish-subscribe service with the loop's QoS.
+pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+    kind: Kind,
+) -> Result<PubSubFactory<Ipc, T, ()>, ChannelError> {
+    let max_buffer = match kind {
+        Kind::Loop => LOOP_MAX_BUFFER,
+        Kind::Observation => OBSERVER_BUFFER,
+    };
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .history_size(0)
+        .subscriber_max_buffer_size(max_buffer)
+        .subscriber_max_borrowed_samples(2)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| ChannelError::Service {
+            service: name.to_string(),
+            what: "cannot open or create the publish-subscribe service",
+            reason: format!("{e:?}"),
+        })
+}
+
+/// The one publisher of a service.
+pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+) -> Result<Publisher<Ipc, T, ()>, ChannelError> {
+    service
+        .publisher_builder()
+        .max_loaned_samples(2)
+        .create()
+        .map_err(|e| ChannelError::Service {
+            service: service.name().to_string(),
+            what: "cannot create the publisher (is another process already publishing it?)",
+            reason: format!("{e:?}"),
+        })
+}
+
+/// A subscriber holding at most `buffer` samples (1 on the loop: latest wins).
+pub fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+    buffer: usize,
+) -> Result<Subscriber<Ipc, T, ()>, ChannelError> {
+    service
+        .subscriber_builder()
+        .buffer_size(buffer)
+        .create()
+        .map_err(|e| ChannelError::Service {
+            service: service.name().to_string(),
+            what: "cannot create the subscriber",
+            reason: format!("{e:?}"),
+        })
+}
+
+fn event_service(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, ChannelError> {
+    node.service_builder(name)
+        .event()
+        .max_nodes(MAX_NODES)
+        .max_notifiers(2)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .open_or_create()
+        .map_err(|e| ChannelError::Service {
+            service: name.to_string(),
+            what: "cannot open or create the event service",
+            reason: format!("{e:?}"),
+        })
+}
+
+pub fn notifier(node: &Node<Ipc>, name: &ServiceName) -> Result<Notifier<Ipc>, ChannelError> {
+    event_service(node, name)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ChannelError::Service {
+            service: name.to_string(),
+            what: "cannot create the notifier",
+            reason: format!("{e:?}"),
+        })
+}
+
+pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, ChannelError> {
+    event_service(node, name)?
+        .listener_builder()
+        .create()
+        .map_err(|e| ChannelError::Service {
+            service: name.to_string(),
+            what: "cannot create the listener",
+            reason: format!("{e:?}"),
+        })
+}
+
+/// Loans a sample, writes `value` into shared memory and sends it. Returns
+/// the number of loans made (0 or 1): iceoryx2 0.10 heap-allocates once per
+/// loan, and the loop processes account for it (see `tests/ipc_alloc.rs`).
+#[inline(always)]
+pub fn publish<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    publisher: &Publisher<Ipc, T, ()>,
+    value: T,
+) -> u64 {
+    match publisher.loan_uninit() {
+        Ok(sample) => {
+            let _ = sample.write_payload(value).send();
+            1
+        }
+        Err(_) => 0,
+    }
+}

@@ -1,0 +1,102 @@
+//! The wire types: what a plugged-in plant, controller or logger must speak.
+//!
+//! Every payload is `#[repr(C)]`, plain old data with explicit padding, and
+//! carries a stable `type_name` so that C, C++ and Python peers open the same
+//! services. Timestamps are CLOCK_MONOTONIC nanoseconds of the sending host.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bits of the `flags` fields.
+pub mod flags {
+    /// Sensor: the plant's last sample; the controller ends its run.
+    pub const END: u32 = 1 << 0;
+    /// Sensor / plant-state: a warm-up cycle, left out of the statistics.
+    pub const WARMUP: u32 = 1 << 1;
+    /// Plant-state: no valid torque by the deadline; the fallback was applied.
+    pub const MISS: u32 = 1 << 2;
+    /// Plant-state: the plant is in its safe state.
+    pub const SAFE: u32 = 1 << 3;
+    /// Plant-state: a torque sample was rejected (bad value or sequence number).
+    pub const REJECTED: u32 = 1 << 4;
+    /// Plant-state: the applied torque was limited to u_max.
+    pub const SATURATED: u32 = 1 << 5;
+}
+
+/// `<prefix>/sensor`, published by the plant at the start of each period.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("flexjoint::SensorSample")]
+#[repr(C)]
+pub struct SensorSample {
+    /// Period index k, from 0, continuous.
+    pub seq: u64,
+    /// When the plant published the sample.
+    pub t_sample_ns: u64,
+    /// Simulated time `k T` (s).
+    pub sim_time: f64,
+    /// Measured motor angle `y = q2` (rad).
+    pub y: f64,
+    pub flags: u32,
+    pub reserved: u32,
+}
+
+/// `<prefix>/torque`, the controller's answer to one sensor sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("flexjoint::TorqueSample")]
+#[repr(C)]
+pub struct TorqueSample {
+    /// The `seq` of the sensor sample this answers.
+    pub seq: u64,
+    /// Echo of the sensor sample's `t_sample_ns`.
+    pub t_sample_ns: u64,
+    /// When the controller received the sensor sample.
+    pub t_recv_ns: u64,
+    /// When the controller published this answer.
+    pub t_send_ns: u64,
+    /// Motor torque to apply over the period (N·m).
+    pub u: f64,
+    pub flags: u32,
+    pub reserved: u32,
+}
+
+/// `<prefix>/plant-state`, ground truth after each period's torque is known.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("flexjoint::PlantState")]
+#[repr(C)]
+pub struct PlantState {
+    pub seq: u64,
+    pub t_sample_ns: u64,
+    /// When the plant received the torque (0 on a miss).
+    pub t_torque_ns: u64,
+    pub sim_time: f64,
+    /// `[q1, q1', q2, q2']` at `sim_time`, before this period's torque acts.
+    pub x: [f64; 4],
+    /// Torque applied over the period (N·m).
+    pub u: f64,
+    pub flags: u32,
+    /// Consecutive misses up to and including this period.
+    pub miss_run: u32,
+}
+
+/// `<prefix>/telemetry`, the observer-controller's state for each answer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("flexjoint::Telemetry")]
+#[repr(C)]
+pub struct Telemetry {
+    pub seq: u64,
+    pub t_recv_ns: u64,
+    pub t_send_ns: u64,
+    /// ẑ the law used.
+    pub z_hat: [f64; 4],
+    /// Observer switching gains θ.
+    pub theta: [f64; 4],
+    /// Controller switching gain η.
+    pub eta: f64,
+    /// Sliding variable S.
+    pub s: f64,
+    /// Reference yr.
+    pub yr: f64,
+    /// Torque sent.
+    pub u: f64,
+    /// Receive to publish, the controller's share of the round trip.
+    pub compute_ns: u64,
+}

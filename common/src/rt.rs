@@ -1,0 +1,327 @@
+//! Real-time setup as small functions that each say what they could and
+//! could not do, a monotonic clock, absolute sleeps, and a stop flag for
+//! SIGINT/SIGTERM. Nothing here panics on a refusal: the loop runs anyway
+//! and the report tells the user what they did not get.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use serde::{Deserialize, Serialize};
+
+/// What one setup step achieved.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RtStep {
+    pub step: String,
+    pub ok: bool,
+    pub detail: String,
+}
+
+impl RtStep {
+    fn done(step: &'static str, detail: impl Into<String>) -> Self {
+        Self {
+            step: step.to_string(),
+            ok: true,
+            detail: detail.into(),
+        }
+    }
+    fn failed(step: &'static str, detail: impl Into<String>) -> Self {
+        Self {
+            step: step.to_string(),
+            ok: false,
+            detail: detail.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for RtStep {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mark = if self.ok { "ok  " } else { "FAIL" };
+        write!(f, "[{mark}] {}: {}", self.step, self.detail)
+    }
+}
+
+fn errno() -> std::io::Error {
+    std::io::Error::last_os_error()
+}
+
+/// Pins the calling thread to `core`.
+pub fn pin_to_core(core: usize) -> RtStep {
+    let ids = core_affinity::get_core_ids().unwrap_or_default();
+    match ids.iter().find(|c| c.id == core) {
+        None => RtStep::failed(
+            "pin",
+            format!(
+                "core {core} is not available to this process (available: {:?})",
+                ids.iter().map(|c| c.id).collect::<Vec<_>>()
+            ),
+        ),
+        Some(id) if core_affinity::set_for_current(*id) => {
+            RtStep::done("pin", format!("pinned to core {core}"))
+        }
+        Some(_) => RtStep::failed(
+            "pin",
+            format!("sched_setaffinity to core {core}: {}", errno()),
+        ),
+    }
+}
+
+/// Whether `core` exists and may be used by this process.
+pub fn core_exists(core: usize) -> bool {
+    core_affinity::get_core_ids()
+        .unwrap_or_default()
+        .iter()
+        .any(|c| c.id == core)
+}
+
+/// `mlockall(MCL_CURRENT | MCL_FUTURE)`: no page of the process is swapped out
+/// or faulted in lazily later.
+pub fn lock_memory() -> RtStep {
+    // SAFETY: plain syscall with constant flags.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+        RtStep::done("mlockall", "current and future pages locked")
+    } else {
+        let e = errno();
+        let hint = match e.raw_os_error() {
+            Some(libc::EPERM) | Some(libc::ENOMEM) => {
+                " (needs CAP_IPC_LOCK or a larger RLIMIT_MEMLOCK: ulimit -l)"
+            }
+            _ => "",
+        };
+        RtStep::failed("mlockall", format!("{e}{hint}"))
+    }
+}
+
+/// SCHED_FIFO at `priority` for the calling thread.
+pub fn set_fifo(priority: i32) -> RtStep {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: param is a valid sched_param for the duration of the call.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
+        let throttle = read_trimmed("/proc/sys/kernel/sched_rt_runtime_us");
+        let note = match throttle.as_deref() {
+            Some("-1") => String::new(),
+            Some(v) => format!(
+                "; RT throttling is on (sched_rt_runtime_us = {v}): a spinning FIFO task is stalled for the rest of each second"
+            ),
+            None => String::new(),
+        };
+        RtStep::done("SCHED_FIFO", format!("priority {priority}{note}"))
+    } else {
+        let e = errno();
+        let hint = if e.raw_os_error() == Some(libc::EPERM) {
+            " (needs root or CAP_SYS_NICE, or an rtprio limit in limits.conf)"
+        } else {
+            ""
+        };
+        RtStep::failed("SCHED_FIFO", format!("priority {priority}: {e}{hint}"))
+    }
+}
+
+/// Timer slack of the calling thread, so that sleeps end when asked.
+pub fn set_timer_slack(ns: u64) -> RtStep {
+    // SAFETY: PR_SET_TIMERSLACK takes an unsigned long.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0) } == 0 {
+        RtStep::done("timer slack", format!("{ns} ns"))
+    } else {
+        RtStep::failed("timer slack", errno().to_string())
+    }
+}
+
+/// Touches `bytes` of stack so that the cycle never faults a stack page in.
+#[inline(never)]
+pub fn prefault_stack(bytes: usize) {
+    const CHUNK: usize = 4096;
+    fn touch(remaining: usize) {
+        let mut page = [0u8; CHUNK];
+        std::hint::black_box(&mut page);
+        if remaining > CHUNK {
+            touch(remaining - CHUNK);
+        }
+        std::hint::black_box(&page);
+    }
+    touch(bytes);
+}
+
+/// The whole real-time setup of a loop process, as one report.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RtReport {
+    pub steps: Vec<RtStep>,
+}
+
+impl RtReport {
+    /// Pins to `core` (if any) and, with `rt`, locks memory, switches to
+    /// SCHED_FIFO at `priority` and sets the timer slack to 1 ns.
+    pub fn apply(core: Option<usize>, rt: bool, priority: i32) -> Self {
+        let mut steps = Vec::new();
+        if let Some(c) = core {
+            steps.push(pin_to_core(c));
+        }
+        if rt {
+            steps.push(lock_memory());
+            steps.push(set_fifo(priority));
+            steps.push(set_timer_slack(1));
+        }
+        prefault_stack(256 * 1024);
+        Self { steps }
+    }
+}
+
+/// CLOCK_MONOTONIC in nanoseconds: the clock every timestamp on the wire uses.
+#[inline(always)]
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: ts is a valid out-pointer; CLOCK_MONOTONIC always exists (vDSO, no syscall).
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until CLOCK_MONOTONIC reaches `t_ns` (clock_nanosleep, TIMER_ABSTIME:
+/// no drift, and an interrupted sleep resumes towards the same instant).
+#[inline]
+pub fn sleep_until_ns(t_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: ts is valid; the remainder pointer may be null with TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != libc::EINTR || stop_requested() {
+            return;
+        }
+    }
+}
+
+/// Busy-waits until CLOCK_MONOTONIC reaches `t_ns`.
+#[inline]
+pub fn spin_until_ns(t_ns: u64) {
+    while now_ns() < t_ns {
+        std::hint::spin_loop();
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// Installs SIGINT and SIGTERM handlers that only raise the stop flag, so the
+/// loop ends at a cycle boundary and writes what it recorded.
+pub fn install_stop_handler() {
+    // SAFETY: the handler is async-signal-safe (one relaxed atomic store).
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_signal as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
+        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
+    }
+}
+
+/// Whether SIGINT or SIGTERM arrived.
+#[inline(always)]
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+fn read_trimmed(path: &str) -> Option<String> {
+    std::fs::read_to_string(path)
+        .ok()
+        .map(|s| s.trim().to_string())
+}
+
+/// What the machine offers a real-time loop, read once, for the report.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Environment {
+    pub kernel: String,
+    /// `PREEMPT_RT`, `PREEMPT`, `PREEMPT_DYNAMIC`, `voluntary/none`, from uname -v.
+    pub preemption: String,
+    /// `/proc/sys/kernel/sched_rt_runtime_us` (-1: no RT throttling).
+    pub sched_rt_runtime_us: Option<String>,
+    pub cores_online: usize,
+    /// `/sys/devices/system/cpu/isolated` (empty: none).
+    pub isolated_cores: Option<String>,
+    pub clocksource: Option<String>,
+    pub governor: Option<String>,
+    pub hostname: Option<String>,
+}
+
+impl Environment {
+    pub fn probe() -> Self {
+        // SAFETY: uname fills the struct it is given.
+        let (release, version, node) = unsafe {
+            let mut u: libc::utsname = std::mem::zeroed();
+            libc::uname(&mut u);
+            let s = |f: &[libc::c_char]| {
+                std::ffi::CStr::from_ptr(f.as_ptr())
+                    .to_string_lossy()
+                    .into_owned()
+            };
+            (s(&u.release), s(&u.version), s(&u.nodename))
+        };
+        let preemption = if std::path::Path::new("/sys/kernel/realtime").exists()
+            || version.contains("PREEMPT_RT")
+        {
+            "PREEMPT_RT"
+        } else if version.contains("PREEMPT_DYNAMIC") {
+            "PREEMPT_DYNAMIC (not RT)"
+        } else if version.contains("PREEMPT") {
+            "PREEMPT (not RT)"
+        } else {
+            "voluntary or none (not RT)"
+        };
+        Self {
+            kernel: format!("{release} {version}"),
+            preemption: preemption.to_string(),
+            sched_rt_runtime_us: read_trimmed("/proc/sys/kernel/sched_rt_runtime_us"),
+            cores_online: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            isolated_cores: read_trimmed("/sys/devices/system/cpu/isolated"),
+            clocksource: read_trimmed(
+                "/sys/devices/system/clocksource/clocksource0/current_clocksource",
+            ),
+            governor: read_trimmed("/sys/devices/system/cpu/cpu0/cpufreq/scaling_governor"),
+            hostname: Some(node),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn absolute_sleep_never_ends_early() {
+        for _ in 0..20 {
+            let target = now_ns() + 200_000;
+            sleep_until_ns(target);
+            assert!(now_ns() >= target);
+        }
+    }
+
+    #[test]
+    fn a_core_that_does_not_exist_is_reported_not_fatal() {
+        let step = pin_to_core(100_000);
+        assert!(!step.ok);
+        assert!(step.detail.contains("100000"), "{step}");
+        assert!(!core_exists(100_000));
+        assert!(core_exists(0));
+    }
+
+    #[test]
+    fn environment_reads_the_kernel() {
+        let env = Environment::probe();
+        assert!(!env.kernel.is_empty());
+        assert!(env.cores_online >= 1);
+    }
+}

@@ -1,0 +1,142 @@
+//! The three ways a loop process waits for its next sample.
+
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ZeroCopySend;
+use serde::Serialize;
+
+use crate::channel::Ipc;
+use crate::rt;
+
+/// How to wait for a sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitStrategy {
+    /// Busy polling: lowest latency, one core burnt.
+    #[default]
+    Spin,
+    /// Blocks on an iceoryx2 event (listener) that the sender notifies after
+    /// publishing; no CPU burnt while waiting, a kernel wake-up per sample.
+    Event,
+    /// Sleeps until shortly before the sample is expected, then spins.
+    Hybrid,
+}
+
+impl std::str::FromStr for WaitStrategy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "spin" => Ok(Self::Spin),
+            "event" => Ok(Self::Event),
+            "hybrid" => Ok(Self::Hybrid),
+            o => Err(format!(
+                "unknown wait strategy '{o}' (expected spin, event or hybrid)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for WaitStrategy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Spin => "spin",
+            Self::Event => "event",
+            Self::Hybrid => "hybrid",
+        })
+    }
+}
+
+/// What a wait ended with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Waited<T> {
+    /// The accepted sample, copied out of shared memory.
+    Got(T),
+    /// The deadline passed first.
+    Timeout,
+    /// SIGINT or SIGTERM arrived.
+    Stopped,
+    /// The transport failed (peer gone, corrupted service).
+    Failed,
+}
+
+/// A subscriber with the listener its wait strategy needs.
+pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
+    pub subscriber: Subscriber<Ipc, T, ()>,
+    pub listener: Option<Listener<Ipc>>,
+    pub strategy: WaitStrategy,
+    /// Hybrid: how long before the expected arrival to stop sleeping.
+    pub spin_margin_ns: u64,
+    /// Samples received and not accepted (stale or foreign).
+    pub discarded: u64,
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// Drains the subscriber and returns the first sample `accept` takes.
+    #[inline]
+    fn poll(&mut self, accept: &mut impl FnMut(&T) -> bool) -> Result<Option<T>, ()> {
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => {
+                    let value = *sample;
+                    drop(sample);
+                    if accept(&value) {
+                        return Ok(Some(value));
+                    }
+                    self.discarded += 1;
+                }
+                Ok(None) => return Ok(None),
+                Err(_) => return Err(()),
+            }
+        }
+    }
+
+    /// Waits until `accept` takes a sample, `deadline_ns` passes
+    /// (CLOCK_MONOTONIC; `u64::MAX` for none) or a stop is requested.
+    /// `expected_ns` is when the sample should arrive (hybrid sleeps until
+    /// `expected_ns - spin_margin_ns`).
+    #[inline]
+    pub fn wait(
+        &mut self,
+        deadline_ns: u64,
+        expected_ns: u64,
+        mut accept: impl FnMut(&T) -> bool,
+    ) -> Waited<T> {
+        loop {
+            match self.poll(&mut accept) {
+                Ok(Some(v)) => return Waited::Got(v),
+                Ok(None) => {}
+                Err(()) => return Waited::Failed,
+            }
+            if rt::stop_requested() {
+                return Waited::Stopped;
+            }
+            let now = rt::now_ns();
+            if now >= deadline_ns {
+                return Waited::Timeout;
+            }
+            match (self.strategy, &self.listener) {
+                (WaitStrategy::Event, Some(listener)) => {
+                    // Wake at least every 100 ms to see a stop request.
+                    let timeout = (deadline_ns - now).min(100_000_000);
+                    if listener
+                        .timed_wait(|_| {}, Duration::from_nanos(timeout))
+                        .is_err()
+                    {
+                        return Waited::Failed;
+                    }
+                }
+                (WaitStrategy::Hybrid, _) => {
+                    let wake = expected_ns.saturating_sub(self.spin_margin_ns);
+                    if now < wake {
+                        rt::sleep_until_ns(wake.min(deadline_ns).min(now + 100_000_000));
+                    } else {
+                        std::hint::spin_loop();
+                    }
+                }
+                _ => std::hint::spin_loop(),
+            }
+        }
+    }
+}

@@ -1,0 +1,67 @@
+//! Which transport operations of the cycle allocate: each is counted alone.
+//! (The test owns its prefix, so it may run beside any other.)
+
+use common::alloc_count::{allocations, CountingAllocator};
+use common::channel::{self, Kind, ServiceNames};
+use common::msg::SensorSample;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+fn count(f: impl FnOnce()) -> u64 {
+    let a = allocations();
+    f();
+    allocations() - a
+}
+
+#[test]
+fn transport_allocates_only_iceoryx2s_one_shared_state_per_loan() {
+    let prefix = format!("alloc-test-{}", std::process::id());
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = channel::node("alloc-test").unwrap();
+    let svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop).unwrap();
+    let publisher = channel::publisher(&svc).unwrap();
+    let subscriber = channel::subscriber(&svc, 1).unwrap();
+    let notifier = channel::notifier(&node, &names.sensor_event).unwrap();
+    let listener = channel::listener(&node, &names.sensor_event).unwrap();
+    // warm up: first sends establish connections
+    for _ in 0..10 {
+        publisher
+            .loan_uninit()
+            .unwrap()
+            .write_payload(SensorSample::default())
+            .send()
+            .unwrap();
+        let _ = subscriber.receive().unwrap();
+        notifier.notify().unwrap();
+        listener.try_wait(|_| {}).unwrap();
+    }
+    let mut report = Vec::new();
+    for _ in 0..100 {
+        let loan = count(|| drop(publisher.loan_uninit().unwrap()));
+        let send = {
+            let s = publisher.loan_uninit().unwrap();
+            count(|| {
+                s.write_payload(SensorSample::default()).send().unwrap();
+            })
+        };
+        let recv = count(|| drop(subscriber.receive().unwrap()));
+        let empty = count(|| drop(subscriber.receive().unwrap()));
+        let notify = count(|| notifier.notify().map(drop).unwrap());
+        let wait = count(|| listener.try_wait(|_| {}).map(drop).unwrap());
+        report.push((loan, send, recv, empty, notify, wait));
+    }
+    // iceoryx2 0.10 heap-allocates one small shared state (an Rc) per loan
+    // (ChunkMutSharedState::new); everything else is allocation-free. The
+    // loop processes count their loans and report what is left: their own
+    // code must add nothing. If upstream removes the allocation this test
+    // fails, and the processes' accounting should be tightened to zero.
+    for (i, r) in report.iter().enumerate() {
+        assert_eq!(r.0, 1, "iteration {i}: loan allocated {} times", r.0);
+        assert_eq!(
+            (r.1, r.2, r.3, r.4, r.5),
+            (0, 0, 0, 0, 0),
+            "iteration {i}: (send, receive, receive-empty, notify, try_wait) = {r:?}"
+        );
+    }
+}

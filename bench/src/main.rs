@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod design_cmd;
 mod output;
+mod pair;
 mod plot;
 mod sim_cmd;
 
@@ -23,6 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Launches plant-proc and controller-proc over iceoryx2 and reports whether the loop met its budget.
+    Pair(pair::PairArgs),
     /// Closed loop offline, in one process, with the controller's own step().
     Sim(sim_cmd::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
@@ -34,6 +37,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Pair(args) => pair::run(&args),
         Command::Sim(args) => sim_cmd::run(&args),
         Command::Design(args) => design_cmd::run(&args),
         Command::Config(args) => sim_cmd::print_config(&args),

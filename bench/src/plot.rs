@@ -186,3 +186,101 @@ fn draw_response(path: &Path, rows: &[Row], title: &str) -> Result<(), Box<dyn s
     root.present()?;
     Ok(())
 }
+
+/// A percentile plot in the style of HdrHistogram's plotter: x is
+/// 1/(1 - percentile) on a log scale (90 %, 99 %, 99.9 %, ...), y the value
+/// in µs on a log scale; one line per series.
+pub fn percentiles(
+    path: &Path,
+    title: &str,
+    curves: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), Failure> {
+    draw_percentiles(path, title, curves)
+        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+}
+
+fn draw_percentiles(
+    path: &Path,
+    title: &str,
+    curves: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), Box<dyn std::error::Error>> {
+    const X_MAX: f64 = 1e6;
+    let to_x = |q: f64| {
+        if q >= 1.0 {
+            X_MAX
+        } else {
+            (1.0 / (1.0 - q)).min(X_MAX)
+        }
+    };
+    let mut y_min = f64::MAX;
+    let mut y_max = f64::MIN;
+    let mut x_max: f64 = 10.0;
+    for (_, c) in curves {
+        for &(q, v) in c {
+            y_min = y_min.min(v / 1e3);
+            y_max = y_max.max(v / 1e3);
+            x_max = x_max.max(to_x(q));
+        }
+    }
+    if y_min > y_max {
+        return Err("no histogram has data".into());
+    }
+    let root = BitMapBackend::new(path, (1100, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (1.0..x_max * 1.2).log_scale(),
+            ((y_min * 0.8).max(1e-3)..y_max * 1.5).log_scale(),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile")
+        .y_desc("latency (µs)")
+        .x_label_formatter(&|x| {
+            let p = 100.0 * (1.0 - 1.0 / x);
+            if p <= 0.0 {
+                "0%".into()
+            } else {
+                let s = format!("{p:.4}");
+                format!("{}%", s.trim_end_matches('0').trim_end_matches('.'))
+            }
+        })
+        .y_label_formatter(&|v| format!("{v}"))
+        .draw()?;
+    let palette = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    for (i, (name, c)) in curves.iter().enumerate() {
+        let color = palette[i % palette.len()];
+        chart
+            .draw_series(LineSeries::new(
+                c.iter().map(|&(q, v)| (to_x(q), (v / 1e3).max(1e-3))),
+                color.stroke_width(2),
+            ))?
+            .label(*name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

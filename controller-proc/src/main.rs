@@ -46,6 +46,12 @@ struct Args {
     /// The plant counts as gone after this long without a sample, once running (s).
     #[arg(long, default_value_t = 1.0, value_name = "S")]
     plant_timeout: f64,
+    /// Test tool: busy-wait this long before answering (µs), to provoke misses.
+    #[arg(long, default_value_t = 0.0, value_name = "US", hide = true)]
+    inject_delay_us: f64,
+    /// Test tool: delay only every N-th sample (by sequence number).
+    #[arg(long, default_value_t = 1, value_name = "N", hide = true)]
+    inject_every: u64,
 }
 
 fn fail(msg: String, code: u8) -> ExitCode {
@@ -72,6 +78,9 @@ fn main() -> ExitCode {
                 2,
             );
         }
+    }
+    if let Err(e) = ServiceNames::new(&args.lp.prefix) {
+        return fail(e.to_string(), 2);
     }
     if let Some(dir) = &args.lp.out {
         if !dir.is_dir() {
@@ -141,6 +150,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     let mut loans: u64 = 0;
     let first_deadline = rt::now_ns() + (args.wait_for_plant * 1e9) as u64;
     let plant_timeout_ns = (args.plant_timeout * 1e9) as u64;
+    let inject_ns = (args.inject_delay_us.max(0.0) * 1e3) as u64;
     rep.end_reason = "end".into();
     loop {
         let (deadline, expected) = match next_seq {
@@ -186,6 +196,9 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         let consecutive = next_seq == Some(s.seq);
 
         let out = oc.output(s.sim_time);
+        if inject_ns > 0 && s.seq % args.inject_every.max(1) == 0 {
+            rt::spin_until_ns(t_recv + inject_ns);
+        }
         let t_send = rt::now_ns();
         let torque = TorqueSample {
             seq: s.seq,

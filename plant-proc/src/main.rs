@@ -89,6 +89,9 @@ fn main() -> ExitCode {
             2,
         );
     }
+    if let Err(e) = ServiceNames::new(&args.lp.prefix) {
+        return fail(e.to_string(), 2);
+    }
     if let Some(dir) = &args.lp.out {
         if !dir.is_dir() {
             return fail(format!("--out {}: folder does not exist", dir.display()), 2);

@@ -1,0 +1,485 @@
+//! `bench pair`: launches `plant-proc` and `controller-proc` pinned to two
+//! cores, waits for both, and turns what they recorded into one summary.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use common::cli::{CoreArg, ParamArgs};
+use common::config::Config;
+use common::msg::{flags, PlantState, Telemetry};
+use common::report::{self, ControllerReport, PlantReport};
+use common::rt::Environment;
+use common::sim::{self, Row, Simulation};
+use common::stats::{parse_hgrm, Summary};
+use common::transform;
+use common::wait::WaitStrategy;
+use serde_json::{json, Value};
+
+use crate::{output, plot, Failure};
+
+/// The legs, in the order the summary shows them.
+pub const LEGS: [&str; 6] = [
+    "round_trip",
+    "plant_to_controller",
+    "compute",
+    "controller_to_plant",
+    "plant_wake_jitter",
+    "controller_jitter",
+];
+
+#[derive(clap::Args)]
+pub struct PairArgs {
+    #[command(flatten)]
+    pub params: ParamArgs,
+    /// Wait strategy of both processes: spin, event or hybrid.
+    #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<WaitStrategy>())]
+    pub wait: WaitStrategy,
+    /// Prefix of the services.
+    #[arg(long, default_value = common::channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// Torque deadline after each sensor sample (µs); default half the period.
+    #[arg(long, value_name = "US", allow_hyphen_values = true)]
+    pub budget_us: Option<f64>,
+    /// Cycles left out of the statistics at the start.
+    #[arg(long, default_value_t = 200)]
+    pub warmup_cycles: u64,
+    /// Core of the plant process (or none).
+    #[arg(long, default_value = "0")]
+    pub plant_core: CoreArg,
+    /// Core of the controller process (or none).
+    #[arg(long, default_value = "1")]
+    pub controller_core: CoreArg,
+    /// Hybrid wait: stop sleeping this long before a sample is due (µs).
+    #[arg(long, default_value_t = 50.0, value_name = "US")]
+    pub spin_margin_us: f64,
+    /// mlockall, SCHED_FIFO and 1 ns timer slack in both processes.
+    #[arg(long)]
+    pub rt: bool,
+    /// SCHED_FIFO priority with --rt.
+    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub priority: i32,
+    /// Results folder; default a fresh folder under runs/.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Extra flags for controller-proc (testing), e.g. "--inject-delay-us 800".
+    #[arg(long, value_name = "FLAGS", allow_hyphen_values = true, hide = true)]
+    pub controller_extra: Option<String>,
+    /// Print the JSON summary instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Where the loop binaries are: beside this executable.
+pub fn sibling_binary(name: &str) -> Result<PathBuf, Failure> {
+    let exe = std::env::current_exe()
+        .map_err(|e| Failure::Run(format!("cannot locate bench itself: {e}")))?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| Failure::Run("bench has no parent folder".into()))?;
+    let path = dir.join(name);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(Failure::Run(format!(
+            "{} not found beside bench ({}): build the whole workspace first with `cargo build --release --workspace`",
+            name,
+            dir.display()
+        )))
+    }
+}
+
+fn fresh_run_dir() -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    PathBuf::from("runs").join(format!("pair-{secs}-{}", std::process::id()))
+}
+
+fn describe(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "unknown status".into(),
+    }
+}
+
+struct Peer {
+    name: &'static str,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+fn spawn(name: &'static str, bin: &Path, args: &[String], log: &Path) -> Result<Peer, Failure> {
+    let log_file = File::create(log)
+        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", log.display())))?;
+    let child = Command::new(bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log_file)
+        .spawn()
+        .map_err(|e| Failure::Run(format!("cannot start {}: {e}", bin.display())))?;
+    Ok(Peer {
+        name,
+        child,
+        status: None,
+    })
+}
+
+pub fn run(args: &PairArgs) -> Result<(), Failure> {
+    let cfg = args.params.resolve()?;
+    let plant_bin = sibling_binary("plant-proc")?;
+    let controller_bin = sibling_binary("controller-proc")?;
+    common::channel::ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let period_us = 1e6 / cfg.sim.rate;
+    if let Some(b) = args.budget_us {
+        if !(b.is_finite() && b > 0.0 && b <= period_us) {
+            return Err(Failure::Usage(format!(
+                "--budget-us {b}: must be positive and at most the period ({period_us} µs)"
+            )));
+        }
+    }
+    if let (Some(p), Some(c)) = (args.plant_core.get(), args.controller_core.get()) {
+        if p == c {
+            eprintln!("bench pair: warning: plant and controller share core {p}; spin waits will starve each other");
+        }
+    }
+    let out = args.out.clone().unwrap_or_else(fresh_run_dir);
+    std::fs::create_dir_all(&out)
+        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+    let config_path = out.join("config.toml");
+    std::fs::write(&config_path, cfg.to_toml())
+        .map_err(|e| Failure::Run(format!("cannot write {}: {e}", config_path.display())))?;
+
+    let mut common_args = vec![
+        "--config".to_string(),
+        config_path.display().to_string(),
+        "--prefix".into(),
+        args.prefix.clone(),
+        "--wait".into(),
+        args.wait.to_string(),
+        "--spin-margin-us".into(),
+        args.spin_margin_us.to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    if args.rt {
+        common_args.extend([
+            "--rt".into(),
+            "--priority".into(),
+            args.priority.to_string(),
+        ]);
+    }
+    let mut controller_args = common_args.clone();
+    controller_args.extend(["--core".into(), args.controller_core.to_string()]);
+    if let Some(extra) = &args.controller_extra {
+        controller_args.extend(extra.split_whitespace().map(String::from));
+    }
+    let mut plant_args = common_args;
+    plant_args.extend([
+        "--core".into(),
+        args.plant_core.to_string(),
+        "--warmup-cycles".into(),
+        args.warmup_cycles.to_string(),
+    ]);
+    if let Some(b) = args.budget_us {
+        plant_args.extend(["--budget-us".into(), b.to_string()]);
+    }
+
+    common::rt::install_stop_handler();
+    let env = Environment::probe();
+    let started = Instant::now();
+    let mut peers = vec![
+        spawn(
+            "controller-proc",
+            &controller_bin,
+            &controller_args,
+            &out.join("controller.log"),
+        )?,
+        spawn(
+            "plant-proc",
+            &plant_bin,
+            &plant_args,
+            &out.join("plant.log"),
+        )?,
+    ];
+    // Both end on their own: the plant after its cycles, the controller on
+    // the plant's end-of-run sample (or when the plant is gone).
+    let limit = Duration::from_secs_f64(cfg.sim.duration + 60.0);
+    let mut forwarded = false;
+    while peers.iter().any(|p| p.status.is_none()) {
+        for p in peers.iter_mut().filter(|p| p.status.is_none()) {
+            if let Ok(Some(st)) = p.child.try_wait() {
+                p.status = Some(st);
+            }
+        }
+        if common::rt::stop_requested() && !forwarded {
+            for p in peers.iter().filter(|p| p.status.is_none()) {
+                // SAFETY: plain kill(2) on our own child.
+                unsafe { libc::kill(p.child.id() as i32, libc::SIGINT) };
+            }
+            forwarded = true;
+        }
+        if started.elapsed() > limit {
+            for p in peers.iter_mut().filter(|p| p.status.is_none()) {
+                let _ = p.child.kill();
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let statuses: BTreeMap<&str, String> = peers
+        .iter()
+        .map(|p| (p.name, describe(p.status.as_ref().expect("waited"))))
+        .collect();
+    let failed: Vec<String> = peers
+        .iter()
+        .filter(|p| !p.status.expect("waited").success())
+        .map(|p| {
+            format!(
+                "{} ended with {}",
+                p.name,
+                describe(p.status.as_ref().unwrap())
+            )
+        })
+        .collect();
+
+    let summary = summarize(&cfg, args, &out, &env, &statuses);
+    match summary {
+        Ok((summary, rows)) => {
+            output::write_json(&out.join("summary.json"), &summary)?;
+            output::write_csv(&out.join("trajectory.csv"), &rows)?;
+            if let Err(e) = latency_plot(&out) {
+                eprintln!("bench pair: {e}");
+            }
+            if let Err(e) = plot::response(
+                &out.join("response.png"),
+                &rows,
+                "closed loop over iceoryx2",
+            ) {
+                eprintln!("bench pair: {e}");
+            }
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&summary).unwrap_or_default()
+                );
+            } else {
+                print_summary(&summary, &out);
+            }
+        }
+        Err(e) => {
+            eprintln!("bench pair: no summary: {e}");
+            for p in &peers {
+                let log = out.join(format!("{}.log", p.name.trim_end_matches("-proc")));
+                if let Ok(text) = std::fs::read_to_string(&log) {
+                    eprintln!("--- {} ---\n{}", p.name, text.trim_end());
+                }
+            }
+        }
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure::Run(format!(
+            "{} (logs in {})",
+            failed.join("; "),
+            out.display()
+        )))
+    }
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Joins the plant's record with the controller's telemetry by sequence number.
+pub fn join(cfg: &Config, plant: &[PlantState], telemetry: &[Telemetry]) -> Vec<Row> {
+    let true_c = cfg.plant.coeffs();
+    let mut by_seq: BTreeMap<u64, &Telemetry> = BTreeMap::new();
+    for t in telemetry {
+        by_seq.insert(t.seq, t);
+    }
+    plant
+        .iter()
+        .map(|p| {
+            let x = common::Vec4::from(p.x);
+            let tel = by_seq.get(&p.seq);
+            let nan4 = [f64::NAN; 4];
+            let z_hat = tel.map_or(nan4, |t| t.z_hat);
+            let z = transform::to_z(&true_c, x);
+            Row {
+                t: p.sim_time,
+                y: p.x[2],
+                yr: tel.map_or_else(|| cfg.reference.sample(p.sim_time).r, |t| t.yr),
+                u: p.u,
+                q: p.x,
+                z_hat,
+                theta: tel.map_or(nan4, |t| t.theta),
+                eta: tel.map_or(f64::NAN, |t| t.eta),
+                s: tel.map_or(f64::NAN, |t| t.s),
+                z_err: std::array::from_fn(|i| z[i] - z_hat[i]),
+                saturated: p.flags & flags::SATURATED != 0,
+            }
+        })
+        .collect()
+}
+
+fn summarize(
+    cfg: &Config,
+    args: &PairArgs,
+    out: &Path,
+    env: &Environment,
+    statuses: &BTreeMap<&str, String>,
+) -> Result<(Value, Vec<Row>), String> {
+    let plant: PlantReport = read_json(&out.join("plant.json"))?;
+    let controller: Option<ControllerReport> = read_json(&out.join("controller.json")).ok();
+    let traj = report::read_plant_csv(&out.join("plant-trajectory.csv"))?;
+    let tel = report::read_telemetry_csv(&out.join("controller-telemetry.csv")).unwrap_or_default();
+    let rows = join(cfg, &traj, &tel);
+
+    let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
+    let offline_max_abs_diff = rows
+        .iter()
+        .zip(&offline.rows)
+        .map(|(a, b)| (a.y - b.y).abs())
+        .fold(0.0, f64::max);
+    let m = sim::metrics(
+        &rows,
+        1.0 / cfg.sim.rate,
+        cfg.sim.settle,
+        &cfg.model.coeffs(),
+    );
+
+    let mut latency: BTreeMap<String, Summary> = plant.latency_ns.clone();
+    if let Some(c) = &controller {
+        latency.extend(c.latency_ns.clone());
+    }
+    let latency_json: serde_json::Map<String, Value> = LEGS
+        .iter()
+        .map(|leg| {
+            (
+                leg.to_string(),
+                json!(latency.get(*leg).copied().unwrap_or_default()),
+            )
+        })
+        .collect();
+    let summary = json!({
+        "rate_hz": cfg.sim.rate,
+        "cycles": plant.cycles,
+        "warmup_cycles": plant.warmup_cycles,
+        "measured_cycles": plant.cycles.saturating_sub(plant.warmup_cycles),
+        "budget_ns": plant.budget_ns,
+        "wait": args.wait.to_string(),
+        "deadline_misses": plant.deadline_misses,
+        "longest_miss_run": plant.longest_miss_run,
+        "warmup_misses": plant.warmup_misses,
+        "stale_torques": plant.stale_torques,
+        "controller_gaps": controller.as_ref().map(|c| c.gaps),
+        "latency_ns": latency_json,
+        "tracking": m.tracking,
+        "observer_error": m.observer_error,
+        "offline_max_abs_diff": offline_max_abs_diff,
+        "allocations_in_cycle": {
+            "plant": plant.allocations_in_cycle,
+            "plant_transport_loans": plant.transport_loans_in_cycle,
+            "controller": controller.as_ref().map(|c| c.allocations_in_cycle),
+            "controller_transport_loans": controller.as_ref().map(|c| c.transport_loans_in_cycle),
+        },
+        "processes": statuses,
+        "controller_end": controller.as_ref().map(|c| c.end_reason.clone()),
+        "rt": { "plant": plant.rt, "controller": controller.as_ref().map(|c| c.rt.clone()) },
+        "environment": env,
+        "cores": { "plant": args.plant_core.to_string(), "controller": args.controller_core.to_string() },
+    });
+    Ok((summary, rows))
+}
+
+fn us(ns: &Value) -> String {
+    ns.as_f64()
+        .map_or("-".into(), |v| format!("{:.2}", v / 1e3))
+}
+
+fn print_summary(s: &Value, out: &Path) {
+    println!(
+        "bench pair: {} cycles at {} Hz ({} warm-up), wait = {}, budget {} µs",
+        s["cycles"],
+        s["rate_hz"],
+        s["warmup_cycles"],
+        s["wait"].as_str().unwrap_or(""),
+        us(&s["budget_ns"])
+    );
+    println!(
+        "\n  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}   (µs)",
+        "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
+    );
+    for leg in LEGS {
+        let l = &s["latency_ns"][leg];
+        println!(
+            "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
+            leg,
+            us(&l["min"]),
+            us(&l["p50"]),
+            us(&l["p90"]),
+            us(&l["p99"]),
+            us(&l["p999"]),
+            us(&l["p9999"]),
+            us(&l["max"])
+        );
+    }
+    let misses = s["deadline_misses"].as_u64().unwrap_or(0);
+    let measured = s["measured_cycles"].as_u64().unwrap_or(0).max(1);
+    let verdict = if misses == 0 { "MET" } else { "MISSED" };
+    println!(
+        "\n  budget {} µs: {verdict} — {misses} misses in {measured} measured cycles ({:.4} %), longest run {}",
+        us(&s["budget_ns"]),
+        100.0 * misses as f64 / measured as f64,
+        s["longest_miss_run"]
+    );
+    println!(
+        "  tracking |y - yr| after {} s: rms {:.3e} rad, max {:.3e} rad; offline max |y_loop - y_sim| = {:e}",
+        s["tracking"]["settle"],
+        s["tracking"]["rms"].as_f64().unwrap_or(f64::NAN),
+        s["tracking"]["max"].as_f64().unwrap_or(f64::NAN),
+        s["offline_max_abs_diff"].as_f64().unwrap_or(f64::NAN)
+    );
+    let a = &s["allocations_in_cycle"];
+    println!(
+        "  allocations in the cycle: plant {} (iceoryx2 loans {}), controller {} (loans {})",
+        a["plant"], a["plant_transport_loans"], a["controller"], a["controller_transport_loans"]
+    );
+    let e = &s["environment"];
+    println!(
+        "  machine: {} | {} | sched_rt_runtime_us {} | {} cores, isolated [{}] | governor {} | clock {}",
+        e["kernel"].as_str().unwrap_or("?"),
+        e["preemption"].as_str().unwrap_or("?"),
+        e["sched_rt_runtime_us"].as_str().unwrap_or("?"),
+        e["cores_online"],
+        e["isolated_cores"].as_str().unwrap_or(""),
+        e["governor"].as_str().unwrap_or("n/a"),
+        e["clocksource"].as_str().unwrap_or("?")
+    );
+    println!("  results in {}", out.display());
+}
+
+fn latency_plot(out: &Path) -> Result<(), String> {
+    let mut curves = Vec::new();
+    for leg in LEGS {
+        if let Ok(text) = std::fs::read_to_string(out.join(format!("{leg}.hgrm"))) {
+            let c = parse_hgrm(&text);
+            if !c.is_empty() {
+                curves.push((leg, c));
+            }
+        }
+    }
+    plot::percentiles(
+        &out.join("latency.png"),
+        "latency by leg (HdrHistogram percentiles)",
+        &curves,
+    )
+    .map_err(|e| e.to_string())
+}

@@ -1,0 +1,36 @@
+//! controller-proc refuses bad arguments and reports a missing plant.
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_controller-proc"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_arguments_exit_2_naming_the_value() {
+    for (args, needle) in [
+        (&["--ko", "-1"][..], "observer.k"),
+        (&["--core", "4096"][..], "core 4096"),
+        (&["--wait-for-plant", "0"][..], "--wait-for-plant"),
+        (&["--wait", "sleepy"][..], "sleepy"),
+    ] {
+        let (code, err) = run(args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn no_plant_is_a_clear_error_not_a_hang() {
+    let prefix = format!("lonely-controller-{}", std::process::id());
+    let (code, err) = run(&["--prefix", &prefix, "--wait-for-plant", "0.3"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("no plant") && err.contains(&prefix), "{err}");
+}

@@ -1,0 +1,49 @@
+//! plant-proc refuses bad arguments before anything starts.
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_plant-proc"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_arguments_exit_2_naming_the_value() {
+    for (args, needle) in [
+        (&["--rate", "0"][..], "sim.rate"),
+        (&["--budget-us", "5000"][..], "--budget-us"),
+        (&["--budget-us", "-1"][..], "--budget-us"),
+        (&["--core", "4096"][..], "core 4096"),
+        (&["--wait", "poll"][..], "poll"),
+        (&["--out", "/no/such/dir"][..], "/no/such/dir"),
+        (&["--prefix", "bad prefix"][..], "prefix"),
+    ] {
+        let (code, err) = run(args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn no_controller_is_a_clear_error_not_a_hang() {
+    let prefix = format!("lonely-plant-{}", std::process::id());
+    let (code, err) = run(&[
+        "--prefix",
+        &prefix,
+        "--wait-for-controller",
+        "0.2",
+        "--duration",
+        "1",
+    ]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("no controller") && err.contains(&prefix),
+        "{err}"
+    );
+}

@@ -1,0 +1,275 @@
+//! The real processes, launched by `bench pair`, on their own prefixes.
+//!
+//! These tests never assert timing: on a shared VM any cycle can miss. They
+//! assert what must hold whatever the machine does: the loop's trajectory is
+//! the offline simulation's bit for bit up to the first miss (and all of it
+//! without misses), every sample is answered at most once in order, misses
+//! are counted and answered with the fallback, and the cycle allocates
+//! nothing beyond iceoryx2's one shared state per loan.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+use common::config::Config;
+use common::msg::flags;
+use common::report;
+use common::sim::Simulation;
+use serde_json::Value;
+
+/// The loop spins on both cores: run one pair at a time.
+static ONE_PAIR: Mutex<()> = Mutex::new(());
+
+fn bin(name: &str) -> PathBuf {
+    // target/<profile>/deps/this-test -> target/<profile>/<name>
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let path = dir.join(name);
+    assert!(
+        path.is_file(),
+        "{} missing: build with cargo build --workspace",
+        path.display()
+    );
+    path
+}
+
+struct Run {
+    dir: tempfile::TempDir,
+    summary: Value,
+    ok: bool,
+    stderr: String,
+}
+
+impl Run {
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+fn pair(tag: &str, extra: &[&str]) -> Run {
+    let _one = ONE_PAIR.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-{tag}-{}", std::process::id());
+    let out = Command::new(bin("bench"))
+        .args(["pair", "--json", "--prefix", &prefix, "--out"])
+        .arg(dir.path())
+        .args(extra)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let summary = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("no JSON summary ({e}); stderr: {stderr}"));
+    Run {
+        dir,
+        summary,
+        ok: out.status.success(),
+        stderr,
+    }
+}
+
+fn offline(run: &Run) -> Vec<f64> {
+    let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
+    Simulation::new(&cfg)
+        .unwrap()
+        .run()
+        .rows
+        .iter()
+        .map(|r| r.y)
+        .collect()
+}
+
+/// Checks the loop against the offline simulation, and the protocol.
+fn check_exact_and_protocol(run: &Run) {
+    assert!(run.ok, "bench pair failed: {}", run.stderr);
+    let s = &run.summary;
+    let plant = report::read_plant_csv(&run.path().join("plant-trajectory.csv")).unwrap();
+    let tel = report::read_telemetry_csv(&run.path().join("controller-telemetry.csv")).unwrap();
+    let cycles = s["cycles"].as_u64().unwrap();
+    assert_eq!(plant.len() as u64, cycles);
+    // the plant's sequence is continuous from 0
+    assert!(plant.iter().enumerate().all(|(i, p)| p.seq == i as u64));
+    // every answer is for a distinct, increasing sample
+    assert!(
+        tel.windows(2).all(|w| w[0].seq < w[1].seq),
+        "telemetry not strictly increasing"
+    );
+    assert!(tel.len() as u64 <= cycles);
+
+    let y_sim = offline(run);
+    let first_miss = plant.iter().position(|p| p.flags & flags::MISS != 0);
+    let exact_until = first_miss.map_or(plant.len(), |m| m + 1);
+    for (k, p) in plant.iter().take(exact_until).enumerate() {
+        assert_eq!(
+            p.x[2], y_sim[k],
+            "y differs from bench sim at cycle {k} (first miss: {first_miss:?})"
+        );
+    }
+    let misses = s["deadline_misses"].as_u64().unwrap() + s["warmup_misses"].as_u64().unwrap();
+    if misses == 0 {
+        assert_eq!(s["offline_max_abs_diff"].as_f64(), Some(0.0));
+        assert_eq!(tel.len() as u64, cycles, "every sample answered");
+        assert!(tel.iter().enumerate().all(|(i, t)| t.seq == i as u64));
+    } else {
+        eprintln!("note: {misses} misses on this machine; exact up to cycle {exact_until}");
+    }
+
+    // the cycle allocates nothing of its own
+    let a = &s["allocations_in_cycle"];
+    assert_eq!(
+        a["plant"], a["plant_transport_loans"],
+        "plant allocated in the cycle"
+    );
+    assert_eq!(
+        a["controller"], a["controller_transport_loans"],
+        "controller allocated in the cycle"
+    );
+
+    // the files a user looks at
+    for f in [
+        "summary.json",
+        "trajectory.csv",
+        "latency.png",
+        "response.png",
+        "round_trip.hgrm",
+        "compute.hgrm",
+    ] {
+        assert!(run.path().join(f).is_file(), "{f} missing");
+    }
+    for leg in [
+        "round_trip",
+        "plant_to_controller",
+        "compute",
+        "controller_to_plant",
+        "plant_wake_jitter",
+        "controller_jitter",
+    ] {
+        let l = &s["latency_ns"][leg];
+        let v = |k: &str| l[k].as_u64().unwrap();
+        assert!(v("count") > 0, "{leg} empty");
+        assert!(
+            v("min") <= v("p50") && v("p50") <= v("p99") && v("p99") <= v("max"),
+            "{leg}: {l}"
+        );
+    }
+    let header = std::fs::read_to_string(run.path().join("trajectory.csv")).unwrap();
+    assert!(header.starts_with("t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1"));
+}
+
+#[test]
+fn spin_loop_equals_the_offline_simulation() {
+    let run = pair(
+        "spin",
+        &[
+            "--wait",
+            "spin",
+            "--rate",
+            "1000",
+            "--duration",
+            "1.5",
+            "--budget-us",
+            "1000",
+        ],
+    );
+    check_exact_and_protocol(&run);
+}
+
+#[test]
+fn event_loop_equals_the_offline_simulation() {
+    let run = pair(
+        "event",
+        &[
+            "--wait",
+            "event",
+            "--rate",
+            "500",
+            "--duration",
+            "1.5",
+            "--budget-us",
+            "2000",
+        ],
+    );
+    check_exact_and_protocol(&run);
+}
+
+#[test]
+fn hybrid_loop_equals_the_offline_simulation() {
+    let run = pair(
+        "hybrid",
+        &[
+            "--wait",
+            "hybrid",
+            "--rate",
+            "1000",
+            "--duration",
+            "1.5",
+            "--budget-us",
+            "1000",
+        ],
+    );
+    check_exact_and_protocol(&run);
+}
+
+#[test]
+fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
+    // Every 25th answer comes 900 µs late against a 300 µs budget.
+    let run = pair(
+        "slow",
+        &[
+            "--rate",
+            "1000",
+            "--duration",
+            "1",
+            "--budget-us",
+            "300",
+            "--warmup-cycles",
+            "0",
+            "--controller-extra",
+            "--inject-delay-us 900 --inject-every 25",
+        ],
+    );
+    assert!(run.ok, "{}", run.stderr);
+    let s = &run.summary;
+    let plant = report::read_plant_csv(&run.path().join("plant-trajectory.csv")).unwrap();
+    let injected: Vec<usize> = (0..plant.len()).filter(|k| k % 25 == 0).collect();
+    for &k in &injected {
+        let p = &plant[k];
+        assert!(p.flags & flags::MISS != 0, "cycle {k} should be a miss");
+        if k > 0 {
+            assert_eq!(
+                p.u,
+                plant[k - 1].u,
+                "cycle {k}: the fallback holds the last torque"
+            );
+        }
+    }
+    let misses = s["deadline_misses"].as_u64().unwrap();
+    assert!(
+        misses >= injected.len() as u64,
+        "{misses} misses, {} injected",
+        injected.len()
+    );
+    assert_eq!(
+        misses,
+        plant.iter().filter(|p| p.flags & flags::MISS != 0).count() as u64
+    );
+    // late answers arrive afterwards and are discarded, not applied
+    assert!(s["stale_torques"].as_u64().unwrap() > 0);
+    assert!(s["offline_max_abs_diff"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn a_missing_binary_is_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    let lonely = dir.path().join("bench");
+    std::fs::copy(bin("bench"), &lonely).unwrap();
+    let out = Command::new(&lonely)
+        .args(["pair", "--duration", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("plant-proc not found") && err.contains("cargo build --release --workspace"),
+        "{err}"
+    );
+}

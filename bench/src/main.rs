@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod design_cmd;
 mod output;
 mod pair;
+mod pingpong;
 mod plot;
 mod sim_cmd;
 
@@ -30,6 +31,9 @@ enum Command {
     Sim(sim_cmd::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
     Design(design_cmd::DesignArgs),
+    /// The answering side of the bare ping-pong (started by bench itself).
+    #[command(hide = true)]
+    PingpongEcho(pingpong::EchoArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim_cmd::ConfigArgs),
 }
@@ -41,6 +45,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim_cmd::run(&args),
         Command::Design(args) => design_cmd::run(&args),
         Command::Config(args) => sim_cmd::print_config(&args),
+        Command::PingpongEcho(args) => pingpong::echo(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -67,6 +67,10 @@ pub struct PairArgs {
     /// Extra flags for controller-proc (testing), e.g. "--inject-delay-us 800".
     #[arg(long, value_name = "FLAGS", allow_hyphen_values = true, hide = true)]
     pub controller_extra: Option<String>,
+    /// Before the loop, time this many round trips of a bare iceoryx2
+    /// ping-pong of the same payloads on the same cores (0: none).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub pingpong: u64,
     /// Print the JSON summary instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -190,6 +194,26 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         plant_args.extend(["--budget-us".into(), b.to_string()]);
     }
 
+    let pingpong = if args.pingpong > 0 {
+        let period_ns = (1e9 / cfg.sim.rate).round() as u64;
+        let mut both = Vec::new();
+        for (name, pace) in [("pingpong_round_trip", period_ns), ("pingpong_back_to_back", 0)] {
+            let h = crate::pingpong::measure(
+                &args.prefix,
+                args.plant_core,
+                args.controller_core,
+                args.warmup_cycles,
+                args.pingpong,
+                pace,
+            )?;
+            common::report::write_hgrm(&out, name, &h)
+                .map_err(|e| Failure::Run(format!("cannot write to {}: {e}", out.display())))?;
+            both.push(h.summary());
+        }
+        Some((both[0], both[1]))
+    } else {
+        None
+    };
     common::rt::install_stop_handler();
     let env = Environment::probe();
     let started = Instant::now();
@@ -247,7 +271,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         })
         .collect();
 
-    let summary = summarize(&cfg, args, &out, &env, &statuses);
+    let summary = summarize(&cfg, args, &out, &env, &statuses, pingpong);
     match summary {
         Ok((summary, rows)) => {
             output::write_json(&out.join("summary.json"), &summary)?;
@@ -335,6 +359,7 @@ fn summarize(
     out: &Path,
     env: &Environment,
     statuses: &BTreeMap<&str, String>,
+    pingpong: Option<(Summary, Summary)>,
 ) -> Result<(Value, Vec<Row>), String> {
     let plant: PlantReport = read_json(&out.join("plant.json"))?;
     let controller: Option<ControllerReport> = read_json(&out.join("controller.json")).ok();
@@ -368,6 +393,15 @@ fn summarize(
             )
         })
         .collect();
+    let loop_p50 = latency.get("round_trip").map_or(0, |s| s.p50);
+    let pingpong_json = pingpong.map(|(paced, hot)| {
+        json!({
+            "round_trip": paced,
+            "back_to_back": hot,
+            "loop_p50_over_pingpong_p50": loop_p50 as f64 / paced.p50.max(1) as f64,
+            "loop_p50_over_back_to_back_p50": loop_p50 as f64 / hot.p50.max(1) as f64,
+        })
+    });
     let summary = json!({
         "rate_hz": cfg.sim.rate,
         "cycles": plant.cycles,
@@ -384,6 +418,7 @@ fn summarize(
         "tracking": m.tracking,
         "observer_error": m.observer_error,
         "offline_max_abs_diff": offline_max_abs_diff,
+        "pingpong": pingpong_json,
         "allocations_in_cycle": {
             "plant": plant.allocations_in_cycle,
             "plant_transport_loans": plant.transport_loans_in_cycle,
@@ -431,6 +466,28 @@ fn print_summary(s: &Value, out: &Path) {
             us(&l["max"])
         );
     }
+    let pp = &s["pingpong"];
+    if !pp.is_null() {
+        for (label, key) in [("ping-pong, loop's pace", "round_trip"), ("ping-pong, back to back", "back_to_back")] {
+            let l = &pp[key];
+            println!(
+                "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
+                label,
+                us(&l["min"]),
+                us(&l["p50"]),
+                us(&l["p90"]),
+                us(&l["p99"]),
+                us(&l["p999"]),
+                us(&l["p9999"]),
+                us(&l["max"])
+            );
+        }
+        println!(
+            "\n  loop round trip p50 / bare iceoryx2 ping-pong p50 = {:.2} at the loop's pace, {:.2} back to back (same cores, same run)",
+            pp["loop_p50_over_pingpong_p50"].as_f64().unwrap_or(f64::NAN),
+            pp["loop_p50_over_back_to_back_p50"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
     let misses = s["deadline_misses"].as_u64().unwrap_or(0);
     let measured = s["measured_cycles"].as_u64().unwrap_or(0).max(1);
     let verdict = if misses == 0 { "MET" } else { "MISSED" };
@@ -468,11 +525,11 @@ fn print_summary(s: &Value, out: &Path) {
 
 fn latency_plot(out: &Path) -> Result<(), String> {
     let mut curves = Vec::new();
-    for leg in LEGS {
+    for leg in LEGS.iter().chain(&["pingpong_round_trip", "pingpong_back_to_back"]) {
         if let Ok(text) = std::fs::read_to_string(out.join(format!("{leg}.hgrm"))) {
             let c = parse_hgrm(&text);
             if !c.is_empty() {
-                curves.push((leg, c));
+                curves.push((*leg, c));
             }
         }
     }

@@ -197,7 +197,10 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     let pingpong = if args.pingpong > 0 {
         let period_ns = (1e9 / cfg.sim.rate).round() as u64;
         let mut both = Vec::new();
-        for (name, pace) in [("pingpong_round_trip", period_ns), ("pingpong_back_to_back", 0)] {
+        for (name, pace) in [
+            ("pingpong_round_trip", period_ns),
+            ("pingpong_back_to_back", 0),
+        ] {
             let h = crate::pingpong::measure(
                 &args.prefix,
                 args.plant_core,
@@ -468,7 +471,10 @@ fn print_summary(s: &Value, out: &Path) {
     }
     let pp = &s["pingpong"];
     if !pp.is_null() {
-        for (label, key) in [("ping-pong, loop's pace", "round_trip"), ("ping-pong, back to back", "back_to_back")] {
+        for (label, key) in [
+            ("ping-pong, loop's pace", "round_trip"),
+            ("ping-pong, back to back", "back_to_back"),
+        ] {
             let l = &pp[key];
             println!(
                 "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
@@ -525,7 +531,10 @@ fn print_summary(s: &Value, out: &Path) {
 
 fn latency_plot(out: &Path) -> Result<(), String> {
     let mut curves = Vec::new();
-    for leg in LEGS.iter().chain(&["pingpong_round_trip", "pingpong_back_to_back"]) {
+    for leg in LEGS
+        .iter()
+        .chain(&["pingpong_round_trip", "pingpong_back_to_back"])
+    {
         if let Ok(text) = std::fs::read_to_string(out.join(format!("{leg}.hgrm"))) {
             let c = parse_hgrm(&text);
             if !c.is_empty() {

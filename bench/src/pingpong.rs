@@ -92,7 +92,13 @@ pub fn measure(
     let (ping, pong) = names(&prefix)?;
     let exe = std::env::current_exe().map_err(io)?;
     let mut child = Command::new(exe)
-        .args(["pingpong-echo", "--prefix", &prefix, "--core", &echo_core.to_string()])
+        .args([
+            "pingpong-echo",
+            "--prefix",
+            &prefix,
+            "--core",
+            &echo_core.to_string(),
+        ])
         .stdin(Stdio::null())
         .spawn()
         .map_err(|e| Failure::Run(format!("cannot start the ping-pong echo: {e}")))?;
@@ -100,8 +106,10 @@ pub fn measure(
         scope
             .spawn(|| -> Result<LatencyHistogram, Failure> {
                 let node = channel::node("pingpong").map_err(io)?;
-                let ping_svc = channel::pubsub::<SensorSample>(&node, &ping, Kind::Loop).map_err(io)?;
-                let pong_svc = channel::pubsub::<TorqueSample>(&node, &pong, Kind::Loop).map_err(io)?;
+                let ping_svc =
+                    channel::pubsub::<SensorSample>(&node, &ping, Kind::Loop).map_err(io)?;
+                let pong_svc =
+                    channel::pubsub::<TorqueSample>(&node, &pong, Kind::Loop).map_err(io)?;
                 let publisher = channel::publisher(&ping_svc).map_err(io)?;
                 let mut rx = Receiver {
                     subscriber: channel::subscriber(&pong_svc, 1).map_err(io)?,
@@ -115,7 +123,9 @@ pub fn measure(
                     || ping_svc.dynamic_config().number_of_subscribers() == 0
                 {
                     if rt::now_ns() > deadline {
-                        return Err(Failure::Run("ping-pong echo did not connect within 10 s".into()));
+                        return Err(Failure::Run(
+                            "ping-pong echo did not connect within 10 s".into(),
+                        ));
                     }
                     std::thread::sleep(std::time::Duration::from_millis(1));
                 }

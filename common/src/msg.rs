@@ -100,3 +100,75 @@ pub struct Telemetry {
     /// Receive to publish, the controller's share of the round trip.
     pub compute_ns: u64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    /// The byte layout the README's wire-contract table documents.
+    #[test]
+    fn layouts_match_the_documented_contract() {
+        assert_eq!(
+            (size_of::<SensorSample>(), align_of::<SensorSample>()),
+            (40, 8)
+        );
+        assert_eq!(
+            [
+                offset_of!(SensorSample, seq),
+                offset_of!(SensorSample, t_sample_ns),
+                offset_of!(SensorSample, sim_time),
+                offset_of!(SensorSample, y),
+                offset_of!(SensorSample, flags),
+                offset_of!(SensorSample, reserved)
+            ],
+            [0, 8, 16, 24, 32, 36]
+        );
+        assert_eq!(
+            (size_of::<TorqueSample>(), align_of::<TorqueSample>()),
+            (48, 8)
+        );
+        assert_eq!(
+            [
+                offset_of!(TorqueSample, seq),
+                offset_of!(TorqueSample, t_sample_ns),
+                offset_of!(TorqueSample, t_recv_ns),
+                offset_of!(TorqueSample, t_send_ns),
+                offset_of!(TorqueSample, u),
+                offset_of!(TorqueSample, flags),
+                offset_of!(TorqueSample, reserved)
+            ],
+            [0, 8, 16, 24, 32, 40, 44]
+        );
+        assert_eq!((size_of::<PlantState>(), align_of::<PlantState>()), (80, 8));
+        assert_eq!(
+            [
+                offset_of!(PlantState, seq),
+                offset_of!(PlantState, t_sample_ns),
+                offset_of!(PlantState, t_torque_ns),
+                offset_of!(PlantState, sim_time),
+                offset_of!(PlantState, x),
+                offset_of!(PlantState, u),
+                offset_of!(PlantState, flags),
+                offset_of!(PlantState, miss_run)
+            ],
+            [0, 8, 16, 24, 32, 64, 72, 76]
+        );
+        assert_eq!((size_of::<Telemetry>(), align_of::<Telemetry>()), (128, 8));
+        assert_eq!(
+            [
+                offset_of!(Telemetry, seq),
+                offset_of!(Telemetry, t_recv_ns),
+                offset_of!(Telemetry, t_send_ns),
+                offset_of!(Telemetry, z_hat),
+                offset_of!(Telemetry, theta),
+                offset_of!(Telemetry, eta),
+                offset_of!(Telemetry, s),
+                offset_of!(Telemetry, yr),
+                offset_of!(Telemetry, u),
+                offset_of!(Telemetry, compute_ns)
+            ],
+            [0, 8, 16, 24, 56, 88, 96, 104, 112, 120]
+        );
+    }
+}

@@ -71,7 +71,9 @@ impl LatencyHistogram {
             "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
         )?;
         if !h.is_empty() {
+            let mut total = 0u64;
             for v in h.iter_quantiles(5) {
+                total += v.count_since_last_iteration();
                 let q = v.quantile_iterated_to();
                 let inv = if q < 1.0 {
                     format!("{:14.2}", 1.0 / (1.0 - q))
@@ -83,7 +85,7 @@ impl LatencyHistogram {
                     "{:12.3} {:2.12} {:10} {}",
                     v.value_iterated_to() as f64 / 1000.0,
                     q,
-                    v.count_since_last_iteration() + 0,
+                    total,
                     inv
                 )?;
             }

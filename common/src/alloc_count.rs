@@ -1,7 +1,7 @@
 //! A global allocator that counts, so that a loop process can prove it did
 //! not allocate inside its cycle (the count is read before and after).
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
 //! ```

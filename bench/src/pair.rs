@@ -53,7 +53,7 @@ pub struct PairArgs {
     #[arg(long, default_value = "1")]
     pub controller_core: CoreArg,
     /// Hybrid wait: stop sleeping this long before a sample is due (µs).
-    #[arg(long, default_value_t = 50.0, value_name = "US")]
+    #[arg(long, default_value_t = 200.0, value_name = "US")]
     pub spin_margin_us: f64,
     /// mlockall, SCHED_FIFO and 1 ns timer slack in both processes.
     #[arg(long)]

@@ -231,8 +231,9 @@ pub struct LoopArgs {
     /// How to wait for samples: spin, event or hybrid.
     #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
     pub wait: crate::wait::WaitStrategy,
-    /// Hybrid wait: stop sleeping this long before a sample is expected (µs).
-    #[arg(long, default_value_t = 50.0, value_name = "US")]
+    /// Hybrid wait: stop sleeping this long before a sample is expected (µs); must exceed
+    /// the machine's timer wake-up latency (event mode's plant_wake_jitter shows it).
+    #[arg(long, default_value_t = 200.0, value_name = "US")]
     pub spin_margin_us: f64,
     /// mlockall, SCHED_FIFO and 1 ns timer slack; each step reports what it could do.
     #[arg(long)]

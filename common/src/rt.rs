@@ -149,17 +149,19 @@ pub struct RtReport {
 }
 
 impl RtReport {
-    /// Pins to `core` (if any) and, with `rt`, locks memory, switches to
-    /// SCHED_FIFO at `priority` and sets the timer slack to 1 ns.
+    /// Pins to `core` (if any), sets the timer slack to 1 ns (unprivileged;
+    /// the default 50 µs would make every sleep of the event and hybrid
+    /// waits end up to 50 µs late) and, with `rt`, locks memory and switches
+    /// to SCHED_FIFO at `priority`.
     pub fn apply(core: Option<usize>, rt: bool, priority: i32) -> Self {
         let mut steps = Vec::new();
         if let Some(c) = core {
             steps.push(pin_to_core(c));
         }
+        steps.push(set_timer_slack(1));
         if rt {
             steps.push(lock_memory());
             steps.push(set_fifo(priority));
-            steps.push(set_timer_slack(1));
         }
         prefault_stack(256 * 1024);
         Self { steps }

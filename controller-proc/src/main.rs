@@ -146,6 +146,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     let mut next_seq: Option<u64> = None;
     let mut last: Option<(f64, StepOutput)> = None;
     let mut last_recv: u64 = 0;
+    let mut last_sample_ns: u64 = 0;
     let mut allocs_at_warmup_end: Option<u64> = None;
     let mut loans: u64 = 0;
     let first_deadline = rt::now_ns() + (args.wait_for_plant * 1e9) as u64;
@@ -155,7 +156,8 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     loop {
         let (deadline, expected) = match next_seq {
             None => (first_deadline, 0),
-            Some(_) => (last_recv + plant_timeout_ns, last_recv + period_ns),
+            // The next sample is due one period after the last one was sent.
+            Some(_) => (last_recv + plant_timeout_ns, last_sample_ns + period_ns),
         };
         let floor = next_seq.unwrap_or(0);
         let s = match sensor_rx.wait(deadline, expected, |s: &SensorSample| s.seq >= floor) {
@@ -242,6 +244,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         rep.answered += 1;
         last = Some((s.y, out));
         last_recv = t_recv;
+        last_sample_ns = s.t_sample_ns;
         next_seq = Some(s.seq + 1);
     }
     rep.allocations_in_cycle =

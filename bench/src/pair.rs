@@ -40,7 +40,7 @@ pub struct PairArgs {
     /// Prefix of the services.
     #[arg(long, default_value = common::channel::DEFAULT_PREFIX)]
     pub prefix: String,
-    /// Torque deadline after each sensor sample (µs); default half the period.
+    /// Torque deadline after the scheduled start of each cycle (µs); default half the period.
     #[arg(long, value_name = "US", allow_hyphen_values = true)]
     pub budget_us: Option<f64>,
     /// Cycles left out of the statistics at the start.

@@ -39,7 +39,7 @@ struct Args {
     /// Core to pin to, or none.
     #[arg(long, default_value = "0")]
     core: CoreArg,
-    /// Deadline for the torque after the sensor sample (µs); default half the period.
+    /// Deadline for the torque after the scheduled start of the cycle t_k (µs); default half the period.
     #[arg(long, value_name = "US", allow_hyphen_values = true)]
     budget_us: Option<f64>,
     /// Cycles at the start left out of the statistics.
@@ -230,9 +230,7 @@ fn run(
         let mut state_flags = if warm { flags::WARMUP } else { 0 };
         let mut t_torque = 0;
         let stale_before = torque_rx.discarded;
-        match torque_rx.wait(t_sample + budget_ns, t_sample, |t: &TorqueSample| {
-            t.seq == k
-        }) {
+        match torque_rx.wait(t_k + budget_ns, t_sample, |t: &TorqueSample| t.seq == k) {
             Waited::Got(t) if t.u.is_finite() => {
                 t_torque = rt::now_ns();
                 u = if t.u.abs() > u_max {

@@ -442,6 +442,21 @@ fn us(ns: &Value) -> String {
         .map_or("-".into(), |v| format!("{:.2}", v / 1e3))
 }
 
+/// One line of the percentile table, values in µs.
+fn print_row(label: &str, l: &Value) {
+    println!(
+        "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
+        label,
+        us(&l["min"]),
+        us(&l["p50"]),
+        us(&l["p90"]),
+        us(&l["p99"]),
+        us(&l["p999"]),
+        us(&l["p9999"]),
+        us(&l["max"])
+    );
+}
+
 fn print_summary(s: &Value, out: &Path) {
     println!(
         "bench pair: {} cycles at {} Hz ({} warm-up), wait = {}, budget {} µs",
@@ -456,18 +471,7 @@ fn print_summary(s: &Value, out: &Path) {
         "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
     );
     for leg in LEGS {
-        let l = &s["latency_ns"][leg];
-        println!(
-            "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
-            leg,
-            us(&l["min"]),
-            us(&l["p50"]),
-            us(&l["p90"]),
-            us(&l["p99"]),
-            us(&l["p999"]),
-            us(&l["p9999"]),
-            us(&l["max"])
-        );
+        print_row(leg, &s["latency_ns"][leg]);
     }
     let pp = &s["pingpong"];
     if !pp.is_null() {
@@ -475,18 +479,7 @@ fn print_summary(s: &Value, out: &Path) {
             ("ping-pong, loop's pace", "round_trip"),
             ("ping-pong, back to back", "back_to_back"),
         ] {
-            let l = &pp[key];
-            println!(
-                "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
-                label,
-                us(&l["min"]),
-                us(&l["p50"]),
-                us(&l["p90"]),
-                us(&l["p99"]),
-                us(&l["p999"]),
-                us(&l["p9999"]),
-                us(&l["max"])
-            );
+            print_row(label, &pp[key]);
         }
         println!(
             "\n  loop round trip p50 / bare iceoryx2 ping-pong p50 = {:.2} at the loop's pace, {:.2} back to back (same cores, same run)",

@@ -15,7 +15,6 @@ use common::rt::Environment;
 use common::sim::{self, Row, Simulation};
 use common::stats::{parse_hgrm, Summary};
 use common::transform;
-use common::wait::WaitStrategy;
 use serde_json::{json, Value};
 
 use crate::{output, plot, Failure};
@@ -34,9 +33,8 @@ pub const LEGS: [&str; 6] = [
 pub struct PairArgs {
     #[command(flatten)]
     pub params: ParamArgs,
-    /// Wait strategy of both processes: spin, event or hybrid.
-    #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<WaitStrategy>())]
-    pub wait: WaitStrategy,
+    #[command(flatten)]
+    pub sched: common::cli::SchedArgs,
     /// Prefix of the services.
     #[arg(long, default_value = common::channel::DEFAULT_PREFIX)]
     pub prefix: String,
@@ -52,15 +50,6 @@ pub struct PairArgs {
     /// Core of the controller process (or none).
     #[arg(long, default_value = "1")]
     pub controller_core: CoreArg,
-    /// Hybrid wait: stop sleeping this long before a sample is due (µs).
-    #[arg(long, default_value_t = 200.0, value_name = "US")]
-    pub spin_margin_us: f64,
-    /// mlockall, SCHED_FIFO and 1 ns timer slack in both processes.
-    #[arg(long)]
-    pub rt: bool,
-    /// SCHED_FIFO priority with --rt.
-    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
-    pub priority: i32,
     /// Results folder; default a fresh folder under runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -164,20 +153,10 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         config_path.display().to_string(),
         "--prefix".into(),
         args.prefix.clone(),
-        "--wait".into(),
-        args.wait.to_string(),
-        "--spin-margin-us".into(),
-        args.spin_margin_us.to_string(),
         "--out".into(),
         out.display().to_string(),
     ];
-    if args.rt {
-        common_args.extend([
-            "--rt".into(),
-            "--priority".into(),
-            args.priority.to_string(),
-        ]);
-    }
+    common_args.extend(args.sched.to_args());
     let mut controller_args = common_args.clone();
     controller_args.extend(["--core".into(), args.controller_core.to_string()]);
     if let Some(extra) = &args.controller_extra {
@@ -379,7 +358,7 @@ fn summarize(
     let m = sim::metrics(
         &rows,
         1.0 / cfg.sim.rate,
-        cfg.sim.settle,
+        cfg.sim.settle(),
         &cfg.model.coeffs(),
     );
 
@@ -411,7 +390,7 @@ fn summarize(
         "warmup_cycles": plant.warmup_cycles,
         "measured_cycles": plant.cycles.saturating_sub(plant.warmup_cycles),
         "budget_ns": plant.budget_ns,
-        "wait": args.wait.to_string(),
+        "wait": args.sched.wait.to_string(),
         "deadline_misses": plant.deadline_misses,
         "longest_miss_run": plant.longest_miss_run,
         "warmup_misses": plant.warmup_misses,

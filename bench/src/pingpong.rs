@@ -43,13 +43,7 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
     let ping_svc = channel::pubsub::<SensorSample>(&node, &ping, Kind::Loop).map_err(io)?;
     let pong_svc = channel::pubsub::<TorqueSample>(&node, &pong, Kind::Loop).map_err(io)?;
     let publisher = channel::publisher(&pong_svc).map_err(io)?;
-    let mut rx = Receiver {
-        subscriber: channel::subscriber(&ping_svc, 1).map_err(io)?,
-        listener: None,
-        strategy: WaitStrategy::Spin,
-        spin_margin_ns: 0,
-        discarded: 0,
-    };
+    let mut rx = Receiver::open(&node, &ping_svc, &ping, WaitStrategy::Spin, 0).map_err(io)?;
     if let Some(c) = args.core.get() {
         rt::pin_to_core(c);
     }
@@ -111,13 +105,8 @@ pub fn measure(
                 let pong_svc =
                     channel::pubsub::<TorqueSample>(&node, &pong, Kind::Loop).map_err(io)?;
                 let publisher = channel::publisher(&ping_svc).map_err(io)?;
-                let mut rx = Receiver {
-                    subscriber: channel::subscriber(&pong_svc, 1).map_err(io)?,
-                    listener: None,
-                    strategy: WaitStrategy::Spin,
-                    spin_margin_ns: 0,
-                    discarded: 0,
-                };
+                let mut rx =
+                    Receiver::open(&node, &pong_svc, &pong, WaitStrategy::Spin, 0).map_err(io)?;
                 let deadline = rt::now_ns() + 10_000_000_000;
                 while pong_svc.dynamic_config().number_of_publishers() == 0
                     || ping_svc.dynamic_config().number_of_subscribers() == 0

@@ -12,7 +12,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+pub use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub use iceoryx2::service::ipc::Service as Ipc;
 
@@ -38,6 +38,13 @@ pub enum ChannelError {
         what: &'static str,
         reason: String,
     },
+}
+
+/// The processes report errors as text; `?` turns a channel error into it.
+impl From<ChannelError> for String {
+    fn from(e: ChannelError) -> Self {
+        e.to_string()
+    }
 }
 
 /// The service names under one prefix.

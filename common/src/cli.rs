@@ -139,7 +139,9 @@ impl ParamArgs {
         }
         set(&mut cfg.sim.rate, self.rate);
         set(&mut cfg.sim.duration, self.duration);
-        set(&mut cfg.sim.settle, self.settle);
+        if let Some(v) = self.settle {
+            cfg.sim.settle = Some(v);
+        }
         set(&mut cfg.observer.k, self.ko);
         set(&mut cfg.controller.k, self.kc);
         set(&mut cfg.controller.phi, self.phi);
@@ -166,11 +168,6 @@ impl ParamArgs {
         }
         if let Some(r) = self.reference {
             cfg.reference = r;
-        }
-        // A run shorter than the default settle time gets its second half as
-        // the steady window, unless --settle says otherwise.
-        if self.settle.is_none() && cfg.sim.settle >= cfg.sim.duration {
-            cfg.sim.settle = cfg.sim.duration / 2.0;
         }
         cfg.validate()?;
         Ok(cfg)
@@ -222,12 +219,10 @@ impl std::fmt::Display for CoreArg {
     }
 }
 
-/// Flags every real-time loop process takes.
+/// How a loop process waits and schedules itself; `bench pair` takes the
+/// same flags and hands them on with [`SchedArgs::to_args`].
 #[derive(clap::Args, Debug, Clone)]
-pub struct LoopArgs {
-    /// Prefix of every service name (`<prefix>/sensor`, ...).
-    #[arg(long, default_value = crate::channel::DEFAULT_PREFIX)]
-    pub prefix: String,
+pub struct SchedArgs {
     /// How to wait for samples: spin, event or hybrid.
     #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
     pub wait: crate::wait::WaitStrategy,
@@ -235,12 +230,47 @@ pub struct LoopArgs {
     /// the machine's timer wake-up latency (event mode's plant_wake_jitter shows it).
     #[arg(long, default_value_t = 200.0, value_name = "US")]
     pub spin_margin_us: f64,
-    /// mlockall, SCHED_FIFO and 1 ns timer slack; each step reports what it could do.
+    /// mlockall and SCHED_FIFO; each step reports what it could do.
     #[arg(long)]
     pub rt: bool,
     /// SCHED_FIFO priority with --rt.
     #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
     pub priority: i32,
+}
+
+impl SchedArgs {
+    /// The same settings as command-line flags, for a child process.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = vec![
+            "--wait".to_string(),
+            self.wait.to_string(),
+            "--spin-margin-us".into(),
+            self.spin_margin_us.to_string(),
+        ];
+        if self.rt {
+            v.extend([
+                "--rt".into(),
+                "--priority".into(),
+                self.priority.to_string(),
+            ]);
+        }
+        v
+    }
+
+    /// The hybrid margin in nanoseconds.
+    pub fn spin_margin_ns(&self) -> u64 {
+        (self.spin_margin_us * 1e3) as u64
+    }
+}
+
+/// Flags every real-time loop process takes.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LoopArgs {
+    /// Prefix of every service name (`<prefix>/sensor`, ...).
+    #[arg(long, default_value = crate::channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    #[command(flatten)]
+    pub sched: SchedArgs,
     /// Folder for this process's results (JSON, .hgrm, CSV); none: summary on screen only.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

@@ -243,8 +243,9 @@ pub struct SimConfig {
     pub rate: f64,
     /// Run length (s).
     pub duration: f64,
-    /// Start of the steady-state window of the metrics (s).
-    pub settle: f64,
+    /// Start of the steady-state window of the metrics (s); unset: 5 s, or
+    /// half the run when that is shorter (see [`SimConfig::settle`]).
+    pub settle: Option<f64>,
 }
 
 impl Default for SimConfig {
@@ -252,7 +253,7 @@ impl Default for SimConfig {
         Self {
             rate: 1000.0,
             duration: 10.0,
-            settle: 5.0,
+            settle: None,
         }
     }
 }
@@ -262,11 +263,20 @@ impl SimConfig {
         1.0 / self.rate
     }
 
+    /// The steady window's start: as set, else 5 s or half a shorter run.
+    pub fn settle(&self) -> f64 {
+        self.settle
+            .unwrap_or(DEFAULT_SETTLE.min(self.duration / 2.0))
+    }
+
     /// Number of control periods in the run.
     pub fn cycles(&self) -> u64 {
         (self.duration * self.rate).round() as u64
     }
 }
+
+/// Default start of the steady window (s).
+pub const DEFAULT_SETTLE: f64 = 5.0;
 
 /// Uncertainty bounds α, ε, φ of (16)-(17) and μ of (37), for `bench design`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -519,12 +529,14 @@ impl Config {
             s.duration.is_finite() && s.duration >= s.period(),
             "must be finite and at least one control period",
         )?;
-        check(
-            "sim.settle",
-            s.settle,
-            s.settle.is_finite() && s.settle >= 0.0 && s.settle < s.duration,
-            "must be ≥ 0 and shorter than sim.duration",
-        )?;
+        if let Some(settle) = s.settle {
+            check(
+                "sim.settle",
+                settle,
+                settle.is_finite() && settle >= 0.0 && settle < s.duration,
+                "must be ≥ 0 and shorter than sim.duration",
+            )?;
+        }
 
         let b = &self.bounds;
         non_negative("bounds.alpha", b.alpha)?;

@@ -19,7 +19,6 @@
 //!
 //! let mut cfg = Config::default();
 //! cfg.sim.duration = 1.0;
-//! cfg.sim.settle = 0.5;
 //! let run = Simulation::new(&cfg).unwrap().run();
 //! assert_eq!(run.rows.len(), 1000);
 //! assert!(run.rows.iter().all(|r| r.y.is_finite()));

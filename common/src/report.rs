@@ -132,59 +132,122 @@ pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> std::io::Result<(
     f.flush()
 }
 
-fn parse_fields(line: &str, n: usize) -> Option<Vec<&str>> {
-    let v: Vec<&str> = line.split(',').collect();
-    (v.len() == n).then_some(v)
+/// One parsed CSV line: typed access to its fields by index.
+struct Fields<'a> {
+    values: Vec<&'a str>,
+}
+
+impl Fields<'_> {
+    fn f64(&self, j: usize) -> Result<f64, ()> {
+        self.values[j].parse().map_err(|_| ())
+    }
+    fn u64(&self, j: usize) -> Result<u64, ()> {
+        self.values[j].parse().map_err(|_| ())
+    }
+    fn f64x4(&self, j: usize) -> Result<[f64; 4], ()> {
+        Ok([
+            self.f64(j)?,
+            self.f64(j + 1)?,
+            self.f64(j + 2)?,
+            self.f64(j + 3)?,
+        ])
+    }
+}
+
+/// Reads a CSV written by this module: a header, then lines of `n` fields.
+fn read_rows<T>(
+    path: &Path,
+    n: usize,
+    row: impl Fn(&Fields) -> Result<T, ()>,
+) -> Result<Vec<T>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    text.lines()
+        .enumerate()
+        .skip(1)
+        .map(|(i, l)| {
+            let values: Vec<&str> = l.split(',').collect();
+            let fields = Fields { values };
+            if fields.values.len() == n {
+                row(&fields).ok()
+            } else {
+                None
+            }
+            .ok_or_else(|| format!("{}: line {} is malformed", path.display(), i + 1))
+        })
+        .collect()
 }
 
 /// Reads back [`write_plant_csv`].
 pub fn read_plant_csv(path: &Path) -> Result<Vec<PlantState>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let bad = |i: usize| format!("{}: line {} is malformed", path.display(), i + 1);
-    text.lines()
-        .enumerate()
-        .skip(1)
-        .map(|(i, l)| {
-            let v = parse_fields(l, 11).ok_or_else(|| bad(i))?;
-            let f = |j: usize| v[j].parse::<f64>().map_err(|_| bad(i));
-            let n = |j: usize| v[j].parse::<u64>().map_err(|_| bad(i));
-            Ok(PlantState {
-                seq: n(0)?,
-                sim_time: f(1)?,
-                x: [f(2)?, f(3)?, f(4)?, f(5)?],
-                u: f(6)?,
-                flags: n(7)? as u32,
-                miss_run: n(8)? as u32,
-                t_sample_ns: n(9)?,
-                t_torque_ns: n(10)?,
-            })
+    read_rows(path, 11, |v| {
+        Ok(PlantState {
+            seq: v.u64(0)?,
+            sim_time: v.f64(1)?,
+            x: v.f64x4(2)?,
+            u: v.f64(6)?,
+            flags: v.u64(7)? as u32,
+            miss_run: v.u64(8)? as u32,
+            t_sample_ns: v.u64(9)?,
+            t_torque_ns: v.u64(10)?,
         })
-        .collect()
+    })
 }
 
 /// Reads back [`write_telemetry_csv`].
 pub fn read_telemetry_csv(path: &Path) -> Result<Vec<Telemetry>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let bad = |i: usize| format!("{}: line {} is malformed", path.display(), i + 1);
-    text.lines()
-        .enumerate()
-        .skip(1)
-        .map(|(i, l)| {
-            let v = parse_fields(l, 16).ok_or_else(|| bad(i))?;
-            let f = |j: usize| v[j].parse::<f64>().map_err(|_| bad(i));
-            let n = |j: usize| v[j].parse::<u64>().map_err(|_| bad(i));
-            Ok(Telemetry {
-                seq: n(0)?,
-                z_hat: [f(1)?, f(2)?, f(3)?, f(4)?],
-                theta: [f(5)?, f(6)?, f(7)?, f(8)?],
-                eta: f(9)?,
-                s: f(10)?,
-                yr: f(11)?,
-                u: f(12)?,
-                t_recv_ns: n(13)?,
-                t_send_ns: n(14)?,
-                compute_ns: n(15)?,
-            })
+    read_rows(path, 16, |v| {
+        Ok(Telemetry {
+            seq: v.u64(0)?,
+            z_hat: v.f64x4(1)?,
+            theta: v.f64x4(5)?,
+            eta: v.f64(9)?,
+            s: v.f64(10)?,
+            yr: v.f64(11)?,
+            u: v.f64(12)?,
+            t_recv_ns: v.u64(13)?,
+            t_send_ns: v.u64(14)?,
+            compute_ns: v.u64(15)?,
         })
-        .collect()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn records_read_back_exactly() {
+        let dir = std::env::temp_dir().join(format!("report-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let plant: Vec<PlantState> = (0..5u64)
+            .map(|k| PlantState {
+                seq: k,
+                t_sample_ns: 1_000 + k,
+                t_torque_ns: 2_000 + k,
+                sim_time: k as f64 * 1e-3,
+                x: [0.1 * k as f64, -1.0 / 3.0, 1e-17, f64::MAX],
+                u: -2.5 + k as f64,
+                flags: 5,
+                miss_run: 2,
+            })
+            .collect();
+        let tel: Vec<Telemetry> = (0..5u64)
+            .map(|k| Telemetry {
+                seq: k,
+                z_hat: [1.0 / 7.0; 4],
+                theta: [k as f64; 4],
+                eta: 0.3,
+                compute_ns: 99,
+                ..Default::default()
+            })
+            .collect();
+        write_plant_csv(&dir.join("p.csv"), &plant).unwrap();
+        write_telemetry_csv(&dir.join("t.csv"), &tel).unwrap();
+        assert_eq!(read_plant_csv(&dir.join("p.csv")).unwrap(), plant);
+        assert_eq!(read_telemetry_csv(&dir.join("t.csv")).unwrap(), tel);
+        std::fs::write(dir.join("bad.csv"), format!("{PLANT_CSV_HEADER}\n1,2,3\n")).unwrap();
+        let err = read_plant_csv(&dir.join("bad.csv")).unwrap_err();
+        assert!(err.contains("line 2 is malformed"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

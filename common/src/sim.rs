@@ -109,7 +109,7 @@ impl Simulation {
             true_coeffs: cfg.plant.coeffs(),
             model_coeffs: cfg.model.coeffs(),
             cycles: cfg.sim.cycles(),
-            settle: cfg.sim.settle,
+            settle: cfg.sim.settle(),
         })
     }
 

@@ -140,3 +140,38 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         }
     }
 }
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// The loop's receiving end of `service`: a one-sample subscriber (latest
+    /// wins) and, for the event strategy, a listener on `event`.
+    pub fn open(
+        node: &iceoryx2::node::Node<Ipc>,
+        service: &crate::channel::PubSubFactory<Ipc, T, ()>,
+        event: &iceoryx2::prelude::ServiceName,
+        strategy: WaitStrategy,
+        spin_margin_ns: u64,
+    ) -> Result<Self, crate::channel::ChannelError> {
+        Ok(Self {
+            subscriber: crate::channel::subscriber(service, 1)?,
+            listener: match strategy {
+                WaitStrategy::Event => Some(crate::channel::listener(node, event)?),
+                _ => None,
+            },
+            strategy,
+            spin_margin_ns,
+            discarded: 0,
+        })
+    }
+}
+
+/// The notifier the sender needs for the event strategy (none otherwise).
+pub fn notifier_for(
+    node: &iceoryx2::node::Node<Ipc>,
+    event: &iceoryx2::prelude::ServiceName,
+    strategy: WaitStrategy,
+) -> Result<Option<iceoryx2::port::notifier::Notifier<Ipc>>, crate::channel::ChannelError> {
+    match strategy {
+        WaitStrategy::Event => Ok(Some(crate::channel::notifier(node, event)?)),
+        _ => Ok(None),
+    }
+}

@@ -28,7 +28,7 @@ fn observer_converges_on_the_nominal_model_with_exact_parameters() {
         exact_model(&mut cfg);
         cfg.plant.x0 = [0.4, 0.0, 0.3, 0.0];
         cfg.sim.duration = 20.0;
-        cfg.sim.settle = 15.0;
+        cfg.sim.settle = Some(15.0);
         let rows = run(&cfg);
         let first = Vec4::from(rows[0].z_err);
         let last = Vec4::from(rows.last().unwrap().z_err);
@@ -84,7 +84,7 @@ fn simulations_converge_as_the_rate_rises() {
         let mut cfg = Config::default();
         cfg.sim.rate = rate;
         cfg.sim.duration = 3.0;
-        cfg.sim.settle = 2.0;
+        cfg.sim.settle = Some(2.0);
         let rows = run(&cfg);
         let stride = (rate / 1000.0) as usize;
         rows.iter().step_by(stride).map(|r| r.y).collect::<Vec<_>>()

@@ -19,7 +19,7 @@ use common::report::{self, ControllerReport};
 use common::rt::{self, RtReport};
 use common::stats::LatencyHistogram;
 use common::step::StepOutput;
-use common::wait::{Receiver, WaitStrategy, Waited};
+use common::wait::{self, Receiver, Waited};
 
 #[global_allocator]
 static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
@@ -95,35 +95,23 @@ fn main() -> ExitCode {
 
 fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     rt::install_stop_handler();
-    let names = ServiceNames::new(&args.lp.prefix).map_err(|e| e.to_string())?;
-    let node = channel::node("controller").map_err(|e| e.to_string())?;
-    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)
-        .map_err(|e| e.to_string())?;
-    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)
-        .map_err(|e| e.to_string())?;
-    let telemetry_svc = channel::pubsub::<Telemetry>(&node, &names.telemetry, Kind::Observation)
-        .map_err(|e| e.to_string())?;
-    let torque_pub = channel::publisher(&torque_svc).map_err(|e| e.to_string())?;
-    let telemetry_pub = channel::publisher(&telemetry_svc).map_err(|e| e.to_string())?;
-    let event = args.lp.wait == WaitStrategy::Event;
-    let torque_notifier = if event {
-        Some(channel::notifier(&node, &names.torque_event).map_err(|e| e.to_string())?)
-    } else {
-        None
-    };
-    let mut sensor_rx = Receiver {
-        subscriber: channel::subscriber(&sensor_svc, 1).map_err(|e| e.to_string())?,
-        listener: if event {
-            Some(channel::listener(&node, &names.sensor_event).map_err(|e| e.to_string())?)
-        } else {
-            None
-        },
-        strategy: args.lp.wait,
-        spin_margin_ns: (args.lp.spin_margin_us * 1e3) as u64,
-        discarded: 0,
-    };
+    let names = ServiceNames::new(&args.lp.prefix)?;
+    let node = channel::node("controller")?;
+    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)?;
+    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
+    let telemetry_svc = channel::pubsub::<Telemetry>(&node, &names.telemetry, Kind::Observation)?;
+    let torque_pub = channel::publisher(&torque_svc)?;
+    let telemetry_pub = channel::publisher(&telemetry_svc)?;
+    let torque_notifier = wait::notifier_for(&node, &names.torque_event, args.lp.sched.wait)?;
+    let mut sensor_rx = Receiver::open(
+        &node,
+        &sensor_svc,
+        &names.sensor_event,
+        args.lp.sched.wait,
+        args.lp.sched.spin_margin_ns(),
+    )?;
 
-    let rt_report = RtReport::apply(args.core.get(), args.lp.rt, args.lp.priority);
+    let rt_report = RtReport::apply(args.core.get(), args.lp.sched.rt, args.lp.sched.priority);
     for step in &rt_report.steps {
         eprintln!("controller-proc: {step}");
     }

@@ -17,7 +17,7 @@ use common::msg::{flags, PlantState, SensorSample, TorqueSample};
 use common::report::{self, PlantReport};
 use common::rt::{self, RtReport};
 use common::stats::LatencyHistogram;
-use common::wait::{Receiver, WaitStrategy, Waited};
+use common::wait::{self, Receiver, WaitStrategy, Waited};
 
 #[global_allocator]
 static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
@@ -112,33 +112,21 @@ fn run(
     budget_ns: u64,
 ) -> Result<ExitCode, String> {
     rt::install_stop_handler();
-    let names = ServiceNames::new(&args.lp.prefix).map_err(|e| e.to_string())?;
-    let node = channel::node("plant").map_err(|e| e.to_string())?;
-    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)
-        .map_err(|e| e.to_string())?;
-    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)
-        .map_err(|e| e.to_string())?;
-    let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)
-        .map_err(|e| e.to_string())?;
-    let sensor_pub = channel::publisher(&sensor_svc).map_err(|e| e.to_string())?;
-    let state_pub = channel::publisher(&state_svc).map_err(|e| e.to_string())?;
-    let event = args.lp.wait == WaitStrategy::Event;
-    let sensor_notifier = if event {
-        Some(channel::notifier(&node, &names.sensor_event).map_err(|e| e.to_string())?)
-    } else {
-        None
-    };
-    let mut torque_rx = Receiver {
-        subscriber: channel::subscriber(&torque_svc, 1).map_err(|e| e.to_string())?,
-        listener: if event {
-            Some(channel::listener(&node, &names.torque_event).map_err(|e| e.to_string())?)
-        } else {
-            None
-        },
-        strategy: args.lp.wait,
-        spin_margin_ns: (args.lp.spin_margin_us * 1e3) as u64,
-        discarded: 0,
-    };
+    let names = ServiceNames::new(&args.lp.prefix)?;
+    let node = channel::node("plant")?;
+    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)?;
+    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
+    let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)?;
+    let sensor_pub = channel::publisher(&sensor_svc)?;
+    let state_pub = channel::publisher(&state_svc)?;
+    let sensor_notifier = wait::notifier_for(&node, &names.sensor_event, args.lp.sched.wait)?;
+    let mut torque_rx = Receiver::open(
+        &node,
+        &torque_svc,
+        &names.torque_event,
+        args.lp.sched.wait,
+        args.lp.sched.spin_margin_ns(),
+    )?;
 
     // Wait for a controller: a torque publisher and a sensor subscriber.
     use iceoryx2::prelude::PortFactory;
@@ -161,7 +149,7 @@ fn run(
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
 
-    let rt_report = RtReport::apply(args.core.get(), args.lp.rt, args.lp.priority);
+    let rt_report = RtReport::apply(args.core.get(), args.lp.sched.rt, args.lp.sched.priority);
     for step in &rt_report.steps {
         eprintln!("plant-proc: {step}");
     }
@@ -180,7 +168,7 @@ fn run(
         rate_hz: cfg.sim.rate,
         warmup_cycles: args.warmup_cycles,
         budget_ns,
-        wait: args.lp.wait.to_string(),
+        wait: args.lp.sched.wait.to_string(),
         rt: rt_report.steps.clone(),
         ..Default::default()
     };
@@ -202,7 +190,7 @@ fn run(
             loans = 0;
         }
         let t_k = t0 + k * period_ns;
-        match args.lp.wait {
+        match args.lp.sched.wait {
             WaitStrategy::Spin => rt::spin_until_ns(t_k),
             WaitStrategy::Event => rt::sleep_until_ns(t_k),
             WaitStrategy::Hybrid => {

@@ -155,58 +155,37 @@ fn check_exact_and_protocol(run: &Run) {
     assert!(header.starts_with("t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1"));
 }
 
-#[test]
-fn spin_loop_equals_the_offline_simulation() {
+/// A short run with a budget of one full period, checked against `bench sim`.
+fn exact_run(wait: &str, rate: &str, budget_us: &str) {
     let run = pair(
-        "spin",
+        wait,
         &[
             "--wait",
-            "spin",
+            wait,
             "--rate",
-            "1000",
+            rate,
             "--duration",
             "1.5",
             "--budget-us",
-            "1000",
+            budget_us,
         ],
     );
     check_exact_and_protocol(&run);
+}
+
+#[test]
+fn spin_loop_equals_the_offline_simulation() {
+    exact_run("spin", "1000", "1000");
 }
 
 #[test]
 fn event_loop_equals_the_offline_simulation() {
-    let run = pair(
-        "event",
-        &[
-            "--wait",
-            "event",
-            "--rate",
-            "500",
-            "--duration",
-            "1.5",
-            "--budget-us",
-            "2000",
-        ],
-    );
-    check_exact_and_protocol(&run);
+    exact_run("event", "500", "2000");
 }
 
 #[test]
 fn hybrid_loop_equals_the_offline_simulation() {
-    let run = pair(
-        "hybrid",
-        &[
-            "--wait",
-            "hybrid",
-            "--rate",
-            "1000",
-            "--duration",
-            "1.5",
-            "--budget-us",
-            "1000",
-        ],
-    );
-    check_exact_and_protocol(&run);
+    exact_run("hybrid", "1000", "1000");
 }
 
 #[test]

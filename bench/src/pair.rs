@@ -403,8 +403,10 @@ fn summarize(
         "pingpong": pingpong_json,
         "allocations_in_cycle": {
             "plant": plant.allocations_in_cycle,
+            "plant_pool": plant.pool_allocations_in_cycle,
             "plant_transport_loans": plant.transport_loans_in_cycle,
             "controller": controller.as_ref().map(|c| c.allocations_in_cycle),
+            "controller_pool": controller.as_ref().map(|c| c.pool_allocations_in_cycle),
             "controller_transport_loans": controller.as_ref().map(|c| c.transport_loans_in_cycle),
         },
         "processes": statuses,
@@ -484,8 +486,8 @@ fn print_summary(s: &Value, out: &Path) {
     );
     let a = &s["allocations_in_cycle"];
     println!(
-        "  allocations in the cycle: plant {} (iceoryx2 loans {}), controller {} (loans {})",
-        a["plant"], a["plant_transport_loans"], a["controller"], a["controller_transport_loans"]
+        "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
+        a["plant"], a["controller"], a["plant_pool"], a["controller_pool"]
     );
     let e = &s["environment"];
     println!(

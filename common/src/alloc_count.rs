@@ -1,39 +1,182 @@
-//! A global allocator that counts, so that a loop process can prove it did
-//! not allocate inside its cycle (the count is read before and after).
+//! The loop processes' global allocator: it counts every allocation, and
+//! serves small blocks from a pre-faulted pool once a thread has armed it.
+//!
+//! Why a pool: iceoryx2 0.10 heap-allocates one small shared state per
+//! loaned sample (`ChunkMutSharedState::new`, see `tests/ipc_alloc.rs`), so
+//! every publish allocates. The loop thread arms the pool before its first
+//! cycle; from then on such blocks come from a thread-local free list of
+//! memory that was reserved and touched up front: O(1), no lock, no
+//! syscall, no page fault, no call into the system allocator. The
+//! processes report both counts, and the tests assert that the system
+//! allocator is never called inside the cycle.
 //!
 //! ```text
 //! #[global_allocator]
 //! static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
+//! // ... set up, then, on the loop thread, just before the first cycle:
+//! common::alloc_count::arm_pool();
 //! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::{Cell, UnsafeCell};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+/// Largest size and alignment the pool serves.
+pub const BLOCK: usize = 64;
+/// Blocks in the pool (256 KiB).
+pub const BLOCKS: usize = 4096;
 
-/// The system allocator plus one relaxed counter increment per allocation.
+#[repr(C, align(64))]
+struct Block(UnsafeCell<[u8; BLOCK]>);
+
+struct Pool([Block; BLOCKS]);
+
+// SAFETY: each block is owned by exactly one free list or one caller at a time.
+unsafe impl Sync for Pool {}
+
+static POOL: Pool = Pool([const { Block(UnsafeCell::new([0; BLOCK])) }; BLOCKS]);
+static POOL_ARMED: AtomicBool = AtomicBool::new(false);
+static SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static POOL_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    /// Head of this thread's free list; each free block holds the next pointer.
+    static FREE: Cell<*mut u8> = const { Cell::new(std::ptr::null_mut()) };
+}
+
+fn in_pool(ptr: *mut u8) -> bool {
+    let start = POOL.0.as_ptr() as usize;
+    let p = ptr as usize;
+    p >= start && p < start + BLOCKS * BLOCK
+}
+
+fn fits(layout: &Layout) -> bool {
+    layout.size() <= BLOCK && layout.align() <= BLOCK
+}
+
+fn pop() -> Option<*mut u8> {
+    FREE.try_with(|head| {
+        let p = head.get();
+        if p.is_null() {
+            return None;
+        }
+        // SAFETY: p is a free pool block; its first word is the next pointer.
+        head.set(unsafe { *(p as *mut *mut u8) });
+        Some(p)
+    })
+    .ok()
+    .flatten()
+}
+
+fn push(p: *mut u8) {
+    // A block freed after this thread's locals are gone is leaked: harmless.
+    let _ = FREE.try_with(|head| {
+        // SAFETY: p is a pool block no one else holds.
+        unsafe { *(p as *mut *mut u8) = head.get() };
+        head.set(p);
+    });
+}
+
+/// Hands the whole pool to the calling thread, touching every block now so
+/// that the cycle never faults a page in. Returns the blocks handed over
+/// (0 if some thread armed it already).
+pub fn arm_pool() -> usize {
+    if POOL_ARMED.swap(true, Ordering::AcqRel) {
+        return 0;
+    }
+    for block in POOL.0.iter() {
+        push(block.0.get() as *mut u8);
+    }
+    BLOCKS
+}
+
+/// The system allocator, plus a counter, plus the small-block pool.
 pub struct CountingAllocator;
 
-// SAFETY: forwards every call to the system allocator unchanged.
+// SAFETY: pool blocks are BLOCK-aligned and BLOCK long, handed out to one
+// owner at a time; everything else goes to the system allocator unchanged.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        if fits(&layout) {
+            if let Some(p) = pop() {
+                POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+                return p;
+            }
+        }
+        SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.alloc(layout)
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        if fits(&layout) {
+            if let Some(p) = pop() {
+                POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+                p.write_bytes(0, layout.size());
+                return p;
+            }
+        }
+        SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.alloc_zeroed(layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        if in_pool(ptr) {
+            let new_layout = Layout::from_size_align_unchecked(new_size, layout.align());
+            let new = self.alloc(new_layout);
+            if !new.is_null() {
+                std::ptr::copy_nonoverlapping(ptr, new, layout.size().min(new_size));
+                push(ptr);
+            }
+            return new;
+        }
+        SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.realloc(ptr, layout, new_size)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
+        if in_pool(ptr) {
+            push(ptr);
+        } else {
+            System.dealloc(ptr, layout)
+        }
     }
 }
 
-/// Allocations so far in this process (all threads).
+/// Allocations so far in this process, all threads, pool and system.
 pub fn allocations() -> u64 {
-    ALLOCATIONS.load(Ordering::Relaxed)
+    system_allocations() + pool_allocations()
+}
+
+/// Calls into the system allocator so far.
+pub fn system_allocations() -> u64 {
+    SYSTEM_ALLOCATIONS.load(Ordering::Relaxed)
+}
+
+/// Blocks served from the pre-faulted pool so far.
+pub fn pool_allocations() -> u64 {
+    POOL_ALLOCATIONS.load(Ordering::Relaxed)
+}
+
+/// Both counters at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AllocCount {
+    /// Calls into the system allocator.
+    pub system: u64,
+    /// Blocks served by the pool.
+    pub pool: u64,
+}
+
+impl AllocCount {
+    pub fn now() -> Self {
+        Self {
+            system: system_allocations(),
+            pool: pool_allocations(),
+        }
+    }
+
+    /// What was allocated since `self` was taken.
+    pub fn since(&self) -> Self {
+        let now = Self::now();
+        Self {
+            system: now.system - self.system,
+            pool: now.pool - self.pool,
+        }
+    }
 }

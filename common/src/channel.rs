@@ -204,8 +204,9 @@ pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, C
 }
 
 /// Loans a sample, writes `value` into shared memory and sends it. Returns
-/// the number of loans made (0 or 1): iceoryx2 0.10 heap-allocates once per
-/// loan, and the loop processes account for it (see `tests/ipc_alloc.rs`).
+/// the number of loans made (0 or 1): iceoryx2 0.10 allocates one small
+/// block per loan, which the loop processes serve from their pre-faulted
+/// pool (`alloc_count`, `tests/ipc_alloc.rs`).
 #[inline(always)]
 pub fn publish<T: std::fmt::Debug + ZeroCopySend + 'static>(
     publisher: &Publisher<Ipc, T, ()>,

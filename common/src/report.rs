@@ -27,10 +27,13 @@ pub struct PlantReport {
     pub longest_miss_run: u64,
     /// Torque samples received for another cycle (late answers).
     pub stale_torques: u64,
-    /// Heap allocations between the end of warm-up and the end of the loop.
+    /// Calls into the system allocator between the end of warm-up and the
+    /// end of the loop (must be 0).
     pub allocations_in_cycle: u64,
-    /// Loans made in that time: iceoryx2 0.10 allocates once per loan, so
-    /// `allocations_in_cycle - transport_loans_in_cycle` is this process's own.
+    /// Blocks served by the pre-faulted pool in that time (iceoryx2 0.10's
+    /// one shared state per loan: equals `transport_loans_in_cycle`).
+    pub pool_allocations_in_cycle: u64,
+    /// Samples loaned for publishing in that time.
     pub transport_loans_in_cycle: u64,
     /// The run ended on SIGINT/SIGTERM.
     pub stopped_by_signal: bool,
@@ -50,6 +53,7 @@ pub struct ControllerReport {
     /// observer coasted over them with the last torque.
     pub gaps: u64,
     pub allocations_in_cycle: u64,
+    pub pool_allocations_in_cycle: u64,
     pub transport_loans_in_cycle: u64,
     pub stopped_by_signal: bool,
     /// Why the run ended: "end" (plant said so), "signal", "plant-gone".

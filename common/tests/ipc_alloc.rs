@@ -53,9 +53,9 @@ fn transport_allocates_only_iceoryx2s_one_shared_state_per_loan() {
     }
     // iceoryx2 0.10 heap-allocates one small shared state (an Rc) per loan
     // (ChunkMutSharedState::new); everything else is allocation-free. The
-    // loop processes count their loans and report what is left: their own
-    // code must add nothing. If upstream removes the allocation this test
-    // fails, and the processes' accounting should be tightened to zero.
+    // loop processes serve that block from their pre-faulted pool
+    // (`common::alloc_count`). If upstream removes the allocation this test
+    // fails, and the pool can go.
     for (i, r) in report.iter().enumerate() {
         assert_eq!(r.0, 1, "iteration {i}: loan allocated {} times", r.0);
         assert_eq!(

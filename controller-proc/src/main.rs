@@ -12,6 +12,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use clap::Parser;
+use common::alloc_count::AllocCount;
 use common::channel::{self, Kind, ServiceNames};
 use common::cli::{CoreArg, LoopArgs, ParamArgs};
 use common::msg::{flags, SensorSample, Telemetry, TorqueSample};
@@ -126,6 +127,8 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     let mut rows = vec![Telemetry::default(); keep as usize];
     let mut compute = LatencyHistogram::new();
     let mut jitter = LatencyHistogram::new();
+    // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
+    common::alloc_count::arm_pool();
     let mut rep = ControllerReport {
         rt: rt_report.steps.clone(),
         ..Default::default()
@@ -135,7 +138,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     let mut last: Option<(f64, StepOutput)> = None;
     let mut last_recv: u64 = 0;
     let mut last_sample_ns: u64 = 0;
-    let mut allocs_at_warmup_end: Option<u64> = None;
+    let mut allocs_at_warmup_end: Option<AllocCount> = None;
     let mut loans: u64 = 0;
     let first_deadline = rt::now_ns() + (args.wait_for_plant * 1e9) as u64;
     let plant_timeout_ns = (args.plant_timeout * 1e9) as u64;
@@ -172,7 +175,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         }
         let warm = s.flags & flags::WARMUP != 0;
         if !warm && allocs_at_warmup_end.is_none() {
-            allocs_at_warmup_end = Some(common::alloc_count::allocations());
+            allocs_at_warmup_end = Some(AllocCount::now());
             loans = 0;
         }
         // Periods overwritten before we saw them: the plant held our last
@@ -235,8 +238,9 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         last_sample_ns = s.t_sample_ns;
         next_seq = Some(s.seq + 1);
     }
-    rep.allocations_in_cycle =
-        allocs_at_warmup_end.map_or(0, |a| common::alloc_count::allocations() - a);
+    let allocated = allocs_at_warmup_end.map(|a| a.since()).unwrap_or_default();
+    rep.allocations_in_cycle = allocated.system;
+    rep.pool_allocations_in_cycle = allocated.pool;
     rep.transport_loans_in_cycle = loans;
     rep.latency_ns.insert("compute".into(), compute.summary());
     rep.latency_ns

@@ -11,6 +11,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use clap::Parser;
+use common::alloc_count::AllocCount;
 use common::channel::{self, Kind, ServiceNames};
 use common::cli::{CoreArg, LoopArgs, ParamArgs};
 use common::msg::{flags, PlantState, SensorSample, TorqueSample};
@@ -175,7 +176,9 @@ fn run(
 
     let mut u = 0.0;
     let mut miss_run: u64 = 0;
-    let mut allocs_at_warmup_end = common::alloc_count::allocations();
+    // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
+    common::alloc_count::arm_pool();
+    let mut allocs_at_warmup_end = AllocCount::now();
     let mut loans: u64 = 0;
     let t0 = rt::now_ns() + 2_000_000;
     let mut k: u64 = 0;
@@ -186,7 +189,7 @@ fn run(
         }
         let warm = k < args.warmup_cycles;
         if k == args.warmup_cycles {
-            allocs_at_warmup_end = common::alloc_count::allocations();
+            allocs_at_warmup_end = AllocCount::now();
             loans = 0;
         }
         let t_k = t0 + k * period_ns;
@@ -280,7 +283,9 @@ fn run(
         k += 1;
     }
     rep.cycles = k;
-    rep.allocations_in_cycle = common::alloc_count::allocations() - allocs_at_warmup_end;
+    let allocated = allocs_at_warmup_end.since();
+    rep.allocations_in_cycle = allocated.system;
+    rep.pool_allocations_in_cycle = allocated.pool;
     rep.transport_loans_in_cycle = loans;
 
     // Tell the controller the run is over (seq = cycles run).

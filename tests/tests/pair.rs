@@ -4,8 +4,9 @@
 //! assert what must hold whatever the machine does: the loop's trajectory is
 //! the offline simulation's bit for bit up to the first miss (and all of it
 //! without misses), every sample is answered at most once in order, misses
-//! are counted and answered with the fallback, and the cycle allocates
-//! nothing beyond iceoryx2's one shared state per loan.
+//! are counted and answered with the fallback, and the cycle never calls the
+//! system allocator (iceoryx2's one shared state per loan comes from the
+//! pre-faulted pool).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -113,16 +114,20 @@ fn check_exact_and_protocol(run: &Run) {
         eprintln!("note: {misses} misses on this machine; exact up to cycle {exact_until}");
     }
 
-    // the cycle allocates nothing of its own
+    // the cycle never calls the system allocator; iceoryx2's one small
+    // shared state per loan comes from the pre-faulted pool, one per loan
     let a = &s["allocations_in_cycle"];
     assert_eq!(
-        a["plant"], a["plant_transport_loans"],
-        "plant allocated in the cycle"
+        a["plant"], 0,
+        "plant called the system allocator in the cycle: {a}"
     );
     assert_eq!(
-        a["controller"], a["controller_transport_loans"],
-        "controller allocated in the cycle"
+        a["controller"], 0,
+        "controller called the system allocator in the cycle: {a}"
     );
+    assert_eq!(a["plant_pool"], a["plant_transport_loans"], "{a}");
+    assert_eq!(a["controller_pool"], a["controller_transport_loans"], "{a}");
+    assert!(a["plant_pool"].as_u64().unwrap() > 0);
 
     // the files a user looks at
     for f in [

@@ -1,0 +1,52 @@
+//! The pool of the loop processes' allocator: small blocks come from it once
+//! armed, are reused, and never reach the system allocator; large ones do.
+
+use common::alloc_count::{self, pool_allocations, system_allocations, CountingAllocator};
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+#[test]
+fn armed_pool_serves_small_blocks_without_the_system_allocator() {
+    // One test in this binary: the counters are process-wide.
+    let before_arm = system_allocations();
+    drop(std::hint::black_box(Box::new([7u8; 32])));
+    assert!(
+        system_allocations() > before_arm,
+        "unarmed: small blocks go to the system"
+    );
+
+    assert_eq!(alloc_count::arm_pool(), alloc_count::BLOCKS);
+    assert_eq!(alloc_count::arm_pool(), 0, "the pool is handed out once");
+
+    let (sys, pool) = (system_allocations(), pool_allocations());
+    let mut kept = Vec::with_capacity(100); // one system allocation (800 bytes)
+    for i in 0..100u64 {
+        let b = Box::new([i; 4]); // 32 bytes: pool
+        assert_eq!(b[3], i);
+        kept.push(b);
+    }
+    for _ in 0..10_000 {
+        drop(std::hint::black_box(std::rc::Rc::new((1u64, 2u64, 3u64)))); // like iceoryx2's shared state
+    }
+    assert_eq!(
+        system_allocations() - sys,
+        1,
+        "only the Vec's buffer went to the system"
+    );
+    assert_eq!(pool_allocations() - pool, 100 + 10_000);
+    assert!(
+        kept.iter().enumerate().all(|(i, b)| b[0] == i as u64),
+        "blocks are not shared"
+    );
+
+    // grown out of the pool and back: contents survive, large goes to the system
+    let mut v: Vec<u8> = Vec::with_capacity(16);
+    v.extend(0..16);
+    v.reserve(1000);
+    assert_eq!(&v[..16], &(0..16).collect::<Vec<u8>>()[..]);
+    // a zeroed pool block really is zero after reuse (LIFO: same block)
+    drop(std::hint::black_box(vec![0xffu8; 48]));
+    let z = std::hint::black_box(vec![0u8; 48]);
+    assert!(z.iter().all(|&b| b == 0));
+}

@@ -6,10 +6,12 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod design_cmd;
+mod jitter;
 mod output;
 mod pair;
 mod pingpong;
 mod plot;
+mod rtcheck;
 mod sim_cmd;
 
 #[derive(Parser)]
@@ -34,6 +36,10 @@ enum Command {
     /// The answering side of the bare ping-pong (started by bench itself).
     #[command(hide = true)]
     PingpongEcho(pingpong::EchoArgs),
+    /// Cyclictest-style wake-up latency of the periodic timer alone.
+    Jitter(jitter::JitterArgs),
+    /// The machine's real-time readiness: kernel, throttling, cores, clocks, limits.
+    RtCheck(rtcheck::RtCheckArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim_cmd::ConfigArgs),
 }
@@ -46,6 +52,8 @@ fn main() -> ExitCode {
         Command::Design(args) => design_cmd::run(&args),
         Command::Config(args) => sim_cmd::print_config(&args),
         Command::PingpongEcho(args) => pingpong::echo(&args),
+        Command::Jitter(args) => jitter::run(&args),
+        Command::RtCheck(args) => rtcheck::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

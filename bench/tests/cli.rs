@@ -168,3 +168,76 @@ fn design_prints_the_paper_gains() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("observer.b") && stderr(&bad).contains("not Hurwitz"));
 }
+
+#[test]
+fn rt_check_reports_every_item() {
+    let out = bench(&["rt-check", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let items: Vec<&str> = v["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["item"].as_str().unwrap())
+        .collect();
+    for want in [
+        "preemption model",
+        "RT throttling",
+        "isolated cores",
+        "clock source",
+        "CPU frequency governor",
+        "default timer slack",
+        "memlock limit",
+        "/dev/shm",
+    ] {
+        assert!(items.contains(&want), "{want} missing from {items:?}");
+    }
+    assert!(v["environment"]["kernel"].as_str().unwrap().len() > 3);
+    let text = bench(&["rt-check"]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("checks warn"));
+}
+
+#[test]
+fn jitter_histogram_is_consistent() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bench(&[
+        "jitter",
+        "--rate",
+        "1000",
+        "--duration",
+        "0.3",
+        "--buckets",
+        "200",
+        "--out",
+        path_str(dir.path()),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("jitter.json")).unwrap())
+            .unwrap();
+    let n = v["wakeups"].as_u64().unwrap();
+    assert_eq!(n, 300);
+    let (min, avg, max) = (
+        v["min_ns"].as_f64().unwrap(),
+        v["avg_ns"].as_f64().unwrap(),
+        v["max_ns"].as_f64().unwrap(),
+    );
+    assert!(min <= avg && avg <= max);
+    let l = &v["latency_ns"];
+    assert!(l["p50"].as_u64() <= l["p99"].as_u64() && l["p99"].as_u64() <= l["max"].as_u64());
+    let hist = std::fs::read_to_string(dir.path().join("histogram.txt")).unwrap();
+    let counted: u64 = hist
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| l.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(
+        counted + v["overflow"].as_u64().unwrap(),
+        n,
+        "buckets + overflow = wake-ups"
+    );
+    assert!(dir.path().join("jitter.hgrm").is_file());
+    let bad = bench(&["jitter", "--rate", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("--rate"));
+}

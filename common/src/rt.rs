@@ -257,6 +257,44 @@ pub struct Environment {
     pub clocksource: Option<String>,
     pub governor: Option<String>,
     pub hostname: Option<String>,
+    /// This process's timer slack (`/proc/self/timerslack_ns`).
+    #[serde(default)]
+    pub timer_slack_ns: Option<u64>,
+    /// RLIMIT_MEMLOCK soft limit in bytes (`None`: unlimited).
+    #[serde(default)]
+    pub memlock_limit_bytes: Option<u64>,
+    /// `/dev/shm` size and free space in bytes (iceoryx2's segments live there).
+    #[serde(default)]
+    pub shm_total_bytes: Option<u64>,
+    #[serde(default)]
+    pub shm_free_bytes: Option<u64>,
+}
+
+fn memlock_limit() -> Option<u64> {
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: r is a valid out-pointer.
+    if unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut r) } != 0
+        || r.rlim_cur == libc::RLIM_INFINITY
+    {
+        None
+    } else {
+        Some(r.rlim_cur)
+    }
+}
+
+fn shm_space() -> (Option<u64>, Option<u64>) {
+    // SAFETY: statvfs fills the struct; the path is a valid C string.
+    unsafe {
+        let mut st: libc::statvfs = std::mem::zeroed();
+        if libc::statvfs(c"/dev/shm".as_ptr(), &mut st) != 0 {
+            return (None, None);
+        }
+        let f = st.f_frsize as u64;
+        (Some(st.f_blocks as u64 * f), Some(st.f_bavail as u64 * f))
+    }
 }
 
 impl Environment {
@@ -294,6 +332,10 @@ impl Environment {
             ),
             governor: read_trimmed("/sys/devices/system/cpu/cpu0/cpufreq/scaling_governor"),
             hostname: Some(node),
+            timer_slack_ns: read_trimmed("/proc/self/timerslack_ns").and_then(|v| v.parse().ok()),
+            memlock_limit_bytes: memlock_limit(),
+            shm_total_bytes: shm_space().0,
+            shm_free_bytes: shm_space().1,
         }
     }
 }

@@ -1,0 +1,159 @@
+//! `bench rt-check`: the machine's real-time readiness on one screen.
+
+use common::rt::Environment;
+use serde::Serialize;
+use serde_json::json;
+
+use crate::Failure;
+
+#[derive(clap::Args)]
+pub struct RtCheckArgs {
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One line of the verdict: what was read, whether it is fine for a hard
+/// real-time loop, and what it means.
+#[derive(Serialize)]
+pub struct Item {
+    pub item: &'static str,
+    pub value: String,
+    pub ok: bool,
+    pub meaning: String,
+}
+
+fn mib(b: u64) -> String {
+    format!("{:.0} MiB", b as f64 / (1024.0 * 1024.0))
+}
+
+pub fn assess(e: &Environment) -> Vec<Item> {
+    let mut v = Vec::new();
+    let rt = e.preemption == "PREEMPT_RT";
+    v.push(Item {
+        item: "preemption model",
+        value: e.preemption.clone(),
+        ok: rt,
+        meaning: if rt {
+            "fully preemptible kernel: bounded scheduling latency".into()
+        } else {
+            "not PREEMPT_RT: kernel sections can delay a wake-up by hundreds of µs; expect long tails".into()
+        },
+    });
+    let throttle = e
+        .sched_rt_runtime_us
+        .clone()
+        .unwrap_or_else(|| "unknown".into());
+    v.push(Item {
+        item: "RT throttling",
+        ok: throttle == "-1",
+        meaning: if throttle == "-1" {
+            "off: a SCHED_FIFO loop may use the whole core".into()
+        } else {
+            format!("sched_rt_runtime_us = {throttle}: SCHED_FIFO tasks are stopped for the rest of every second once they used that much; a spinning --rt loop stalls ~50 ms/s (echo -1 > /proc/sys/kernel/sched_rt_runtime_us)")
+        },
+        value: throttle,
+    });
+    let iso = e.isolated_cores.clone().unwrap_or_default();
+    v.push(Item {
+        item: "isolated cores",
+        ok: !iso.is_empty(),
+        meaning: if iso.is_empty() {
+            "none: the scheduler and interrupts share the loop's cores (isolcpus=, nohz_full= on the kernel command line)".into()
+        } else {
+            "the loop can be pinned to cores nothing else runs on".into()
+        },
+        value: if iso.is_empty() { "none".into() } else { iso },
+    });
+    v.push(Item {
+        item: "cores online",
+        value: e.cores_online.to_string(),
+        ok: e.cores_online >= 2,
+        meaning: "plant and controller each want a core of their own".into(),
+    });
+    let cs = e.clocksource.clone().unwrap_or_else(|| "unknown".into());
+    v.push(Item {
+        item: "clock source",
+        ok: cs == "tsc",
+        meaning: if cs == "tsc" {
+            "TSC: CLOCK_MONOTONIC is read in the vDSO, tens of ns".into()
+        } else {
+            format!("{cs}: clock reads may need a syscall or a slow device; timestamps cost more")
+        },
+        value: cs,
+    });
+    let gov = e.governor.clone();
+    v.push(Item {
+        item: "CPU frequency governor",
+        ok: gov.as_deref().is_none_or(|g| g == "performance"),
+        meaning: match gov.as_deref() {
+            None => "not exposed (typical of a VM): the host decides".into(),
+            Some("performance") => "fixed at the highest frequency".into(),
+            Some(g) => format!("{g}: frequency changes add latency; set performance"),
+        },
+        value: gov.unwrap_or_else(|| "n/a".into()),
+    });
+    let slack = e.timer_slack_ns;
+    v.push(Item {
+        item: "default timer slack",
+        value: slack.map_or("unknown".into(), |s| format!("{s} ns")),
+        ok: true,
+        meaning: "the loop processes set their own to 1 ns (unprivileged); the default 50 µs would make every sleep late".into(),
+    });
+    let memlock = e.memlock_limit_bytes;
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    v.push(Item {
+        item: "memlock limit",
+        value: memlock.map_or("unlimited".into(), mib),
+        ok: root || memlock.is_none_or(|m| m >= 512 * 1024 * 1024),
+        meaning: if root {
+            "running as root: mlockall() is not bound by the limit (CAP_IPC_LOCK)".into()
+        } else {
+            "--rt calls mlockall(); a process larger than the limit (without CAP_IPC_LOCK) is refused".into()
+        },
+    });
+    v.push(Item {
+        item: "/dev/shm",
+        value: match (e.shm_total_bytes, e.shm_free_bytes) {
+            (Some(t), Some(f)) => format!("{} free of {}", mib(f), mib(t)),
+            _ => "not mounted".into(),
+        },
+        ok: e.shm_free_bytes.is_some_and(|f| f >= 64 * 1024 * 1024),
+        meaning: "iceoryx2 keeps its shared-memory segments here".into(),
+    });
+    v
+}
+
+pub fn run(args: &RtCheckArgs) -> Result<(), Failure> {
+    let env = Environment::probe();
+    let items = assess(&env);
+    if args.json {
+        let doc = json!({ "environment": env, "checks": items });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(|e| Failure::Run(e.to_string()))?
+        );
+        return Ok(());
+    }
+    println!(
+        "real-time readiness of {} ({})",
+        env.hostname.as_deref().unwrap_or("?"),
+        env.kernel
+    );
+    for i in &items {
+        println!(
+            "  [{}] {:<26} {:<28} {}",
+            if i.ok { "ok  " } else { "warn" },
+            i.item,
+            i.value,
+            i.meaning
+        );
+    }
+    let warns = items.iter().filter(|i| !i.ok).count();
+    println!(
+        "\n  {warns} of {} checks warn; medians and same-run ratios stay meaningful, tails are the machine's",
+        items.len()
+    );
+    Ok(())
+}

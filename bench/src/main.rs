@@ -13,6 +13,7 @@ mod pingpong;
 mod plot;
 mod rtcheck;
 mod sim_cmd;
+mod transports;
 
 #[derive(Parser)]
 #[command(
@@ -36,6 +37,11 @@ enum Command {
     /// The answering side of the bare ping-pong (started by bench itself).
     #[command(hide = true)]
     PingpongEcho(pingpong::EchoArgs),
+    /// Ping-pong of the loop's payloads over iceoryx2, the shared-memory floor, sockets and pipes.
+    Transports(transports::TransportsArgs),
+    /// The answering side of `bench transports` (started by bench itself).
+    #[command(hide = true)]
+    TransportEcho(transports::EchoArgs),
     /// Cyclictest-style wake-up latency of the periodic timer alone.
     Jitter(jitter::JitterArgs),
     /// The machine's real-time readiness: kernel, throttling, cores, clocks, limits.
@@ -53,6 +59,8 @@ fn main() -> ExitCode {
         Command::Config(args) => sim_cmd::print_config(&args),
         Command::PingpongEcho(args) => pingpong::echo(&args),
         Command::Jitter(args) => jitter::run(&args),
+        Command::Transports(args) => transports::run(&args),
+        Command::TransportEcho(args) => transports::echo(&args),
         Command::RtCheck(args) => rtcheck::run(&args),
     };
     match result {

@@ -241,3 +241,44 @@ fn jitter_histogram_is_consistent() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("--rate"));
 }
+
+#[test]
+fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bench(&[
+        "transports",
+        "--trips",
+        "300",
+        "--rounds",
+        "2",
+        "--warmup",
+        "50",
+        "--out",
+        path_str(dir.path()),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("transports.json")).unwrap())
+            .unwrap();
+    let rows = v["transports"].as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    let get = |name: &str| rows.iter().find(|r| r["transport"] == name).unwrap();
+    let (ice, floor) = (
+        &get("iceoryx2-pubsub")["latency_ns"],
+        &get("shm-floor")["latency_ns"],
+    );
+    for r in rows {
+        let l = &r["latency_ns"];
+        let n = |k: &str| l[k].as_u64().unwrap();
+        assert_eq!(n("count"), 300, "{}", r["transport"]);
+        assert!(n("p50") <= n("p99") && n("p99") <= n("max"), "{r}");
+        let expect = n("p50") as f64 / ice["p50"].as_u64().unwrap() as f64;
+        assert!((r["p50_over_iceoryx2"].as_f64().unwrap() - expect).abs() < 1e-9);
+        let expect = n("p99") as f64 / floor["p99"].as_u64().unwrap() as f64;
+        assert!((r["p99_over_floor"].as_f64().unwrap() - expect).abs() < 1e-9);
+        let name = r["transport"].as_str().unwrap();
+        assert!(dir.path().join(format!("{name}.hgrm")).is_file());
+    }
+    let bad = bench(&["transports", "--trips", "1", "--rounds", "2"]);
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -123,6 +123,13 @@ impl LatencyHistogram {
             .collect()
     }
 
+    /// Adds every value of `other` (same bounds, so it cannot fail).
+    pub fn inner_add(&mut self, other: &LatencyHistogram) {
+        self.hist
+            .add(&other.hist)
+            .expect("histograms share their bounds");
+    }
+
     pub fn inner(&self) -> &Histogram<u64> {
         &self.hist
     }

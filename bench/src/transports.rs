@@ -1,0 +1,542 @@
+//! `bench transports`: the loop's sensor/torque payloads ping-ponged between
+//! two pinned processes over each transport a user might pick, interleaved
+//! in rounds (A B C … A B C …) so that machine drift favours none, beside
+//! the physical floor (two atomics on a shared cache line) and bare iceoryx2.
+
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixDatagram, UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use common::cli::CoreArg;
+use common::rt;
+use common::stats::{LatencyHistogram, Summary};
+use serde_json::json;
+
+use crate::{output, Failure};
+
+/// Bytes of a sensor sample and of a torque sample on the wire.
+const PING: usize = 40;
+const PONG: usize = 48;
+/// Sequence number that ends an echo.
+const END: u64 = u64::MAX;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// Two atomics on separate cache lines of an mmap'd /dev/shm file, spinning.
+    Floor,
+    /// iceoryx2 publish-subscribe, spinning (the loop's transport).
+    Iceoryx2,
+    /// Unix datagram sockets, blocking.
+    UdsDgram,
+    /// Unix datagram sockets, non-blocking, spinning.
+    UdsDgramSpin,
+    /// Unix stream socket, blocking.
+    UdsStream,
+    /// UDP on 127.0.0.1, blocking.
+    Udp,
+    /// UDP on 127.0.0.1, non-blocking, spinning.
+    UdpSpin,
+    /// A pair of named pipes, blocking.
+    Pipe,
+}
+
+impl Transport {
+    const ALL: [Transport; 8] = [
+        Transport::Floor,
+        Transport::Iceoryx2,
+        Transport::UdsDgram,
+        Transport::UdsDgramSpin,
+        Transport::UdsStream,
+        Transport::Udp,
+        Transport::UdpSpin,
+        Transport::Pipe,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Transport::Floor => "shm-floor",
+            Transport::Iceoryx2 => "iceoryx2-pubsub",
+            Transport::UdsDgram => "uds-dgram",
+            Transport::UdsDgramSpin => "uds-dgram-spin",
+            Transport::UdsStream => "uds-stream",
+            Transport::Udp => "udp",
+            Transport::UdpSpin => "udp-spin",
+            Transport::Pipe => "pipe",
+        }
+    }
+
+    fn spins(self) -> bool {
+        matches!(self, Transport::UdsDgramSpin | Transport::UdpSpin)
+    }
+}
+
+#[derive(clap::Args)]
+pub struct TransportsArgs {
+    /// Round trips per transport (after warm-up), split over the rounds.
+    #[arg(long, default_value_t = 20_000)]
+    pub trips: u64,
+    /// Rounds: each transport runs trips/rounds per round, in turn.
+    #[arg(long, default_value_t = 4)]
+    pub rounds: u64,
+    /// Unrecorded round trips at the start of each turn.
+    #[arg(long, default_value_t = 500)]
+    pub warmup: u64,
+    /// Core of the pinging side.
+    #[arg(long, default_value = "0")]
+    pub ping_core: CoreArg,
+    /// Core of the echoing process.
+    #[arg(long, default_value = "1")]
+    pub echo_core: CoreArg,
+    /// Transports to run (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub only: Vec<Transport>,
+    /// Folder for transports.json and one .hgrm per transport.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// The hidden `bench transport-echo`: answers pings until END.
+#[derive(clap::Args)]
+pub struct EchoArgs {
+    #[arg(long, value_enum)]
+    pub transport: Transport,
+    #[arg(long)]
+    pub dir: PathBuf,
+    #[arg(long, default_value = "1")]
+    pub core: CoreArg,
+}
+
+fn io(what: &str, e: impl std::fmt::Display) -> Failure {
+    Failure::Run(format!("{what}: {e}"))
+}
+
+fn seq_of(buf: &[u8]) -> u64 {
+    u64::from_le_bytes(buf[..8].try_into().expect("8 bytes"))
+}
+
+/// The mmap'd floor: ping at offset 0, pong at offset 64 (own cache lines).
+struct Floor {
+    base: *mut u8,
+}
+
+// SAFETY: the mapping lives as long as the Floor and is only accessed through atomics.
+unsafe impl Sync for Floor {}
+unsafe impl Send for Floor {}
+
+impl Floor {
+    fn open(path: &Path, create: bool) -> Result<Self, Failure> {
+        let f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(create)
+            .truncate(false)
+            .open(path)
+            .map_err(|e| io("floor file", e))?;
+        f.set_len(4096).map_err(|e| io("floor file", e))?;
+        use std::os::fd::AsRawFd;
+        // SAFETY: mapping 4096 bytes of a file we own, shared between processes.
+        let base = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                4096,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                f.as_raw_fd(),
+                0,
+            )
+        };
+        if base == libc::MAP_FAILED {
+            return Err(io("mmap", std::io::Error::last_os_error()));
+        }
+        Ok(Self {
+            base: base as *mut u8,
+        })
+    }
+    fn slot(&self, off: usize) -> &AtomicU64 {
+        // SAFETY: 8-byte aligned offsets inside the live mapping.
+        unsafe { &*(self.base.add(off) as *const AtomicU64) }
+    }
+}
+
+/// One side of a byte transport.
+enum Side {
+    Dgram(UnixDatagram),
+    Stream(UnixStream),
+    Udp(std::net::UdpSocket),
+    Pipe(std::fs::File, std::fs::File),
+}
+
+impl Side {
+    fn send(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        match self {
+            Side::Dgram(s) => s.send(buf).map(drop),
+            Side::Stream(s) => s.write_all(buf),
+            Side::Udp(s) => s.send(buf).map(drop),
+            Side::Pipe(_, w) => w.write_all(buf),
+        }
+    }
+    /// Reads one message; spins on WouldBlock for non-blocking sockets.
+    fn recv(&mut self, buf: &mut [u8]) -> std::io::Result<()> {
+        loop {
+            let r = match self {
+                Side::Dgram(s) => s.recv(buf).map(drop),
+                Side::Stream(s) => s.read_exact(buf),
+                Side::Udp(s) => s.recv(buf).map(drop),
+                Side::Pipe(r, _) => r.read_exact(buf),
+            };
+            match r {
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::hint::spin_loop(),
+                other => return other,
+            }
+        }
+    }
+}
+
+fn wait_for(path: &Path) -> Result<(), Failure> {
+    for _ in 0..5000 {
+        if path.exists() {
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Err(Failure::Run(format!(
+        "echo did not create {} within 5 s",
+        path.display()
+    )))
+}
+
+/// The echo's end of `t` (the echo creates what needs creating first).
+fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
+    let e = |x| io("echo", x);
+    Ok(match t {
+        Transport::UdsDgram | Transport::UdsDgramSpin => {
+            let s = UnixDatagram::bind(dir.join("echo.sock")).map_err(e)?;
+            wait_for(&dir.join("ping.sock"))?;
+            s.connect(dir.join("ping.sock")).map_err(e)?;
+            s.set_nonblocking(t.spins()).map_err(e)?;
+            Side::Dgram(s)
+        }
+        Transport::UdsStream => {
+            let l = UnixListener::bind(dir.join("stream.sock")).map_err(e)?;
+            let (s, _) = l.accept().map_err(e)?;
+            Side::Stream(s)
+        }
+        Transport::Udp | Transport::UdpSpin => {
+            let s = std::net::UdpSocket::bind("127.0.0.1:0").map_err(e)?;
+            let port = s.local_addr().map_err(e)?.port();
+            let tmp = dir.join("udp.port.tmp");
+            std::fs::write(&tmp, port.to_string()).map_err(e)?;
+            std::fs::rename(&tmp, dir.join("udp.port")).map_err(e)?;
+            let mut first = [0u8; PING];
+            let (_, from) = s.recv_from(&mut first).map_err(e)?;
+            s.connect(from).map_err(e)?;
+            s.send(&[0u8; PONG]).map_err(e)?;
+            s.set_nonblocking(t.spins()).map_err(e)?;
+            Side::Udp(s)
+        }
+        Transport::Pipe => {
+            let r = std::fs::File::open(dir.join("ping.fifo")).map_err(e)?;
+            let w = std::fs::OpenOptions::new()
+                .write(true)
+                .open(dir.join("pong.fifo"))
+                .map_err(e)?;
+            Side::Pipe(r, w)
+        }
+        Transport::Floor | Transport::Iceoryx2 => unreachable!("not a byte transport"),
+    })
+}
+
+/// The pinging end of `t`.
+fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
+    let e = |x| io("ping", x);
+    Ok(match t {
+        Transport::UdsDgram | Transport::UdsDgramSpin => {
+            let s = UnixDatagram::bind(dir.join("ping.sock")).map_err(e)?;
+            wait_for(&dir.join("echo.sock"))?;
+            s.connect(dir.join("echo.sock")).map_err(e)?;
+            s.set_nonblocking(t.spins()).map_err(e)?;
+            Side::Dgram(s)
+        }
+        Transport::UdsStream => {
+            wait_for(&dir.join("stream.sock"))?;
+            Side::Stream(UnixStream::connect(dir.join("stream.sock")).map_err(e)?)
+        }
+        Transport::Udp | Transport::UdpSpin => {
+            wait_for(&dir.join("udp.port"))?;
+            let port: u16 = std::fs::read_to_string(dir.join("udp.port"))
+                .map_err(e)?
+                .trim()
+                .parse()
+                .map_err(|x| io("udp port", x))?;
+            let s = std::net::UdpSocket::bind("127.0.0.1:0").map_err(e)?;
+            s.connect(("127.0.0.1", port)).map_err(e)?;
+            s.send(&[0u8; PING]).map_err(e)?;
+            let mut hello = [0u8; PONG];
+            s.recv(&mut hello).map_err(e)?;
+            s.set_nonblocking(t.spins()).map_err(e)?;
+            Side::Udp(s)
+        }
+        Transport::Pipe => {
+            let w = std::fs::OpenOptions::new()
+                .write(true)
+                .open(dir.join("ping.fifo"))
+                .map_err(e)?;
+            let r = std::fs::File::open(dir.join("pong.fifo")).map_err(e)?;
+            Side::Pipe(r, w)
+        }
+        Transport::Floor | Transport::Iceoryx2 => unreachable!("not a byte transport"),
+    })
+}
+
+pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
+    if let Some(c) = args.core.get() {
+        rt::pin_to_core(c);
+    }
+    if args.transport == Transport::Floor {
+        let f = Floor::open(&args.dir.join("floor"), false)?;
+        let mut last = 0;
+        loop {
+            let s = f.slot(0).load(Ordering::Acquire);
+            if s != last {
+                f.slot(64).store(s, Ordering::Release);
+                last = s;
+                if s == END {
+                    return Ok(());
+                }
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+    let mut side = echo_side(args.transport, &args.dir)?;
+    let mut ping = [0u8; PING];
+    let mut pong = [0u8; PONG];
+    loop {
+        side.recv(&mut ping).map_err(|e| io("echo recv", e))?;
+        pong[..8].copy_from_slice(&ping[..8]);
+        side.send(&pong).map_err(|e| io("echo send", e))?;
+        if seq_of(&ping) == END {
+            return Ok(());
+        }
+    }
+}
+
+fn spawn_echo(t: Transport, dir: &Path, core: CoreArg) -> Result<Child, Failure> {
+    let exe = std::env::current_exe().map_err(|e| io("bench", e))?;
+    let name = clap::ValueEnum::to_possible_value(&t)
+        .expect("named")
+        .get_name()
+        .to_string();
+    Command::new(exe)
+        .args([
+            "transport-echo",
+            "--transport",
+            &name,
+            "--core",
+            &core.to_string(),
+            "--dir",
+        ])
+        .arg(dir)
+        .stdin(Stdio::null())
+        .spawn()
+        .map_err(|e| io("cannot start the echo", e))
+}
+
+fn mkfifo(path: &Path) -> Result<(), Failure> {
+    let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes())
+        .map_err(|e| io("fifo path", e))?;
+    // SAFETY: valid NUL-terminated path.
+    if unsafe { libc::mkfifo(c.as_ptr(), 0o600) } != 0 {
+        return Err(io("mkfifo", std::io::Error::last_os_error()));
+    }
+    Ok(())
+}
+
+/// One turn of `t`: `warmup` unrecorded and `trips` recorded round trips.
+fn turn(
+    t: Transport,
+    a: &TransportsArgs,
+    trips: u64,
+    hist: &mut LatencyHistogram,
+) -> Result<(), Failure> {
+    if t == Transport::Iceoryx2 {
+        let h =
+            crate::pingpong::measure("transports", a.ping_core, a.echo_core, a.warmup, trips, 0)?;
+        hist.inner_add(&h);
+        return Ok(());
+    }
+    let dir = tempfile_dir()?;
+    if t == Transport::Pipe {
+        mkfifo(&dir.join("ping.fifo"))?;
+        mkfifo(&dir.join("pong.fifo"))?;
+    }
+    let floor = if t == Transport::Floor {
+        Some(Floor::open(&dir.join("floor"), true)?)
+    } else {
+        None
+    };
+    let mut child = spawn_echo(t, &dir, a.echo_core)?;
+    let result = std::thread::scope(|s| {
+        s.spawn(|| -> Result<(), Failure> {
+            if let Some(c) = a.ping_core.get() {
+                rt::pin_to_core(c);
+            }
+            if let Some(f) = &floor {
+                for seq in 1..=a.warmup + trips {
+                    let t0 = rt::now_ns();
+                    f.slot(0).store(seq, Ordering::Release);
+                    while f.slot(64).load(Ordering::Acquire) != seq {
+                        std::hint::spin_loop();
+                    }
+                    if seq > a.warmup {
+                        hist.record(rt::now_ns() - t0);
+                    }
+                }
+                f.slot(0).store(END, Ordering::Release);
+                return Ok(());
+            }
+            let mut side = ping_side(t, &dir)?;
+            let mut ping = [0u8; PING];
+            let mut pong = [0u8; PONG];
+            for seq in 1..=a.warmup + trips + 1 {
+                let seq = if seq > a.warmup + trips { END } else { seq };
+                ping[..8].copy_from_slice(&seq.to_le_bytes());
+                let t0 = rt::now_ns();
+                side.send(&ping).map_err(|e| io("ping send", e))?;
+                side.recv(&mut pong).map_err(|e| io("ping recv", e))?;
+                if seq_of(&pong) != seq {
+                    return Err(Failure::Run(format!(
+                        "{}: pong {} for ping {seq}",
+                        t.name(),
+                        seq_of(&pong)
+                    )));
+                }
+                if seq > a.warmup && seq != END {
+                    hist.record(rt::now_ns() - t0);
+                }
+            }
+            Ok(())
+        })
+        .join()
+        .unwrap_or_else(|_| Err(Failure::Run("ping thread panicked".into())))
+    });
+
+    if result.is_err() {
+        // The echo may be blocked on a peer that will never come.
+        let _ = child.kill();
+    }
+    let status = child.wait().map_err(|e| io("echo", e))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    result?;
+    if !status.success() {
+        return Err(Failure::Run(format!(
+            "{} echo ended with {status}",
+            t.name()
+        )));
+    }
+    Ok(())
+}
+
+fn tempfile_dir() -> Result<PathBuf, Failure> {
+    static N: AtomicU64 = AtomicU64::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "flexjoint-transports-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).map_err(|e| io("temp dir", e))?;
+    Ok(dir)
+}
+
+pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
+    if a.trips == 0 || a.rounds == 0 || a.rounds > a.trips {
+        return Err(Failure::Usage(format!(
+            "--trips {} --rounds {}: need trips ≥ rounds ≥ 1",
+            a.trips, a.rounds
+        )));
+    }
+    let chosen: Vec<Transport> = if a.only.is_empty() {
+        Transport::ALL.to_vec()
+    } else {
+        a.only.clone()
+    };
+    let mut hists: Vec<LatencyHistogram> = chosen.iter().map(|_| LatencyHistogram::new()).collect();
+    let per_round = a.trips / a.rounds;
+    for round in 0..a.rounds {
+        let trips = if round + 1 == a.rounds {
+            a.trips - per_round * (a.rounds - 1)
+        } else {
+            per_round
+        };
+        for (t, h) in chosen.iter().zip(hists.iter_mut()) {
+            eprint!(
+                "\rbench transports: round {}/{} {:<16}",
+                round + 1,
+                a.rounds,
+                t.name()
+            );
+            turn(*t, a, trips, h)?;
+        }
+    }
+    eprintln!();
+    let sums: Vec<Summary> = hists.iter().map(|h| h.summary()).collect();
+    let find = |t: Transport| chosen.iter().position(|c| *c == t).map(|i| sums[i]);
+    let (ice, floor) = (find(Transport::Iceoryx2), find(Transport::Floor));
+    let ratio = |x: u64, base: Option<u64>| base.filter(|b| *b > 0).map(|b| x as f64 / b as f64);
+    let us = |v: u64| format!("{:.2}", v as f64 / 1e3);
+    let r = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
+    println!(
+        "{:<16}{:>9}{:>9}{:>9}{:>10}{:>10}   {:>12}{:>12}{:>12}{:>12}",
+        "transport",
+        "p50",
+        "p99",
+        "p99.9",
+        "p99.99",
+        "max",
+        "p50/iox2",
+        "p99/iox2",
+        "p50/floor",
+        "p99/floor"
+    );
+    let mut rows = Vec::new();
+    for (t, s) in chosen.iter().zip(&sums) {
+        let row = json!({
+            "transport": t.name(),
+            "latency_ns": s,
+            "p50_over_iceoryx2": ratio(s.p50, ice.map(|i| i.p50)),
+            "p99_over_iceoryx2": ratio(s.p99, ice.map(|i| i.p99)),
+            "p50_over_floor": ratio(s.p50, floor.map(|f| f.p50)),
+            "p99_over_floor": ratio(s.p99, floor.map(|f| f.p99)),
+        });
+        println!(
+            "{:<16}{:>9}{:>9}{:>9}{:>10}{:>10}   {:>12}{:>12}{:>12}{:>12}",
+            t.name(),
+            us(s.p50),
+            us(s.p99),
+            us(s.p999),
+            us(s.p9999),
+            us(s.max),
+            r(row["p50_over_iceoryx2"].as_f64()),
+            r(row["p99_over_iceoryx2"].as_f64()),
+            r(row["p50_over_floor"].as_f64()),
+            r(row["p99_over_floor"].as_f64())
+        );
+        rows.push(row);
+    }
+    println!(
+        "(µs; {} round trips each in {} interleaved rounds, ping on core {}, echo on core {})",
+        a.trips, a.rounds, a.ping_core, a.echo_core
+    );
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| io("out", e))?;
+        for (t, h) in chosen.iter().zip(&hists) {
+            common::report::write_hgrm(dir, t.name(), h).map_err(|e| io("hgrm", e))?;
+        }
+        let doc = json!({ "trips": a.trips, "rounds": a.rounds, "transports": rows, "environment": rt::Environment::probe() });
+        output::write_json(&dir.join("transports.json"), &doc)?;
+    }
+    Ok(())
+}

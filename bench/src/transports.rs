@@ -11,8 +11,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use common::cli::CoreArg;
+use common::msg::{SensorSample, TorqueSample};
 use common::rt;
 use common::stats::{LatencyHistogram, Summary};
+use iceoryx2::prelude::*;
 use serde_json::json;
 
 use crate::{output, Failure};
@@ -29,6 +31,8 @@ pub enum Transport {
     Floor,
     /// iceoryx2 publish-subscribe, spinning (the loop's transport).
     Iceoryx2,
+    /// iceoryx2 request-response, spinning.
+    Iceoryx2Rr,
     /// Unix datagram sockets, blocking.
     UdsDgram,
     /// Unix datagram sockets, non-blocking, spinning.
@@ -44,9 +48,10 @@ pub enum Transport {
 }
 
 impl Transport {
-    const ALL: [Transport; 8] = [
+    const ALL: [Transport; 9] = [
         Transport::Floor,
         Transport::Iceoryx2,
+        Transport::Iceoryx2Rr,
         Transport::UdsDgram,
         Transport::UdsDgramSpin,
         Transport::UdsStream,
@@ -59,6 +64,7 @@ impl Transport {
         match self {
             Transport::Floor => "shm-floor",
             Transport::Iceoryx2 => "iceoryx2-pubsub",
+            Transport::Iceoryx2Rr => "iceoryx2-reqresp",
             Transport::UdsDgram => "uds-dgram",
             Transport::UdsDgramSpin => "uds-dgram-spin",
             Transport::UdsStream => "uds-stream",
@@ -245,7 +251,9 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
                 .map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor | Transport::Iceoryx2 => unreachable!("not a byte transport"),
+        Transport::Floor | Transport::Iceoryx2 | Transport::Iceoryx2Rr => {
+            unreachable!("not a byte transport")
+        }
     })
 }
 
@@ -287,7 +295,9 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
             let r = std::fs::File::open(dir.join("pong.fifo")).map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor | Transport::Iceoryx2 => unreachable!("not a byte transport"),
+        Transport::Floor | Transport::Iceoryx2 | Transport::Iceoryx2Rr => {
+            unreachable!("not a byte transport")
+        }
     })
 }
 
@@ -311,6 +321,9 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
             }
         }
     }
+    if args.transport == Transport::Iceoryx2Rr {
+        return rr_echo(&args.dir);
+    }
     let mut side = echo_side(args.transport, &args.dir)?;
     let mut ping = [0u8; PING];
     let mut pong = [0u8; PONG];
@@ -322,6 +335,102 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
             return Ok(());
         }
     }
+}
+
+/// The request-response service of one turn, named after its folder.
+fn rr_service(
+    node: &iceoryx2::node::Node<common::channel::Ipc>,
+    dir: &Path,
+) -> Result<
+    iceoryx2::service::port_factory::request_response::PortFactory<
+        common::channel::Ipc,
+        SensorSample,
+        (),
+        TorqueSample,
+        (),
+    >,
+    Failure,
+> {
+    let leaf = dir.file_name().and_then(|n| n.to_str()).unwrap_or("rr");
+    let name = ServiceName::new(&format!("{leaf}/reqresp"))
+        .map_err(|e| io("service name", format!("{e:?}")))?;
+    node.service_builder(&name)
+        .request_response::<SensorSample, TorqueSample>()
+        .open_or_create()
+        .map_err(|e| io("request-response service", format!("{e:?}")))
+}
+
+fn rr_echo(dir: &Path) -> Result<(), Failure> {
+    let node = common::channel::node("transports-rr-echo").map_err(|e| io("node", e))?;
+    let service = rr_service(&node, dir)?;
+    let server = service
+        .server_builder()
+        .create()
+        .map_err(|e| io("server", format!("{e:?}")))?;
+    loop {
+        match server.receive() {
+            Ok(Some(req)) => {
+                let seq = req.seq;
+                req.send_copy(TorqueSample {
+                    seq,
+                    ..Default::default()
+                })
+                .map_err(|e| io("response", format!("{e:?}")))?;
+                if seq == END {
+                    return Ok(());
+                }
+            }
+            Ok(None) => std::hint::spin_loop(),
+            Err(e) => return Err(io("receive", format!("{e:?}"))),
+        }
+    }
+}
+
+fn rr_ping(
+    dir: &Path,
+    a: &TransportsArgs,
+    trips: u64,
+    hist: &mut LatencyHistogram,
+) -> Result<(), Failure> {
+    let node = common::channel::node("transports-rr").map_err(|e| io("node", e))?;
+    let service = rr_service(&node, dir)?;
+    let client = service
+        .client_builder()
+        .create()
+        .map_err(|e| io("client", format!("{e:?}")))?;
+    let give_up = rt::now_ns() + 5_000_000_000;
+    while service.dynamic_config().number_of_servers() == 0 {
+        if rt::now_ns() > give_up {
+            return Err(Failure::Run(
+                "request-response echo did not connect within 5 s".into(),
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    if let Some(c) = a.ping_core.get() {
+        rt::pin_to_core(c);
+    }
+    for i in 1..=a.warmup + trips + 1 {
+        let seq = if i > a.warmup + trips { END } else { i };
+        let t0 = rt::now_ns();
+        let pending = client
+            .send_copy(SensorSample {
+                seq,
+                ..Default::default()
+            })
+            .map_err(|e| io("request", format!("{e:?}")))?;
+        loop {
+            match pending.receive() {
+                Ok(Some(r)) if r.seq == seq => break,
+                Ok(_) => std::hint::spin_loop(),
+                Err(e) => return Err(io("response", format!("{e:?}"))),
+            }
+        }
+        if i > a.warmup && seq != END {
+            hist.record(rt::now_ns() - t0);
+        }
+    }
+    Ok(())
 }
 
 fn spawn_echo(t: Transport, dir: &Path, core: CoreArg) -> Result<Child, Failure> {
@@ -383,6 +492,9 @@ fn turn(
         s.spawn(|| -> Result<(), Failure> {
             if let Some(c) = a.ping_core.get() {
                 rt::pin_to_core(c);
+            }
+            if t == Transport::Iceoryx2Rr {
+                return rr_ping(&dir, a, trips, hist);
             }
             if let Some(f) = &floor {
                 for seq in 1..=a.warmup + trips {

@@ -99,7 +99,7 @@ pub struct TransportsArgs {
     /// Transports to run (default: all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub only: Vec<Transport>,
-    /// Folder for transports.json and one .hgrm per transport.
+    /// Folder for transports.json, transports.png and one .hgrm per transport.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -649,6 +649,23 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         }
         let doc = json!({ "trips": a.trips, "rounds": a.rounds, "transports": rows, "environment": rt::Environment::probe() });
         output::write_json(&dir.join("transports.json"), &doc)?;
+        let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
+            .iter()
+            .zip(&hists)
+            .map(|(t, h)| {
+                let c = h
+                    .percentile_curve()
+                    .into_iter()
+                    .map(|(q, v)| (q, v as f64))
+                    .collect();
+                (t.name(), c)
+            })
+            .collect();
+        crate::plot::percentiles(
+            &dir.join("transports.png"),
+            "round trip by transport (HdrHistogram percentiles)",
+            &curves,
+        )?;
     }
     Ok(())
 }

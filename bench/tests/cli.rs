@@ -279,6 +279,8 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
         let name = r["transport"].as_str().unwrap();
         assert!(dir.path().join(format!("{name}.hgrm")).is_file());
     }
+    let png = std::fs::read(dir.path().join("transports.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let bad = bench(&["transports", "--trips", "1", "--rounds", "2"]);
     assert_eq!(bad.status.code(), Some(2));
 }

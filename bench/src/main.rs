@@ -11,8 +11,10 @@ mod output;
 mod pair;
 mod pingpong;
 mod plot;
+mod progress;
 mod rtcheck;
 mod sim_cmd;
+mod sweep;
 mod transports;
 
 #[derive(Parser)]
@@ -42,6 +44,8 @@ enum Command {
     /// The answering side of `bench transports` (started by bench itself).
     #[command(hide = true)]
     TransportEcho(transports::EchoArgs),
+    /// The closed loop across rates and wait strategies: misses, round trip, CPU; table and plot.
+    Sweep(sweep::SweepArgs),
     /// Cyclictest-style wake-up latency of the periodic timer alone.
     Jitter(jitter::JitterArgs),
     /// The machine's real-time readiness: kernel, throttling, cores, clocks, limits.
@@ -59,6 +63,7 @@ fn main() -> ExitCode {
         Command::Config(args) => sim_cmd::print_config(&args),
         Command::PingpongEcho(args) => pingpong::echo(&args),
         Command::Jitter(args) => jitter::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
         Command::Transports(args) => transports::run(&args),
         Command::TransportEcho(args) => transports::echo(&args),
         Command::RtCheck(args) => rtcheck::run(&args),

@@ -84,11 +84,50 @@ pub fn sibling_binary(name: &str) -> Result<PathBuf, Failure> {
     }
 }
 
-fn fresh_run_dir() -> PathBuf {
+/// `runs/<kind>-<unix seconds>-<pid>`: a results folder no other run uses.
+pub fn fresh_run_dir(kind: &str) -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    PathBuf::from("runs").join(format!("pair-{secs}-{}", std::process::id()))
+    PathBuf::from("runs").join(format!("{kind}-{secs}-{}", std::process::id()))
+}
+
+/// Runs `bench pair --json --out OUT ARGS…` as a child (one closed-loop run of
+/// a sweep or of `bench transports`) and returns its summary. Its stderr goes
+/// to OUT/pair.log; a run that printed no summary is an error naming the log.
+pub fn run_child(out: &Path, extra: &[String]) -> Result<Value, Failure> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+    let exe = std::env::current_exe()
+        .map_err(|e| Failure::Run(format!("cannot locate bench itself: {e}")))?;
+    let log_path = out.join("pair.log");
+    let log = File::create(&log_path)
+        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", log_path.display())))?;
+    let output = Command::new(exe)
+        .args(["pair", "--json", "--out"])
+        .arg(out)
+        .args(extra)
+        .stdin(Stdio::null())
+        .stderr(log)
+        .output()
+        .map_err(|e| Failure::Run(format!("cannot start bench pair: {e}")))?;
+    let summary: Value = serde_json::from_slice(&output.stdout).map_err(|_| {
+        Failure::Run(format!(
+            "bench pair {} printed no summary ({}); see {}",
+            extra.join(" "),
+            describe(&output.status),
+            log_path.display()
+        ))
+    })?;
+    if !output.status.success() {
+        eprintln!(
+            "bench: warning: bench pair {} ended with {} (see {})",
+            extra.join(" "),
+            describe(&output.status),
+            log_path.display()
+        );
+    }
+    Ok(summary)
 }
 
 fn describe(status: &ExitStatus) -> String {
@@ -141,7 +180,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             eprintln!("bench pair: warning: plant and controller share core {p}; spin waits will starve each other");
         }
     }
-    let out = args.out.clone().unwrap_or_else(fresh_run_dir);
+    let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("pair"));
     std::fs::create_dir_all(&out)
         .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
     let config_path = out.join("config.toml");
@@ -217,7 +256,12 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     // the plant's end-of-run sample (or when the plant is gone).
     let limit = Duration::from_secs_f64(cfg.sim.duration + 60.0);
     let mut forwarded = false;
+    let bar = crate::progress::timed(
+        Duration::from_secs_f64(cfg.sim.duration),
+        &format!("bench pair {} Hz {}", cfg.sim.rate, args.sched.wait),
+    );
     while peers.iter().any(|p| p.status.is_none()) {
+        bar.set_position((started.elapsed().as_secs_f64() * 10.0) as u64);
         for p in peers.iter_mut().filter(|p| p.status.is_none()) {
             if let Ok(Some(st)) = p.child.try_wait() {
                 p.status = Some(st);
@@ -237,6 +281,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
+    bar.finish_and_clear();
     let statuses: BTreeMap<&str, String> = peers
         .iter()
         .map(|p| (p.name, describe(p.status.as_ref().expect("waited"))))
@@ -409,6 +454,10 @@ fn summarize(
             "controller_pool": controller.as_ref().map(|c| c.pool_allocations_in_cycle),
             "controller_transport_loans": controller.as_ref().map(|c| c.transport_loans_in_cycle),
         },
+        "cpu": {
+            "plant": plant.cpu,
+            "controller": controller.as_ref().map(|c| c.cpu),
+        },
         "processes": statuses,
         "controller_end": controller.as_ref().map(|c| c.end_reason.clone()),
         "rt": { "plant": plant.rt, "controller": controller.as_ref().map(|c| c.rt.clone()) },
@@ -488,6 +537,15 @@ fn print_summary(s: &Value, out: &Path) {
     println!(
         "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
         a["plant"], a["controller"], a["plant_pool"], a["controller_pool"]
+    );
+    let cpu = &s["cpu"];
+    let f = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{x:.2}"));
+    println!(
+        "  CPU per second of loop: plant {} ({} preemptions), controller {} ({} preemptions)",
+        f(&cpu["plant"]["cpu_per_s"]),
+        cpu["plant"]["involuntary_switches"],
+        f(&cpu["controller"]["cpu_per_s"]),
+        cpu["controller"]["involuntary_switches"]
     );
     let e = &s["environment"];
     println!(

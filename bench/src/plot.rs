@@ -262,6 +262,8 @@ fn draw_percentiles(
         RGBColor(127, 127, 127),
         RGBColor(188, 189, 34),
         RGBColor(23, 190, 207),
+        RGBColor(0, 0, 0),
+        RGBColor(255, 187, 120),
     ];
     for (i, (name, c)) in curves.iter().enumerate() {
         let color = palette[i % palette.len()];
@@ -281,6 +283,122 @@ fn draw_percentiles(
         .border_style(BLACK)
         .position(SeriesLabelPosition::UpperLeft)
         .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// One wait strategy's points of a sweep: (rate Hz, value).
+pub type SweepSeries<'a> = (&'a str, Vec<(f64, f64)>);
+
+/// `bench sweep`'s picture: cycles missed, round-trip p99 and CPU per
+/// second against the rate (log x), one line per wait strategy.
+pub fn sweep(
+    path: &Path,
+    misses_pct: &[SweepSeries],
+    p99_us: &[SweepSeries],
+    cpu: &[SweepSeries],
+) -> Result<(), Failure> {
+    draw_sweep(path, misses_pct, p99_us, cpu)
+        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+}
+
+fn draw_sweep(
+    path: &Path,
+    misses_pct: &[SweepSeries],
+    p99_us: &[SweepSeries],
+    cpu: &[SweepSeries],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((1, 3));
+    let all = misses_pct.iter().chain(p99_us).chain(cpu);
+    let (x0, x1) = all
+        .flat_map(|s| s.1.iter().map(|p| p.0))
+        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    if x0 > x1 {
+        return Err("the sweep has no points".into());
+    }
+    let (x0, x1) = (x0 / 1.3, x1 * 1.3);
+    for (i, (area, (title, series, log_y))) in panels
+        .iter()
+        .zip([
+            ("cycles missed (% of measured)", misses_pct, false),
+            ("round trip p99 (µs)", p99_us, true),
+            ("CPU s per s (plant + controller)", cpu, false),
+        ])
+        .enumerate()
+    {
+        let ys: Vec<f64> = series
+            .iter()
+            .flat_map(|s| s.1.iter().map(|p| p.1))
+            .filter(|y| y.is_finite())
+            .collect();
+        let y_max = ys.iter().copied().fold(0.0, f64::max);
+        let mut chart = ChartBuilder::on(area);
+        chart
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(60);
+        let palette = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+            RGBColor(148, 103, 189),
+        ];
+        macro_rules! lines {
+            ($c:expr) => {
+                for (j, (name, pts)) in series.iter().enumerate() {
+                    let color = if *name == "budget" {
+                        RGBColor(0, 0, 0)
+                    } else {
+                        palette[j % palette.len()]
+                    };
+                    let pts: Vec<(f64, f64)> =
+                        pts.iter().copied().filter(|p| p.1.is_finite()).collect();
+                    $c.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
+                        .label(*name)
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+                        });
+                    $c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+                }
+                if i < 2 {
+                    $c.configure_series_labels()
+                        .background_style(WHITE.mix(0.85))
+                        .border_style(BLACK)
+                        .position(SeriesLabelPosition::UpperLeft)
+                        .draw()?;
+                }
+            };
+        }
+        if log_y {
+            let y_min = ys
+                .iter()
+                .copied()
+                .filter(|y| *y > 0.0)
+                .fold(f64::MAX, f64::min);
+            let y_min = if y_min == f64::MAX { 1.0 } else { y_min };
+            let mut c = chart.build_cartesian_2d(
+                (x0..x1).log_scale(),
+                ((y_min * 0.7).max(1e-3)..(y_max * 1.5).max(y_min * 10.0)).log_scale(),
+            )?;
+            c.configure_mesh()
+                .x_desc("rate (Hz)")
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .y_label_formatter(&|v| format!("{v}"))
+                .draw()?;
+            lines!(c);
+        } else {
+            let mut c =
+                chart.build_cartesian_2d((x0..x1).log_scale(), 0.0..(y_max * 1.15).max(1e-3))?;
+            c.configure_mesh()
+                .x_desc("rate (Hz)")
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .draw()?;
+            lines!(c);
+        }
+    }
     root.present()?;
     Ok(())
 }

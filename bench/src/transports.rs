@@ -45,10 +45,17 @@ pub enum Transport {
     UdpSpin,
     /// A pair of named pipes, blocking.
     Pipe,
+    /// iceoryx2 publish-subscribe, spinning, one round trip per period of
+    /// the loop's rate (caches and branch predictors go cold in between, as
+    /// in the loop).
+    Iceoryx2Paced,
+    /// The full closed loop (`bench pair`, spin wait): plant-proc and
+    /// controller-proc with the observer-controller in between.
+    Loop,
 }
 
 impl Transport {
-    const ALL: [Transport; 9] = [
+    const ALL: [Transport; 11] = [
         Transport::Floor,
         Transport::Iceoryx2,
         Transport::Iceoryx2Rr,
@@ -58,6 +65,8 @@ impl Transport {
         Transport::Udp,
         Transport::UdpSpin,
         Transport::Pipe,
+        Transport::Iceoryx2Paced,
+        Transport::Loop,
     ];
 
     fn name(self) -> &'static str {
@@ -71,6 +80,8 @@ impl Transport {
             Transport::Udp => "udp",
             Transport::UdpSpin => "udp-spin",
             Transport::Pipe => "pipe",
+            Transport::Iceoryx2Paced => "iceoryx2-paced",
+            Transport::Loop => "closed-loop",
         }
     }
 
@@ -96,6 +107,9 @@ pub struct TransportsArgs {
     /// Core of the echoing process.
     #[arg(long, default_value = "1")]
     pub echo_core: CoreArg,
+    /// Rate of the closed loop and of the paced iceoryx2 ping-pong (Hz).
+    #[arg(long, default_value_t = 1000.0, allow_hyphen_values = true)]
+    pub loop_rate: f64,
     /// Transports to run (default: all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub only: Vec<Transport>,
@@ -251,9 +265,11 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
                 .map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor | Transport::Iceoryx2 | Transport::Iceoryx2Rr => {
-            unreachable!("not a byte transport")
-        }
+        Transport::Floor
+        | Transport::Iceoryx2
+        | Transport::Iceoryx2Rr
+        | Transport::Iceoryx2Paced
+        | Transport::Loop => unreachable!("not a byte transport"),
     })
 }
 
@@ -295,9 +311,11 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
             let r = std::fs::File::open(dir.join("pong.fifo")).map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor | Transport::Iceoryx2 | Transport::Iceoryx2Rr => {
-            unreachable!("not a byte transport")
-        }
+        Transport::Floor
+        | Transport::Iceoryx2
+        | Transport::Iceoryx2Rr
+        | Transport::Iceoryx2Paced
+        | Transport::Loop => unreachable!("not a byte transport"),
     })
 }
 
@@ -470,12 +488,27 @@ fn turn(
     a: &TransportsArgs,
     trips: u64,
     hist: &mut LatencyHistogram,
+    unanswered: &mut u64,
 ) -> Result<(), Failure> {
-    if t == Transport::Iceoryx2 {
-        let h =
-            crate::pingpong::measure("transports", a.ping_core, a.echo_core, a.warmup, trips, 0)?;
+    if matches!(t, Transport::Iceoryx2 | Transport::Iceoryx2Paced) {
+        let pace = if t == Transport::Iceoryx2Paced {
+            (1e9 / a.loop_rate).round() as u64
+        } else {
+            0
+        };
+        let h = crate::pingpong::measure(
+            "transports",
+            a.ping_core,
+            a.echo_core,
+            a.warmup,
+            trips,
+            pace,
+        )?;
         hist.inner_add(&h);
         return Ok(());
+    }
+    if t == Transport::Loop {
+        return loop_turn(a, trips, hist, unanswered);
     }
     let dir = tempfile_dir()?;
     if t == Transport::Pipe {
@@ -552,6 +585,60 @@ fn turn(
     Ok(())
 }
 
+/// One turn of the closed loop: a `bench pair` run of `warmup + trips`
+/// cycles; the round trips are rebuilt exactly from the plant's per-cycle
+/// record (torque received − sample sent). Cycles whose torque missed the
+/// budget have no round trip: they are counted in `unanswered`, so the
+/// loop's tail is a lower bound where misses occurred.
+fn loop_turn(
+    a: &TransportsArgs,
+    trips: u64,
+    hist: &mut LatencyHistogram,
+    unanswered: &mut u64,
+) -> Result<(), Failure> {
+    let dir = tempfile_dir()?;
+    let cycles = a.warmup + trips;
+    let args: Vec<String> = [
+        "--rate".to_string(),
+        a.loop_rate.to_string(),
+        "--duration".into(),
+        (cycles as f64 / a.loop_rate).to_string(),
+        "--warmup-cycles".into(),
+        a.warmup.to_string(),
+        "--wait".into(),
+        "spin".into(),
+        "--plant-core".into(),
+        a.ping_core.to_string(),
+        "--controller-core".into(),
+        a.echo_core.to_string(),
+        "--prefix".into(),
+        format!("transports-loop-{}", std::process::id()),
+    ]
+    .into();
+    let result = crate::pair::run_child(&dir, &args).and_then(|_| {
+        common::report::read_plant_csv(&dir.join("plant-trajectory.csv")).map_err(Failure::Run)
+    });
+    let rows = match result {
+        Ok(rows) => rows,
+        Err(e) => {
+            // Keep the folder: its logs say what went wrong.
+            return Err(Failure::Run(format!("{e} (folder {})", dir.display())));
+        }
+    };
+    for r in rows
+        .iter()
+        .filter(|r| r.flags & common::msg::flags::WARMUP == 0)
+    {
+        if r.t_torque_ns != 0 {
+            hist.record(r.t_torque_ns - r.t_sample_ns);
+        } else {
+            *unanswered += 1;
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
 fn tempfile_dir() -> Result<PathBuf, Failure> {
     static N: AtomicU64 = AtomicU64::new(0);
     let dir = std::env::temp_dir().join(format!(
@@ -570,30 +657,34 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
             a.trips, a.rounds
         )));
     }
+    if !(a.loop_rate.is_finite() && a.loop_rate > 0.0 && a.loop_rate <= 100_000.0) {
+        return Err(Failure::Usage(format!(
+            "--loop-rate {}: must be in (0, 100000] Hz",
+            a.loop_rate
+        )));
+    }
     let chosen: Vec<Transport> = if a.only.is_empty() {
         Transport::ALL.to_vec()
     } else {
         a.only.clone()
     };
     let mut hists: Vec<LatencyHistogram> = chosen.iter().map(|_| LatencyHistogram::new()).collect();
+    let mut unanswered = vec![0u64; chosen.len()];
     let per_round = a.trips / a.rounds;
+    let bar = crate::progress::bar(a.rounds * chosen.len() as u64, "bench transports");
     for round in 0..a.rounds {
         let trips = if round + 1 == a.rounds {
             a.trips - per_round * (a.rounds - 1)
         } else {
             per_round
         };
-        for (t, h) in chosen.iter().zip(hists.iter_mut()) {
-            eprint!(
-                "\rbench transports: round {}/{} {:<16}",
-                round + 1,
-                a.rounds,
-                t.name()
-            );
-            turn(*t, a, trips, h)?;
+        for ((t, h), u) in chosen.iter().zip(hists.iter_mut()).zip(&mut unanswered) {
+            bar.set_message(format!("round {}/{} {}", round + 1, a.rounds, t.name()));
+            turn(*t, a, trips, h, u)?;
+            bar.inc(1);
         }
     }
-    eprintln!();
+    bar.finish_and_clear();
     let sums: Vec<Summary> = hists.iter().map(|h| h.summary()).collect();
     let find = |t: Transport| chosen.iter().position(|c| *c == t).map(|i| sums[i]);
     let (ice, floor) = (find(Transport::Iceoryx2), find(Transport::Floor));
@@ -614,10 +705,12 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         "p99/floor"
     );
     let mut rows = Vec::new();
-    for (t, s) in chosen.iter().zip(&sums) {
+    for ((t, s), u) in chosen.iter().zip(&sums).zip(&unanswered) {
         let row = json!({
             "transport": t.name(),
             "latency_ns": s,
+            "recorded": s.count,
+            "unanswered": u,
             "p50_over_iceoryx2": ratio(s.p50, ice.map(|i| i.p50)),
             "p99_over_iceoryx2": ratio(s.p99, ice.map(|i| i.p99)),
             "p50_over_floor": ratio(s.p50, floor.map(|f| f.p50)),
@@ -642,12 +735,32 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         "(µs; {} round trips each in {} interleaved rounds, ping on core {}, echo on core {})",
         a.trips, a.rounds, a.ping_core, a.echo_core
     );
+    let paced = find(Transport::Iceoryx2Paced);
+    if let Some(i) = chosen.iter().position(|c| *c == Transport::Loop) {
+        let l = sums[i];
+        println!(
+            "closed loop at {} Hz, spin: p50 {} × bare iceoryx2 back to back, {} × iceoryx2 at the loop's pace; {} of {} cycles missed the budget (no round trip recorded for them)",
+            a.loop_rate,
+            r(ratio(l.p50, ice.map(|i| i.p50))),
+            r(ratio(l.p50, paced.map(|p| p.p50))),
+            unanswered[i],
+            unanswered[i] + l.count
+        );
+    }
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).map_err(|e| io("out", e))?;
         for (t, h) in chosen.iter().zip(&hists) {
             common::report::write_hgrm(dir, t.name(), h).map_err(|e| io("hgrm", e))?;
         }
-        let doc = json!({ "trips": a.trips, "rounds": a.rounds, "transports": rows, "environment": rt::Environment::probe() });
+        let doc = json!({
+            "trips": a.trips,
+            "rounds": a.rounds,
+            "warmup": a.warmup,
+            "loop_rate_hz": a.loop_rate,
+            "cores": { "ping": a.ping_core.to_string(), "echo": a.echo_core.to_string() },
+            "transports": rows,
+            "environment": rt::Environment::probe(),
+        });
         output::write_json(&dir.join("transports.json"), &doc)?;
         let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
             .iter()

@@ -253,15 +253,23 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
         "2",
         "--warmup",
         "50",
+        "--loop-rate",
+        "2000",
         "--out",
         path_str(dir.path()),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("closed-loop") && table.contains("closed loop at 2000 Hz"),
+        "{table}"
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("transports.json")).unwrap())
             .unwrap();
     let rows = v["transports"].as_array().unwrap();
-    assert_eq!(rows.len(), 9);
+    // 9 transports, bare iceoryx2 at the loop's pace, and the closed loop itself.
+    assert_eq!(rows.len(), 11);
     let get = |name: &str| rows.iter().find(|r| r["transport"] == name).unwrap();
     let (ice, floor) = (
         &get("iceoryx2-pubsub")["latency_ns"],
@@ -270,7 +278,12 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
     for r in rows {
         let l = &r["latency_ns"];
         let n = |k: &str| l[k].as_u64().unwrap();
-        assert_eq!(n("count"), 300, "{}", r["transport"]);
+        // The loop records no round trip for a cycle that missed its budget.
+        let unanswered = r["unanswered"].as_u64().unwrap();
+        assert_eq!(n("count") + unanswered, 300, "{}", r["transport"]);
+        if r["transport"] != "closed-loop" {
+            assert_eq!(unanswered, 0, "{r}");
+        }
         assert!(n("p50") <= n("p99") && n("p99") <= n("max"), "{r}");
         let expect = n("p50") as f64 / ice["p50"].as_u64().unwrap() as f64;
         assert!((r["p50_over_iceoryx2"].as_f64().unwrap() - expect).abs() < 1e-9);
@@ -283,4 +296,111 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let bad = bench(&["transports", "--trips", "1", "--rounds", "2"]);
     assert_eq!(bad.status.code(), Some(2));
+    let bad = bench(&["transports", "--loop-rate", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("--loop-rate"), "{}", stderr(&bad));
+}
+
+#[test]
+fn sweep_runs_every_point_and_its_table_is_consistent() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bench(&[
+        "sweep",
+        "--rates",
+        "500,1000",
+        "--waits",
+        "spin,hybrid",
+        "--duration",
+        "0.6",
+        "--warmup-cycles",
+        "50",
+        "--json",
+        "--out",
+        path_str(dir.path()),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(printed, v);
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 4);
+    let mut seen = Vec::new();
+    for p in points {
+        let rate = p["rate_hz"].as_f64().unwrap();
+        let wait = p["wait"].as_str().unwrap().to_string();
+        seen.push((rate as u64, wait));
+        let measured = p["measured_cycles"].as_u64().unwrap();
+        let misses = p["deadline_misses"].as_u64().unwrap();
+        assert_eq!(measured, (0.6 * rate).round() as u64 - 50, "{p}");
+        assert!(misses <= measured, "{p}");
+        let inside = p["inside_budget_pct"].as_f64().unwrap();
+        let expect = 100.0 * (measured - misses) as f64 / measured as f64;
+        assert!((inside - expect).abs() < 1e-9, "{p}");
+        assert_eq!(
+            p["budget_ns"].as_u64().unwrap(),
+            (0.5e9 / rate).round() as u64
+        );
+        let rtt = &p["round_trip_ns"];
+        let n = |k: &str| rtt[k].as_u64().unwrap();
+        assert_eq!(n("count") + misses, measured, "{p}");
+        assert!(
+            n("p50") <= n("p99") && n("p99") <= n("p999") && n("p999") <= n("max"),
+            "{p}"
+        );
+        for side in ["plant", "controller"] {
+            let c = &p["cpu"][side];
+            let per_s = c["cpu_per_s"].as_f64().unwrap();
+            assert!(per_s.is_finite() && per_s >= 0.0, "{side}: {c}");
+            assert!(c["wall_s"].as_f64().unwrap() > 0.0, "{side}: {c}");
+        }
+        // Both processes ran the cycle without the system allocator.
+        assert_eq!(p["allocations_in_cycle"]["plant"], 0, "{p}");
+        assert_eq!(p["allocations_in_cycle"]["controller"], 0, "{p}");
+        let leaf = p["dir"].as_str().unwrap();
+        assert!(dir.path().join(leaf).join("summary.json").is_file());
+    }
+    seen.sort();
+    assert_eq!(
+        seen,
+        [
+            (500, "hybrid".to_string()),
+            (500, "spin".into()),
+            (1000, "hybrid".into()),
+            (1000, "spin".into())
+        ]
+    );
+    // "Highest rate held" follows from the points and the threshold.
+    for wait in ["spin", "hybrid"] {
+        let held = |rate: f64| {
+            points
+                .iter()
+                .find(|p| p["wait"] == wait && p["rate_hz"] == rate)
+                .map(|p| p["inside_budget_pct"].as_f64().unwrap() >= 99.9)
+                .unwrap()
+        };
+        let expect = match (held(500.0), held(1000.0)) {
+            (true, true) => serde_json::json!(1000.0),
+            (true, false) => serde_json::json!(500.0),
+            _ => serde_json::Value::Null,
+        };
+        assert_eq!(v["highest_rate_held"][wait], expect, "{wait}");
+    }
+    let png = std::fs::read(dir.path().join("sweep.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+
+    for (flag, value) in [
+        ("--rates", "0"),
+        ("--duration", "-1"),
+        ("--budget-fraction", "1.5"),
+        ("--hold-pct", "0"),
+    ] {
+        let bad = bench(&["sweep", flag, value]);
+        assert_eq!(bad.status.code(), Some(2), "{flag} {value}");
+        assert!(stderr(&bad).contains(flag), "{flag}: {}", stderr(&bad));
+    }
+    let bad = bench(&["sweep", "--waits", "sleepy"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("sleepy"), "{}", stderr(&bad));
 }

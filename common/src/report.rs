@@ -40,6 +40,9 @@ pub struct PlantReport {
     /// Trajectory rows not kept because the record was full.
     pub rows_dropped: u64,
     pub rt: Vec<crate::rt::RtStep>,
+    /// CPU used from the end of warm-up to the end of the loop.
+    #[serde(default)]
+    pub cpu: crate::rt::CpuReport,
     /// Histogram summaries by name (ns).
     pub latency_ns: BTreeMap<String, Summary>,
 }
@@ -60,6 +63,9 @@ pub struct ControllerReport {
     pub end_reason: String,
     pub rows_dropped: u64,
     pub rt: Vec<crate::rt::RtStep>,
+    /// CPU used from the first sample after warm-up to the end of the loop.
+    #[serde(default)]
+    pub cpu: crate::rt::CpuReport,
     pub latency_ns: BTreeMap<String, Summary>,
 }
 

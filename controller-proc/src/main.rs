@@ -139,6 +139,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     let mut last_recv: u64 = 0;
     let mut last_sample_ns: u64 = 0;
     let mut allocs_at_warmup_end: Option<AllocCount> = None;
+    let mut cpu_at_warmup_end: Option<rt::CpuUsage> = None;
     let mut loans: u64 = 0;
     let first_deadline = rt::now_ns() + (args.wait_for_plant * 1e9) as u64;
     let plant_timeout_ns = (args.plant_timeout * 1e9) as u64;
@@ -176,6 +177,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         let warm = s.flags & flags::WARMUP != 0;
         if !warm && allocs_at_warmup_end.is_none() {
             allocs_at_warmup_end = Some(AllocCount::now());
+            cpu_at_warmup_end = Some(rt::CpuUsage::now());
             loans = 0;
         }
         // Periods overwritten before we saw them: the plant held our last
@@ -242,6 +244,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     rep.allocations_in_cycle = allocated.system;
     rep.pool_allocations_in_cycle = allocated.pool;
     rep.transport_loans_in_cycle = loans;
+    rep.cpu = cpu_at_warmup_end.map(|c| c.since()).unwrap_or_default();
     rep.latency_ns.insert("compute".into(), compute.summary());
     rep.latency_ns
         .insert("controller_jitter".into(), jitter.summary());

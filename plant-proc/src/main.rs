@@ -179,6 +179,7 @@ fn run(
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let mut allocs_at_warmup_end = AllocCount::now();
+    let mut cpu_at_warmup_end = rt::CpuUsage::now();
     let mut loans: u64 = 0;
     let t0 = rt::now_ns() + 2_000_000;
     let mut k: u64 = 0;
@@ -190,6 +191,8 @@ fn run(
         let warm = k < args.warmup_cycles;
         if k == args.warmup_cycles {
             allocs_at_warmup_end = AllocCount::now();
+            // One getrusage, once: not blocking, and outside the timed part.
+            cpu_at_warmup_end = rt::CpuUsage::now();
             loans = 0;
         }
         let t_k = t0 + k * period_ns;
@@ -283,6 +286,7 @@ fn run(
         k += 1;
     }
     rep.cycles = k;
+    rep.cpu = cpu_at_warmup_end.since();
     let allocated = allocs_at_warmup_end.since();
     rep.allocations_in_cycle = allocated.system;
     rep.pool_allocations_in_cycle = allocated.pool;

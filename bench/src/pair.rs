@@ -162,6 +162,94 @@ fn spawn(name: &'static str, bin: &Path, args: &[String], log: &Path) -> Result<
     })
 }
 
+static TICK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_alarm(_: libc::c_int) {
+    TICK.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Waits for every peer, blocked in waitpid(2). A launcher that polls wakes
+/// up on a core where a loop process spins and preempts it: polling every
+/// 5 ms cost ~100 involuntary context switches per second per process on
+/// the development VM, each a candidate deadline miss. The only wake-ups
+/// left are SIGINT/SIGTERM (forwarded to the peers), the time limit, and,
+/// when stderr is a terminal, one per second for the progress bar.
+fn wait_for_peers(
+    peers: &mut [Peer],
+    started: Instant,
+    limit: Duration,
+    bar: &indicatif::ProgressBar,
+) {
+    use std::io::IsTerminal;
+    use std::os::unix::process::ExitStatusExt;
+    let tick_s = if std::io::stderr().is_terminal() {
+        1
+    } else {
+        limit.as_secs().max(1) as libc::time_t
+    };
+    // SAFETY: the handler only stores to an atomic; no SA_RESTART, so the
+    // blocked waitpid returns EINTR on each tick.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_alarm as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(libc::SIGALRM, &action, std::ptr::null_mut());
+        let every = libc::timeval {
+            tv_sec: tick_s,
+            tv_usec: 0,
+        };
+        let timer = libc::itimerval {
+            it_interval: every,
+            it_value: every,
+        };
+        libc::setitimer(libc::ITIMER_REAL, &timer, std::ptr::null_mut());
+    }
+    let mut forwarded = false;
+    let mut killed = false;
+    while peers.iter().any(|p| p.status.is_none()) {
+        let mut raw = 0;
+        // SAFETY: plain waitpid on any child of ours.
+        let pid = unsafe { libc::waitpid(-1, &mut raw, 0) };
+        if pid > 0 {
+            if let Some(p) = peers.iter_mut().find(|p| p.child.id() as i32 == pid) {
+                p.status = Some(ExitStatus::from_raw(raw));
+            }
+            continue;
+        }
+        let err = std::io::Error::last_os_error();
+        if err.raw_os_error() != Some(libc::EINTR) {
+            // ECHILD: nothing left to wait for (should not happen: we own them).
+            for p in peers.iter_mut().filter(|p| p.status.is_none()) {
+                p.status = p.child.try_wait().ok().flatten();
+                if p.status.is_none() {
+                    p.status = Some(ExitStatus::from_raw(255 << 8));
+                }
+            }
+            break;
+        }
+        bar.set_position((started.elapsed().as_secs_f64() * 10.0) as u64);
+        if common::rt::stop_requested() && !forwarded {
+            for p in peers.iter().filter(|p| p.status.is_none()) {
+                // SAFETY: plain kill(2) on our own child.
+                unsafe { libc::kill(p.child.id() as i32, libc::SIGINT) };
+            }
+            forwarded = true;
+        }
+        if started.elapsed() > limit && !killed {
+            for p in peers.iter_mut().filter(|p| p.status.is_none()) {
+                let _ = p.child.kill();
+            }
+            killed = true;
+        }
+    }
+    // SAFETY: disarms the timer set above.
+    unsafe {
+        let zero: libc::itimerval = std::mem::zeroed();
+        libc::setitimer(libc::ITIMER_REAL, &zero, std::ptr::null_mut());
+    }
+    TICK.store(false, std::sync::atomic::Ordering::Relaxed);
+}
+
 pub fn run(args: &PairArgs) -> Result<(), Failure> {
     let cfg = args.params.resolve()?;
     let plant_bin = sibling_binary("plant-proc")?;
@@ -237,6 +325,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     };
     common::rt::install_stop_handler();
     let env = Environment::probe();
+    let steal_before = common::rt::steal_ms_by_core();
     let started = Instant::now();
     let mut peers = vec![
         spawn(
@@ -255,33 +344,19 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     // Both end on their own: the plant after its cycles, the controller on
     // the plant's end-of-run sample (or when the plant is gone).
     let limit = Duration::from_secs_f64(cfg.sim.duration + 60.0);
-    let mut forwarded = false;
     let bar = crate::progress::timed(
         Duration::from_secs_f64(cfg.sim.duration),
         &format!("bench pair {} Hz {}", cfg.sim.rate, args.sched.wait),
     );
-    while peers.iter().any(|p| p.status.is_none()) {
-        bar.set_position((started.elapsed().as_secs_f64() * 10.0) as u64);
-        for p in peers.iter_mut().filter(|p| p.status.is_none()) {
-            if let Ok(Some(st)) = p.child.try_wait() {
-                p.status = Some(st);
-            }
-        }
-        if common::rt::stop_requested() && !forwarded {
-            for p in peers.iter().filter(|p| p.status.is_none()) {
-                // SAFETY: plain kill(2) on our own child.
-                unsafe { libc::kill(p.child.id() as i32, libc::SIGINT) };
-            }
-            forwarded = true;
-        }
-        if started.elapsed() > limit {
-            for p in peers.iter_mut().filter(|p| p.status.is_none()) {
-                let _ = p.child.kill();
-            }
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_for_peers(&mut peers, started, limit, &bar);
     bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let steal_ms_per_s: BTreeMap<String, f64> = common::rt::steal_ms_by_core()
+        .iter()
+        .zip(&steal_before)
+        .enumerate()
+        .map(|(core, (after, before))| (core.to_string(), (after - before) / wall_s))
+        .collect();
     let statuses: BTreeMap<&str, String> = peers
         .iter()
         .map(|p| (p.name, describe(p.status.as_ref().expect("waited"))))
@@ -298,7 +373,10 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         })
         .collect();
 
-    let summary = summarize(&cfg, args, &out, &env, &statuses, pingpong);
+    let summary = summarize(&cfg, args, &out, &env, &statuses, pingpong).map(|(mut s, rows)| {
+        s["steal_ms_per_s"] = json!(steal_ms_per_s);
+        (s, rows)
+    });
     match summary {
         Ok((summary, rows)) => {
             output::write_json(&out.join("summary.json"), &summary)?;
@@ -547,6 +625,16 @@ fn print_summary(s: &Value, out: &Path) {
         f(&cpu["controller"]["cpu_per_s"]),
         cpu["controller"]["involuntary_switches"]
     );
+    if let Some(m) = s["steal_ms_per_s"].as_object() {
+        let by_core: Vec<String> = m
+            .iter()
+            .map(|(c, v)| format!("core {c} {:.1}", v.as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        println!(
+            "  time stolen by the hypervisor (ms per s of run, /proc/stat): {}",
+            by_core.join(", ")
+        );
+    }
     let e = &s["environment"];
     println!(
         "  machine: {} | {} | sched_rt_runtime_us {} | {} cores, isolated [{}] | governor {} | clock {}",

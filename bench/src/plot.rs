@@ -402,3 +402,51 @@ fn draw_sweep(
     root.present()?;
     Ok(())
 }
+
+/// cyclictest's picture: wake-ups per 1 µs bucket, log count, up to the
+/// last non-empty bucket.
+pub fn wakeup_histogram(path: &Path, title: &str, bins: &[u64]) -> Result<(), Failure> {
+    draw_wakeup_histogram(path, title, bins)
+        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+}
+
+fn draw_wakeup_histogram(
+    path: &Path,
+    title: &str,
+    bins: &[u64],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let last = bins
+        .iter()
+        .rposition(|n| *n > 0)
+        .ok_or("no wake-up recorded")?;
+    let top = bins.iter().copied().max().unwrap_or(1) as f64;
+    let root = BitMapBackend::new(path, (1100, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..(last + 2) as f64, (0.8..top * 2.0).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("wake-up latency (µs, 1 µs buckets)")
+        .y_desc("wake-ups")
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .draw()?;
+    let color = RGBColor(31, 119, 180);
+    chart.draw_series(
+        bins[..=last]
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| **n > 0)
+            .map(|(us, n)| {
+                Rectangle::new(
+                    [(us as f64, 0.8), (us as f64 + 1.0, *n as f64)],
+                    color.filled(),
+                )
+            }),
+    )?;
+    root.present()?;
+    Ok(())
+}

@@ -112,6 +112,7 @@ fn point(s: &Value, rate: f64, wait: WaitStrategy, dir: &str) -> Value {
         "controller_gaps": s["controller_gaps"],
         "round_trip_ns": rtt,
         "cpu": s["cpu"],
+        "steal_ms_per_s": s["steal_ms_per_s"],
         "allocations_in_cycle": s["allocations_in_cycle"],
         "processes": s["processes"],
         "dir": dir,
@@ -251,7 +252,7 @@ fn print_table(doc: &Value, out: &std::path::Path) {
     let us = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{:.2}", x / 1e3));
     let f2 = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{x:.2}"));
     println!(
-        "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}",
+        "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}{:>7}",
         "rate",
         "wait",
         "budget",
@@ -263,7 +264,8 @@ fn print_table(doc: &Value, out: &std::path::Path) {
         "max",
         "cpu_p",
         "cpu_c",
-        "preempt"
+        "preempt",
+        "steal"
     );
     for p in doc["points"].as_array().into_iter().flatten() {
         let rtt = &p["round_trip_ns"];
@@ -273,8 +275,11 @@ fn print_table(doc: &Value, out: &std::path::Path) {
             + p["cpu"]["controller"]["involuntary_switches"]
                 .as_u64()
                 .unwrap_or(0);
+        let steal: f64 = p["steal_ms_per_s"]
+            .as_object()
+            .map_or(0.0, |m| m.values().filter_map(Value::as_f64).sum());
         println!(
-            "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}",
+            "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}{:>7.1}",
             p["rate_hz"].as_f64().unwrap_or(f64::NAN),
             p["wait"].as_str().unwrap_or(""),
             us(&p["budget_ns"]),
@@ -286,11 +291,12 @@ fn print_table(doc: &Value, out: &std::path::Path) {
             us(&rtt["max"]),
             f2(&p["cpu"]["plant"]["cpu_per_s"]),
             f2(&p["cpu"]["controller"]["cpu_per_s"]),
-            pre
+            pre,
+            steal
         );
     }
     println!(
-        "(rate Hz; budget and latencies µs; cpu_p / cpu_c: CPU seconds per second of loop, plant / controller; preempt: involuntary context switches, both)"
+        "(rate Hz; budget and latencies µs; cpu_p / cpu_c: CPU seconds per second of loop, plant / controller; preempt: involuntary context switches, both; steal: ms per s the hypervisor took, all cores)"
     );
     let held = &doc["highest_rate_held"];
     if let Some(m) = held.as_object() {

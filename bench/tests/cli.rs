@@ -237,6 +237,40 @@ fn jitter_histogram_is_consistent() {
         "buckets + overflow = wake-ups"
     );
     assert!(dir.path().join("jitter.hgrm").is_file());
+    let png = std::fs::read(dir.path().join("jitter.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(v["cpu_gaps"].is_null(), "sleep mode counts no gaps");
+
+    // Spin mode: the same wake-ups, and the CPU gaps it saw are consistent.
+    let spin = bench(&[
+        "jitter",
+        "--wait",
+        "spin",
+        "--duration",
+        "0.2",
+        "--gap-us",
+        "5",
+        "--out",
+        path_str(dir.path()),
+    ]);
+    assert!(spin.status.success(), "{}", stderr(&spin));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("jitter.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["wait"], "spin");
+    assert_eq!(v["wakeups"], 200);
+    let g = &v["cpu_gaps"];
+    let (count, total, longest) = (
+        g["count"].as_u64().unwrap(),
+        g["total_ns"].as_u64().unwrap(),
+        g["longest_ns"].as_u64().unwrap(),
+    );
+    assert_eq!(g["threshold_ns"], 5000);
+    assert!(total >= count * 5000 && longest <= total, "{g}");
+    assert!(longest >= 5000 || count == 0, "{g}");
+    let bad = bench(&["jitter", "--gap-us", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("--gap-us"));
     let bad = bench(&["jitter", "--rate", "0"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("--rate"));

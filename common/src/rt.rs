@@ -168,6 +168,40 @@ impl RtReport {
     }
 }
 
+/// Cores the kernel has online (not only those this thread may run on).
+pub fn cores_online() -> usize {
+    // SAFETY: sysconf has no memory effects.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    if n > 0 {
+        n as usize
+    } else {
+        1
+    }
+}
+
+/// Time the hypervisor ran something else while each core had work
+/// ("steal" in /proc/stat), in ms since boot, indexed by core; empty where
+/// the kernel does not report it. Read before and after a run, the
+/// difference says how much of the run's tail a VM host took.
+pub fn steal_ms_by_core() -> Vec<f64> {
+    // SAFETY: sysconf has no memory effects.
+    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    let ms_per_tick = if tick > 0 { 1000.0 / tick as f64 } else { 10.0 };
+    let Ok(stat) = std::fs::read_to_string("/proc/stat") else {
+        return Vec::new();
+    };
+    stat.lines()
+        .filter(|l| l.starts_with("cpu") && l.as_bytes().get(3).is_some_and(u8::is_ascii_digit))
+        .map(|l| {
+            // cpuN user nice system idle iowait irq softirq steal ...
+            l.split_whitespace()
+                .nth(8)
+                .and_then(|v| v.parse::<u64>().ok())
+                .map_or(0.0, |t| t as f64 * ms_per_tick)
+        })
+        .collect()
+}
+
 /// CLOCK_MONOTONIC in nanoseconds: the clock every timestamp on the wire uses.
 #[inline(always)]
 pub fn now_ns() -> u64 {
@@ -432,6 +466,13 @@ mod tests {
         let env = Environment::probe();
         assert!(!env.kernel.is_empty());
         assert!(env.cores_online >= 1);
+    }
+
+    #[test]
+    fn steal_is_read_for_every_core() {
+        let steal = steal_ms_by_core();
+        assert_eq!(steal.len(), cores_online());
+        assert!(steal.iter().all(|s| s.is_finite() && *s >= 0.0));
     }
 
     #[test]

@@ -287,6 +287,14 @@ fn draw_percentiles(
     Ok(())
 }
 
+fn rate_label(x: &f64) -> String {
+    if *x >= 1000.0 {
+        format!("{}k", (x / 1000.0 * 10.0).round() / 10.0)
+    } else {
+        format!("{x:.0}")
+    }
+}
+
 /// One wait strategy's points of a sweep: (rate Hz, value).
 pub type SweepSeries<'a> = (&'a str, Vec<(f64, f64)>);
 
@@ -385,7 +393,8 @@ fn draw_sweep(
             )?;
             c.configure_mesh()
                 .x_desc("rate (Hz)")
-                .x_label_formatter(&|x| format!("{x:.0}"))
+                .x_labels(6)
+                .x_label_formatter(&rate_label)
                 .y_label_formatter(&|v| format!("{v}"))
                 .draw()?;
             lines!(c);
@@ -394,7 +403,8 @@ fn draw_sweep(
                 chart.build_cartesian_2d((x0..x1).log_scale(), 0.0..(y_max * 1.15).max(1e-3))?;
             c.configure_mesh()
                 .x_desc("rate (Hz)")
-                .x_label_formatter(&|x| format!("{x:.0}"))
+                .x_labels(6)
+                .x_label_formatter(&rate_label)
                 .draw()?;
             lines!(c);
         }
@@ -427,10 +437,14 @@ fn draw_wakeup_histogram(
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..(last + 2) as f64, (0.8..top * 2.0).log_scale())?;
+        .build_cartesian_2d(
+            (0.8..(last + 2) as f64 * 1.2).log_scale(),
+            (0.8..top * 2.0).log_scale(),
+        )?;
     chart
         .configure_mesh()
-        .x_desc("wake-up latency (µs, 1 µs buckets)")
+        .x_desc("wake-up latency (µs, 1 µs buckets; log scale)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
         .y_desc("wake-ups")
         .y_label_formatter(&|v| format!("{v:.0}"))
         .draw()?;
@@ -442,7 +456,7 @@ fn draw_wakeup_histogram(
             .filter(|(_, n)| **n > 0)
             .map(|(us, n)| {
                 Rectangle::new(
-                    [(us as f64, 0.8), (us as f64 + 1.0, *n as f64)],
+                    [((us as f64).max(0.8), 0.8), (us as f64 + 1.0, *n as f64)],
                     color.filled(),
                 )
             }),

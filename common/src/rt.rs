@@ -218,6 +218,13 @@ pub fn now_ns() -> u64 {
 /// no drift, and an interrupted sleep resumes towards the same instant).
 #[inline]
 pub fn sleep_until_ns(t_ns: u64) {
+    // Already there (a hybrid margin longer than the period, a late cycle):
+    // no syscall. On the development VM a clock_nanosleep for a time in the
+    // past still costs ~23 µs (it arms a timer: a VM exit; getppid costs
+    // 0.07 µs), which dragged a 50 kHz hybrid plant off its schedule.
+    if now_ns() >= t_ns {
+        return;
+    }
     let ts = libc::timespec {
         tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
         tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,

@@ -314,6 +314,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
                 args.warmup_cycles,
                 args.pingpong,
                 pace,
+                args.sched.wait,
             )?;
             common::report::write_hgrm(&out, name, &h)
                 .map_err(|e| Failure::Run(format!("cannot write to {}: {e}", out.display())))?;

@@ -10,7 +10,7 @@ use common::cli::CoreArg;
 use common::msg::{flags, SensorSample, TorqueSample};
 use common::rt;
 use common::stats::LatencyHistogram;
-use common::wait::{Receiver, WaitStrategy, Waited};
+use common::wait::{self, Receiver, WaitStrategy, Waited};
 use iceoryx2::prelude::*;
 
 use crate::Failure;
@@ -22,14 +22,29 @@ pub struct EchoArgs {
     pub prefix: String,
     #[arg(long, default_value = "1")]
     pub core: CoreArg,
+    #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<WaitStrategy>())]
+    pub wait: WaitStrategy,
 }
 
-fn names(prefix: &str) -> Result<(ServiceName, ServiceName), Failure> {
+/// Ping, pong and their event services under `prefix`.
+struct Names {
+    ping: ServiceName,
+    pong: ServiceName,
+    ping_event: ServiceName,
+    pong_event: ServiceName,
+}
+
+fn names(prefix: &str) -> Result<Names, Failure> {
     let n = |s: &str| {
         ServiceName::new(&format!("{prefix}/pingpong/{s}"))
             .map_err(|e| Failure::Usage(format!("prefix '{prefix}': {e:?}")))
     };
-    Ok((n("ping")?, n("pong")?))
+    Ok(Names {
+        ping: n("ping")?,
+        pong: n("pong")?,
+        ping_event: n("ping-event")?,
+        pong_event: n("pong-event")?,
+    })
 }
 
 fn io<E: std::fmt::Display>(e: E) -> Failure {
@@ -38,12 +53,13 @@ fn io<E: std::fmt::Display>(e: E) -> Failure {
 
 /// Answers every ping with a pong of the same sequence number until END.
 pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
-    let (ping, pong) = names(&args.prefix)?;
+    let n = names(&args.prefix)?;
     let node = channel::node("pingpong-echo").map_err(io)?;
-    let ping_svc = channel::pubsub::<SensorSample>(&node, &ping, Kind::Loop).map_err(io)?;
-    let pong_svc = channel::pubsub::<TorqueSample>(&node, &pong, Kind::Loop).map_err(io)?;
+    let ping_svc = channel::pubsub::<SensorSample>(&node, &n.ping, Kind::Loop).map_err(io)?;
+    let pong_svc = channel::pubsub::<TorqueSample>(&node, &n.pong, Kind::Loop).map_err(io)?;
     let publisher = channel::publisher(&pong_svc).map_err(io)?;
-    let mut rx = Receiver::open(&node, &ping_svc, &ping, WaitStrategy::Spin, 0).map_err(io)?;
+    let notifier = wait::notifier_for(&node, &n.pong_event, args.wait).map_err(io)?;
+    let mut rx = Receiver::open(&node, &ping_svc, &n.ping_event, args.wait, 0).map_err(io)?;
     if let Some(c) = args.core.get() {
         rt::pin_to_core(c);
     }
@@ -60,6 +76,9 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
                         ..Default::default()
                     },
                 );
+                if let Some(n) = &notifier {
+                    let _ = n.notify();
+                }
             }
             _ => return Err(Failure::Run("pingpong-echo: no ping for 10 s".into())),
         }
@@ -81,9 +100,11 @@ pub fn measure(
     warmup: u64,
     rounds: u64,
     pace_ns: u64,
+    wait: WaitStrategy,
 ) -> Result<LatencyHistogram, Failure> {
     let prefix = format!("{prefix}-pp{}", std::process::id());
-    let (ping, pong) = names(&prefix)?;
+    let n = names(&prefix)?;
+    let (ping, pong) = (&n.ping, &n.pong);
     let exe = std::env::current_exe().map_err(io)?;
     let mut child = Command::new(exe)
         .args([
@@ -92,6 +113,8 @@ pub fn measure(
             &prefix,
             "--core",
             &echo_core.to_string(),
+            "--wait",
+            &wait.to_string(),
         ])
         .stdin(Stdio::null())
         .spawn()
@@ -101,12 +124,13 @@ pub fn measure(
             .spawn(|| -> Result<LatencyHistogram, Failure> {
                 let node = channel::node("pingpong").map_err(io)?;
                 let ping_svc =
-                    channel::pubsub::<SensorSample>(&node, &ping, Kind::Loop).map_err(io)?;
+                    channel::pubsub::<SensorSample>(&node, ping, Kind::Loop).map_err(io)?;
                 let pong_svc =
-                    channel::pubsub::<TorqueSample>(&node, &pong, Kind::Loop).map_err(io)?;
+                    channel::pubsub::<TorqueSample>(&node, pong, Kind::Loop).map_err(io)?;
                 let publisher = channel::publisher(&ping_svc).map_err(io)?;
+                let notifier = wait::notifier_for(&node, &n.ping_event, wait).map_err(io)?;
                 let mut rx =
-                    Receiver::open(&node, &pong_svc, &pong, WaitStrategy::Spin, 0).map_err(io)?;
+                    Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0).map_err(io)?;
                 let deadline = rt::now_ns() + 10_000_000_000;
                 while pong_svc.dynamic_config().number_of_publishers() == 0
                     || ping_svc.dynamic_config().number_of_subscribers() == 0
@@ -138,6 +162,9 @@ pub fn measure(
                             ..Default::default()
                         },
                     );
+                    if let Some(n) = &notifier {
+                        let _ = n.notify();
+                    }
                     match rx.wait(t0 + 100_000_000, t0, |t: &TorqueSample| t.seq == seq) {
                         Waited::Got(_) if seq >= warmup => hist.record(rt::now_ns() - t0),
                         Waited::Got(_) => {}
@@ -152,6 +179,9 @@ pub fn measure(
                         ..Default::default()
                     },
                 );
+                if let Some(n) = &notifier {
+                    let _ = n.notify();
+                }
                 if lost > 0 {
                     eprintln!("bench: ping-pong: {lost} pongs lost (waited 100 ms each)");
                 }

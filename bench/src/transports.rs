@@ -31,6 +31,8 @@ pub enum Transport {
     Floor,
     /// iceoryx2 publish-subscribe, spinning (the loop's transport).
     Iceoryx2,
+    /// iceoryx2 publish-subscribe woken by iceoryx2 events (listener), blocking.
+    Iceoryx2Event,
     /// iceoryx2 request-response, spinning.
     Iceoryx2Rr,
     /// Unix datagram sockets, blocking.
@@ -55,9 +57,10 @@ pub enum Transport {
 }
 
 impl Transport {
-    const ALL: [Transport; 11] = [
+    const ALL: [Transport; 12] = [
         Transport::Floor,
         Transport::Iceoryx2,
+        Transport::Iceoryx2Event,
         Transport::Iceoryx2Rr,
         Transport::UdsDgram,
         Transport::UdsDgramSpin,
@@ -73,6 +76,7 @@ impl Transport {
         match self {
             Transport::Floor => "shm-floor",
             Transport::Iceoryx2 => "iceoryx2-pubsub",
+            Transport::Iceoryx2Event => "iceoryx2-event",
             Transport::Iceoryx2Rr => "iceoryx2-reqresp",
             Transport::UdsDgram => "uds-dgram",
             Transport::UdsDgramSpin => "uds-dgram-spin",
@@ -267,6 +271,7 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
         }
         Transport::Floor
         | Transport::Iceoryx2
+        | Transport::Iceoryx2Event
         | Transport::Iceoryx2Rr
         | Transport::Iceoryx2Paced
         | Transport::Loop => unreachable!("not a byte transport"),
@@ -313,6 +318,7 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
         }
         Transport::Floor
         | Transport::Iceoryx2
+        | Transport::Iceoryx2Event
         | Transport::Iceoryx2Rr
         | Transport::Iceoryx2Paced
         | Transport::Loop => unreachable!("not a byte transport"),
@@ -490,7 +496,10 @@ fn turn(
     hist: &mut LatencyHistogram,
     unanswered: &mut u64,
 ) -> Result<(), Failure> {
-    if matches!(t, Transport::Iceoryx2 | Transport::Iceoryx2Paced) {
+    if matches!(
+        t,
+        Transport::Iceoryx2 | Transport::Iceoryx2Paced | Transport::Iceoryx2Event
+    ) {
         let pace = if t == Transport::Iceoryx2Paced {
             (1e9 / a.loop_rate).round() as u64
         } else {
@@ -503,6 +512,11 @@ fn turn(
             a.warmup,
             trips,
             pace,
+            if t == Transport::Iceoryx2Event {
+                common::wait::WaitStrategy::Event
+            } else {
+                common::wait::WaitStrategy::Spin
+            },
         )?;
         hist.inner_add(&h);
         return Ok(());

@@ -302,8 +302,8 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("transports.json")).unwrap())
             .unwrap();
     let rows = v["transports"].as_array().unwrap();
-    // 9 transports, bare iceoryx2 at the loop's pace, and the closed loop itself.
-    assert_eq!(rows.len(), 11);
+    // 10 transports, bare iceoryx2 at the loop's pace, and the closed loop itself.
+    assert_eq!(rows.len(), 12);
     let get = |name: &str| rows.iter().find(|r| r["transport"] == name).unwrap();
     let (ice, floor) = (
         &get("iceoryx2-pubsub")["latency_ns"],

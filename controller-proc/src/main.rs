@@ -135,6 +135,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     };
 
     let mut next_seq: Option<u64> = None;
+    let mut mismatch: Option<(u64, f64)> = None;
     let mut last: Option<(f64, StepOutput)> = None;
     let mut last_recv: u64 = 0;
     let mut last_sample_ns: u64 = 0;
@@ -172,6 +173,14 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         };
         let t_recv = rt::now_ns();
         if s.flags & flags::END != 0 {
+            break;
+        }
+        // A plant at another rate would make the observer integrate over
+        // the wrong period: refuse it (one comparison, no allocation).
+        let period_s = period_ns as f64 * 1e-9;
+        if (s.sim_time - s.seq as f64 * period_s).abs() > 0.5 * period_s {
+            mismatch = Some((s.seq, s.sim_time));
+            rep.end_reason = "rate-mismatch".into();
             break;
         }
         let warm = s.flags & flags::WARMUP != 0;
@@ -257,6 +266,14 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     if let Some(dir) = &args.lp.out {
         write_results(dir, &rep, &rows, &compute, &jitter)
             .map_err(|e| format!("cannot write results to {}: {e}", dir.display()))?;
+    }
+    if let Some((seq, sim_time)) = mismatch {
+        return Err(format!(
+            "the plant on '{}' runs at another rate: sample {seq} has sim_time {sim_time} s, {} s at this controller's {} Hz (start both with the same --rate)",
+            names.sensor,
+            seq as f64 / cfg.sim.rate,
+            cfg.sim.rate
+        ));
     }
     Ok(match rep.end_reason.as_str() {
         "end" => ExitCode::SUCCESS,

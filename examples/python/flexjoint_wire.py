@@ -1,0 +1,164 @@
+"""The loop's wire contract (docs/wire-contract.md) for Python peers.
+
+ctypes structures laid out exactly as the Rust `#[repr(C)]` types, with the
+same `type_name()`, and the services opened with the same QoS, on the
+official iceoryx2 bindings (`pip install iceoryx2==0.10.0`, the version of
+the Rust crate). Timestamps are CLOCK_MONOTONIC nanoseconds.
+"""
+
+import ctypes
+import time
+
+import iceoryx2 as iox2
+
+ICEORYX2_VERSION = "0.10.0"
+
+# flags
+END, WARMUP, MISS, SAFE, REJECTED, SATURATED = 1, 2, 4, 8, 16, 32
+
+# QoS every peer opens the services with (docs/wire-contract.md, "QoS").
+MAX_SUBSCRIBERS = 8
+MAX_NODES = 16
+LOOP_MAX_BUFFER = 64
+OBSERVER_BUFFER = 1024
+
+
+class SensorSample(ctypes.Structure):
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("t_sample_ns", ctypes.c_uint64),
+        ("sim_time", ctypes.c_double),
+        ("y", ctypes.c_double),
+        ("flags", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "flexjoint::SensorSample"
+
+
+class TorqueSample(ctypes.Structure):
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("t_sample_ns", ctypes.c_uint64),
+        ("t_recv_ns", ctypes.c_uint64),
+        ("t_send_ns", ctypes.c_uint64),
+        ("u", ctypes.c_double),
+        ("flags", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "flexjoint::TorqueSample"
+
+
+class PlantState(ctypes.Structure):
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("t_sample_ns", ctypes.c_uint64),
+        ("t_torque_ns", ctypes.c_uint64),
+        ("sim_time", ctypes.c_double),
+        ("x", ctypes.c_double * 4),
+        ("u", ctypes.c_double),
+        ("flags", ctypes.c_uint32),
+        ("miss_run", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "flexjoint::PlantState"
+
+
+class Telemetry(ctypes.Structure):
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("t_recv_ns", ctypes.c_uint64),
+        ("t_send_ns", ctypes.c_uint64),
+        ("z_hat", ctypes.c_double * 4),
+        ("theta", ctypes.c_double * 4),
+        ("eta", ctypes.c_double),
+        ("s", ctypes.c_double),
+        ("yr", ctypes.c_double),
+        ("u", ctypes.c_double),
+        ("compute_ns", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "flexjoint::Telemetry"
+
+
+# What the Rust side asserts too: a mismatch here would be refused by
+# iceoryx2 at open time, better to say so first.
+for _t, _size in ((SensorSample, 40), (TorqueSample, 48), (PlantState, 80), (Telemetry, 128)):
+    assert ctypes.sizeof(_t) == _size and ctypes.alignment(_t) == 8, _t.__name__
+
+
+def now_ns() -> int:
+    return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+
+
+def node(name: str):
+    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
+    return (
+        iox2.NodeBuilder.new()
+        .name(iox2.NodeName.new(name))
+        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+        .create(iox2.ServiceType.Ipc)
+    )
+
+
+def pubsub(node, prefix: str, leaf: str, payload, observation: bool):
+    """Opens (or creates) `<prefix>/<leaf>` with the loop's QoS."""
+    name = f"{prefix}/{leaf}"
+    try:
+        return (
+            node.service_builder(iox2.ServiceName.new(name))
+            .publish_subscribe(payload)
+            .max_publishers(1)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .history_size(0)
+            .subscriber_max_buffer_size(OBSERVER_BUFFER if observation else LOOP_MAX_BUFFER)
+            .subscriber_max_borrowed_samples(2)
+            .enable_safe_overflow(True)
+            .open_or_create()
+        )
+    except Exception as e:  # iceoryx2 raises its own error types
+        raise SystemExit(
+            f"error: service '{name}' ({payload.type_name()}): cannot open or create: {e!r}"
+        )
+
+
+def publisher(service, name: str):
+    try:
+        return service.publisher_builder().max_loaned_samples(2).create()
+    except Exception as e:
+        raise SystemExit(
+            f"error: service '{name}': cannot create the publisher "
+            f"(is another process already publishing it?): {e!r}"
+        )
+
+
+def subscriber(service, buffer: int):
+    return service.subscriber_builder().buffer_size(buffer).create()
+
+
+def latest(sub, ctype):
+    """Drains a subscriber; returns copies of every sample received, oldest first."""
+    out = []
+    while True:
+        sample = sub.receive()
+        if sample is None:
+            return out
+        out.append(ctype.from_buffer_copy(sample.payload().contents))
+        sample.delete()
+
+
+def percentile(sorted_values, q: float):
+    if not sorted_values:
+        return float("nan")
+    i = min(len(sorted_values) - 1, int(q * len(sorted_values)))
+    return sorted_values[i]

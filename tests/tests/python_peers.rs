@@ -1,0 +1,303 @@
+//! Peers in another language, on the official iceoryx2 Python bindings at
+//! the Rust crate's version: `examples/python/plant.py` takes plant-proc's
+//! place, `examples/python/logger.py` records a running loop.
+//!
+//! The Python comes from `$FLEXJOINT_PYTHON`, or from a virtual environment
+//! at `target/py-venv` that the first test creates (`python3 -m venv`, then
+//! `pip install iceoryx2==0.10.0`); `.ci/run` creates it up front.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::{Mutex, OnceLock};
+
+use common::config::Config;
+use common::msg::flags;
+use common::report;
+use common::sim::Simulation;
+
+/// The loop spins: one closed loop at a time in this binary.
+static ONE_LOOP: Mutex<()> = Mutex::new(());
+
+const ICEORYX2_PY: &str = "iceoryx2==0.10.0";
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let path = exe.parent().unwrap().parent().unwrap().join(name);
+    assert!(
+        path.is_file(),
+        "{} missing: build with cargo build --workspace",
+        path.display()
+    );
+    path
+}
+
+fn example(name: &str) -> PathBuf {
+    workspace().join("examples/python").join(name)
+}
+
+/// A Python with `iceoryx2` importable, created once if need be.
+fn python() -> &'static Path {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        if let Some(p) = std::env::var_os("FLEXJOINT_PYTHON") {
+            return PathBuf::from(p);
+        }
+        let venv = workspace().join("target/py-venv");
+        let py = venv.join("bin/python");
+        let has_iceoryx2 = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import iceoryx2"])
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        if !has_iceoryx2(&py) {
+            let ok = Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .status()
+                .is_ok_and(|s| s.success())
+                && Command::new(&py)
+                    .args(["-m", "pip", "install", "-q", ICEORYX2_PY])
+                    .status()
+                    .is_ok_and(|s| s.success());
+            assert!(
+                ok && has_iceoryx2(&py),
+                "could not create {} with {ICEORYX2_PY} (needs python3 with venv and access to PyPI)",
+                venv.display()
+            );
+        }
+        py
+    })
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn prefix(tag: &str) -> String {
+    format!("pytest-{tag}-{}", std::process::id())
+}
+
+/// plant.py's CSV: (seq, q2 = y, u, flags) per cycle.
+fn read_py_plant(path: &Path) -> Vec<(u64, f64, f64, u32)> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            (
+                rec[0].parse().unwrap(),
+                rec[4].parse().unwrap(),
+                rec[6].parse().unwrap(),
+                rec[7].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn controller_proc_closes_the_loop_with_the_python_plant() {
+    let py = python();
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let p = prefix("plant");
+    let controller = Command::new(bin("controller-proc"))
+        .args([
+            "--rate",
+            "200",
+            "--duration",
+            "3",
+            "--wait-for-plant",
+            "20",
+            "--prefix",
+            &p,
+        ])
+        .args(["--out", dir.path().to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv_path = dir.path().join("py-plant.csv");
+    let json_path = dir.path().join("py-plant.json");
+    let plant = Command::new(py)
+        .arg(example("plant.py"))
+        .args([
+            "--rate",
+            "200",
+            "--duration",
+            "3",
+            "--prefix",
+            &p,
+            "--core-free",
+        ])
+        .output()
+        .unwrap();
+    // --core-free is not an option: plant.py must refuse it, naming it.
+    assert_eq!(plant.status.code(), Some(2), "{}", stderr(&plant));
+    assert!(stderr(&plant).contains("--core-free"), "{}", stderr(&plant));
+    let plant = Command::new(py)
+        .arg(example("plant.py"))
+        .args(["--rate", "200", "--duration", "3", "--prefix", &p])
+        .args([
+            "--csv",
+            csv_path.to_str().unwrap(),
+            "--json",
+            json_path.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let controller = controller.wait_with_output().unwrap();
+    assert!(plant.status.success(), "plant.py: {}", stderr(&plant));
+    assert!(
+        controller.status.success(),
+        "controller-proc: {}",
+        stderr(&controller)
+    );
+    assert!(
+        stderr(&controller).contains("ended: end"),
+        "{}",
+        stderr(&controller)
+    );
+
+    let rows = read_py_plant(&csv_path);
+    assert_eq!(rows.len(), 600);
+    assert!(rows.iter().enumerate().all(|(i, r)| r.0 == i as u64));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let misses = summary["deadline_misses"].as_u64().unwrap();
+    assert_eq!(
+        misses,
+        rows.iter()
+            .skip(20)
+            .filter(|r| r.3 & flags::MISS != 0)
+            .count() as u64
+    );
+
+    // Same model, same arithmetic: the Python plant under controller-proc is
+    // the offline simulation bit for bit, up to the first miss.
+    let mut cfg = Config::default();
+    cfg.sim.rate = 200.0;
+    cfg.sim.duration = 3.0;
+    let offline = Simulation::new(&cfg).unwrap().run();
+    let first_miss = rows.iter().position(|r| r.3 & flags::MISS != 0);
+    let exact_until = first_miss.map_or(rows.len(), |m| m + 1);
+    for (k, r) in rows.iter().take(exact_until).enumerate() {
+        assert_eq!(
+            r.1, offline.rows[k].y,
+            "cycle {k} (first miss {first_miss:?})"
+        );
+    }
+
+    // And it tracks the reference: after the transient (half the run), the
+    // rms of |y - yr| is within 1.5× the offline simulation's (+0.01 rad for
+    // the misses a Python plant may add). Offline at 200 Hz: about 0.19 rad.
+    let settle = cfg.sim.settle();
+    let rms = |ys: &mut dyn Iterator<Item = (f64, f64)>| {
+        let (mut sum, mut n) = (0.0, 0);
+        for (t, y) in ys {
+            if t >= settle {
+                sum += (y - cfg.reference.sample(t).r).powi(2);
+                n += 1;
+            }
+        }
+        (sum / n as f64).sqrt()
+    };
+    let loop_rms = rms(&mut rows.iter().map(|r| (r.0 as f64 / 200.0, r.1)));
+    let offline_rms = rms(&mut offline.rows.iter().map(|r| (r.t, r.y)));
+    assert!(
+        loop_rms <= 1.5 * offline_rms + 0.01,
+        "tracking rms {loop_rms} rad against {offline_rms} offline"
+    );
+}
+
+#[test]
+fn controller_proc_refuses_a_plant_at_another_rate() {
+    let py = python();
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let p = prefix("rate");
+    let controller = Command::new(bin("controller-proc"))
+        .args([
+            "--rate",
+            "1000",
+            "--duration",
+            "2",
+            "--wait-for-plant",
+            "20",
+            "--prefix",
+            &p,
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(py)
+        .arg(example("plant.py"))
+        .args(["--rate", "200", "--duration", "2", "--prefix", &p])
+        .output()
+        .unwrap();
+    let controller = controller.wait_with_output().unwrap();
+    assert_eq!(controller.status.code(), Some(1), "{}", stderr(&controller));
+    let msg = stderr(&controller);
+    assert!(
+        msg.contains("runs at another rate") && msg.contains(&format!("{p}/sensor")),
+        "{msg}"
+    );
+    // The plant outlives its controller, holding the last torque (all misses).
+    assert!(plant.status.success(), "{}", stderr(&plant));
+    assert!(String::from_utf8_lossy(&plant.stdout).contains("misses"));
+}
+
+#[test]
+fn python_logger_records_a_consistent_subset_of_the_loop() {
+    let py = python();
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let p = prefix("logger");
+    let logger_csv = dir.path().join("logger.csv");
+    let logger = Command::new(py)
+        .arg(example("logger.py"))
+        .args(["--prefix", &p, "--every", "0", "--wait-for-loop", "20"])
+        .args(["--csv", logger_csv.to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pair = Command::new(bin("bench"))
+        .args(["pair", "--json", "--duration", "2", "--prefix", &p, "--out"])
+        .arg(dir.path().join("pair"))
+        .output()
+        .unwrap();
+    assert!(pair.status.success(), "bench pair: {}", stderr(&pair));
+    let logger = logger.wait_with_output().unwrap();
+    assert!(logger.status.success(), "logger.py: {}", stderr(&logger));
+
+    let plant = report::read_plant_csv(&dir.path().join("pair/plant-trajectory.csv")).unwrap();
+    let mut r = csv::Reader::from_path(&logger_csv).unwrap();
+    let header = r.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (seq_c, u_c, q1_c, q2_c) = (col("seq"), col("u"), col("q1"), col("q2"));
+    let mut seqs = Vec::new();
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        let seq: u64 = rec[seq_c].parse().unwrap();
+        let p = &plant[seq as usize];
+        assert_eq!(p.seq, seq);
+        // What the logger received is what the plant recorded, bit for bit.
+        assert_eq!(rec[u_c].parse::<f64>().unwrap(), p.u, "u at {seq}");
+        assert_eq!(rec[q1_c].parse::<f64>().unwrap(), p.x[0], "q1 at {seq}");
+        assert_eq!(rec[q2_c].parse::<f64>().unwrap(), p.x[2], "q2 at {seq}");
+        seqs.push(seq);
+    }
+    assert!(
+        seqs.len() > 100,
+        "logger.py recorded only {} rows",
+        seqs.len()
+    );
+    assert!(
+        seqs.windows(2).all(|w| w[0] < w[1]),
+        "sequence numbers not increasing"
+    );
+}

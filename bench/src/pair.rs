@@ -63,6 +63,9 @@ pub struct PairArgs {
     /// Print the JSON summary instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Also start logger-proc, recording the run to <out>/logger.csv.
+    #[arg(long)]
+    pub logger: bool,
 }
 
 /// Where the loop binaries are: beside this executable.
@@ -328,7 +331,46 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     let env = Environment::probe();
     let steal_before = common::rt::steal_ms_by_core();
     let started = Instant::now();
-    let mut peers = vec![
+    let mut peers = Vec::new();
+    if args.logger {
+        let logger_bin = sibling_binary("logger-proc")?;
+        let logger_args: Vec<String> = vec![
+            "--prefix".into(),
+            args.prefix.clone(),
+            "--out".into(),
+            out.join("logger.csv").display().to_string(),
+            "--wait-for-loop".into(),
+            "30".into(),
+        ];
+        peers.push(spawn(
+            "logger-proc",
+            &logger_bin,
+            &logger_args,
+            &out.join("logger.log"),
+        )?);
+        // Its subscribers must exist before the plant's first sample, or the
+        // first cycles are not recorded. Before the loop: polling is harmless.
+        let log = out.join("logger.log");
+        let ready = Instant::now();
+        while !std::fs::read_to_string(&log).is_ok_and(|t| t.contains("subscribed to")) {
+            if ready.elapsed() > Duration::from_secs(10) {
+                let _ = peers[0].child.kill();
+                return Err(Failure::Run(format!(
+                    "logger-proc did not subscribe within 10 s (see {})",
+                    log.display()
+                )));
+            }
+            if let Ok(Some(st)) = peers[0].child.try_wait() {
+                return Err(Failure::Run(format!(
+                    "logger-proc ended with {} before the loop started: {}",
+                    describe(&st),
+                    std::fs::read_to_string(&log).unwrap_or_default().trim()
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    peers.extend([
         spawn(
             "controller-proc",
             &controller_bin,
@@ -341,7 +383,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             &plant_args,
             &out.join("plant.log"),
         )?,
-    ];
+    ]);
     // Both end on their own: the plant after its cycles, the controller on
     // the plant's end-of-run sample (or when the plant is gone).
     let limit = Duration::from_secs_f64(cfg.sim.duration + 60.0);
@@ -376,6 +418,9 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
 
     let summary = summarize(&cfg, args, &out, &env, &statuses, pingpong).map(|(mut s, rows)| {
         s["steal_ms_per_s"] = json!(steal_ms_per_s);
+        if args.logger {
+            s["logger"] = read_json::<Value>(&out.join("logger.csv.json")).unwrap_or(Value::Null);
+        }
         (s, rows)
     });
     match summary {
@@ -617,6 +662,18 @@ fn print_summary(s: &Value, out: &Path) {
         "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
         a["plant"], a["controller"], a["plant_pool"], a["controller_pool"]
     );
+    let lg = &s["logger"];
+    if !lg.is_null() {
+        println!(
+            "  logger-proc: {} rows in {}; plant-state received {} (missed {}), telemetry {} (missed {})",
+            lg["rows_written"],
+            lg["csv"].as_str().unwrap_or("?"),
+            lg["plant_state"]["received"],
+            lg["plant_state"]["missed"],
+            lg["telemetry"]["received"],
+            lg["telemetry"]["missed"]
+        );
+    }
     let cpu = &s["cpu"];
     let f = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{x:.2}"));
     println!(

@@ -301,3 +301,104 @@ fn python_logger_records_a_consistent_subset_of_the_loop() {
         "sequence numbers not increasing"
     );
 }
+
+/// Runs a Python snippet with examples/python on its path.
+fn python_snippet(code: &str) -> Output {
+    Command::new(python())
+        .env("PYTHONPATH", workspace().join("examples/python"))
+        .args(["-c", code])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_payload_of_another_size_is_refused_on_both_sides_naming_the_service() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let p = prefix("types");
+    // A Python peer holds `<p>/sensor` open with a sensor sample that lacks
+    // its last field (32 bytes instead of 40) under the right type name.
+    let mut holder = Command::new(python())
+        .env("PYTHONPATH", workspace().join("examples/python"))
+        .args([
+            "-c",
+            &format!(
+                r#"
+import ctypes, sys, time, flexjoint_wire as w
+class Short(ctypes.Structure):
+    _fields_ = [("seq", ctypes.c_uint64), ("t", ctypes.c_uint64), ("s", ctypes.c_double), ("y", ctypes.c_double)]
+    @staticmethod
+    def type_name(): return "flexjoint::SensorSample"
+n = w.node("wrong-peer")
+svc = w.pubsub(n, "{p}", "sensor", Short, False)
+print("ready", flush=True)
+time.sleep(8)
+"#
+            ),
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = holder.stdout.take().unwrap();
+    let mut ready = [0u8; 5];
+    std::io::Read::read_exact(&mut stdout, &mut ready).unwrap();
+    assert_eq!(&ready, b"ready");
+
+    // The Rust controller cannot open it, and says which service and why.
+    let c = Command::new(bin("controller-proc"))
+        .args(["--prefix", &p, "--wait-for-plant", "1", "--core", "none"])
+        .output()
+        .unwrap();
+    let err = stderr(&c);
+    assert_eq!(c.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("service '{p}/sensor'")) && err.contains("IncompatibleTypes"),
+        "{err}"
+    );
+    // Nor can a Python peer with the right type, once the wrong one holds it.
+    let o = python_snippet(&format!(
+        "import flexjoint_wire as w; w.pubsub(w.node('x'), '{p}', 'sensor', w.SensorSample, False)"
+    ));
+    let err = stderr(&o);
+    assert_ne!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains(&format!("service '{p}/sensor'")), "{err}");
+    let _ = holder.kill();
+    let _ = holder.wait();
+}
+
+#[test]
+fn a_peer_asking_for_incompatible_qos_is_refused_naming_the_service() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let p = prefix("qos");
+    // A plant-proc creates the loop's services with max_publishers = 1 ...
+    let plant = Command::new(bin("plant-proc"))
+        .args([
+            "--prefix",
+            &p,
+            "--wait-for-controller",
+            "4",
+            "--core",
+            "none",
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    // ... and a peer that needs two publishers on the torque service cannot open it.
+    let o = python_snippet(&format!(
+        r#"
+import sys, iceoryx2 as iox2, flexjoint_wire as w
+n = w.node("qos-peer")
+try:
+    n.service_builder(iox2.ServiceName.new("{p}/torque")).publish_subscribe(w.TorqueSample).max_publishers(2).open()
+except Exception as e:
+    sys.exit(f"service '{p}/torque': {{e!r}}")
+"#
+    ));
+    let err = stderr(&o);
+    assert_ne!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains(&format!("service '{p}/torque'")) && err.contains("Publishers"),
+        "{err}"
+    );
+    let _ = plant.wait_with_output();
+}

@@ -1,0 +1,206 @@
+//! logger-proc beside the real loop: what it writes is what the plant and
+//! the controller recorded, row for row; it can join and leave a running
+//! loop; a signal ends it with everything flushed.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Duration;
+
+use common::report;
+
+static ONE_LOOP: Mutex<()> = Mutex::new(());
+
+fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let path = exe.parent().unwrap().parent().unwrap().join(name);
+    assert!(
+        path.is_file(),
+        "{} missing: build with cargo build --workspace",
+        path.display()
+    );
+    path
+}
+
+/// The logger's CSV as (header, rows of cells).
+fn read_logger(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+fn f(cell: &str) -> f64 {
+    cell.parse().unwrap()
+}
+
+#[test]
+fn logger_output_matches_the_plant_state_stream_row_for_row() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-logger-{}", std::process::id());
+    let out = Command::new(bin("bench"))
+        .args([
+            "pair",
+            "--json",
+            "--logger",
+            "--duration",
+            "2",
+            "--prefix",
+            &prefix,
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let lg = &summary["logger"];
+    assert_eq!(lg["end_reason"], "end", "{lg}");
+
+    let plant = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    let tel = report::read_telemetry_csv(&dir.path().join("controller-telemetry.csv")).unwrap();
+    let (h, rows) = read_logger(&dir.path().join("logger.csv"));
+    assert_eq!(lg["rows_written"].as_u64().unwrap(), rows.len() as u64);
+    // Started before the plant, with buffers far larger than a drain
+    // interval: it lost nothing of plant-state, so every row is there.
+    assert_eq!(lg["plant_state"]["missed"], 0, "{lg}");
+    assert_eq!(lg["plant_state"]["first_seq"], 0, "{lg}");
+    assert_eq!(rows.len(), plant.len());
+    let c = |n: &str| col(&h, n);
+    for (row, p) in rows.iter().zip(&plant) {
+        let seq: u64 = row[c("seq")].parse().unwrap();
+        assert_eq!(seq, p.seq);
+        assert_eq!(f(&row[c("t")]), p.sim_time, "t at {seq}");
+        assert_eq!(f(&row[c("u")]), p.u, "u at {seq}");
+        for (i, name) in ["q1", "q1_dot", "q2", "q2_dot"].iter().enumerate() {
+            assert_eq!(f(&row[c(name)]), p.x[i], "{name} at {seq}");
+        }
+        assert_eq!(
+            row[c("flags")].parse::<u32>().unwrap(),
+            p.flags,
+            "flags at {seq}"
+        );
+        assert_eq!(row[c("t_sample_ns")].parse::<u64>().unwrap(), p.t_sample_ns);
+        assert_eq!(row[c("t_torque_ns")].parse::<u64>().unwrap(), p.t_torque_ns);
+    }
+    // Telemetry joined by sequence number, equal to the controller's record.
+    let by_seq: std::collections::BTreeMap<u64, &common::msg::Telemetry> =
+        tel.iter().map(|t| (t.seq, t)).collect();
+    let mut joined = 0;
+    for row in &rows {
+        let seq: u64 = row[c("seq")].parse().unwrap();
+        match by_seq.get(&seq) {
+            Some(t) => {
+                assert_eq!(f(&row[c("eta")]), t.eta, "eta at {seq}");
+                assert_eq!(f(&row[c("z_hat3")]), t.z_hat[2], "z_hat3 at {seq}");
+                assert_eq!(row[c("t_send_ns")].parse::<u64>().unwrap(), t.t_send_ns);
+                joined += 1;
+            }
+            None => assert!(
+                f(&row[c("eta")]).is_nan(),
+                "row {seq} has telemetry nobody sent"
+            ),
+        }
+    }
+    // Whatever telemetry the logger lacks, it accounts for: samples before
+    // the first it received (a publisher created after the logger's
+    // subscriber was seen to lose its first sample once) or counted missed.
+    let t = &lg["telemetry"];
+    let lacking = (tel.len() - joined) as u64;
+    assert!(
+        lacking <= t["missed"].as_u64().unwrap() + t["first_seq"].as_u64().unwrap(),
+        "{lacking} telemetry samples not joined and not accounted for: {lg}"
+    );
+    assert_eq!(
+        lg["rows_without_telemetry"].as_u64().unwrap() as usize,
+        rows.len() - joined
+    );
+}
+
+#[test]
+fn logger_joins_and_leaves_a_running_loop_and_flushes_on_sigint() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-logger-late-{}", std::process::id());
+    let loop_run = Command::new(bin("bench"))
+        .args([
+            "pair",
+            "--json",
+            "--duration",
+            "4",
+            "--prefix",
+            &prefix,
+            "--out",
+        ])
+        .arg(dir.path().join("pair"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let csv_path = dir.path().join("late.csv");
+    let logger = Command::new(bin("logger-proc"))
+        .args(["--prefix", &prefix, "--out"])
+        .arg(&csv_path)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(logger.id() as i32, libc::SIGINT) };
+    let logger = logger.wait_with_output().unwrap();
+    assert_eq!(
+        logger.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&logger.stderr)
+    );
+    let loop_run = loop_run.wait_with_output().unwrap();
+    assert!(
+        loop_run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&loop_run.stderr)
+    );
+
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("late.csv.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["end_reason"], "signal");
+    let (h, rows) = read_logger(&csv_path);
+    assert!(
+        rows.len() > 200,
+        "only {} rows in a second at 1 kHz",
+        rows.len()
+    );
+    assert_eq!(report["rows_written"].as_u64().unwrap(), rows.len() as u64);
+    let seqs: Vec<u64> = rows
+        .iter()
+        .map(|r| r[col(&h, "seq")].parse().unwrap())
+        .collect();
+    // It joined late and left early: a contiguous stretch of the middle.
+    let plant = report::read_plant_csv(&dir.path().join("pair/plant-trajectory.csv")).unwrap();
+    assert!(
+        seqs[0] > 0 && *seqs.last().unwrap() < plant.len() as u64 - 1,
+        "{:?}",
+        (seqs[0], seqs.last())
+    );
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gaps in what it recorded"
+    );
+    for (row, seq) in rows.iter().zip(&seqs) {
+        assert_eq!(f(&row[col(&h, "q2")]), plant[*seq as usize].x[2]);
+    }
+}

@@ -58,3 +58,64 @@ fn a_second_plant_on_the_same_prefix_is_refused() {
     assert_eq!(first.status.code(), Some(1), "{err}");
     assert!(err.contains("no controller on prefix"), "{err}");
 }
+
+#[test]
+fn controller_waits_for_a_plant_and_notices_when_it_goes() {
+    // No plant at all: a clear error naming the service, after the wait.
+    let prefix = format!("test-no-plant-{}", std::process::id());
+    let c = Command::new(bin("controller-proc"))
+        .args([
+            "--prefix",
+            &prefix,
+            "--wait-for-plant",
+            "0.3",
+            "--core",
+            "none",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&c.stderr);
+    assert_eq!(c.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "no plant published on '{prefix}/sensor' within 0.3 s"
+        )),
+        "{err}"
+    );
+
+    // A plant that dies mid-run (SIGKILL: no END sample): the controller
+    // ends on its own with "plant-gone" and writes what it recorded.
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-plant-goes-{}", std::process::id());
+    let controller = Command::new(bin("controller-proc"))
+        .args([
+            "--prefix",
+            &prefix,
+            "--plant-timeout",
+            "0.5",
+            "--core",
+            "none",
+            "--out",
+        ])
+        .arg(dir.path())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut plant = Command::new(bin("plant-proc"))
+        .args(["--prefix", &prefix, "--duration", "30", "--core", "none"])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    plant.kill().unwrap();
+    plant.wait().unwrap();
+    let out = controller.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("ended: plant-gone"), "{err}");
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("controller.json")).unwrap())
+            .unwrap();
+    assert_eq!(rep["end_reason"], "plant-gone");
+    assert!(rep["answered"].as_u64().unwrap() > 100, "{rep}");
+}

@@ -43,18 +43,38 @@ struct Args {
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
     /// Stop after this long (s); 0: at the plant's END sample or on a signal.
-    #[arg(long, default_value_t = 0.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
     duration: f64,
     /// How long to wait for a plant to appear (s).
-    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
     wait_for_loop: f64,
     /// Once running, the loop counts as gone after this long without a sample (s).
-    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 2.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
     loop_timeout: f64,
     /// Sleep between drains (ms): each wake-up costs a loop core a little on a
     /// machine without a spare core; buffers hold 64 loop samples and 1024
     /// plant-state/telemetry samples.
-    #[arg(long, default_value_t = 10.0, value_name = "MS")]
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "MS",
+        allow_hyphen_values = true
+    )]
     poll_ms: f64,
     /// Core to pin to (best: one the loop does not use), or none.
     #[arg(long, default_value = "none")]

@@ -2,7 +2,8 @@
 //! the controller recorded, row for row; it can join and leave a running
 //! loop; a signal ends it with everything flushed.
 
-use std::path::{Path, PathBuf};
+use integration_tests::bin;
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -10,17 +11,6 @@ use std::time::Duration;
 use common::report;
 
 static ONE_LOOP: Mutex<()> = Mutex::new(());
-
-fn bin(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let path = exe.parent().unwrap().parent().unwrap().join(name);
-    assert!(
-        path.is_file(),
-        "{} missing: build with cargo build --workspace",
-        path.display()
-    );
-    path
-}
 
 /// The logger's CSV as (header, rows of cells).
 fn read_logger(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {

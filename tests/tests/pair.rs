@@ -8,7 +8,8 @@
 //! system allocator (iceoryx2's one shared state per loan comes from the
 //! pre-faulted pool).
 
-use std::path::{Path, PathBuf};
+use integration_tests::bin;
+use std::path::Path;
 use std::process::Command;
 use std::sync::Mutex;
 
@@ -20,19 +21,6 @@ use serde_json::Value;
 
 /// The loop spins on both cores: run one pair at a time.
 static ONE_PAIR: Mutex<()> = Mutex::new(());
-
-fn bin(name: &str) -> PathBuf {
-    // target/<profile>/deps/this-test -> target/<profile>/<name>
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap();
-    let path = dir.join(name);
-    assert!(
-        path.is_file(),
-        "{} missing: build with cargo build --workspace",
-        path.display()
-    );
-    path
-}
 
 struct Run {
     dir: tempfile::TempDir,

@@ -6,6 +6,7 @@
 //! at `target/py-venv` that the first test creates (`python3 -m venv`, then
 //! `pip install iceoryx2==0.10.0`); `.ci/run` creates it up front.
 
+use integration_tests::bin;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::{Mutex, OnceLock};
@@ -25,17 +26,6 @@ fn workspace() -> PathBuf {
         .parent()
         .unwrap()
         .to_path_buf()
-}
-
-fn bin(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let path = exe.parent().unwrap().parent().unwrap().join(name);
-    assert!(
-        path.is_file(),
-        "{} missing: build with cargo build --workspace",
-        path.display()
-    );
-    path
 }
 
 fn example(name: &str) -> PathBuf {

@@ -1,20 +1,9 @@
 //! A second plant on a prefix that already has one is refused, naming the
 //! service and why, instead of two plants fighting over the loop.
 
-use std::path::PathBuf;
+use integration_tests::bin;
 use std::process::{Command, Stdio};
 use std::time::Duration;
-
-fn bin(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let path = exe.parent().unwrap().parent().unwrap().join(name);
-    assert!(
-        path.is_file(),
-        "{} missing: build with cargo build --workspace",
-        path.display()
-    );
-    path
-}
 
 #[test]
 fn a_second_plant_on_the_same_prefix_is_refused() {

@@ -63,6 +63,23 @@ pub struct PairArgs {
     /// Print the JSON summary instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Consecutive misses that put the plant in its safe state (0: never).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub safe_after: u32,
+    /// Consecutive valid answers that end the safe state.
+    #[arg(long, default_value_t = 10, value_name = "M", value_parser = clap::value_parser!(u32).range(1..))]
+    pub resume_after: u32,
+    /// Torque law in the safe state.
+    #[arg(long, value_enum, default_value = "zero")]
+    pub safe_torque: common::watchdog::SafeTorque,
+    /// D of the damping law (N·m·s/rad).
+    #[arg(
+        long,
+        default_value_t = 0.5,
+        value_name = "D",
+        allow_hyphen_values = true
+    )]
+    pub safe_damping: f64,
     /// Also start logger-proc, recording the run to <out>/logger.csv.
     #[arg(long)]
     pub logger: bool,
@@ -266,6 +283,12 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             )));
         }
     }
+    if !(args.safe_damping.is_finite() && args.safe_damping >= 0.0) {
+        return Err(Failure::Usage(format!(
+            "--safe-damping {}: must be a finite number ≥ 0",
+            args.safe_damping
+        )));
+    }
     if let (Some(p), Some(c)) = (args.plant_core.get(), args.controller_core.get()) {
         if p == c {
             eprintln!("bench pair: warning: plant and controller share core {p}; spin waits will starve each other");
@@ -298,6 +321,14 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         args.plant_core.to_string(),
         "--warmup-cycles".into(),
         args.warmup_cycles.to_string(),
+        "--safe-after".into(),
+        args.safe_after.to_string(),
+        "--resume-after".into(),
+        args.resume_after.to_string(),
+        "--safe-torque".into(),
+        args.safe_torque.to_string(),
+        "--safe-damping".into(),
+        args.safe_damping.to_string(),
     ]);
     if let Some(b) = args.budget_us {
         plant_args.extend(["--budget-us".into(), b.to_string()]);
@@ -564,6 +595,8 @@ fn summarize(
         "longest_miss_run": plant.longest_miss_run,
         "warmup_misses": plant.warmup_misses,
         "stale_torques": plant.stale_torques,
+        "watchdog": plant.watchdog,
+        "safe_torque": plant.safe_torque,
         "controller_gaps": controller.as_ref().map(|c| c.gaps),
         "latency_ns": latency_json,
         "tracking": m.tracking,
@@ -662,6 +695,17 @@ fn print_summary(s: &Value, out: &Path) {
         "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
         a["plant"], a["controller"], a["plant_pool"], a["controller_pool"]
     );
+    let w = &s["watchdog"];
+    if w["safe_entries"].as_u64().unwrap_or(0) > 0 {
+        println!(
+            "  watchdog: safe state ({} torque) entered {} times after {} misses in a row, {} cycles in it, left {} times",
+            s["safe_torque"].as_str().unwrap_or("?"),
+            w["safe_entries"],
+            w["safe_after"],
+            w["safe_cycles"],
+            w["safe_exits"]
+        );
+    }
     let lg = &s["logger"];
     if !lg.is_null() {
         println!(

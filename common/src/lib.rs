@@ -44,6 +44,7 @@ pub mod step;
 pub mod switching;
 pub mod transform;
 pub mod wait;
+pub mod watchdog;
 
 /// State vectors of the fourth-order plant and observer.
 pub type Vec4 = nalgebra::Vector4<f64>;

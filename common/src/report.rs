@@ -43,6 +43,12 @@ pub struct PlantReport {
     /// CPU used from the end of warm-up to the end of the loop.
     #[serde(default)]
     pub cpu: crate::rt::CpuReport,
+    /// The watchdog's safe-state counts.
+    #[serde(default)]
+    pub watchdog: crate::watchdog::WatchdogReport,
+    /// The safe torque law.
+    #[serde(default)]
+    pub safe_torque: String,
     /// Histogram summaries by name (ns).
     pub latency_ns: BTreeMap<String, Summary>,
 }

@@ -46,6 +46,24 @@ struct Args {
     /// Cycles at the start left out of the statistics.
     #[arg(long, default_value_t = 200)]
     warmup_cycles: u64,
+    /// Consecutive deadline misses that put the plant in its safe state (0: never;
+    /// hold the last torque for ever).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    safe_after: u32,
+    /// Consecutive valid answers that end the safe state.
+    #[arg(long, default_value_t = 10, value_name = "M", value_parser = clap::value_parser!(u32).range(1..))]
+    resume_after: u32,
+    /// Torque law in the safe state: zero, or motor damping u = -D q2'.
+    #[arg(long, value_enum, default_value = "zero")]
+    safe_torque: common::watchdog::SafeTorque,
+    /// D of the damping law (N·m·s/rad).
+    #[arg(
+        long,
+        default_value_t = 0.5,
+        value_name = "D",
+        allow_hyphen_values = true
+    )]
+    safe_damping: f64,
     /// How long to wait for a controller to connect (s).
     #[arg(long, default_value_t = 10.0, value_name = "S")]
     wait_for_controller: f64,
@@ -81,6 +99,15 @@ fn main() -> ExitCode {
             )
         }
     };
+    if !(args.safe_damping.is_finite() && args.safe_damping >= 0.0) {
+        return fail(
+            format!(
+                "--safe-damping {}: must be a finite number ≥ 0",
+                args.safe_damping
+            ),
+            2,
+        );
+    }
     if !(args.wait_for_controller.is_finite() && args.wait_for_controller >= 0.0) {
         return fail(
             format!(
@@ -176,6 +203,7 @@ fn run(
 
     let mut u = 0.0;
     let mut miss_run: u64 = 0;
+    let mut watchdog = common::watchdog::Watchdog::new(args.safe_after, args.resume_after);
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let mut allocs_at_warmup_end = AllocCount::now();
@@ -254,6 +282,11 @@ fn run(
             }
         }
         rep.stale_torques += torque_rx.discarded - stale_before;
+        // The watchdog overrides whatever the controller said (or did not).
+        if watchdog.cycle(k, miss_run == 0) {
+            u = args.safe_torque.torque(x[3], args.safe_damping);
+            state_flags |= flags::SAFE;
+        }
         if miss_run > 0 {
             if warm {
                 rep.warmup_misses += 1;
@@ -286,6 +319,8 @@ fn run(
         k += 1;
     }
     rep.cycles = k;
+    rep.watchdog = watchdog.report;
+    rep.safe_torque = args.safe_torque.to_string();
     rep.cpu = cpu_at_warmup_end.since();
     let allocated = allocs_at_warmup_end.since();
     rep.allocations_in_cycle = allocated.system;

@@ -23,6 +23,10 @@ fn bad_arguments_exit_2_naming_the_value() {
         (&["--wait", "poll"][..], "poll"),
         (&["--out", "/no/such/dir"][..], "/no/such/dir"),
         (&["--prefix", "bad prefix"][..], "prefix"),
+        (&["--safe-damping", "-1"][..], "--safe-damping"),
+        (&["--safe-damping", "NaN"][..], "--safe-damping"),
+        (&["--resume-after", "0"][..], "--resume-after"),
+        (&["--safe-torque", "brake"][..], "brake"),
     ] {
         let (code, err) = run(args);
         assert_eq!(code, Some(2), "{args:?}: {err}");

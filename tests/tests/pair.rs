@@ -206,7 +206,10 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
     for &k in &injected {
         let p = &plant[k];
         assert!(p.flags & flags::MISS != 0, "cycle {k} should be a miss");
-        if k > 0 {
+        if p.flags & flags::SAFE != 0 {
+            // A VM stall made this the third miss in a row: the watchdog's zero torque.
+            assert_eq!(p.u, 0.0, "cycle {k}: safe state applies zero torque");
+        } else if k > 0 {
             assert_eq!(
                 p.u,
                 plant[k - 1].u,

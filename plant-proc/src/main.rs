@@ -319,13 +319,14 @@ fn run(
         k += 1;
     }
     rep.cycles = k;
-    rep.watchdog = watchdog.report;
-    rep.safe_torque = args.safe_torque.to_string();
     rep.cpu = cpu_at_warmup_end.since();
     let allocated = allocs_at_warmup_end.since();
     rep.allocations_in_cycle = allocated.system;
     rep.pool_allocations_in_cycle = allocated.pool;
     rep.transport_loans_in_cycle = loans;
+    // After the count: to_string allocates.
+    rep.watchdog = watchdog.report;
+    rep.safe_torque = args.safe_torque.to_string();
 
     // Tell the controller the run is over (seq = cycles run).
     {

@@ -90,11 +90,30 @@ pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
     // iceoryx2 warns on stderr that no config file exists; the defaults are what we want.
     set_log_level(LogLevel::Error);
     let node_name = NodeName::new(name).map_err(|e| ChannelError::Node(format!("{e:?}")))?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| ChannelError::Node(format!("{e:?}")))
+        .map_err(|e| ChannelError::Node(format!("{e:?}")))?;
+    // A process killed with SIGKILL leaves its node and ports registered
+    // (a dead controller's publisher in the torque service's one publisher
+    // slot). Clean them up before opening anything, so that a restart on
+    // the same prefix just works (tests/tests/faults.rs restarts one; in
+    // that test iceoryx2 had already reclaimed the slot by itself, so this
+    // is the belt to its braces).
+    let cleaned = node.try_cleanup_dead_nodes();
+    if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
+        eprintln!(
+            "{name}: removed the stale resources of {} dead iceoryx2 node(s){}",
+            cleaned.cleanups,
+            if cleaned.failed_cleanups > 0 {
+                format!(", {} could not be removed", cleaned.failed_cleanups)
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(node)
 }
 
 /// Which QoS a service gets.

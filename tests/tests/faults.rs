@@ -7,8 +7,12 @@ use common::msg::flags;
 use common::report;
 use integration_tests::bin;
 
+/// The loops spin on both cores: one at a time.
+static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-kill-controller-{}", std::process::id());
     let mut controller = Command::new(bin("controller-proc"))
@@ -76,4 +80,58 @@ fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles()
         "{w}"
     );
     assert_eq!(rep["safe_torque"], "zero");
+}
+
+#[test]
+fn a_new_controller_on_the_same_prefix_rejoins_after_a_kill() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-rejoin-{}", std::process::id());
+    let controller = || {
+        Command::new(bin("controller-proc"))
+            .args(["--prefix", &prefix, "--core", "1"])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut first = controller();
+    let plant = Command::new(bin("plant-proc"))
+        .args(["--prefix", &prefix, "--duration", "4", "--core", "0"])
+        .args(["--out", dir.path().to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    first.kill().unwrap();
+    first.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // No manual cleanup: the new controller removes what the dead one left.
+    let second = controller();
+    let plant = plant.wait_with_output().unwrap();
+    assert!(
+        plant.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plant.stderr)
+    );
+    let second = second.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(second.status.success(), "{err}");
+    assert!(err.contains("ended: end"), "{err}");
+
+    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(rows.len(), 4000);
+    let w: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
+            .unwrap();
+    let w = &w["watchdog"];
+    assert!(w["safe_entries"].as_u64().unwrap() >= 1, "{w}");
+    assert!(
+        w["safe_exits"].as_u64().unwrap() >= 1,
+        "the loop resumed: {w}"
+    );
+    // The last second is the new controller's: answered, not in the safe state.
+    let tail = &rows[3500..];
+    let answered = tail.iter().filter(|r| r.t_torque_ns != 0).count();
+    assert!(answered > 400, "{answered} of 500 answered at the end");
+    assert!(tail.last().unwrap().flags & flags::SAFE == 0);
 }

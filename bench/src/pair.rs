@@ -182,11 +182,8 @@ fn spawn(name: &'static str, bin: &Path, args: &[String], log: &Path) -> Result<
     })
 }
 
-static TICK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-extern "C" fn on_alarm(_: libc::c_int) {
-    TICK.store(true, std::sync::atomic::Ordering::Relaxed);
-}
+/// SIGALRM's only job is to interrupt the blocked waitpid (EINTR).
+extern "C" fn on_alarm(_: libc::c_int) {}
 
 /// Waits for every peer, blocked in waitpid(2). A launcher that polls wakes
 /// up on a core where a loop process spins and preempts it: polling every
@@ -207,7 +204,7 @@ fn wait_for_peers(
     } else {
         limit.as_secs().max(1) as libc::time_t
     };
-    // SAFETY: the handler only stores to an atomic; no SA_RESTART, so the
+    // SAFETY: the handler does nothing; no SA_RESTART, so the
     // blocked waitpid returns EINTR on each tick.
     unsafe {
         let mut action: libc::sigaction = std::mem::zeroed();
@@ -267,7 +264,6 @@ fn wait_for_peers(
         let zero: libc::itimerval = std::mem::zeroed();
         libc::setitimer(libc::ITIMER_REAL, &zero, std::ptr::null_mut());
     }
-    TICK.store(false, std::sync::atomic::Ordering::Relaxed);
 }
 
 pub fn run(args: &PairArgs) -> Result<(), Failure> {

@@ -56,10 +56,10 @@ pub struct WatchdogReport {
     pub first_safe_seq: Option<u64>,
 }
 
-/// The state machine, one call per cycle, no allocation.
+/// The state machine, one call per cycle, no allocation. The run of
+/// misses is the plant's own count (it is also on the wire, `miss_run`).
 #[derive(Clone, Debug)]
 pub struct Watchdog {
-    miss_run: u32,
     ok_run: u32,
     safe: bool,
     pub report: WatchdogReport,
@@ -69,7 +69,6 @@ impl Watchdog {
     /// `safe_after = 0` disables the safe state (hold the last torque for ever).
     pub fn new(safe_after: u32, resume_after: u32) -> Self {
         Self {
-            miss_run: 0,
             ok_run: 0,
             safe: false,
             report: WatchdogReport {
@@ -80,13 +79,13 @@ impl Watchdog {
         }
     }
 
-    /// Records cycle `seq` (`answered`: a valid torque arrived in time) and
+    /// Records cycle `seq`, whose run of consecutive misses up to and
+    /// including it is `miss_run` (0: a valid torque arrived in time), and
     /// says whether the plant is in its safe state for this cycle.
     #[inline]
-    pub fn cycle(&mut self, seq: u64, answered: bool) -> bool {
+    pub fn cycle(&mut self, seq: u64, miss_run: u64) -> bool {
         let r = &mut self.report;
-        if answered {
-            self.miss_run = 0;
+        if miss_run == 0 {
             if self.safe {
                 self.ok_run += 1;
                 if self.ok_run >= r.resume_after {
@@ -96,8 +95,7 @@ impl Watchdog {
             }
         } else {
             self.ok_run = 0;
-            self.miss_run = self.miss_run.saturating_add(1);
-            if !self.safe && r.safe_after > 0 && self.miss_run >= r.safe_after {
+            if !self.safe && r.safe_after > 0 && miss_run >= u64::from(r.safe_after) {
                 self.safe = true;
                 r.safe_entries += 1;
                 r.first_safe_seq.get_or_insert(seq);
@@ -108,10 +106,6 @@ impl Watchdog {
         }
         self.safe
     }
-
-    pub fn is_safe(&self) -> bool {
-        self.safe
-    }
 }
 
 #[cfg(test)]
@@ -119,11 +113,13 @@ mod tests {
     use super::*;
 
     fn run(w: &mut Watchdog, answers: &str) -> String {
+        let mut miss_run = 0;
         answers
             .chars()
             .enumerate()
             .map(|(k, c)| {
-                if w.cycle(k as u64, c == '+') {
+                miss_run = if c == '+' { 0 } else { miss_run + 1 };
+                if w.cycle(k as u64, miss_run) {
                     'S'
                 } else {
                     '.'

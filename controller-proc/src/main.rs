@@ -119,6 +119,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
 
     let mut oc = cfg.build_observer_controller().map_err(|e| e.to_string())?;
     let period_ns = (1e9 / cfg.sim.rate).round() as u64;
+    let period_s = period_ns as f64 * 1e-9;
     let keep = if cfg.sim.duration > 0.0 {
         cfg.sim.cycles().min(MAX_RECORD_ROWS)
     } else {
@@ -177,7 +178,6 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         }
         // A plant at another rate would make the observer integrate over
         // the wrong period: refuse it (one comparison, no allocation).
-        let period_s = period_ns as f64 * 1e-9;
         if (s.sim_time - s.seq as f64 * period_s).abs() > 0.5 * period_s {
             mismatch = Some((s.seq, s.sim_time));
             rep.end_reason = "rate-mismatch".into();

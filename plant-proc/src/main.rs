@@ -283,7 +283,7 @@ fn run(
         }
         rep.stale_torques += torque_rx.discarded - stale_before;
         // The watchdog overrides whatever the controller said (or did not).
-        if watchdog.cycle(k, miss_run == 0) {
+        if watchdog.cycle(k, miss_run) {
             u = args.safe_torque.torque(x[3], args.safe_damping);
             state_flags |= flags::SAFE;
         }

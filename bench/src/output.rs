@@ -52,7 +52,12 @@ pub fn write_json(path: &Path, value: &Value) -> Result<(), Failure> {
 }
 
 /// The `--json` document of `bench sim`.
-pub fn sim_summary(cfg: &Config, run: &SimRun, elapsed: Duration) -> Value {
+pub fn sim_summary(
+    cfg: &Config,
+    run: &SimRun,
+    faults: &[common::fault::FaultResponse],
+    elapsed: Duration,
+) -> Value {
     let m = &run.metrics;
     json!({
         "rate_hz": cfg.sim.rate,
@@ -65,6 +70,38 @@ pub fn sim_summary(cfg: &Config, run: &SimRun, elapsed: Duration) -> Value {
         "chattering": m.chattering,
         "saturated_fraction": m.saturated_fraction,
         "finite": m.finite,
+        "faults": faults,
         "config": cfg,
     })
+}
+
+/// The fault-response table of `bench sim` and `bench pair`: each fault's
+/// first second and the rest of the run, with the fault and without it.
+pub fn print_fault_responses(responses: &[common::fault::FaultResponse]) {
+    if responses.is_empty() {
+        return;
+    }
+    println!("  faults (with the fault / without it, same window):");
+    for r in responses {
+        for (label, w) in [("first", &r.first), ("rest", &r.rest)] {
+            let th: Vec<String> = (0..4)
+                .map(|i| format!("{:.2}", w.theta_max.with_fault[i] / w.theta_max.without[i]))
+                .collect();
+            println!(
+                "    {:<22} {:>5} [{:.1}, {:.1}) s: tracking rms {:.3} / {:.3} rad | max |z1-ẑ1| {:.3} / {:.3} rad | max η {:.3} / {:.3} | max θ ratio [{}]{}",
+                if label == "first" { r.fault.as_str() } else { "" },
+                label,
+                w.from,
+                w.to,
+                w.tracking_rms.with_fault,
+                w.tracking_rms.without,
+                w.motor_angle_error_max.with_fault,
+                w.motor_angle_error_max.without,
+                w.eta_max.with_fault,
+                w.eta_max.without,
+                th.join(", "),
+                if w.finite { "" } else { "  (not finite)" }
+            );
+        }
+    }
 }

@@ -591,6 +591,8 @@ fn summarize(
         "longest_miss_run": plant.longest_miss_run,
         "warmup_misses": plant.warmup_misses,
         "stale_torques": plant.stale_torques,
+        "torque_rejections": plant.torque_rejections,
+        "sensor_rejections": controller.as_ref().map(|c| c.sensor_rejections),
         "watchdog": plant.watchdog,
         "safe_torque": plant.safe_torque,
         "controller_gaps": controller.as_ref().map(|c| c.gaps),
@@ -598,6 +600,7 @@ fn summarize(
         "tracking": m.tracking,
         "observer_error": m.observer_error,
         "offline_max_abs_diff": offline_max_abs_diff,
+        "faults": crate::sim_cmd::fault_responses(cfg, &rows).map_err(|e| e.to_string())?,
         "pingpong": pingpong_json,
         "allocations_in_cycle": {
             "plant": plant.allocations_in_cycle,
@@ -701,6 +704,25 @@ fn print_summary(s: &Value, out: &Path) {
             w["safe_cycles"],
             w["safe_exits"]
         );
+    }
+    let tr = &s["torque_rejections"];
+    let sr = &s["sensor_rejections"];
+    let n = |v: &Value| v.as_u64().unwrap_or(0);
+    if ["nan", "infinite", "late", "foreign_seq", "saturated"]
+        .iter()
+        .any(|k| n(&tr[*k]) > 0)
+        || n(&sr["non_finite_y"]) + n(&sr["non_finite_time"]) > 0
+    {
+        println!(
+            "  guards: plant refused {} NaN, {} infinite torques, discarded {} late and {} foreign-seq answers, saturated {}; controller held its estimate over {} non-finite angles, {} non-finite times",
+            tr["nan"], tr["infinite"], tr["late"], tr["foreign_seq"], tr["saturated"],
+            sr["non_finite_y"], sr["non_finite_time"]
+        );
+    }
+    if let Ok(faults) =
+        serde_json::from_value::<Vec<common::fault::FaultResponse>>(s["faults"].clone())
+    {
+        output::print_fault_responses(&faults);
     }
     let lg = &s["logger"];
     if !lg.is_null() {

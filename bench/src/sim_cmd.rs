@@ -46,6 +46,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
     let started = Instant::now();
     let run = Simulation::new(&cfg)?.run();
     let elapsed = started.elapsed();
+    let faults = fault_responses(&cfg, &run.rows)?;
     let m = &run.metrics;
     if !args.quiet {
         println!(
@@ -86,17 +87,38 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         if !m.finite {
             println!("  the run diverged: some values are not finite");
         }
+        output::print_fault_responses(&faults);
     }
     if let Some(path) = &args.csv {
         output::write_csv(path, &run.rows)?;
     }
     if let Some(path) = &args.json {
-        output::write_json(path, &output::sim_summary(&cfg, &run, elapsed))?;
+        output::write_json(path, &output::sim_summary(&cfg, &run, &faults, elapsed))?;
     }
     if let Some(path) = &args.plot {
         plot::response(path, &run.rows, &plot_title(&cfg))?;
     }
     Ok(())
+}
+
+/// How the run with faults differs from the same run without them (none
+/// without faults).
+pub fn fault_responses(
+    cfg: &common::config::Config,
+    rows: &[common::sim::Row],
+) -> Result<Vec<common::fault::FaultResponse>, Failure> {
+    if cfg.faults.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut nominal = cfg.clone();
+    nominal.faults.clear();
+    let without = Simulation::new(&nominal)?.run();
+    Ok(common::fault::responses(
+        rows,
+        &without.rows,
+        &cfg.faults,
+        common::fault::RESPONSE_WINDOW_S,
+    ))
 }
 
 fn plot_title(cfg: &common::config::Config) -> String {

@@ -117,6 +117,10 @@ pub struct ParamArgs {
     /// Reference: cosine (1 + cos 2t), step or chirp.
     #[arg(long, value_parser = parse_reference)]
     pub reference: Option<Reference>,
+    /// A fault in the plant, KIND[=VALUE]@START[..END] (s), repeatable: link-mass=F,
+    /// stiffness=F, actuator-gain=G, sensor-noise=SIGMA, sensor-frozen, sensor-nan.
+    #[arg(long, value_name = "FAULT", value_parser = |s: &str| s.parse::<crate::fault::FaultSpec>())]
+    pub fault: Vec<crate::fault::FaultSpec>,
 }
 
 impl ParamArgs {
@@ -169,6 +173,7 @@ impl ParamArgs {
         if let Some(r) = self.reference {
             cfg.reference = r;
         }
+        cfg.faults.extend(self.fault.iter().copied());
         cfg.validate()?;
         Ok(cfg)
     }

@@ -46,6 +46,8 @@ pub enum ConfigError {
     },
     #[error(transparent)]
     Design(#[from] DesignError),
+    #[error("faults: {0}")]
+    Fault(String),
 }
 
 /// The true plant.
@@ -310,6 +312,9 @@ pub struct Config {
     pub reference: Reference,
     pub sim: SimConfig,
     pub bounds: BoundsConfig,
+    /// Faults switched on in the plant during the run (`[[faults]]`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<crate::fault::FaultSpec>,
 }
 
 /// The paper's two figures (model.md §5).
@@ -543,6 +548,15 @@ impl Config {
         non_negative("bounds.epsilon", b.epsilon)?;
         non_negative("bounds.phi", b.phi)?;
         positive("bounds.mu", b.mu)?;
+        for f in &self.faults {
+            f.validate().map_err(ConfigError::Fault)?;
+            if f.at >= s.duration {
+                return Err(ConfigError::Fault(format!(
+                    "fault {f} starts at or after the end of the run (sim.duration = {} s)",
+                    s.duration
+                )));
+            }
+        }
         Ok(())
     }
 

@@ -31,6 +31,8 @@ pub mod cli;
 pub mod config;
 pub mod controller;
 pub mod design;
+pub mod fault;
+pub mod guard;
 pub mod integrate;
 pub mod model;
 pub mod msg;

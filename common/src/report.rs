@@ -25,8 +25,12 @@ pub struct PlantReport {
     pub warmup_misses: u64,
     /// Longest run of consecutive misses.
     pub longest_miss_run: u64,
-    /// Torque samples received for another cycle (late answers).
+    /// Torque samples received for an earlier cycle (late answers);
+    /// `torque_rejections.late`, kept under its first name.
     pub stale_torques: u64,
+    /// Torque samples not applied as sent, by kind.
+    #[serde(default)]
+    pub torque_rejections: crate::guard::TorqueRejections,
     /// Calls into the system allocator between the end of warm-up and the
     /// end of the loop (must be 0).
     pub allocations_in_cycle: u64,
@@ -61,6 +65,9 @@ pub struct ControllerReport {
     /// Periods the controller never saw (latest-wins overwrote them); the
     /// observer coasted over them with the last torque.
     pub gaps: u64,
+    /// Sensor samples not used as sent, by kind.
+    #[serde(default)]
+    pub sensor_rejections: crate::guard::SensorRejections,
     pub allocations_in_cycle: u64,
     pub pool_allocations_in_cycle: u64,
     pub transport_loans_in_cycle: u64,

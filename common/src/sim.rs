@@ -5,6 +5,7 @@
 use serde::Serialize;
 
 use crate::config::{Config, ConfigError};
+use crate::fault::FaultSchedule;
 use crate::model::{FlexJointCoeffs, Plant};
 use crate::step::ObserverController;
 use crate::transform;
@@ -99,6 +100,7 @@ pub struct Simulation {
     model_coeffs: FlexJointCoeffs,
     cycles: u64,
     settle: f64,
+    faults: FaultSchedule,
 }
 
 impl Simulation {
@@ -110,6 +112,7 @@ impl Simulation {
             model_coeffs: cfg.model.coeffs(),
             cycles: cfg.sim.cycles(),
             settle: cfg.sim.settle(),
+            faults: FaultSchedule::new(&cfg.faults, cfg.plant.coeffs()),
         })
     }
 
@@ -121,14 +124,20 @@ impl Simulation {
             // t from k, not accumulated, so that every process computes the same t.
             let t = k as f64 * period;
             let y = self.plant.output();
-            let out = self.oc.step(t, y);
+            // What the sensor reports (faults aside, y itself).
+            let y_measured = self.faults.measure(t, y);
+            let out = self.oc.step(t, y_measured);
             let x = self.plant.state();
+            let faulted = self.faults.plant_at(t);
+            self.plant.coeffs = faulted.coeffs;
+            // The torque the motor delivers (the commanded one, faults aside).
+            let u = out.u * faulted.actuator_gain;
             let z = transform::to_z(&self.true_coeffs, x);
             rows.push(Row {
                 t,
                 y,
                 yr: out.r.r,
-                u: out.u,
+                u,
                 q: x.into(),
                 z_hat: out.z_hat.into(),
                 theta: out.theta.into(),
@@ -137,7 +146,7 @@ impl Simulation {
                 z_err: (z - out.z_hat).into(),
                 saturated: out.saturated,
             });
-            self.plant.step(out.u, period);
+            self.plant.step(u, period);
         }
         let metrics = metrics(&rows, period, self.settle, &self.model_coeffs);
         SimRun { rows, metrics }

@@ -55,6 +55,8 @@ pub struct ObserverController {
     eta_hold: ExactHold,
     state: ObserverState,
     eta: f64,
+    /// The last finite motor angle the observer was given.
+    last_y: Option<f64>,
 }
 
 impl ObserverController {
@@ -70,6 +72,7 @@ impl ObserverController {
             eta_hold: ExactHold::new(&controller.adapt, period),
             state: observer.initial_state(z0),
             eta: controller.eta0,
+            last_y: None,
             observer,
             controller,
             reference,
@@ -103,12 +106,25 @@ impl ObserverController {
     }
 
     /// Integrates observer and gains over the period after `output`.
+    ///
+    /// A motor angle that is not finite (a broken sensor read, a bad peer)
+    /// would make the estimate NaN for ever: it is refused, and the last
+    /// finite angle held instead, as over a lost sample (before any, the
+    /// estimate's own ẑ1: no innovation). Returns whether `y` was used.
     #[inline(always)]
-    pub fn advance(&mut self, y: f64, out: &StepOutput) {
+    pub fn advance(&mut self, y: f64, out: &StepOutput) -> bool {
+        let valid = y.is_finite();
+        let y = if valid {
+            self.last_y = Some(y);
+            y
+        } else {
+            self.last_y.unwrap_or(out.z_hat[0])
+        };
         self.state = self
             .observer
             .propagate(self.state, y, out.u, self.period, self.substeps);
         self.eta = self.controller.adapt.held(self.eta, out.s, self.eta_hold);
+        valid
     }
 
     pub fn period(&self) -> f64 {

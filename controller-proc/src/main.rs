@@ -51,8 +51,34 @@ struct Args {
     #[arg(long, default_value_t = 0.0, value_name = "US", hide = true)]
     inject_delay_us: f64,
     /// Test tool: delay only every N-th sample (by sequence number).
-    #[arg(long, default_value_t = 1, value_name = "N", hide = true)]
+    #[arg(long, default_value_t = 1, value_name = "N", hide = true, value_parser = clap::value_parser!(u64).range(1..))]
     inject_every: u64,
+    /// Test tool: answer every --inject-every-th sample with a bad torque
+    /// (nan, inf, huge = 1e6 N·m, wrong-seq = seq + 1000), to check the plant's guard.
+    #[arg(long, value_enum, hide = true)]
+    inject_torque: Option<BadTorque>,
+}
+
+/// Bad answers `--inject-torque` sends.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+enum BadTorque {
+    Nan,
+    Inf,
+    Huge,
+    WrongSeq,
+}
+
+impl BadTorque {
+    /// The torque sample corrupted this way.
+    #[inline(always)]
+    fn corrupt(self, t: &mut TorqueSample) {
+        match self {
+            BadTorque::Nan => t.u = f64::NAN,
+            BadTorque::Inf => t.u = f64::INFINITY,
+            BadTorque::Huge => t.u = 1e6,
+            BadTorque::WrongSeq => t.seq += 1000,
+        }
+    }
 }
 
 fn fail(msg: String, code: u8) -> ExitCode {
@@ -176,9 +202,17 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         if s.flags & flags::END != 0 {
             break;
         }
+        // The plant's clock is seq·T (checked below); a NaN time would make
+        // the reference, and so the torque, NaN.
+        let sim_time = if s.sim_time.is_finite() {
+            s.sim_time
+        } else {
+            rep.sensor_rejections.non_finite_time += 1;
+            s.seq as f64 * period_s
+        };
         // A plant at another rate would make the observer integrate over
         // the wrong period: refuse it (one comparison, no allocation).
-        if (s.sim_time - s.seq as f64 * period_s).abs() > 0.5 * period_s {
+        if (sim_time - s.seq as f64 * period_s).abs() > 0.5 * period_s {
             mismatch = Some((s.seq, s.sim_time));
             rep.end_reason = "rate-mismatch".into();
             break;
@@ -193,18 +227,20 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         // torque over them (its fallback), so the observer coasts the same way.
         if let (Some(expect), Some((y, out))) = (next_seq, &last) {
             for _ in expect..s.seq {
-                oc.advance(*y, out);
+                let _ = oc.advance(*y, out);
                 rep.gaps += 1;
             }
         }
         let consecutive = next_seq == Some(s.seq);
 
-        let out = oc.output(s.sim_time);
-        if inject_ns > 0 && s.seq % args.inject_every.max(1) == 0 {
+        // The law needs only the estimate; y enters the observer below.
+        let out = oc.output(sim_time);
+
+        if inject_ns > 0 && s.seq % args.inject_every == 0 {
             rt::spin_until_ns(t_recv + inject_ns);
         }
         let t_send = rt::now_ns();
-        let torque = TorqueSample {
+        let mut torque = TorqueSample {
             seq: s.seq,
             t_sample_ns: s.t_sample_ns,
             t_recv_ns: t_recv,
@@ -213,11 +249,19 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
             flags: 0,
             reserved: 0,
         };
+        if let Some(bad) = args.inject_torque {
+            if s.seq % args.inject_every == 0 {
+                bad.corrupt(&mut torque);
+            }
+        }
         loans += channel::publish(&torque_pub, torque);
         if let Some(n) = &torque_notifier {
             let _ = n.notify();
         }
-        oc.advance(s.y, &out);
+        // advance() refuses a NaN angle (holds the last valid one).
+        if !oc.advance(s.y, &out) {
+            rep.sensor_rejections.non_finite_y += 1;
+        }
 
         let tel = Telemetry {
             seq: s.seq,

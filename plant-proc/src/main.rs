@@ -14,6 +14,7 @@ use clap::Parser;
 use common::alloc_count::AllocCount;
 use common::channel::{self, Kind, ServiceNames};
 use common::cli::{CoreArg, LoopArgs, ParamArgs};
+use common::guard::TorqueVerdict;
 use common::msg::{flags, PlantState, SensorSample, TorqueSample};
 use common::report::{self, PlantReport};
 use common::rt::{self, RtReport};
@@ -183,6 +184,10 @@ fn run(
     }
 
     let mut plant = cfg.build_plant();
+    let mut faults = common::fault::FaultSchedule::new(&cfg.faults, plant.coeffs);
+    for f in &cfg.faults {
+        eprintln!("plant-proc: fault {f} scheduled");
+    }
     let period = 1.0 / cfg.sim.rate;
     let u_max = cfg.controller.u_max;
     let keep = cycles.min(MAX_RECORD_ROWS) as usize;
@@ -240,7 +245,7 @@ fn run(
             seq: k,
             t_sample_ns: t_sample,
             sim_time,
-            y: plant.output(),
+            y: faults.measure(sim_time, plant.output()),
             flags: if warm { flags::WARMUP } else { 0 },
             reserved: 0,
         };
@@ -251,27 +256,30 @@ fn run(
 
         let mut state_flags = if warm { flags::WARMUP } else { 0 };
         let mut t_torque = 0;
-        let stale_before = torque_rx.discarded;
-        match torque_rx.wait(t_k + budget_ns, t_sample, |t: &TorqueSample| t.seq == k) {
-            Waited::Got(t) if t.u.is_finite() => {
-                t_torque = rt::now_ns();
-                u = if t.u.abs() > u_max {
-                    state_flags |= flags::SATURATED;
-                    t.u.clamp(-u_max, u_max)
-                } else {
-                    t.u
-                };
-                miss_run = 0;
-                if !warm {
-                    round_trip.record(t_torque - t_sample);
-                    p2c.record(t.t_recv_ns.saturating_sub(t_sample));
-                    c2p.record(t_torque.saturating_sub(t.t_send_ns));
+        let rejections = &mut rep.torque_rejections;
+        match torque_rx.wait(t_k + budget_ns, t_sample, |t: &TorqueSample| {
+            rejections.answers(t.seq, k)
+        }) {
+            Waited::Got(t) => match rejections.count(TorqueVerdict::of(t.u, u_max)) {
+                Some(applied) => {
+                    t_torque = rt::now_ns();
+                    if applied != t.u {
+                        state_flags |= flags::SATURATED;
+                    }
+                    u = applied;
+                    miss_run = 0;
+                    if !warm {
+                        round_trip.record(t_torque - t_sample);
+                        p2c.record(t.t_recv_ns.saturating_sub(t_sample));
+                        c2p.record(t_torque.saturating_sub(t.t_send_ns));
+                    }
                 }
-            }
-            Waited::Got(_) => {
-                state_flags |= flags::REJECTED | flags::MISS;
-                miss_run += 1;
-            }
+                // NaN or ∞: refused, the cycle is a miss (hold or safe torque).
+                None => {
+                    state_flags |= flags::REJECTED | flags::MISS;
+                    miss_run += 1;
+                }
+            },
             Waited::Stopped => {
                 rep.stopped_by_signal = true;
                 break;
@@ -281,7 +289,6 @@ fn run(
                 miss_run += 1;
             }
         }
-        rep.stale_torques += torque_rx.discarded - stale_before;
         // The watchdog overrides whatever the controller said (or did not).
         if watchdog.cycle(k, miss_run) {
             u = args.safe_torque.torque(x[3], args.safe_damping);
@@ -299,17 +306,22 @@ fn run(
             wake_jitter.record(woke.saturating_sub(t_k));
         }
 
+        // The faults change the arm, not what the controller said: the
+        // record shows the torque delivered.
+        let faulted = faults.plant_at(sim_time);
+        plant.coeffs = faulted.coeffs;
+        let delivered = u * faulted.actuator_gain;
         let state = PlantState {
             seq: k,
             t_sample_ns: t_sample,
             t_torque_ns: t_torque,
             sim_time,
             x: x.into(),
-            u,
+            u: delivered,
             flags: state_flags,
             miss_run: miss_run.min(u32::MAX as u64) as u32,
         };
-        plant.step(u, period);
+        plant.step(delivered, period);
         loans += channel::publish(&state_pub, state);
         if let Some(slot) = rows.get_mut(k as usize) {
             *slot = state;
@@ -319,6 +331,7 @@ fn run(
         k += 1;
     }
     rep.cycles = k;
+    rep.stale_torques = rep.torque_rejections.late;
     rep.cpu = cpu_at_warmup_end.since();
     let allocated = allocs_at_warmup_end.since();
     rep.allocations_in_cycle = allocated.system;

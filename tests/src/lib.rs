@@ -1,7 +1,11 @@
 //! Multi-process and command-line integration tests live in `tests/`; this
 //! library holds what they share.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+use serde_json::Value;
 
 /// A workspace binary beside the running test:
 /// target/<profile>/deps/this-test -> target/<profile>/<name>.
@@ -18,4 +22,44 @@ pub fn bin(name: &str) -> PathBuf {
         path.display()
     );
     path
+}
+
+/// The loop spins on both cores: one pair at a time per test binary.
+static ONE_PAIR: Mutex<()> = Mutex::new(());
+
+/// A finished `bench pair --json` run and its results folder.
+pub struct Run {
+    pub dir: tempfile::TempDir,
+    pub summary: Value,
+    pub ok: bool,
+    pub stderr: String,
+}
+
+impl Run {
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+/// `bench pair --json` on a prefix of its own (`test-<tag>-<pid>`), with
+/// `extra` flags; panics if it printed no JSON summary.
+pub fn pair(tag: &str, extra: &[&str]) -> Run {
+    let _one = ONE_PAIR.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-{tag}-{}", std::process::id());
+    let out = Command::new(bin("bench"))
+        .args(["pair", "--json", "--prefix", &prefix, "--out"])
+        .arg(dir.path())
+        .args(extra)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let summary = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("no JSON summary ({e}); stderr: {stderr}"));
+    Run {
+        dir,
+        summary,
+        ok: out.status.success(),
+        stderr,
+    }
 }

@@ -8,53 +8,13 @@
 //! system allocator (iceoryx2's one shared state per loan comes from the
 //! pre-faulted pool).
 
-use integration_tests::bin;
-use std::path::Path;
+use integration_tests::{bin, pair, Run};
 use std::process::Command;
-use std::sync::Mutex;
 
 use common::config::Config;
 use common::msg::flags;
 use common::report;
 use common::sim::Simulation;
-use serde_json::Value;
-
-/// The loop spins on both cores: run one pair at a time.
-static ONE_PAIR: Mutex<()> = Mutex::new(());
-
-struct Run {
-    dir: tempfile::TempDir,
-    summary: Value,
-    ok: bool,
-    stderr: String,
-}
-
-impl Run {
-    fn path(&self) -> &Path {
-        self.dir.path()
-    }
-}
-
-fn pair(tag: &str, extra: &[&str]) -> Run {
-    let _one = ONE_PAIR.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let prefix = format!("test-{tag}-{}", std::process::id());
-    let out = Command::new(bin("bench"))
-        .args(["pair", "--json", "--prefix", &prefix, "--out"])
-        .arg(dir.path())
-        .args(extra)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let summary = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("no JSON summary ({e}); stderr: {stderr}"));
-    Run {
-        dir,
-        summary,
-        ok: out.status.success(),
-        stderr,
-    }
-}
 
 fn offline(run: &Run) -> Vec<f64> {
     let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();

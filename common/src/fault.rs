@@ -1,0 +1,473 @@
+//! Faults switched on in the plant at a given time, to see how the
+//! observer-controller reacts (model.md §3's parameter term and beyond).
+//!
+//! A fault is part of the scenario (`[[faults]]` in the configuration, or
+//! `--fault KIND[=VALUE]@START[..END]` on any command that runs a plant), so
+//! `bench sim` and `plant-proc` apply the very same faults with the same
+//! code: [`FaultSchedule`]. The observer-controller is not told: it sees
+//! only the motor angle, and its adaptive gains θ and η are what should
+//! show that something changed.
+//!
+//! ```
+//! use common::fault::FaultSpec;
+//! let f: FaultSpec = "stiffness=0.5@5..8".parse().unwrap();
+//! assert_eq!((f.value, f.at, f.until), (0.5, 5.0, Some(8.0)));
+//! assert!("stiffness=-1@5".parse::<FaultSpec>().is_err());
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::FlexJointCoeffs;
+
+/// What goes wrong.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// The link's gravity load `M g l / Ja` times `value` (a payload picked
+    /// up; the link inertia taken as unchanged).
+    LinkMass,
+    /// The joint stiffness k times `value` (both `k/Ja` and `k/Jm`).
+    Stiffness,
+    /// The motor delivers `value` times the commanded torque (0.5: half
+    /// lost). The plant-state record shows the torque delivered.
+    ActuatorGain,
+    /// Gaussian noise of standard deviation `value` (rad) on the motor angle.
+    SensorNoise,
+    /// The motor angle stays at its value when the fault starts.
+    SensorFrozen,
+    /// The motor angle is NaN (a broken encoder read): the controller must
+    /// refuse it.
+    SensorNan,
+}
+
+impl FaultKind {
+    const ALL: [(&'static str, FaultKind); 6] = [
+        ("link-mass", FaultKind::LinkMass),
+        ("stiffness", FaultKind::Stiffness),
+        ("actuator-gain", FaultKind::ActuatorGain),
+        ("sensor-noise", FaultKind::SensorNoise),
+        ("sensor-frozen", FaultKind::SensorFrozen),
+        ("sensor-nan", FaultKind::SensorNan),
+    ];
+
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|(_, k)| *k == self)
+            .map_or("?", |(n, _)| n)
+    }
+
+    /// Whether the kind takes a value (`=VALUE`).
+    fn takes_value(self) -> bool {
+        !matches!(self, FaultKind::SensorFrozen | FaultKind::SensorNan)
+    }
+}
+
+/// One fault: its kind, value, and when it is on.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultSpec {
+    pub kind: FaultKind,
+    /// Factor (link-mass, stiffness, actuator-gain) or σ in rad
+    /// (sensor-noise); unused by the other kinds.
+    #[serde(default)]
+    pub value: f64,
+    /// When it starts (s of simulated time).
+    pub at: f64,
+    /// When it ends (s); none: to the end of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until: Option<f64>,
+}
+
+impl FaultSpec {
+    /// Checks the values; the message names the fault.
+    pub fn validate(&self) -> Result<(), String> {
+        let name = self.kind.name();
+        let ok_value = match self.kind {
+            FaultKind::LinkMass | FaultKind::Stiffness => {
+                self.value.is_finite() && self.value > 0.0
+            }
+            FaultKind::ActuatorGain | FaultKind::SensorNoise => {
+                self.value.is_finite() && self.value >= 0.0
+            }
+            FaultKind::SensorFrozen | FaultKind::SensorNan => true,
+        };
+        if !ok_value {
+            let why = match self.kind {
+                FaultKind::LinkMass | FaultKind::Stiffness => "a factor > 0",
+                FaultKind::ActuatorGain => "a gain ≥ 0",
+                _ => "a standard deviation ≥ 0 (rad)",
+            };
+            return Err(format!("fault {name}: value {} must be {why}", self.value));
+        }
+        if !(self.at.is_finite() && self.at >= 0.0) {
+            return Err(format!(
+                "fault {name}: start {} must be a time ≥ 0 (s)",
+                self.at
+            ));
+        }
+        if let Some(end) = self.until {
+            if !(end.is_finite() && end > self.at) {
+                return Err(format!(
+                    "fault {name}: end {end} must come after its start {}",
+                    self.at
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    #[inline(always)]
+    fn active(&self, t: f64) -> bool {
+        t >= self.at && !matches!(self.until, Some(end) if t >= end)
+    }
+}
+
+impl std::str::FromStr for FaultSpec {
+    type Err = String;
+
+    /// `KIND[=VALUE]@START[..END]`, e.g. `actuator-gain=0.5@5`, `sensor-frozen@4..4.5`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let usage = || {
+            format!(
+                "'{s}': expected KIND[=VALUE]@START[..END] with KIND one of {}",
+                FaultKind::ALL.map(|(n, _)| n).join(", ")
+            )
+        };
+        let (what, when) = s.split_once('@').ok_or_else(usage)?;
+        let (name, value) = match what.split_once('=') {
+            Some((n, v)) => (n, Some(v)),
+            None => (what, None),
+        };
+        let kind = FaultKind::ALL
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, k)| *k)
+            .ok_or_else(usage)?;
+        let number = |t: &str| -> Result<f64, String> {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{s}': '{t}' is not a number"))
+        };
+        let value = match (kind.takes_value(), value) {
+            (true, Some(v)) => number(v)?,
+            (true, None) => return Err(format!("'{s}': {name} needs a value ({name}=VALUE)")),
+            (false, None) => 0.0,
+            (false, Some(_)) => return Err(format!("'{s}': {name} takes no value")),
+        };
+        let (at, until) = match when.split_once("..") {
+            Some((a, b)) => (number(a)?, Some(number(b)?)),
+            None => (number(when)?, None),
+        };
+        let spec = FaultSpec {
+            kind,
+            value,
+            at,
+            until,
+        };
+        spec.validate().map_err(|e| format!("'{s}': {e}"))?;
+        Ok(spec)
+    }
+}
+
+impl std::fmt::Display for FaultSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.kind.name())?;
+        if self.kind.takes_value() {
+            write!(f, "={}", self.value)?;
+        }
+        write!(f, "@{}", self.at)?;
+        if let Some(end) = self.until {
+            write!(f, "..{end}")?;
+        }
+        Ok(())
+    }
+}
+
+/// The faults of a run, applied period by period. Nothing here allocates
+/// once built.
+#[derive(Clone, Debug)]
+pub struct FaultSchedule {
+    faults: Vec<FaultSpec>,
+    nominal: FlexJointCoeffs,
+    rng: XorShift,
+    frozen_y: Option<f64>,
+}
+
+/// What the faults make of one period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Faulted {
+    /// The plant's coefficients over the period.
+    pub coeffs: FlexJointCoeffs,
+    /// Factor on the commanded torque.
+    pub actuator_gain: f64,
+}
+
+impl FaultSchedule {
+    pub fn new(faults: &[FaultSpec], nominal: FlexJointCoeffs) -> Self {
+        Self {
+            faults: faults.to_vec(),
+            nominal,
+            rng: XorShift(0x9E37_79B9_7F4A_7C15),
+            frozen_y: None,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.faults.is_empty()
+    }
+
+    /// Coefficients and actuator gain at time `t`.
+    #[inline]
+    pub fn plant_at(&self, t: f64) -> Faulted {
+        let mut c = self.nominal;
+        let mut gain = 1.0;
+        for f in self.faults.iter().filter(|f| f.active(t)) {
+            match f.kind {
+                FaultKind::LinkMass => c.ma *= f.value,
+                FaultKind::Stiffness => {
+                    c.ka *= f.value;
+                    c.km *= f.value;
+                }
+                FaultKind::ActuatorGain => gain *= f.value,
+                _ => {}
+            }
+        }
+        Faulted {
+            coeffs: c,
+            actuator_gain: gain,
+        }
+    }
+
+    /// The motor angle the sensor reports at `t` for the true angle `y`.
+    #[inline]
+    pub fn measure(&mut self, t: f64, y: f64) -> f64 {
+        let mut out = y;
+        let mut frozen = false;
+        for i in 0..self.faults.len() {
+            let f = self.faults[i];
+            if !f.active(t) {
+                continue;
+            }
+            match f.kind {
+                FaultKind::SensorNoise => out += f.value * self.rng.gaussian(),
+                FaultKind::SensorFrozen => {
+                    frozen = true;
+                    out = *self.frozen_y.get_or_insert(y);
+                }
+                FaultKind::SensorNan => out = f64::NAN,
+                _ => {}
+            }
+        }
+        if !frozen {
+            self.frozen_y = None;
+        }
+        out
+    }
+}
+
+/// Marsaglia's xorshift64 with Box-Muller: reproducible noise without a
+/// dependency or an allocation.
+#[derive(Clone, Copy, Debug)]
+struct XorShift(u64);
+
+impl XorShift {
+    #[inline]
+    fn next_unit(&mut self) -> f64 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.0 = x;
+        // 53 random bits in (0, 1]: never 0, so ln is finite.
+        ((x >> 11) + 1) as f64 / (1u64 << 53) as f64
+    }
+
+    #[inline]
+    fn gaussian(&mut self) -> f64 {
+        let (u1, u2) = (self.next_unit(), self.next_unit());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// Length of the window after a fault that [`responses`] looks at (s).
+pub const RESPONSE_WINDOW_S: f64 = 1.0;
+
+/// One figure with the fault and without it, over the same window (the
+/// reference moves, so the run without the fault is the only fair baseline).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Versus<T> {
+    pub with_fault: T,
+    pub without: T,
+}
+
+/// How the loop reacted to one fault, over `[at, at + window)` and over
+/// `[at + window, end)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultResponse {
+    pub fault: String,
+    pub at: f64,
+    pub window: f64,
+    pub first: WindowResponse,
+    pub rest: WindowResponse,
+}
+
+/// The figures of one window.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindowResponse {
+    pub from: f64,
+    pub to: f64,
+    /// RMS of y − yr (rad).
+    pub tracking_rms: Versus<f64>,
+    /// Max |z1 − ẑ1|: the motor-angle estimate's error (rad).
+    pub motor_angle_error_max: Versus<f64>,
+    /// Largest θ_i (observer switching gains).
+    pub theta_max: Versus<[f64; 4]>,
+    /// Largest η (controller switching gain).
+    pub eta_max: Versus<f64>,
+    /// Whether every value with the fault stayed finite.
+    pub finite: bool,
+}
+
+fn window(rows: &[crate::sim::Row], from: f64, to: f64) -> impl Iterator<Item = &crate::sim::Row> {
+    rows.iter().filter(move |r| r.t >= from && r.t < to)
+}
+
+fn figures(rows: &[crate::sim::Row], from: f64, to: f64) -> (f64, f64, [f64; 4], f64) {
+    let (mut sq, mut n, mut e1, mut eta) = (0.0, 0usize, 0.0f64, f64::NAN);
+    let mut theta = [f64::NAN; 4];
+    for r in window(rows, from, to) {
+        sq += (r.y - r.yr).powi(2);
+        n += 1;
+        e1 = e1.max(r.z_err[0].abs());
+        eta = eta.max(r.eta);
+        theta = std::array::from_fn(|i| theta[i].max(r.theta[i]));
+    }
+    ((sq / n.max(1) as f64).sqrt(), e1, theta, eta)
+}
+
+/// The response to each of `faults` in the trajectory `with`, against the
+/// same windows of `without` (the run without any fault).
+pub fn responses(
+    with: &[crate::sim::Row],
+    without: &[crate::sim::Row],
+    faults: &[FaultSpec],
+    window_s: f64,
+) -> Vec<FaultResponse> {
+    let end = with.last().map_or(0.0, |r| r.t) + 1e-9;
+    let compare = |from: f64, to: f64| {
+        let (a, b) = (figures(with, from, to), figures(without, from, to));
+        WindowResponse {
+            from,
+            to: to.min(end),
+            tracking_rms: Versus {
+                with_fault: a.0,
+                without: b.0,
+            },
+            motor_angle_error_max: Versus {
+                with_fault: a.1,
+                without: b.1,
+            },
+            theta_max: Versus {
+                with_fault: a.2,
+                without: b.2,
+            },
+            eta_max: Versus {
+                with_fault: a.3,
+                without: b.3,
+            },
+            finite: window(with, from, to).all(|r| {
+                r.y.is_finite() && r.u.is_finite() && r.z_hat.iter().all(|v| v.is_finite())
+            }),
+        }
+    };
+    faults
+        .iter()
+        .map(|f| FaultResponse {
+            fault: f.to_string(),
+            at: f.at,
+            window: window_s,
+            first: compare(f.at, f.at + window_s),
+            rest: compare(f.at + window_s, end),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_print_and_refuse_bad_values_by_name() {
+        for s in [
+            "link-mass=2@5",
+            "stiffness=0.5@5..8",
+            "actuator-gain=0@1",
+            "sensor-noise=0.01@3",
+            "sensor-frozen@4..4.5",
+            "sensor-nan@2..2.01",
+        ] {
+            let f: FaultSpec = s.parse().unwrap();
+            assert_eq!(f.to_string(), s);
+        }
+        for (bad, names) in [
+            ("stiffness=0@5", "value 0"),
+            ("link-mass=nan@5", "value NaN"),
+            ("sensor-noise=-1@5", "value -1"),
+            ("stiffness=2@-1", "start -1"),
+            ("stiffness=2@5..4", "end 4"),
+            ("stiffness@5", "needs a value"),
+            ("sensor-nan=1@5", "takes no value"),
+            ("gravity=2@5", "KIND one of"),
+            ("stiffness=2", "KIND one of"),
+            ("stiffness=x@5", "'x' is not a number"),
+        ] {
+            let e = bad.parse::<FaultSpec>().unwrap_err();
+            assert!(e.contains(names), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn parameter_faults_scale_the_coefficients_only_while_on() {
+        let nominal = FlexJointCoeffs::paper_estimates();
+        let faults = [
+            "stiffness=0.5@1..2".parse().unwrap(),
+            "link-mass=3@1.5".parse().unwrap(),
+            "actuator-gain=0.25@0.5..1".parse().unwrap(),
+        ];
+        let s = FaultSchedule::new(&faults, nominal);
+        assert_eq!(s.plant_at(0.0).coeffs, nominal);
+        assert_eq!(s.plant_at(0.5).actuator_gain, 0.25);
+        assert_eq!(s.plant_at(1.0).actuator_gain, 1.0);
+        let c = s.plant_at(1.7).coeffs;
+        assert_eq!((c.ka, c.km, c.ma), (150.0, 2250.0, 90.0));
+        let c = s.plant_at(2.0).coeffs;
+        assert_eq!((c.ka, c.km, c.ma), (300.0, 4500.0, 90.0));
+    }
+
+    #[test]
+    fn sensor_faults_freeze_add_noise_or_break_the_reading() {
+        let nominal = FlexJointCoeffs::paper_estimates();
+        let faults = [
+            "sensor-frozen@1..2".parse().unwrap(),
+            "sensor-nan@3..4".parse().unwrap(),
+            "sensor-noise=0.1@5".parse().unwrap(),
+        ];
+        let mut s = FaultSchedule::new(&faults, nominal);
+        assert_eq!(s.measure(0.5, 0.3), 0.3);
+        assert_eq!(s.measure(1.0, 0.4), 0.4);
+        assert_eq!(s.measure(1.5, 0.9), 0.4, "frozen at its value at the start");
+        assert_eq!(s.measure(2.0, 1.1), 1.1);
+        assert!(s.measure(3.5, 1.0).is_nan());
+        let noisy: Vec<f64> = (0..20_000)
+            .map(|i| s.measure(5.0 + i as f64, 1.0) - 1.0)
+            .collect();
+        let mean = noisy.iter().sum::<f64>() / noisy.len() as f64;
+        let sd =
+            (noisy.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / noisy.len() as f64).sqrt();
+        assert!(
+            mean.abs() < 0.005 && (sd - 0.1).abs() < 0.005,
+            "{mean} {sd}"
+        );
+    }
+}

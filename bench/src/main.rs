@@ -14,6 +14,7 @@ mod plot;
 mod progress;
 mod rtcheck;
 mod sim_cmd;
+mod soak;
 mod sweep;
 mod transports;
 
@@ -46,6 +47,8 @@ enum Command {
     TransportEcho(transports::EchoArgs),
     /// The closed loop across rates and wait strategies: misses, round trip, CPU; table and plot.
     Sweep(sweep::SweepArgs),
+    /// Long runs with the logger attached: allocations, resident memory, every sample and miss accounted.
+    Soak(soak::SoakArgs),
     /// Cyclictest-style wake-up latency of the periodic timer alone.
     Jitter(jitter::JitterArgs),
     /// The machine's real-time readiness: kernel, throttling, cores, clocks, limits.
@@ -64,12 +67,17 @@ fn main() -> ExitCode {
         Command::PingpongEcho(args) => pingpong::echo(&args),
         Command::Jitter(args) => jitter::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Soak(args) => soak::run(&args),
         Command::Transports(args) => transports::run(&args),
         Command::TransportEcho(args) => transports::echo(&args),
         Command::RtCheck(args) => rtcheck::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e @ Failure::Stopped(_)) => {
+            eprintln!("bench: {e}");
+            ExitCode::from(e.exit_code())
+        }
         Err(e) => {
             eprintln!("bench: error: {e}");
             ExitCode::from(e.exit_code())
@@ -82,6 +90,8 @@ fn main() -> ExitCode {
 pub enum Failure {
     Usage(String),
     Run(String),
+    /// Ended early by SIGINT/SIGTERM, cleanly (exit 130).
+    Stopped(String),
 }
 
 impl Failure {
@@ -89,6 +99,7 @@ impl Failure {
         match self {
             Failure::Usage(_) => 2,
             Failure::Run(_) => 1,
+            Failure::Stopped(_) => 130,
         }
     }
 }
@@ -96,7 +107,7 @@ impl Failure {
 impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Failure::Usage(m) | Failure::Run(m) => f.write_str(m),
+            Failure::Usage(m) | Failure::Run(m) | Failure::Stopped(m) => f.write_str(m),
         }
     }
 }

@@ -83,6 +83,10 @@ pub struct PairArgs {
     /// Also start logger-proc, recording the run to <out>/logger.csv.
     #[arg(long)]
     pub logger: bool,
+    /// Sample each process's resident memory this often (s), from outside:
+    /// one wake-up of the launcher each time.
+    #[arg(long, default_value_t = 5.0, value_name = "S")]
+    pub rss_every: f64,
 }
 
 /// Where the loop binaries are: beside this executable.
@@ -163,6 +167,29 @@ struct Peer {
     name: &'static str,
     child: Child,
     status: Option<ExitStatus>,
+    rss: RssTrack,
+}
+
+/// A child's resident memory, sampled by the launcher while it runs.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct RssTrack {
+    /// First sample (kB), --rss-every after the start: set-up and pre-faulting done.
+    pub first_kb: Option<u64>,
+    /// Last sample before it ended (kB).
+    pub last_kb: Option<u64>,
+    pub max_kb: u64,
+    pub samples: u64,
+}
+
+impl RssTrack {
+    fn sample(&mut self, pid: u32) {
+        if let Some(kb) = common::rt::rss_kb(pid) {
+            self.first_kb.get_or_insert(kb);
+            self.last_kb = Some(kb);
+            self.max_kb = self.max_kb.max(kb);
+            self.samples += 1;
+        }
+    }
 }
 
 fn spawn(name: &'static str, bin: &Path, args: &[String], log: &Path) -> Result<Peer, Failure> {
@@ -179,6 +206,7 @@ fn spawn(name: &'static str, bin: &Path, args: &[String], log: &Path) -> Result<
         name,
         child,
         status: None,
+        rss: RssTrack::default(),
     })
 }
 
@@ -195,15 +223,19 @@ fn wait_for_peers(
     peers: &mut [Peer],
     started: Instant,
     limit: Duration,
+    rss_every: Duration,
     bar: &indicatif::ProgressBar,
 ) {
     use std::io::IsTerminal;
     use std::os::unix::process::ExitStatusExt;
-    let tick_s = if std::io::stderr().is_terminal() {
-        1
+    let tick = if std::io::stderr().is_terminal() {
+        rss_every.min(Duration::from_secs(1))
     } else {
-        limit.as_secs().max(1) as libc::time_t
+        rss_every
     };
+    let tick_s = tick.as_secs() as libc::time_t;
+    let tick_us = tick.subsec_micros() as libc::suseconds_t;
+    let mut next_rss = started + rss_every;
     // SAFETY: the handler does nothing; no SA_RESTART, so the
     // blocked waitpid returns EINTR on each tick.
     unsafe {
@@ -213,7 +245,7 @@ fn wait_for_peers(
         libc::sigaction(libc::SIGALRM, &action, std::ptr::null_mut());
         let every = libc::timeval {
             tv_sec: tick_s,
-            tv_usec: 0,
+            tv_usec: tick_us,
         };
         let timer = libc::itimerval {
             it_interval: every,
@@ -245,6 +277,12 @@ fn wait_for_peers(
             break;
         }
         bar.set_position((started.elapsed().as_secs_f64() * 10.0) as u64);
+        if Instant::now() >= next_rss {
+            for p in peers.iter_mut().filter(|p| p.status.is_none()) {
+                p.rss.sample(p.child.id());
+            }
+            next_rss += rss_every;
+        }
         if common::rt::stop_requested() && !forwarded {
             for p in peers.iter().filter(|p| p.status.is_none()) {
                 // SAFETY: plain kill(2) on our own child.
@@ -283,6 +321,12 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         return Err(Failure::Usage(format!(
             "--safe-damping {}: must be a finite number ≥ 0",
             args.safe_damping
+        )));
+    }
+    if !(args.rss_every.is_finite() && args.rss_every >= 0.01) {
+        return Err(Failure::Usage(format!(
+            "--rss-every {}: must be at least 0.01 s",
+            args.rss_every
         )));
     }
     if let (Some(p), Some(c)) = (args.plant_core.get(), args.controller_core.get()) {
@@ -418,7 +462,13 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         Duration::from_secs_f64(cfg.sim.duration),
         &format!("bench pair {} Hz {}", cfg.sim.rate, args.sched.wait),
     );
-    wait_for_peers(&mut peers, started, limit, &bar);
+    wait_for_peers(
+        &mut peers,
+        started,
+        limit,
+        Duration::from_secs_f64(args.rss_every),
+        &bar,
+    );
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
     let steal_ms_per_s: BTreeMap<String, f64> = common::rt::steal_ms_by_core()
@@ -431,9 +481,15 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         .iter()
         .map(|p| (p.name, describe(p.status.as_ref().expect("waited"))))
         .collect();
+    // On Ctrl-C / SIGTERM the peers were told to stop: their exit 130 is
+    // the clean end we asked for, not a failure.
+    let stopped = common::rt::stop_requested();
     let failed: Vec<String> = peers
         .iter()
-        .filter(|p| !p.status.expect("waited").success())
+        .filter(|p| {
+            let st = p.status.expect("waited");
+            !(st.success() || stopped && st.code() == Some(130))
+        })
         .map(|p| {
             format!(
                 "{} ended with {}",
@@ -443,8 +499,10 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         })
         .collect();
 
+    let rss: BTreeMap<&str, RssTrack> = peers.iter().map(|p| (p.name, p.rss)).collect();
     let summary = summarize(&cfg, args, &out, &env, &statuses, pingpong).map(|(mut s, rows)| {
         s["steal_ms_per_s"] = json!(steal_ms_per_s);
+        s["rss_kb"] = json!(rss);
         if args.logger {
             s["logger"] = read_json::<Value>(&out.join("logger.csv.json")).unwrap_or(Value::Null);
         }
@@ -483,7 +541,12 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             }
         }
     }
-    if failed.is_empty() {
+    if failed.is_empty() && stopped {
+        Err(Failure::Stopped(format!(
+            "stopped by a signal; what the loop recorded up to then is in {}",
+            out.display()
+        )))
+    } else if failed.is_empty() {
         Ok(())
     } else {
         Err(Failure::Run(format!(
@@ -596,6 +659,7 @@ fn summarize(
         "watchdog": plant.watchdog,
         "safe_torque": plant.safe_torque,
         "controller_gaps": controller.as_ref().map(|c| c.gaps),
+        "controller_answered": controller.as_ref().map(|c| c.answered),
         "latency_ns": latency_json,
         "tracking": m.tracking,
         "observer_error": m.observer_error,

@@ -62,7 +62,8 @@ pub struct PlantReport {
 pub struct ControllerReport {
     /// Sensor samples answered.
     pub answered: u64,
-    /// Periods the controller never saw (latest-wins overwrote them); the
+    /// Periods the controller never saw (latest-wins overwrote them, or
+    /// before its first / after its last sample); between two samples the
     /// observer coasted over them with the last torque.
     pub gaps: u64,
     /// Sensor samples not used as sent, by kind.

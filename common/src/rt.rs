@@ -179,6 +179,16 @@ pub fn cores_online() -> usize {
     }
 }
 
+/// Resident memory of process `pid` (kB), from /proc/<pid>/statm; read from
+/// outside the loop (the launcher samples its children).
+pub fn rss_kb(pid: u32) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/statm")).ok()?;
+    let pages: u64 = text.split_whitespace().nth(1)?.parse().ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as u64;
+    Some(pages * page / 1024)
+}
+
 /// Time the hypervisor ran something else while each core had work
 /// ("steal" in /proc/stat), in ms since boot, indexed by core; empty where
 /// the kernel does not report it. Read before and after a run, the

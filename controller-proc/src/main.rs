@@ -199,6 +199,14 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
             }
         };
         let t_recv = rt::now_ns();
+        // Periods never seen: before the first sample we got (a late
+        // start) and, at END (whose seq is the number of cycles), after the
+        // last one. Between two samples they are counted below.
+        match next_seq {
+            None => rep.gaps += s.seq,
+            Some(expect) if s.flags & flags::END != 0 => rep.gaps += s.seq.saturating_sub(expect),
+            _ => {}
+        }
         if s.flags & flags::END != 0 {
             break;
         }

@@ -1,0 +1,258 @@
+//! `bench soak`: long closed-loop runs with the logger attached, one
+//! `bench pair --logger` run per point, and the books balanced afterwards:
+//! no system allocation in either cycle, resident memory flat, every
+//! sample on every channel either delivered or counted, every miss in the
+//! record. Figures, not timing assertions: misses on a shared VM are
+//! reported, not judged.
+
+use std::path::{Path, PathBuf};
+
+use common::msg::flags;
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use crate::{output, pair, Failure};
+
+#[derive(clap::Args)]
+pub struct SoakArgs {
+    /// Points as RATE:SECONDS, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1000:600,10000:60",
+          value_parser = parse_point)]
+    pub points: Vec<(f64, f64)>,
+    /// How often the launcher samples each process's resident memory (s).
+    #[arg(long, default_value_t = 5.0, value_name = "S")]
+    pub rss_every: f64,
+    /// Resident memory may grow by at most this much between the first and
+    /// the last sample (kB) for "flat".
+    #[arg(long, default_value_t = 64, value_name = "KB")]
+    pub rss_slack_kb: u64,
+    /// Results folder (soak.json, one pair-* folder per point); default under runs/.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print soak.json instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_point(s: &str) -> Result<(f64, f64), String> {
+    let (r, d) = s
+        .split_once(':')
+        .ok_or_else(|| format!("'{s}': expected RATE:SECONDS, as in 1000:600"))?;
+    let num = |t: &str| {
+        t.parse::<f64>()
+            .map_err(|_| format!("'{s}': '{t}' is not a number"))
+    };
+    let (rate, secs) = (num(r)?, num(d)?);
+    if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
+        return Err(format!("'{s}': rate {rate} Hz must be in (0, 100000]"));
+    }
+    if !(secs.is_finite() && secs >= 1.0) {
+        return Err(format!("'{s}': {secs} s must be at least 1 s"));
+    }
+    Ok((rate, secs))
+}
+
+/// What one point's books say.
+#[derive(Debug, Serialize)]
+pub struct SoakPoint {
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub cycles: u64,
+    /// Misses after warm-up, and in warm-up.
+    pub deadline_misses: u64,
+    pub warmup_misses: u64,
+    pub longest_miss_run: u64,
+    /// Cycles flagged MISS in the plant's record (must equal the two above).
+    pub misses_in_record: u64,
+    pub safe_entries: u64,
+    /// Sensor samples the controller answered, and those overwritten before
+    /// it saw them (latest wins); the rest are unaccounted (must be 0).
+    pub answered: u64,
+    pub sensor_overwritten: u64,
+    pub sensor_unaccounted: i64,
+    /// Answers that came after their deadline (discarded by the plant).
+    pub late_answers: u64,
+    /// The logger's rows (must equal cycles) and its losses per stream.
+    pub logger_rows: u64,
+    pub logger_missed_plant_state: u64,
+    pub logger_missed_telemetry: u64,
+    /// System allocations in the cycle (must be 0) and pool blocks = loans.
+    pub allocations: Value,
+    /// Resident memory per process (kB): first sample, last sample, growth.
+    pub rss_kb: Value,
+    pub checks: Vec<(String, bool)>,
+}
+
+pub fn run(args: &SoakArgs) -> Result<(), Failure> {
+    if !(args.rss_every.is_finite() && args.rss_every >= 0.1) {
+        return Err(Failure::Usage(format!(
+            "--rss-every {}: must be at least 0.1 s",
+            args.rss_every
+        )));
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| pair::fresh_run_dir("soak"));
+    std::fs::create_dir_all(&out)
+        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+    let mut points = Vec::new();
+    for &(rate, secs) in &args.points {
+        let dir = out.join(format!("pair-{rate}hz-{secs}s"));
+        eprintln!("bench soak: {rate} Hz for {secs} s with the logger …");
+        let summary = pair::run_child(
+            &dir,
+            &[
+                "--logger".into(),
+                "--rate".into(),
+                rate.to_string(),
+                "--duration".into(),
+                secs.to_string(),
+                "--rss-every".into(),
+                args.rss_every.to_string(),
+                "--prefix".into(),
+                format!("soak-{}-{rate}", std::process::id()),
+            ],
+        )?;
+        points.push(book(rate, secs, &summary, &dir, args.rss_slack_kb)?);
+    }
+    let doc = json!({ "points": points, "rss_every_s": args.rss_every, "rss_slack_kb": args.rss_slack_kb });
+    output::write_json(&out.join("soak.json"), &doc)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+    } else {
+        print_table(&points, &out);
+    }
+    if points.iter().all(|p| p.checks.iter().all(|(_, ok)| *ok)) {
+        Ok(())
+    } else {
+        Err(Failure::Run(format!(
+            "some checks failed (see {})",
+            out.join("soak.json").display()
+        )))
+    }
+}
+
+fn n(v: &Value) -> u64 {
+    v.as_u64().unwrap_or(0)
+}
+
+fn book(rate: f64, secs: f64, s: &Value, dir: &Path, slack: u64) -> Result<SoakPoint, Failure> {
+    let rows = common::report::read_plant_csv(&dir.join("plant-trajectory.csv"))
+        .map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
+    let cycles = n(&s["cycles"]);
+    let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
+    let answered = n(&s["controller_answered"]);
+    let overwritten = n(&s["controller_gaps"]);
+    let lg = &s["logger"];
+    let a = &s["allocations_in_cycle"];
+    let rss = &s["rss_kb"];
+    let mut rss_out = serde_json::Map::new();
+    let mut rss_flat = true;
+    for name in ["plant-proc", "controller-proc", "logger-proc"] {
+        let (first, last) = (
+            rss[name]["first_kb"].as_u64(),
+            rss[name]["last_kb"].as_u64(),
+        );
+        let growth = match (first, last) {
+            (Some(f), Some(l)) => l as i64 - f as i64,
+            _ => 0,
+        };
+        rss_flat &= first.is_some() && growth <= slack as i64;
+        rss_out.insert(
+            name.into(),
+            json!({ "first": first, "last": last, "growth": growth, "samples": rss[name]["samples"] }),
+        );
+    }
+    let deadline_misses = n(&s["deadline_misses"]);
+    let warmup_misses = n(&s["warmup_misses"]);
+    let logger_rows = n(&lg["rows_written"]);
+    let checks = vec![
+        (
+            "no system allocation in either cycle".to_string(),
+            n(&a["plant"]) == 0 && n(&a["controller"]) == 0,
+        ),
+        (
+            "pool blocks = transport loans (iceoryx2's per-loan state only)".into(),
+            a["plant_pool"] == a["plant_transport_loans"]
+                && a["controller_pool"] == a["controller_transport_loans"],
+        ),
+        (
+            format!("resident memory flat (growth ≤ {slack} kB)"),
+            rss_flat,
+        ),
+        (
+            "every cycle in the plant's record".into(),
+            rows.len() as u64 == cycles,
+        ),
+        (
+            "every miss in the record".into(),
+            misses_in_record == deadline_misses + warmup_misses,
+        ),
+        (
+            "every sensor sample answered or counted as overwritten".into(),
+            answered + overwritten == cycles,
+        ),
+        (
+            "the logger wrote a row per cycle".into(),
+            logger_rows == cycles,
+        ),
+        (
+            "the logger lost no plant-state sample".into(),
+            n(&lg["plant_state"]["missed"]) == 0,
+        ),
+    ];
+    Ok(SoakPoint {
+        rate_hz: rate,
+        duration_s: secs,
+        cycles,
+        deadline_misses,
+        warmup_misses,
+        longest_miss_run: n(&s["longest_miss_run"]),
+        misses_in_record,
+        safe_entries: n(&s["watchdog"]["safe_entries"]),
+        answered,
+        sensor_overwritten: overwritten,
+        sensor_unaccounted: cycles as i64 - answered as i64 - overwritten as i64,
+        late_answers: n(&s["stale_torques"]),
+        logger_rows,
+        logger_missed_plant_state: n(&lg["plant_state"]["missed"]),
+        logger_missed_telemetry: n(&lg["telemetry"]["missed"]),
+        allocations: a.clone(),
+        rss_kb: Value::Object(rss_out),
+        checks,
+    })
+}
+
+fn print_table(points: &[SoakPoint], out: &Path) {
+    for p in points {
+        println!(
+            "bench soak: {} Hz for {} s — {} cycles, {} misses ({:.4} %, longest run {}), {} safe-state entries",
+            p.rate_hz,
+            p.duration_s,
+            p.cycles,
+            p.deadline_misses,
+            100.0 * p.deadline_misses as f64 / p.cycles.max(1) as f64,
+            p.longest_miss_run,
+            p.safe_entries
+        );
+        println!(
+            "  sensor: {} answered, {} overwritten before the controller saw them, {} unaccounted; {} late answers discarded",
+            p.answered, p.sensor_overwritten, p.sensor_unaccounted, p.late_answers
+        );
+        println!(
+            "  logger: {} rows; missed plant-state {}, telemetry {} (cycles the controller did not answer)",
+            p.logger_rows, p.logger_missed_plant_state, p.logger_missed_telemetry
+        );
+        for (name, r) in p.rss_kb.as_object().into_iter().flatten() {
+            println!(
+                "  {name:<16} resident {} kB → {} kB ({:+} kB, {} samples)",
+                r["first"], r["last"], r["growth"], r["samples"]
+            );
+        }
+        for (what, ok) in &p.checks {
+            println!("  [{}] {what}", if *ok { "ok  " } else { "FAIL" });
+        }
+    }
+    println!("  results in {}", out.display());
+}

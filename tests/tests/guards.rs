@@ -1,0 +1,196 @@
+//! Garbage on the wire, in a running loop: bad torques published by the
+//! controller process (its hidden `--inject-torque` test tool) and bad
+//! motor angles published by the plant (`--fault sensor-nan`). Outcomes,
+//! never timings: a VM stall may add misses, so every check is against
+//! what the records say happened.
+
+use common::config::Config;
+use common::msg::{flags, PlantState};
+use common::report;
+use common::sim::Simulation;
+use integration_tests::{pair, Run};
+
+fn plant_rows(run: &Run) -> Vec<PlantState> {
+    report::read_plant_csv(&run.path().join("plant-trajectory.csv")).unwrap()
+}
+
+/// 1 kHz for 2 s, every 100th answer corrupted the way `kind` says.
+fn injected(kind: &str) -> Run {
+    let extra = format!("--inject-torque {kind} --inject-every 100");
+    pair(
+        &format!("inject-{kind}"),
+        &[
+            "--duration",
+            "2",
+            "--warmup-cycles",
+            "0",
+            "--controller-extra",
+            &extra,
+        ],
+    )
+}
+
+#[test]
+fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
+    for (kind, key) in [("nan", "nan"), ("inf", "infinite")] {
+        let run = injected(kind);
+        assert!(run.ok, "{kind}: {}", run.stderr);
+        let rows = plant_rows(&run);
+        let rejected: Vec<&PlantState> = rows
+            .iter()
+            .filter(|r| r.flags & flags::REJECTED != 0)
+            .collect();
+        let counts = &run.summary["torque_rejections"];
+        assert_eq!(
+            counts[key].as_u64().unwrap(),
+            rejected.len() as u64,
+            "{kind}"
+        );
+        // Every 100th sample the controller answered: 20 in 2 s, fewer
+        // only if a stall made it miss some of them (a loaded VM can).
+        assert!(
+            (1..=20).contains(&rejected.len()),
+            "{kind}: {}",
+            rejected.len()
+        );
+        for r in &rejected {
+            assert_eq!(r.seq % 100, 0, "{kind}: only corrupted answers refused");
+            assert!(r.flags & flags::MISS != 0, "a refused torque is a miss");
+            assert!(r.u.is_finite());
+            // The fallback: the torque of the cycle before, held (0 before any).
+            let before = rows[..r.seq as usize].last().map_or(0.0, |b| b.u);
+            if r.flags & flags::SAFE == 0 {
+                assert_eq!(r.u.to_bits(), before.to_bits(), "{kind} at {}", r.seq);
+            }
+        }
+        assert!(rows.iter().all(|r| r.x.iter().all(|v| v.is_finite())));
+        let other = if key == "nan" { "infinite" } else { "nan" };
+        assert_eq!(counts[other], 0, "{kind}");
+        assert_eq!(counts["foreign_seq"], 0, "{kind}");
+    }
+}
+
+#[test]
+fn a_torque_beyond_u_max_is_saturated_and_counted() {
+    let run = injected("huge");
+    assert!(run.ok, "{}", run.stderr);
+    let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
+    let rows = plant_rows(&run);
+    let saturated: Vec<&PlantState> = rows
+        .iter()
+        .filter(|r| r.flags & flags::SATURATED != 0)
+        .collect();
+    assert_eq!(
+        run.summary["torque_rejections"]["saturated"]
+            .as_u64()
+            .unwrap(),
+        saturated.len() as u64
+    );
+    let corrupted = saturated.iter().filter(|r| r.seq % 100 == 0).count();
+    let answered = rows
+        .iter()
+        .filter(|r| r.seq % 100 == 0 && r.t_torque_ns != 0)
+        .count();
+    assert_eq!(
+        corrupted, answered,
+        "every corrupted answer that arrived was limited"
+    );
+    assert!(corrupted >= 1, "no corrupted answer arrived");
+    for r in saturated.iter().filter(|r| r.seq % 100 == 0) {
+        assert_eq!(r.u, cfg.controller.u_max, "1e6 N·m applied as +u_max");
+        assert_eq!(r.flags & flags::MISS, 0, "a saturated torque is an answer");
+    }
+}
+
+#[test]
+fn an_answer_naming_another_cycle_is_discarded_and_counted() {
+    let run = injected("wrong-seq");
+    assert!(run.ok, "{}", run.stderr);
+    let rows = plant_rows(&run);
+    let foreign = run.summary["torque_rejections"]["foreign_seq"]
+        .as_u64()
+        .unwrap();
+    assert!((1..=20).contains(&foreign), "{foreign}");
+    // Those cycles had no valid answer: misses, none of them applied.
+    let missed_corrupted = rows
+        .iter()
+        .filter(|r| r.seq % 100 == 0 && r.flags & flags::MISS != 0)
+        .count() as u64;
+    assert!(
+        missed_corrupted >= foreign,
+        "{missed_corrupted} < {foreign}"
+    );
+    assert!(rows
+        .iter()
+        .filter(|r| r.seq % 100 == 0)
+        .all(|r| r.t_torque_ns == 0));
+}
+
+#[test]
+fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
+    // 100 ms of NaN at 1 s, then 4 s more: the controller answers from its
+    // estimate, holds the last angle, and its state never goes NaN.
+    let run = pair(
+        "sensor-nan",
+        &["--duration", "5", "--fault", "sensor-nan@1..1.1"],
+    );
+    assert!(run.ok, "{}", run.stderr);
+    let s = &run.summary;
+    let refused = s["sensor_rejections"]["non_finite_y"].as_u64().unwrap();
+    let gaps = s["controller_gaps"].as_u64().unwrap();
+    // 100 samples were NaN; the controller saw all of them but those
+    // latest-wins overwrote (gaps).
+    assert!(
+        refused <= 100 && refused + gaps >= 100,
+        "{refused} + {gaps}"
+    );
+    let tel = report::read_telemetry_csv(&run.path().join("controller-telemetry.csv")).unwrap();
+    assert!(tel
+        .iter()
+        .all(|t| t.z_hat.iter().chain(&t.theta).all(|v| v.is_finite()) && t.u.is_finite()));
+    // The controller's guard is the one in step() that bench sim runs: up to
+    // the first miss the loop is the offline run with the same fault, bit
+    // for bit, through the NaN window and the recovery after it (which
+    // common/tests/faults.rs checks offline).
+    let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
+    let offline = Simulation::new(&cfg).unwrap().run();
+    let rows = plant_rows(&run);
+    let first_miss = rows
+        .iter()
+        .position(|r| r.flags & flags::MISS != 0)
+        .unwrap_or(rows.len());
+    for (r, o) in rows[..first_miss].iter().zip(&offline.rows) {
+        assert_eq!(r.x[2].to_bits(), o.y.to_bits(), "seq {}", r.seq);
+    }
+    eprintln!(
+        "bit-exact through {first_miss} of {} cycles (the NaN window is 1000..1100)",
+        rows.len()
+    );
+}
+
+#[test]
+fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss() {
+    // One FaultSchedule for both: plant-proc applies the fault as bench sim does.
+    let run = pair(
+        "fault-exact",
+        &["--duration", "3", "--fault", "link-mass=2@1"],
+    );
+    assert!(run.ok, "{}", run.stderr);
+    let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
+    assert_eq!(cfg.faults.len(), 1, "the fault reached the shared config");
+    let offline = Simulation::new(&cfg).unwrap().run();
+    let rows = plant_rows(&run);
+    let first_miss = rows
+        .iter()
+        .position(|r| r.flags & flags::MISS != 0)
+        .unwrap_or(rows.len());
+    for (r, o) in rows[..first_miss].iter().zip(&offline.rows) {
+        assert_eq!(r.x[2].to_bits(), o.y.to_bits(), "seq {}", r.seq);
+    }
+    let f = &run.summary["faults"][0];
+    assert_eq!(f["fault"], "link-mass=2@1");
+    assert!(
+        f["first"]["eta_max"]["with_fault"].as_f64().unwrap()
+            > f["first"]["eta_max"]["without"].as_f64().unwrap()
+    );
+}

@@ -1,0 +1,244 @@
+//! SIGTERM (what systemd, docker and kill send) on each process of the loop
+//! and on the launcher: each ends cleanly with what it recorded written,
+//! the peers carry on or end as designed. SIGINT (Ctrl-C) takes the same
+//! path (one handler for both, `common::rt::install_stop_handler`); it is
+//! exercised by tests/tests/logger.rs and below through `bench pair`.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::msg::flags;
+use common::report::{self, ControllerReport, PlantReport};
+use integration_tests::bin;
+
+static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn signal(child: &Child, sig: libc::c_int) {
+    // SAFETY: kill(2) on our own child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+fn read<T: serde::de::DeserializeOwned>(path: &Path) -> T {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{} not written: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// controller-proc and plant-proc (10 s) on their own prefix and folders.
+fn start_loop(tag: &str, plant_dir: &Path, controller_dir: &Path) -> (Child, Child) {
+    let prefix = format!("test-sig-{tag}-{}", std::process::id());
+    let controller = Command::new(bin("controller-proc"))
+        .args(["--prefix", &prefix, "--core", "1", "--out"])
+        .arg(controller_dir)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args(["--prefix", &prefix, "--duration", "10", "--core", "0"])
+        .arg("--out")
+        .arg(plant_dir)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    (plant, controller)
+}
+
+fn code(out: &std::process::Output) -> Option<i32> {
+    out.status.code()
+}
+
+#[test]
+fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (plant, controller) = start_loop("plant", p.path(), c.path());
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&plant, libc::SIGTERM);
+    let plant = plant.wait_with_output().unwrap();
+    let controller = controller.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&plant.stderr);
+    assert_eq!(code(&plant), Some(130), "{err}");
+    assert!(err.contains("cycles at"), "summary printed: {err}");
+    let rep: PlantReport = read(&p.path().join("plant.json"));
+    assert!(rep.stopped_by_signal);
+    assert!(rep.cycles > 500 && rep.cycles < 10_000, "{}", rep.cycles);
+    let rows = report::read_plant_csv(&p.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(
+        rows.len() as u64,
+        rep.cycles,
+        "every cycle run is in the record"
+    );
+    for h in [
+        "round_trip",
+        "plant_to_controller",
+        "controller_to_plant",
+        "plant_wake_jitter",
+    ] {
+        assert!(p.path().join(format!("{h}.hgrm")).is_file(), "{h}.hgrm");
+    }
+    // The plant said END on its way out: the controller ends normally.
+    assert_eq!(
+        code(&controller),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&controller.stderr)
+    );
+    let crep: ControllerReport = read(&c.path().join("controller.json"));
+    assert_eq!(crep.end_reason, "end");
+}
+
+#[test]
+fn sigterm_on_the_controller_writes_its_record_and_the_plant_goes_safe() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let prefix = format!("test-sig-controller-{}", std::process::id());
+    let controller = Command::new(bin("controller-proc"))
+        .args(["--prefix", &prefix, "--core", "1", "--out"])
+        .arg(c.path())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args([
+            "--prefix",
+            &prefix,
+            "--duration",
+            "3",
+            "--core",
+            "0",
+            "--out",
+        ])
+        .arg(p.path())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&controller, libc::SIGTERM);
+    let controller = controller.wait_with_output().unwrap();
+    let plant = plant.wait_with_output().unwrap();
+    assert_eq!(
+        code(&controller),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&controller.stderr)
+    );
+    let crep: ControllerReport = read(&c.path().join("controller.json"));
+    assert_eq!(crep.end_reason, "signal");
+    assert!(crep.stopped_by_signal);
+    let tel = report::read_telemetry_csv(&c.path().join("controller-telemetry.csv")).unwrap();
+    assert_eq!(tel.len() as u64, crep.answered);
+    assert!(c.path().join("compute.hgrm").is_file());
+    // The plant ran its 3 s and ended in its safe state.
+    assert!(plant.status.success());
+    let rows = report::read_plant_csv(&p.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(rows.len(), 3000);
+    assert!(rows.last().unwrap().flags & flags::SAFE != 0);
+}
+
+#[test]
+fn sigterm_on_the_logger_flushes_every_row_it_received() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let l = tempfile::tempdir().unwrap();
+    let prefix = format!("test-sig-logger-{}", std::process::id());
+    let csv = l.path().join("log.csv");
+    let logger = Command::new(bin("logger-proc"))
+        .args(["--prefix", &prefix, "--out"])
+        .arg(&csv)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let controller = Command::new(bin("controller-proc"))
+        .args(["--prefix", &prefix, "--core", "1", "--out"])
+        .arg(c.path())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args([
+            "--prefix",
+            &prefix,
+            "--duration",
+            "3",
+            "--core",
+            "0",
+            "--out",
+        ])
+        .arg(p.path())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&logger, libc::SIGTERM);
+    let logger = logger.wait_with_output().unwrap();
+    assert_eq!(
+        code(&logger),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&logger.stderr)
+    );
+    let meta: serde_json::Value = read(&l.path().join("log.csv.json"));
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count() as u64 - 1;
+    assert_eq!(meta["rows_written"].as_u64().unwrap(), rows);
+    assert!(rows > 100, "{rows}");
+    // The loop did not notice.
+    assert!(plant.wait_with_output().unwrap().status.success());
+    assert!(controller.wait_with_output().unwrap().status.success());
+}
+
+#[test]
+fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-sig-pair-{}", std::process::id());
+    let pair = Command::new(bin("bench"))
+        .args([
+            "pair",
+            "--json",
+            "--logger",
+            "--duration",
+            "20",
+            "--prefix",
+            &prefix,
+        ])
+        .arg("--out")
+        .arg(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Signal once the plant runs (its log says which core it pinned to).
+    let started = Instant::now();
+    while !std::fs::read_to_string(dir.path().join("plant.log")).is_ok_and(|t| t.contains("pin")) {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "plant never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+    signal(&pair, libc::SIGTERM);
+    let out = pair.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(code(&out), Some(130), "{err}");
+    assert!(err.contains("stopped by a signal"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
+    let cycles = s["cycles"].as_u64().unwrap();
+    assert!(cycles > 500 && cycles < 20_000, "{cycles}");
+    for name in ["plant-proc", "controller-proc", "logger-proc"] {
+        assert_eq!(s["processes"][name], "exit status 130", "{name}: {s}");
+    }
+    for f in [
+        "summary.json",
+        "round_trip.hgrm",
+        "compute.hgrm",
+        "trajectory.csv",
+        "logger.csv",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(rows.len() as u64, cycles);
+}

@@ -28,7 +28,7 @@ pub const MAX_NODES: usize = 16;
 /// Why a channel could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum ChannelError {
-    #[error("prefix '{prefix}' does not give a valid service name: {reason}")]
+    #[error("--prefix '{prefix}': {reason}")]
     BadPrefix { prefix: String, reason: String },
     #[error("cannot create the iceoryx2 node: {0}")]
     Node(String),
@@ -63,15 +63,12 @@ pub struct ServiceNames {
 
 impl ServiceNames {
     pub fn new(prefix: &str) -> Result<Self, ChannelError> {
-        let bad = |reason: String| ChannelError::BadPrefix {
-            prefix: prefix.to_string(),
-            reason,
-        };
-        if prefix.is_empty() || prefix.contains(char::is_whitespace) {
-            return Err(bad("it must be non-empty and contain no whitespace".into()));
-        }
+        check_prefix(prefix)?;
         let name = |suffix: &str| {
-            ServiceName::new(&format!("{prefix}/{suffix}")).map_err(|e| bad(format!("{e:?}")))
+            ServiceName::new(&format!("{prefix}/{suffix}")).map_err(|e| ChannelError::BadPrefix {
+                prefix: prefix.to_string(),
+                reason: format!("must give a valid iceoryx2 service name ({e:?})"),
+            })
         };
         Ok(Self {
             prefix: prefix.to_string(),
@@ -83,6 +80,61 @@ impl ServiceNames {
             torque_event: name("torque-event")?,
         })
     }
+}
+
+/// The longest name any tool derives from a prefix: `bench pair --pingpong`'s
+/// `<prefix>-pp<pid>/pingpong/ping-event` (a Linux pid has at most 7 digits);
+/// the loop's own longest is `<prefix>/sensor-event`.
+const LONGEST_SUFFIX: &str = "-pp4194304/pingpong/ping-event";
+
+/// Longest prefix accepted: iceoryx2's service names hold at most
+/// `MAX_SERVICE_NAME_LENGTH` (255) bytes, suffix included.
+pub fn max_prefix_len() -> usize {
+    ServiceName::max_len() - LONGEST_SUFFIX.len()
+}
+
+/// iceoryx2 0.10's rules for a service name (`ServiceName::new`): not
+/// empty, at most 255 bytes, every byte in 1..=127 (ASCII without NUL), not
+/// starting with `iox2://` (its internal services). On top of them, no
+/// whitespace or other control characters: the prefix is typed on command
+/// lines and printed in messages. Each rule has its own message, naming the
+/// prefix, in the style of every other refusal.
+pub fn check_prefix(prefix: &str) -> Result<(), ChannelError> {
+    let bad = |reason: String| {
+        Err(ChannelError::BadPrefix {
+            prefix: prefix.escape_debug().to_string(),
+            reason,
+        })
+    };
+    if prefix.is_empty() {
+        return bad("must not be empty".into());
+    }
+    if let Some(c) = prefix.chars().find(|c| !c.is_ascii()) {
+        return bad(format!(
+            "must be ASCII: iceoryx2 service names take no character from U+0080 on ('{c}')"
+        ));
+    }
+    if let Some(c) = prefix
+        .chars()
+        .find(|c| c.is_ascii_whitespace() || c.is_ascii_control())
+    {
+        return bad(format!(
+            "must contain no whitespace or control character ({:?})",
+            c
+        ));
+    }
+    if ServiceName::has_iox2_prefix(prefix) {
+        return bad("must not start with iox2:// (iceoryx2's internal services)".into());
+    }
+    if prefix.len() > max_prefix_len() {
+        return bad(format!(
+            "must be at most {} characters, not {} (iceoryx2 service names hold {} bytes, and the longest is <prefix>{LONGEST_SUFFIX})",
+            max_prefix_len(),
+            prefix.len(),
+            ServiceName::max_len(),
+        ));
+    }
+    Ok(())
 }
 
 /// Creates the process's node. Signal handling is left to [`crate::rt`].
@@ -237,5 +289,32 @@ pub fn publish<T: std::fmt::Debug + ZeroCopySend + 'static>(
             1
         }
         Err(_) => 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefixes_follow_iceoryx2s_service_name_rules() {
+        for ok in ["flexjoint", "a/b", "x-1_2.3", &"p".repeat(max_prefix_len())] {
+            ServiceNames::new(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        }
+        for (bad, why) in [
+            ("", "empty"),
+            ("has space", "whitespace"),
+            ("tab\there", "whitespace"),
+            ("bell\u{7}", "control"),
+            ("fléx", "ASCII"),
+            ("iox2://mine", "iox2://"),
+            (&"p".repeat(max_prefix_len() + 1), "at most"),
+        ] {
+            let e = ServiceNames::new(bad).unwrap_err().to_string();
+            assert!(
+                e.starts_with("--prefix '") && e.contains(why),
+                "{bad:?}: {e}"
+            );
+        }
     }
 }

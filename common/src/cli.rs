@@ -228,7 +228,12 @@ pub struct SchedArgs {
     pub wait: crate::wait::WaitStrategy,
     /// Hybrid wait: stop sleeping this long before a sample is expected (µs); must exceed
     /// the machine's timer wake-up latency (event mode's plant_wake_jitter shows it).
-    #[arg(long, default_value_t = 200.0, value_name = "US")]
+    #[arg(
+        long,
+        default_value_t = 200.0,
+        value_name = "US",
+        allow_hyphen_values = true
+    )]
     pub spin_margin_us: f64,
     /// mlockall and SCHED_FIFO; each step reports what it could do.
     #[arg(long)]
@@ -257,6 +262,16 @@ impl SchedArgs {
         v
     }
 
+    /// Refuses a margin that is not a finite number of µs ≥ 0.
+    pub fn validate(&self) -> Result<(), String> {
+        let m = self.spin_margin_us;
+        if m.is_finite() && m >= 0.0 {
+            Ok(())
+        } else {
+            Err(format!("--spin-margin-us {m}: must be a finite number ≥ 0"))
+        }
+    }
+
     /// The hybrid margin in nanoseconds.
     pub fn spin_margin_ns(&self) -> u64 {
         (self.spin_margin_us * 1e3) as u64
@@ -274,4 +289,64 @@ pub struct LoopArgs {
     /// Folder for this process's results (JSON, .hgrm, CSV); none: summary on screen only.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+}
+
+/// `--budget-us`: the torque deadline after the scheduled start of a cycle,
+/// in whole nanoseconds; none: half the period. The same check in
+/// `plant-proc` and `bench pair`, against the same integer period, so that
+/// a budget `bench pair` accepts is one its plant accepts.
+pub fn budget_ns(budget_us: Option<f64>, period_ns: u64) -> Result<u64, String> {
+    let Some(b) = budget_us else {
+        return Ok(period_ns / 2);
+    };
+    let ns = (b * 1e3).round();
+    if b.is_finite() && ns >= 1.0 && ns <= period_ns as f64 {
+        Ok(ns as u64)
+    } else {
+        Err(format!(
+            "--budget-us {b}: must be positive and at most the period ({} µs)",
+            period_ns as f64 / 1e3
+        ))
+    }
+}
+
+/// Refuses a rate whose period is shorter than CLOCK_MONOTONIC's resolution
+/// (see [`crate::config::MAX_RATE_HZ`]).
+pub fn check_clock(cfg: &Config) -> Result<(), String> {
+    let res = crate::rt::clock_resolution_ns();
+    if cfg.sim.period_ns() < res {
+        Err(format!(
+            "sim.rate = {}: must be at most {} Hz on this machine: CLOCK_MONOTONIC's resolution is {res} ns",
+            cfg.sim.rate,
+            1e9 / res as f64
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// `--out DIR` of a loop process: the folder must exist (checked before
+/// anything starts; a folder that cannot be written is found, and reported
+/// file by file, when the results are written).
+pub fn check_out_dir(dir: Option<&std::path::Path>) -> Result<(), String> {
+    match dir {
+        Some(d) if !d.is_dir() => Err(format!("--out {}: folder does not exist", d.display())),
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn budgets_are_checked_against_the_integer_period() {
+        assert_eq!(budget_ns(None, 333_333), Ok(166_666));
+        assert_eq!(budget_ns(Some(333.333), 333_333), Ok(333_333));
+        assert_eq!(budget_ns(Some(100.0), 333_333), Ok(100_000));
+        for bad in [333.334, 0.0, 0.0004, -1.0, f64::NAN, f64::INFINITY] {
+            let e = budget_ns(Some(bad), 333_333).unwrap_err();
+            assert!(e.starts_with(&format!("--budget-us {bad}: must be")), "{e}");
+        }
+    }
 }

@@ -26,6 +26,22 @@ use crate::switching::{Switching, SwitchingKind};
 use crate::Vec4;
 
 /// Highest control rate accepted (Hz): a 1 µs period.
+///
+/// "What the clock supports": the loop processes schedule on
+/// CLOCK_MONOTONIC in whole nanoseconds, `period_ns = round(1e9 / rate)`
+/// ([`SimConfig::period_ns`]), while the physics and the observer integrate
+/// over the exact `1 / rate` (so that the loop equals `bench sim` bit for bit).
+/// At 1 MHz the period is 1000 ns, so for every accepted rate the rounding is
+/// at most 0.5 ns in 1000, 0.05 %: the wall-clock pace differs from the
+/// simulated one by at most that, and nothing accumulates in the loop's
+/// own bookkeeping (the controller checks the plant's rate against the same
+/// `1 / rate` the plant uses, not against the rounded period). Requiring
+/// `1e9 / rate` to be a whole number of nanoseconds instead would refuse
+/// ordinary rates (3 kHz is 333 333.3 ns). Above 1 MHz the rounding grows past
+/// 0.05 % and, more to the point, a cycle (publish, wait, RK4, publish) no
+/// longer fits in the period on any machine this runs on. The processes also
+/// refuse a period shorter than the clock's resolution (`clock_getres`; 1 ns
+/// with high-resolution timers).
 pub const MAX_RATE_HZ: f64 = 1.0e6;
 
 /// Why a configuration was refused.
@@ -263,6 +279,12 @@ impl SimConfig {
         1.0 / self.rate
     }
 
+    /// The period of the loop's wall-clock schedule, in whole nanoseconds
+    /// (within 0.05 % of [`SimConfig::period`]: see [`MAX_RATE_HZ`]).
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.rate).round() as u64
+    }
+
     /// The steady window's start: as set, else 5 s or half a shorter run.
     pub fn settle(&self) -> f64 {
         self.settle
@@ -435,6 +457,10 @@ impl Config {
 
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        // Masses, lengths, stiffness and inertias must be > 0 (the model
+        // divides by them, or the plant is not a flexible joint); gravity and
+        // frictions may be 0 (a horizontal arm, a frictionless joint: the
+        // paper's link has no friction) but never negative.
         let p = &self.plant;
         positive("plant.mass", p.mass)?;
         non_negative("plant.gravity", p.gravity)?;

@@ -14,14 +14,14 @@ pub const RHO: usize = 2;
 /// Why a design was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DesignError {
-    #[error("observer.b must start with 1 (got b1 = {0})")]
+    #[error("observer.b[0] = {0}: must be 1 (b is the monic [1, b2, b3, b4])")]
     BLeading(f64),
     #[error(
         "observer.b = {b:?}: s³ + {b2} s² + {b3} s + {b4} is not Hurwitz (roots {roots})",
         b2 = b[1], b3 = b[2], b4 = b[3]
     )]
     NotHurwitz { b: [f64; 4], roots: String },
-    #[error("{key} must be positive and finite (got {value})")]
+    #[error("{key} = {value}: must be a positive finite number")]
     NotPositive { key: &'static str, value: f64 },
     #[error(
         "bounds: θ = {theta} must exceed 2 ε ‖Pn‖ + μ = {needed:.4} for the bounds (41), (47), (50) to exist"

@@ -2,7 +2,8 @@
 //! and the files it writes beside it. `bench pair` reads these back.
 
 use std::collections::BTreeMap;
-use std::io::Write;
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -75,19 +76,30 @@ pub struct ControllerReport {
     pub latency_ns: BTreeMap<String, Summary>,
 }
 
+/// Creates `path` and writes `body` into it through a buffer. The error
+/// says whether the file could not be created (nothing was touched) or a
+/// write failed after it was (a partial file is left).
+fn write_file(
+    path: &Path,
+    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<(), (bool, std::io::Error)> {
+    let mut f = BufWriter::new(File::create(path).map_err(|e| (false, e))?);
+    body(&mut f).and_then(|_| f.flush()).map_err(|e| (true, e))
+}
+
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    serde_json::to_writer_pretty(&mut f, value)?;
-    f.write_all(b"\n")?;
-    f.flush()
+    write_file(path, |f| json_body(f, value)).map_err(|(_, e)| e)
+}
+
+fn json_body<T: Serialize>(f: &mut impl Write, value: &T) -> std::io::Result<()> {
+    serde_json::to_writer_pretty(&mut *f, value)?;
+    f.write_all(b"\n")
 }
 
 /// Writes `hist` to `dir/<name>.hgrm`.
 pub fn write_hgrm(dir: &Path, name: &str, hist: &LatencyHistogram) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("{name}.hgrm")))?);
-    hist.write_hgrm(&mut f)?;
-    f.flush()
+    write_file(&dir.join(format!("{name}.hgrm")), |f| hist.write_hgrm(f)).map_err(|(_, e)| e)
 }
 
 pub const PLANT_CSV_HEADER: &str =
@@ -97,7 +109,10 @@ pub const TELEMETRY_CSV_HEADER: &str =
 
 /// The plant's record, one line per cycle (`{}` of f64 reads back exactly).
 pub fn write_plant_csv(path: &Path, rows: &[PlantState]) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write_file(path, |f| plant_csv_body(f, rows)).map_err(|(_, e)| e)
+}
+
+fn plant_csv_body(f: &mut impl Write, rows: &[PlantState]) -> std::io::Result<()> {
     writeln!(f, "{PLANT_CSV_HEADER}")?;
     for r in rows {
         writeln!(
@@ -116,11 +131,14 @@ pub fn write_plant_csv(path: &Path, rows: &[PlantState]) -> std::io::Result<()> 
             r.t_torque_ns
         )?;
     }
-    f.flush()
+    Ok(())
 }
 
 pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write_file(path, |f| telemetry_csv_body(f, rows)).map_err(|(_, e)| e)
+}
+
+fn telemetry_csv_body(f: &mut impl Write, rows: &[Telemetry]) -> std::io::Result<()> {
     writeln!(f, "{TELEMETRY_CSV_HEADER}")?;
     for r in rows {
         let (z, th) = (r.z_hat, r.theta);
@@ -145,7 +163,60 @@ pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> std::io::Result<(
             r.compute_ns
         )?;
     }
-    f.flush()
+    Ok(())
+}
+
+/// Writes a loop process's results into its `--out` folder one file at a
+/// time, going on after a failure (a full disk may still take the small
+/// files, so callers write them first: JSON report, histograms, then the big
+/// CSV). A file whose write failed half-way is removed: a results file that
+/// is there is complete (`bench pair` reads them back). Each failure is kept
+/// as `cannot write <path>: <OS error>`.
+pub struct ResultsWriter<'a> {
+    dir: &'a Path,
+    pub failed: Vec<String>,
+}
+
+impl<'a> ResultsWriter<'a> {
+    pub fn new(dir: &'a Path) -> Self {
+        Self {
+            dir,
+            failed: Vec::new(),
+        }
+    }
+
+    fn file(&mut self, name: &str, body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) {
+        let path = self.dir.join(name);
+        if let Err((created, e)) = write_file(&path, body) {
+            let removed = created && std::fs::remove_file(&path).is_ok();
+            self.failed.push(format!(
+                "cannot write {}: {e}{}",
+                path.display(),
+                if removed {
+                    " (the incomplete file was removed)"
+                } else {
+                    ""
+                }
+            ));
+        }
+    }
+
+    pub fn json<T: Serialize>(&mut self, name: &str, value: &T) {
+        self.file(name, |f| json_body(f, value));
+    }
+
+    /// `<name>.hgrm`.
+    pub fn hgrm(&mut self, name: &str, hist: &LatencyHistogram) {
+        self.file(&format!("{name}.hgrm"), |f| hist.write_hgrm(f));
+    }
+
+    pub fn plant_csv(&mut self, name: &str, rows: &[PlantState]) {
+        self.file(name, |f| plant_csv_body(f, rows));
+    }
+
+    pub fn telemetry_csv(&mut self, name: &str, rows: &[Telemetry]) {
+        self.file(name, |f| telemetry_csv_body(f, rows));
+    }
 }
 
 /// One parsed CSV line: typed access to its fields by index.
@@ -264,6 +335,32 @@ mod tests {
         std::fs::write(dir.join("bad.csv"), format!("{PLANT_CSV_HEADER}\n1,2,3\n")).unwrap();
         let err = read_plant_csv(&dir.join("bad.csv")).unwrap_err();
         assert!(err.contains("line 2 is malformed"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn results_writer_goes_on_past_a_failure_and_names_each_file() {
+        let dir = std::env::temp_dir().join(format!("report-writer-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // A folder where a file should be: that one fails, the others are written.
+        std::fs::create_dir_all(dir.join("b.hgrm")).unwrap();
+        let mut w = ResultsWriter::new(&dir);
+        w.json("a.json", &ControllerReport::default());
+        w.hgrm("b", &LatencyHistogram::new());
+        w.plant_csv("c.csv", &[PlantState::default()]);
+        assert_eq!(w.failed.len(), 1, "{:?}", w.failed);
+        assert!(
+            w.failed[0].starts_with(&format!("cannot write {}: ", dir.join("b.hgrm").display())),
+            "{:?}",
+            w.failed
+        );
+        assert!(dir.join("a.json").is_file() && dir.join("c.csv").is_file());
+        let missing = Path::new("/no/such/dir");
+        let mut w = ResultsWriter::new(missing);
+        w.json("a.json", &ControllerReport::default());
+        w.telemetry_csv("t.csv", &[]);
+        assert_eq!(w.failed.len(), 2);
+        assert!(w.failed[1].starts_with("cannot write /no/such/dir/t.csv: No such file"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -3,8 +3,10 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, ChildStderr, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use common::cli::{CoreArg, ParamArgs};
@@ -85,6 +87,24 @@ pub struct PairArgs {
     pub logger: bool,
 }
 
+/// The files each process writes into the results folder (`bench pair`
+/// names those that are not there after the run).
+const PLANT_FILES: [&str; 6] = [
+    "plant.json",
+    "round_trip.hgrm",
+    "plant_to_controller.hgrm",
+    "controller_to_plant.hgrm",
+    "plant_wake_jitter.hgrm",
+    "plant-trajectory.csv",
+];
+const CONTROLLER_FILES: [&str; 4] = [
+    "controller.json",
+    "compute.hgrm",
+    "controller_jitter.hgrm",
+    "controller-telemetry.csv",
+];
+const LOGGER_FILES: [&str; 2] = ["logger.csv", "logger.csv.json"];
+
 /// Where the loop binaries are: beside this executable.
 pub fn sibling_binary(name: &str) -> Result<PathBuf, Failure> {
     let exe = std::env::current_exe()
@@ -159,27 +179,120 @@ fn describe(status: &ExitStatus) -> String {
     }
 }
 
+/// `plant.log` for plant-proc, and so on.
+fn log_name(process: &str) -> String {
+    format!("{}.log", process.trim_end_matches("-proc"))
+}
+
 struct Peer {
     name: &'static str,
     child: Child,
     status: Option<ExitStatus>,
+    /// Everything the process wrote on stderr, kept by `reader`.
+    stderr: Arc<Mutex<String>>,
+    /// Ends at the process's end; says what could not go into its log.
+    reader: Option<std::thread::JoinHandle<Option<String>>>,
 }
 
+impl Peer {
+    fn stderr(&self) -> String {
+        self.stderr
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+}
+
+/// Starts a process with its stderr on a pipe. A thread of ours reads the
+/// pipe into memory and copies it into `log`: the process never writes to
+/// the results folder through its stderr (on a full disk its eprintln!
+/// would fail, and a failed eprintln! panics), and what it said reaches the
+/// summary whatever the disk does. The loop processes write at their start
+/// and at their end only, so the thread sleeps in read(2) during the loop.
 fn spawn(name: &'static str, bin: &Path, args: &[String], log: &Path) -> Result<Peer, Failure> {
-    let log_file = File::create(log)
-        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", log.display())))?;
-    let child = Command::new(bin)
+    let mut child = Command::new(bin)
         .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(log_file)
+        .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| Failure::Run(format!("cannot start {}: {e}", bin.display())))?;
+    let pipe = child.stderr.take().expect("stderr is piped");
+    let stderr = Arc::new(Mutex::new(String::new()));
+    let reader = {
+        let (text, log) = (Arc::clone(&stderr), log.to_path_buf());
+        std::thread::Builder::new()
+            .name(format!("{name} stderr"))
+            .spawn(move || capture(pipe, &text, &log))
+    };
+    let reader = match reader {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = child.kill();
+            return Err(Failure::Run(format!("cannot start a thread: {e}")));
+        }
+    };
     Ok(Peer {
         name,
         child,
         status: None,
+        stderr,
+        reader: Some(reader),
     })
+}
+
+/// Reads `pipe` to its end into `text`, line by line, and copies each line
+/// into `log` until a write fails; returns that failure.
+fn capture(pipe: ChildStderr, text: &Mutex<String>, log: &Path) -> Option<String> {
+    // SIGALRM, SIGINT and SIGTERM must interrupt the main thread's waitpid
+    // (wait_for_peers), not this thread's read.
+    // SAFETY: plain signal-set calls on a local set; affects this thread only.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for sig in [libc::SIGALRM, libc::SIGINT, libc::SIGTERM] {
+            libc::sigaddset(&mut set, sig);
+        }
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+    }
+    let failed = |e: std::io::Error| format!("cannot write {}: {e}", log.display());
+    let mut file = File::create(log).map_err(failed);
+    let mut reader = BufReader::new(pipe);
+    let mut line = Vec::new();
+    loop {
+        line.clear();
+        match reader.read_until(b'\n', &mut line) {
+            Ok(0) | Err(_) => break,
+            Ok(_) => {}
+        }
+        text.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push_str(&String::from_utf8_lossy(&line));
+        if let Ok(f) = &mut file {
+            if let Err(e) = f.write_all(&line) {
+                file = Err(failed(e));
+            }
+        }
+    }
+    file.err()
+}
+
+/// Writes one of `bench pair`'s own files; on failure says why on stderr,
+/// removes what it left if it was not there before, and keeps the path.
+fn attempt(path: &Path, unwritten: &mut Vec<String>, write: impl FnOnce() -> Result<(), Failure>) {
+    let existed = path.exists();
+    if let Err(e) = write() {
+        let removed = !existed && path.exists() && std::fs::remove_file(path).is_ok();
+        eprintln!(
+            "bench pair: error: {e}{}",
+            if removed {
+                " (the incomplete file was removed)"
+            } else {
+                ""
+            }
+        );
+        unwritten.push(path.display().to_string());
+    }
 }
 
 /// SIGALRM's only job is to interrupt the blocked waitpid (EINTR).
@@ -268,17 +381,13 @@ fn wait_for_peers(
 
 pub fn run(args: &PairArgs) -> Result<(), Failure> {
     let cfg = args.params.resolve()?;
+    common::cli::check_clock(&cfg).map_err(Failure::Usage)?;
     let plant_bin = sibling_binary("plant-proc")?;
     let controller_bin = sibling_binary("controller-proc")?;
     common::channel::ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
-    let period_us = 1e6 / cfg.sim.rate;
-    if let Some(b) = args.budget_us {
-        if !(b.is_finite() && b > 0.0 && b <= period_us) {
-            return Err(Failure::Usage(format!(
-                "--budget-us {b}: must be positive and at most the period ({period_us} µs)"
-            )));
-        }
-    }
+    // The plant's own check, on the same integer period: what passes here passes there.
+    common::cli::budget_ns(args.budget_us, cfg.sim.period_ns()).map_err(Failure::Usage)?;
+    args.sched.validate().map_err(Failure::Usage)?;
     if !(args.safe_damping.is_finite() && args.safe_damping >= 0.0) {
         return Err(Failure::Usage(format!(
             "--safe-damping {}: must be a finite number ≥ 0",
@@ -291,11 +400,36 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         }
     }
     let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("pair"));
-    std::fs::create_dir_all(&out)
-        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+    // A folder that cannot take config.toml (read-only, not creatable) is
+    // refused before anything starts: nothing could be recorded.
+    let folder = if args.out.is_some() {
+        "--out"
+    } else {
+        "results folder"
+    };
+    std::fs::create_dir_all(&out).map_err(|e| {
+        Failure::Usage(format!(
+            "{folder} {}: cannot create the folder: {e}",
+            out.display()
+        ))
+    })?;
     let config_path = out.join("config.toml");
-    std::fs::write(&config_path, cfg.to_toml())
-        .map_err(|e| Failure::Run(format!("cannot write {}: {e}", config_path.display())))?;
+    std::fs::write(&config_path, cfg.to_toml()).map_err(|e| {
+        Failure::Usage(format!(
+            "{folder} {}: cannot write config.toml there: {e}",
+            out.display()
+        ))
+    })?;
+    // What an earlier run left in the folder must not pass for this run's.
+    for name in PLANT_FILES
+        .iter()
+        .chain(&CONTROLLER_FILES)
+        .chain(&LOGGER_FILES)
+    {
+        let _ = std::fs::remove_file(out.join(name));
+    }
+    // bench pair's own files that could not be written (why: on stderr).
+    let mut unwritten: Vec<String> = Vec::new();
 
     let mut common_args = vec![
         "--config".to_string(),
@@ -346,8 +480,11 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
                 pace,
                 args.sched.wait,
             )?;
-            common::report::write_hgrm(&out, name, &h)
-                .map_err(|e| Failure::Run(format!("cannot write to {}: {e}", out.display())))?;
+            let path = out.join(format!("{name}.hgrm"));
+            attempt(&path, &mut unwritten, || {
+                common::report::write_hgrm(&out, name, &h)
+                    .map_err(|e| Failure::Run(format!("cannot write {}: {e}", path.display())))
+            });
             both.push(h.summary());
         }
         Some((both[0], both[1]))
@@ -373,25 +510,28 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             "logger-proc",
             &logger_bin,
             &logger_args,
-            &out.join("logger.log"),
+            &out.join(log_name("logger-proc")),
         )?);
         // Its subscribers must exist before the plant's first sample, or the
         // first cycles are not recorded. Before the loop: polling is harmless.
-        let log = out.join("logger.log");
         let ready = Instant::now();
-        while !std::fs::read_to_string(&log).is_ok_and(|t| t.contains("subscribed to")) {
+        while !peers[0].stderr().contains("subscribed to") {
             if ready.elapsed() > Duration::from_secs(10) {
                 let _ = peers[0].child.kill();
                 return Err(Failure::Run(format!(
-                    "logger-proc did not subscribe within 10 s (see {})",
-                    log.display()
+                    "logger-proc did not subscribe within 10 s: {}",
+                    peers[0].stderr().trim()
                 )));
             }
             if let Ok(Some(st)) = peers[0].child.try_wait() {
+                // Its last words reach the pipe before its end.
+                if let Some(r) = peers[0].reader.take() {
+                    let _ = r.join();
+                }
                 return Err(Failure::Run(format!(
                     "logger-proc ended with {} before the loop started: {}",
                     describe(&st),
-                    std::fs::read_to_string(&log).unwrap_or_default().trim()
+                    peers[0].stderr().trim()
                 )));
             }
             std::thread::sleep(Duration::from_millis(5));
@@ -402,13 +542,13 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             "controller-proc",
             &controller_bin,
             &controller_args,
-            &out.join("controller.log"),
+            &out.join(log_name("controller-proc")),
         )?,
         spawn(
             "plant-proc",
             &plant_bin,
             &plant_args,
-            &out.join("plant.log"),
+            &out.join(log_name("plant-proc")),
         )?,
     ]);
     // Both end on their own: the plant after its cycles, the controller on
@@ -443,27 +583,41 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         })
         .collect();
 
+    for p in &mut peers {
+        if let Some(Ok(Some(e))) = p.reader.take().map(|r| r.join()) {
+            eprintln!("bench pair: error: {e} (the log is incomplete; it is shown below)");
+            unwritten.push(out.join(log_name(p.name)).display().to_string());
+        }
+    }
+    // What the processes should have left and did not (each said why on
+    // its stderr, shown below).
+    let mut expected: Vec<&str> = PLANT_FILES
+        .iter()
+        .chain(&CONTROLLER_FILES)
+        .copied()
+        .collect();
+    if args.logger {
+        expected.extend(LOGGER_FILES);
+    }
+    let missing: Vec<String> = expected
+        .iter()
+        .map(|f| out.join(f))
+        .filter(|p| !p.is_file())
+        .map(|p| p.display().to_string())
+        .collect();
+
     let summary = summarize(&cfg, args, &out, &env, &statuses, pingpong).map(|(mut s, rows)| {
         s["steal_ms_per_s"] = json!(steal_ms_per_s);
+        s["files_missing"] = json!(missing);
         if args.logger {
             s["logger"] = read_json::<Value>(&out.join("logger.csv.json")).unwrap_or(Value::Null);
         }
         (s, rows)
     });
+    let no_summary = summary.is_err();
     match summary {
         Ok((summary, rows)) => {
-            output::write_json(&out.join("summary.json"), &summary)?;
-            output::write_csv(&out.join("trajectory.csv"), &rows)?;
-            if let Err(e) = latency_plot(&out) {
-                eprintln!("bench pair: {e}");
-            }
-            if let Err(e) = plot::response(
-                &out.join("response.png"),
-                &rows,
-                "closed loop over iceoryx2",
-            ) {
-                eprintln!("bench pair: {e}");
-            }
+            // On screen first: the run's results do not depend on the disk.
             if args.json {
                 println!(
                     "{}",
@@ -472,23 +626,49 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             } else {
                 print_summary(&summary, &out);
             }
-        }
-        Err(e) => {
-            eprintln!("bench pair: no summary: {e}");
-            for p in &peers {
-                let log = out.join(format!("{}.log", p.name.trim_end_matches("-proc")));
-                if let Ok(text) = std::fs::read_to_string(&log) {
-                    eprintln!("--- {} ---\n{}", p.name, text.trim_end());
-                }
+            let path = out.join("summary.json");
+            attempt(&path, &mut unwritten, || {
+                output::write_json(&path, &summary)
+            });
+            // Without the plant's trajectory there is nothing to join or draw.
+            if !rows.is_empty() {
+                let path = out.join("trajectory.csv");
+                attempt(&path, &mut unwritten, || output::write_csv(&path, &rows));
+            }
+            let path = out.join("latency.png");
+            attempt(&path, &mut unwritten, || latency_plot(&out));
+            if !rows.is_empty() {
+                let path = out.join("response.png");
+                attempt(&path, &mut unwritten, || {
+                    plot::response(&path, &rows, "closed loop over iceoryx2")
+                });
             }
         }
+        Err(e) => eprintln!("bench pair: no summary: {e}"),
     }
-    if failed.is_empty() {
+    if no_summary || !failed.is_empty() || !missing.is_empty() || !unwritten.is_empty() {
+        // Each process's own account (its summary line, what it could not
+        // write), from memory: its log in the folder may be missing too.
+        for p in &peers {
+            eprintln!(
+                "--- {} ({}) ---\n{}",
+                p.name,
+                describe(p.status.as_ref().expect("waited")),
+                p.stderr().trim_end()
+            );
+        }
+    }
+    let mut problems = failed;
+    let not_written: Vec<String> = missing.into_iter().chain(unwritten).collect();
+    if !not_written.is_empty() {
+        problems.push(format!("files not written: {}", not_written.join(", ")));
+    }
+    if problems.is_empty() {
         Ok(())
     } else {
         Err(Failure::Run(format!(
-            "{} (logs in {})",
-            failed.join("; "),
+            "{} (results in {})",
+            problems.join("; "),
             out.display()
         )))
     }
@@ -541,23 +721,30 @@ fn summarize(
 ) -> Result<(Value, Vec<Row>), String> {
     let plant: PlantReport = read_json(&out.join("plant.json"))?;
     let controller: Option<ControllerReport> = read_json(&out.join("controller.json")).ok();
-    let traj = report::read_plant_csv(&out.join("plant-trajectory.csv"))?;
+    // Without the trajectory (a full disk) the latencies and counts still
+    // make a summary; tracking and the offline comparison are null.
+    let traj = report::read_plant_csv(&out.join("plant-trajectory.csv")).ok();
     let tel = report::read_telemetry_csv(&out.join("controller-telemetry.csv")).unwrap_or_default();
-    let rows = join(cfg, &traj, &tel);
+    let rows = traj.as_ref().map_or_else(Vec::new, |t| join(cfg, t, &tel));
 
-    let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
-    let offline_max_abs_diff = rows
-        .iter()
-        .zip(&offline.rows)
-        .map(|(a, b)| (a.y - b.y).abs())
-        .fold(0.0, f64::max);
-    let m = sim::metrics(
-        &rows,
-        1.0 / cfg.sim.rate,
-        cfg.sim.settle(),
-        &cfg.model.coeffs(),
-    );
-
+    let (offline_max_abs_diff, m) = match traj {
+        Some(_) => {
+            let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
+            let diff = rows
+                .iter()
+                .zip(&offline.rows)
+                .map(|(a, b)| (a.y - b.y).abs())
+                .fold(0.0, f64::max);
+            let m = sim::metrics(
+                &rows,
+                1.0 / cfg.sim.rate,
+                cfg.sim.settle(),
+                &cfg.model.coeffs(),
+            );
+            (Some(diff), Some(m))
+        }
+        None => (None, None),
+    };
     let mut latency: BTreeMap<String, Summary> = plant.latency_ns.clone();
     if let Some(c) = &controller {
         latency.extend(c.latency_ns.clone());
@@ -595,8 +782,8 @@ fn summarize(
         "safe_torque": plant.safe_torque,
         "controller_gaps": controller.as_ref().map(|c| c.gaps),
         "latency_ns": latency_json,
-        "tracking": m.tracking,
-        "observer_error": m.observer_error,
+        "tracking": m.as_ref().map(|m| &m.tracking),
+        "observer_error": m.as_ref().map(|m| &m.observer_error),
         "offline_max_abs_diff": offline_max_abs_diff,
         "pingpong": pingpong_json,
         "allocations_in_cycle": {
@@ -679,13 +866,17 @@ fn print_summary(s: &Value, out: &Path) {
         100.0 * misses as f64 / measured as f64,
         s["longest_miss_run"]
     );
-    println!(
-        "  tracking |y - yr| after {} s: rms {:.3e} rad, max {:.3e} rad; offline max |y_loop - y_sim| = {:e}",
-        s["tracking"]["settle"],
-        s["tracking"]["rms"].as_f64().unwrap_or(f64::NAN),
-        s["tracking"]["max"].as_f64().unwrap_or(f64::NAN),
-        s["offline_max_abs_diff"].as_f64().unwrap_or(f64::NAN)
-    );
+    if s["tracking"].is_null() {
+        println!("  tracking: no trajectory (plant-trajectory.csv was not written)");
+    } else {
+        println!(
+            "  tracking |y - yr| after {} s: rms {:.3e} rad, max {:.3e} rad; offline max |y_loop - y_sim| = {:e}",
+            s["tracking"]["settle"],
+            s["tracking"]["rms"].as_f64().unwrap_or(f64::NAN),
+            s["tracking"]["max"].as_f64().unwrap_or(f64::NAN),
+            s["offline_max_abs_diff"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
     let a = &s["allocations_in_cycle"];
     println!(
         "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
@@ -747,7 +938,7 @@ fn print_summary(s: &Value, out: &Path) {
     println!("  results in {}", out.display());
 }
 
-fn latency_plot(out: &Path) -> Result<(), String> {
+fn latency_plot(out: &Path) -> Result<(), Failure> {
     let mut curves = Vec::new();
     for leg in LEGS
         .iter()
@@ -760,10 +951,14 @@ fn latency_plot(out: &Path) -> Result<(), String> {
             }
         }
     }
+    if curves.is_empty() {
+        // Nothing measured (a run no longer than its warm-up): not a write failure.
+        eprintln!("bench pair: no latency.png: no histogram has data");
+        return Ok(());
+    }
     plot::percentiles(
         &out.join("latency.png"),
         "latency by leg (HdrHistogram percentiles)",
         &curves,
     )
-    .map_err(|e| e.to_string())
 }

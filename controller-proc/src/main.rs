@@ -42,13 +42,29 @@ struct Args {
     #[arg(long, default_value = "1")]
     core: CoreArg,
     /// How long to wait for the first sensor sample (s).
-    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
     wait_for_plant: f64,
     /// The plant counts as gone after this long without a sample, once running (s).
-    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
     plant_timeout: f64,
     /// Test tool: busy-wait this long before answering (µs), to provoke misses.
-    #[arg(long, default_value_t = 0.0, value_name = "US", hide = true)]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "US",
+        hide = true,
+        allow_hyphen_values = true
+    )]
     inject_delay_us: f64,
     /// Test tool: delay only every N-th sample (by sequence number).
     #[arg(long, default_value_t = 1, value_name = "N", hide = true)]
@@ -80,13 +96,26 @@ fn main() -> ExitCode {
             );
         }
     }
+    if !(args.inject_delay_us.is_finite() && args.inject_delay_us >= 0.0) {
+        return fail(
+            format!(
+                "--inject-delay-us {}: must be a finite number ≥ 0",
+                args.inject_delay_us
+            ),
+            2,
+        );
+    }
+    if let Err(e) = common::cli::check_clock(&cfg) {
+        return fail(e, 2);
+    }
+    if let Err(e) = args.lp.sched.validate() {
+        return fail(e, 2);
+    }
     if let Err(e) = ServiceNames::new(&args.lp.prefix) {
         return fail(e.to_string(), 2);
     }
-    if let Some(dir) = &args.lp.out {
-        if !dir.is_dir() {
-            return fail(format!("--out {}: folder does not exist", dir.display()), 2);
-        }
+    if let Err(e) = common::cli::check_out_dir(args.lp.out.as_deref()) {
+        return fail(e, 2);
     }
     match run(&args, &cfg) {
         Ok(code) => code,
@@ -118,8 +147,12 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     }
 
     let mut oc = cfg.build_observer_controller().map_err(|e| e.to_string())?;
-    let period_ns = (1e9 / cfg.sim.rate).round() as u64;
-    let period_s = period_ns as f64 * 1e-9;
+    let period_ns = cfg.sim.period_ns();
+    // The plant's sim_time is k times this same f64 (not the rounded
+    // period_ns, which is off by up to 0.05 %: compared with it, a plant at
+    // the same rate drifted out of the half-period tolerance after 0.5 / 0.05 %
+    // = 1000 cycles at rates near 1 MHz, 500 000 cycles at 3 kHz).
+    let period_s = cfg.sim.period();
     let keep = if cfg.sim.duration > 0.0 {
         cfg.sim.cycles().min(MAX_RECORD_ROWS)
     } else {
@@ -263,9 +296,12 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         "controller-proc: {} samples answered ({} gaps), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
         rep.answered, rep.gaps, c.p50, c.p99, c.max, rep.end_reason
     );
-    if let Some(dir) = &args.lp.out {
-        write_results(dir, &rep, &rows, &compute, &jitter)
-            .map_err(|e| format!("cannot write results to {}: {e}", dir.display()))?;
+    let failed = match &args.lp.out {
+        Some(dir) => write_results(dir, &rep, &rows, &compute, &jitter),
+        None => Vec::new(),
+    };
+    for f in &failed {
+        eprintln!("controller-proc: error: {f}");
     }
     if let Some((seq, sim_time)) = mismatch {
         return Err(format!(
@@ -276,21 +312,25 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         ));
     }
     Ok(match rep.end_reason.as_str() {
+        "end" | "signal" if !failed.is_empty() => ExitCode::FAILURE,
         "end" => ExitCode::SUCCESS,
         "signal" => ExitCode::from(130),
         _ => ExitCode::from(3),
     })
 }
 
+/// Small files first (report, histograms, then the telemetry); returns what failed.
 fn write_results(
     dir: &Path,
     rep: &ControllerReport,
     rows: &[Telemetry],
     compute: &LatencyHistogram,
     jitter: &LatencyHistogram,
-) -> std::io::Result<()> {
-    report::write_hgrm(dir, "compute", compute)?;
-    report::write_hgrm(dir, "controller_jitter", jitter)?;
-    report::write_telemetry_csv(&dir.join("controller-telemetry.csv"), rows)?;
-    report::write_json(&dir.join("controller.json"), rep)
+) -> Vec<String> {
+    let mut w = report::ResultsWriter::new(dir);
+    w.json("controller.json", rep);
+    w.hgrm("compute", compute);
+    w.hgrm("controller_jitter", jitter);
+    w.telemetry_csv("controller-telemetry.csv", rows);
+    w.failed
 }

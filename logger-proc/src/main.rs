@@ -182,7 +182,23 @@ fn main() -> ExitCode {
         Ok(n) => n,
         Err(e) => return fail(e, 2),
     };
-    // Refuse an unwritable file before subscribing to anything.
+    // Refuse an unwritable file before subscribing to anything: the CSV is
+    // created now; a --json elsewhere must have its folder (it is written at
+    // the end; by default it goes beside the CSV).
+    if let Some(json) = &args.json {
+        if let Some(dir) = json.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return fail(
+                    format!(
+                        "--json {}: folder {} does not exist",
+                        json.display(),
+                        dir.display()
+                    ),
+                    2,
+                );
+            }
+        }
+    }
     let file = match File::create(&args.out) {
         Ok(f) => f,
         Err(e) => return fail(format!("cannot create {}: {e}", args.out.display()), 2),
@@ -341,16 +357,24 @@ fn run(args: &Args, names: &ServiceNames, file: File) -> Result<ExitCode, String
         rep.telemetry.missed,
         rep.end_reason
     );
-    let json_path = args
-        .json
-        .clone()
-        .unwrap_or_else(|| append_ext(&args.out, "json"));
-    let json = serde_json::to_string_pretty(&rep).unwrap_or_default();
-    if let Err(e) = std::fs::write(&json_path, json) {
-        eprintln!("logger-proc: cannot write {}: {e}", json_path.display());
+    // The CSV took its space as the run went; the counts come last, and are
+    // written even when the CSV could not be (that is what they report).
+    let json_path = json_path(args);
+    let json_error = common::report::write_json(&json_path, &rep).err();
+    if let Some(e) = &rep.write_error {
+        eprintln!(
+            "logger-proc: error: {e} ({} rows written before it)",
+            rep.rows_written
+        );
     }
-    if let Some(e) = rep.write_error {
-        return Err(format!("{e} ({} rows written before it)", rep.rows_written));
+    if let Some(e) = &json_error {
+        eprintln!(
+            "logger-proc: error: cannot write {}: {e}",
+            json_path.display()
+        );
+    }
+    if rep.write_error.is_some() || json_error.is_some() {
+        return Ok(ExitCode::FAILURE);
     }
     Ok(if rep.end_reason == "signal" {
         ExitCode::from(130)
@@ -381,6 +405,13 @@ fn write_ready(
     } else {
         joiner.drain(&mut each);
     }
+}
+
+/// `--json`, or `<out>.json` beside the CSV.
+fn json_path(args: &Args) -> PathBuf {
+    args.json
+        .clone()
+        .unwrap_or_else(|| append_ext(&args.out, "json"))
 }
 
 fn append_ext(path: &Path, ext: &str) -> PathBuf {

@@ -65,7 +65,12 @@ struct Args {
     )]
     safe_damping: f64,
     /// How long to wait for a controller to connect (s).
-    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
     wait_for_controller: f64,
 }
 
@@ -85,20 +90,17 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(e) => return fail(e.to_string(), 2),
     };
-    let period_ns = (1e9 / cfg.sim.rate).round() as u64;
-    let budget_ns = match args.budget_us {
-        None => period_ns / 2,
-        Some(b) if b.is_finite() && b > 0.0 && b * 1e3 <= period_ns as f64 => (b * 1e3) as u64,
-        Some(b) => {
-            return fail(
-                format!(
-                    "--budget-us {b}: must be positive and at most the period ({} µs)",
-                    period_ns as f64 / 1e3
-                ),
-                2,
-            )
-        }
+    let period_ns = cfg.sim.period_ns();
+    if let Err(e) = common::cli::check_clock(&cfg) {
+        return fail(e, 2);
+    }
+    let budget_ns = match common::cli::budget_ns(args.budget_us, period_ns) {
+        Ok(b) => b,
+        Err(e) => return fail(e, 2),
     };
+    if let Err(e) = args.lp.sched.validate() {
+        return fail(e, 2);
+    }
     if !(args.safe_damping.is_finite() && args.safe_damping >= 0.0) {
         return fail(
             format!(
@@ -111,7 +113,7 @@ fn main() -> ExitCode {
     if !(args.wait_for_controller.is_finite() && args.wait_for_controller >= 0.0) {
         return fail(
             format!(
-                "--wait-for-controller {}: must be ≥ 0",
+                "--wait-for-controller {}: must be a finite number of seconds ≥ 0",
                 args.wait_for_controller
             ),
             2,
@@ -120,10 +122,8 @@ fn main() -> ExitCode {
     if let Err(e) = ServiceNames::new(&args.lp.prefix) {
         return fail(e.to_string(), 2);
     }
-    if let Some(dir) = &args.lp.out {
-        if !dir.is_dir() {
-            return fail(format!("--out {}: folder does not exist", dir.display()), 2);
-        }
+    if let Err(e) = common::cli::check_out_dir(args.lp.out.as_deref()) {
+        return fail(e, 2);
     }
     let cycles = if forever { u64::MAX } else { cfg.sim.cycles() };
     match run(&args, &cfg, cycles, period_ns, budget_ns) {
@@ -365,32 +365,42 @@ fn run(
         rt_summary.p99,
         rt_summary.max
     );
-    if let Some(dir) = &args.lp.out {
-        write_results(dir, &rep, &rows, [&round_trip, &p2c, &c2p, &wake_jitter])
-            .map_err(|e| format!("cannot write results to {}: {e}", dir.display()))?;
+    // The summary is on screen; now the files, each on its own.
+    let failed = match &args.lp.out {
+        Some(dir) => write_results(dir, &rep, &rows, [&round_trip, &p2c, &c2p, &wake_jitter]),
+        None => Vec::new(),
+    };
+    for f in &failed {
+        eprintln!("plant-proc: error: {f}");
     }
-    Ok(if rep.stopped_by_signal {
+    Ok(if !failed.is_empty() {
+        ExitCode::FAILURE
+    } else if rep.stopped_by_signal {
         ExitCode::from(130)
     } else {
         ExitCode::SUCCESS
     })
 }
 
+/// Small files first, so that a nearly full disk still takes them: the
+/// report, the histograms, then the trajectory. Returns what failed.
 fn write_results(
     dir: &Path,
     rep: &PlantReport,
     rows: &[PlantState],
     hists: [&LatencyHistogram; 4],
-) -> std::io::Result<()> {
+) -> Vec<String> {
     let names = [
         "round_trip",
         "plant_to_controller",
         "controller_to_plant",
         "plant_wake_jitter",
     ];
+    let mut w = report::ResultsWriter::new(dir);
+    w.json("plant.json", rep);
     for (name, h) in names.iter().zip(hists) {
-        report::write_hgrm(dir, name, h)?;
+        w.hgrm(name, h);
     }
-    report::write_plant_csv(&dir.join("plant-trajectory.csv"), rows)?;
-    report::write_json(&dir.join("plant.json"), rep)
+    w.plant_csv("plant-trajectory.csv", rows);
+    w.failed
 }

@@ -213,7 +213,11 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
             Some(_) => (last_recv + plant_timeout_ns, last_sample_ns + period_ns),
         };
         let floor = next_seq.unwrap_or(0);
-        let s = match sensor_rx.wait(deadline, expected, |s: &SensorSample| s.seq >= floor) {
+        let s = match sensor_rx.wait(deadline, expected, |s: &SensorSample| {
+            // END's seq is the number of cycles run, which equals the last
+            // sample's when the plant was stopped while waiting for its answer.
+            s.seq >= floor || s.flags & flags::END != 0
+        }) {
             Waited::Got(s) => s,
             Waited::Stopped => {
                 rep.stopped_by_signal = true;

@@ -32,6 +32,9 @@ pub enum ChannelError {
     BadPrefix { prefix: String, reason: String },
     #[error("cannot create the iceoryx2 node: {0}")]
     Node(String),
+    /// The node of a process that was about to open these services.
+    #[error("cannot open {services}: {reason}")]
+    Join { services: String, reason: String },
     #[error("service '{service}': {what}: {reason}")]
     Service {
         service: String,
@@ -85,22 +88,74 @@ impl ServiceNames {
     }
 }
 
-/// Creates the process's node. Signal handling is left to [`crate::rt`].
-pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
+/// The iceoryx2 configuration of every process of the loop, and the one
+/// `bench clean` looks in: iceoryx2's defaults (no config file), root
+/// `/tmp/iceoryx2/` on Linux.
+///
+/// Permissions. iceoryx2 0.10 has no permission setting in its `Config`: the
+/// modes are constants of `iceoryx2-cal`, owner-only unless the crate is
+/// built with its `dev_permissions` feature (this workspace does not enable
+/// it). What a running loop gives, as checked with `ls -la` (and asserted by
+/// `tests/tests/access.rs`): static service configs and node records `0400`,
+/// node monitors `0600`, event sockets `srw-------`, the dynamic configs,
+/// connections and payload segments in `/dev/shm` `0600`, directories
+/// `0750`; the one file open to all is iceoryx2's 16-byte node counter
+/// (`/dev/shm/iox2_*_node.*.global_mgmt`, `0666`, shared across users on
+/// purpose, no loop data). So another user can neither open the loop's
+/// services nor publish into them, and nothing here has to tighten it; a
+/// `dev_permissions` build would open everything to everyone (files
+/// `0444`/`0666`, folders `0777`) and fails that test.
+pub fn config() -> &'static Config {
     // iceoryx2 warns on stderr that no config file exists; the defaults are what we want.
     set_log_level(LogLevel::Error);
+    Config::global_config()
+}
+
+/// Why this user cannot use iceoryx2's root folder, if it cannot: another
+/// user's loop created it with iceoryx2's owner-only permissions.
+fn root_access_problem() -> Option<String> {
+    use std::os::unix::fs::MetadataExt;
+    let root = config().global.root_path().to_string();
+    let meta = std::fs::metadata(&root).ok()?; // absent: iceoryx2 creates it
+    let c = std::ffi::CString::new(root.as_bytes()).ok()?;
+    // SAFETY: a valid NUL-terminated path; access() only reads it.
+    let ok = unsafe { libc::access(c.as_ptr(), libc::R_OK | libc::W_OK | libc::X_OK) } == 0;
+    if ok {
+        return None;
+    }
+    Some(format!(
+        "{root} belongs to uid {} (mode {:o}) and this user (uid {}) may not use it: iceoryx2 keeps a user's services to that user",
+        meta.uid(),
+        meta.mode() & 0o7777,
+        // SAFETY: getuid has no preconditions.
+        unsafe { libc::getuid() }
+    ))
+}
+
+/// Creates the process's node. Signal handling is left to [`crate::rt`].
+pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
+    let config = config();
     let node_name = NodeName::new(name).map_err(|e| ChannelError::Node(format!("{e:?}")))?;
     let node = NodeBuilder::new()
         .name(&node_name)
+        .config(config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| ChannelError::Node(format!("{e:?}")))?;
+        .map_err(|e| {
+            ChannelError::Node(match root_access_problem() {
+                Some(why) => format!("{e:?}: {why}"),
+                None => format!("{e:?}"),
+            })
+        })?;
     // A process killed with SIGKILL leaves its node and ports registered
     // (a dead controller's publisher in the torque service's one publisher
-    // slot). Clean them up before opening anything, so that a restart on
-    // the same prefix just works (tests/tests/faults.rs restarts one; in
-    // that test iceoryx2 had already reclaimed the slot by itself, so this
-    // is the belt to its braces).
+    // slot). iceoryx2 0.10's default config removes every dead node of this
+    // user whenever a node is created or dropped
+    // (`global.node.cleanup_dead_nodes_on_creation` / `_on_destruction`),
+    // so `create()` above normally leaves nothing for this call; it stays
+    // to say so when it does find or fail to remove one, so that a restart
+    // on the same prefix just works (tests/tests/faults.rs restarts a
+    // controller, tests/tests/restart.rs whole loops).
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
         eprintln!(
@@ -114,6 +169,19 @@ pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
         );
     }
     Ok(node)
+}
+
+/// [`node`] for a process about to open `services`: a failure names them
+/// (another user's process is refused here, before any service).
+pub fn node_for(name: &str, services: &[&ServiceName]) -> Result<Node<Ipc>, ChannelError> {
+    node(name).map_err(|e| ChannelError::Join {
+        services: services
+            .iter()
+            .map(|s| format!("'{s}'"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        reason: e.to_string(),
+    })
 }
 
 /// Which QoS a service gets.

@@ -97,7 +97,10 @@ fn main() -> ExitCode {
 fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     rt::install_stop_handler();
     let names = ServiceNames::new(&args.lp.prefix)?;
-    let node = channel::node("controller")?;
+    let node = channel::node_for(
+        "controller",
+        &[&names.sensor, &names.torque, &names.telemetry],
+    )?;
     let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)?;
     let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
     let telemetry_svc = channel::pubsub::<Telemetry>(&node, &names.telemetry, Kind::Observation)?;

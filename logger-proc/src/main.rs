@@ -216,7 +216,15 @@ fn run(args: &Args, names: &ServiceNames, file: File) -> Result<ExitCode, String
         let step = rt::pin_to_core(c);
         eprintln!("logger-proc: {step}");
     }
-    let node = channel::node("logger")?;
+    let node = channel::node_for(
+        "logger",
+        &[
+            &names.sensor,
+            &names.torque,
+            &names.plant_state,
+            &names.telemetry,
+        ],
+    )?;
     let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)?;
     let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
     let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)?;

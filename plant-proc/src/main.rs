@@ -141,7 +141,7 @@ fn run(
 ) -> Result<ExitCode, String> {
     rt::install_stop_handler();
     let names = ServiceNames::new(&args.lp.prefix)?;
-    let node = channel::node("plant")?;
+    let node = channel::node_for("plant", &[&names.sensor, &names.torque, &names.plant_state])?;
     let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)?;
     let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
     let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)?;

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod clean;
 mod design_cmd;
 mod jitter;
 mod output;
@@ -50,6 +51,8 @@ enum Command {
     Jitter(jitter::JitterArgs),
     /// The machine's real-time readiness: kernel, throttling, cores, clocks, limits.
     RtCheck(rtcheck::RtCheckArgs),
+    /// Removes what dead iceoryx2 nodes left on a prefix; lists what live processes still use.
+    Clean(clean::CleanArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim_cmd::ConfigArgs),
 }
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
         Command::Transports(args) => transports::run(&args),
         Command::TransportEcho(args) => transports::echo(&args),
         Command::RtCheck(args) => rtcheck::run(&args),
+        Command::Clean(args) => clean::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

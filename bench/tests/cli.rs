@@ -438,3 +438,23 @@ fn sweep_runs_every_point_and_its_table_is_consistent() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("sleepy"), "{}", stderr(&bad));
 }
+
+#[test]
+fn clean_refuses_a_bad_prefix_and_finds_nothing_on_an_unused_one() {
+    for bad in ["bad prefix", ""] {
+        let out = bench(&["clean", "--prefix", bad]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}: {err}");
+        assert!(err.contains(&format!("prefix '{bad}'")), "{err}");
+    }
+    let prefix = format!("test-clean-unused-{}", std::process::id());
+    let out = bench(&["clean", "--prefix", &prefix, "--dry-run"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", stderr(&out));
+    assert!(
+        text.contains(&format!(
+            "prefix '{prefix}': would remove 0 dead node(s) and 0 service(s); 0 service(s) in use"
+        )),
+        "{text}"
+    );
+}

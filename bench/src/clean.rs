@@ -1,0 +1,309 @@
+//! `bench clean`: removes what dead iceoryx2 nodes left behind on a prefix.
+//!
+//! A process killed with SIGKILL leaves its iceoryx2 node behind: the node's
+//! files, its ports registered in every service it had opened, and those
+//! services themselves when nobody else holds them. iceoryx2 0.10 removes
+//! every dead node of the user whenever any node of that user is created or
+//! dropped (its default config), so the remains last until the next
+//! iceoryx2 process starts or ends; the loop processes also clean up at
+//! start-up (`common::channel::node`). This command does it by hand, without
+//! creating a node of its own, and says what it found, one line per item:
+//!
+//! - `removed  dead node …`: a dead node registered in a `<prefix>/…`
+//!   service, with the services it was in; iceoryx2's
+//!   `DeadNodeView::try_remove_stale_resources` removes it from all of its
+//!   services, then its own files (its services, not only the prefix's: a
+//!   dead node is cleaned whole or not at all);
+//! - `removed  service …`: a `<prefix>/…` service that disappeared with its
+//!   last (dead) node;
+//! - `left     service …`: a service still used by a live node, one line per
+//!   live node with its owner's pid and executable as iceoryx2 records them;
+//! - `left     node …` when iceoryx2 cannot tell (no permission to read its
+//!   state: another user's node) or finds it inconsistent.
+//!
+//! `--dry-run` prints the same lines with `would remove` and removes nothing.
+//!
+//! **Why `--prefix` is exact and `--all` exists.** iceoryx2 0.10 records in
+//! each service's dynamic config the nodes registered in it, and
+//! `Service::list` gives each service with the state (alive, dead,
+//! inaccessible) of those nodes: so a dead node *is* attributed to the
+//! prefix's services cleanly, and nothing outside the prefix is touched
+//! except the other services of a node that is dead anyway. What the
+//! service view cannot reach is a dead node that is in no service at all (a
+//! process killed between creating its node and opening its first service,
+//! or whose services another cleanup already took apart): its node record
+//! (`Node::list`) carries a pid, an executable and a node name, but no
+//! service names, so nothing ties it to a prefix. Those are listed as `left`
+//! and `--all` removes them, and every other dead node on the machine
+//! whatever its prefix: they are dead, so no live process loses anything.
+//!
+//! Exit codes: 0 when done, 2 for a prefix that gives no valid service name,
+//! 1 when iceoryx2 cannot list its services or nodes or a removal fails.
+
+use std::collections::BTreeMap;
+
+use common::channel::{self, Ipc, ServiceNames};
+use iceoryx2::node::{NodeDetails, NodeState, NodeView};
+use iceoryx2::prelude::*;
+
+use crate::Failure;
+
+#[derive(clap::Args)]
+pub struct CleanArgs {
+    /// Prefix of the services to clean (`<prefix>/sensor`, ...).
+    #[arg(long, default_value = channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// List what would be removed; remove nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Also remove every other dead iceoryx2 node on the machine, those in no
+    /// service of the prefix included.
+    #[arg(long)]
+    pub all: bool,
+}
+
+/// A service under the prefix and the nodes registered in it.
+struct ServiceView {
+    name: String,
+    pattern: String,
+    nodes: Vec<NodeState<Ipc>>,
+}
+
+/// "pid 1234, plant-proc, node 'plant'", or what iceoryx2 could not read.
+fn describe(id: &impl std::fmt::Display, details: &Option<NodeDetails>) -> String {
+    match details {
+        Some(d) => format!(
+            "{id} (pid {}, {}, node '{}')",
+            d.process_id(),
+            d.executable(),
+            d.name()
+        ),
+        None => format!("{id} (owner unknown: its details are not readable)"),
+    }
+}
+
+fn services_under(prefix: &str) -> Result<Vec<ServiceView>, Failure> {
+    let want = format!("{prefix}/");
+    let mut found = Vec::new();
+    Ipc::list(channel::config(), |s| {
+        let name = s.static_details.name().to_string();
+        if name.starts_with(&want) {
+            found.push(ServiceView {
+                name,
+                pattern: s.static_details.messaging_pattern().to_string(),
+                nodes: s.dynamic_details.map(|d| d.nodes).unwrap_or_default(),
+            });
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| {
+        Failure::Run(format!(
+            "cannot list the iceoryx2 services under {}: {e:?}",
+            channel::config().global.root_path()
+        ))
+    })?;
+    found.sort_by(|a, b| (&a.name, &a.pattern).cmp(&(&b.name, &b.pattern)));
+    Ok(found)
+}
+
+fn all_dead_nodes() -> Result<Vec<iceoryx2::node::DeadNodeView<Ipc>>, Failure> {
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(channel::config(), |n| {
+        if let NodeState::Dead(d) = n {
+            dead.push(d);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| {
+        Failure::Run(format!(
+            "cannot list the iceoryx2 nodes under {}: {e:?}",
+            channel::config().global.root_path()
+        ))
+    })?;
+    Ok(dead)
+}
+
+/// Removes one dead node; `Ok(false)` when another process got there first.
+fn remove(node: iceoryx2::node::DeadNodeView<Ipc>) -> Result<bool, String> {
+    use iceoryx2::node::NodeCleanupFailure as F;
+    match node.try_remove_stale_resources() {
+        Ok(()) => Ok(true),
+        Err(F::ResourcesAlreadyCleanedUp) | Err(F::AnotherInstanceIsCleaningUpTheNode) => Ok(false),
+        Err(e) => Err(format!("{e:?}")),
+    }
+}
+
+pub fn run(args: &CleanArgs) -> Result<(), Failure> {
+    ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let prefix = &args.prefix;
+    let verb = if args.dry_run {
+        "would remove"
+    } else {
+        "removed "
+    };
+    let before = services_under(prefix)?;
+
+    // Dead nodes of the prefix's services, each once, with where it was.
+    let mut dead: BTreeMap<u128, (iceoryx2::node::DeadNodeView<Ipc>, Vec<String>)> =
+        BTreeMap::new();
+    for s in &before {
+        for n in &s.nodes {
+            if let NodeState::Dead(d) = n {
+                dead.entry(d.id().value())
+                    .or_insert_with(|| (d.clone(), Vec::new()))
+                    .1
+                    .push(s.name.clone());
+            }
+        }
+    }
+
+    let seen: Vec<u128> = dead.keys().copied().collect();
+    let (mut removed_nodes, mut failures) = (0usize, Vec::new());
+    for (node, services) in dead.into_values() {
+        let what = format!(
+            "dead node {}: was in {}",
+            describe(node.id(), node.details()),
+            services.join(", ")
+        );
+        if args.dry_run {
+            println!("{verb} {what}");
+            removed_nodes += 1;
+            continue;
+        }
+        match remove(node) {
+            Ok(true) => {
+                println!("{verb} {what}");
+                removed_nodes += 1;
+            }
+            Ok(false) => println!("left     {what}: another process removed it first"),
+            Err(e) => {
+                println!("failed   {what}: {e}");
+                failures.push(e);
+            }
+        }
+    }
+
+    // What is left of the prefix: services removed with their last node,
+    // services held by live nodes (with their owners), nodes iceoryx2
+    // cannot judge.
+    let after = if args.dry_run {
+        // Nothing removed: a service would go with its nodes when every
+        // node in it is dead.
+        before
+            .iter()
+            .filter(|s| {
+                s.nodes.is_empty() || !s.nodes.iter().all(|n| matches!(n, NodeState::Dead(_)))
+            })
+            .map(|s| ServiceView {
+                name: s.name.clone(),
+                pattern: s.pattern.clone(),
+                nodes: s
+                    .nodes
+                    .iter()
+                    .filter(|n| !matches!(n, NodeState::Dead(_)))
+                    .cloned()
+                    .collect(),
+            })
+            .collect()
+    } else {
+        services_under(prefix)?
+    };
+    let mut removed_services = 0usize;
+    for s in &before {
+        if !after
+            .iter()
+            .any(|a| a.name == s.name && a.pattern == s.pattern)
+        {
+            println!(
+                "{verb} service {} ({}): its last node was dead",
+                s.name, s.pattern
+            );
+            removed_services += 1;
+        }
+    }
+    let mut live_services = 0usize;
+    for s in &after {
+        let service = format!("service {} ({})", s.name, s.pattern);
+        if s.nodes.is_empty() {
+            println!(
+                "left     {service}: no node registered in it (not a dead node's: left alone)"
+            );
+        }
+        let mut live = false;
+        for n in &s.nodes {
+            match n {
+                NodeState::Alive(a) => {
+                    live = true;
+                    println!(
+                        "left     {service}: in use by live node {}",
+                        describe(a.id(), a.details())
+                    );
+                }
+                NodeState::Dead(d) => println!(
+                    "left     {service}: dead node {} still registered",
+                    describe(d.id(), d.details())
+                ),
+                NodeState::Inaccessible(id) => println!(
+                    "left     {service}: node {id} is not accessible to this user (another user's?)"
+                ),
+                NodeState::Undefined(id) => println!(
+                    "left     {service}: node {id} is in an undefined state (iceoryx2 cannot judge it)"
+                ),
+            }
+        }
+        live_services += usize::from(live);
+    }
+
+    // Dead nodes the prefix's services do not show.
+    let mut others = 0usize;
+    for node in all_dead_nodes()? {
+        if seen.contains(&node.id().value()) {
+            continue; // a prefix node (dry run: still there)
+        }
+        let what = format!(
+            "dead node {}: in no '{prefix}/' service",
+            describe(node.id(), node.details())
+        );
+        if !args.all {
+            println!("left     {what} (bench clean --all removes it)");
+            others += 1;
+            continue;
+        }
+        if args.dry_run {
+            println!("{verb} {what}");
+            removed_nodes += 1;
+            continue;
+        }
+        match remove(node) {
+            Ok(true) => {
+                println!("{verb} {what}");
+                removed_nodes += 1;
+            }
+            Ok(false) => println!("left     {what}: another process removed it first"),
+            Err(e) => {
+                println!("failed   {what}: {e}");
+                failures.push(e);
+            }
+        }
+    }
+
+    println!(
+        "bench clean: prefix '{prefix}'{}: {} {removed_nodes} dead node(s) and {removed_services} service(s); {live_services} service(s) in use by live processes{}",
+        if args.all { " and --all" } else { "" },
+        verb.trim_end(),
+        if others > 0 {
+            format!("; {others} dead node(s) outside the prefix left")
+        } else {
+            String::new()
+        }
+    );
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure::Run(format!(
+            "{} dead node(s) could not be removed: {}",
+            failures.len(),
+            failures.join(", ")
+        )))
+    }
+}

@@ -210,7 +210,7 @@ pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
     // controller, tests/tests/restart.rs whole loops).
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
-        eprintln!(
+        crate::say!(
             "{name}: removed the stale resources of {} dead iceoryx2 node(s){}",
             cleaned.cleanups,
             if cleaned.failed_cleanups > 0 {

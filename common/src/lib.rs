@@ -48,5 +48,16 @@ pub mod transform;
 pub mod wait;
 pub mod watchdog;
 
+/// `eprintln!` that never panics: a loop process whose stderr is gone (its
+/// launcher was killed, the pipe closed) must still write its results, not
+/// die on "failed printing to stderr".
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
 /// State vectors of the fourth-order plant and observer.
 pub type Vec4 = nalgebra::Vector4<f64>;

@@ -98,7 +98,7 @@ impl BadTorque {
 }
 
 fn fail(msg: String, code: u8) -> ExitCode {
-    eprintln!("controller-proc: error: {msg}");
+    common::say!("controller-proc: error: {msg}");
     ExitCode::from(code)
 }
 
@@ -172,7 +172,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
 
     let rt_report = RtReport::apply(args.core.get(), args.lp.sched.rt, args.lp.sched.priority);
     for step in &rt_report.steps {
-        eprintln!("controller-proc: {step}");
+        common::say!("controller-proc: {step}");
     }
 
     let mut oc = cfg.build_observer_controller().map_err(|e| e.to_string())?;
@@ -351,7 +351,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         .insert("controller_jitter".into(), jitter.summary());
     rows.truncate(rep.answered.min(keep) as usize);
     let c = rep.latency_ns["compute"];
-    eprintln!(
+    common::say!(
         "controller-proc: {} samples answered ({} gaps), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
         rep.answered, rep.gaps, c.p50, c.p99, c.max, rep.end_reason
     );
@@ -360,7 +360,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         None => Vec::new(),
     };
     for f in &failed {
-        eprintln!("controller-proc: error: {f}");
+        common::say!("controller-proc: error: {f}");
     }
     if let Some((seq, sim_time)) = mismatch {
         return Err(format!(

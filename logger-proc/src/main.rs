@@ -162,7 +162,7 @@ fn write_row(w: &mut impl Write, p: &PlantState, t: Option<&Telemetry>) -> std::
 }
 
 fn fail(msg: impl std::fmt::Display, code: u8) -> ExitCode {
-    eprintln!("logger-proc: error: {msg}");
+    common::say!("logger-proc: error: {msg}");
     ExitCode::from(code)
 }
 
@@ -230,7 +230,7 @@ fn run(args: &Args, names: &ServiceNames, file: File) -> Result<ExitCode, String
     rt::install_stop_handler();
     if let Some(c) = args.core.get() {
         let step = rt::pin_to_core(c);
-        eprintln!("logger-proc: {step}");
+        common::say!("logger-proc: {step}");
     }
     let node = channel::node_for(
         "logger",
@@ -251,7 +251,7 @@ fn run(args: &Args, names: &ServiceNames, file: File) -> Result<ExitCode, String
     let tel = channel::subscriber(&tel_svc, channel::OBSERVER_BUFFER)?;
 
     // bench pair --logger starts the plant only after this line.
-    eprintln!(
+    common::say!(
         "logger-proc: subscribed to {}/{{sensor,torque,plant-state,telemetry}}",
         args.prefix
     );
@@ -350,7 +350,7 @@ fn run(args: &Args, names: &ServiceNames, file: File) -> Result<ExitCode, String
     rep.write_error = write_error
         .as_ref()
         .map(|e| format!("cannot write {}: {e}", args.out.display()));
-    eprintln!(
+    common::say!(
         "logger-proc: {} rows to {} ({} without telemetry); received sensor {} torque {} plant-state {} telemetry {}; missed {} / {} / {} / {}; ended: {}",
         rep.rows_written,
         args.out.display(),
@@ -370,13 +370,13 @@ fn run(args: &Args, names: &ServiceNames, file: File) -> Result<ExitCode, String
     let json_path = json_path(args);
     let json_error = common::report::write_json(&json_path, &rep).err();
     if let Some(e) = &rep.write_error {
-        eprintln!(
+        common::say!(
             "logger-proc: error: {e} ({} rows written before it)",
             rep.rows_written
         );
     }
     if let Some(e) = &json_error {
-        eprintln!(
+        common::say!(
             "logger-proc: error: cannot write {}: {e}",
             json_path.display()
         );

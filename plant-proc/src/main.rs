@@ -76,7 +76,7 @@ struct Args {
 }
 
 fn fail(msg: String, code: u8) -> ExitCode {
-    eprintln!("plant-proc: error: {msg}");
+    common::say!("plant-proc: error: {msg}");
     ExitCode::from(code)
 }
 
@@ -180,13 +180,13 @@ fn run(
 
     let rt_report = RtReport::apply(args.core.get(), args.lp.sched.rt, args.lp.sched.priority);
     for step in &rt_report.steps {
-        eprintln!("plant-proc: {step}");
+        common::say!("plant-proc: {step}");
     }
 
     let mut plant = cfg.build_plant();
     let mut faults = common::fault::FaultSchedule::new(&cfg.faults, plant.coeffs);
     for f in &cfg.faults {
-        eprintln!("plant-proc: fault {f} scheduled");
+        common::say!("plant-proc: fault {f} scheduled");
     }
     let period = 1.0 / cfg.sim.rate;
     let u_max = cfg.controller.u_max;
@@ -367,7 +367,7 @@ fn run(
     }
     rows.truncate(k.min(keep as u64) as usize);
     let rt_summary = rep.latency_ns["round_trip"];
-    eprintln!(
+    common::say!(
         "plant-proc: {} cycles at {} Hz ({} warm-up), {} misses of a {} µs budget, round trip p50 {} ns p99 {} ns max {} ns",
         rep.cycles,
         rep.rate_hz,
@@ -384,7 +384,7 @@ fn run(
         None => Vec::new(),
     };
     for f in &failed {
-        eprintln!("plant-proc: error: {f}");
+        common::say!("plant-proc: error: {f}");
     }
     Ok(if !failed.is_empty() {
         ExitCode::FAILURE

@@ -96,7 +96,11 @@ fn a_torque_beyond_u_max_is_saturated_and_counted() {
         "every corrupted answer that arrived was limited"
     );
     assert!(corrupted >= 1, "no corrupted answer arrived");
-    for r in saturated.iter().filter(|r| r.seq % 100 == 0) {
+    // (In the safe state the watchdog's torque overrides even a limited one.)
+    for r in saturated
+        .iter()
+        .filter(|r| r.seq % 100 == 0 && r.flags & flags::SAFE == 0)
+    {
         assert_eq!(r.u, cfg.controller.u_max, "1e6 N·m applied as +u_max");
         assert_eq!(r.flags & flags::MISS, 0, "a saturated torque is an answer");
     }
@@ -189,8 +193,13 @@ fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss
     }
     let f = &run.summary["faults"][0];
     assert_eq!(f["fault"], "link-mass=2@1");
-    assert!(
-        f["first"]["eta_max"]["with_fault"].as_f64().unwrap()
-            > f["first"]["eta_max"]["without"].as_f64().unwrap()
-    );
+    // The report sets the loop against the offline run without the fault:
+    // only a loop that missed nothing is the faulty offline run exactly,
+    // so only then must its η be the faulty one's (misses change η too).
+    if first_miss == rows.len() {
+        assert!(
+            f["first"]["eta_max"]["with_fault"].as_f64().unwrap()
+                > f["first"]["eta_max"]["without"].as_f64().unwrap()
+        );
+    }
 }

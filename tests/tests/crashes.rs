@@ -1,0 +1,160 @@
+//! SIGKILL under `bench pair`: a peer that crashes is reported by name and
+//! signal, what was recorded up to then is still summarised; a logger that
+//! crashes does not disturb the loop; a launcher that is killed leaves its
+//! children to end the run on their own and write their results.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::msg::flags;
+use common::report;
+use integration_tests::bin;
+
+static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The pid of the running `name` whose command line has `--prefix prefix`.
+fn pid_of(name: &str, prefix: &str) -> Option<i32> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = raw
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let is_it = args.first().is_some_and(|a| a.ends_with(name))
+            && args
+                .windows(2)
+                .any(|w| w[0] == "--prefix" && w[1] == prefix);
+        if is_it {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+fn kill(pid: i32) {
+    // SAFETY: kill(2) on a process this test started (through bench pair).
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+}
+
+/// `bench pair` for `seconds` on its own prefix, after the plant has run 1 s.
+fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> (Child, String) {
+    let prefix = format!("test-crash-{tag}-{}", std::process::id());
+    let mut cmd = Command::new(bin("bench"));
+    cmd.args(["pair", "--json", "--duration", seconds, "--prefix", &prefix])
+        .arg("--out")
+        .arg(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    if logger {
+        cmd.arg("--logger");
+    }
+    let child = cmd.spawn().unwrap();
+    let started = Instant::now();
+    while !std::fs::read_to_string(dir.join("plant.log")).is_ok_and(|t| t.contains("pin")) {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "the plant never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+    (child, prefix)
+}
+
+#[test]
+fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (pair, prefix) = pair_running("controller", "3", dir.path(), false);
+    kill(pid_of("controller-proc", &prefix).expect("controller-proc runs"));
+    let out = pair.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("controller-proc ended with killed by signal 9"),
+        "{err}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
+    assert_eq!(s["processes"]["controller-proc"], "killed by signal 9");
+    assert_eq!(s["processes"]["plant-proc"], "exit status 0");
+    assert_eq!(s["cycles"], 3000, "the plant ran its whole schedule");
+    assert!(s["watchdog"]["safe_entries"].as_u64().unwrap() >= 1);
+    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    assert!(
+        rows.last().unwrap().flags & flags::SAFE != 0,
+        "safe to the end"
+    );
+}
+
+#[test]
+fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (pair, prefix) = pair_running("logger", "3", dir.path(), true);
+    kill(pid_of("logger-proc", &prefix).expect("logger-proc runs"));
+    let out = pair.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("logger-proc ended with killed by signal 9"),
+        "{err}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
+    // The loop itself ended normally, every cycle run; the logger's CSV
+    // holds what it had flushed (it flushes every second).
+    assert_eq!(s["processes"]["plant-proc"], "exit status 0");
+    assert_eq!(s["processes"]["controller-proc"], "exit status 0");
+    assert_eq!(s["controller_end"], "end");
+    assert_eq!(s["cycles"], 3000);
+    let logged = std::fs::read_to_string(dir.path().join("logger.csv")).unwrap();
+    assert!(
+        logged.lines().count() > 1,
+        "the logger had flushed rows before it died"
+    );
+}
+
+#[test]
+fn a_killed_launcher_leaves_its_children_to_finish_and_write_their_results() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (pair, prefix) = pair_running("launcher", "3", dir.path(), false);
+    let plant = pid_of("plant-proc", &prefix).expect("plant-proc runs");
+    kill(pair.id() as i32);
+    let out = pair.wait_with_output().unwrap();
+    assert_eq!(
+        std::os::unix::process::ExitStatusExt::signal(&out.status),
+        Some(9)
+    );
+    // The children are not ours to wait for: watch the plant's pid go.
+    let started = Instant::now();
+    while Path::new(&format!("/proc/{plant}")).exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "plant-proc never ended"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let rep: report::PlantReport =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
+            .unwrap();
+    assert_eq!(rep.cycles, 3000, "the plant ran its schedule to the end");
+    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(rows.len(), 3000);
+    let started = Instant::now();
+    while pid_of("controller-proc", &prefix).is_some() {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "controller-proc left running"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(dir.path().join("controller.json").is_file());
+}

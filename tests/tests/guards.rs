@@ -14,6 +14,21 @@ fn plant_rows(run: &Run) -> Vec<PlantState> {
     report::read_plant_csv(&run.path().join("plant-trajectory.csv")).unwrap()
 }
 
+/// Checks the loop against `bench sim` with the run's own config (faults
+/// included) bit for bit up to the first miss; returns that cycle.
+fn offline_up_to_first_miss(run: &Run, rows: &[PlantState]) -> usize {
+    let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
+    let offline = Simulation::new(&cfg).unwrap().run();
+    let first_miss = rows
+        .iter()
+        .position(|r| r.flags & flags::MISS != 0)
+        .unwrap_or(rows.len());
+    for (r, o) in rows[..first_miss].iter().zip(&offline.rows) {
+        assert_eq!(r.x[2].to_bits(), o.y.to_bits(), "seq {}", r.seq);
+    }
+    first_miss
+}
+
 /// 1 kHz for 2 s, every 100th answer corrupted the way `kind` says.
 fn injected(kind: &str) -> Run {
     let extra = format!("--inject-torque {kind} --inject-every 100");
@@ -156,16 +171,8 @@ fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
     // the first miss the loop is the offline run with the same fault, bit
     // for bit, through the NaN window and the recovery after it (which
     // common/tests/faults.rs checks offline).
-    let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
-    let offline = Simulation::new(&cfg).unwrap().run();
     let rows = plant_rows(&run);
-    let first_miss = rows
-        .iter()
-        .position(|r| r.flags & flags::MISS != 0)
-        .unwrap_or(rows.len());
-    for (r, o) in rows[..first_miss].iter().zip(&offline.rows) {
-        assert_eq!(r.x[2].to_bits(), o.y.to_bits(), "seq {}", r.seq);
-    }
+    let first_miss = offline_up_to_first_miss(&run, &rows);
     eprintln!(
         "bit-exact through {first_miss} of {} cycles (the NaN window is 1000..1100)",
         rows.len()
@@ -182,15 +189,8 @@ fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss
     assert!(run.ok, "{}", run.stderr);
     let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
     assert_eq!(cfg.faults.len(), 1, "the fault reached the shared config");
-    let offline = Simulation::new(&cfg).unwrap().run();
     let rows = plant_rows(&run);
-    let first_miss = rows
-        .iter()
-        .position(|r| r.flags & flags::MISS != 0)
-        .unwrap_or(rows.len());
-    for (r, o) in rows[..first_miss].iter().zip(&offline.rows) {
-        assert_eq!(r.x[2].to_bits(), o.y.to_bits(), "seq {}", r.seq);
-    }
+    let first_miss = offline_up_to_first_miss(&run, &rows);
     let f = &run.summary["faults"][0];
     assert_eq!(f["fault"], "link-mass=2@1");
     // The report sets the loop against the offline run without the fault:

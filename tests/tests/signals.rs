@@ -25,8 +25,8 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path) -> T {
     serde_json::from_str(&text).unwrap()
 }
 
-/// controller-proc and plant-proc (10 s) on their own prefix and folders.
-fn start_loop(tag: &str, plant_dir: &Path, controller_dir: &Path) -> (Child, Child) {
+/// controller-proc and plant-proc (for `seconds`) on their own prefix and folders.
+fn start_loop(tag: &str, seconds: &str, plant_dir: &Path, controller_dir: &Path) -> (Child, Child) {
     let prefix = format!("test-sig-{tag}-{}", std::process::id());
     let controller = Command::new(bin("controller-proc"))
         .args(["--prefix", &prefix, "--core", "1", "--out"])
@@ -35,7 +35,7 @@ fn start_loop(tag: &str, plant_dir: &Path, controller_dir: &Path) -> (Child, Chi
         .spawn()
         .unwrap();
     let plant = Command::new(bin("plant-proc"))
-        .args(["--prefix", &prefix, "--duration", "10", "--core", "0"])
+        .args(["--prefix", &prefix, "--duration", seconds, "--core", "0"])
         .arg("--out")
         .arg(plant_dir)
         .stderr(Stdio::piped())
@@ -52,7 +52,7 @@ fn code(out: &std::process::Output) -> Option<i32> {
 fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let (plant, controller) = start_loop("plant", p.path(), c.path());
+    let (plant, controller) = start_loop("plant", "10", p.path(), c.path());
     std::thread::sleep(Duration::from_millis(1500));
     signal(&plant, libc::SIGTERM);
     let plant = plant.wait_with_output().unwrap();
@@ -92,27 +92,7 @@ fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
 fn sigterm_on_the_controller_writes_its_record_and_the_plant_goes_safe() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let prefix = format!("test-sig-controller-{}", std::process::id());
-    let controller = Command::new(bin("controller-proc"))
-        .args(["--prefix", &prefix, "--core", "1", "--out"])
-        .arg(c.path())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let plant = Command::new(bin("plant-proc"))
-        .args([
-            "--prefix",
-            &prefix,
-            "--duration",
-            "3",
-            "--core",
-            "0",
-            "--out",
-        ])
-        .arg(p.path())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (plant, controller) = start_loop("controller", "3", p.path(), c.path());
     std::thread::sleep(Duration::from_millis(1500));
     signal(&controller, libc::SIGTERM);
     let controller = controller.wait_with_output().unwrap();
@@ -149,26 +129,8 @@ fn sigterm_on_the_logger_flushes_every_row_it_received() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let controller = Command::new(bin("controller-proc"))
-        .args(["--prefix", &prefix, "--core", "1", "--out"])
-        .arg(c.path())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let plant = Command::new(bin("plant-proc"))
-        .args([
-            "--prefix",
-            &prefix,
-            "--duration",
-            "3",
-            "--core",
-            "0",
-            "--out",
-        ])
-        .arg(p.path())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    // start_loop's prefix for "logger" is the one the logger listens on.
+    let (plant, controller) = start_loop("logger", "3", p.path(), c.path());
     std::thread::sleep(Duration::from_millis(1500));
     signal(&logger, libc::SIGTERM);
     let logger = logger.wait_with_output().unwrap();

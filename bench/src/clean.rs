@@ -123,24 +123,55 @@ fn all_dead_nodes() -> Result<Vec<iceoryx2::node::DeadNodeView<Ipc>>, Failure> {
     Ok(dead)
 }
 
-/// Removes one dead node; `Ok(false)` when another process got there first.
-fn remove(node: iceoryx2::node::DeadNodeView<Ipc>) -> Result<bool, String> {
-    use iceoryx2::node::NodeCleanupFailure as F;
-    match node.try_remove_stale_resources() {
-        Ok(()) => Ok(true),
-        Err(F::ResourcesAlreadyCleanedUp) | Err(F::AnotherInstanceIsCleaningUpTheNode) => Ok(false),
-        Err(e) => Err(format!("{e:?}")),
+/// Dead nodes removed (or, on a dry run, that would be), one line each.
+struct Removal {
+    dry_run: bool,
+    removed: usize,
+    failures: Vec<String>,
+}
+
+impl Removal {
+    fn verb(&self) -> &'static str {
+        if self.dry_run {
+            "would remove"
+        } else {
+            "removed "
+        }
+    }
+
+    /// Removes one dead node (`what` says which) and reports it.
+    fn remove(&mut self, node: iceoryx2::node::DeadNodeView<Ipc>, what: &str) {
+        use iceoryx2::node::NodeCleanupFailure as F;
+        let outcome = if self.dry_run {
+            Ok(())
+        } else {
+            node.try_remove_stale_resources()
+        };
+        match outcome {
+            Ok(()) => {
+                println!("{} {what}", self.verb());
+                self.removed += 1;
+            }
+            Err(F::ResourcesAlreadyCleanedUp) | Err(F::AnotherInstanceIsCleaningUpTheNode) => {
+                println!("left     {what}: another process removed it first")
+            }
+            Err(e) => {
+                println!("failed   {what}: {e:?}");
+                self.failures.push(format!("{e:?}"));
+            }
+        }
     }
 }
 
 pub fn run(args: &CleanArgs) -> Result<(), Failure> {
     ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
     let prefix = &args.prefix;
-    let verb = if args.dry_run {
-        "would remove"
-    } else {
-        "removed "
+    let mut removal = Removal {
+        dry_run: args.dry_run,
+        removed: 0,
+        failures: Vec::new(),
     };
+    let verb = removal.verb();
     let before = services_under(prefix)?;
 
     // Dead nodes of the prefix's services, each once, with where it was.
@@ -158,29 +189,13 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
     }
 
     let seen: Vec<u128> = dead.keys().copied().collect();
-    let (mut removed_nodes, mut failures) = (0usize, Vec::new());
     for (node, services) in dead.into_values() {
         let what = format!(
             "dead node {}: was in {}",
             describe(node.id(), node.details()),
             services.join(", ")
         );
-        if args.dry_run {
-            println!("{verb} {what}");
-            removed_nodes += 1;
-            continue;
-        }
-        match remove(node) {
-            Ok(true) => {
-                println!("{verb} {what}");
-                removed_nodes += 1;
-            }
-            Ok(false) => println!("left     {what}: another process removed it first"),
-            Err(e) => {
-                println!("failed   {what}: {e}");
-                failures.push(e);
-            }
-        }
+        removal.remove(node, &what);
     }
 
     // What is left of the prefix: services removed with their last node,
@@ -269,41 +284,27 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
             others += 1;
             continue;
         }
-        if args.dry_run {
-            println!("{verb} {what}");
-            removed_nodes += 1;
-            continue;
-        }
-        match remove(node) {
-            Ok(true) => {
-                println!("{verb} {what}");
-                removed_nodes += 1;
-            }
-            Ok(false) => println!("left     {what}: another process removed it first"),
-            Err(e) => {
-                println!("failed   {what}: {e}");
-                failures.push(e);
-            }
-        }
+        removal.remove(node, &what);
     }
 
     println!(
-        "bench clean: prefix '{prefix}'{}: {} {removed_nodes} dead node(s) and {removed_services} service(s); {live_services} service(s) in use by live processes{}",
+        "bench clean: prefix '{prefix}'{}: {} {} dead node(s) and {removed_services} service(s); {live_services} service(s) in use by live processes{}",
         if args.all { " and --all" } else { "" },
         verb.trim_end(),
+        removal.removed,
         if others > 0 {
             format!("; {others} dead node(s) outside the prefix left")
         } else {
             String::new()
         }
     );
-    if failures.is_empty() {
+    if removal.failures.is_empty() {
         Ok(())
     } else {
         Err(Failure::Run(format!(
             "{} dead node(s) could not be removed: {}",
-            failures.len(),
-            failures.join(", ")
+            removal.failures.len(),
+            removal.failures.join(", ")
         )))
     }
 }

@@ -91,23 +91,19 @@ pub struct PairArgs {
     pub rss_every: f64,
 }
 
-/// The files each process writes into the results folder (`bench pair`
-/// names those that are not there after the run).
-const PLANT_FILES: [&str; 6] = [
-    "plant.json",
-    "round_trip.hgrm",
-    "plant_to_controller.hgrm",
-    "controller_to_plant.hgrm",
-    "plant_wake_jitter.hgrm",
-    "plant-trajectory.csv",
-];
-const CONTROLLER_FILES: [&str; 4] = [
-    "controller.json",
-    "compute.hgrm",
-    "controller_jitter.hgrm",
-    "controller-telemetry.csv",
-];
+/// logger-proc's files in the results folder (plant-proc's and
+/// controller-proc's: `report::plant_files`, `report::controller_files`).
 const LOGGER_FILES: [&str; 2] = ["logger.csv", "logger.csv.json"];
+
+/// What the peers should leave in the results folder.
+fn expected_files(logger: bool) -> Vec<String> {
+    let mut v = report::plant_files();
+    v.extend(report::controller_files());
+    if logger {
+        v.extend(LOGGER_FILES.map(String::from));
+    }
+    v
+}
 
 /// Where the loop binaries are: beside this executable.
 pub fn sibling_binary(name: &str) -> Result<PathBuf, Failure> {
@@ -465,11 +461,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         ))
     })?;
     // What an earlier run left in the folder must not pass for this run's.
-    for name in PLANT_FILES
-        .iter()
-        .chain(&CONTROLLER_FILES)
-        .chain(&LOGGER_FILES)
-    {
+    for name in expected_files(true) {
         let _ = std::fs::remove_file(out.join(name));
     }
     // bench pair's own files that could not be written (why: on stderr).
@@ -648,15 +640,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     }
     // What the processes should have left and did not (each said why on
     // its stderr, shown below).
-    let mut expected: Vec<&str> = PLANT_FILES
-        .iter()
-        .chain(&CONTROLLER_FILES)
-        .copied()
-        .collect();
-    if args.logger {
-        expected.extend(LOGGER_FILES);
-    }
-    let missing: Vec<String> = expected
+    let missing: Vec<String> = expected_files(args.logger)
         .iter()
         .map(|f| out.join(f))
         .filter(|p| !p.is_file())
@@ -782,12 +766,13 @@ fn summarize(
     statuses: &BTreeMap<&str, String>,
     pingpong: Option<(Summary, Summary)>,
 ) -> Result<(Value, Vec<Row>), String> {
-    let plant: PlantReport = read_json(&out.join("plant.json"))?;
-    let controller: Option<ControllerReport> = read_json(&out.join("controller.json")).ok();
+    let plant: PlantReport = read_json(&out.join(report::PLANT_REPORT))?;
+    let controller: Option<ControllerReport> = read_json(&out.join(report::CONTROLLER_REPORT)).ok();
     // Without the trajectory (a full disk) the latencies and counts still
     // make a summary; tracking and the offline comparison are null.
-    let traj = report::read_plant_csv(&out.join("plant-trajectory.csv")).ok();
-    let tel = report::read_telemetry_csv(&out.join("controller-telemetry.csv")).unwrap_or_default();
+    let traj = report::read_plant_csv(&out.join(report::PLANT_TRAJECTORY)).ok();
+    let tel =
+        report::read_telemetry_csv(&out.join(report::CONTROLLER_TELEMETRY)).unwrap_or_default();
     let rows = traj.as_ref().map_or_else(Vec::new, |t| join(cfg, t, &tel));
 
     let (offline_max_abs_diff, m) = match traj {

@@ -346,9 +346,12 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     rep.pool_allocations_in_cycle = allocated.pool;
     rep.transport_loans_in_cycle = loans;
     rep.cpu = cpu_at_warmup_end.map(|c| c.since()).unwrap_or_default();
-    rep.latency_ns.insert("compute".into(), compute.summary());
-    rep.latency_ns
-        .insert("controller_jitter".into(), jitter.summary());
+    for (name, h) in report::CONTROLLER_HISTOGRAMS
+        .iter()
+        .zip([&compute, &jitter])
+    {
+        rep.latency_ns.insert(name.to_string(), h.summary());
+    }
     rows.truncate(rep.answered.min(keep) as usize);
     let c = rep.latency_ns["compute"];
     common::say!(
@@ -387,9 +390,10 @@ fn write_results(
     jitter: &LatencyHistogram,
 ) -> Vec<String> {
     let mut w = report::ResultsWriter::new(dir);
-    w.json("controller.json", rep);
-    w.hgrm("compute", compute);
-    w.hgrm("controller_jitter", jitter);
-    w.telemetry_csv("controller-telemetry.csv", rows);
+    w.json(report::CONTROLLER_REPORT, rep);
+    for (name, h) in report::CONTROLLER_HISTOGRAMS.iter().zip([compute, jitter]) {
+        w.hgrm(name, h);
+    }
+    w.telemetry_csv(report::CONTROLLER_TELEMETRY, rows);
     w.failed
 }

@@ -357,12 +357,8 @@ fn run(
         let _ = n.notify();
     }
 
-    for (name, h) in [
-        ("round_trip", &round_trip),
-        ("plant_to_controller", &p2c),
-        ("controller_to_plant", &c2p),
-        ("plant_wake_jitter", &wake_jitter),
-    ] {
+    let hists = [&round_trip, &p2c, &c2p, &wake_jitter];
+    for (name, h) in report::PLANT_HISTOGRAMS.iter().zip(hists) {
         rep.latency_ns.insert(name.to_string(), h.summary());
     }
     rows.truncate(k.min(keep as u64) as usize);
@@ -380,7 +376,7 @@ fn run(
     );
     // The summary is on screen; now the files, each on its own.
     let failed = match &args.lp.out {
-        Some(dir) => write_results(dir, &rep, &rows, [&round_trip, &p2c, &c2p, &wake_jitter]),
+        Some(dir) => write_results(dir, &rep, &rows, hists),
         None => Vec::new(),
     };
     for f in &failed {
@@ -403,17 +399,11 @@ fn write_results(
     rows: &[PlantState],
     hists: [&LatencyHistogram; 4],
 ) -> Vec<String> {
-    let names = [
-        "round_trip",
-        "plant_to_controller",
-        "controller_to_plant",
-        "plant_wake_jitter",
-    ];
     let mut w = report::ResultsWriter::new(dir);
-    w.json("plant.json", rep);
-    for (name, h) in names.iter().zip(hists) {
+    w.json(report::PLANT_REPORT, rep);
+    for (name, h) in report::PLANT_HISTOGRAMS.iter().zip(hists) {
         w.hgrm(name, h);
     }
-    w.plant_csv("plant-trajectory.csv", rows);
+    w.plant_csv(report::PLANT_TRAJECTORY, rows);
     w.failed
 }

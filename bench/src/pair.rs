@@ -72,7 +72,7 @@ pub struct PairArgs {
     #[arg(long, default_value_t = 10, value_name = "M", value_parser = clap::value_parser!(u32).range(1..))]
     pub resume_after: u32,
     /// Torque law in the safe state.
-    #[arg(long, value_enum, default_value = "zero")]
+    #[arg(long, default_value = "zero", value_parser = |s: &str| s.parse::<common::watchdog::SafeTorque>())]
     pub safe_torque: common::watchdog::SafeTorque,
     /// D of the damping law (N·m·s/rad).
     #[arg(

@@ -296,6 +296,40 @@ pub struct LoopArgs {
     pub out: Option<PathBuf>,
 }
 
+/// The plant's cycle: its deadline and its warm-up (`plant-proc`, `bench pair`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct CycleArgs {
+    /// Deadline for the torque after the scheduled start of the cycle t_k (µs); default half the period.
+    #[arg(long, value_name = "US", allow_hyphen_values = true)]
+    pub budget_us: Option<f64>,
+    /// Cycles at the start left out of the statistics.
+    #[arg(long, default_value_t = 200)]
+    pub warmup_cycles: u64,
+}
+
+/// The plant's watchdog (`plant-proc`, `bench pair`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct WatchdogArgs {
+    /// Consecutive deadline misses that put the plant in its safe state (0: never;
+    /// hold the last torque for ever).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub safe_after: u32,
+    /// Consecutive valid answers that end the safe state.
+    #[arg(long, default_value_t = 10, value_name = "M", value_parser = clap::value_parser!(u32).range(1..))]
+    pub resume_after: u32,
+    /// Torque law in the safe state: zero, or motor damping u = -D q2'.
+    #[arg(long, default_value = "zero", value_parser = |s: &str| s.parse::<crate::watchdog::SafeTorque>())]
+    pub safe_torque: crate::watchdog::SafeTorque,
+    /// D of the damping law (N·m·s/rad).
+    #[arg(
+        long,
+        default_value_t = 0.5,
+        value_name = "D",
+        allow_hyphen_values = true
+    )]
+    pub safe_damping: f64,
+}
+
 /// `--budget-us`: the torque deadline after the scheduled start of a cycle,
 /// in whole nanoseconds; none: half the period. The same check in
 /// `plant-proc` and `bench pair`, against the same integer period, so that

@@ -34,6 +34,10 @@ const MAX_RECORD_ROWS: u64 = 2_000_000;
     about = "Real-time adaptive sliding observer-controller process"
 )]
 struct Args {
+    /// The whole loop as one file (what `bench pair` writes; `-`: standard
+    /// input) instead of the scenario and loop flags.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["ParamArgs", "SchedArgs", "prefix", "core"])]
+    spec: Option<std::path::PathBuf>,
     #[command(flatten)]
     params: ParamArgs,
     #[command(flatten)]
@@ -104,10 +108,27 @@ fn fail(msg: String, code: u8) -> ExitCode {
 
 fn main() -> ExitCode {
     let mut args = Args::parse();
+    let spec = match args.spec.as_deref().map(common::spec::LoopSpec::from_file) {
+        Some(Ok(s)) => Some(s),
+        Some(Err(e)) => return fail(e.to_string(), 2),
+        None => None,
+    };
+    if let Some(s) = &spec {
+        args.lp.prefix = s.prefix.clone();
+        args.lp.sched.wait = s.wait;
+        args.lp.sched.spin_margin_us = s.spin_margin_us;
+        args.lp.sched.rt = s.rt;
+        args.lp.sched.priority = s.priority;
+        args.core = s.cores.controller.map_or(CoreArg::None, CoreArg::Core);
+    }
     if args.params.duration == Some(0.0) {
         args.params.duration = None;
     }
-    let cfg = match args.params.resolve() {
+    let cfg = match spec
+        .map(|s| s.scenario)
+        .ok_or(())
+        .or_else(|_| args.params.resolve())
+    {
         Ok(c) => c,
         Err(e) => return fail(e.to_string(), 2),
     };

@@ -34,6 +34,10 @@ const MAX_RECORD_ROWS: u64 = 2_000_000;
     about = "Real-time flexible-joint plant process"
 )]
 struct Args {
+    /// The whole loop as one file (what `bench pair` writes; `-`: standard
+    /// input) instead of the scenario, loop, cycle and watchdog flags.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["ParamArgs", "SchedArgs", "CycleArgs", "WatchdogArgs", "prefix", "core"])]
+    spec: Option<std::path::PathBuf>,
     #[command(flatten)]
     params: ParamArgs,
     #[command(flatten)]
@@ -41,30 +45,10 @@ struct Args {
     /// Core to pin to, or none.
     #[arg(long, default_value = "0")]
     core: CoreArg,
-    /// Deadline for the torque after the scheduled start of the cycle t_k (µs); default half the period.
-    #[arg(long, value_name = "US", allow_hyphen_values = true)]
-    budget_us: Option<f64>,
-    /// Cycles at the start left out of the statistics.
-    #[arg(long, default_value_t = 200)]
-    warmup_cycles: u64,
-    /// Consecutive deadline misses that put the plant in its safe state (0: never;
-    /// hold the last torque for ever).
-    #[arg(long, default_value_t = 3, value_name = "N")]
-    safe_after: u32,
-    /// Consecutive valid answers that end the safe state.
-    #[arg(long, default_value_t = 10, value_name = "M", value_parser = clap::value_parser!(u32).range(1..))]
-    resume_after: u32,
-    /// Torque law in the safe state: zero, or motor damping u = -D q2'.
-    #[arg(long, value_enum, default_value = "zero")]
-    safe_torque: common::watchdog::SafeTorque,
-    /// D of the damping law (N·m·s/rad).
-    #[arg(
-        long,
-        default_value_t = 0.5,
-        value_name = "D",
-        allow_hyphen_values = true
-    )]
-    safe_damping: f64,
+    #[command(flatten)]
+    cycle: common::cli::CycleArgs,
+    #[command(flatten)]
+    watchdog: common::cli::WatchdogArgs,
     /// How long to wait for a controller to connect (s).
     #[arg(
         long,
@@ -82,31 +66,55 @@ fn fail(msg: String, code: u8) -> ExitCode {
 
 fn main() -> ExitCode {
     let mut args = Args::parse();
+    let spec = match args.spec.as_deref().map(common::spec::LoopSpec::from_file) {
+        Some(Ok(s)) => Some(s),
+        Some(Err(e)) => return fail(e.to_string(), 2),
+        None => None,
+    };
+    if let Some(s) = &spec {
+        args.lp.prefix = s.prefix.clone();
+        args.lp.sched.wait = s.wait;
+        args.lp.sched.spin_margin_us = s.spin_margin_us;
+        args.lp.sched.rt = s.rt;
+        args.lp.sched.priority = s.priority;
+        args.core = s.cores.plant.map_or(CoreArg::None, CoreArg::Core);
+        args.cycle.budget_us = s.budget_us;
+        args.cycle.warmup_cycles = s.warmup_cycles;
+        args.watchdog.safe_after = s.watchdog.safe_after;
+        args.watchdog.resume_after = s.watchdog.resume_after;
+        args.watchdog.safe_torque = s.watchdog.safe_torque;
+        args.watchdog.safe_damping = s.watchdog.safe_damping;
+    }
     // --duration 0: run until Ctrl-C.
-    let forever = args.params.duration == Some(0.0);
+    let mut forever = args.params.duration == Some(0.0);
     if forever {
         args.params.duration = None;
     }
-    let cfg = match args.params.resolve() {
+    let cfg = match spec
+        .map(|s| s.scenario)
+        .ok_or(())
+        .or_else(|_| args.params.resolve())
+    {
         Ok(c) => c,
         Err(e) => return fail(e.to_string(), 2),
     };
+    forever |= cfg.sim.duration == 0.0;
     let period_ns = cfg.sim.period_ns();
     if let Err(e) = common::cli::check_clock(&cfg) {
         return fail(e, 2);
     }
-    let budget_ns = match common::cli::budget_ns(args.budget_us, period_ns) {
+    let budget_ns = match common::cli::budget_ns(args.cycle.budget_us, period_ns) {
         Ok(b) => b,
         Err(e) => return fail(e, 2),
     };
     if let Err(e) = args.lp.sched.validate() {
         return fail(e, 2);
     }
-    if !(args.safe_damping.is_finite() && args.safe_damping >= 0.0) {
+    if !(args.watchdog.safe_damping.is_finite() && args.watchdog.safe_damping >= 0.0) {
         return fail(
             format!(
                 "--safe-damping {}: must be a finite number ≥ 0",
-                args.safe_damping
+                args.watchdog.safe_damping
             ),
             2,
         );
@@ -199,7 +207,7 @@ fn run(
     let mut wake_jitter = LatencyHistogram::new();
     let mut rep = PlantReport {
         rate_hz: cfg.sim.rate,
-        warmup_cycles: args.warmup_cycles,
+        warmup_cycles: args.cycle.warmup_cycles,
         budget_ns,
         wait: args.lp.sched.wait.to_string(),
         rt: rt_report.steps.clone(),
@@ -208,7 +216,8 @@ fn run(
 
     let mut u = 0.0;
     let mut miss_run: u64 = 0;
-    let mut watchdog = common::watchdog::Watchdog::new(args.safe_after, args.resume_after);
+    let mut watchdog =
+        common::watchdog::Watchdog::new(args.watchdog.safe_after, args.watchdog.resume_after);
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let mut allocs_at_warmup_end = AllocCount::now();
@@ -221,8 +230,8 @@ fn run(
             rep.stopped_by_signal = true;
             break;
         }
-        let warm = k < args.warmup_cycles;
-        if k == args.warmup_cycles {
+        let warm = k < args.cycle.warmup_cycles;
+        if k == args.cycle.warmup_cycles {
             allocs_at_warmup_end = AllocCount::now();
             // One getrusage, once: not blocking, and outside the timed part.
             cpu_at_warmup_end = rt::CpuUsage::now();
@@ -291,7 +300,10 @@ fn run(
         }
         // The watchdog overrides whatever the controller said (or did not).
         if watchdog.cycle(k, miss_run) {
-            u = args.safe_torque.torque(x[3], args.safe_damping);
+            u = args
+                .watchdog
+                .safe_torque
+                .torque(x[3], args.watchdog.safe_damping);
             state_flags |= flags::SAFE;
         }
         if miss_run > 0 {
@@ -339,7 +351,7 @@ fn run(
     rep.transport_loans_in_cycle = loans;
     // After the count: to_string allocates.
     rep.watchdog = watchdog.report;
-    rep.safe_torque = args.safe_torque.to_string();
+    rep.safe_torque = args.watchdog.safe_torque.to_string();
 
     // Tell the controller the run is over (seq = cycles run).
     {

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 /// What the plant applies while in its safe state.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SafeTorque {
     /// u = 0: the motor is let go; the arm swings down under gravity and
@@ -28,6 +28,19 @@ impl SafeTorque {
             SafeTorque::Zero => 0.0,
             // 0 − (not −): a motor at rest gets +0, not −0, in the records.
             SafeTorque::Damping => 0.0 - d * q2_dot,
+        }
+    }
+}
+
+impl std::str::FromStr for SafeTorque {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "zero" => Ok(Self::Zero),
+            "damping" => Ok(Self::Damping),
+            o => Err(format!(
+                "unknown safe torque law '{o}' (expected zero or damping)"
+            )),
         }
     }
 }

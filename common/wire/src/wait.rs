@@ -5,13 +5,13 @@ use std::time::Duration;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::channel::Ipc;
 use crate::rt;
 
 /// How to wait for a sample.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum WaitStrategy {
     /// Busy polling: lowest latency, one core burnt.

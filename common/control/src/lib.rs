@@ -1,0 +1,47 @@
+//! The control core of the flexible-joint loop, free of I/O.
+//!
+//! The plant of the paper's eq. (52) ([`model`]), the observer coordinates
+//! ([`transform`]), the adaptive-gain smooth sliding observer ([`observer`])
+//! and controller ([`controller`]) with their switching functions
+//! ([`switching`]) and λ-modification laws ([`adapt`]), the references
+//! ([`reference`]), the gain design and the paper's bounds ([`design`]), the
+//! per-period [`step`](step::ObserverController::step) that both the offline
+//! simulation and the real-time controller call, the offline closed loop
+//! ([`sim`]), the fault model ([`fault`]), the plant's judgement of an answer
+//! ([`guard`]) and its watchdog ([`watchdog`]), and the TOML configuration
+//! ([`config`]).
+//!
+//! Nothing here reaches iceoryx2, clap or libc (a test reads `cargo
+//! metadata` to keep it so): the crate builds for an embedded target or a
+//! program without IPC. See `../shared/design/model.md` for the reading of
+//! the paper's equations implemented here.
+//!
+//! ```
+//! use flexjoint_control::config::Config;
+//! use flexjoint_control::sim::Simulation;
+//!
+//! let mut cfg = Config::default();
+//! cfg.sim.duration = 1.0;
+//! let run = Simulation::new(&cfg).unwrap().run();
+//! assert_eq!(run.rows.len(), 1000);
+//! assert!(run.rows.iter().all(|r| r.y.is_finite()));
+//! ```
+
+pub mod adapt;
+pub mod config;
+pub mod controller;
+pub mod design;
+pub mod fault;
+pub mod guard;
+pub mod integrate;
+pub mod model;
+pub mod observer;
+pub mod reference;
+pub mod sim;
+pub mod step;
+pub mod switching;
+pub mod transform;
+pub mod watchdog;
+
+/// State vectors of the fourth-order plant and observer.
+pub type Vec4 = nalgebra::Vector4<f64>;

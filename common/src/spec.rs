@@ -1,0 +1,306 @@
+//! One resolved closed loop: the scenario plus everything the two loop
+//! processes must agree on (prefix, wait, budget, warm-up, watchdog, cores).
+//!
+//! `bench pair` (and through it `sweep`, `soak`, `transports`) writes it once
+//! as `spec.toml` in the results folder and hands it to each child with
+//! `--spec FILE`; a person at a shell gives the same settings as flags, which
+//! [`LoopSpec::from_flags`] turns into the same struct. Either way the
+//! processes check it with [`LoopSpec::check`] before anything starts.
+//!
+//! ```
+//! use common::spec::LoopSpec;
+//!
+//! let spec = LoopSpec::default();
+//! let text = spec.to_toml();
+//! let back = LoopSpec::from_toml_str(&text, "spec.toml").unwrap();
+//! assert_eq!(back, spec);
+//! assert_eq!(back.check().unwrap().budget_ns, 500_000); // half of 1 ms
+//! ```
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::channel::ServiceNames;
+use crate::cli::{self, CycleArgs, ParamArgs, SchedArgs, WatchdogArgs};
+use crate::config::{Config, ConfigError};
+use crate::wait::WaitStrategy;
+use crate::watchdog::SafeTorque;
+
+/// The watchdog's settings (see [`crate::watchdog`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WatchdogSpec {
+    /// Consecutive misses that put the plant in its safe state (0: never).
+    pub safe_after: u32,
+    /// Consecutive valid answers that end it (≥ 1).
+    pub resume_after: u32,
+    pub safe_torque: SafeTorque,
+    /// D of the damping law (N·m·s/rad, ≥ 0).
+    pub safe_damping: f64,
+}
+
+impl Default for WatchdogSpec {
+    fn default() -> Self {
+        Self {
+            safe_after: 3,
+            resume_after: 10,
+            safe_torque: SafeTorque::Zero,
+            safe_damping: 0.5,
+        }
+    }
+}
+
+/// Where each process is pinned (none: not pinned).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cores {
+    pub plant: Option<usize>,
+    pub controller: Option<usize>,
+}
+
+impl Default for Cores {
+    fn default() -> Self {
+        Self {
+            plant: Some(0),
+            controller: Some(1),
+        }
+    }
+}
+
+/// Everything one closed loop needs, as one value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopSpec {
+    /// Prefix of every service name (`<prefix>/sensor`, ...).
+    pub prefix: String,
+    pub wait: WaitStrategy,
+    /// Hybrid wait: stop sleeping this long before a sample is due (µs).
+    pub spin_margin_us: f64,
+    /// mlockall and SCHED_FIFO.
+    pub rt: bool,
+    /// SCHED_FIFO priority with `rt` (1..=99).
+    pub priority: i32,
+    /// Torque deadline after the scheduled start of a cycle (µs); none: half the period.
+    pub budget_us: Option<f64>,
+    /// Cycles left out of the statistics at the start.
+    pub warmup_cycles: u64,
+    pub watchdog: WatchdogSpec,
+    pub cores: Cores,
+    /// The scenario: plant, observer, controller, reference, rate, duration, faults.
+    pub scenario: Config,
+}
+
+impl Default for LoopSpec {
+    fn default() -> Self {
+        Self {
+            prefix: crate::channel::DEFAULT_PREFIX.to_string(),
+            wait: WaitStrategy::Spin,
+            spin_margin_us: 200.0,
+            rt: false,
+            priority: 80,
+            budget_us: None,
+            warmup_cycles: 200,
+            watchdog: WatchdogSpec::default(),
+            cores: Cores::default(),
+            scenario: Config::default(),
+        }
+    }
+}
+
+/// What makes a spec unusable; each names the flag or key.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("--spec {path}: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("--spec {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// The numbers a checked spec gives the cycle, in whole nanoseconds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// The schedule's period (see [`crate::config::SimConfig::period_ns`]).
+    pub period_ns: u64,
+    /// The torque deadline after t_k.
+    pub budget_ns: u64,
+    /// Hybrid wait's spin margin.
+    pub spin_margin_ns: u64,
+}
+
+impl LoopSpec {
+    /// The spec a person's flags describe (defaults, `--config`, then each flag).
+    pub fn from_flags(
+        params: &ParamArgs,
+        prefix: &str,
+        sched: &SchedArgs,
+        cycle: &CycleArgs,
+        watchdog: &WatchdogArgs,
+        cores: Cores,
+    ) -> Result<Self, SpecError> {
+        Ok(Self {
+            prefix: prefix.to_string(),
+            wait: sched.wait,
+            spin_margin_us: sched.spin_margin_us,
+            rt: sched.rt,
+            priority: sched.priority,
+            budget_us: cycle.budget_us,
+            warmup_cycles: cycle.warmup_cycles,
+            watchdog: WatchdogSpec {
+                safe_after: watchdog.safe_after,
+                resume_after: watchdog.resume_after,
+                safe_torque: watchdog.safe_torque,
+                safe_damping: watchdog.safe_damping,
+            },
+            cores,
+            scenario: params.resolve()?,
+        })
+    }
+
+    /// Parses and validates the scenario of a spec file's text (`origin`
+    /// names it in errors).
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SpecError> {
+        let spec: Self = toml::from_str(text).map_err(|e| SpecError::Parse {
+            path: origin.to_string(),
+            message: e.message().to_string(),
+        })?;
+        spec.scenario.validate()?;
+        Ok(spec)
+    }
+
+    /// Reads a spec file, or standard input for `-`.
+    pub fn from_file(path: &Path) -> Result<Self, SpecError> {
+        let origin = path.display().to_string();
+        let text = if origin == "-" {
+            std::io::read_to_string(std::io::stdin())
+        } else {
+            std::fs::read_to_string(path)
+        }
+        .map_err(|source| SpecError::Read {
+            path: origin.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &origin)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("every field of LoopSpec serialises")
+    }
+
+    /// Every check both processes make before they start: the clock can
+    /// keep the rate, the budget fits the period, the prefix is a service
+    /// name, the numbers are numbers. Returns the cycle's timing.
+    pub fn check(&self) -> Result<Timing, SpecError> {
+        let invalid = SpecError::Invalid;
+        cli::check_clock(&self.scenario).map_err(invalid)?;
+        let period_ns = self.scenario.sim.period_ns();
+        let budget_ns = cli::budget_ns(self.budget_us, period_ns).map_err(invalid)?;
+        let m = self.spin_margin_us;
+        if !(m.is_finite() && m >= 0.0) {
+            return Err(invalid(format!(
+                "--spin-margin-us {m}: must be a finite number ≥ 0"
+            )));
+        }
+        if !(1..=99).contains(&self.priority) {
+            return Err(invalid(format!(
+                "--priority {}: must be from 1 to 99",
+                self.priority
+            )));
+        }
+        let d = self.watchdog.safe_damping;
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(invalid(format!(
+                "--safe-damping {d}: must be a finite number ≥ 0"
+            )));
+        }
+        if self.watchdog.resume_after == 0 {
+            return Err(invalid("--resume-after 0: must be at least 1".into()));
+        }
+        for (who, core) in [
+            ("--plant-core", self.cores.plant),
+            ("--controller-core", self.cores.controller),
+        ] {
+            if let Some(n) = core {
+                if !crate::rt::core_exists(n) {
+                    return Err(invalid(format!(
+                        "{who} {n}: core {n} does not exist or is not available to this process"
+                    )));
+                }
+            }
+        }
+        ServiceNames::new(&self.prefix).map_err(|e| invalid(e.to_string()))?;
+        Ok(Timing {
+            period_ns,
+            budget_ns,
+            spin_margin_ns: (m * 1e3) as u64,
+        })
+    }
+
+    /// Cycles the plant runs (`u64::MAX`: until stopped, for `duration = 0`).
+    pub fn cycles(&self) -> u64 {
+        if self.scenario.sim.duration == 0.0 {
+            u64::MAX
+        } else {
+            self.scenario.sim.cycles()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_spec_reads_back_as_written() {
+        let mut spec = LoopSpec {
+            prefix: "p/q".into(),
+            wait: WaitStrategy::Hybrid,
+            budget_us: Some(123.5),
+            cores: Cores {
+                plant: None,
+                controller: Some(0),
+            },
+            ..Default::default()
+        };
+        spec.watchdog.safe_torque = SafeTorque::Damping;
+        spec.scenario.sim.rate = 2500.0;
+        let back = LoopSpec::from_toml_str(&spec.to_toml(), "t").unwrap();
+        assert_eq!(back, spec);
+        let t = back.check().unwrap();
+        assert_eq!((t.period_ns, t.budget_ns), (400_000, 123_500));
+    }
+
+    #[test]
+    fn a_bad_spec_is_refused_by_name() {
+        let e = LoopSpec::from_toml_str("prefix = 'x'\nbogus = 1\n", "s.toml").unwrap_err();
+        assert!(e.to_string().starts_with("--spec s.toml: "), "{e}");
+        assert!(e.to_string().contains("bogus"), "{e}");
+        let mut spec = LoopSpec {
+            budget_us: Some(2000.0),
+            ..Default::default()
+        };
+        let e = spec.check().unwrap_err().to_string();
+        assert!(e.starts_with("--budget-us 2000: must be"), "{e}");
+        spec.budget_us = None;
+        spec.watchdog.safe_damping = f64::NAN;
+        let e = spec.check().unwrap_err().to_string();
+        assert!(e.starts_with("--safe-damping NaN"), "{e}");
+        spec.watchdog.safe_damping = 0.5;
+        spec.prefix = String::new();
+        assert!(spec.check().is_err());
+        let mut bad = LoopSpec::default().to_toml();
+        bad = bad.replace("mass = ", "mass = -");
+        let e = LoopSpec::from_toml_str(&bad, "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("mass"), "{e}");
+    }
+}

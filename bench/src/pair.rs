@@ -793,9 +793,13 @@ fn summarize(
         }
         None => (None, None),
     };
-    let mut latency: BTreeMap<String, Summary> = plant.latency_ns.clone();
+    let mut latency: BTreeMap<String, Summary> = plant
+        .latency_ns
+        .iter()
+        .map(|(l, s)| (l.name().to_string(), *s))
+        .collect();
     if let Some(c) = &controller {
-        latency.extend(c.latency_ns.clone());
+        latency.extend(c.latency_ns.iter().map(|(l, s)| (l.name().to_string(), *s)));
     }
     let latency_json: serde_json::Map<String, Value> = LEGS
         .iter()
@@ -851,7 +855,7 @@ fn summarize(
             "controller": controller.as_ref().map(|c| c.cpu),
         },
         "processes": statuses,
-        "controller_end": controller.as_ref().map(|c| c.end_reason.clone()),
+        "controller_end": controller.as_ref().map(|c| c.end_reason),
         "rt": { "plant": plant.rt, "controller": controller.as_ref().map(|c| c.rt.clone()) },
         "environment": env,
         "cores": { "plant": args.plant_core.to_string(), "controller": args.controller_core.to_string() },

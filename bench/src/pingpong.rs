@@ -15,6 +15,12 @@ use iceoryx2::prelude::*;
 
 use crate::Failure;
 
+/// A ping or pong that could not be published ends the measurement: its
+/// round would time out and count as a slow one.
+fn unsent(e: common::channel::SendFailure) -> Failure {
+    Failure::Run(format!("ping-pong: publishing failed at the {e:?} step"))
+}
+
 /// The hidden `bench pingpong-echo` subcommand: the answering side.
 #[derive(clap::Args)]
 pub struct EchoArgs {
@@ -75,10 +81,9 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
                         t_sample_ns: s.t_sample_ns,
                         ..Default::default()
                     },
-                );
-                if let Some(n) = &notifier {
-                    let _ = n.notify();
-                }
+                )
+                .map_err(unsent)?;
+                let _ = channel::notify(notifier.as_ref());
             }
             _ => return Err(Failure::Run("pingpong-echo: no ping for 10 s".into())),
         }
@@ -161,10 +166,9 @@ pub fn measure(
                             t_sample_ns: t0,
                             ..Default::default()
                         },
-                    );
-                    if let Some(n) = &notifier {
-                        let _ = n.notify();
-                    }
+                    )
+                    .map_err(unsent)?;
+                    let _ = channel::notify(notifier.as_ref());
                     match rx.wait(t0 + 100_000_000, t0, |t: &TorqueSample| t.seq == seq) {
                         Waited::Got(_) if seq >= warmup => hist.record(rt::now_ns() - t0),
                         Waited::Got(_) => {}
@@ -178,10 +182,9 @@ pub fn measure(
                         flags: flags::END,
                         ..Default::default()
                     },
-                );
-                if let Some(n) = &notifier {
-                    let _ = n.notify();
-                }
+                )
+                .map_err(unsent)?;
+                let _ = channel::notify(notifier.as_ref());
                 if lost > 0 {
                     eprintln!("bench: ping-pong: {lost} pongs lost (waited 100 ms each)");
                 }

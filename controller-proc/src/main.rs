@@ -16,7 +16,7 @@ use common::alloc_count::AllocCount;
 use common::channel::{self, Kind, ServiceNames};
 use common::cli::{CoreArg, LoopArgs, ParamArgs};
 use common::msg::{flags, SensorSample, Telemetry, TorqueSample};
-use common::report::{self, ControllerReport};
+use common::report::{self, ControllerReport, EndReason};
 use common::rt::{self, RtReport};
 use common::stats::LatencyHistogram;
 use common::step::StepOutput;
@@ -229,7 +229,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     let first_deadline = rt::now_ns() + (args.wait_for_plant * 1e9) as u64;
     let plant_timeout_ns = (args.plant_timeout * 1e9) as u64;
     let inject_ns = (args.inject_delay_us.max(0.0) * 1e3) as u64;
-    rep.end_reason = "end".into();
+    rep.end_reason = EndReason::End;
     loop {
         let (deadline, expected) = match next_seq {
             None => (first_deadline, 0),
@@ -245,7 +245,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
             Waited::Got(s) => s,
             Waited::Stopped => {
                 rep.stopped_by_signal = true;
-                rep.end_reason = "signal".into();
+                rep.end_reason = EndReason::Signal;
                 break;
             }
             Waited::Timeout if next_seq.is_none() => {
@@ -254,8 +254,12 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
                     names.sensor, args.wait_for_plant, args.lp.prefix
                 ));
             }
-            Waited::Timeout | Waited::Failed => {
-                rep.end_reason = "plant-gone".into();
+            Waited::Timeout => {
+                rep.end_reason = EndReason::PlantGone;
+                break;
+            }
+            Waited::Failed => {
+                rep.end_reason = EndReason::TransportFailed;
                 break;
             }
         };
@@ -283,7 +287,7 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
         // the wrong period: refuse it (one comparison, no allocation).
         if (sim_time - s.seq as f64 * period_s).abs() > 0.5 * period_s {
             mismatch = Some((s.seq, s.sim_time));
-            rep.end_reason = "rate-mismatch".into();
+            rep.end_reason = EndReason::RateMismatch;
             break;
         }
         let warm = s.flags & flags::WARMUP != 0;
@@ -323,9 +327,13 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
                 bad.corrupt(&mut torque);
             }
         }
-        loans += channel::publish(&torque_pub, torque);
-        if let Some(n) = &torque_notifier {
-            let _ = n.notify();
+        loans += 1;
+        if rep
+            .port_failures
+            .count(channel::publish(&torque_pub, torque))
+        {
+            rep.port_failures
+                .count(channel::notify(torque_notifier.as_ref()));
         }
         // advance() refuses a NaN angle (holds the last valid one).
         if !oc.advance(s.y, &out) {
@@ -344,7 +352,9 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
             u: out.u,
             compute_ns: t_send - t_recv,
         };
-        loans += channel::publish(&telemetry_pub, tel);
+        loans += 1;
+        rep.port_failures
+            .count(channel::publish(&telemetry_pub, tel));
         if !warm {
             compute.record(t_send - t_recv);
             if consecutive {
@@ -367,14 +377,14 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
     rep.pool_allocations_in_cycle = allocated.pool;
     rep.transport_loans_in_cycle = loans;
     rep.cpu = cpu_at_warmup_end.map(|c| c.since()).unwrap_or_default();
-    for (name, h) in report::CONTROLLER_HISTOGRAMS
+    for (leg, h) in report::CONTROLLER_HISTOGRAMS
         .iter()
         .zip([&compute, &jitter])
     {
-        rep.latency_ns.insert(name.to_string(), h.summary());
+        rep.latency_ns.insert(*leg, h.summary());
     }
     rows.truncate(rep.answered.min(keep) as usize);
-    let c = rep.latency_ns["compute"];
+    let c = rep.latency_ns[&report::Leg::Compute];
     common::say!(
         "controller-proc: {} samples answered ({} gaps), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
         rep.answered, rep.gaps, c.p50, c.p99, c.max, rep.end_reason
@@ -394,10 +404,10 @@ fn run(args: &Args, cfg: &common::config::Config) -> Result<ExitCode, String> {
             cfg.sim.rate
         ));
     }
-    Ok(match rep.end_reason.as_str() {
-        "end" | "signal" if !failed.is_empty() => ExitCode::FAILURE,
-        "end" => ExitCode::SUCCESS,
-        "signal" => ExitCode::from(130),
+    Ok(match rep.end_reason {
+        EndReason::End | EndReason::Signal if !failed.is_empty() => ExitCode::FAILURE,
+        EndReason::End => ExitCode::SUCCESS,
+        EndReason::Signal => ExitCode::from(130),
         _ => ExitCode::from(3),
     })
 }
@@ -412,8 +422,8 @@ fn write_results(
 ) -> Vec<String> {
     let mut w = report::ResultsWriter::new(dir);
     w.json(report::CONTROLLER_REPORT, rep);
-    for (name, h) in report::CONTROLLER_HISTOGRAMS.iter().zip([compute, jitter]) {
-        w.hgrm(name, h);
+    for (leg, h) in report::CONTROLLER_HISTOGRAMS.iter().zip([compute, jitter]) {
+        w.hgrm(leg.name(), h);
     }
     w.telemetry_csv(report::CONTROLLER_TELEMETRY, rows);
     w.failed

@@ -258,9 +258,13 @@ fn run(
             flags: if warm { flags::WARMUP } else { 0 },
             reserved: 0,
         };
-        loans += channel::publish(&sensor_pub, sample);
-        if let Some(n) = &sensor_notifier {
-            let _ = n.notify();
+        loans += 1;
+        if rep
+            .port_failures
+            .count(channel::publish(&sensor_pub, sample))
+        {
+            rep.port_failures
+                .count(channel::notify(sensor_notifier.as_ref()));
         }
 
         let mut state_flags = if warm { flags::WARMUP } else { 0 };
@@ -334,7 +338,8 @@ fn run(
             miss_run: miss_run.min(u32::MAX as u64) as u32,
         };
         plant.step(delivered, period);
-        loans += channel::publish(&state_pub, state);
+        loans += 1;
+        rep.port_failures.count(channel::publish(&state_pub, state));
         if let Some(slot) = rows.get_mut(k as usize) {
             *slot = state;
         } else {
@@ -363,18 +368,16 @@ fn run(
             flags: flags::END,
             reserved: 0,
         };
-        channel::publish(&sensor_pub, end);
+        let _ = channel::publish(&sensor_pub, end);
     }
-    if let Some(n) = &sensor_notifier {
-        let _ = n.notify();
-    }
+    let _ = channel::notify(sensor_notifier.as_ref());
 
     let hists = [&round_trip, &p2c, &c2p, &wake_jitter];
-    for (name, h) in report::PLANT_HISTOGRAMS.iter().zip(hists) {
-        rep.latency_ns.insert(name.to_string(), h.summary());
+    for (leg, h) in report::PLANT_HISTOGRAMS.iter().zip(hists) {
+        rep.latency_ns.insert(*leg, h.summary());
     }
     rows.truncate(k.min(keep as u64) as usize);
-    let rt_summary = rep.latency_ns["round_trip"];
+    let rt_summary = rep.latency_ns[&report::Leg::RoundTrip];
     common::say!(
         "plant-proc: {} cycles at {} Hz ({} warm-up), {} misses of a {} µs budget, round trip p50 {} ns p99 {} ns max {} ns",
         rep.cycles,
@@ -413,8 +416,8 @@ fn write_results(
 ) -> Vec<String> {
     let mut w = report::ResultsWriter::new(dir);
     w.json(report::PLANT_REPORT, rep);
-    for (name, h) in report::PLANT_HISTOGRAMS.iter().zip(hists) {
-        w.hgrm(name, h);
+    for (leg, h) in report::PLANT_HISTOGRAMS.iter().zip(hists) {
+        w.hgrm(leg.name(), h);
     }
     w.plant_csv(report::PLANT_TRAJECTORY, rows);
     w.failed

@@ -85,7 +85,7 @@ fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
         String::from_utf8_lossy(&controller.stderr)
     );
     let crep: ControllerReport = read(&c.path().join("controller.json"));
-    assert_eq!(crep.end_reason, "end");
+    assert_eq!(crep.end_reason, common::report::EndReason::End);
 }
 
 #[test]
@@ -104,7 +104,7 @@ fn sigterm_on_the_controller_writes_its_record_and_the_plant_goes_safe() {
         String::from_utf8_lossy(&controller.stderr)
     );
     let crep: ControllerReport = read(&c.path().join("controller.json"));
-    assert_eq!(crep.end_reason, "signal");
+    assert_eq!(crep.end_reason, common::report::EndReason::Signal);
     assert!(crep.stopped_by_signal);
     let tel = report::read_telemetry_csv(&c.path().join("controller-telemetry.csv")).unwrap();
     assert_eq!(tel.len() as u64, crep.answered);

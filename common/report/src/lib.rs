@@ -8,7 +8,7 @@ pub mod records;
 pub mod writer;
 
 pub use files::*;
-pub use process::{ControllerReport, PlantReport};
+pub use process::{ControllerReport, EndReason, PlantReport, PortFailures};
 pub use records::{
     read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, PLANT_CSV_HEADER,
     TELEMETRY_CSV_HEADER,

@@ -8,6 +8,10 @@ use flexjoint_control::{guard, watchdog};
 use flexjoint_rt::rt;
 use flexjoint_rt::stats::Summary;
 
+use flexjoint_wire::channel::SendFailure;
+
+use crate::files::Leg;
+
 /// The plant process's results.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PlantReport {
@@ -27,7 +31,6 @@ pub struct PlantReport {
     /// `torque_rejections.late`, kept under its first name.
     pub stale_torques: u64,
     /// Torque samples not applied as sent, by kind.
-    #[serde(default)]
     pub torque_rejections: guard::TorqueRejections,
     /// Calls into the system allocator between the end of warm-up and the
     /// end of the loop (must be 0).
@@ -39,20 +42,20 @@ pub struct PlantReport {
     pub transport_loans_in_cycle: u64,
     /// The run ended on SIGINT/SIGTERM.
     pub stopped_by_signal: bool,
+    /// Publishing that failed in the cycle, by kind: an unsent sensor
+    /// sample is not the controller's miss.
+    pub port_failures: PortFailures,
     /// Trajectory rows not kept because the record was full.
     pub rows_dropped: u64,
     pub rt: Vec<rt::RtStep>,
     /// CPU used from the end of warm-up to the end of the loop.
-    #[serde(default)]
     pub cpu: rt::CpuReport,
     /// The watchdog's safe-state counts.
-    #[serde(default)]
     pub watchdog: watchdog::WatchdogReport,
     /// The safe torque law.
-    #[serde(default)]
     pub safe_torque: String,
     /// Histogram summaries by name (ns).
-    pub latency_ns: BTreeMap<String, Summary>,
+    pub latency_ns: BTreeMap<Leg, Summary>,
 }
 
 /// The controller process's results.
@@ -65,18 +68,83 @@ pub struct ControllerReport {
     /// observer coasted over them with the last torque.
     pub gaps: u64,
     /// Sensor samples not used as sent, by kind.
-    #[serde(default)]
     pub sensor_rejections: guard::SensorRejections,
     pub allocations_in_cycle: u64,
     pub pool_allocations_in_cycle: u64,
     pub transport_loans_in_cycle: u64,
     pub stopped_by_signal: bool,
-    /// Why the run ended: "end" (plant said so), "signal", "plant-gone".
-    pub end_reason: String,
+    /// Why the run ended.
+    pub end_reason: EndReason,
+    /// Publishing that failed in the cycle, by kind.
+    pub port_failures: PortFailures,
     pub rows_dropped: u64,
     pub rt: Vec<rt::RtStep>,
     /// CPU used from the first sample after warm-up to the end of the loop.
-    #[serde(default)]
     pub cpu: rt::CpuReport,
-    pub latency_ns: BTreeMap<String, Summary>,
+    pub latency_ns: BTreeMap<Leg, Summary>,
+}
+
+/// Why the controller's run ended.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndReason {
+    /// The plant said so (its END sample).
+    #[default]
+    End,
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// No sample within the plant timeout.
+    PlantGone,
+    /// The plant runs at another rate.
+    RateMismatch,
+    /// The transport failed (receive error, listener error).
+    TransportFailed,
+}
+
+impl EndReason {
+    pub fn name(self) -> &'static str {
+        match self {
+            EndReason::End => "end",
+            EndReason::Signal => "signal",
+            EndReason::PlantGone => "plant-gone",
+            EndReason::RateMismatch => "rate-mismatch",
+            EndReason::TransportFailed => "transport-failed",
+        }
+    }
+}
+
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Failed publishing in the cycle, by step. None of these stop the loop:
+/// the peer sees a miss, and the report says whose it was.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PortFailures {
+    /// No sample could be loaned (all in flight).
+    pub loan: u64,
+    /// A loaned sample could not be sent.
+    pub send: u64,
+    /// The event notification after a send failed.
+    pub notify: u64,
+}
+
+impl PortFailures {
+    /// Counts a failed step; passes a success through.
+    #[inline]
+    pub fn count(&mut self, r: Result<(), SendFailure>) -> bool {
+        match r {
+            Ok(()) => return true,
+            Err(SendFailure::Loan) => self.loan += 1,
+            Err(SendFailure::Send) => self.send += 1,
+            Err(SendFailure::Notify) => self.notify += 1,
+        }
+        false
+    }
+
+    pub fn total(&self) -> u64 {
+        self.loan + self.send + self.notify
+    }
 }

@@ -342,21 +342,39 @@ pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, C
         })
 }
 
-/// Loans a sample, writes `value` into shared memory and sends it. Returns
-/// the number of loans made (0 or 1): iceoryx2 0.10 allocates one small
-/// block per loan, which the loop processes serve from their pre-faulted
-/// pool (`alloc_count`, `tests/ipc_alloc.rs`).
-#[inline(always)]
+/// Which step of publishing failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SendFailure {
+    /// No sample to loan: every one is still held by a subscriber.
+    Loan,
+    /// The loaned sample could not be delivered.
+    Send,
+    /// The event notification after the send failed.
+    Notify,
+}
+
+/// Copies `value` into a loaned sample and sends it. No allocation of its
+/// own (iceoryx2 0.10 keeps one small shared state per loan, served by the
+/// counting allocator's pool in the cycle).
+#[inline]
 pub fn publish<T: std::fmt::Debug + ZeroCopySend + 'static>(
     publisher: &Publisher<Ipc, T, ()>,
     value: T,
-) -> u64 {
-    match publisher.loan_uninit() {
-        Ok(sample) => {
-            let _ = sample.write_payload(value).send();
-            1
-        }
-        Err(_) => 0,
+) -> Result<(), SendFailure> {
+    let sample = publisher.loan_uninit().map_err(|_| SendFailure::Loan)?;
+    sample
+        .write_payload(value)
+        .send()
+        .map(|_| ())
+        .map_err(|_| SendFailure::Send)
+}
+
+/// Wakes the listener of the event strategy, if there is one.
+#[inline]
+pub fn notify(notifier: Option<&Notifier<Ipc>>) -> Result<(), SendFailure> {
+    match notifier {
+        Some(n) => n.notify().map(|_| ()).map_err(|_| SendFailure::Notify),
+        None => Ok(()),
     }
 }
 

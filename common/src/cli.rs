@@ -307,6 +307,16 @@ pub struct CycleArgs {
     pub warmup_cycles: u64,
 }
 
+impl Default for CycleArgs {
+    /// The flags' defaults.
+    fn default() -> Self {
+        Self {
+            budget_us: None,
+            warmup_cycles: 200,
+        }
+    }
+}
+
 /// The plant's watchdog (`plant-proc`, `bench pair`).
 #[derive(clap::Args, Debug, Clone)]
 pub struct WatchdogArgs {
@@ -328,6 +338,18 @@ pub struct WatchdogArgs {
         allow_hyphen_values = true
     )]
     pub safe_damping: f64,
+}
+
+impl Default for WatchdogArgs {
+    /// The flags' defaults.
+    fn default() -> Self {
+        Self {
+            safe_after: 3,
+            resume_after: 10,
+            safe_torque: crate::watchdog::SafeTorque::Zero,
+            safe_damping: 0.5,
+        }
+    }
 }
 
 /// `--budget-us`: the torque deadline after the scheduled start of a cycle,

@@ -25,9 +25,15 @@ pub mod cli;
 pub mod spec;
 
 pub use flexjoint_control::{
-    adapt, config, controller, design, fault, guard, integrate, model, observer, reference, sim,
-    step, switching, transform, watchdog, Vec4,
+    adapt, arm, config, controller, design, fault, guard, integrate, model, observer, reference,
+    sim, step, switching, transform, watchdog, Vec4,
 };
 pub use flexjoint_report as report;
-pub use flexjoint_rt::{alloc_count, rt, say, stats};
-pub use flexjoint_wire::{channel, msg, wait};
+pub use flexjoint_rt::{alloc_count, clock, say, stats};
+
+/// Real-time set-up, the clock and its injected form.
+pub mod rt {
+    pub use flexjoint_rt::clock::{Clock, Monotonic, Wake};
+    pub use flexjoint_rt::rt::*;
+}
+pub use flexjoint_wire::{channel, msg, port, wait};

@@ -87,6 +87,10 @@ pub struct LoopSpec {
     pub warmup_cycles: u64,
     pub watchdog: WatchdogSpec,
     pub cores: Cores,
+    /// Run until SIGINT/SIGTERM instead of `scenario.sim.duration`
+    /// (`--duration 0`; the record keeps the first rows that fit).
+    #[serde(default)]
+    pub until_stopped: bool,
     /// The scenario: plant, observer, controller, reference, rate, duration, faults.
     pub scenario: Config,
 }
@@ -103,6 +107,7 @@ impl Default for LoopSpec {
             warmup_cycles: 200,
             watchdog: WatchdogSpec::default(),
             cores: Cores::default(),
+            until_stopped: false,
             scenario: Config::default(),
         }
     }
@@ -137,7 +142,8 @@ pub struct Timing {
 }
 
 impl LoopSpec {
-    /// The spec a person's flags describe (defaults, `--config`, then each flag).
+    /// The spec a person's flags describe (defaults, `--config`, then each
+    /// flag; `--duration 0` runs until stopped).
     pub fn from_flags(
         params: &ParamArgs,
         prefix: &str,
@@ -161,7 +167,16 @@ impl LoopSpec {
                 safe_damping: watchdog.safe_damping,
             },
             cores,
-            scenario: params.resolve()?,
+            until_stopped: params.duration == Some(0.0),
+            scenario: if params.duration == Some(0.0) {
+                ParamArgs {
+                    duration: None,
+                    ..params.clone()
+                }
+                .resolve()?
+            } else {
+                params.resolve()?
+            },
         })
     }
 
@@ -244,9 +259,9 @@ impl LoopSpec {
         })
     }
 
-    /// Cycles the plant runs (`u64::MAX`: until stopped, for `duration = 0`).
+    /// Cycles the plant runs (`u64::MAX`: until stopped).
     pub fn cycles(&self) -> u64 {
-        if self.scenario.sim.duration == 0.0 {
+        if self.until_stopped {
             u64::MAX
         } else {
             self.scenario.sim.cycles()

@@ -1,6 +1,7 @@
 //! The control core of the flexible-joint loop, free of I/O.
 //!
-//! The plant of the paper's eq. (52) ([`model`]), the observer coordinates
+//! The plant of the paper's eq. (52) ([`model`]) and the arm a loop
+//! drives, the plant with its faults ([`arm`]), the observer coordinates
 //! ([`transform`]), the adaptive-gain smooth sliding observer ([`observer`])
 //! and controller ([`controller`]) with their switching functions
 //! ([`switching`]) and λ-modification laws ([`adapt`]), the references
@@ -28,6 +29,7 @@
 //! ```
 
 pub mod adapt;
+pub mod arm;
 pub mod config;
 pub mod controller;
 pub mod design;

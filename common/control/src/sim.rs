@@ -4,9 +4,9 @@
 
 use serde::Serialize;
 
+use crate::arm::Arm;
 use crate::config::{Config, ConfigError};
-use crate::fault::FaultSchedule;
-use crate::model::{FlexJointCoeffs, Plant};
+use crate::model::FlexJointCoeffs;
 use crate::step::ObserverController;
 use crate::transform;
 
@@ -94,25 +94,23 @@ pub struct SimRun {
 
 /// Plant and observer-controller, ready to run.
 pub struct Simulation {
-    plant: Plant,
+    arm: Arm,
     oc: ObserverController,
     true_coeffs: FlexJointCoeffs,
     model_coeffs: FlexJointCoeffs,
     cycles: u64,
     settle: f64,
-    faults: FaultSchedule,
 }
 
 impl Simulation {
     pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
         Ok(Self {
             oc: cfg.build_observer_controller()?,
-            plant: cfg.build_plant(),
+            arm: Arm::new(cfg),
             true_coeffs: cfg.plant.coeffs(),
             model_coeffs: cfg.model.coeffs(),
             cycles: cfg.sim.cycles(),
             settle: cfg.sim.settle(),
-            faults: FaultSchedule::new(&cfg.faults, cfg.plant.coeffs()),
         })
     }
 
@@ -123,15 +121,10 @@ impl Simulation {
         for k in 0..self.cycles {
             // t from k, not accumulated, so that every process computes the same t.
             let t = k as f64 * period;
-            let y = self.plant.output();
-            // What the sensor reports (faults aside, y itself).
-            let y_measured = self.faults.measure(t, y);
-            let out = self.oc.step(t, y_measured);
-            let x = self.plant.state();
-            let faulted = self.faults.plant_at(t);
-            self.plant.coeffs = faulted.coeffs;
-            // The torque the motor delivers (the commanded one, faults aside).
-            let u = out.u * faulted.actuator_gain;
+            let y = self.arm.output();
+            let out = self.oc.step(t, self.arm.measure(t));
+            let x = self.arm.state();
+            let u = self.arm.drive(t, out.u);
             let z = transform::to_z(&self.true_coeffs, x);
             rows.push(Row {
                 t,
@@ -146,7 +139,6 @@ impl Simulation {
                 z_err: (z - out.z_hat).into(),
                 saturated: out.saturated,
             });
-            self.plant.step(u, period);
         }
         let metrics = metrics(&rows, period, self.settle, &self.model_coeffs);
         SimRun { rows, metrics }

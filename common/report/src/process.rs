@@ -119,7 +119,7 @@ impl std::fmt::Display for EndReason {
     }
 }
 
-/// Failed publishing in the cycle, by step. None of these stop the loop:
+/// Failed publishing or receiving in the cycle, by step. None of these stop the loop:
 /// the peer sees a miss, and the report says whose it was.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PortFailures {
@@ -129,6 +129,8 @@ pub struct PortFailures {
     pub send: u64,
     /// The event notification after a send failed.
     pub notify: u64,
+    /// Receiving failed (the subscriber or the listener reported an error).
+    pub receive: u64,
 }
 
 impl PortFailures {
@@ -145,6 +147,6 @@ impl PortFailures {
     }
 
     pub fn total(&self) -> u64 {
-        self.loan + self.send + self.notify
+        self.loan + self.send + self.notify + self.receive
     }
 }

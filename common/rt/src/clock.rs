@@ -1,0 +1,52 @@
+//! The loop's notion of time, injected: CLOCK_MONOTONIC in a process, a
+//! hand-driven clock in the runner's tests.
+
+use crate::rt;
+
+/// How the plant waits for the start of its next cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wake {
+    /// Busy-wait to the instant.
+    Spin,
+    /// Sleep to the instant (clock_nanosleep, absolute).
+    Sleep,
+    /// Sleep to `margin_ns` before it, then spin.
+    Hybrid { margin_ns: u64 },
+}
+
+/// A monotonic clock in nanoseconds that can wait for an instant and tells
+/// whether the run was asked to stop.
+pub trait Clock {
+    fn now_ns(&self) -> u64;
+    /// Returns at or after `t_ns` (or earlier on a stop request, when sleeping).
+    fn wait_until(&self, t_ns: u64, how: Wake);
+    fn stop_requested(&self) -> bool;
+}
+
+/// CLOCK_MONOTONIC and the process's SIGINT/SIGTERM flag.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Monotonic;
+
+impl Clock for Monotonic {
+    #[inline(always)]
+    fn now_ns(&self) -> u64 {
+        rt::now_ns()
+    }
+
+    #[inline]
+    fn wait_until(&self, t_ns: u64, how: Wake) {
+        match how {
+            Wake::Spin => rt::spin_until_ns(t_ns),
+            Wake::Sleep => rt::sleep_until_ns(t_ns),
+            Wake::Hybrid { margin_ns } => {
+                rt::sleep_until_ns(t_ns.saturating_sub(margin_ns));
+                rt::spin_until_ns(t_ns);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn stop_requested(&self) -> bool {
+        rt::stop_requested()
+    }
+}

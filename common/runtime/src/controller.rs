@@ -1,0 +1,355 @@
+//! The controller's cycle: for each sensor sample, compute the torque with
+//! the same `step()` as the offline simulation (the law first, published at
+//! once; then the observer's integration over the period, off the critical
+//! path), and publish the observer's state.
+
+use flexjoint_control::config::{Config, ConfigError};
+use flexjoint_control::guard::SensorRejections;
+use flexjoint_control::step::{ObserverController, StepOutput};
+use flexjoint_report::{ControllerReport, EndReason, PortFailures, CONTROLLER_HISTOGRAMS};
+use flexjoint_rt::clock::{Clock, Wake};
+use flexjoint_rt::stats::LatencyHistogram;
+use flexjoint_wire::msg::{flags, SensorSample, Telemetry, TorqueSample};
+use flexjoint_wire::port::{Inbox, Outbox};
+use flexjoint_wire::wait::Waited;
+
+use crate::meter::Measured;
+use crate::{Record, Runner};
+
+/// Bad answers a test can make the controller send, to check the plant's guard.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BadTorque {
+    Nan,
+    Inf,
+    /// 1e6 N·m.
+    Huge,
+    /// seq + 1000: a peer that does not echo the sequence number.
+    WrongSeq,
+}
+
+impl BadTorque {
+    #[inline(always)]
+    fn corrupt(self, t: &mut TorqueSample) {
+        match self {
+            BadTorque::Nan => t.u = f64::NAN,
+            BadTorque::Inf => t.u = f64::INFINITY,
+            BadTorque::Huge => t.u = 1e6,
+            BadTorque::WrongSeq => t.seq += 1000,
+        }
+    }
+}
+
+/// Test tools: faults of the controller itself, on every `every`-th sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TestTools {
+    /// Busy-wait this long before answering (provokes misses).
+    pub delay_ns: u64,
+    pub every: u64,
+    pub bad_torque: Option<BadTorque>,
+}
+
+impl Default for TestTools {
+    fn default() -> Self {
+        Self {
+            delay_ns: 0,
+            every: 1,
+            bad_torque: None,
+        }
+    }
+}
+
+/// The controller's part of one cycle: the observer-controller and the
+/// last answer, free of I/O and of time.
+pub struct ControllerTask {
+    oc: ObserverController,
+    period_s: f64,
+    /// The last valid sample's angle and answer, to coast over gaps.
+    last: Option<(f64, StepOutput)>,
+    pub rejections: SensorRejections,
+}
+
+impl ControllerTask {
+    pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
+        Ok(Self {
+            oc: cfg.build_observer_controller()?,
+            period_s: cfg.sim.period(),
+            last: None,
+            rejections: SensorRejections::default(),
+        })
+    }
+
+    /// The sample's time, or `None` if the plant runs at another rate (the
+    /// observer would integrate over the wrong period). A non-finite time
+    /// is replaced by seq·T and counted.
+    #[inline]
+    pub fn sim_time(&mut self, s: &SensorSample) -> Option<f64> {
+        let expected = s.seq as f64 * self.period_s;
+        let t = if s.sim_time.is_finite() {
+            s.sim_time
+        } else {
+            self.rejections.non_finite_time += 1;
+            expected
+        };
+        ((t - expected).abs() <= 0.5 * self.period_s).then_some(t)
+    }
+
+    /// Periods the controller never saw: the plant held the last torque
+    /// over them (its fallback), so the observer coasts the same way.
+    #[inline]
+    pub fn coast(&mut self, periods: u64) {
+        if let Some((y, out)) = &self.last {
+            for _ in 0..periods {
+                let _ = self.oc.advance(*y, out);
+            }
+        }
+    }
+
+    /// The control law at `t`: needs only the estimate.
+    #[inline(always)]
+    pub fn law(&self, t: f64) -> StepOutput {
+        self.oc.output(t)
+    }
+
+    /// Integrates the observer over the period with the sample's angle
+    /// (a non-finite one is refused, the last valid one held, and counted).
+    #[inline]
+    pub fn advance(&mut self, y: f64, out: &StepOutput) {
+        if !self.oc.advance(y, out) {
+            self.rejections.non_finite_y += 1;
+        }
+        self.last = Some((y, *out));
+    }
+}
+
+/// The controller's waits, resolved before the first cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerSchedule {
+    /// The plant's period (for the arrival jitter and the hybrid wait).
+    pub period_ns: u64,
+    /// How long to wait for the first sample.
+    pub first_sample_ns: u64,
+    /// The plant counts as gone after this long without a sample.
+    pub plant_timeout_ns: u64,
+    pub record_rows: usize,
+    pub tools: TestTools,
+}
+
+/// The controller's three ends of the wire.
+pub struct ControllerPorts<S, T, M> {
+    pub sensor: S,
+    pub torque: T,
+    pub telemetry: M,
+}
+
+/// No sample came before the first deadline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NoPlant;
+
+/// What a controller run measured.
+#[derive(Debug)]
+pub struct ControllerRun {
+    pub answered: u64,
+    pub gaps: u64,
+    pub end: EndReason,
+    /// The sample that showed another rate: (seq, sim_time).
+    pub mismatch: Option<(u64, f64)>,
+    pub sensor_rejections: SensorRejections,
+    /// In [`CONTROLLER_HISTOGRAMS`] order.
+    pub histograms: [LatencyHistogram; 2],
+    pub record: Record<Telemetry>,
+    pub measured: Measured,
+    pub port_failures: PortFailures,
+}
+
+impl ControllerRun {
+    /// Fills the measured part of the controller's report.
+    pub fn fill(&self, rep: &mut ControllerReport) {
+        rep.answered = self.answered;
+        rep.gaps = self.gaps;
+        rep.end_reason = self.end;
+        rep.stopped_by_signal = self.end == EndReason::Signal;
+        rep.sensor_rejections = self.sensor_rejections;
+        rep.allocations_in_cycle = self.measured.allocations;
+        rep.pool_allocations_in_cycle = self.measured.pool_allocations;
+        rep.transport_loans_in_cycle = self.measured.loans;
+        rep.cpu = self.measured.cpu;
+        rep.port_failures = self.port_failures;
+        rep.rows_dropped = self.record.dropped;
+        for (leg, h) in CONTROLLER_HISTOGRAMS.iter().zip(&self.histograms) {
+            rep.latency_ns.insert(*leg, h.summary());
+        }
+    }
+}
+
+const COMPUTE: usize = 0;
+const JITTER: usize = 1;
+
+/// Where the controller stands between two samples.
+struct Cursor {
+    next_seq: Option<u64>,
+    last_recv: u64,
+    last_sample_ns: u64,
+}
+
+impl<C: Clock> Runner<C> {
+    /// Answers sensor samples until the plant's END, a stop request, a
+    /// plant gone quiet, a plant at another rate or a failed transport.
+    pub fn run_controller<S, T, M>(
+        &mut self,
+        task: &mut ControllerTask,
+        ports: &mut ControllerPorts<S, T, M>,
+        schedule: &ControllerSchedule,
+    ) -> Result<ControllerRun, NoPlant>
+    where
+        S: Inbox<SensorSample>,
+        T: Outbox<TorqueSample>,
+        M: Outbox<Telemetry>,
+    {
+        let mut run = ControllerRun {
+            answered: 0,
+            gaps: 0,
+            end: EndReason::End,
+            mismatch: None,
+            sensor_rejections: SensorRejections::default(),
+            histograms: std::array::from_fn(|_| LatencyHistogram::new()),
+            record: Record::with_capacity(schedule.record_rows),
+            measured: Measured::default(),
+            port_failures: PortFailures::default(),
+        };
+        let mut at = Cursor {
+            next_seq: None,
+            last_recv: 0,
+            last_sample_ns: 0,
+        };
+        let first_deadline = self.clock.now_ns() + schedule.first_sample_ns;
+        loop {
+            let (deadline, expected) = match at.next_seq {
+                None => (first_deadline, 0),
+                // The next sample is due one period after the last one was sent.
+                Some(_) => (
+                    at.last_recv + schedule.plant_timeout_ns,
+                    at.last_sample_ns + schedule.period_ns,
+                ),
+            };
+            let floor = at.next_seq.unwrap_or(0);
+            // END's seq is the number of cycles run: it may equal the last
+            // sample's when the plant stopped while waiting for its answer.
+            let s = match ports.sensor.wait(deadline, expected, |s| {
+                s.seq >= floor || s.flags & flags::END != 0
+            }) {
+                Waited::Got(s) => s,
+                Waited::Timeout if at.next_seq.is_none() => return Err(NoPlant),
+                Waited::Stopped => {
+                    run.end = EndReason::Signal;
+                    break;
+                }
+                Waited::Timeout => {
+                    run.end = EndReason::PlantGone;
+                    break;
+                }
+                Waited::Failed => {
+                    self.meter.port_failures.receive += 1;
+                    run.end = EndReason::TransportFailed;
+                    break;
+                }
+            };
+            if let Some(end) = self.controller_cycle(task, ports, schedule, &mut run, &mut at, s) {
+                run.end = end;
+                break;
+            }
+        }
+        run.sensor_rejections = task.rejections;
+        run.measured = self.meter.finish();
+        run.port_failures = self.meter.port_failures;
+        Ok(run)
+    }
+
+    /// Answers one sample; `Some` if the run ends with it.
+    #[inline]
+    fn controller_cycle<S, T, M>(
+        &mut self,
+        task: &mut ControllerTask,
+        ports: &mut ControllerPorts<S, T, M>,
+        schedule: &ControllerSchedule,
+        run: &mut ControllerRun,
+        at: &mut Cursor,
+        s: SensorSample,
+    ) -> Option<EndReason>
+    where
+        T: Outbox<TorqueSample>,
+        M: Outbox<Telemetry>,
+    {
+        let t_recv = self.clock.now_ns();
+        let end = s.flags & flags::END != 0;
+        // Periods never seen: before the first sample (a late start) and,
+        // at END (whose seq is the number of cycles), after the last one.
+        // Between two samples they are coasted over below.
+        match at.next_seq {
+            None => run.gaps += s.seq,
+            Some(expect) if end => run.gaps += s.seq.saturating_sub(expect),
+            _ => {}
+        }
+        if end {
+            return Some(EndReason::End);
+        }
+        let Some(sim_time) = task.sim_time(&s) else {
+            run.mismatch = Some((s.seq, s.sim_time));
+            return Some(EndReason::RateMismatch);
+        };
+        let warm = s.flags & flags::WARMUP != 0;
+        if !warm && !self.meter.started() {
+            self.meter.start();
+        }
+        if let Some(expect) = at.next_seq {
+            task.coast(s.seq - expect);
+            run.gaps += s.seq - expect;
+        }
+        let consecutive = at.next_seq == Some(s.seq);
+        let out = task.law(sim_time);
+        let tools = &schedule.tools;
+        let tooled = s.seq.is_multiple_of(tools.every);
+        if tools.delay_ns > 0 && tooled {
+            self.clock.wait_until(t_recv + tools.delay_ns, Wake::Spin);
+        }
+        let t_send = self.clock.now_ns();
+        let mut torque = TorqueSample {
+            seq: s.seq,
+            t_sample_ns: s.t_sample_ns,
+            t_recv_ns: t_recv,
+            t_send_ns: t_send,
+            u: out.u,
+            flags: 0,
+            reserved: 0,
+        };
+        if let (Some(bad), true) = (tools.bad_torque, tooled) {
+            bad.corrupt(&mut torque);
+        }
+        self.meter.sent(ports.torque.send(torque));
+        task.advance(s.y, &out);
+        let tel = Telemetry {
+            seq: s.seq,
+            t_recv_ns: t_recv,
+            t_send_ns: t_send,
+            z_hat: out.z_hat.into(),
+            theta: out.theta.into(),
+            eta: out.eta,
+            s: out.s,
+            yr: out.r.r,
+            u: out.u,
+            compute_ns: t_send - t_recv,
+        };
+        self.meter.sent(ports.telemetry.send(tel));
+        if !warm {
+            run.histograms[COMPUTE].record(t_send - t_recv);
+            if consecutive {
+                run.histograms[JITTER].record((t_recv - at.last_recv).abs_diff(schedule.period_ns));
+            }
+        }
+        run.record.push(tel);
+        run.answered += 1;
+        at.last_recv = t_recv;
+        at.last_sample_ns = s.t_sample_ns;
+        at.next_seq = Some(s.seq + 1);
+        None
+    }
+}

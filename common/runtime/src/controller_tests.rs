@@ -1,0 +1,202 @@
+//! The controller's cycle under a fake clock and a scripted plant.
+
+use std::rc::Rc;
+
+use flexjoint_control::config::Config;
+use flexjoint_report::EndReason;
+use flexjoint_wire::msg::{flags, SensorSample, Telemetry, TorqueSample};
+
+use crate::controller::{
+    ControllerPorts, ControllerRun, ControllerSchedule, ControllerTask, NoPlant, TestTools,
+};
+use crate::fake::{Arrivals, FakeClock, Published};
+use crate::Runner;
+
+const T: u64 = 1_000_000;
+const START: u64 = 1_000_000_000;
+
+fn sample(seq: u64, y: f64) -> SensorSample {
+    SensorSample {
+        seq,
+        t_sample_ns: START + seq * T,
+        sim_time: seq as f64 * 1e-3,
+        y,
+        flags: 0,
+        reserved: 0,
+    }
+}
+
+fn end(seq: u64) -> SensorSample {
+    SensorSample {
+        flags: flags::END,
+        ..sample(seq, 0.0)
+    }
+}
+
+struct Outcome {
+    run: Result<ControllerRun, NoPlant>,
+    torques: Vec<TorqueSample>,
+    telemetry: Vec<Telemetry>,
+}
+
+/// Feeds `samples`, each arriving 1 µs after its t_sample (in order).
+fn run(samples: &[SensorSample], fail_on_wait: Option<u64>) -> Outcome {
+    let clock = FakeClock::at(START);
+    let mut sensor = Arrivals::new(&clock);
+    sensor.fail_on_wait = fail_on_wait;
+    for s in samples {
+        sensor.push(s.t_sample_ns + 1_000, *s);
+    }
+    let torque = Published::new();
+    let telemetry = Published::new();
+    let (torques, tel) = (Rc::clone(&torque.sent), Rc::clone(&telemetry.sent));
+    let mut ports = ControllerPorts {
+        sensor,
+        torque,
+        telemetry,
+    };
+    let schedule = ControllerSchedule {
+        period_ns: T,
+        first_sample_ns: 100 * T,
+        plant_timeout_ns: 50 * T,
+        record_rows: 1000,
+        tools: TestTools::default(),
+    };
+    let mut task = ControllerTask::new(&Config::default()).unwrap();
+    let run = Runner::new(clock).run_controller(&mut task, &mut ports, &schedule);
+    let (torques, telemetry) = (torques.borrow().clone(), tel.borrow().clone());
+    Outcome {
+        run,
+        torques,
+        telemetry,
+    }
+}
+
+/// The plant's true motor angle is irrelevant here: a slow ramp.
+fn y(k: u64) -> f64 {
+    0.001 * k as f64
+}
+
+#[test]
+fn every_sample_is_answered_in_order_until_end() {
+    let mut s: Vec<_> = (0..10).map(|k| sample(k, y(k))).collect();
+    s.push(end(10));
+    let o = run(&s, None);
+    let r = o.run.unwrap();
+    assert_eq!((r.answered, r.gaps, r.end), (10, 0, EndReason::End));
+    assert_eq!(
+        o.torques.iter().map(|t| t.seq).collect::<Vec<_>>(),
+        (0..10).collect::<Vec<_>>()
+    );
+    for t in &o.torques {
+        assert_eq!(t.t_recv_ns, START + t.seq * T + 1_000);
+        assert_eq!(
+            t.t_send_ns, t.t_recv_ns,
+            "a fake clock does not move while computing"
+        );
+    }
+    assert_eq!(r.record.rows(), &o.telemetry[..]);
+    // Inter-arrival jitter is 0 on a perfect schedule; 9 consecutive pairs.
+    let j = r.histograms[1].summary();
+    assert_eq!(j.count, 9);
+    assert!(j.max <= 1, "{}", j.max);
+}
+
+#[test]
+fn the_answers_are_the_offline_step_with_a_seq_jump_coasted_over() {
+    let seqs: Vec<u64> = (0..5).chain(8..12).collect();
+    let mut s: Vec<_> = seqs.iter().map(|&k| sample(k, y(k))).collect();
+    s.push(end(12));
+    let o = run(&s, None);
+    let r = o.run.unwrap();
+    assert_eq!((r.answered, r.gaps), (9, 3));
+    // By hand: the same step(), with the last angle and torque held over 5, 6, 7.
+    let mut oc = Config::default().build_observer_controller().unwrap();
+    let mut last = None;
+    let mut expected = Vec::new();
+    for k in 0..12u64 {
+        if (5..8).contains(&k) {
+            let (yk, out) = last.unwrap();
+            oc.advance(yk, &out);
+            continue;
+        }
+        let out = oc.output(k as f64 * 1e-3);
+        expected.push(out.u);
+        oc.advance(y(k), &out);
+        last = Some((y(k), out));
+    }
+    let got: Vec<f64> = o.torques.iter().map(|t| t.u).collect();
+    assert_eq!(got, expected, "bit for bit");
+    assert!(expected.iter().any(|u| *u != 0.0));
+}
+
+#[test]
+fn a_duplicate_or_older_sample_is_not_answered_again() {
+    let s = [
+        sample(0, 0.0),
+        sample(1, 0.0),
+        sample(1, 0.0),
+        sample(0, 0.0),
+        sample(2, 0.0),
+        end(3),
+    ];
+    let o = run(&s, None);
+    assert_eq!(
+        o.torques.iter().map(|t| t.seq).collect::<Vec<_>>(),
+        vec![0, 1, 2]
+    );
+    assert_eq!(o.run.unwrap().gaps, 0);
+}
+
+#[test]
+fn a_late_start_and_a_missing_tail_count_as_gaps() {
+    let o = run(&[sample(4, 0.0), sample(5, 0.0), end(9)], None);
+    let r = o.run.unwrap();
+    // 0..4 before the first sample seen, 6..9 after the last.
+    assert_eq!((r.answered, r.gaps), (2, 4 + 3));
+}
+
+#[test]
+fn a_plant_at_another_rate_ends_the_run_naming_the_sample() {
+    let mut s: Vec<_> = (0..5).map(|k| sample(k, 0.0)).collect();
+    s[2].sim_time = 2.0 * 2e-3;
+    let r = run(&s, None).run.unwrap();
+    assert_eq!(r.end, EndReason::RateMismatch);
+    assert_eq!(r.mismatch, Some((2, 4e-3)));
+    assert_eq!(r.answered, 2);
+}
+
+#[test]
+fn a_non_finite_time_is_replaced_and_a_non_finite_angle_refused_and_counted() {
+    let mut s: Vec<_> = (0..6).map(|k| sample(k, y(k))).collect();
+    s[2].sim_time = f64::NAN;
+    s[3].y = f64::NAN;
+    s.push(end(6));
+    let o = run(&s, None);
+    let r = o.run.unwrap();
+    assert_eq!(
+        (
+            r.sensor_rejections.non_finite_time,
+            r.sensor_rejections.non_finite_y
+        ),
+        (1, 1)
+    );
+    assert_eq!(r.answered, 6);
+    assert!(
+        o.torques.iter().all(|t| t.u.is_finite()),
+        "one NaN does not poison the estimate"
+    );
+}
+
+#[test]
+fn silence_is_plant_gone_none_at_all_is_no_plant_and_a_broken_wait_is_a_transport_failure() {
+    let r = run(&[sample(0, 0.0), sample(1, 0.0)], None).run.unwrap();
+    assert_eq!((r.end, r.answered), (EndReason::PlantGone, 2));
+    assert_eq!(r.port_failures.receive, 0);
+    assert_eq!(run(&[], None).run.unwrap_err(), NoPlant);
+    let r = run(&[sample(0, 0.0), sample(1, 0.0), end(2)], Some(2))
+        .run
+        .unwrap();
+    assert_eq!((r.end, r.answered), (EndReason::TransportFailed, 1));
+    assert_eq!(r.port_failures.receive, 1);
+}

@@ -1,0 +1,54 @@
+//! The cycle runner: what every loop process does around its one pure
+//! per-cycle task.
+//!
+//! | piece | what it owns |
+//! |---|---|
+//! | [`Runner`] | the injected [`Clock`], the warm-up boundary, allocation and CPU counting, publishing failures ([`meter`]) |
+//! | [`Runner::run_plant`] | the absolute schedule `t_k = t_0 + k T`, the wake-up, the answer's deadline, misses, the watchdog, the record ([`plant`]) |
+//! | [`Runner::run_controller`] | the wait for each sample, gaps and stale samples, the compute time and arrival jitter, the record ([`controller`]) |
+//! | [`PlantTask`], [`ControllerTask`] | the physics and the control law of one cycle, no I/O |
+//!
+//! The transport comes in as [`Inbox`] and [`Outbox`] (iceoryx2 in a
+//! process, fakes in the tests of this crate), the time as a [`Clock`]
+//! (CLOCK_MONOTONIC, or a hand-driven one), so every miss, late answer,
+//! seq jump and watchdog transition is tested in one process.
+//!
+//! [`Clock`]: flexjoint_rt::clock::Clock
+//! [`Inbox`]: flexjoint_wire::port::Inbox
+//! [`Outbox`]: flexjoint_wire::port::Outbox
+
+pub mod controller;
+#[cfg(test)]
+mod controller_tests;
+#[cfg(test)]
+mod fake;
+pub mod meter;
+pub mod plant;
+#[cfg(test)]
+mod plant_tests;
+pub mod record;
+
+pub use controller::{
+    BadTorque, ControllerPorts, ControllerRun, ControllerSchedule, ControllerTask, NoPlant,
+    TestTools,
+};
+pub use meter::Meter;
+pub use plant::{PlantPorts, PlantRun, PlantSchedule, PlantTask};
+pub use record::Record;
+
+use flexjoint_rt::clock::Clock;
+
+/// Runs one loop process's cycles with the clock `C`.
+pub struct Runner<C: Clock> {
+    pub clock: C,
+    pub meter: Meter,
+}
+
+impl<C: Clock> Runner<C> {
+    pub fn new(clock: C) -> Self {
+        Self {
+            clock,
+            meter: Meter::default(),
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! controller-proc's command line and what it refuses.
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use common::channel::ChannelError;
+use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
+use common::config::ConfigError;
+use common::spec::{Cores, LoopSpec, SpecError};
+use flexjoint_runtime::{BadTorque, TestTools};
+
+#[derive(Parser)]
+#[command(
+    name = "controller-proc",
+    version,
+    about = "Real-time adaptive sliding observer-controller process"
+)]
+pub struct Args {
+    /// The whole loop as one file (what `bench pair` writes; `-`: standard
+    /// input) instead of the scenario and loop flags.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["ParamArgs", "SchedArgs", "prefix", "core"])]
+    pub spec: Option<PathBuf>,
+    #[command(flatten)]
+    pub params: ParamArgs,
+    #[command(flatten)]
+    pub loop_args: LoopArgs,
+    /// Core to pin to, or none.
+    #[arg(long, default_value = "1")]
+    pub core: CoreArg,
+    /// How long to wait for the first sensor sample (s).
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
+    pub wait_for_plant: f64,
+    /// The plant counts as gone after this long without a sample, once running (s).
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
+    pub plant_timeout: f64,
+    /// Test tool: busy-wait this long before answering (µs), to provoke misses.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "US",
+        hide = true,
+        allow_hyphen_values = true
+    )]
+    pub inject_delay_us: f64,
+    /// Test tool: delay only every N-th sample (by sequence number).
+    #[arg(long, default_value_t = 1, value_name = "N", hide = true, value_parser = clap::value_parser!(u64).range(1..))]
+    pub inject_every: u64,
+    /// Test tool: answer every --inject-every-th sample with a bad torque
+    /// (nan, inf, huge = 1e6 N·m, wrong-seq = seq + 1000), to check the plant's guard.
+    #[arg(long, value_enum, hide = true)]
+    pub inject_torque: Option<BadTorqueArg>,
+}
+
+/// `--inject-torque`.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum BadTorqueArg {
+    Nan,
+    Inf,
+    Huge,
+    WrongSeq,
+}
+
+impl From<BadTorqueArg> for BadTorque {
+    fn from(a: BadTorqueArg) -> Self {
+        match a {
+            BadTorqueArg::Nan => BadTorque::Nan,
+            BadTorqueArg::Inf => BadTorque::Inf,
+            BadTorqueArg::Huge => BadTorque::Huge,
+            BadTorqueArg::WrongSeq => BadTorque::WrongSeq,
+        }
+    }
+}
+
+/// Why controller-proc did not run, or how it ended badly.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    #[error("{0}")]
+    Usage(String),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+    #[error("no plant published on '{service}' within {waited_s} s (start plant-proc --prefix {prefix})")]
+    NoPlant {
+        service: String,
+        prefix: String,
+        waited_s: f64,
+    },
+    #[error("the plant on '{service}' runs at another rate: sample {seq} has sim_time {sim_time} s, {} s at this controller's {rate} Hz (start both with the same --rate)", *seq as f64 / rate)]
+    RateMismatch {
+        service: String,
+        seq: u64,
+        sim_time: f64,
+        rate: f64,
+    },
+}
+
+impl ControllerError {
+    /// 2: bad input, nothing started; 1: the run failed.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ControllerError::Spec(_) | ControllerError::Usage(_) | ControllerError::Config(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+impl Args {
+    /// The loop to join: the `--spec` file, or the flags.
+    pub fn spec(&self) -> Result<LoopSpec, SpecError> {
+        match &self.spec {
+            Some(path) => LoopSpec::from_file(path),
+            None => LoopSpec::from_flags(
+                &self.params,
+                &self.loop_args.prefix,
+                &self.loop_args.sched,
+                &CycleArgs::default(),
+                &WatchdogArgs::default(),
+                Cores {
+                    controller: self.core.get(),
+                    ..Cores::default()
+                },
+            ),
+        }
+    }
+
+    /// What the spec does not cover: this process's waits, outputs and test tools.
+    pub fn check(&self) -> Result<TestTools, ControllerError> {
+        for (flag, v) in [
+            ("--wait-for-plant", self.wait_for_plant),
+            ("--plant-timeout", self.plant_timeout),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ControllerError::Usage(format!(
+                    "{flag} {v}: must be a positive number of seconds"
+                )));
+            }
+        }
+        let d = self.inject_delay_us;
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(ControllerError::Usage(format!(
+                "--inject-delay-us {d}: must be a finite number ≥ 0"
+            )));
+        }
+        common::cli::check_out_dir(self.loop_args.out.as_deref())
+            .map_err(ControllerError::Usage)?;
+        Ok(TestTools {
+            delay_ns: (d * 1e3) as u64,
+            every: self.inject_every,
+            bad_torque: self.inject_torque.map(BadTorque::from),
+        })
+    }
+}

@@ -92,6 +92,7 @@ fn the_layer_arrows_point_down() {
         "flexjoint-rt",
         "flexjoint-wire",
         "flexjoint-report",
+        "flexjoint-runtime",
         "common",
     ];
     let direct = |p: &str| -> BTreeSet<&str> {
@@ -107,6 +108,15 @@ fn the_layer_arrows_point_down() {
     assert_eq!(
         direct("flexjoint-report"),
         BTreeSet::from(["flexjoint-control", "flexjoint-rt", "flexjoint-wire"])
+    );
+    assert_eq!(
+        direct("flexjoint-runtime"),
+        BTreeSet::from([
+            "flexjoint-control",
+            "flexjoint-report",
+            "flexjoint-rt",
+            "flexjoint-wire"
+        ])
     );
     // rt and wire know nothing of control: the IPC code is control-free too.
     for p in ["flexjoint-rt", "flexjoint-wire"] {

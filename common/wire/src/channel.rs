@@ -30,18 +30,28 @@ pub const MAX_NODES: usize = 16;
 pub enum ChannelError {
     #[error("--prefix '{prefix}': {reason}")]
     BadPrefix { prefix: String, reason: String },
-    #[error("cannot create the iceoryx2 node: {0}")]
-    Node(String),
+    #[error("cannot create the iceoryx2 node: {source:?}{hint}")]
+    Node {
+        #[source]
+        source: Cause,
+        /// Why, when the machine tells (a root-owned iceoryx2 folder).
+        hint: String,
+    },
     /// The node of a process that was about to open these services.
     #[error("cannot open {services}: {reason}")]
     Join { services: String, reason: String },
-    #[error("service '{service}': {what}: {reason}")]
+    #[error("service '{service}': {what}: {source:?}")]
     Service {
         service: String,
         what: &'static str,
-        reason: String,
+        #[source]
+        source: Cause,
     },
 }
+
+/// The iceoryx2 error underneath, kept for `source()`; messages show its
+/// variant name (`IncompatibleTypes`), which is what a user searches for.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 
 /// The processes report errors as text; `?` turns a channel error into it.
 impl From<ChannelError> for String {
@@ -187,17 +197,18 @@ fn root_access_problem() -> Option<String> {
 /// Creates the process's node. Signal handling is left to [`crate::rt`].
 pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
     let config = config();
-    let node_name = NodeName::new(name).map_err(|e| ChannelError::Node(format!("{e:?}")))?;
+    let node_name = NodeName::new(name).map_err(|e| ChannelError::Node {
+        source: Box::new(e),
+        hint: String::new(),
+    })?;
     let node = NodeBuilder::new()
         .name(&node_name)
         .config(config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| {
-            ChannelError::Node(match root_access_problem() {
-                Some(why) => format!("{e:?}: {why}"),
-                None => format!("{e:?}"),
-            })
+        .map_err(|e| ChannelError::Node {
+            source: Box::new(e),
+            hint: root_access_problem().map_or(String::new(), |why| format!(": {why}")),
         })?;
     // A process killed with SIGKILL leaves its node and ports registered
     // (a dead controller's publisher in the torque service's one publisher
@@ -268,7 +279,7 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .map_err(|e| ChannelError::Service {
             service: name.to_string(),
             what: "cannot open or create the publish-subscribe service",
-            reason: format!("{e:?}"),
+            source: Box::new(e),
         })
 }
 
@@ -283,7 +294,7 @@ pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .map_err(|e| ChannelError::Service {
             service: service.name().to_string(),
             what: "cannot create the publisher (is another process already publishing it?)",
-            reason: format!("{e:?}"),
+            source: Box::new(e),
         })
 }
 
@@ -299,7 +310,7 @@ pub fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .map_err(|e| ChannelError::Service {
             service: service.name().to_string(),
             what: "cannot create the subscriber",
-            reason: format!("{e:?}"),
+            source: Box::new(e),
         })
 }
 
@@ -316,7 +327,7 @@ fn event_service(
         .map_err(|e| ChannelError::Service {
             service: name.to_string(),
             what: "cannot open or create the event service",
-            reason: format!("{e:?}"),
+            source: Box::new(e),
         })
 }
 
@@ -327,7 +338,7 @@ pub fn notifier(node: &Node<Ipc>, name: &ServiceName) -> Result<Notifier<Ipc>, C
         .map_err(|e| ChannelError::Service {
             service: name.to_string(),
             what: "cannot create the notifier",
-            reason: format!("{e:?}"),
+            source: Box::new(e),
         })
 }
 
@@ -338,7 +349,7 @@ pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, C
         .map_err(|e| ChannelError::Service {
             service: name.to_string(),
             what: "cannot create the listener",
-            reason: format!("{e:?}"),
+            source: Box::new(e),
         })
 }
 

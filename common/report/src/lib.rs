@@ -3,6 +3,7 @@
 //! written ([`writer`]). `bench pair` reads them back with the same types.
 
 pub mod files;
+pub mod join;
 pub mod process;
 pub mod records;
 pub mod writer;
@@ -10,8 +11,8 @@ pub mod writer;
 pub use files::*;
 pub use process::{ControllerReport, PlantReport};
 pub use records::{
-    read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, PLANT_CSV_HEADER,
-    TELEMETRY_CSV_HEADER,
+    read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, Cells, RecordWriter,
+    PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
 };
 pub use writer::{write_hgrm, write_json, ResultsWriter};
 

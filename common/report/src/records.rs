@@ -1,9 +1,14 @@
 //! The per-cycle records as CSV: the plant's trajectory and the
-//! controller's telemetry, written and read back exactly.
+//! controller's telemetry, written and read back exactly, and
+//! [`RecordWriter`], which logger-proc writes its CSV with too.
 
-use std::io::Write;
+use std::fmt::{Display, Write as _};
+use std::fs::File;
+use std::io::{self, Write};
 use std::path::Path;
+use std::str::FromStr;
 
+use csv::{ReaderBuilder, StringRecord};
 use flexjoint_wire::msg::{PlantState, Telemetry};
 
 use crate::writer::write_file;
@@ -13,140 +18,224 @@ pub const PLANT_CSV_HEADER: &str =
 pub const TELEMETRY_CSV_HEADER: &str =
     "seq,z_hat1,z_hat2,z_hat3,z_hat4,theta1,theta2,theta3,theta4,eta,s,yr,u,t_recv_ns,t_send_ns,compute_ns";
 
-/// The plant's record, one line per cycle (`{}` of f64 reads back exactly).
-pub fn write_plant_csv(path: &Path, rows: &[PlantState]) -> std::io::Result<()> {
+/// A CSV of numbers, one row at a time. Each cell is its value's `{}`: for
+/// an f64 the shortest decimal that reads back to the same value, never in
+/// exponent form (what the files held before they went through the csv
+/// crate). A row takes no allocation once the first has been written.
+pub struct RecordWriter<W: Write> {
+    csv: csv::Writer<W>,
+    cell: String,
+}
+
+impl<W: Write> RecordWriter<W> {
+    pub fn new(out: W) -> Self {
+        Self {
+            csv: csv::Writer::from_writer(out),
+            cell: String::new(),
+        }
+    }
+
+    /// The first row: `header`'s comma-separated names.
+    pub fn header(&mut self, header: &str) -> io::Result<()> {
+        self.csv.write_record(header.split(',')).map_err(into_io)
+    }
+
+    /// Writes one row; its values must make as many cells as the header.
+    pub fn row(&mut self, values: &[&dyn Cells]) -> io::Result<()> {
+        for v in values {
+            v.cells(&mut |c| {
+                self.cell.clear();
+                // Writing into a String cannot fail.
+                let _ = write!(self.cell, "{c}");
+                self.csv.write_field(&self.cell).map_err(into_io)
+            })?;
+        }
+        self.csv.write_record(None::<&[u8]>).map_err(into_io)
+    }
+
+    /// Hands everything written so far to the file (and flushes it).
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.csv.flush()
+    }
+}
+
+/// A value of a row: one cell, or an array's, one per element.
+pub trait Cells {
+    /// Hands each cell to `cell`, in order.
+    fn cells(&self, cell: &mut dyn FnMut(&dyn Display) -> io::Result<()>) -> io::Result<()>;
+}
+
+macro_rules! one_cell {
+    ($($t:ty),*) => {$(
+        impl Cells for $t {
+            fn cells(&self, cell: &mut dyn FnMut(&dyn Display) -> io::Result<()>) -> io::Result<()> {
+                cell(self)
+            }
+        }
+    )*};
+}
+one_cell!(f64, u64, u32);
+
+impl<T: Cells, const N: usize> Cells for [T; N] {
+    fn cells(&self, cell: &mut dyn FnMut(&dyn Display) -> io::Result<()>) -> io::Result<()> {
+        self.iter().try_for_each(|v| v.cells(cell))
+    }
+}
+
+/// The I/O error itself when there is one (its OS message is what callers
+/// print); a CSV error otherwise (a row of the wrong length).
+fn into_io(e: csv::Error) -> io::Error {
+    if e.is_io_error() {
+        if let csv::ErrorKind::Io(e) = e.into_kind() {
+            return e;
+        }
+        unreachable!("is_io_error");
+    }
+    io::Error::other(e)
+}
+
+/// The plant's record, one line per cycle.
+pub fn write_plant_csv(path: &Path, rows: &[PlantState]) -> io::Result<()> {
     write_file(path, |f| plant_csv_body(f, rows)).map_err(|(_, e)| e)
 }
 
-pub(crate) fn plant_csv_body(f: &mut impl Write, rows: &[PlantState]) -> std::io::Result<()> {
-    writeln!(f, "{PLANT_CSV_HEADER}")?;
+pub(crate) fn plant_csv_body(f: &mut impl Write, rows: &[PlantState]) -> io::Result<()> {
+    let mut w = RecordWriter::new(f);
+    w.header(PLANT_CSV_HEADER)?;
     for r in rows {
-        writeln!(
-            f,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            r.seq,
-            r.sim_time,
-            r.x[0],
-            r.x[1],
-            r.x[2],
-            r.x[3],
-            r.u,
-            r.flags,
-            r.miss_run,
-            r.t_sample_ns,
-            r.t_torque_ns
-        )?;
+        w.row(&[
+            &r.seq,
+            &r.sim_time,
+            &r.x,
+            &r.u,
+            &r.flags,
+            &r.miss_run,
+            &r.t_sample_ns,
+            &r.t_torque_ns,
+        ])?;
     }
-    Ok(())
+    w.flush()
 }
 
-pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> std::io::Result<()> {
+pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> io::Result<()> {
     write_file(path, |f| telemetry_csv_body(f, rows)).map_err(|(_, e)| e)
 }
 
-pub(crate) fn telemetry_csv_body(f: &mut impl Write, rows: &[Telemetry]) -> std::io::Result<()> {
-    writeln!(f, "{TELEMETRY_CSV_HEADER}")?;
+pub(crate) fn telemetry_csv_body(f: &mut impl Write, rows: &[Telemetry]) -> io::Result<()> {
+    let mut w = RecordWriter::new(f);
+    w.header(TELEMETRY_CSV_HEADER)?;
     for r in rows {
-        let (z, th) = (r.z_hat, r.theta);
-        writeln!(
-            f,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.seq,
-            z[0],
-            z[1],
-            z[2],
-            z[3],
-            th[0],
-            th[1],
-            th[2],
-            th[3],
-            r.eta,
-            r.s,
-            r.yr,
-            r.u,
-            r.t_recv_ns,
-            r.t_send_ns,
-            r.compute_ns
-        )?;
+        w.row(&[
+            &r.seq,
+            &r.z_hat,
+            &r.theta,
+            &r.eta,
+            &r.s,
+            &r.yr,
+            &r.u,
+            &r.t_recv_ns,
+            &r.t_send_ns,
+            &r.compute_ns,
+        ])?;
     }
-    Ok(())
+    w.flush()
 }
 
-/// One parsed CSV line: typed access to its fields by index.
-struct Fields<'a> {
-    values: Vec<&'a str>,
-}
+/// One row read back: its fields parsed by index.
+struct Fields<'a>(&'a StringRecord);
 
 impl Fields<'_> {
-    fn f64(&self, j: usize) -> Result<f64, ()> {
-        self.values[j].parse().map_err(|_| ())
+    fn get<T: FromStr>(&self, j: usize) -> Option<T> {
+        self.0.get(j)?.parse().ok()
     }
-    fn u64(&self, j: usize) -> Result<u64, ()> {
-        self.values[j].parse().map_err(|_| ())
-    }
-    fn f64x4(&self, j: usize) -> Result<[f64; 4], ()> {
-        Ok([
-            self.f64(j)?,
-            self.f64(j + 1)?,
-            self.f64(j + 2)?,
-            self.f64(j + 3)?,
+    fn f64x4(&self, j: usize) -> Option<[f64; 4]> {
+        Some([
+            self.get(j)?,
+            self.get(j + 1)?,
+            self.get(j + 2)?,
+            self.get(j + 3)?,
         ])
     }
 }
 
-/// Reads a CSV written by this module: a header, then lines of `n` fields.
+/// Reads a CSV written by this module: a header, then rows of `n` cells.
+/// A row that is not (or cannot be parsed) is an error naming its line.
 fn read_rows<T>(
     path: &Path,
     n: usize,
-    row: impl Fn(&Fields) -> Result<T, ()>,
+    row: impl Fn(&Fields) -> Option<T>,
 ) -> Result<Vec<T>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    text.lines()
-        .enumerate()
-        .skip(1)
-        .map(|(i, l)| {
-            let values: Vec<&str> = l.split(',').collect();
-            let fields = Fields { values };
-            if fields.values.len() == n {
-                row(&fields).ok()
-            } else {
-                None
+    let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let malformed = |line: u64| format!("{}: line {line} is malformed", path.display());
+    let mut csv = ReaderBuilder::new().flexible(true).from_reader(file);
+    let mut record = StringRecord::new();
+    let mut rows = Vec::new();
+    loop {
+        match csv.read_record(&mut record) {
+            Ok(false) => return Ok(rows),
+            Ok(true) => {
+                let line = record.position().map_or(0, |p| p.line());
+                let parsed = (record.len() == n).then(|| row(&Fields(&record)));
+                rows.push(parsed.flatten().ok_or_else(|| malformed(line))?);
             }
-            .ok_or_else(|| format!("{}: line {} is malformed", path.display(), i + 1))
-        })
-        .collect()
+            Err(e) => {
+                return Err(match e.position() {
+                    Some(p) => malformed(p.line()),
+                    None => format!("{}: {e}", path.display()),
+                })
+            }
+        }
+    }
 }
 
 /// Reads back [`write_plant_csv`].
 pub fn read_plant_csv(path: &Path) -> Result<Vec<PlantState>, String> {
-    read_rows(path, 11, |v| {
-        Ok(PlantState {
-            seq: v.u64(0)?,
-            sim_time: v.f64(1)?,
-            x: v.f64x4(2)?,
-            u: v.f64(6)?,
-            flags: v.u64(7)? as u32,
-            miss_run: v.u64(8)? as u32,
-            t_sample_ns: v.u64(9)?,
-            t_torque_ns: v.u64(10)?,
+    read_rows(path, 11, |c| {
+        Some(PlantState {
+            seq: c.get(0)?,
+            sim_time: c.get(1)?,
+            x: c.f64x4(2)?,
+            u: c.get(6)?,
+            flags: c.get(7)?,
+            miss_run: c.get(8)?,
+            t_sample_ns: c.get(9)?,
+            t_torque_ns: c.get(10)?,
         })
     })
 }
 
 /// Reads back [`write_telemetry_csv`].
 pub fn read_telemetry_csv(path: &Path) -> Result<Vec<Telemetry>, String> {
-    read_rows(path, 16, |v| {
-        Ok(Telemetry {
-            seq: v.u64(0)?,
-            z_hat: v.f64x4(1)?,
-            theta: v.f64x4(5)?,
-            eta: v.f64(9)?,
-            s: v.f64(10)?,
-            yr: v.f64(11)?,
-            u: v.f64(12)?,
-            t_recv_ns: v.u64(13)?,
-            t_send_ns: v.u64(14)?,
-            compute_ns: v.u64(15)?,
+    read_rows(path, 16, |c| {
+        Some(Telemetry {
+            seq: c.get(0)?,
+            z_hat: c.f64x4(1)?,
+            theta: c.f64x4(5)?,
+            eta: c.get(9)?,
+            s: c.get(10)?,
+            yr: c.get(11)?,
+            u: c.get(12)?,
+            t_recv_ns: c.get(13)?,
+            t_send_ns: c.get(14)?,
+            compute_ns: c.get(15)?,
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_are_the_values_display_never_an_exponent() {
+        let mut w = RecordWriter::new(Vec::new());
+        w.header("a,b,c,d").unwrap();
+        w.row(&[&1u64, &[1e-17, 1.0], &f64::NAN]).unwrap();
+        w.flush().unwrap();
+        let text = String::from_utf8(w.csv.into_inner().unwrap()).unwrap();
+        assert_eq!(text, "a,b,c,d\n1,0.00000000000000001,1,NaN\n");
+        let mut w = RecordWriter::new(Vec::new());
+        w.header("a,b").unwrap();
+        assert!(w.row(&[&1u64]).is_err(), "a row shorter than the header");
+    }
 }

@@ -1,0 +1,103 @@
+//! The command line and what is checked before anything is subscribed to.
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use common::channel::{self, ServiceNames};
+use common::cli::CoreArg;
+
+use crate::error::ArgsError;
+
+#[derive(Parser)]
+#[command(
+    name = "logger-proc",
+    version,
+    about = "Records a running flexible-joint loop into one CSV, joined by sequence number"
+)]
+pub struct Args {
+    /// Prefix of the loop's services.
+    #[arg(long, default_value = channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// The CSV to write (one row per cycle).
+    #[arg(long, value_name = "FILE.csv", default_value = "logger.csv")]
+    pub out: PathBuf,
+    /// Counts as JSON (default: beside the CSV, `<out>.json`).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Stop after this long (s); 0: at the plant's END sample or on a signal.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
+    pub duration: f64,
+    /// How long to wait for a plant to appear (s).
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
+    pub wait_for_loop: f64,
+    /// Once running, the loop counts as gone after this long without a sample (s).
+    #[arg(
+        long,
+        default_value_t = 2.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
+    pub loop_timeout: f64,
+    /// Sleep between drains (ms): each wake-up costs a loop core a little on a
+    /// machine without a spare core; buffers hold 64 loop samples and 1024
+    /// plant-state/telemetry samples.
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "MS",
+        allow_hyphen_values = true
+    )]
+    pub poll_ms: f64,
+    /// Core to pin to (best: one the loop does not use), or none.
+    #[arg(long, default_value = "none")]
+    pub core: CoreArg,
+}
+
+impl Args {
+    /// Refuses what cannot run, before anything is opened: the numbers, the
+    /// prefix, and a `--json` folder that is not there (it is written only at
+    /// the end; the CSV is created right after this).
+    pub fn check(&self) -> Result<ServiceNames, ArgsError> {
+        for (flag, value, zero_ok) in [
+            ("--duration", self.duration, true),
+            ("--wait-for-loop", self.wait_for_loop, false),
+            ("--loop-timeout", self.loop_timeout, false),
+            ("--poll-ms", self.poll_ms, false),
+        ] {
+            if !(value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0))) {
+                return Err(ArgsError::NotPositive { flag, value });
+            }
+        }
+        let names = ServiceNames::new(&self.prefix)?;
+        if let Some(json) = &self.json {
+            if let Some(dir) = json.parent().filter(|d| !d.as_os_str().is_empty()) {
+                if !dir.is_dir() {
+                    return Err(ArgsError::NoJsonFolder {
+                        json: json.clone(),
+                        dir: dir.to_path_buf(),
+                    });
+                }
+            }
+        }
+        Ok(names)
+    }
+
+    /// `--json`, or `<out>.json` beside the CSV.
+    pub fn json_path(&self) -> PathBuf {
+        self.json.clone().unwrap_or_else(|| {
+            let mut s = self.out.as_os_str().to_os_string();
+            s.push(".json");
+            PathBuf::from(s)
+        })
+    }
+}

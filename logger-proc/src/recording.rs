@@ -1,0 +1,161 @@
+//! The recording: drains every subscriber, joins plant-state with
+//! telemetry, writes the rows that are ready, until the run ends.
+
+use std::time::{Duration, Instant};
+
+use common::channel::ServiceNames;
+use common::msg::{flags, PlantState, SensorSample, Telemetry, TorqueSample};
+use common::report::join::Joiner;
+use common::rt;
+
+use crate::args::Args;
+use crate::csv_out::LoggerCsv;
+use crate::error::RunError;
+use crate::ports::{drain, Ports};
+use crate::report::{Counts, EndReason, Recorded};
+
+/// A second of the loop at 1 kHz; at higher rates telemetry trails less.
+const JOIN_WINDOW: u64 = 1000;
+
+/// Records until the run ends, then writes what the joiner still holds.
+pub fn record(
+    args: &Args,
+    names: &ServiceNames,
+    ports: &Ports,
+    csv: LoggerCsv,
+) -> Result<Recorded, RunError> {
+    let mut r = Recorder {
+        args,
+        ports,
+        csv,
+        joiner: Joiner::new(JOIN_WINDOW),
+        counts: Counts::default(),
+        ended_at: None,
+    };
+    let end = r.run(names)?;
+    Ok(r.finish(end))
+}
+
+struct Recorder<'a> {
+    args: &'a Args,
+    ports: &'a Ports,
+    csv: LoggerCsv,
+    joiner: Joiner,
+    counts: Counts,
+    /// When the plant's END sample came.
+    ended_at: Option<Instant>,
+}
+
+impl Recorder<'_> {
+    fn run(&mut self, names: &ServiceNames) -> Result<EndReason, RunError> {
+        let started = Instant::now();
+        let poll = Duration::from_secs_f64(self.args.poll_ms / 1e3);
+        let end_at = (self.args.duration > 0.0)
+            .then(|| started + Duration::from_secs_f64(self.args.duration));
+        let mut last_sample = started;
+        let mut last_flush = started;
+        let mut loop_seen = false;
+        loop {
+            // A subscriber that only waits misses the first samples of a
+            // publisher that appears meanwhile: drain from the start, every
+            // millisecond until the loop runs.
+            if !loop_seen {
+                loop_seen = self.ports.loop_seen();
+                if !loop_seen && started.elapsed().as_secs_f64() > self.args.wait_for_loop {
+                    return Err(RunError::NoLoop {
+                        service: names.sensor.to_string(),
+                        waited: self.args.wait_for_loop,
+                        prefix: self.args.prefix.clone(),
+                    });
+                }
+            }
+            // Until the first sample, a plant may still be waiting for its
+            // controller: that is not a loop gone.
+            if self.counts.sensor.received == 0 && self.counts.plant_state.received == 0 {
+                last_sample = Instant::now();
+            }
+            let any = self.drain()?;
+            self.write_ready(false);
+            if any {
+                last_sample = Instant::now();
+            }
+            if last_flush.elapsed() > Duration::from_secs(1) {
+                self.csv.flush();
+                last_flush = Instant::now();
+            }
+            if let Some(end) = self.end(end_at, last_sample) {
+                return Ok(end);
+            }
+            std::thread::sleep(if self.counts.plant_state.received > 0 {
+                poll
+            } else {
+                Duration::from_millis(1)
+            });
+        }
+    }
+
+    /// Takes every waiting sample of the four streams; whether there was any.
+    fn drain(&mut self) -> Result<bool, RunError> {
+        let (c, joiner, ended_at) = (&mut self.counts, &mut self.joiner, &mut self.ended_at);
+        let mut any = drain(&self.ports.sensor, |s: SensorSample| {
+            if s.flags & flags::END != 0 {
+                ended_at.get_or_insert(Instant::now());
+            } else {
+                c.sensor.saw(s.seq);
+            }
+        })?;
+        any |= drain(&self.ports.torque, |t: TorqueSample| c.torque.saw(t.seq))?;
+        any |= drain(&self.ports.state, |p: PlantState| {
+            c.plant_state.saw(p.seq);
+            joiner.plant(p);
+        })?;
+        any |= drain(&self.ports.telemetry, |t: Telemetry| {
+            c.telemetry.saw(t.seq);
+            joiner.telemetry(t);
+        })?;
+        Ok(any)
+    }
+
+    /// Writes the rows the joiner has ready (all of them with `all`).
+    fn write_ready(&mut self, all: bool) {
+        let csv = &mut self.csv;
+        let mut each = |p: &PlantState, t: Option<&Telemetry>| csv.write(p, t);
+        if all {
+            self.joiner.finish(&mut each);
+        } else {
+            self.joiner.drain(&mut each);
+        }
+    }
+
+    /// Whether the run is over, and why; a signal first.
+    fn end(&self, end_at: Option<Instant>, last_sample: Instant) -> Option<EndReason> {
+        if rt::stop_requested() {
+            Some(EndReason::Signal)
+        } else if self
+            .ended_at
+            // After END, one more drain for the plant-state and telemetry that trail it.
+            .is_some_and(|t| t.elapsed() > Duration::from_millis(100))
+        {
+            Some(EndReason::End)
+        } else if end_at.is_some_and(|t| Instant::now() > t) {
+            Some(EndReason::Duration)
+        } else if last_sample.elapsed().as_secs_f64() > self.args.loop_timeout {
+            Some(EndReason::LoopGone)
+        } else {
+            None
+        }
+    }
+
+    fn finish(mut self, end: EndReason) -> Recorded {
+        self.write_ready(true);
+        let (rows_written, csv_error) = self.csv.finish();
+        self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
+        self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
+        Recorded {
+            counts: self.counts,
+            end,
+            rows_written,
+            csv_error,
+        }
+    }
+}

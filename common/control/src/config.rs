@@ -5,9 +5,9 @@
 //! inertias and non-Hurwitz designs are refused with an error naming the key.
 //!
 //! ```
-//! let cfg = common::config::Config::from_toml_str("[controller]\nphi = 5.0\n").unwrap();
+//! let cfg = flexjoint_control::config::Config::from_toml_str("[controller]\nphi = 5.0\n").unwrap();
 //! assert_eq!(cfg.controller.phi, 5.0);
-//! let err = common::config::Config::from_toml_str("[plant]\nmotor_inertia = -1.0\n").unwrap_err();
+//! let err = flexjoint_control::config::Config::from_toml_str("[plant]\nmotor_inertia = -1.0\n").unwrap_err();
 //! assert!(err.to_string().contains("plant.motor_inertia"));
 //! ```
 

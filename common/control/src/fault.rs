@@ -9,7 +9,7 @@
 //! show that something changed.
 //!
 //! ```
-//! use common::fault::FaultSpec;
+//! use flexjoint_control::fault::FaultSpec;
 //! let f: FaultSpec = "stiffness=0.5@5..8".parse().unwrap();
 //! assert_eq!((f.value, f.at, f.until), (0.5, 5.0, Some(8.0)));
 //! assert!("stiffness=-1@5".parse::<FaultSpec>().is_err());

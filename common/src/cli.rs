@@ -296,6 +296,47 @@ pub struct LoopArgs {
     pub out: Option<PathBuf>,
 }
 
+/// The flags a `--spec` file replaces in every loop process (clap ids).
+pub const SPEC_REPLACES: [&str; 27] = [
+    "config",
+    "scenario",
+    "preset",
+    "rate",
+    "duration",
+    "settle",
+    "ko",
+    "kc",
+    "phi",
+    "xi",
+    "lambda_o",
+    "vartheta_o",
+    "lambda_c",
+    "vartheta_c",
+    "u_max",
+    "pi",
+    "pi_hat",
+    "switching",
+    "adapt",
+    "reference",
+    "fault",
+    "wait",
+    "spin_margin_us",
+    "rt",
+    "priority",
+    "prefix",
+    "core",
+];
+
+/// And in the plant (and `bench pair`): its cycle and watchdog.
+pub const SPEC_REPLACES_TOO: [&str; 6] = [
+    "budget_us",
+    "warmup_cycles",
+    "safe_after",
+    "resume_after",
+    "safe_torque",
+    "safe_damping",
+];
+
 /// The plant's cycle: its deadline and its warm-up (`plant-proc`, `bench pair`).
 #[derive(clap::Args, Debug, Clone)]
 pub struct CycleArgs {

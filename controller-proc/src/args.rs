@@ -18,7 +18,7 @@ use flexjoint_runtime::{BadTorque, TestTools};
 pub struct Args {
     /// The whole loop as one file (what `bench pair` writes; `-`: standard
     /// input) instead of the scenario and loop flags.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["ParamArgs", "SchedArgs", "prefix", "core"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = common::cli::SPEC_REPLACES)]
     pub spec: Option<PathBuf>,
     #[command(flatten)]
     pub params: ParamArgs,

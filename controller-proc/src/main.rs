@@ -104,3 +104,19 @@ fn finish(args: &Args, rep: &ControllerReport, run: &ControllerRun) -> ExitCode 
         _ => ExitCode::from(3),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_flag_a_spec_replaces_exists() {
+        use clap::CommandFactory;
+        let cmd = crate::args::Args::command();
+        let ids: Vec<&str> = cmd.get_arguments().map(|a| a.get_id().as_str()).collect();
+        for id in common::cli::SPEC_REPLACES.iter() {
+            assert!(
+                ids.contains(id),
+                "--spec conflicts with '{id}', which is no flag: {ids:?}"
+            );
+        }
+    }
+}

@@ -16,7 +16,7 @@ use common::spec::{Cores, LoopSpec, SpecError};
 pub struct Args {
     /// The whole loop as one file (what `bench pair` writes; `-`: standard
     /// input) instead of the scenario, loop, cycle and watchdog flags.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["ParamArgs", "SchedArgs", "CycleArgs", "WatchdogArgs", "prefix", "core"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = common::cli::SPEC_REPLACES.iter().chain(&common::cli::SPEC_REPLACES_TOO))]
     pub spec: Option<PathBuf>,
     #[command(flatten)]
     pub params: ParamArgs,

@@ -127,3 +127,22 @@ fn exit_code(rep: &PlantReport, failed: &[String]) -> ExitCode {
         ExitCode::SUCCESS
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_flag_a_spec_replaces_exists() {
+        use clap::CommandFactory;
+        let cmd = crate::args::Args::command();
+        let ids: Vec<&str> = cmd.get_arguments().map(|a| a.get_id().as_str()).collect();
+        for id in common::cli::SPEC_REPLACES
+            .iter()
+            .chain(&common::cli::SPEC_REPLACES_TOO)
+        {
+            assert!(
+                ids.contains(id),
+                "--spec conflicts with '{id}', which is no flag: {ids:?}"
+            );
+        }
+    }
+}

@@ -34,6 +34,13 @@ pub use flexjoint_rt::{alloc_count, clock, say, stats};
 /// Real-time set-up, the clock and its injected form.
 pub mod rt {
     pub use flexjoint_rt::clock::{Clock, Monotonic, Wake};
-    pub use flexjoint_rt::rt::*;
+    pub use flexjoint_rt::cpu::{CpuReport, CpuUsage};
+    pub use flexjoint_rt::probe::{cores_online, rss_kb, steal_ms_by_core, Environment};
+    pub use flexjoint_rt::sched::{
+        core_exists, lock_memory, pin_to_core, prefault_stack, set_fifo, set_timer_slack, RtReport,
+        RtStep,
+    };
+    pub use flexjoint_rt::signals::{install_stop_handler, stop_requested};
+    pub use flexjoint_rt::time::{clock_resolution_ns, now_ns, sleep_until_ns, spin_until_ns};
 }
 pub use flexjoint_wire::{channel, msg, port, wait};

@@ -5,7 +5,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use flexjoint_control::{guard, watchdog};
-use flexjoint_rt::rt;
+use flexjoint_rt::cpu::CpuReport;
+use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
 
 use flexjoint_wire::channel::SendFailure;
@@ -47,9 +48,9 @@ pub struct PlantReport {
     pub port_failures: PortFailures,
     /// Trajectory rows not kept because the record was full.
     pub rows_dropped: u64,
-    pub rt: Vec<rt::RtStep>,
+    pub rt: Vec<RtStep>,
     /// CPU used from the end of warm-up to the end of the loop.
-    pub cpu: rt::CpuReport,
+    pub cpu: CpuReport,
     /// The watchdog's safe-state counts.
     pub watchdog: watchdog::WatchdogReport,
     /// The safe torque law.
@@ -78,9 +79,9 @@ pub struct ControllerReport {
     /// Publishing that failed in the cycle, by kind.
     pub port_failures: PortFailures,
     pub rows_dropped: u64,
-    pub rt: Vec<rt::RtStep>,
+    pub rt: Vec<RtStep>,
     /// CPU used from the first sample after warm-up to the end of the loop.
-    pub cpu: rt::CpuReport,
+    pub cpu: CpuReport,
     pub latency_ns: BTreeMap<Leg, Summary>,
 }
 

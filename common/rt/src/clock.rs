@@ -1,7 +1,7 @@
 //! The loop's notion of time, injected: CLOCK_MONOTONIC in a process, a
 //! hand-driven clock in the runner's tests.
 
-use crate::rt;
+use crate::{signals, time};
 
 /// How the plant waits for the start of its next cycle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,23 +30,23 @@ pub struct Monotonic;
 impl Clock for Monotonic {
     #[inline(always)]
     fn now_ns(&self) -> u64 {
-        rt::now_ns()
+        time::now_ns()
     }
 
     #[inline]
     fn wait_until(&self, t_ns: u64, how: Wake) {
         match how {
-            Wake::Spin => rt::spin_until_ns(t_ns),
-            Wake::Sleep => rt::sleep_until_ns(t_ns),
+            Wake::Spin => time::spin_until_ns(t_ns),
+            Wake::Sleep => time::sleep_until_ns(t_ns),
             Wake::Hybrid { margin_ns } => {
-                rt::sleep_until_ns(t_ns.saturating_sub(margin_ns));
-                rt::spin_until_ns(t_ns);
+                time::sleep_until_ns(t_ns.saturating_sub(margin_ns));
+                time::spin_until_ns(t_ns);
             }
         }
     }
 
     #[inline(always)]
     fn stop_requested(&self) -> bool {
-        rt::stop_requested()
+        signals::stop_requested()
     }
 }

@@ -1,14 +1,19 @@
 //! Real-time practice as small functions that report what they could do:
-//! the injected loop clock ([`clock`]);
-//! scheduling, pinning, `mlockall`, the monotonic clock and absolute-time
-//! waits, stop signals and the environment probe ([`rt`]); the counting
-//! allocator that proves the cycle allocates nothing ([`alloc_count`]);
-//! latency histograms ([`stats`]).
+//! the injected loop clock ([`clock`]); scheduling, pinning, `mlockall` and
+//! the stack prefault ([`sched`]); the monotonic clock and absolute-time
+//! waits ([`time`]); the stop flag of SIGINT/SIGTERM ([`signals`]); what
+//! the machine offers ([`probe`]) and what the loop cost it ([`cpu`]); the
+//! counting allocator that proves the cycle allocates nothing
+//! ([`alloc_count`]); latency histograms ([`stats`]).
 
 pub mod alloc_count;
 pub mod clock;
-pub mod rt;
+pub mod cpu;
+pub mod probe;
+pub mod sched;
+pub mod signals;
 pub mod stats;
+pub mod time;
 
 /// `eprintln!` that never panics: a loop process whose stderr is gone (its
 /// launcher was killed, the pipe closed) must still write its results.

@@ -3,7 +3,7 @@
 
 use flexjoint_report::PortFailures;
 use flexjoint_rt::alloc_count::AllocCount;
-use flexjoint_rt::rt::{CpuReport, CpuUsage};
+use flexjoint_rt::cpu::{CpuReport, CpuUsage};
 use flexjoint_wire::channel::SendFailure;
 
 /// Counts kept across the run; [`Meter::start`] marks the end of warm-up.

@@ -194,7 +194,7 @@ fn root_access_problem() -> Option<String> {
     ))
 }
 
-/// Creates the process's node. Signal handling is left to [`crate::rt`].
+/// Creates the process's node. Signal handling is left to [`flexjoint_rt::signals`].
 pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
     let config = config();
     let node_name = NodeName::new(name).map_err(|e| ChannelError::Node {

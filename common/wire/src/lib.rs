@@ -9,4 +9,4 @@ pub mod msg;
 pub mod port;
 pub mod wait;
 
-use flexjoint_rt::{rt, say};
+use flexjoint_rt::say;

@@ -7,8 +7,10 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
+use flexjoint_rt::signals::stop_requested;
+use flexjoint_rt::time::{now_ns, sleep_until_ns};
+
 use crate::channel::Ipc;
-use crate::rt;
 
 /// How to wait for a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -109,10 +111,10 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                 Ok(None) => {}
                 Err(()) => return Waited::Failed,
             }
-            if rt::stop_requested() {
+            if stop_requested() {
                 return Waited::Stopped;
             }
-            let now = rt::now_ns();
+            let now = now_ns();
             if now >= deadline_ns {
                 return Waited::Timeout;
             }
@@ -130,7 +132,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                 (WaitStrategy::Hybrid, _) => {
                     let wake = expected_ns.saturating_sub(self.spin_margin_ns);
                     if now < wake {
-                        rt::sleep_until_ns(wake.min(deadline_ns).min(now + 100_000_000));
+                        sleep_until_ns(wake.min(deadline_ns).min(now + 100_000_000));
                     } else {
                         std::hint::spin_loop();
                     }

@@ -1,0 +1,181 @@
+//! Real-time set-up as small functions that report what they could and
+//! could not do. Nothing here panics on a refusal: the loop runs anyway and
+//! the report tells the user what they did not get.
+
+use serde::{Deserialize, Serialize};
+
+use crate::probe::read_trimmed;
+
+/// What one setup step achieved.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RtStep {
+    pub step: String,
+    pub ok: bool,
+    pub detail: String,
+}
+
+impl RtStep {
+    fn new(step: &'static str, ok: bool, detail: impl Into<String>) -> Self {
+        Self {
+            step: step.to_string(),
+            ok,
+            detail: detail.into(),
+        }
+    }
+    fn done(step: &'static str, detail: impl Into<String>) -> Self {
+        Self::new(step, true, detail)
+    }
+    fn failed(step: &'static str, detail: impl Into<String>) -> Self {
+        Self::new(step, false, detail)
+    }
+}
+
+impl std::fmt::Display for RtStep {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mark = if self.ok { "ok  " } else { "FAIL" };
+        write!(f, "[{mark}] {}: {}", self.step, self.detail)
+    }
+}
+
+fn errno() -> std::io::Error {
+    std::io::Error::last_os_error()
+}
+
+/// Pins the calling thread to `core`.
+pub fn pin_to_core(core: usize) -> RtStep {
+    let ids = core_affinity::get_core_ids().unwrap_or_default();
+    match ids.iter().find(|c| c.id == core) {
+        None => RtStep::failed(
+            "pin",
+            format!(
+                "core {core} is not available to this process (available: {:?})",
+                ids.iter().map(|c| c.id).collect::<Vec<_>>()
+            ),
+        ),
+        Some(id) if core_affinity::set_for_current(*id) => {
+            RtStep::done("pin", format!("pinned to core {core}"))
+        }
+        Some(_) => RtStep::failed(
+            "pin",
+            format!("sched_setaffinity to core {core}: {}", errno()),
+        ),
+    }
+}
+
+/// Whether `core` exists and may be used by this process.
+pub fn core_exists(core: usize) -> bool {
+    core_affinity::get_core_ids()
+        .unwrap_or_default()
+        .iter()
+        .any(|c| c.id == core)
+}
+
+/// `mlockall(MCL_CURRENT | MCL_FUTURE)`: no page of the process is swapped out
+/// or faulted in lazily later.
+pub fn lock_memory() -> RtStep {
+    // SAFETY: plain syscall with constant flags.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+        RtStep::done("mlockall", "current and future pages locked")
+    } else {
+        let e = errno();
+        let hint = match e.raw_os_error() {
+            Some(libc::EPERM) | Some(libc::ENOMEM) => {
+                " (needs CAP_IPC_LOCK or a larger RLIMIT_MEMLOCK: ulimit -l)"
+            }
+            _ => "",
+        };
+        RtStep::failed("mlockall", format!("{e}{hint}"))
+    }
+}
+
+/// SCHED_FIFO at `priority` for the calling thread.
+pub fn set_fifo(priority: i32) -> RtStep {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: param is a valid sched_param for the duration of the call.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
+        let throttle = read_trimmed("/proc/sys/kernel/sched_rt_runtime_us");
+        let note = match throttle.as_deref() {
+            Some("-1") => String::new(),
+            Some(v) => format!(
+                "; RT throttling is on (sched_rt_runtime_us = {v}): a spinning FIFO task is stalled for the rest of each second"
+            ),
+            None => String::new(),
+        };
+        RtStep::done("SCHED_FIFO", format!("priority {priority}{note}"))
+    } else {
+        let e = errno();
+        let hint = if e.raw_os_error() == Some(libc::EPERM) {
+            " (needs root or CAP_SYS_NICE, or an rtprio limit in limits.conf)"
+        } else {
+            ""
+        };
+        RtStep::failed("SCHED_FIFO", format!("priority {priority}: {e}{hint}"))
+    }
+}
+
+/// Timer slack of the calling thread, so that sleeps end when asked.
+pub fn set_timer_slack(ns: u64) -> RtStep {
+    // SAFETY: PR_SET_TIMERSLACK takes an unsigned long.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0) } == 0 {
+        RtStep::done("timer slack", format!("{ns} ns"))
+    } else {
+        RtStep::failed("timer slack", errno().to_string())
+    }
+}
+
+/// Touches `bytes` of stack so that the cycle never faults a stack page in.
+#[inline(never)]
+pub fn prefault_stack(bytes: usize) {
+    const CHUNK: usize = 4096;
+    fn touch(remaining: usize) {
+        let mut page = [0u8; CHUNK];
+        std::hint::black_box(&mut page);
+        if remaining > CHUNK {
+            touch(remaining - CHUNK);
+        }
+        std::hint::black_box(&page);
+    }
+    touch(bytes);
+}
+
+/// The whole real-time setup of a loop process, as one report.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RtReport {
+    pub steps: Vec<RtStep>,
+}
+
+impl RtReport {
+    /// Pins to `core` (if any), sets the timer slack to 1 ns (unprivileged;
+    /// the default 50 µs would make every sleep of the event and hybrid
+    /// waits end up to 50 µs late) and, with `rt`, locks memory and switches
+    /// to SCHED_FIFO at `priority`.
+    pub fn apply(core: Option<usize>, rt: bool, priority: i32) -> Self {
+        let mut steps = Vec::new();
+        if let Some(c) = core {
+            steps.push(pin_to_core(c));
+        }
+        steps.push(set_timer_slack(1));
+        if rt {
+            steps.push(lock_memory());
+            steps.push(set_fifo(priority));
+        }
+        prefault_stack(256 * 1024);
+        Self { steps }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_core_that_does_not_exist_is_reported_not_fatal() {
+        let step = pin_to_core(100_000);
+        assert!(!step.ok);
+        assert!(step.detail.contains("100000"), "{step}");
+        assert!(!core_exists(100_000));
+        assert!(core_exists(0));
+    }
+}

@@ -27,21 +27,12 @@ use crate::Vec4;
 
 /// Highest control rate accepted (Hz): a 1 µs period.
 ///
-/// "What the clock supports": the loop processes schedule on
-/// CLOCK_MONOTONIC in whole nanoseconds, `period_ns = round(1e9 / rate)`
-/// ([`SimConfig::period_ns`]), while the physics and the observer integrate
-/// over the exact `1 / rate` (so that the loop equals `bench sim` bit for bit).
-/// At 1 MHz the period is 1000 ns, so for every accepted rate the rounding is
-/// at most 0.5 ns in 1000, 0.05 %: the wall-clock pace differs from the
-/// simulated one by at most that, and nothing accumulates in the loop's
-/// own bookkeeping (the controller checks the plant's rate against the same
-/// `1 / rate` the plant uses, not against the rounded period). Requiring
-/// `1e9 / rate` to be a whole number of nanoseconds instead would refuse
-/// ordinary rates (3 kHz is 333 333.3 ns). Above 1 MHz the rounding grows past
-/// 0.05 % and, more to the point, a cycle (publish, wait, RK4, publish) no
-/// longer fits in the period on any machine this runs on. The processes also
-/// refuse a period shorter than the clock's resolution (`clock_getres`; 1 ns
-/// with high-resolution timers).
+/// The loop schedules in whole nanoseconds ([`SimConfig::period_ns`], rounded
+/// so that rates such as 3 kHz are accepted) while the physics and the
+/// observer integrate over the exact `1 / rate`, as `bench sim` does; up to
+/// 1 MHz the two differ by at most 0.05 %, and nothing accumulates. Above it
+/// a cycle no longer fits in the period. The processes also refuse a period
+/// shorter than the clock's resolution.
 pub const MAX_RATE_HZ: f64 = 1.0e6;
 
 /// Why a configuration was refused.

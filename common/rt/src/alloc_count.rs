@@ -1,14 +1,10 @@
 //! The loop processes' global allocator: it counts every allocation, and
 //! serves small blocks from a pre-faulted pool once a thread has armed it.
 //!
-//! Why a pool: iceoryx2 0.10 heap-allocates one small shared state per
-//! loaned sample (`ChunkMutSharedState::new`, see `tests/ipc_alloc.rs`), so
-//! every publish allocates. The loop thread arms the pool before its first
-//! cycle; from then on such blocks come from a thread-local free list of
-//! memory that was reserved and touched up front: O(1), no lock, no
-//! syscall, no page fault, no call into the system allocator. The
-//! processes report both counts, and the tests assert that the system
-//! allocator is never called inside the cycle.
+//! Why a pool: iceoryx2 0.10 heap-allocates a small shared state per loaned
+//! sample (`tests/ipc_alloc.rs`), so every publish allocates. Once the loop
+//! thread has armed the pool, such blocks come from a thread-local free list
+//! of memory touched up front: O(1), no lock, no syscall, no page fault.
 //!
 //! ```text
 //! #[global_allocator]

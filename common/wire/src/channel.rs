@@ -152,21 +152,10 @@ pub fn check_prefix(prefix: &str) -> Result<(), ChannelError> {
 
 /// The iceoryx2 configuration of every process of the loop, and the one
 /// `bench clean` looks in: iceoryx2's defaults (no config file), root
-/// `/tmp/iceoryx2/` on Linux.
-///
-/// Permissions. iceoryx2 0.10 has no permission setting in its `Config`: the
-/// modes are constants of `iceoryx2-cal`, owner-only unless the crate is
-/// built with its `dev_permissions` feature (this workspace does not enable
-/// it). What a running loop gives, as checked with `ls -la` (and asserted by
-/// `tests/tests/access.rs`): static service configs and node records `0400`,
-/// node monitors `0600`, event sockets `srw-------`, the dynamic configs,
-/// connections and payload segments in `/dev/shm` `0600`, directories
-/// `0750`; the one file open to all is iceoryx2's 16-byte node counter
-/// (`/dev/shm/iox2_*_node.*.global_mgmt`, `0666`, shared across users on
-/// purpose, no loop data). So another user can neither open the loop's
-/// services nor publish into them, and nothing here has to tighten it; a
-/// `dev_permissions` build would open everything to everyone (files
-/// `0444`/`0666`, folders `0777`) and fails that test.
+/// `/tmp/iceoryx2/` on Linux. Nothing here sets permissions: iceoryx2 0.10
+/// makes everything owner-only unless built with its `dev_permissions`
+/// feature, which this workspace does not enable (the modes:
+/// docs/wire-contract.md, "Permissions").
 pub fn config() -> &'static Config {
     // iceoryx2 warns on stderr that no config file exists; the defaults are what we want.
     set_log_level(LogLevel::Error);
@@ -210,15 +199,10 @@ pub fn node(name: &str) -> Result<Node<Ipc>, ChannelError> {
             source: Box::new(e),
             hint: root_access_problem().map_or(String::new(), |why| format!(": {why}")),
         })?;
-    // A process killed with SIGKILL leaves its node and ports registered
-    // (a dead controller's publisher in the torque service's one publisher
-    // slot). iceoryx2 0.10's default config removes every dead node of this
-    // user whenever a node is created or dropped
-    // (`global.node.cleanup_dead_nodes_on_creation` / `_on_destruction`),
-    // so `create()` above normally leaves nothing for this call; it stays
-    // to say so when it does find or fail to remove one, so that a restart
-    // on the same prefix just works (tests/tests/faults.rs restarts a
-    // controller, tests/tests/restart.rs whole loops).
+    // A SIGKILLed process leaves its node and ports registered (a dead
+    // controller holds the torque service's one publisher slot). iceoryx2's
+    // default config already removes dead nodes on creation; this says so
+    // when one is still found, or cannot be removed.
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
         crate::say!(

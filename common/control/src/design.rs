@@ -5,8 +5,6 @@
 use nalgebra::{DMatrix, Matrix4, SymmetricEigen};
 use serde::Serialize;
 
-use crate::Vec4;
-
 /// Order of the plant (n) and its relative degree (ρ).
 pub const N: usize = 4;
 pub const RHO: usize = 2;
@@ -232,10 +230,6 @@ impl Design {
             }
         }
         a
-    }
-
-    pub fn l_vec(&self) -> Vec4 {
-        Vec4::from(self.l)
     }
 }
 

@@ -129,10 +129,6 @@ impl LatencyHistogram {
             .add(&other.hist)
             .expect("histograms share their bounds");
     }
-
-    pub fn inner(&self) -> &Histogram<u64> {
-        &self.hist
-    }
 }
 
 /// The figures reported for one histogram (ns).

@@ -53,13 +53,6 @@ pub enum ChannelError {
 /// variant name (`IncompatibleTypes`), which is what a user searches for.
 pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 
-/// The processes report errors as text; `?` turns a channel error into it.
-impl From<ChannelError> for String {
-    fn from(e: ChannelError) -> Self {
-        e.to_string()
-    }
-}
-
 /// The service names under one prefix.
 #[derive(Clone, Debug)]
 pub struct ServiceNames {

@@ -73,6 +73,17 @@ fn push(p: *mut u8) {
     });
 }
 
+/// A pool block for `layout`, counted, if it fits and one is free.
+#[inline]
+fn pool_block(layout: &Layout) -> Option<*mut u8> {
+    if !fits(layout) {
+        return None;
+    }
+    let p = pop()?;
+    POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    Some(p)
+}
+
 /// Hands the whole pool to the calling thread, touching every block now so
 /// that the cycle never faults a page in. Returns the blocks handed over
 /// (0 if some thread armed it already).
@@ -93,22 +104,16 @@ pub struct CountingAllocator;
 // owner at a time; everything else goes to the system allocator unchanged.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if fits(&layout) {
-            if let Some(p) = pop() {
-                POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-                return p;
-            }
+        if let Some(p) = pool_block(&layout) {
+            return p;
         }
         SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.alloc(layout)
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if fits(&layout) {
-            if let Some(p) = pop() {
-                POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-                p.write_bytes(0, layout.size());
-                return p;
-            }
+        if let Some(p) = pool_block(&layout) {
+            p.write_bytes(0, layout.size());
+            return p;
         }
         SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.alloc_zeroed(layout)

@@ -53,6 +53,21 @@ pub enum ChannelError {
 /// variant name (`IncompatibleTypes`), which is what a user searches for.
 pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 
+/// `what` failed on `service`: maps iceoryx2's error into [`ChannelError::Service`].
+fn service_error<'a, E>(
+    service: &'a ServiceName,
+    what: &'static str,
+) -> impl FnOnce(E) -> ChannelError + 'a
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    move |e| ChannelError::Service {
+        service: service.to_string(),
+        what,
+        source: Box::new(e),
+    }
+}
+
 /// The service names under one prefix.
 #[derive(Clone, Debug)]
 pub struct ServiceNames {
@@ -253,11 +268,10 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .subscriber_max_borrowed_samples(2)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| ChannelError::Service {
-            service: name.to_string(),
-            what: "cannot open or create the publish-subscribe service",
-            source: Box::new(e),
-        })
+        .map_err(service_error(
+            name,
+            "cannot open or create the publish-subscribe service",
+        ))
 }
 
 /// The one publisher of a service.
@@ -268,11 +282,10 @@ pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .publisher_builder()
         .max_loaned_samples(2)
         .create()
-        .map_err(|e| ChannelError::Service {
-            service: service.name().to_string(),
-            what: "cannot create the publisher (is another process already publishing it?)",
-            source: Box::new(e),
-        })
+        .map_err(service_error(
+            service.name(),
+            "cannot create the publisher (is another process already publishing it?)",
+        ))
 }
 
 /// A subscriber holding at most `buffer` samples (1 on the loop: latest wins).
@@ -284,11 +297,10 @@ pub fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .subscriber_builder()
         .buffer_size(buffer)
         .create()
-        .map_err(|e| ChannelError::Service {
-            service: service.name().to_string(),
-            what: "cannot create the subscriber",
-            source: Box::new(e),
-        })
+        .map_err(service_error(
+            service.name(),
+            "cannot create the subscriber",
+        ))
 }
 
 fn event_service(
@@ -301,33 +313,24 @@ fn event_service(
         .max_notifiers(2)
         .max_listeners(MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| ChannelError::Service {
-            service: name.to_string(),
-            what: "cannot open or create the event service",
-            source: Box::new(e),
-        })
+        .map_err(service_error(
+            name,
+            "cannot open or create the event service",
+        ))
 }
 
 pub fn notifier(node: &Node<Ipc>, name: &ServiceName) -> Result<Notifier<Ipc>, ChannelError> {
     event_service(node, name)?
         .notifier_builder()
         .create()
-        .map_err(|e| ChannelError::Service {
-            service: name.to_string(),
-            what: "cannot create the notifier",
-            source: Box::new(e),
-        })
+        .map_err(service_error(name, "cannot create the notifier"))
 }
 
 pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, ChannelError> {
     event_service(node, name)?
         .listener_builder()
         .create()
-        .map_err(|e| ChannelError::Service {
-            service: name.to_string(),
-            what: "cannot create the listener",
-            source: Box::new(e),
-        })
+        .map_err(service_error(name, "cannot create the listener"))
 }
 
 /// Which step of publishing failed.

@@ -1,14 +1,10 @@
 //! The loop processes' global allocator: it counts every allocation, and
 //! serves small blocks from a pre-faulted pool once a thread has armed it.
 //!
-//! Why a pool: iceoryx2 0.10 heap-allocates one small shared state per
-//! loaned sample (`ChunkMutSharedState::new`, see `tests/ipc_alloc.rs`), so
-//! every publish allocates. The loop thread arms the pool before its first
-//! cycle; from then on such blocks come from a thread-local free list of
-//! memory that was reserved and touched up front: O(1), no lock, no
-//! syscall, no page fault, no call into the system allocator. The
-//! processes report both counts, and the tests assert that the system
-//! allocator is never called inside the cycle.
+//! Why a pool: iceoryx2 0.10 heap-allocates a small shared state per loaned
+//! sample (`tests/ipc_alloc.rs`), so every publish allocates. Once the loop
+//! thread has armed the pool, such blocks come from a thread-local free list
+//! of memory touched up front: O(1), no lock, no syscall, no page fault.
 //!
 //! ```text
 //! #[global_allocator]
@@ -77,6 +73,17 @@ fn push(p: *mut u8) {
     });
 }
 
+/// A pool block for `layout`, counted, if it fits and one is free.
+#[inline]
+fn pool_block(layout: &Layout) -> Option<*mut u8> {
+    if !fits(layout) {
+        return None;
+    }
+    let p = pop()?;
+    POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    Some(p)
+}
+
 /// Hands the whole pool to the calling thread, touching every block now so
 /// that the cycle never faults a page in. Returns the blocks handed over
 /// (0 if some thread armed it already).
@@ -97,22 +104,16 @@ pub struct CountingAllocator;
 // owner at a time; everything else goes to the system allocator unchanged.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if fits(&layout) {
-            if let Some(p) = pop() {
-                POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-                return p;
-            }
+        if let Some(p) = pool_block(&layout) {
+            return p;
         }
         SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.alloc(layout)
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if fits(&layout) {
-            if let Some(p) = pop() {
-                POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-                p.write_bytes(0, layout.size());
-                return p;
-            }
+        if let Some(p) = pool_block(&layout) {
+            p.write_bytes(0, layout.size());
+            return p;
         }
         SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         System.alloc_zeroed(layout)

@@ -246,6 +246,11 @@ pub struct SchedArgs {
     /// SCHED_FIFO priority with --rt.
     #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
     pub priority: i32,
+    /// Hold a PM QoS CPU wake-up latency request of this many µs while running
+    /// (/dev/cpu_dma_latency, as cyclictest does; needs root or write access),
+    /// or off.
+    #[arg(long, default_value = "0", value_name = "US|off", value_parser = |s: &str| s.parse::<crate::rt::CpuLatency>())]
+    pub cpu_latency: crate::rt::CpuLatency,
 }
 
 impl SchedArgs {
@@ -297,7 +302,7 @@ pub struct LoopArgs {
 }
 
 /// The flags a `--spec` file replaces in every loop process (clap ids).
-pub const SPEC_REPLACES: [&str; 27] = [
+pub const SPEC_REPLACES: [&str; 28] = [
     "config",
     "scenario",
     "preset",
@@ -323,6 +328,7 @@ pub const SPEC_REPLACES: [&str; 27] = [
     "spin_margin_us",
     "rt",
     "priority",
+    "cpu_latency",
     "prefix",
     "core",
 ];

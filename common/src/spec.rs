@@ -81,6 +81,9 @@ pub struct LoopSpec {
     pub rt: bool,
     /// SCHED_FIFO priority with `rt` (1..=99).
     pub priority: i32,
+    /// The CPU wake-up latency request each process holds ("off" or µs).
+    #[serde(default)]
+    pub cpu_latency: crate::rt::CpuLatency,
     /// Torque deadline after the scheduled start of a cycle (µs); none: half the period.
     pub budget_us: Option<f64>,
     /// Cycles left out of the statistics at the start.
@@ -103,6 +106,7 @@ impl Default for LoopSpec {
             spin_margin_us: 200.0,
             rt: false,
             priority: 80,
+            cpu_latency: crate::rt::CpuLatency::default(),
             budget_us: None,
             warmup_cycles: 200,
             watchdog: WatchdogSpec::default(),
@@ -158,6 +162,7 @@ impl LoopSpec {
             spin_margin_us: sched.spin_margin_us,
             rt: sched.rt,
             priority: sched.priority,
+            cpu_latency: sched.cpu_latency,
             budget_us: cycle.budget_us,
             warmup_cycles: cycle.warmup_cycles,
             watchdog: WatchdogSpec {

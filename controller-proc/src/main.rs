@@ -39,7 +39,10 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
     let tools = args.check()?;
     rt::install_stop_handler();
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
-    let rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority);
+    let rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority)
+        .hold_cpu_latency(spec.cpu_latency);
+    // Released when the process ends, whichever way.
+    let _cpu_latency = rt_report.cpu_latency.clone();
     for step in &rt_report.steps {
         common::say!("controller-proc: {step}");
     }

@@ -43,7 +43,10 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     if !ports.wait_for_controller(&spec.prefix, args.wait_for_controller)? {
         return Ok(ExitCode::from(130));
     }
-    let rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority);
+    let rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority)
+        .hold_cpu_latency(spec.cpu_latency);
+    // Released when the process ends, whichever way.
+    let _cpu_latency = rt_report.cpu_latency.clone();
     for step in &rt_report.steps {
         common::say!("plant-proc: {step}");
     }

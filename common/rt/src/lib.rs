@@ -1,6 +1,7 @@
 //! Real-time practice as small functions that report what they could do:
 //! the injected loop clock ([`clock`]); scheduling, pinning, `mlockall` and
-//! the stack prefault ([`sched`]); the monotonic clock and absolute-time
+//! the stack prefault ([`sched`]); the CPU wake-up latency request
+//! ([`pm_qos`]); the monotonic clock and absolute-time
 //! waits ([`time`]); the stop flag of SIGINT/SIGTERM ([`signals`]); what
 //! the machine offers ([`probe`]) and what the loop cost it ([`cpu`]); the
 //! counting allocator that proves the cycle allocates nothing
@@ -9,6 +10,7 @@
 pub mod alloc_count;
 pub mod clock;
 pub mod cpu;
+pub mod pm_qos;
 pub mod probe;
 pub mod sched;
 pub mod signals;

@@ -22,10 +22,10 @@ impl RtStep {
             detail: detail.into(),
         }
     }
-    fn done(step: &'static str, detail: impl Into<String>) -> Self {
+    pub(crate) fn done(step: &'static str, detail: impl Into<String>) -> Self {
         Self::new(step, true, detail)
     }
-    fn failed(step: &'static str, detail: impl Into<String>) -> Self {
+    pub(crate) fn failed(step: &'static str, detail: impl Into<String>) -> Self {
         Self::new(step, false, detail)
     }
 }
@@ -144,6 +144,9 @@ pub fn prefault_stack(bytes: usize) {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct RtReport {
     pub steps: Vec<RtStep>,
+    /// The CPU wake-up latency request, held while this report (or a clone) lives.
+    #[serde(skip)]
+    pub cpu_latency: Option<std::sync::Arc<crate::pm_qos::CpuLatencyHold>>,
 }
 
 impl RtReport {
@@ -162,7 +165,19 @@ impl RtReport {
             steps.push(set_fifo(priority));
         }
         prefault_stack(256 * 1024);
-        Self { steps }
+        Self {
+            steps,
+            cpu_latency: None,
+        }
+    }
+
+    /// Holds the CPU wake-up latency request `setting` for as long as this
+    /// report lives (see [`crate::pm_qos`]), reporting the step.
+    pub fn hold_cpu_latency(mut self, setting: crate::pm_qos::CpuLatency) -> Self {
+        let (hold, step) = crate::pm_qos::hold_cpu_latency(setting);
+        self.cpu_latency = hold.map(std::sync::Arc::new);
+        self.steps.push(step);
+        self
     }
 }
 

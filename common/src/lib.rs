@@ -35,7 +35,9 @@ pub use flexjoint_rt::{alloc_count, clock, say, stats};
 pub mod rt {
     pub use flexjoint_rt::clock::{Clock, Monotonic, Wake};
     pub use flexjoint_rt::cpu::{CpuReport, CpuUsage};
-    pub use flexjoint_rt::pm_qos::{cpu_latency_in_force, hold_cpu_latency, CpuLatency};
+    pub use flexjoint_rt::pm_qos::{
+        cpu_latency_in_force, hold_cpu_latency, probe_idle, CpuLatency, IdleReport,
+    };
     pub use flexjoint_rt::probe::{cores_online, rss_kb, steal_ms_by_core, Environment};
     pub use flexjoint_rt::sched::{
         core_exists, lock_memory, pin_to_core, prefault_stack, set_fifo, set_timer_slack, RtReport,

@@ -122,6 +122,122 @@ pub fn cpu_latency_in_force() -> std::io::Result<i32> {
     Ok(i32::from_ne_bytes(buf))
 }
 
+/// One idle state of one CPU (`/sys/devices/system/cpu/cpuN/cpuidle/stateM`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IdleState {
+    pub cpu: usize,
+    pub name: String,
+    pub desc: String,
+    /// Exit latency (µs): what a wake-up from it costs.
+    pub latency_us: u64,
+    pub residency_us: u64,
+    pub disabled: bool,
+    /// Times entered since boot.
+    pub usage: u64,
+}
+
+/// What decides how deeply idle CPUs sleep, and so how late a sleeping
+/// loop wakes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IdleReport {
+    pub driver: Option<String>,
+    pub governor: Option<String>,
+    pub states: Vec<IdleState>,
+    /// The PM QoS request in force (µs); `None` if it cannot be read.
+    pub request_in_force: Option<i32>,
+    /// Per-CPU `power/pm_qos_resume_latency_us` values that are set (not 0):
+    /// they outlive the process that set them.
+    pub resume_latency_us: Vec<(usize, String)>,
+}
+
+fn read(path: &str) -> Option<String> {
+    std::fs::read_to_string(path)
+        .ok()
+        .map(|s| s.trim().to_string())
+}
+
+/// Reads the cpuidle driver, governor and every CPU's idle states.
+pub fn probe_idle() -> IdleReport {
+    let base = "/sys/devices/system/cpu";
+    let mut states = Vec::new();
+    let mut resume = Vec::new();
+    for cpu in 0..crate::probe::cores_online() {
+        for m in 0.. {
+            let dir = format!("{base}/cpu{cpu}/cpuidle/state{m}");
+            let Some(name) = read(&format!("{dir}/name")) else {
+                break;
+            };
+            let num = |f: &str| read(&format!("{dir}/{f}")).and_then(|v| v.parse().ok());
+            states.push(IdleState {
+                cpu,
+                name,
+                desc: read(&format!("{dir}/desc")).unwrap_or_default(),
+                latency_us: num("latency").unwrap_or(0),
+                residency_us: num("residency").unwrap_or(0),
+                disabled: num("disable").unwrap_or(0) != 0,
+                usage: num("usage").unwrap_or(0),
+            });
+        }
+        if let Some(v) = read(&format!("{base}/cpu{cpu}/power/pm_qos_resume_latency_us")) {
+            if v != "0" {
+                resume.push((cpu, v));
+            }
+        }
+    }
+    IdleReport {
+        driver: read(&format!("{base}/cpuidle/current_driver")),
+        governor: read(&format!("{base}/cpuidle/current_governor"))
+            .or_else(|| read(&format!("{base}/cpuidle/current_governor_ro"))),
+        states,
+        request_in_force: cpu_latency_in_force().ok(),
+        resume_latency_us: resume,
+    }
+}
+
+impl IdleReport {
+    /// What these settings mean for a loop that sleeps between cycles.
+    pub fn meaning(&self) -> Vec<String> {
+        let mut m = Vec::new();
+        let deepest = self
+            .states
+            .iter()
+            .filter(|s| !s.disabled)
+            .map(|s| s.latency_us)
+            .max();
+        match (&self.driver, deepest) {
+            (None, _) | (_, None) => m.push(
+                "no cpuidle states visible: the idle CPU's wake-up cost is the hypervisor's or firmware's, not measurable here".into(),
+            ),
+            (Some(d), Some(l)) => m.push(format!(
+                "driver {d}: the deepest enabled idle state exits in {l} µs by its own account{}",
+                if d == "haltpoll" {
+                    "; a guest halt lets the host deschedule the vCPU, so the real wake-up is the host's (tens of µs), far above it"
+                } else {
+                    ""
+                }
+            )),
+        }
+        match self.request_in_force {
+            Some(0) => m.push("a 0 µs PM QoS request is held: idle CPUs poll (fast wake-ups, no power saved)".into()),
+            Some(v) if v < 2_000_000_000 => m.push(format!(
+                "a {v} µs PM QoS request is held: idle states slower than that are skipped"
+            )),
+            Some(_) => m.push(
+                "no PM QoS request is held: idle CPUs may enter any state; the loop processes hold one by default (--cpu-latency 0)".into(),
+            ),
+            None => m.push(format!(
+                "{CPU_DMA_LATENCY} cannot be read (root only): the request in force is unknown"
+            )),
+        }
+        for (cpu, v) in &self.resume_latency_us {
+            m.push(format!(
+                "cpu{cpu} has pm_qos_resume_latency_us = {v}: set by hand, it outlives whoever set it"
+            ));
+        }
+        m
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -139,6 +255,20 @@ mod tests {
         for bad in ["-1", "on", "", "1.5", "3000000000"] {
             let e = bad.parse::<CpuLatency>().unwrap_err();
             assert!(e.contains(&format!("'{bad}'")), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_idle_probe_reads_this_machine_and_explains_it() {
+        let r = probe_idle();
+        let m = r.meaning();
+        assert!(m.len() >= 2, "{m:?}");
+        // Every state found belongs to an online CPU, and its name is read.
+        for s in &r.states {
+            assert!(
+                s.cpu < crate::probe::cores_online() && !s.name.is_empty(),
+                "{s:?}"
+            );
         }
     }
 

@@ -5,19 +5,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-mod clean;
-mod design_cmd;
-mod jitter;
-mod output;
-mod pair;
-mod pingpong;
-mod plot;
-mod progress;
-mod rtcheck;
-mod sim_cmd;
-mod soak;
-mod sweep;
-mod transports;
+mod commands;
+mod failure;
+mod measure;
+mod render;
+
+use commands::{clean, design, jitter, pair, rtcheck, sim, soak, sweep, transports};
+pub use failure::Failure;
+use measure::pingpong;
 
 #[derive(Parser)]
 #[command(
@@ -35,9 +30,9 @@ enum Command {
     /// Launches plant-proc and controller-proc over iceoryx2 and reports whether the loop met its budget.
     Pair(pair::PairArgs),
     /// Closed loop offline, in one process, with the controller's own step().
-    Sim(sim_cmd::SimArgs),
+    Sim(sim::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
-    Design(design_cmd::DesignArgs),
+    Design(design::DesignArgs),
     /// The answering side of the bare ping-pong (started by bench itself).
     #[command(hide = true)]
     PingpongEcho(pingpong::EchoArgs),
@@ -57,16 +52,16 @@ enum Command {
     /// Removes what dead iceoryx2 nodes left on a prefix; lists what live processes still use.
     Clean(clean::CleanArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
-    Config(sim_cmd::ConfigArgs),
+    Config(sim::ConfigArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Pair(args) => pair::run(&args),
-        Command::Sim(args) => sim_cmd::run(&args),
-        Command::Design(args) => design_cmd::run(&args),
-        Command::Config(args) => sim_cmd::print_config(&args),
+        Command::Sim(args) => sim::run(&args),
+        Command::Design(args) => design::run(&args),
+        Command::Config(args) => sim::print_config(&args),
         Command::PingpongEcho(args) => pingpong::echo(&args),
         Command::Jitter(args) => jitter::run(&args),
         Command::Sweep(args) => sweep::run(&args),
@@ -86,38 +81,5 @@ fn main() -> ExitCode {
             eprintln!("bench: error: {e}");
             ExitCode::from(e.exit_code())
         }
-    }
-}
-
-/// An error that ends a command: bad input (exit 2) or a failed run (exit 1).
-#[derive(Debug)]
-pub enum Failure {
-    Usage(String),
-    Run(String),
-    /// Ended early by SIGINT/SIGTERM, cleanly (exit 130).
-    Stopped(String),
-}
-
-impl Failure {
-    fn exit_code(&self) -> u8 {
-        match self {
-            Failure::Usage(_) => 2,
-            Failure::Run(_) => 1,
-            Failure::Stopped(_) => 130,
-        }
-    }
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Failure::Usage(m) | Failure::Run(m) | Failure::Stopped(m) => f.write_str(m),
-        }
-    }
-}
-
-impl From<common::config::ConfigError> for Failure {
-    fn from(e: common::config::ConfigError) -> Self {
-        Failure::Usage(e.to_string())
     }
 }

@@ -11,7 +11,9 @@ use common::msg::flags;
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use crate::{output, pair, Failure};
+use crate::commands::pair;
+use crate::render::output;
+use crate::Failure;
 
 #[derive(clap::Args)]
 pub struct SoakArgs {

@@ -19,7 +19,8 @@ use common::stats::{parse_hgrm, Summary};
 use common::transform;
 use serde_json::{json, Value};
 
-use crate::{output, plot, Failure};
+use crate::render::{output, plot};
+use crate::Failure;
 
 /// The legs, in the order the summary shows them.
 pub const LEGS: [&str; 6] = [
@@ -507,7 +508,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             ("pingpong_round_trip", period_ns),
             ("pingpong_back_to_back", 0),
         ] {
-            let h = crate::pingpong::measure(
+            let h = crate::measure::pingpong::measure(
                 &args.prefix,
                 args.plant_core,
                 args.controller_core,
@@ -590,7 +591,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     // Both end on their own: the plant after its cycles, the controller on
     // the plant's end-of-run sample (or when the plant is gone).
     let limit = Duration::from_secs_f64(cfg.sim.duration + 60.0);
-    let bar = crate::progress::timed(
+    let bar = crate::render::progress::timed(
         Duration::from_secs_f64(cfg.sim.duration),
         &format!("bench pair {} Hz {}", cfg.sim.rate, args.sched.wait),
     );
@@ -840,7 +841,7 @@ fn summarize(
         "tracking": m.as_ref().map(|m| &m.tracking),
         "observer_error": m.as_ref().map(|m| &m.observer_error),
         "offline_max_abs_diff": offline_max_abs_diff,
-        "faults": crate::sim_cmd::fault_responses(cfg, &rows).map_err(|e| e.to_string())?,
+        "faults": crate::commands::sim::fault_responses(cfg, &rows).map_err(|e| e.to_string())?,
         "pingpong": pingpong_json,
         "allocations_in_cycle": {
             "plant": plant.allocations_in_cycle,

@@ -6,7 +6,8 @@ use std::time::Instant;
 use common::cli::ParamArgs;
 use common::sim::Simulation;
 
-use crate::{output, plot, Failure};
+use crate::render::{output, plot};
+use crate::Failure;
 
 #[derive(clap::Args)]
 pub struct SimArgs {

@@ -11,7 +11,8 @@ use common::rt::{self, RtReport};
 use common::stats::LatencyHistogram;
 use serde_json::json;
 
-use crate::{output, Failure};
+use crate::render::output;
+use crate::Failure;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum JitterWait {
@@ -140,7 +141,7 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
             if let Some(c) = other {
                 rt::pin_to_core(c);
             }
-            let bar = crate::progress::bar(cycles, "bench jitter");
+            let bar = crate::render::progress::bar(cycles, "bench jitter");
             while !finished.load(Ordering::Relaxed) {
                 bar.set_position(progress.load(Ordering::Relaxed));
                 std::thread::sleep(std::time::Duration::from_millis(250));
@@ -256,7 +257,7 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
         w(&mut f, format!("# Histogram Overflows: {overflow:05}"))?;
         f.flush()
             .map_err(|e| Failure::Run(format!("cannot write {}: {e}", path.display())))?;
-        crate::plot::wakeup_histogram(
+        crate::render::plot::wakeup_histogram(
             &dir.join("jitter.png"),
             &format!(
                 "timer wake-up latency at {} Hz ({done} wake-ups, {overflow} over {} µs)",

@@ -17,7 +17,8 @@ use common::stats::{LatencyHistogram, Summary};
 use iceoryx2::prelude::*;
 use serde_json::json;
 
-use crate::{output, Failure};
+use crate::render::output;
+use crate::Failure;
 
 /// Bytes of a sensor sample and of a torque sample on the wire.
 const PING: usize = 40;
@@ -505,7 +506,7 @@ fn turn(
         } else {
             0
         };
-        let h = crate::pingpong::measure(
+        let h = crate::measure::pingpong::measure(
             "transports",
             a.ping_core,
             a.echo_core,
@@ -629,7 +630,7 @@ fn loop_turn(
         format!("transports-loop-{}", std::process::id()),
     ]
     .into();
-    let result = crate::pair::run_child(&dir, &args).and_then(|_| {
+    let result = crate::commands::pair::run_child(&dir, &args).and_then(|_| {
         common::report::read_plant_csv(&dir.join("plant-trajectory.csv")).map_err(Failure::Run)
     });
     let rows = match result {
@@ -685,7 +686,7 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
     let mut hists: Vec<LatencyHistogram> = chosen.iter().map(|_| LatencyHistogram::new()).collect();
     let mut unanswered = vec![0u64; chosen.len()];
     let per_round = a.trips / a.rounds;
-    let bar = crate::progress::bar(a.rounds * chosen.len() as u64, "bench transports");
+    let bar = crate::render::progress::bar(a.rounds * chosen.len() as u64, "bench transports");
     for round in 0..a.rounds {
         let trips = if round + 1 == a.rounds {
             a.trips - per_round * (a.rounds - 1)
@@ -788,7 +789,7 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
                 (t.name(), c)
             })
             .collect();
-        crate::plot::percentiles(
+        crate::render::plot::percentiles(
             &dir.join("transports.png"),
             "round trip by transport (HdrHistogram percentiles)",
             &curves,

@@ -9,7 +9,9 @@ use common::cli::CoreArg;
 use common::wait::WaitStrategy;
 use serde_json::{json, Value};
 
-use crate::{output, pair, plot, Failure};
+use crate::commands::pair;
+use crate::render::{output, plot};
+use crate::Failure;
 
 #[derive(clap::Args)]
 pub struct SweepArgs {
@@ -131,7 +133,7 @@ pub fn run(a: &SweepArgs) -> Result<(), Failure> {
     // cleanly, and the sweep keeps the points it has.
     common::rt::install_stop_handler();
     let total = (a.rates.len() * a.waits.len()) as u64;
-    let bar = crate::progress::bar(total, "bench sweep");
+    let bar = crate::render::progress::bar(total, "bench sweep");
     let mut points = Vec::new();
     // Rates outside, strategies inside: the strategies at one rate are
     // measured minutes apart at most, so drift does not favour one.

@@ -1,0 +1,11 @@
+//! One module per subcommand: its arguments and the order of its work.
+
+pub mod clean;
+pub mod design;
+pub mod jitter;
+pub mod pair;
+pub mod rtcheck;
+pub mod sim;
+pub mod soak;
+pub mod sweep;
+pub mod transports;

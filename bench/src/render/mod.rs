@@ -1,0 +1,5 @@
+//! What a user sees: pictures, tables, progress bars, JSON and CSV files.
+
+pub mod output;
+pub mod plot;
+pub mod progress;

@@ -85,3 +85,40 @@ pub fn controller_files() -> Vec<String> {
         CONTROLLER_TELEMETRY,
     )
 }
+
+/// What `bench pair` writes into its results folder beside the processes'
+/// files: the scenario alone (for people and `bench sim --config`), the
+/// whole loop as the processes were given it, and its own results.
+pub const CONFIG: &str = "config.toml";
+pub const SPEC: &str = "spec.toml";
+pub const PAIR_SUMMARY: &str = "summary.json";
+/// The plant's record joined with the controller's telemetry, in `bench sim`'s columns.
+pub const PAIR_TRAJECTORY: &str = "trajectory.csv";
+pub const LATENCY_PLOT: &str = "latency.png";
+pub const RESPONSE_PLOT: &str = "response.png";
+/// `bench pair --pingpong`'s histograms, each in `<name>.hgrm`: paced like the loop, and back to back.
+pub const PINGPONG_HISTOGRAMS: [&str; 2] = ["pingpong_round_trip", "pingpong_back_to_back"];
+/// Each process's stderr, as `bench pair` kept it.
+pub const PLANT_LOG: &str = "plant.log";
+pub const CONTROLLER_LOG: &str = "controller.log";
+pub const LOGGER_LOG: &str = "logger.log";
+/// logger-proc's files under `bench pair --logger`.
+pub const LOGGER_CSV: &str = "logger.csv";
+pub const LOGGER_REPORT: &str = "logger.csv.json";
+/// The stderr of a `bench pair` that `sweep`, `soak` or `transports` ran.
+pub const PAIR_LOG: &str = "pair.log";
+
+/// The files of bench's other commands.
+pub const SWEEP_REPORT: &str = "sweep.json";
+pub const SWEEP_PLOT: &str = "sweep.png";
+pub const SOAK_REPORT: &str = "soak.json";
+pub const TRANSPORTS_REPORT: &str = "transports.json";
+pub const TRANSPORTS_PLOT: &str = "transports.png";
+pub const JITTER_REPORT: &str = "jitter.json";
+/// `bench jitter`'s histograms (`<name>.hgrm`): wake-up latency, and the
+/// times the CPU was taken from a spinning thread.
+pub const JITTER_HISTOGRAM: &str = "jitter";
+pub const CPU_GAPS_HISTOGRAM: &str = "cpu_gaps";
+/// cyclictest's histogram format.
+pub const JITTER_TEXT: &str = "histogram.txt";
+pub const JITTER_PLOT: &str = "jitter.png";

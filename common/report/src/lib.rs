@@ -6,6 +6,7 @@ pub mod files;
 pub mod join;
 pub mod process;
 pub mod records;
+pub mod summary;
 pub mod writer;
 
 pub use files::*;
@@ -14,6 +15,7 @@ pub use records::{
     read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, Cells, RecordWriter,
     PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
 };
+pub use summary::{write_whole, PairSummary};
 pub use writer::{write_hgrm, write_json, ResultsWriter};
 
 #[cfg(test)]

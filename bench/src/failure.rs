@@ -1,34 +1,58 @@
 //! The error that ends a command, and its exit code.
 
-/// An error that ends a command: bad input (exit 2) or a failed run (exit 1).
-#[derive(Debug)]
+use std::path::{Path, PathBuf};
+
+use common::channel::ChannelError;
+use common::config::ConfigError;
+use common::spec::SpecError;
+
+/// An error that ends a command: bad input (exit 2), a failed run (exit 1)
+/// or a stop asked for by a signal (exit 130).
+#[derive(Debug, thiserror::Error)]
 pub enum Failure {
+    /// A flag or a value refused before anything starts.
+    #[error("{0}")]
     Usage(String),
+    /// A scenario refused (`--config`, a parameter flag).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A loop spec refused (`--spec`, or the flags it is made of).
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// A file that could not be created, written or read.
+    #[error("cannot {what} {}: {source}", .path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// iceoryx2 refused a node, a service or a port.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+    /// The run failed: a process, a measurement, a picture.
+    #[error("{0}")]
     Run(String),
-    /// Ended early by SIGINT/SIGTERM, cleanly (exit 130).
+    /// Ended early by SIGINT/SIGTERM, cleanly.
+    #[error("{0}")]
     Stopped(String),
 }
 
 impl Failure {
     pub fn exit_code(&self) -> u8 {
         match self {
-            Failure::Usage(_) => 2,
-            Failure::Run(_) => 1,
+            Failure::Usage(_) | Failure::Config(_) | Failure::Spec(_) => 2,
+            Failure::Io { .. } | Failure::Channel(_) | Failure::Run(_) => 1,
             Failure::Stopped(_) => 130,
         }
     }
-}
 
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Failure::Usage(m) | Failure::Run(m) | Failure::Stopped(m) => f.write_str(m),
+    /// `cannot <what> <path>: <OS error>`.
+    pub fn io(what: &'static str, path: &Path, source: std::io::Error) -> Self {
+        Failure::Io {
+            what,
+            path: path.to_path_buf(),
+            source,
         }
-    }
-}
-
-impl From<common::config::ConfigError> for Failure {
-    fn from(e: common::config::ConfigError) -> Self {
-        Failure::Usage(e.to_string())
     }
 }

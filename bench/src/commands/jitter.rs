@@ -108,7 +108,7 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
     }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::Run(format!("cannot create {}: {e}", dir.display())))?;
+            .map_err(|e| Failure::io("create", dir, e))?;
     }
     let period_ns = (1e9 / args.rate).round() as u64;
     let cycles = (args.duration * args.rate).round().max(1.0) as u64;
@@ -229,20 +229,20 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
         });
         output::write_json(&dir.join("jitter.json"), &doc)?;
         common::report::write_hgrm(dir, "jitter", &hist)
-            .map_err(|e| Failure::Run(format!("cannot write {}: {e}", dir.display())))?;
+            .map_err(|e| Failure::io("write", dir, e))?;
         if args.wait == JitterWait::Spin {
             common::report::write_hgrm(dir, "cpu_gaps", &gaps.lengths)
-                .map_err(|e| Failure::Run(format!("cannot write {}: {e}", dir.display())))?;
+                .map_err(|e| Failure::io("write", dir, e))?;
         }
         // cyclictest's histogram format: "<µs> <count>", non-empty buckets.
         let path = dir.join("histogram.txt");
         let mut f = std::io::BufWriter::new(
             std::fs::File::create(&path)
-                .map_err(|e| Failure::Run(format!("cannot create {}: {e}", path.display())))?,
+                .map_err(|e| Failure::io("create", &path, e))?,
         );
         let w = |f: &mut std::io::BufWriter<std::fs::File>, line: String| {
             writeln!(f, "{line}")
-                .map_err(|e| Failure::Run(format!("cannot write {}: {e}", path.display())))
+                .map_err(|e| Failure::io("write", &path, e))
         };
         w(&mut f, "# latency (µs)  count".into())?;
         for (us, n) in bins.iter().enumerate().filter(|(_, n)| **n > 0) {
@@ -256,7 +256,7 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
         w(&mut f, format!("# Max Latencies: {:05}", max / 1000))?;
         w(&mut f, format!("# Histogram Overflows: {overflow:05}"))?;
         f.flush()
-            .map_err(|e| Failure::Run(format!("cannot write {}: {e}", path.display())))?;
+            .map_err(|e| Failure::io("write", &path, e))?;
         crate::render::plot::wakeup_histogram(
             &dir.join("jitter.png"),
             &format!(

@@ -97,7 +97,7 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| pair::fresh_run_dir("soak"));
     std::fs::create_dir_all(&out)
-        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+        .map_err(|e| Failure::io("create", &out, e))?;
     let mut points = Vec::new();
     for &(rate, secs) in &args.points {
         let dir = out.join(format!("pair-{rate}hz-{secs}s"));

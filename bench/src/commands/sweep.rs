@@ -128,7 +128,7 @@ pub fn run(a: &SweepArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| pair::fresh_run_dir("sweep"));
     std::fs::create_dir_all(&out)
-        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+        .map_err(|e| Failure::io("create", &out, e))?;
     // Ctrl-C reaches the running pair too (same process group): it ends
     // cleanly, and the sweep keeps the points it has.
     common::rt::install_stop_handler();

@@ -60,12 +60,12 @@ fn io<E: std::fmt::Display>(e: E) -> Failure {
 /// Answers every ping with a pong of the same sequence number until END.
 pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
     let n = names(&args.prefix)?;
-    let node = channel::node("pingpong-echo").map_err(io)?;
-    let ping_svc = channel::pubsub::<SensorSample>(&node, &n.ping, Kind::Loop).map_err(io)?;
-    let pong_svc = channel::pubsub::<TorqueSample>(&node, &n.pong, Kind::Loop).map_err(io)?;
-    let publisher = channel::publisher(&pong_svc).map_err(io)?;
-    let notifier = wait::notifier_for(&node, &n.pong_event, args.wait).map_err(io)?;
-    let mut rx = Receiver::open(&node, &ping_svc, &n.ping_event, args.wait, 0).map_err(io)?;
+    let node = channel::node("pingpong-echo")?;
+    let ping_svc = channel::pubsub::<SensorSample>(&node, &n.ping, Kind::Loop)?;
+    let pong_svc = channel::pubsub::<TorqueSample>(&node, &n.pong, Kind::Loop)?;
+    let publisher = channel::publisher(&pong_svc)?;
+    let notifier = wait::notifier_for(&node, &n.pong_event, args.wait)?;
+    let mut rx = Receiver::open(&node, &ping_svc, &n.ping_event, args.wait, 0)?;
     if let Some(c) = args.core.get() {
         rt::pin_to_core(c);
     }
@@ -127,15 +127,15 @@ pub fn measure(
     let result = std::thread::scope(|scope| {
         scope
             .spawn(|| -> Result<LatencyHistogram, Failure> {
-                let node = channel::node("pingpong").map_err(io)?;
+                let node = channel::node("pingpong")?;
                 let ping_svc =
-                    channel::pubsub::<SensorSample>(&node, ping, Kind::Loop).map_err(io)?;
+                    channel::pubsub::<SensorSample>(&node, ping, Kind::Loop)?;
                 let pong_svc =
-                    channel::pubsub::<TorqueSample>(&node, pong, Kind::Loop).map_err(io)?;
-                let publisher = channel::publisher(&ping_svc).map_err(io)?;
-                let notifier = wait::notifier_for(&node, &n.ping_event, wait).map_err(io)?;
+                    channel::pubsub::<TorqueSample>(&node, pong, Kind::Loop)?;
+                let publisher = channel::publisher(&ping_svc)?;
+                let notifier = wait::notifier_for(&node, &n.ping_event, wait)?;
                 let mut rx =
-                    Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0).map_err(io)?;
+                    Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
                 let deadline = rt::now_ns() + 10_000_000_000;
                 while pong_svc.dynamic_config().number_of_publishers() == 0
                     || ping_svc.dynamic_config().number_of_subscribers() == 0

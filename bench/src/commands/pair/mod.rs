@@ -138,12 +138,12 @@ pub fn fresh_run_dir(kind: &str) -> PathBuf {
 /// to OUT/pair.log; a run that printed no summary is an error naming the log.
 pub fn run_child(out: &Path, extra: &[String]) -> Result<Value, Failure> {
     std::fs::create_dir_all(out)
-        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", out.display())))?;
+        .map_err(|e| Failure::io("create", out, e))?;
     let exe = std::env::current_exe()
         .map_err(|e| Failure::Run(format!("cannot locate bench itself: {e}")))?;
     let log_path = out.join("pair.log");
     let log = File::create(&log_path)
-        .map_err(|e| Failure::Run(format!("cannot create {}: {e}", log_path.display())))?;
+        .map_err(|e| Failure::io("create", &log_path, e))?;
     let output = Command::new(exe)
         .args(["pair", "--json", "--out"])
         .arg(out)
@@ -520,7 +520,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
             let path = out.join(format!("{name}.hgrm"));
             attempt(&path, &mut unwritten, || {
                 common::report::write_hgrm(&out, name, &h)
-                    .map_err(|e| Failure::Run(format!("cannot write {}: {e}", path.display())))
+                    .map_err(|e| Failure::io("write", &path, e))
             });
             both.push(h.summary());
         }

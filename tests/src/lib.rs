@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
 
+use common::report::PairSummary;
 use serde_json::Value;
 
 /// A workspace binary beside the running test:
@@ -30,7 +31,9 @@ static ONE_PAIR: Mutex<()> = Mutex::new(());
 /// A finished `bench pair --json` run and its results folder.
 pub struct Run {
     pub dir: tempfile::TempDir,
-    pub summary: Value,
+    pub summary: PairSummary,
+    /// The same summary as JSON, for the tests of its keys.
+    pub json: Value,
     pub ok: bool,
     pub stderr: String,
 }
@@ -54,11 +57,13 @@ pub fn pair(tag: &str, extra: &[&str]) -> Run {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let summary = serde_json::from_slice(&out.stdout)
+    let summary = PairSummary::from_json(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON summary ({e}); stderr: {stderr}"));
+    let json = serde_json::from_slice(&out.stdout).expect("read above");
     Run {
         dir,
         summary,
+        json,
         ok: out.status.success(),
         stderr,
     }

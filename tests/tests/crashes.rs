@@ -8,13 +8,14 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::msg::flags;
-use common::report;
+use common::report::{self, EndReason, PairSummary};
 use integration_tests::bin;
 
 static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// The pid of the running `name` whose command line has `--prefix prefix`.
-fn pid_of(name: &str, prefix: &str) -> Option<i32> {
+/// The pid of the running `name` that writes into `dir` (its `--out`: the
+/// loop processes take the rest from `dir/spec.toml`).
+fn pid_of(name: &str, dir: &Path) -> Option<i32> {
     for entry in std::fs::read_dir("/proc").ok()?.flatten() {
         let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
             continue;
@@ -29,7 +30,7 @@ fn pid_of(name: &str, prefix: &str) -> Option<i32> {
         let is_it = args.first().is_some_and(|a| a.ends_with(name))
             && args
                 .windows(2)
-                .any(|w| w[0] == "--prefix" && w[1] == prefix);
+                .any(|w| w[0] == "--out" && Path::new(&w[1]).starts_with(dir));
         if is_it {
             return Some(pid);
         }
@@ -43,7 +44,7 @@ fn kill(pid: i32) {
 }
 
 /// `bench pair` for `seconds` on its own prefix, after the plant has run 1 s.
-fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> (Child, String) {
+fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> Child {
     let prefix = format!("test-crash-{tag}-{}", std::process::id());
     let mut cmd = Command::new(bin("bench"));
     cmd.args(["pair", "--json", "--duration", seconds, "--prefix", &prefix])
@@ -64,15 +65,15 @@ fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> (Child, S
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(1000));
-    (child, prefix)
+    child
 }
 
 #[test]
 fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let (pair, prefix) = pair_running("controller", "3", dir.path(), false);
-    kill(pid_of("controller-proc", &prefix).expect("controller-proc runs"));
+    let pair = pair_running("controller", "3", dir.path(), false);
+    kill(pid_of("controller-proc", dir.path()).expect("controller-proc runs"));
     let out = pair.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
@@ -80,12 +81,15 @@ fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() 
         err.contains("controller-proc ended with killed by signal 9"),
         "{err}"
     );
-    let s: serde_json::Value =
-        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
-    assert_eq!(s["processes"]["controller-proc"], "killed by signal 9");
-    assert_eq!(s["processes"]["plant-proc"], "exit status 0");
-    assert_eq!(s["cycles"], 3000, "the plant ran its whole schedule");
-    assert!(s["watchdog"]["safe_entries"].as_u64().unwrap() >= 1);
+    let s =
+        PairSummary::from_json(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
+    assert_eq!(s.processes["controller-proc"], "killed by signal 9");
+    assert_eq!(s.processes["plant-proc"], "exit status 0");
+    assert_eq!(s.cycles, 3000, "the plant ran its whole schedule");
+    assert!(s.watchdog.safe_entries >= 1);
+    // Its report is not there: what it would have said is none, not zero.
+    assert_eq!((s.controller_end, s.controller_answered), (None, None));
+    assert!(s.cpu.controller.is_none() && s.allocations_in_cycle.controller.is_none());
     let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     assert!(
         rows.last().unwrap().flags & flags::SAFE != 0,
@@ -97,8 +101,8 @@ fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() 
 fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let (pair, prefix) = pair_running("logger", "3", dir.path(), true);
-    kill(pid_of("logger-proc", &prefix).expect("logger-proc runs"));
+    let pair = pair_running("logger", "3", dir.path(), true);
+    kill(pid_of("logger-proc", dir.path()).expect("logger-proc runs"));
     let out = pair.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
@@ -106,14 +110,14 @@ fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
         err.contains("logger-proc ended with killed by signal 9"),
         "{err}"
     );
-    let s: serde_json::Value =
-        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
+    let s =
+        PairSummary::from_json(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
     // The loop itself ended normally, every cycle run; the logger's CSV
     // holds what it had flushed (it flushes every second).
-    assert_eq!(s["processes"]["plant-proc"], "exit status 0");
-    assert_eq!(s["processes"]["controller-proc"], "exit status 0");
-    assert_eq!(s["controller_end"], "end");
-    assert_eq!(s["cycles"], 3000);
+    assert_eq!(s.processes["plant-proc"], "exit status 0");
+    assert_eq!(s.processes["controller-proc"], "exit status 0");
+    assert_eq!(s.controller_end, Some(EndReason::End));
+    assert_eq!(s.cycles, 3000);
     let logged = std::fs::read_to_string(dir.path().join("logger.csv")).unwrap();
     assert!(
         logged.lines().count() > 1,
@@ -125,8 +129,8 @@ fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
 fn a_killed_launcher_leaves_its_children_to_finish_and_write_their_results() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let (pair, prefix) = pair_running("launcher", "3", dir.path(), false);
-    let plant = pid_of("plant-proc", &prefix).expect("plant-proc runs");
+    let pair = pair_running("launcher", "3", dir.path(), false);
+    let plant = pid_of("plant-proc", dir.path()).expect("plant-proc runs");
     kill(pair.id() as i32);
     let out = pair.wait_with_output().unwrap();
     assert_eq!(
@@ -149,7 +153,7 @@ fn a_killed_launcher_leaves_its_children_to_finish_and_write_their_results() {
     let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     assert_eq!(rows.len(), 3000);
     let started = Instant::now();
-    while pid_of("controller-proc", &prefix).is_some() {
+    while pid_of("controller-proc", dir.path()).is_some() {
         assert!(
             started.elapsed() < Duration::from_secs(10),
             "controller-proc left running"

@@ -47,7 +47,7 @@ fn injected(kind: &str) -> Run {
 
 #[test]
 fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
-    for (kind, key) in [("nan", "nan"), ("inf", "infinite")] {
+    for kind in ["nan", "inf"] {
         let run = injected(kind);
         assert!(run.ok, "{kind}: {}", run.stderr);
         let rows = plant_rows(&run);
@@ -55,12 +55,13 @@ fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
             .iter()
             .filter(|r| r.flags & flags::REJECTED != 0)
             .collect();
-        let counts = &run.summary["torque_rejections"];
-        assert_eq!(
-            counts[key].as_u64().unwrap(),
-            rejected.len() as u64,
-            "{kind}"
-        );
+        let counts = &run.summary.torque_rejections;
+        let (refused, other) = if kind == "nan" {
+            (counts.nan, counts.infinite)
+        } else {
+            (counts.infinite, counts.nan)
+        };
+        assert_eq!(refused, rejected.len() as u64, "{kind}");
         // Every 100th sample the controller answered: 20 in 2 s, fewer
         // only if a stall made it miss some of them (a loaded VM can).
         assert!(
@@ -79,9 +80,8 @@ fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
             }
         }
         assert!(rows.iter().all(|r| r.x.iter().all(|v| v.is_finite())));
-        let other = if key == "nan" { "infinite" } else { "nan" };
-        assert_eq!(counts[other], 0, "{kind}");
-        assert_eq!(counts["foreign_seq"], 0, "{kind}");
+        assert_eq!(other, 0, "{kind}");
+        assert_eq!(counts.foreign_seq, 0, "{kind}");
     }
 }
 
@@ -96,9 +96,7 @@ fn a_torque_beyond_u_max_is_saturated_and_counted() {
         .filter(|r| r.flags & flags::SATURATED != 0)
         .collect();
     assert_eq!(
-        run.summary["torque_rejections"]["saturated"]
-            .as_u64()
-            .unwrap(),
+        run.summary.torque_rejections.saturated,
         saturated.len() as u64
     );
     let corrupted = saturated.iter().filter(|r| r.seq % 100 == 0).count();
@@ -126,9 +124,7 @@ fn an_answer_naming_another_cycle_is_discarded_and_counted() {
     let run = injected("wrong-seq");
     assert!(run.ok, "{}", run.stderr);
     let rows = plant_rows(&run);
-    let foreign = run.summary["torque_rejections"]["foreign_seq"]
-        .as_u64()
-        .unwrap();
+    let foreign = run.summary.torque_rejections.foreign_seq;
     assert!((1..=20).contains(&foreign), "{foreign}");
     // Those cycles had no valid answer: misses, none of them applied.
     let missed_corrupted = rows
@@ -155,8 +151,8 @@ fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
     );
     assert!(run.ok, "{}", run.stderr);
     let s = &run.summary;
-    let refused = s["sensor_rejections"]["non_finite_y"].as_u64().unwrap();
-    let gaps = s["controller_gaps"].as_u64().unwrap();
+    let refused = s.sensor_rejections.unwrap().non_finite_y;
+    let gaps = s.controller_gaps.unwrap();
     // 100 samples were NaN; the controller saw all of them but those
     // latest-wins overwrote (gaps).
     assert!(
@@ -191,15 +187,12 @@ fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss
     assert_eq!(cfg.faults.len(), 1, "the fault reached the shared config");
     let rows = plant_rows(&run);
     let first_miss = offline_up_to_first_miss(&run, &rows);
-    let f = &run.summary["faults"][0];
-    assert_eq!(f["fault"], "link-mass=2@1");
+    let f = &run.summary.faults[0];
+    assert_eq!(f.fault, "link-mass=2@1");
     // The report sets the loop against the offline run without the fault:
     // only a loop that missed nothing is the faulty offline run exactly,
     // so only then must its η be the faulty one's (misses change η too).
     if first_miss == rows.len() {
-        assert!(
-            f["first"]["eta_max"]["with_fault"].as_f64().unwrap()
-                > f["first"]["eta_max"]["without"].as_f64().unwrap()
-        );
+        assert!(f.first.eta_max.with_fault > f.first.eta_max.without);
     }
 }

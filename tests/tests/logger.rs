@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
 
-use common::report;
+use common::report::{self, PairSummary};
 
 static ONE_LOOP: Mutex<()> = Mutex::new(());
 
@@ -55,18 +55,18 @@ fn logger_output_matches_the_plant_state_stream_row_for_row() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let lg = &summary["logger"];
-    assert_eq!(lg["end_reason"], "end", "{lg}");
+    let summary = PairSummary::from_json(&out.stdout).unwrap();
+    let lg = summary.logger.as_ref().expect("the logger's counts");
+    assert_eq!(lg.end_reason, "end", "{lg:?}");
 
     let plant = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     let tel = report::read_telemetry_csv(&dir.path().join("controller-telemetry.csv")).unwrap();
     let (h, rows) = read_logger(&dir.path().join("logger.csv"));
-    assert_eq!(lg["rows_written"].as_u64().unwrap(), rows.len() as u64);
+    assert_eq!(lg.rows_written, rows.len() as u64);
     // Started before the plant, with buffers far larger than a drain
     // interval: it lost nothing of plant-state, so every row is there.
-    assert_eq!(lg["plant_state"]["missed"], 0, "{lg}");
-    assert_eq!(lg["plant_state"]["first_seq"], 0, "{lg}");
+    assert_eq!(lg.plant_state.missed, 0, "{lg:?}");
+    assert_eq!(lg.plant_state.first_seq, Some(0), "{lg:?}");
     assert_eq!(rows.len(), plant.len());
     let c = |n: &str| col(&h, n);
     for (row, p) in rows.iter().zip(&plant) {
@@ -107,16 +107,13 @@ fn logger_output_matches_the_plant_state_stream_row_for_row() {
     // Whatever telemetry the logger lacks, it accounts for: samples before
     // the first it received (a publisher created after the logger's
     // subscriber was seen to lose its first sample once) or counted missed.
-    let t = &lg["telemetry"];
+    let t = &lg.telemetry;
     let lacking = (tel.len() - joined) as u64;
     assert!(
-        lacking <= t["missed"].as_u64().unwrap() + t["first_seq"].as_u64().unwrap(),
-        "{lacking} telemetry samples not joined and not accounted for: {lg}"
+        lacking <= t.missed + t.first_seq.unwrap(),
+        "{lacking} telemetry samples not joined and not accounted for: {lg:?}"
     );
-    assert_eq!(
-        lg["rows_without_telemetry"].as_u64().unwrap() as usize,
-        rows.len() - joined
-    );
+    assert_eq!(lg.rows_without_telemetry as usize, rows.len() - joined);
 }
 
 #[test]

@@ -13,7 +13,7 @@ use std::process::Command;
 
 use common::config::Config;
 use common::msg::flags;
-use common::report;
+use common::report::{self, Leg, PairSummary};
 use common::sim::Simulation;
 
 fn offline(run: &Run) -> Vec<f64> {
@@ -33,7 +33,7 @@ fn check_exact_and_protocol(run: &Run) {
     let s = &run.summary;
     let plant = report::read_plant_csv(&run.path().join("plant-trajectory.csv")).unwrap();
     let tel = report::read_telemetry_csv(&run.path().join("controller-telemetry.csv")).unwrap();
-    let cycles = s["cycles"].as_u64().unwrap();
+    let cycles = s.cycles;
     assert_eq!(plant.len() as u64, cycles);
     // the plant's sequence is continuous from 0
     assert!(plant.iter().enumerate().all(|(i, p)| p.seq == i as u64));
@@ -53,9 +53,9 @@ fn check_exact_and_protocol(run: &Run) {
             "y differs from bench sim at cycle {k} (first miss: {first_miss:?})"
         );
     }
-    let misses = s["deadline_misses"].as_u64().unwrap() + s["warmup_misses"].as_u64().unwrap();
+    let misses = s.deadline_misses + s.warmup_misses;
     if misses == 0 {
-        assert_eq!(s["offline_max_abs_diff"].as_f64(), Some(0.0));
+        assert_eq!(s.offline_max_abs_diff, Some(0.0));
         assert_eq!(tel.len() as u64, cycles, "every sample answered");
         assert!(tel.iter().enumerate().all(|(i, t)| t.seq == i as u64));
     } else {
@@ -64,18 +64,19 @@ fn check_exact_and_protocol(run: &Run) {
 
     // the cycle never calls the system allocator; iceoryx2's one small
     // shared state per loan comes from the pre-faulted pool, one per loan
-    let a = &s["allocations_in_cycle"];
+    let a = &s.allocations_in_cycle;
     assert_eq!(
-        a["plant"], 0,
-        "plant called the system allocator in the cycle: {a}"
+        a.plant, 0,
+        "plant called the system allocator in the cycle: {a:?}"
     );
     assert_eq!(
-        a["controller"], 0,
-        "controller called the system allocator in the cycle: {a}"
+        a.controller,
+        Some(0),
+        "controller called the system allocator in the cycle: {a:?}"
     );
-    assert_eq!(a["plant_pool"], a["plant_transport_loans"], "{a}");
-    assert_eq!(a["controller_pool"], a["controller_transport_loans"], "{a}");
-    assert!(a["plant_pool"].as_u64().unwrap() > 0);
+    assert_eq!(a.plant_pool, a.plant_transport_loans, "{a:?}");
+    assert_eq!(a.controller_pool, a.controller_transport_loans, "{a:?}");
+    assert!(a.plant_pool > 0);
 
     // the files a user looks at
     for f in [
@@ -88,6 +89,65 @@ fn check_exact_and_protocol(run: &Run) {
     ] {
         assert!(run.path().join(f).is_file(), "{f} missing");
     }
+    for leg in Leg::ALL {
+        let l = s
+            .latency_ns
+            .get(&leg)
+            .unwrap_or_else(|| panic!("{leg} missing"));
+        assert!(l.count > 0, "{leg} empty");
+        assert!(
+            l.min <= l.p50 && l.p50 <= l.p99 && l.p99 <= l.max,
+            "{leg}: {l:?}"
+        );
+    }
+    check_keys(&run.json);
+    let header = std::fs::read_to_string(run.path().join("trajectory.csv")).unwrap();
+    assert!(header.starts_with("t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1"));
+}
+
+/// summary.json's keys, as users and scripts read them: every one is there,
+/// under its name (the JSON on purpose, not the struct).
+fn check_keys(json: &serde_json::Value) {
+    for key in [
+        "schema_version",
+        "rate_hz",
+        "cycles",
+        "warmup_cycles",
+        "measured_cycles",
+        "budget_ns",
+        "wait",
+        "deadline_misses",
+        "longest_miss_run",
+        "warmup_misses",
+        "stale_torques",
+        "torque_rejections",
+        "sensor_rejections",
+        "watchdog",
+        "safe_torque",
+        "controller_gaps",
+        "controller_answered",
+        "latency_ns",
+        "tracking",
+        "observer_error",
+        "offline_max_abs_diff",
+        "faults",
+        "pingpong",
+        "allocations_in_cycle",
+        "cpu",
+        "processes",
+        "controller_end",
+        "rt",
+        "environment",
+        "cores",
+        "port_failures",
+        "steal_ms_per_s",
+        "files_missing",
+        "rss_kb",
+        "logger",
+    ] {
+        assert!(json.get(key).is_some(), "summary.json has no {key}");
+    }
+    assert_eq!(json["schema_version"], 1);
     for leg in [
         "round_trip",
         "plant_to_controller",
@@ -96,16 +156,14 @@ fn check_exact_and_protocol(run: &Run) {
         "plant_wake_jitter",
         "controller_jitter",
     ] {
-        let l = &s["latency_ns"][leg];
-        let v = |k: &str| l[k].as_u64().unwrap();
-        assert!(v("count") > 0, "{leg} empty");
-        assert!(
-            v("min") <= v("p50") && v("p50") <= v("p99") && v("p99") <= v("max"),
-            "{leg}: {l}"
-        );
+        assert!(json["latency_ns"][leg]["p9999"].is_u64(), "{leg}");
     }
-    let header = std::fs::read_to_string(run.path().join("trajectory.csv")).unwrap();
-    assert!(header.starts_with("t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1"));
+    for side in ["plant", "controller"] {
+        for step in ["loan", "send", "notify"] {
+            assert!(json["port_failures"][side][step].is_u64(), "{side} {step}");
+        }
+    }
+    assert!(json["tracking"]["rms"].is_f64() && json["cores"]["plant"].is_string());
 }
 
 /// A short run with a budget of one full period, checked against `bench sim`.
@@ -177,7 +235,7 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
             );
         }
     }
-    let misses = s["deadline_misses"].as_u64().unwrap();
+    let misses = s.deadline_misses;
     assert!(
         misses >= injected.len() as u64,
         "{misses} misses, {} injected",
@@ -188,8 +246,8 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
         plant.iter().filter(|p| p.flags & flags::MISS != 0).count() as u64
     );
     // late answers arrive afterwards and are discarded, not applied
-    assert!(s["stale_torques"].as_u64().unwrap() > 0);
-    assert!(s["offline_max_abs_diff"].as_f64().unwrap() > 0.0);
+    assert!(s.stale_torques > 0);
+    assert!(s.offline_max_abs_diff.unwrap() > 0.0);
 }
 
 #[test]
@@ -207,4 +265,70 @@ fn a_missing_binary_is_explained() {
         err.contains("plant-proc not found") && err.contains("cargo build --release --workspace"),
         "{err}"
     );
+}
+
+#[test]
+fn a_run_s_spec_file_runs_the_same_loop_again_and_bad_ones_are_refused() {
+    let first = pair(
+        "spec",
+        &["--rate", "1000", "--duration", "1", "--budget-us", "1000"],
+    );
+    check_exact_and_protocol(&first);
+    let spec = first.path().join("spec.toml");
+    let text = std::fs::read_to_string(&spec).unwrap();
+    assert!(text.contains("budget_us = 1000.0"), "{text}");
+    let again = tempfile::tempdir().unwrap();
+    let out = Command::new(bin("bench"))
+        .args(["pair", "--json", "--spec"])
+        .arg(&spec)
+        .arg("--out")
+        .arg(again.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let s = PairSummary::from_json(&out.stdout).unwrap();
+    assert_eq!((s.cycles, s.budget_ns), (1000, 1_000_000));
+    assert_eq!(
+        std::fs::read_to_string(again.path().join("spec.toml")).unwrap(),
+        text,
+        "the spec the processes read is the one given"
+    );
+    if s.deadline_misses + s.warmup_misses == 0 {
+        assert_eq!(s.offline_max_abs_diff, Some(0.0));
+    }
+
+    let bad = again.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        text.replace("warmup_cycles = 200", "warmup_cycles = -1"),
+    )
+    .unwrap();
+    for (args, needle) in [
+        (
+            vec!["--spec", "/no/such/spec.toml"],
+            "/no/such/spec.toml".to_string(),
+        ),
+        (
+            vec!["--spec", bad.to_str().unwrap()],
+            bad.display().to_string(),
+        ),
+        (
+            vec!["--spec", spec.to_str().unwrap(), "--rate", "500"],
+            "--rate".into(),
+        ),
+        (
+            vec!["--spec", spec.to_str().unwrap(), "--prefix", "x"],
+            "--prefix".into(),
+        ),
+    ] {
+        let out = Command::new(bin("bench"))
+            .arg("pair")
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(&needle), "{args:?}: {err}");
+    }
 }

@@ -185,12 +185,12 @@ fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(code(&out), Some(130), "{err}");
     assert!(err.contains("stopped by a signal"), "{err}");
-    let s: serde_json::Value =
-        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
-    let cycles = s["cycles"].as_u64().unwrap();
+    let s = common::report::PairSummary::from_json(&out.stdout)
+        .unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
+    let cycles = s.cycles;
     assert!(cycles > 500 && cycles < 20_000, "{cycles}");
     for name in ["plant-proc", "controller-proc", "logger-proc"] {
-        assert_eq!(s["processes"][name], "exit status 130", "{name}: {s}");
+        assert_eq!(s.processes[name], "exit status 130", "{name}: {s:?}");
     }
     for f in [
         "summary.json",

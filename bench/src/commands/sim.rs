@@ -6,7 +6,7 @@ use std::time::Instant;
 use common::cli::ParamArgs;
 use common::sim::Simulation;
 
-use crate::render::{output, plot};
+use crate::render::{output, plot, table};
 use crate::Failure;
 
 #[derive(clap::Args)]
@@ -88,7 +88,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         if !m.finite {
             println!("  the run diverged: some values are not finite");
         }
-        output::print_fault_responses(&faults);
+        table::print_fault_responses(&faults);
     }
     if let Some(path) = &args.csv {
         output::write_csv(path, &run.rows)?;

@@ -5,11 +5,13 @@
 //! record. Figures, not timing assertions: misses on a shared VM are
 //! reported, not judged.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use common::msg::flags;
+use common::report::summary::Allocations;
+use common::report::{self, PairSummary};
 use serde::Serialize;
-use serde_json::{json, Value};
 
 use crate::commands::pair;
 use crate::render::output;
@@ -54,7 +56,8 @@ fn parse_point(s: &str) -> Result<(f64, f64), String> {
     Ok((rate, secs))
 }
 
-/// What one point's books say.
+/// What one point's books say. A figure a process did not report (it
+/// crashed) is none, and the checks on it fail.
 #[derive(Debug, Serialize)]
 pub struct SoakPoint {
     pub rate_hz: f64,
@@ -69,20 +72,38 @@ pub struct SoakPoint {
     pub safe_entries: u64,
     /// Sensor samples the controller answered, and those overwritten before
     /// it saw them (latest wins); the rest are unaccounted (must be 0).
-    pub answered: u64,
-    pub sensor_overwritten: u64,
-    pub sensor_unaccounted: i64,
+    pub answered: Option<u64>,
+    pub sensor_overwritten: Option<u64>,
+    pub sensor_unaccounted: Option<i64>,
     /// Answers that came after their deadline (discarded by the plant).
     pub late_answers: u64,
     /// The logger's rows (must equal cycles) and its losses per stream.
-    pub logger_rows: u64,
-    pub logger_missed_plant_state: u64,
-    pub logger_missed_telemetry: u64,
+    pub logger_rows: Option<u64>,
+    pub logger_missed_plant_state: Option<u64>,
+    pub logger_missed_telemetry: Option<u64>,
     /// System allocations in the cycle (must be 0) and pool blocks = loans.
-    pub allocations: Value,
+    pub allocations: Allocations,
     /// Resident memory per process (kB): first sample, last sample, growth.
-    pub rss_kb: Value,
+    pub rss_kb: BTreeMap<String, RssGrowth>,
     pub checks: Vec<(String, bool)>,
+}
+
+/// One process's resident memory over a point.
+#[derive(Debug, Serialize)]
+pub struct RssGrowth {
+    pub first: Option<u64>,
+    pub last: Option<u64>,
+    /// last − first (kB); 0 without two samples.
+    pub growth: i64,
+    pub samples: Option<u64>,
+}
+
+/// soak.json.
+#[derive(Serialize)]
+struct Soak<'a> {
+    points: &'a [SoakPoint],
+    rss_every_s: f64,
+    rss_slack_kb: u64,
 }
 
 pub fn run(args: &SoakArgs) -> Result<(), Failure> {
@@ -96,30 +117,27 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
         .out
         .clone()
         .unwrap_or_else(|| pair::fresh_run_dir("soak"));
-    std::fs::create_dir_all(&out)
-        .map_err(|e| Failure::io("create", &out, e))?;
+    std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     let mut points = Vec::new();
     for &(rate, secs) in &args.points {
         let dir = out.join(format!("pair-{rate}hz-{secs}s"));
         eprintln!("bench soak: {rate} Hz for {secs} s with the logger …");
-        let summary = pair::run_child(
-            &dir,
-            &[
-                "--logger".into(),
-                "--rate".into(),
-                rate.to_string(),
-                "--duration".into(),
-                secs.to_string(),
-                "--rss-every".into(),
-                args.rss_every.to_string(),
-                "--prefix".into(),
-                format!("soak-{}-{rate}", std::process::id()),
-            ],
-        )?;
+        let prefix = format!("soak-{}-{rate}", std::process::id());
+        let extra = [
+            "--logger".to_string(),
+            "--rss-every".into(),
+            args.rss_every.to_string(),
+        ];
+        let summary = pair::run_child(&dir, &pair::default_spec(prefix, rate, secs), &extra)?;
         points.push(book(rate, secs, &summary, &dir, args.rss_slack_kb)?);
     }
-    let doc = json!({ "points": points, "rss_every_s": args.rss_every, "rss_slack_kb": args.rss_slack_kb });
-    output::write_json(&out.join("soak.json"), &doc)?;
+    let doc = Soak {
+        points: &points,
+        rss_every_s: args.rss_every,
+        rss_slack_kb: args.rss_slack_kb,
+    };
+    let path = out.join(report::SOAK_REPORT);
+    output::write_json(&path, &doc)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
     } else {
@@ -130,54 +148,66 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     } else {
         Err(Failure::Run(format!(
             "some checks failed (see {})",
-            out.join("soak.json").display()
+            path.display()
         )))
     }
 }
 
-fn n(v: &Value) -> u64 {
-    v.as_u64().unwrap_or(0)
-}
-
-fn book(rate: f64, secs: f64, s: &Value, dir: &Path, slack: u64) -> Result<SoakPoint, Failure> {
-    let rows = common::report::read_plant_csv(&dir.join("plant-trajectory.csv"))
-        .map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
-    let cycles = n(&s["cycles"]);
-    let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
-    let answered = n(&s["controller_answered"]);
-    let overwritten = n(&s["controller_gaps"]);
-    let lg = &s["logger"];
-    let a = &s["allocations_in_cycle"];
-    let rss = &s["rss_kb"];
-    let mut rss_out = serde_json::Map::new();
-    let mut rss_flat = true;
+/// Each process's resident memory, and whether every one stayed flat.
+fn rss_growth(s: &PairSummary, slack: u64) -> (BTreeMap<String, RssGrowth>, bool) {
+    let mut flat = true;
+    let mut by_name = BTreeMap::new();
     for name in ["plant-proc", "controller-proc", "logger-proc"] {
-        let (first, last) = (
-            rss[name]["first_kb"].as_u64(),
-            rss[name]["last_kb"].as_u64(),
-        );
+        let r = s.rss_kb.get(name);
+        let (first, last) = (r.and_then(|r| r.first_kb), r.and_then(|r| r.last_kb));
         let growth = match (first, last) {
             (Some(f), Some(l)) => l as i64 - f as i64,
             _ => 0,
         };
-        rss_flat &= first.is_some() && growth <= slack as i64;
-        rss_out.insert(
-            name.into(),
-            json!({ "first": first, "last": last, "growth": growth, "samples": rss[name]["samples"] }),
+        flat &= first.is_some() && growth <= slack as i64;
+        let samples = r.map(|r| r.samples);
+        by_name.insert(
+            name.to_string(),
+            RssGrowth {
+                first,
+                last,
+                growth,
+                samples,
+            },
         );
     }
-    let deadline_misses = n(&s["deadline_misses"]);
-    let warmup_misses = n(&s["warmup_misses"]);
-    let logger_rows = n(&lg["rows_written"]);
+    (by_name, flat)
+}
+
+fn book(
+    rate: f64,
+    secs: f64,
+    s: &PairSummary,
+    dir: &Path,
+    slack: u64,
+) -> Result<SoakPoint, Failure> {
+    let rows = report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))
+        .map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
+    let cycles = s.cycles;
+    let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
+    let (answered, overwritten) = (s.controller_answered, s.controller_gaps);
+    let unaccounted = answered
+        .zip(overwritten)
+        .map(|(a, o)| cycles as i64 - a as i64 - o as i64);
+    let lg = s.logger.as_ref();
+    let logger_rows = lg.map(|l| l.rows_written);
+    let missed_plant_state = lg.map(|l| l.plant_state.missed);
+    let a = &s.allocations_in_cycle;
+    let (rss_kb, rss_flat) = rss_growth(s, slack);
     let checks = vec![
         (
             "no system allocation in either cycle".to_string(),
-            n(&a["plant"]) == 0 && n(&a["controller"]) == 0,
+            a.plant == 0 && a.controller == Some(0),
         ),
         (
             "pool blocks = transport loans (iceoryx2's per-loan state only)".into(),
-            a["plant_pool"] == a["plant_transport_loans"]
-                && a["controller_pool"] == a["controller_transport_loans"],
+            a.plant_pool == a.plant_transport_loans
+                && a.controller_pool == a.controller_transport_loans,
         ),
         (
             format!("resident memory flat (growth ≤ {slack} kB)"),
@@ -189,41 +219,46 @@ fn book(rate: f64, secs: f64, s: &Value, dir: &Path, slack: u64) -> Result<SoakP
         ),
         (
             "every miss in the record".into(),
-            misses_in_record == deadline_misses + warmup_misses,
+            misses_in_record == s.deadline_misses + s.warmup_misses,
         ),
         (
             "every sensor sample answered or counted as overwritten".into(),
-            answered + overwritten == cycles,
+            unaccounted == Some(0),
         ),
         (
             "the logger wrote a row per cycle".into(),
-            logger_rows == cycles,
+            logger_rows == Some(cycles),
         ),
         (
             "the logger lost no plant-state sample".into(),
-            n(&lg["plant_state"]["missed"]) == 0,
+            missed_plant_state == Some(0),
         ),
     ];
     Ok(SoakPoint {
         rate_hz: rate,
         duration_s: secs,
         cycles,
-        deadline_misses,
-        warmup_misses,
-        longest_miss_run: n(&s["longest_miss_run"]),
+        deadline_misses: s.deadline_misses,
+        warmup_misses: s.warmup_misses,
+        longest_miss_run: s.longest_miss_run,
         misses_in_record,
-        safe_entries: n(&s["watchdog"]["safe_entries"]),
+        safe_entries: s.watchdog.safe_entries,
         answered,
         sensor_overwritten: overwritten,
-        sensor_unaccounted: cycles as i64 - answered as i64 - overwritten as i64,
-        late_answers: n(&s["stale_torques"]),
+        sensor_unaccounted: unaccounted,
+        late_answers: s.stale_torques,
         logger_rows,
-        logger_missed_plant_state: n(&lg["plant_state"]["missed"]),
-        logger_missed_telemetry: n(&lg["telemetry"]["missed"]),
+        logger_missed_plant_state: missed_plant_state,
+        logger_missed_telemetry: lg.map(|l| l.telemetry.missed),
         allocations: a.clone(),
-        rss_kb: Value::Object(rss_out),
+        rss_kb,
         checks,
     })
+}
+
+/// A count, or "-" for one not reported.
+fn count<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map_or("-".into(), |v| v.to_string())
 }
 
 fn print_table(points: &[SoakPoint], out: &Path) {
@@ -240,16 +275,25 @@ fn print_table(points: &[SoakPoint], out: &Path) {
         );
         println!(
             "  sensor: {} answered, {} overwritten before the controller saw them, {} unaccounted; {} late answers discarded",
-            p.answered, p.sensor_overwritten, p.sensor_unaccounted, p.late_answers
+            count(p.answered),
+            count(p.sensor_overwritten),
+            count(p.sensor_unaccounted),
+            p.late_answers
         );
         println!(
             "  logger: {} rows; missed plant-state {}, telemetry {} (cycles the controller did not answer)",
-            p.logger_rows, p.logger_missed_plant_state, p.logger_missed_telemetry
+            count(p.logger_rows),
+            count(p.logger_missed_plant_state),
+            count(p.logger_missed_telemetry)
         );
-        for (name, r) in p.rss_kb.as_object().into_iter().flatten() {
+        for (name, r) in &p.rss_kb {
+            let kb = |v: Option<u64>| serde_json::to_string(&v).unwrap_or_default();
             println!(
                 "  {name:<16} resident {} kB → {} kB ({:+} kB, {} samples)",
-                r["first"], r["last"], r["growth"], r["samples"]
+                kb(r.first),
+                kb(r.last),
+                r.growth,
+                kb(r.samples)
             );
         }
         for (what, ok) in &p.checks {

@@ -3,11 +3,16 @@
 //! against the budget, round-trip percentiles and the CPU each process
 //! burns per second, and the highest rate each strategy holds.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use common::cli::CoreArg;
+use common::report::summary::{Allocations, ByProcess, PinnedCores};
+use common::report::{self, PairSummary};
+use common::rt::{CpuReport, Environment};
+use common::stats::Summary;
 use common::wait::WaitStrategy;
-use serde_json::{json, Value};
+use serde::Serialize;
 
 use crate::commands::pair;
 use crate::render::{output, plot};
@@ -93,32 +98,67 @@ fn validate(a: &SweepArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-/// One point of the sweep, from its `bench pair` summary.
-fn point(s: &Value, rate: f64, wait: WaitStrategy, dir: &str) -> Value {
-    let measured = s["measured_cycles"].as_u64().unwrap_or(0);
-    let misses = s["deadline_misses"].as_u64().unwrap_or(0);
-    let inside = if measured > 0 {
-        100.0 * (measured - misses.min(measured)) as f64 / measured as f64
-    } else {
-        0.0
-    };
-    let rtt = &s["latency_ns"]["round_trip"];
-    json!({
-        "rate_hz": rate,
-        "wait": wait.to_string(),
-        "budget_ns": s["budget_ns"],
-        "measured_cycles": measured,
-        "deadline_misses": misses,
-        "inside_budget_pct": inside,
-        "longest_miss_run": s["longest_miss_run"],
-        "controller_gaps": s["controller_gaps"],
-        "round_trip_ns": rtt,
-        "cpu": s["cpu"],
-        "steal_ms_per_s": s["steal_ms_per_s"],
-        "allocations_in_cycle": s["allocations_in_cycle"],
-        "processes": s["processes"],
-        "dir": dir,
-    })
+/// One point of the sweep (a row of sweep.json), from its `bench pair` summary.
+#[derive(Serialize)]
+struct Point {
+    rate_hz: f64,
+    wait: WaitStrategy,
+    budget_ns: u64,
+    measured_cycles: u64,
+    deadline_misses: u64,
+    inside_budget_pct: f64,
+    longest_miss_run: u64,
+    controller_gaps: Option<u64>,
+    round_trip_ns: Option<Summary>,
+    cpu: ByProcess<CpuReport>,
+    steal_ms_per_s: BTreeMap<String, f64>,
+    allocations_in_cycle: Allocations,
+    processes: BTreeMap<String, String>,
+    dir: String,
+}
+
+impl Point {
+    fn new(s: PairSummary, rate: f64, wait: WaitStrategy, dir: &str) -> Self {
+        let measured = s.measured_cycles;
+        let inside = if measured > 0 {
+            100.0 * (measured - s.deadline_misses.min(measured)) as f64 / measured as f64
+        } else {
+            0.0
+        };
+        Self {
+            rate_hz: rate,
+            wait,
+            budget_ns: s.budget_ns,
+            measured_cycles: measured,
+            deadline_misses: s.deadline_misses,
+            inside_budget_pct: inside,
+            longest_miss_run: s.longest_miss_run,
+            controller_gaps: s.controller_gaps,
+            round_trip_ns: s.round_trip().copied(),
+            cpu: s.cpu,
+            steal_ms_per_s: s.steal_ms_per_s,
+            allocations_in_cycle: s.allocations_in_cycle,
+            processes: s.processes,
+            dir: dir.to_string(),
+        }
+    }
+
+    /// CPU seconds per second of loop of both processes.
+    fn cpu_per_s(&self) -> f64 {
+        self.cpu.plant.cpu_per_s + self.cpu.controller.map_or(f64::NAN, |c| c.cpu_per_s)
+    }
+}
+
+/// sweep.json.
+#[derive(Serialize)]
+struct Sweep {
+    duration_s: f64,
+    budget_fraction: f64,
+    hold_pct: f64,
+    points: Vec<Point>,
+    highest_rate_held: BTreeMap<String, Option<f64>>,
+    environment: Environment,
+    cores: PinnedCores,
 }
 
 pub fn run(a: &SweepArgs) -> Result<(), Failure> {
@@ -127,86 +167,25 @@ pub fn run(a: &SweepArgs) -> Result<(), Failure> {
         .out
         .clone()
         .unwrap_or_else(|| pair::fresh_run_dir("sweep"));
-    std::fs::create_dir_all(&out)
-        .map_err(|e| Failure::io("create", &out, e))?;
+    std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     // Ctrl-C reaches the running pair too (same process group): it ends
     // cleanly, and the sweep keeps the points it has.
     common::rt::install_stop_handler();
-    let total = (a.rates.len() * a.waits.len()) as u64;
-    let bar = crate::render::progress::bar(total, "bench sweep");
-    let mut points = Vec::new();
-    // Rates outside, strategies inside: the strategies at one rate are
-    // measured minutes apart at most, so drift does not favour one.
-    'outer: for &rate in &a.rates {
-        for &wait in &a.waits {
-            if common::rt::stop_requested() {
-                break 'outer;
-            }
-            bar.set_message(format!("{rate} Hz {wait}"));
-            let leaf = format!("pair-{rate}-{wait}");
-            let budget_us = a.budget_fraction * 1e6 / rate;
-            let mut args: Vec<String> = [
-                "--rate",
-                &rate.to_string(),
-                "--wait",
-                &wait.to_string(),
-                "--duration",
-                &a.duration.to_string(),
-                "--budget-us",
-                &budget_us.to_string(),
-                "--warmup-cycles",
-                &a.warmup_cycles.to_string(),
-                "--plant-core",
-                &a.plant_core.to_string(),
-                "--controller-core",
-                &a.controller_core.to_string(),
-                "--prefix",
-                &format!("sweep-{}-{}", std::process::id(), points.len()),
-            ]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-            if a.rt {
-                args.push("--rt".into());
-            }
-            let s = pair::run_child(&out.join(&leaf), &args)?;
-            points.push(point(&s, rate, wait, &leaf));
-            bar.inc(1);
-        }
-    }
-    bar.finish_and_clear();
-
-    let held: serde_json::Map<String, Value> = a
-        .waits
-        .iter()
-        .map(|w| {
-            let w = w.to_string();
-            // The highest rate such that it and every lower rate held.
-            let mut best: Option<f64> = None;
-            let mut mine: Vec<&Value> = points.iter().filter(|p| p["wait"] == w).collect();
-            let rate = |p: &Value| p["rate_hz"].as_f64().unwrap_or(f64::NAN);
-            mine.sort_by(|x, y| rate(x).total_cmp(&rate(y)));
-            for p in mine {
-                if p["inside_budget_pct"].as_f64().unwrap_or(0.0) >= a.hold_pct {
-                    best = p["rate_hz"].as_f64();
-                } else {
-                    break;
-                }
-            }
-            (w, json!(best))
-        })
-        .collect();
-    let doc = json!({
-        "duration_s": a.duration,
-        "budget_fraction": a.budget_fraction,
-        "hold_pct": a.hold_pct,
-        "points": points,
-        "highest_rate_held": held,
-        "environment": common::rt::Environment::probe(),
-        "cores": { "plant": a.plant_core.to_string(), "controller": a.controller_core.to_string() },
-    });
-    output::write_json(&out.join("sweep.json"), &doc)?;
-    draw(&out.join("sweep.png"), a, &points)?;
+    let points = measure(a, &out)?;
+    let doc = Sweep {
+        duration_s: a.duration,
+        budget_fraction: a.budget_fraction,
+        hold_pct: a.hold_pct,
+        highest_rate_held: highest_rates_held(a, &points),
+        points,
+        environment: Environment::probe(),
+        cores: PinnedCores {
+            plant: a.plant_core.to_string(),
+            controller: a.controller_core.to_string(),
+        },
+    };
+    output::write_json(&out.join(report::SWEEP_REPORT), &doc)?;
+    draw(&out.join(report::SWEEP_PLOT), a, &doc.points)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
     } else {
@@ -215,44 +194,91 @@ pub fn run(a: &SweepArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn draw(path: &std::path::Path, a: &SweepArgs, points: &[Value]) -> Result<(), Failure> {
+/// One `bench pair` run per point: rates outside, strategies inside, so
+/// that the strategies at one rate are measured minutes apart at most and
+/// drift favours none.
+fn measure(a: &SweepArgs, out: &Path) -> Result<Vec<Point>, Failure> {
+    let total = (a.rates.len() * a.waits.len()) as u64;
+    let bar = crate::render::progress::bar(total, "bench sweep");
+    let mut points = Vec::new();
+    'outer: for &rate in &a.rates {
+        for &wait in &a.waits {
+            if common::rt::stop_requested() {
+                break 'outer;
+            }
+            bar.set_message(format!("{rate} Hz {wait}"));
+            let leaf = format!("pair-{rate}-{wait}");
+            let prefix = format!("sweep-{}-{}", std::process::id(), points.len());
+            let mut spec = pair::default_spec(prefix, rate, a.duration);
+            spec.wait = wait;
+            spec.budget_us = Some(a.budget_fraction * 1e6 / rate);
+            spec.warmup_cycles = a.warmup_cycles;
+            spec.cores.plant = a.plant_core.get();
+            spec.cores.controller = a.controller_core.get();
+            spec.rt = a.rt;
+            let s = pair::run_child(&out.join(&leaf), &spec, &[])?;
+            points.push(Point::new(s, rate, wait, &leaf));
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(points)
+}
+
+/// For each strategy, the highest rate such that it and every lower rate held.
+fn highest_rates_held(a: &SweepArgs, points: &[Point]) -> BTreeMap<String, Option<f64>> {
+    a.waits
+        .iter()
+        .map(|&w| {
+            let mut mine: Vec<&Point> = points.iter().filter(|p| p.wait == w).collect();
+            mine.sort_by(|x, y| x.rate_hz.total_cmp(&y.rate_hz));
+            let best = mine
+                .iter()
+                .take_while(|p| p.inside_budget_pct >= a.hold_pct)
+                .last()
+                .map(|p| p.rate_hz);
+            (w.to_string(), best)
+        })
+        .collect()
+}
+
+fn draw(path: &Path, a: &SweepArgs, points: &[Point]) -> Result<(), Failure> {
     let names: Vec<String> = a.waits.iter().map(|w| w.to_string()).collect();
-    let series = |f: &dyn Fn(&Value) -> f64| -> Vec<plot::SweepSeries> {
+    let series = |f: &dyn Fn(&Point) -> f64| -> Vec<plot::SweepSeries> {
         names
             .iter()
-            .map(|w| {
+            .zip(&a.waits)
+            .map(|(name, &w)| {
                 let pts = points
                     .iter()
-                    .filter(|p| p["wait"] == w.as_str())
-                    .map(|p| (p["rate_hz"].as_f64().unwrap_or(f64::NAN), f(p)))
+                    .filter(|p| p.wait == w)
+                    .map(|p| (p.rate_hz, f(p)))
                     .collect();
-                (w.as_str(), pts)
+                (name.as_str(), pts)
             })
             .collect()
     };
-    let num = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
-    let mut p99 = series(&|p| num(&p["round_trip_ns"]["p99"]) / 1e3);
+    let p99_us = |p: &Point| p.round_trip_ns.map_or(f64::NAN, |r| r.p99 as f64 / 1e3);
+    let mut p99 = series(&p99_us);
     // The budget on the same axes: where a p99 line crosses it, ≥ 1 % miss.
     let mut budget: Vec<(f64, f64)> = points
         .iter()
-        .map(|p| (num(&p["rate_hz"]), num(&p["budget_ns"]) / 1e3))
+        .map(|p| (p.rate_hz, p.budget_ns as f64 / 1e3))
         .collect();
     budget.sort_by(|x, y| x.0.total_cmp(&y.0));
     budget.dedup_by(|x, y| x.0 == y.0);
     p99.push(("budget", budget));
     plot::sweep(
         path,
-        &series(&|p| 100.0 - num(&p["inside_budget_pct"])),
+        &series(&|p| 100.0 - p.inside_budget_pct),
         &p99,
-        &series(&|p| {
-            num(&p["cpu"]["plant"]["cpu_per_s"]) + num(&p["cpu"]["controller"]["cpu_per_s"])
-        }),
+        &series(&Point::cpu_per_s),
     )
 }
 
-fn print_table(doc: &Value, out: &std::path::Path) {
-    let us = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{:.2}", x / 1e3));
-    let f2 = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{x:.2}"));
+fn print_table(doc: &Sweep, out: &Path) {
+    let us = |v: Option<u64>| v.map_or("-".into(), |x| format!("{:.2}", x as f64 / 1e3));
+    let f2 = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
     println!(
         "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}{:>7}",
         "rate",
@@ -269,30 +295,26 @@ fn print_table(doc: &Value, out: &std::path::Path) {
         "preempt",
         "steal"
     );
-    for p in doc["points"].as_array().into_iter().flatten() {
-        let rtt = &p["round_trip_ns"];
-        let pre = p["cpu"]["plant"]["involuntary_switches"]
-            .as_u64()
-            .unwrap_or(0)
-            + p["cpu"]["controller"]["involuntary_switches"]
-                .as_u64()
-                .unwrap_or(0);
-        let steal: f64 = p["steal_ms_per_s"]
-            .as_object()
-            .map_or(0.0, |m| m.values().filter_map(Value::as_f64).sum());
+    for p in &doc.points {
+        let rtt = |f: fn(&Summary) -> u64| us(p.round_trip_ns.as_ref().map(f));
+        let controller = p.cpu.controller.as_ref();
+        let pre = controller.map_or("-".into(), |c| {
+            (p.cpu.plant.involuntary_switches + c.involuntary_switches).to_string()
+        });
+        let steal: f64 = p.steal_ms_per_s.values().sum();
         println!(
             "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}{:>7.1}",
-            p["rate_hz"].as_f64().unwrap_or(f64::NAN),
-            p["wait"].as_str().unwrap_or(""),
-            us(&p["budget_ns"]),
-            format!("{}/{}", p["deadline_misses"], p["measured_cycles"]),
-            format!("{:.3}", p["inside_budget_pct"].as_f64().unwrap_or(0.0)),
-            us(&rtt["p50"]),
-            us(&rtt["p99"]),
-            us(&rtt["p999"]),
-            us(&rtt["max"]),
-            f2(&p["cpu"]["plant"]["cpu_per_s"]),
-            f2(&p["cpu"]["controller"]["cpu_per_s"]),
+            p.rate_hz,
+            p.wait.to_string(),
+            us(Some(p.budget_ns)),
+            format!("{}/{}", p.deadline_misses, p.measured_cycles),
+            format!("{:.3}", p.inside_budget_pct),
+            rtt(|s| s.p50),
+            rtt(|s| s.p99),
+            rtt(|s| s.p999),
+            rtt(|s| s.max),
+            f2(Some(p.cpu.plant.cpu_per_s)),
+            f2(controller.map(|c| c.cpu_per_s)),
             pre,
             steal
         );
@@ -300,20 +322,18 @@ fn print_table(doc: &Value, out: &std::path::Path) {
     println!(
         "(rate Hz; budget and latencies µs; cpu_p / cpu_c: CPU seconds per second of loop, plant / controller; preempt: involuntary context switches, both; steal: ms per s the hypervisor took, all cores)"
     );
-    let held = &doc["highest_rate_held"];
-    if let Some(m) = held.as_object() {
-        let text: Vec<String> = m
-            .iter()
-            .map(|(w, r)| match r.as_f64() {
-                Some(r) => format!("{w} {r} Hz"),
-                None => format!("{w} none"),
-            })
-            .collect();
-        println!(
-            "highest rate held (≥ {} % of cycles inside the budget, and every lower rate too): {}",
-            doc["hold_pct"],
-            text.join(", ")
-        );
-    }
+    let text: Vec<String> = doc
+        .highest_rate_held
+        .iter()
+        .map(|(w, r)| match r {
+            Some(r) => format!("{w} {r} Hz"),
+            None => format!("{w} none"),
+        })
+        .collect();
+    println!(
+        "highest rate held (≥ {} % of cycles inside the budget, and every lower rate too): {}",
+        serde_json::to_string(&doc.hold_pct).unwrap_or_default(),
+        text.join(", ")
+    );
     println!("results in {}", out.display());
 }

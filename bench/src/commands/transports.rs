@@ -1,99 +1,22 @@
-//! `bench transports`: the loop's sensor/torque payloads ping-ponged between
-//! two pinned processes over each transport a user might pick, interleaved
-//! in rounds (A B C … A B C …) so that machine drift favours none, beside
-//! the physical floor (two atomics on a shared cache line) and bare iceoryx2.
+//! `bench transports`: the loop's sensor/torque payloads ping-ponged
+//! between two pinned processes over each transport a user might pick,
+//! interleaved in rounds (A B C … A B C …) so that machine drift favours
+//! none, beside the physical floor and bare iceoryx2, and the closed loop
+//! itself.
 
-use std::io::{Read, Write};
-use std::os::unix::net::{UnixDatagram, UnixListener, UnixStream};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
+use std::path::PathBuf;
 
 use common::cli::CoreArg;
-use common::msg::{SensorSample, TorqueSample};
+use common::config::SimConfig;
+use common::report;
 use common::rt;
 use common::stats::{LatencyHistogram, Summary};
-use iceoryx2::prelude::*;
 use serde_json::json;
 
+use crate::commands::pair;
+use crate::measure::transports::{self as measure, Transport, Turn};
 use crate::render::output;
 use crate::Failure;
-
-/// Bytes of a sensor sample and of a torque sample on the wire.
-const PING: usize = 40;
-const PONG: usize = 48;
-/// Sequence number that ends an echo.
-const END: u64 = u64::MAX;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Transport {
-    /// Two atomics on separate cache lines of an mmap'd /dev/shm file, spinning.
-    Floor,
-    /// iceoryx2 publish-subscribe, spinning (the loop's transport).
-    Iceoryx2,
-    /// iceoryx2 publish-subscribe woken by iceoryx2 events (listener), blocking.
-    Iceoryx2Event,
-    /// iceoryx2 request-response, spinning.
-    Iceoryx2Rr,
-    /// Unix datagram sockets, blocking.
-    UdsDgram,
-    /// Unix datagram sockets, non-blocking, spinning.
-    UdsDgramSpin,
-    /// Unix stream socket, blocking.
-    UdsStream,
-    /// UDP on 127.0.0.1, blocking.
-    Udp,
-    /// UDP on 127.0.0.1, non-blocking, spinning.
-    UdpSpin,
-    /// A pair of named pipes, blocking.
-    Pipe,
-    /// iceoryx2 publish-subscribe, spinning, one round trip per period of
-    /// the loop's rate (caches and branch predictors go cold in between, as
-    /// in the loop).
-    Iceoryx2Paced,
-    /// The full closed loop (`bench pair`, spin wait): plant-proc and
-    /// controller-proc with the observer-controller in between.
-    Loop,
-}
-
-impl Transport {
-    const ALL: [Transport; 12] = [
-        Transport::Floor,
-        Transport::Iceoryx2,
-        Transport::Iceoryx2Event,
-        Transport::Iceoryx2Rr,
-        Transport::UdsDgram,
-        Transport::UdsDgramSpin,
-        Transport::UdsStream,
-        Transport::Udp,
-        Transport::UdpSpin,
-        Transport::Pipe,
-        Transport::Iceoryx2Paced,
-        Transport::Loop,
-    ];
-
-    fn name(self) -> &'static str {
-        match self {
-            Transport::Floor => "shm-floor",
-            Transport::Iceoryx2 => "iceoryx2-pubsub",
-            Transport::Iceoryx2Event => "iceoryx2-event",
-            Transport::Iceoryx2Rr => "iceoryx2-reqresp",
-            Transport::UdsDgram => "uds-dgram",
-            Transport::UdsDgramSpin => "uds-dgram-spin",
-            Transport::UdsStream => "uds-stream",
-            Transport::Udp => "udp",
-            Transport::UdpSpin => "udp-spin",
-            Transport::Pipe => "pipe",
-            Transport::Iceoryx2Paced => "iceoryx2-paced",
-            Transport::Loop => "closed-loop",
-        }
-    }
-
-    fn spins(self) -> bool {
-        matches!(self, Transport::UdsDgramSpin | Transport::UdpSpin)
-    }
-}
 
 #[derive(clap::Args)]
 pub struct TransportsArgs {
@@ -134,470 +57,8 @@ pub struct EchoArgs {
     pub core: CoreArg,
 }
 
-fn io(what: &str, e: impl std::fmt::Display) -> Failure {
-    Failure::Run(format!("{what}: {e}"))
-}
-
-fn seq_of(buf: &[u8]) -> u64 {
-    u64::from_le_bytes(buf[..8].try_into().expect("8 bytes"))
-}
-
-/// The mmap'd floor: ping at offset 0, pong at offset 64 (own cache lines).
-struct Floor {
-    base: *mut u8,
-}
-
-// SAFETY: the mapping lives as long as the Floor and is only accessed through atomics.
-unsafe impl Sync for Floor {}
-unsafe impl Send for Floor {}
-
-impl Floor {
-    fn open(path: &Path, create: bool) -> Result<Self, Failure> {
-        let f = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(create)
-            .truncate(false)
-            .open(path)
-            .map_err(|e| io("floor file", e))?;
-        f.set_len(4096).map_err(|e| io("floor file", e))?;
-        use std::os::fd::AsRawFd;
-        // SAFETY: mapping 4096 bytes of a file we own, shared between processes.
-        let base = unsafe {
-            libc::mmap(
-                std::ptr::null_mut(),
-                4096,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                f.as_raw_fd(),
-                0,
-            )
-        };
-        if base == libc::MAP_FAILED {
-            return Err(io("mmap", std::io::Error::last_os_error()));
-        }
-        Ok(Self {
-            base: base as *mut u8,
-        })
-    }
-    fn slot(&self, off: usize) -> &AtomicU64 {
-        // SAFETY: 8-byte aligned offsets inside the live mapping.
-        unsafe { &*(self.base.add(off) as *const AtomicU64) }
-    }
-}
-
-/// One side of a byte transport.
-enum Side {
-    Dgram(UnixDatagram),
-    Stream(UnixStream),
-    Udp(std::net::UdpSocket),
-    Pipe(std::fs::File, std::fs::File),
-}
-
-impl Side {
-    fn send(&mut self, buf: &[u8]) -> std::io::Result<()> {
-        match self {
-            Side::Dgram(s) => s.send(buf).map(drop),
-            Side::Stream(s) => s.write_all(buf),
-            Side::Udp(s) => s.send(buf).map(drop),
-            Side::Pipe(_, w) => w.write_all(buf),
-        }
-    }
-    /// Reads one message; spins on WouldBlock for non-blocking sockets.
-    fn recv(&mut self, buf: &mut [u8]) -> std::io::Result<()> {
-        loop {
-            let r = match self {
-                Side::Dgram(s) => s.recv(buf).map(drop),
-                Side::Stream(s) => s.read_exact(buf),
-                Side::Udp(s) => s.recv(buf).map(drop),
-                Side::Pipe(r, _) => r.read_exact(buf),
-            };
-            match r {
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::hint::spin_loop(),
-                other => return other,
-            }
-        }
-    }
-}
-
-fn wait_for(path: &Path) -> Result<(), Failure> {
-    for _ in 0..5000 {
-        if path.exists() {
-            return Ok(());
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    Err(Failure::Run(format!(
-        "echo did not create {} within 5 s",
-        path.display()
-    )))
-}
-
-/// The echo's end of `t` (the echo creates what needs creating first).
-fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
-    let e = |x| io("echo", x);
-    Ok(match t {
-        Transport::UdsDgram | Transport::UdsDgramSpin => {
-            let s = UnixDatagram::bind(dir.join("echo.sock")).map_err(e)?;
-            wait_for(&dir.join("ping.sock"))?;
-            s.connect(dir.join("ping.sock")).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Dgram(s)
-        }
-        Transport::UdsStream => {
-            let l = UnixListener::bind(dir.join("stream.sock")).map_err(e)?;
-            let (s, _) = l.accept().map_err(e)?;
-            Side::Stream(s)
-        }
-        Transport::Udp | Transport::UdpSpin => {
-            let s = std::net::UdpSocket::bind("127.0.0.1:0").map_err(e)?;
-            let port = s.local_addr().map_err(e)?.port();
-            let tmp = dir.join("udp.port.tmp");
-            std::fs::write(&tmp, port.to_string()).map_err(e)?;
-            std::fs::rename(&tmp, dir.join("udp.port")).map_err(e)?;
-            let mut first = [0u8; PING];
-            let (_, from) = s.recv_from(&mut first).map_err(e)?;
-            s.connect(from).map_err(e)?;
-            s.send(&[0u8; PONG]).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Udp(s)
-        }
-        Transport::Pipe => {
-            let r = std::fs::File::open(dir.join("ping.fifo")).map_err(e)?;
-            let w = std::fs::OpenOptions::new()
-                .write(true)
-                .open(dir.join("pong.fifo"))
-                .map_err(e)?;
-            Side::Pipe(r, w)
-        }
-        Transport::Floor
-        | Transport::Iceoryx2
-        | Transport::Iceoryx2Event
-        | Transport::Iceoryx2Rr
-        | Transport::Iceoryx2Paced
-        | Transport::Loop => unreachable!("not a byte transport"),
-    })
-}
-
-/// The pinging end of `t`.
-fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
-    let e = |x| io("ping", x);
-    Ok(match t {
-        Transport::UdsDgram | Transport::UdsDgramSpin => {
-            let s = UnixDatagram::bind(dir.join("ping.sock")).map_err(e)?;
-            wait_for(&dir.join("echo.sock"))?;
-            s.connect(dir.join("echo.sock")).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Dgram(s)
-        }
-        Transport::UdsStream => {
-            wait_for(&dir.join("stream.sock"))?;
-            Side::Stream(UnixStream::connect(dir.join("stream.sock")).map_err(e)?)
-        }
-        Transport::Udp | Transport::UdpSpin => {
-            wait_for(&dir.join("udp.port"))?;
-            let port: u16 = std::fs::read_to_string(dir.join("udp.port"))
-                .map_err(e)?
-                .trim()
-                .parse()
-                .map_err(|x| io("udp port", x))?;
-            let s = std::net::UdpSocket::bind("127.0.0.1:0").map_err(e)?;
-            s.connect(("127.0.0.1", port)).map_err(e)?;
-            s.send(&[0u8; PING]).map_err(e)?;
-            let mut hello = [0u8; PONG];
-            s.recv(&mut hello).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Udp(s)
-        }
-        Transport::Pipe => {
-            let w = std::fs::OpenOptions::new()
-                .write(true)
-                .open(dir.join("ping.fifo"))
-                .map_err(e)?;
-            let r = std::fs::File::open(dir.join("pong.fifo")).map_err(e)?;
-            Side::Pipe(r, w)
-        }
-        Transport::Floor
-        | Transport::Iceoryx2
-        | Transport::Iceoryx2Event
-        | Transport::Iceoryx2Rr
-        | Transport::Iceoryx2Paced
-        | Transport::Loop => unreachable!("not a byte transport"),
-    })
-}
-
 pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
-    if let Some(c) = args.core.get() {
-        rt::pin_to_core(c);
-    }
-    if args.transport == Transport::Floor {
-        let f = Floor::open(&args.dir.join("floor"), false)?;
-        let mut last = 0;
-        loop {
-            let s = f.slot(0).load(Ordering::Acquire);
-            if s != last {
-                f.slot(64).store(s, Ordering::Release);
-                last = s;
-                if s == END {
-                    return Ok(());
-                }
-            } else {
-                std::hint::spin_loop();
-            }
-        }
-    }
-    if args.transport == Transport::Iceoryx2Rr {
-        return rr_echo(&args.dir);
-    }
-    let mut side = echo_side(args.transport, &args.dir)?;
-    let mut ping = [0u8; PING];
-    let mut pong = [0u8; PONG];
-    loop {
-        side.recv(&mut ping).map_err(|e| io("echo recv", e))?;
-        pong[..8].copy_from_slice(&ping[..8]);
-        side.send(&pong).map_err(|e| io("echo send", e))?;
-        if seq_of(&ping) == END {
-            return Ok(());
-        }
-    }
-}
-
-/// The request-response service of one turn, named after its folder.
-fn rr_service(
-    node: &iceoryx2::node::Node<common::channel::Ipc>,
-    dir: &Path,
-) -> Result<
-    iceoryx2::service::port_factory::request_response::PortFactory<
-        common::channel::Ipc,
-        SensorSample,
-        (),
-        TorqueSample,
-        (),
-    >,
-    Failure,
-> {
-    let leaf = dir.file_name().and_then(|n| n.to_str()).unwrap_or("rr");
-    let name = ServiceName::new(&format!("{leaf}/reqresp"))
-        .map_err(|e| io("service name", format!("{e:?}")))?;
-    node.service_builder(&name)
-        .request_response::<SensorSample, TorqueSample>()
-        .open_or_create()
-        .map_err(|e| io("request-response service", format!("{e:?}")))
-}
-
-fn rr_echo(dir: &Path) -> Result<(), Failure> {
-    let node = common::channel::node("transports-rr-echo").map_err(|e| io("node", e))?;
-    let service = rr_service(&node, dir)?;
-    let server = service
-        .server_builder()
-        .create()
-        .map_err(|e| io("server", format!("{e:?}")))?;
-    loop {
-        match server.receive() {
-            Ok(Some(req)) => {
-                let seq = req.seq;
-                req.send_copy(TorqueSample {
-                    seq,
-                    ..Default::default()
-                })
-                .map_err(|e| io("response", format!("{e:?}")))?;
-                if seq == END {
-                    return Ok(());
-                }
-            }
-            Ok(None) => std::hint::spin_loop(),
-            Err(e) => return Err(io("receive", format!("{e:?}"))),
-        }
-    }
-}
-
-fn rr_ping(
-    dir: &Path,
-    a: &TransportsArgs,
-    trips: u64,
-    hist: &mut LatencyHistogram,
-) -> Result<(), Failure> {
-    let node = common::channel::node("transports-rr").map_err(|e| io("node", e))?;
-    let service = rr_service(&node, dir)?;
-    let client = service
-        .client_builder()
-        .create()
-        .map_err(|e| io("client", format!("{e:?}")))?;
-    let give_up = rt::now_ns() + 5_000_000_000;
-    while service.dynamic_config().number_of_servers() == 0 {
-        if rt::now_ns() > give_up {
-            return Err(Failure::Run(
-                "request-response echo did not connect within 5 s".into(),
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    if let Some(c) = a.ping_core.get() {
-        rt::pin_to_core(c);
-    }
-    for i in 1..=a.warmup + trips + 1 {
-        let seq = if i > a.warmup + trips { END } else { i };
-        let t0 = rt::now_ns();
-        let pending = client
-            .send_copy(SensorSample {
-                seq,
-                ..Default::default()
-            })
-            .map_err(|e| io("request", format!("{e:?}")))?;
-        loop {
-            match pending.receive() {
-                Ok(Some(r)) if r.seq == seq => break,
-                Ok(_) => std::hint::spin_loop(),
-                Err(e) => return Err(io("response", format!("{e:?}"))),
-            }
-        }
-        if i > a.warmup && seq != END {
-            hist.record(rt::now_ns() - t0);
-        }
-    }
-    Ok(())
-}
-
-fn spawn_echo(t: Transport, dir: &Path, core: CoreArg) -> Result<Child, Failure> {
-    let exe = std::env::current_exe().map_err(|e| io("bench", e))?;
-    let name = clap::ValueEnum::to_possible_value(&t)
-        .expect("named")
-        .get_name()
-        .to_string();
-    Command::new(exe)
-        .args([
-            "transport-echo",
-            "--transport",
-            &name,
-            "--core",
-            &core.to_string(),
-            "--dir",
-        ])
-        .arg(dir)
-        .stdin(Stdio::null())
-        .spawn()
-        .map_err(|e| io("cannot start the echo", e))
-}
-
-fn mkfifo(path: &Path) -> Result<(), Failure> {
-    let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes())
-        .map_err(|e| io("fifo path", e))?;
-    // SAFETY: valid NUL-terminated path.
-    if unsafe { libc::mkfifo(c.as_ptr(), 0o600) } != 0 {
-        return Err(io("mkfifo", std::io::Error::last_os_error()));
-    }
-    Ok(())
-}
-
-/// One turn of `t`: `warmup` unrecorded and `trips` recorded round trips.
-fn turn(
-    t: Transport,
-    a: &TransportsArgs,
-    trips: u64,
-    hist: &mut LatencyHistogram,
-    unanswered: &mut u64,
-) -> Result<(), Failure> {
-    if matches!(
-        t,
-        Transport::Iceoryx2 | Transport::Iceoryx2Paced | Transport::Iceoryx2Event
-    ) {
-        let pace = if t == Transport::Iceoryx2Paced {
-            (1e9 / a.loop_rate).round() as u64
-        } else {
-            0
-        };
-        let h = crate::measure::pingpong::measure(
-            "transports",
-            a.ping_core,
-            a.echo_core,
-            a.warmup,
-            trips,
-            pace,
-            if t == Transport::Iceoryx2Event {
-                common::wait::WaitStrategy::Event
-            } else {
-                common::wait::WaitStrategy::Spin
-            },
-        )?;
-        hist.inner_add(&h);
-        return Ok(());
-    }
-    if t == Transport::Loop {
-        return loop_turn(a, trips, hist, unanswered);
-    }
-    let dir = tempfile_dir()?;
-    if t == Transport::Pipe {
-        mkfifo(&dir.join("ping.fifo"))?;
-        mkfifo(&dir.join("pong.fifo"))?;
-    }
-    let floor = if t == Transport::Floor {
-        Some(Floor::open(&dir.join("floor"), true)?)
-    } else {
-        None
-    };
-    let mut child = spawn_echo(t, &dir, a.echo_core)?;
-    let result = std::thread::scope(|s| {
-        s.spawn(|| -> Result<(), Failure> {
-            if let Some(c) = a.ping_core.get() {
-                rt::pin_to_core(c);
-            }
-            if t == Transport::Iceoryx2Rr {
-                return rr_ping(&dir, a, trips, hist);
-            }
-            if let Some(f) = &floor {
-                for seq in 1..=a.warmup + trips {
-                    let t0 = rt::now_ns();
-                    f.slot(0).store(seq, Ordering::Release);
-                    while f.slot(64).load(Ordering::Acquire) != seq {
-                        std::hint::spin_loop();
-                    }
-                    if seq > a.warmup {
-                        hist.record(rt::now_ns() - t0);
-                    }
-                }
-                f.slot(0).store(END, Ordering::Release);
-                return Ok(());
-            }
-            let mut side = ping_side(t, &dir)?;
-            let mut ping = [0u8; PING];
-            let mut pong = [0u8; PONG];
-            for seq in 1..=a.warmup + trips + 1 {
-                let seq = if seq > a.warmup + trips { END } else { seq };
-                ping[..8].copy_from_slice(&seq.to_le_bytes());
-                let t0 = rt::now_ns();
-                side.send(&ping).map_err(|e| io("ping send", e))?;
-                side.recv(&mut pong).map_err(|e| io("ping recv", e))?;
-                if seq_of(&pong) != seq {
-                    return Err(Failure::Run(format!(
-                        "{}: pong {} for ping {seq}",
-                        t.name(),
-                        seq_of(&pong)
-                    )));
-                }
-                if seq > a.warmup && seq != END {
-                    hist.record(rt::now_ns() - t0);
-                }
-            }
-            Ok(())
-        })
-        .join()
-        .unwrap_or_else(|_| Err(Failure::Run("ping thread panicked".into())))
-    });
-
-    if result.is_err() {
-        // The echo may be blocked on a peer that will never come.
-        let _ = child.kill();
-    }
-    let status = child.wait().map_err(|e| io("echo", e))?;
-    let _ = std::fs::remove_dir_all(&dir);
-    result?;
-    if !status.success() {
-        return Err(Failure::Run(format!(
-            "{} echo ended with {status}",
-            t.name()
-        )));
-    }
-    Ok(())
+    measure::echo(args.transport, &args.dir, args.core)
 }
 
 /// One turn of the closed loop: a `bench pair` run of `warmup + trips`
@@ -611,27 +72,16 @@ fn loop_turn(
     hist: &mut LatencyHistogram,
     unanswered: &mut u64,
 ) -> Result<(), Failure> {
-    let dir = tempfile_dir()?;
+    let dir = measure::tempfile_dir()?;
     let cycles = a.warmup + trips;
-    let args: Vec<String> = [
-        "--rate".to_string(),
-        a.loop_rate.to_string(),
-        "--duration".into(),
-        (cycles as f64 / a.loop_rate).to_string(),
-        "--warmup-cycles".into(),
-        a.warmup.to_string(),
-        "--wait".into(),
-        "spin".into(),
-        "--plant-core".into(),
-        a.ping_core.to_string(),
-        "--controller-core".into(),
-        a.echo_core.to_string(),
-        "--prefix".into(),
-        format!("transports-loop-{}", std::process::id()),
-    ]
-    .into();
-    let result = crate::commands::pair::run_child(&dir, &args).and_then(|_| {
-        common::report::read_plant_csv(&dir.join("plant-trajectory.csv")).map_err(Failure::Run)
+    let prefix = format!("transports-loop-{}", std::process::id());
+    let mut spec = pair::default_spec(prefix, a.loop_rate, cycles as f64 / a.loop_rate);
+    spec.warmup_cycles = a.warmup;
+    spec.wait = common::wait::WaitStrategy::Spin;
+    spec.cores.plant = a.ping_core.get();
+    spec.cores.controller = a.echo_core.get();
+    let result = pair::run_child(&dir, &spec, &[]).and_then(|_| {
+        report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY)).map_err(Failure::Run)
     });
     let rows = match result {
         Ok(rows) => rows,
@@ -654,15 +104,19 @@ fn loop_turn(
     Ok(())
 }
 
-fn tempfile_dir() -> Result<PathBuf, Failure> {
-    static N: AtomicU64 = AtomicU64::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "flexjoint-transports-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::create_dir_all(&dir).map_err(|e| io("temp dir", e))?;
-    Ok(dir)
+/// A turn of `trips` round trips with the settings of `a`.
+fn turn_of(a: &TransportsArgs, trips: u64) -> Turn {
+    let sim = SimConfig {
+        rate: a.loop_rate,
+        ..SimConfig::default()
+    };
+    Turn {
+        warmup: a.warmup,
+        trips,
+        ping_core: a.ping_core,
+        echo_core: a.echo_core,
+        loop_period_ns: sim.period_ns(),
+    }
 }
 
 pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
@@ -695,7 +149,11 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         };
         for ((t, h), u) in chosen.iter().zip(hists.iter_mut()).zip(&mut unanswered) {
             bar.set_message(format!("round {}/{} {}", round + 1, a.rounds, t.name()));
-            turn(*t, a, trips, h, u)?;
+            if *t == Transport::Loop {
+                loop_turn(a, trips, h, u)?;
+            } else {
+                measure::turn(*t, &turn_of(a, trips), h)?;
+            }
             bar.inc(1);
         }
     }
@@ -763,9 +221,10 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         );
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| io("out", e))?;
+        std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
         for (t, h) in chosen.iter().zip(&hists) {
-            common::report::write_hgrm(dir, t.name(), h).map_err(|e| io("hgrm", e))?;
+            report::write_hgrm(dir, t.name(), h)
+                .map_err(|e| Failure::io("write", &dir.join(format!("{}.hgrm", t.name())), e))?;
         }
         let doc = json!({
             "trips": a.trips,
@@ -776,7 +235,7 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
             "transports": rows,
             "environment": rt::Environment::probe(),
         });
-        output::write_json(&dir.join("transports.json"), &doc)?;
+        output::write_json(&dir.join(report::TRANSPORTS_REPORT), &doc)?;
         let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
             .iter()
             .zip(&hists)
@@ -790,7 +249,7 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
             })
             .collect();
         crate::render::plot::percentiles(
-            &dir.join("transports.png"),
+            &dir.join(report::TRANSPORTS_PLOT),
             "round trip by transport (HdrHistogram percentiles)",
             &curves,
         )?;

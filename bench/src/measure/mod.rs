@@ -1,3 +1,5 @@
 //! What times things: the code that runs while a measurement is taken.
 
+pub mod jitter;
 pub mod pingpong;
+pub mod transports;

@@ -128,14 +128,11 @@ pub fn measure(
         scope
             .spawn(|| -> Result<LatencyHistogram, Failure> {
                 let node = channel::node("pingpong")?;
-                let ping_svc =
-                    channel::pubsub::<SensorSample>(&node, ping, Kind::Loop)?;
-                let pong_svc =
-                    channel::pubsub::<TorqueSample>(&node, pong, Kind::Loop)?;
+                let ping_svc = channel::pubsub::<SensorSample>(&node, ping, Kind::Loop)?;
+                let pong_svc = channel::pubsub::<TorqueSample>(&node, pong, Kind::Loop)?;
                 let publisher = channel::publisher(&ping_svc)?;
                 let notifier = wait::notifier_for(&node, &n.ping_event, wait)?;
-                let mut rx =
-                    Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
+                let mut rx = Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
                 let deadline = rt::now_ns() + 10_000_000_000;
                 while pong_svc.dynamic_config().number_of_publishers() == 0
                     || ping_svc.dynamic_config().number_of_subscribers() == 0

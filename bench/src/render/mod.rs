@@ -3,3 +3,4 @@
 pub mod output;
 pub mod plot;
 pub mod progress;
+pub mod table;

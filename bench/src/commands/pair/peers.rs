@@ -1,0 +1,217 @@
+//! The processes `bench pair` starts: where their binaries are, how each is
+//! started, and what each said on stderr.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStderr, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+
+use common::report::{self, summary::RssTrack};
+
+use crate::Failure;
+
+/// The binaries of one run, found before anything starts.
+pub struct Binaries {
+    pub plant: PathBuf,
+    pub controller: PathBuf,
+    /// With `--logger`.
+    pub logger: Option<PathBuf>,
+}
+
+impl Binaries {
+    pub fn find(logger: bool) -> Result<Self, Failure> {
+        Ok(Self {
+            plant: sibling_binary("plant-proc")?,
+            controller: sibling_binary("controller-proc")?,
+            logger: logger.then(|| sibling_binary("logger-proc")).transpose()?,
+        })
+    }
+}
+
+/// Where the loop binaries are: beside this executable.
+fn sibling_binary(name: &str) -> Result<PathBuf, Failure> {
+    let exe = std::env::current_exe()
+        .map_err(|e| Failure::Run(format!("cannot locate bench itself: {e}")))?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| Failure::Run("bench has no parent folder".into()))?;
+    let path = dir.join(name);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(Failure::Run(format!(
+            "{} not found beside bench ({}): build the whole workspace first with `cargo build --release --workspace`",
+            name,
+            dir.display()
+        )))
+    }
+}
+
+/// What the peers should leave in the results folder.
+pub fn expected_files(logger: bool) -> Vec<String> {
+    let mut v = report::plant_files();
+    v.extend(report::controller_files());
+    if logger {
+        v.extend([report::LOGGER_CSV, report::LOGGER_REPORT].map(String::from));
+    }
+    v
+}
+
+/// `exit status 0`, `killed by signal 9`.
+pub fn describe(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "unknown status".into(),
+    }
+}
+
+pub struct Peer {
+    pub name: &'static str,
+    pub child: Child,
+    pub status: Option<ExitStatus>,
+    /// Its log's name in the results folder.
+    pub log: &'static str,
+    pub rss: RssTrack,
+    /// Everything the process wrote on stderr, kept by `reader`.
+    stderr: Arc<Mutex<String>>,
+    /// Ends at the process's end; says what could not go into its log.
+    reader: Option<std::thread::JoinHandle<Option<String>>>,
+}
+
+impl Peer {
+    pub fn stderr(&self) -> String {
+        self.stderr
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Waits until all the process said is in [`Peer::stderr`] (its end);
+    /// returns why its log is incomplete, if it is.
+    pub fn join_reader(&mut self) -> Option<String> {
+        self.reader.take().and_then(|r| r.join().ok().flatten())
+    }
+
+    /// How it ended (once waited for).
+    pub fn status_text(&self) -> String {
+        self.status
+            .as_ref()
+            .map_or_else(|| "still running".into(), describe)
+    }
+}
+
+/// Starts controller-proc and plant-proc on `<out>/spec.toml`, the
+/// controller first (the plant waits for it, not the other way round).
+pub fn start_loop(
+    bins: &Binaries,
+    out: &Path,
+    controller_extra: Option<&str>,
+) -> Result<[Peer; 2], Failure> {
+    let common = vec![
+        "--spec".to_string(),
+        out.join(report::SPEC).display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    let mut controller_args = common.clone();
+    controller_args.extend(
+        controller_extra
+            .into_iter()
+            .flat_map(str::split_whitespace)
+            .map(String::from),
+    );
+    let controller = spawn(
+        "controller-proc",
+        &bins.controller,
+        &controller_args,
+        out,
+        report::CONTROLLER_LOG,
+    )?;
+    let plant = spawn("plant-proc", &bins.plant, &common, out, report::PLANT_LOG)?;
+    Ok([controller, plant])
+}
+
+/// Starts a process with its stderr on a pipe. A thread of ours reads the
+/// pipe into memory and copies it into `<out>/<log>`: the process never
+/// writes to the results folder through its stderr (on a full disk a failed
+/// eprintln! would kill it), and what it said reaches the summary whatever
+/// the disk does. The loop processes write at their start and at their end
+/// only, so the thread sleeps in read(2) during the loop.
+pub fn spawn(
+    name: &'static str,
+    bin: &Path,
+    args: &[String],
+    out: &Path,
+    log: &'static str,
+) -> Result<Peer, Failure> {
+    let mut child = Command::new(bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| Failure::Run(format!("cannot start {}: {e}", bin.display())))?;
+    let pipe = child.stderr.take().expect("stderr is piped");
+    let stderr = Arc::new(Mutex::new(String::new()));
+    let reader = {
+        let (text, path) = (Arc::clone(&stderr), out.join(log));
+        std::thread::Builder::new()
+            .name(format!("{name} stderr"))
+            .spawn(move || capture(pipe, &text, &path))
+    };
+    let reader = match reader {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = child.kill();
+            return Err(Failure::Run(format!("cannot start a thread: {e}")));
+        }
+    };
+    Ok(Peer {
+        name,
+        child,
+        status: None,
+        log,
+        rss: RssTrack::default(),
+        stderr,
+        reader: Some(reader),
+    })
+}
+
+/// Reads `pipe` to its end into `text`, line by line, and copies each line
+/// into `log` until a write fails; returns that failure.
+fn capture(pipe: ChildStderr, text: &Mutex<String>, log: &Path) -> Option<String> {
+    // SIGALRM, SIGINT and SIGTERM must interrupt the main thread's waitpid
+    // (wait_for_peers), not this thread's read.
+    // SAFETY: plain signal-set calls on a local set; affects this thread only.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for sig in [libc::SIGALRM, libc::SIGINT, libc::SIGTERM] {
+            libc::sigaddset(&mut set, sig);
+        }
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+    }
+    let failed = |e: std::io::Error| format!("cannot write {}: {e}", log.display());
+    let mut file = File::create(log).map_err(failed);
+    let mut reader = BufReader::new(pipe);
+    let mut line = Vec::new();
+    loop {
+        line.clear();
+        match reader.read_until(b'\n', &mut line) {
+            Ok(0) | Err(_) => break,
+            Ok(_) => {}
+        }
+        text.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push_str(&String::from_utf8_lossy(&line));
+        if let Ok(f) = &mut file {
+            if let Err(e) = f.write_all(&line) {
+                file = Err(failed(e));
+            }
+        }
+    }
+    file.err()
+}

@@ -1,0 +1,195 @@
+//! What the processes recorded, read back and set against the offline
+//! simulation of the same scenario: one [`PairSummary`].
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use common::config::Config;
+use common::msg::{flags, PlantState, Telemetry};
+use common::report::summary::{
+    self, Allocations, ByProcess, LoggerSummary, PingPongSummary, PinnedCores,
+};
+use common::report::{self, ControllerReport, PairSummary, PlantReport};
+use common::rt::Environment;
+use common::sim::{self, Metrics, Row, Simulation};
+use common::spec::LoopSpec;
+use common::stats::Summary;
+use common::transform;
+
+use super::core_arg;
+use super::wait::Ended;
+
+/// The processes' reports and records, as far as they were written.
+struct Recorded {
+    plant: PlantReport,
+    /// None when controller-proc wrote no report (it crashed).
+    controller: Option<ControllerReport>,
+    /// The joined trajectory; empty without the plant's record.
+    rows: Vec<Row>,
+    /// Against the offline run: max |y_loop − y_sim| and the metrics.
+    offline: Option<(f64, Metrics)>,
+    logger: Option<LoggerSummary>,
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Reads what the run left in `out`. Without the trajectory (a full disk)
+/// the latencies and counts still make a summary; tracking and the offline
+/// comparison are then none.
+fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
+    let plant: PlantReport = read_json(&out.join(report::PLANT_REPORT))?;
+    let controller = read_json(&out.join(report::CONTROLLER_REPORT)).ok();
+    let traj = report::read_plant_csv(&out.join(report::PLANT_TRAJECTORY)).ok();
+    let tel =
+        report::read_telemetry_csv(&out.join(report::CONTROLLER_TELEMETRY)).unwrap_or_default();
+    let rows = traj.as_ref().map_or_else(Vec::new, |t| join(cfg, t, &tel));
+    let offline = match traj {
+        Some(_) => Some(against_offline(cfg, &rows)?),
+        None => None,
+    };
+    let logger_report = out.join(report::LOGGER_REPORT);
+    // A report that is not there is named among the missing files.
+    let logger = (logger && logger_report.is_file())
+        .then(|| read_json(&logger_report))
+        .transpose()
+        .unwrap_or_else(|e| {
+            eprintln!("bench pair: warning: {e}");
+            None
+        });
+    Ok(Recorded {
+        plant,
+        controller,
+        rows,
+        offline,
+        logger,
+    })
+}
+
+/// The largest |y_loop − y_sim| against the offline run of the same
+/// scenario (0 without misses), and the loop's metrics.
+fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics), String> {
+    let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
+    let diff = rows
+        .iter()
+        .zip(&offline.rows)
+        .map(|(a, b)| (a.y - b.y).abs())
+        .fold(0.0, f64::max);
+    let m = sim::metrics(
+        rows,
+        cfg.sim.period(),
+        cfg.sim.settle(),
+        &cfg.model.coeffs(),
+    );
+    Ok((diff, m))
+}
+
+/// Joins the plant's record with the controller's telemetry by sequence number.
+pub fn join(cfg: &Config, plant: &[PlantState], telemetry: &[Telemetry]) -> Vec<Row> {
+    let true_c = cfg.plant.coeffs();
+    let mut by_seq: BTreeMap<u64, &Telemetry> = BTreeMap::new();
+    for t in telemetry {
+        by_seq.insert(t.seq, t);
+    }
+    plant
+        .iter()
+        .map(|p| {
+            let x = common::Vec4::from(p.x);
+            let tel = by_seq.get(&p.seq);
+            let nan4 = [f64::NAN; 4];
+            let z_hat = tel.map_or(nan4, |t| t.z_hat);
+            let z = transform::to_z(&true_c, x);
+            Row {
+                t: p.sim_time,
+                y: p.x[2],
+                yr: tel.map_or_else(|| cfg.reference.sample(p.sim_time).r, |t| t.yr),
+                u: p.u,
+                q: p.x,
+                z_hat,
+                theta: tel.map_or(nan4, |t| t.theta),
+                eta: tel.map_or(f64::NAN, |t| t.eta),
+                s: tel.map_or(f64::NAN, |t| t.s),
+                z_err: std::array::from_fn(|i| z[i] - z_hat[i]),
+                saturated: p.flags & flags::SATURATED != 0,
+            }
+        })
+        .collect()
+}
+
+/// The summary of a run, and its joined trajectory (empty without the
+/// plant's record).
+pub fn summarize(
+    spec: &LoopSpec,
+    out: &Path,
+    environment: Environment,
+    ended: &Ended,
+    pingpong: Option<(Summary, Summary)>,
+    logger: bool,
+) -> Result<(PairSummary, Vec<Row>), String> {
+    let cfg = &spec.scenario;
+    let r = read(cfg, out, logger)?;
+    let faults = crate::commands::sim::fault_responses(cfg, &r.rows).map_err(|e| e.to_string())?;
+    let latency_ns = summary::latencies(&r.plant, r.controller.as_ref());
+    let pingpong = match pingpong {
+        Some((paced, hot)) => {
+            let loop_rt = latency_ns
+                .get(&report::Leg::RoundTrip)
+                .ok_or_else(|| format!("{}: no round_trip latency", report::PLANT_REPORT))?;
+            Some(PingPongSummary::new(paced, hot, loop_rt))
+        }
+        None => None,
+    };
+    let (p, c) = (&r.plant, r.controller.as_ref());
+    let s = PairSummary {
+        schema_version: summary::SCHEMA_VERSION,
+        rate_hz: cfg.sim.rate,
+        cycles: p.cycles,
+        warmup_cycles: p.warmup_cycles,
+        measured_cycles: p.cycles.saturating_sub(p.warmup_cycles),
+        budget_ns: p.budget_ns,
+        wait: spec.wait,
+        deadline_misses: p.deadline_misses,
+        longest_miss_run: p.longest_miss_run,
+        warmup_misses: p.warmup_misses,
+        stale_torques: p.stale_torques,
+        torque_rejections: p.torque_rejections,
+        sensor_rejections: c.map(|c| c.sensor_rejections),
+        watchdog: p.watchdog,
+        safe_torque: p.safe_torque.clone(),
+        controller_gaps: c.map(|c| c.gaps),
+        controller_answered: c.map(|c| c.answered),
+        latency_ns,
+        tracking: r.offline.as_ref().map(|(_, m)| (&m.tracking).into()),
+        observer_error: r.offline.as_ref().map(|(_, m)| (&m.observer_error).into()),
+        offline_max_abs_diff: r.offline.as_ref().map(|(d, _)| *d),
+        faults,
+        pingpong,
+        allocations_in_cycle: Allocations::of(p, c),
+        cpu: ByProcess {
+            plant: p.cpu,
+            controller: c.map(|c| c.cpu),
+        },
+        processes: ended.statuses.clone(),
+        controller_end: c.map(|c| c.end_reason),
+        rt: ByProcess {
+            plant: p.rt.clone(),
+            controller: c.map(|c| c.rt.clone()),
+        },
+        environment,
+        cores: PinnedCores {
+            plant: core_arg(spec.cores.plant).to_string(),
+            controller: core_arg(spec.cores.controller).to_string(),
+        },
+        port_failures: ByProcess {
+            plant: p.port_failures,
+            controller: c.map(|c| c.port_failures),
+        },
+        steal_ms_per_s: ended.steal_ms_per_s.clone(),
+        files_missing: ended.missing.clone(),
+        rss_kb: ended.rss.clone(),
+        logger: r.logger,
+    };
+    Ok((s, r.rows))
+}

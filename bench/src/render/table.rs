@@ -1,0 +1,217 @@
+//! The tables bench prints: `bench pair`'s summary and the fault responses
+//! it shares with `bench sim`.
+
+use std::path::Path;
+
+use common::fault::FaultResponse;
+use common::report::summary::ByProcess;
+use common::report::{Leg, PairSummary, PortFailures};
+use common::stats::Summary;
+
+/// A value as summary.json shows it (`1000.0`, `null`): the table prints
+/// the same figures as the file.
+fn json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_default()
+}
+
+fn us(ns: Option<u64>) -> String {
+    ns.map_or("-".into(), |v| format!("{:.2}", v as f64 / 1e3))
+}
+
+/// One line of the percentile table, values in µs ("-" for a leg not measured).
+fn print_row(label: &str, l: Option<&Summary>) {
+    let v = |f: fn(&Summary) -> u64| us(l.map(f));
+    println!(
+        "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
+        label,
+        v(|s| s.min),
+        v(|s| s.p50),
+        v(|s| s.p90),
+        v(|s| s.p99),
+        v(|s| s.p999),
+        v(|s| s.p9999),
+        v(|s| s.max)
+    );
+}
+
+/// `bench pair`'s table: what summary.json says, for a person.
+pub fn print_pair_summary(s: &PairSummary, out: &Path) {
+    println!(
+        "bench pair: {} cycles at {} Hz ({} warm-up), wait = {}, budget {} µs",
+        s.cycles,
+        json(&s.rate_hz),
+        s.warmup_cycles,
+        s.wait,
+        us(Some(s.budget_ns))
+    );
+    print_latencies(s);
+    print_verdict(s);
+    print_guards(s);
+    print_fault_responses(&s.faults);
+    print_processes(s, out);
+}
+
+fn print_latencies(s: &PairSummary) {
+    println!(
+        "\n  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}   (µs)",
+        "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
+    );
+    for leg in Leg::ALL {
+        print_row(leg.name(), s.latency_ns.get(&leg));
+    }
+    if let Some(pp) = &s.pingpong {
+        print_row("ping-pong, loop's pace", Some(&pp.round_trip));
+        print_row("ping-pong, back to back", Some(&pp.back_to_back));
+        println!(
+            "\n  loop round trip p50 / bare iceoryx2 ping-pong p50 = {:.2} at the loop's pace, {:.2} back to back (same cores, same run)",
+            pp.loop_p50_over_pingpong_p50, pp.loop_p50_over_back_to_back_p50
+        );
+    }
+}
+
+fn print_verdict(s: &PairSummary) {
+    let misses = s.deadline_misses;
+    let measured = s.measured_cycles.max(1);
+    let verdict = if misses == 0 { "MET" } else { "MISSED" };
+    println!(
+        "\n  budget {} µs: {verdict} — {misses} misses in {measured} measured cycles ({:.4} %), longest run {}",
+        us(Some(s.budget_ns)),
+        100.0 * misses as f64 / measured as f64,
+        s.longest_miss_run
+    );
+    match &s.tracking {
+        None => println!(
+            "  tracking: no trajectory ({} was not written)",
+            common::report::PLANT_TRAJECTORY
+        ),
+        Some(t) => println!(
+            "  tracking |y - yr| after {} s: rms {:.3e} rad, max {:.3e} rad; offline max |y_loop - y_sim| = {:e}",
+            json(&t.settle),
+            t.rms,
+            t.max,
+            s.offline_max_abs_diff.unwrap_or(f64::NAN)
+        ),
+    }
+    let a = &s.allocations_in_cycle;
+    println!(
+        "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
+        a.plant,
+        json(&a.controller),
+        a.plant_pool,
+        json(&a.controller_pool)
+    );
+    let w = &s.watchdog;
+    if w.safe_entries > 0 {
+        println!(
+            "  watchdog: safe state ({} torque) entered {} times after {} misses in a row, {} cycles in it, left {} times",
+            s.safe_torque, w.safe_entries, w.safe_after, w.safe_cycles, w.safe_exits
+        );
+    }
+}
+
+fn print_guards(s: &PairSummary) {
+    let tr = &s.torque_rejections;
+    let sr = s.sensor_rejections.as_ref();
+    let refused = tr.nan + tr.infinite + tr.late + tr.foreign_seq + tr.saturated;
+    if refused + sr.map_or(0, |r| r.non_finite_y + r.non_finite_time) > 0 {
+        println!(
+            "  guards: plant refused {} NaN, {} infinite torques, discarded {} late and {} foreign-seq answers, saturated {}; controller held its estimate over {} non-finite angles, {} non-finite times",
+            tr.nan, tr.infinite, tr.late, tr.foreign_seq, tr.saturated,
+            json(&sr.map(|r| r.non_finite_y)),
+            json(&sr.map(|r| r.non_finite_time))
+        );
+    }
+    print_port_failures(&s.port_failures);
+}
+
+/// A line only when publishing failed somewhere.
+fn print_port_failures(p: &ByProcess<PortFailures>) {
+    if p.plant.total() + p.controller.map_or(0, |c| c.total()) == 0 {
+        return;
+    }
+    let counts = |f: Option<&PortFailures>| {
+        f.map_or("-".into(), |f| {
+            format!("{} loan, {} send, {} notify", f.loan, f.send, f.notify)
+        })
+    };
+    println!(
+        "  publishing failed: plant {}; controller {}",
+        counts(Some(&p.plant)),
+        counts(p.controller.as_ref())
+    );
+}
+
+fn print_processes(s: &PairSummary, out: &Path) {
+    if let Some(lg) = &s.logger {
+        println!(
+            "  logger-proc: {} rows in {}; plant-state received {} (missed {}), telemetry {} (missed {})",
+            lg.rows_written,
+            lg.csv,
+            lg.plant_state.received,
+            lg.plant_state.missed,
+            lg.telemetry.received,
+            lg.telemetry.missed
+        );
+    }
+    let cpu = &s.cpu;
+    let per_s = |c: Option<f64>| c.map_or("-".into(), |x| format!("{x:.2}"));
+    println!(
+        "  CPU per second of loop: plant {} ({} preemptions), controller {} ({} preemptions)",
+        per_s(Some(cpu.plant.cpu_per_s)),
+        cpu.plant.involuntary_switches,
+        per_s(cpu.controller.map(|c| c.cpu_per_s)),
+        json(&cpu.controller.map(|c| c.involuntary_switches))
+    );
+    let by_core: Vec<String> = s
+        .steal_ms_per_s
+        .iter()
+        .map(|(c, v)| format!("core {c} {v:.1}"))
+        .collect();
+    println!(
+        "  time stolen by the hypervisor (ms per s of run, /proc/stat): {}",
+        by_core.join(", ")
+    );
+    let e = &s.environment;
+    println!(
+        "  machine: {} | {} | sched_rt_runtime_us {} | {} cores, isolated [{}] | governor {} | clock {}",
+        e.kernel,
+        e.preemption,
+        e.sched_rt_runtime_us.as_deref().unwrap_or("?"),
+        e.cores_online,
+        e.isolated_cores.as_deref().unwrap_or(""),
+        e.governor.as_deref().unwrap_or("n/a"),
+        e.clocksource.as_deref().unwrap_or("?")
+    );
+    println!("  results in {}", out.display());
+}
+
+/// The fault-response table of `bench sim` and `bench pair`: each fault's
+/// first second and the rest of the run, with the fault and without it.
+pub fn print_fault_responses(responses: &[FaultResponse]) {
+    if responses.is_empty() {
+        return;
+    }
+    println!("  faults (with the fault / without it, same window):");
+    for r in responses {
+        for (label, w) in [("first", &r.first), ("rest", &r.rest)] {
+            let th: Vec<String> = (0..4)
+                .map(|i| format!("{:.2}", w.theta_max.with_fault[i] / w.theta_max.without[i]))
+                .collect();
+            println!(
+                "    {:<22} {:>5} [{:.1}, {:.1}) s: tracking rms {:.3} / {:.3} rad | max |z1-ẑ1| {:.3} / {:.3} rad | max η {:.3} / {:.3} | max θ ratio [{}]{}",
+                if label == "first" { r.fault.as_str() } else { "" },
+                label,
+                w.from,
+                w.to,
+                w.tracking_rms.with_fault,
+                w.tracking_rms.without,
+                w.motor_angle_error_max.with_fault,
+                w.motor_angle_error_max.without,
+                w.eta_max.with_fault,
+                w.eta_max.without,
+                th.join(", "),
+                if w.finite { "" } else { "  (not finite)" }
+            );
+        }
+    }
+}

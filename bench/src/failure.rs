@@ -47,6 +47,14 @@ impl Failure {
         }
     }
 
+    /// iceoryx2 could not list its `what` (services, nodes).
+    pub fn iceoryx2_list(what: &str, e: impl std::fmt::Debug) -> Self {
+        Failure::Run(format!(
+            "cannot list the iceoryx2 {what} under {}: {e:?}",
+            common::channel::config().global.root_path()
+        ))
+    }
+
     /// `cannot <what> <path>: <OS error>`.
     pub fn io(what: &'static str, path: &Path, source: std::io::Error) -> Self {
         Failure::Io {

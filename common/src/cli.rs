@@ -225,7 +225,7 @@ impl std::fmt::Display for CoreArg {
 }
 
 /// How a loop process waits and schedules itself; `bench pair` takes the
-/// same flags and hands them on with [`SchedArgs::to_args`].
+/// same flags and hands them on in a [`crate::spec::LoopSpec`].
 #[derive(clap::Args, Debug, Clone)]
 pub struct SchedArgs {
     /// How to wait for samples: spin, event or hybrid.
@@ -249,24 +249,6 @@ pub struct SchedArgs {
 }
 
 impl SchedArgs {
-    /// The same settings as command-line flags, for a child process.
-    pub fn to_args(&self) -> Vec<String> {
-        let mut v = vec![
-            "--wait".to_string(),
-            self.wait.to_string(),
-            "--spin-margin-us".into(),
-            self.spin_margin_us.to_string(),
-        ];
-        if self.rt {
-            v.extend([
-                "--rt".into(),
-                "--priority".into(),
-                self.priority.to_string(),
-            ]);
-        }
-        v
-    }
-
     /// Refuses a margin that is not a finite number of µs ≥ 0.
     pub fn validate(&self) -> Result<(), String> {
         let m = self.spin_margin_us;

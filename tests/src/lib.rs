@@ -47,13 +47,21 @@ impl Run {
 /// `bench pair --json` on a prefix of its own (`test-<tag>-<pid>`), with
 /// `extra` flags; panics if it printed no JSON summary.
 pub fn pair(tag: &str, extra: &[&str]) -> Run {
+    let prefix = format!("test-{tag}-{}", std::process::id());
+    let mut args = vec!["--prefix", &prefix];
+    args.extend(extra);
+    pair_with(&args)
+}
+
+/// `bench pair --json --out <a fresh folder>` and `args` as they are;
+/// panics if it printed no JSON summary.
+pub fn pair_with(args: &[&str]) -> Run {
     let _one = ONE_PAIR.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let prefix = format!("test-{tag}-{}", std::process::id());
     let out = Command::new(bin("bench"))
-        .args(["pair", "--json", "--prefix", &prefix, "--out"])
+        .args(["pair", "--json", "--out"])
         .arg(dir.path())
-        .args(extra)
+        .args(args)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();

@@ -8,12 +8,12 @@
 //! system allocator (iceoryx2's one shared state per loan comes from the
 //! pre-faulted pool).
 
-use integration_tests::{bin, pair, Run};
+use integration_tests::{bin, pair, pair_with, Run};
 use std::process::Command;
 
 use common::config::Config;
 use common::msg::flags;
-use common::report::{self, Leg, PairSummary};
+use common::report::{self, Leg};
 use common::sim::Simulation;
 
 fn offline(run: &Run) -> Vec<f64> {
@@ -277,17 +277,9 @@ fn a_run_s_spec_file_runs_the_same_loop_again_and_bad_ones_are_refused() {
     let spec = first.path().join("spec.toml");
     let text = std::fs::read_to_string(&spec).unwrap();
     assert!(text.contains("budget_us = 1000.0"), "{text}");
-    let again = tempfile::tempdir().unwrap();
-    let out = Command::new(bin("bench"))
-        .args(["pair", "--json", "--spec"])
-        .arg(&spec)
-        .arg("--out")
-        .arg(again.path())
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    let s = PairSummary::from_json(&out.stdout).unwrap();
+    let again = pair_with(&["--spec", spec.to_str().unwrap()]);
+    assert!(again.ok, "{}", again.stderr);
+    let s = &again.summary;
     assert_eq!((s.cycles, s.budget_ns), (1000, 1_000_000));
     assert_eq!(
         std::fs::read_to_string(again.path().join("spec.toml")).unwrap(),

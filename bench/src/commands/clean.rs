@@ -96,12 +96,7 @@ fn services_under(prefix: &str) -> Result<Vec<ServiceView>, Failure> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| {
-        Failure::Run(format!(
-            "cannot list the iceoryx2 services under {}: {e:?}",
-            channel::config().global.root_path()
-        ))
-    })?;
+    .map_err(|e| Failure::iceoryx2_list("services", e))?;
     found.sort_by(|a, b| (&a.name, &a.pattern).cmp(&(&b.name, &b.pattern)));
     Ok(found)
 }
@@ -114,12 +109,7 @@ fn all_dead_nodes() -> Result<Vec<iceoryx2::node::DeadNodeView<Ipc>>, Failure> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| {
-        Failure::Run(format!(
-            "cannot list the iceoryx2 nodes under {}: {e:?}",
-            channel::config().global.root_path()
-        ))
-    })?;
+    .map_err(|e| Failure::iceoryx2_list("nodes", e))?;
     Ok(dead)
 }
 

@@ -50,18 +50,19 @@ pub fn run(args: &DesignArgs) -> Result<(), Failure> {
     if let Some(b) = &args.b {
         cfg.observer.b = [1.0, b[0], b[1], b[2]];
     }
-    let set = |slot: &mut f64, v: Option<f64>| {
-        if let Some(v) = v {
+    for (slot, flag) in [
+        (&mut cfg.observer.sigma, args.sigma),
+        (&mut cfg.observer.theta, args.theta),
+        (&mut cfg.observer.theta1, args.theta1),
+        (&mut cfg.bounds.alpha, args.alpha),
+        (&mut cfg.bounds.epsilon, args.epsilon),
+        (&mut cfg.bounds.phi, args.phi_bound),
+        (&mut cfg.bounds.mu, args.mu),
+    ] {
+        if let Some(v) = flag {
             *slot = v;
         }
-    };
-    set(&mut cfg.observer.sigma, args.sigma);
-    set(&mut cfg.observer.theta, args.theta);
-    set(&mut cfg.observer.theta1, args.theta1);
-    set(&mut cfg.bounds.alpha, args.alpha);
-    set(&mut cfg.bounds.epsilon, args.epsilon);
-    set(&mut cfg.bounds.phi, args.phi_bound);
-    set(&mut cfg.bounds.mu, args.mu);
+    }
     cfg.validate()?;
     let d = cfg.design()?;
     if args.json {

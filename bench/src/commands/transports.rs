@@ -4,13 +4,14 @@
 //! none, beside the physical floor and bare iceoryx2, and the closed loop
 //! itself.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use common::cli::CoreArg;
 use common::config::SimConfig;
 use common::report;
 use common::rt;
 use common::stats::{LatencyHistogram, Summary};
+use serde::Serialize;
 use serde_json::json;
 
 use crate::commands::pair;
@@ -119,6 +120,24 @@ fn turn_of(a: &TransportsArgs, trips: u64) -> Turn {
     }
 }
 
+/// One row of the table and of transports.json.
+#[derive(Serialize)]
+struct Row {
+    transport: &'static str,
+    latency_ns: Summary,
+    recorded: u64,
+    unanswered: u64,
+    p50_over_iceoryx2: Option<f64>,
+    p99_over_iceoryx2: Option<f64>,
+    p50_over_floor: Option<f64>,
+    p99_over_floor: Option<f64>,
+}
+
+/// `x / base`, none without a base.
+fn ratio(x: u64, base: Option<u64>) -> Option<f64> {
+    base.filter(|b| *b > 0).map(|b| x as f64 / b as f64)
+}
+
 pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
     if a.trips == 0 || a.rounds == 0 || a.rounds > a.trips {
         return Err(Failure::Usage(format!(
@@ -137,6 +156,48 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
     } else {
         a.only.clone()
     };
+    let (hists, unanswered) = measure_all(a, &chosen)?;
+    let sums: Vec<Summary> = hists.iter().map(|h| h.summary()).collect();
+    let find = |t: Transport| chosen.iter().position(|c| *c == t).map(|i| sums[i]);
+    let (ice, floor) = (find(Transport::Iceoryx2), find(Transport::Floor));
+    let rows: Vec<Row> = chosen
+        .iter()
+        .zip(&sums)
+        .zip(&unanswered)
+        .map(|((t, s), u)| Row {
+            transport: t.name(),
+            latency_ns: *s,
+            recorded: s.count,
+            unanswered: *u,
+            p50_over_iceoryx2: ratio(s.p50, ice.map(|i| i.p50)),
+            p99_over_iceoryx2: ratio(s.p99, ice.map(|i| i.p99)),
+            p50_over_floor: ratio(s.p50, floor.map(|f| f.p50)),
+            p99_over_floor: ratio(s.p99, floor.map(|f| f.p99)),
+        })
+        .collect();
+    print_table(a, &rows);
+    if let Some(l) = rows.iter().find(|r| r.transport == Transport::Loop.name()) {
+        let paced = find(Transport::Iceoryx2Paced);
+        println!(
+            "closed loop at {} Hz, spin: p50 {} × bare iceoryx2 back to back, {} × iceoryx2 at the loop's pace; {} of {} cycles missed the budget (no round trip recorded for them)",
+            a.loop_rate,
+            two(l.p50_over_iceoryx2),
+            two(ratio(l.latency_ns.p50, paced.map(|p| p.p50))),
+            l.unanswered,
+            l.unanswered + l.recorded
+        );
+    }
+    if let Some(dir) = &a.out {
+        write(dir, a, &chosen, &hists, &rows)?;
+    }
+    Ok(())
+}
+
+/// Every chosen transport, `a.rounds` times in turn.
+fn measure_all(
+    a: &TransportsArgs,
+    chosen: &[Transport],
+) -> Result<(Vec<LatencyHistogram>, Vec<u64>), Failure> {
     let mut hists: Vec<LatencyHistogram> = chosen.iter().map(|_| LatencyHistogram::new()).collect();
     let mut unanswered = vec![0u64; chosen.len()];
     let per_round = a.trips / a.rounds;
@@ -158,12 +219,15 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         }
     }
     bar.finish_and_clear();
-    let sums: Vec<Summary> = hists.iter().map(|h| h.summary()).collect();
-    let find = |t: Transport| chosen.iter().position(|c| *c == t).map(|i| sums[i]);
-    let (ice, floor) = (find(Transport::Iceoryx2), find(Transport::Floor));
-    let ratio = |x: u64, base: Option<u64>| base.filter(|b| *b > 0).map(|b| x as f64 / b as f64);
+    Ok((hists, unanswered))
+}
+
+fn two(v: Option<f64>) -> String {
+    v.map_or("-".into(), |x| format!("{x:.2}"))
+}
+
+fn print_table(a: &TransportsArgs, rows: &[Row]) {
     let us = |v: u64| format!("{:.2}", v as f64 / 1e3);
-    let r = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
     println!(
         "{:<16}{:>9}{:>9}{:>9}{:>10}{:>10}   {:>12}{:>12}{:>12}{:>12}",
         "transport",
@@ -177,82 +241,66 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         "p50/floor",
         "p99/floor"
     );
-    let mut rows = Vec::new();
-    for ((t, s), u) in chosen.iter().zip(&sums).zip(&unanswered) {
-        let row = json!({
-            "transport": t.name(),
-            "latency_ns": s,
-            "recorded": s.count,
-            "unanswered": u,
-            "p50_over_iceoryx2": ratio(s.p50, ice.map(|i| i.p50)),
-            "p99_over_iceoryx2": ratio(s.p99, ice.map(|i| i.p99)),
-            "p50_over_floor": ratio(s.p50, floor.map(|f| f.p50)),
-            "p99_over_floor": ratio(s.p99, floor.map(|f| f.p99)),
-        });
+    for r in rows {
+        let s = &r.latency_ns;
         println!(
             "{:<16}{:>9}{:>9}{:>9}{:>10}{:>10}   {:>12}{:>12}{:>12}{:>12}",
-            t.name(),
+            r.transport,
             us(s.p50),
             us(s.p99),
             us(s.p999),
             us(s.p9999),
             us(s.max),
-            r(row["p50_over_iceoryx2"].as_f64()),
-            r(row["p99_over_iceoryx2"].as_f64()),
-            r(row["p50_over_floor"].as_f64()),
-            r(row["p99_over_floor"].as_f64())
+            two(r.p50_over_iceoryx2),
+            two(r.p99_over_iceoryx2),
+            two(r.p50_over_floor),
+            two(r.p99_over_floor)
         );
-        rows.push(row);
     }
     println!(
         "(µs; {} round trips each in {} interleaved rounds, ping on core {}, echo on core {})",
         a.trips, a.rounds, a.ping_core, a.echo_core
     );
-    let paced = find(Transport::Iceoryx2Paced);
-    if let Some(i) = chosen.iter().position(|c| *c == Transport::Loop) {
-        let l = sums[i];
-        println!(
-            "closed loop at {} Hz, spin: p50 {} × bare iceoryx2 back to back, {} × iceoryx2 at the loop's pace; {} of {} cycles missed the budget (no round trip recorded for them)",
-            a.loop_rate,
-            r(ratio(l.p50, ice.map(|i| i.p50))),
-            r(ratio(l.p50, paced.map(|p| p.p50))),
-            unanswered[i],
-            unanswered[i] + l.count
-        );
+}
+
+/// transports.json, one .hgrm per transport and transports.png.
+fn write(
+    dir: &Path,
+    a: &TransportsArgs,
+    chosen: &[Transport],
+    hists: &[LatencyHistogram],
+    rows: &[Row],
+) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
+    for (t, h) in chosen.iter().zip(hists) {
+        report::write_hgrm(dir, t.name(), h)
+            .map_err(|e| Failure::io("write", &dir.join(format!("{}.hgrm", t.name())), e))?;
     }
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
-        for (t, h) in chosen.iter().zip(&hists) {
-            report::write_hgrm(dir, t.name(), h)
-                .map_err(|e| Failure::io("write", &dir.join(format!("{}.hgrm", t.name())), e))?;
-        }
-        let doc = json!({
-            "trips": a.trips,
-            "rounds": a.rounds,
-            "warmup": a.warmup,
-            "loop_rate_hz": a.loop_rate,
-            "cores": { "ping": a.ping_core.to_string(), "echo": a.echo_core.to_string() },
-            "transports": rows,
-            "environment": rt::Environment::probe(),
-        });
-        output::write_json(&dir.join(report::TRANSPORTS_REPORT), &doc)?;
-        let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
-            .iter()
-            .zip(&hists)
-            .map(|(t, h)| {
-                let c = h
-                    .percentile_curve()
-                    .into_iter()
-                    .map(|(q, v)| (q, v as f64))
-                    .collect();
-                (t.name(), c)
-            })
-            .collect();
-        crate::render::plot::percentiles(
-            &dir.join(report::TRANSPORTS_PLOT),
-            "round trip by transport (HdrHistogram percentiles)",
-            &curves,
-        )?;
-    }
-    Ok(())
+    let doc = json!({
+        "trips": a.trips,
+        "rounds": a.rounds,
+        "warmup": a.warmup,
+        "loop_rate_hz": a.loop_rate,
+        "cores": { "ping": a.ping_core.to_string(), "echo": a.echo_core.to_string() },
+        "transports": rows,
+        "environment": rt::Environment::probe(),
+    });
+    output::write_json(&dir.join(report::TRANSPORTS_REPORT), &doc)?;
+    let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
+        .iter()
+        .zip(hists)
+        .map(|(t, h)| {
+            let c = h
+                .percentile_curve()
+                .into_iter()
+                .map(|(q, v)| (q, v as f64))
+                .collect();
+            (t.name(), c)
+        })
+        .collect();
+    crate::render::plot::percentiles(
+        &dir.join(report::TRANSPORTS_PLOT),
+        "round trip by transport (HdrHistogram percentiles)",
+        &curves,
+    )
 }

@@ -94,10 +94,10 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
 /// side on a thread pinned to `ping_core`, the echo in a child process on
 /// `echo_core`; one ping every `pace_ns` (0: back to back).
 ///
-/// The pace matters: back to back, every cache line and branch predictor
-/// stays hot; at a loop's 1 kHz they cool between rounds and the same
-/// transport measures slower (on the development VM 1.2 µs against 2.0 µs
-/// p50). The loop is compared with the ping-pong paced like the loop.
+/// The pace matters: back to back, caches and branch predictors stay hot;
+/// at a loop's pace they cool between rounds and the same transport
+/// measures slower (docs/benchmarks.md, §2), so the loop is compared with
+/// the ping-pong paced like the loop.
 pub fn measure(
     prefix: &str,
     ping_core: CoreArg,

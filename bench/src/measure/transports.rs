@@ -203,16 +203,23 @@ fn wait_for(path: &Path) -> Result<(), Failure> {
     )))
 }
 
+/// A datagram socket bound to `dir/mine`, connected to `dir/theirs` once
+/// the other side (`what` of the two) has bound it.
+fn dgram(dir: &Path, mine: &str, theirs: &str, spins: bool, what: &str) -> Result<Side, Failure> {
+    let e = |x| io(what, x);
+    let s = UnixDatagram::bind(dir.join(mine)).map_err(e)?;
+    wait_for(&dir.join(theirs))?;
+    s.connect(dir.join(theirs)).map_err(e)?;
+    s.set_nonblocking(spins).map_err(e)?;
+    Ok(Side::Dgram(s))
+}
+
 /// The echo's end of `t` (the echo creates what needs creating first).
 fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
     let e = |x| io("echo", x);
     Ok(match t {
         Transport::UdsDgram | Transport::UdsDgramSpin => {
-            let s = UnixDatagram::bind(dir.join("echo.sock")).map_err(e)?;
-            wait_for(&dir.join("ping.sock"))?;
-            s.connect(dir.join("ping.sock")).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Dgram(s)
+            dgram(dir, "echo.sock", "ping.sock", t.spins(), "echo")?
         }
         Transport::UdsStream => {
             let l = UnixListener::bind(dir.join("stream.sock")).map_err(e)?;
@@ -240,12 +247,7 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
                 .map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor
-        | Transport::Iceoryx2
-        | Transport::Iceoryx2Event
-        | Transport::Iceoryx2Rr
-        | Transport::Iceoryx2Paced
-        | Transport::Loop => unreachable!("not a byte transport"),
+        _ => unreachable!("{} is not a byte transport", t.name()),
     })
 }
 
@@ -254,11 +256,7 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
     let e = |x| io("ping", x);
     Ok(match t {
         Transport::UdsDgram | Transport::UdsDgramSpin => {
-            let s = UnixDatagram::bind(dir.join("ping.sock")).map_err(e)?;
-            wait_for(&dir.join("echo.sock"))?;
-            s.connect(dir.join("echo.sock")).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Dgram(s)
+            dgram(dir, "ping.sock", "echo.sock", t.spins(), "ping")?
         }
         Transport::UdsStream => {
             wait_for(&dir.join("stream.sock"))?;
@@ -287,12 +285,7 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
             let r = std::fs::File::open(dir.join("pong.fifo")).map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor
-        | Transport::Iceoryx2
-        | Transport::Iceoryx2Event
-        | Transport::Iceoryx2Rr
-        | Transport::Iceoryx2Paced
-        | Transport::Loop => unreachable!("not a byte transport"),
+        _ => unreachable!("{} is not a byte transport", t.name()),
     })
 }
 

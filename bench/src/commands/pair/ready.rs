@@ -82,7 +82,7 @@ fn node_of(pid: u32) -> Result<Option<UniqueNodeId>, Failure> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| Failure::Run(format!("cannot list the iceoryx2 nodes: {e:?}")))?;
+    .map_err(|e| Failure::iceoryx2_list("nodes", e))?;
     Ok(id)
 }
 

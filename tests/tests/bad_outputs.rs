@@ -263,8 +263,8 @@ fn assert_complete(path: &Path) {
 #[test]
 fn bench_pair_on_a_full_disk_prints_what_it_has_and_names_what_is_missing() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    // 16 pages: config.toml, two logs, the children's eight small files and
-    // the two CSVs (6 + 10 or more pages) do not all fit. Which file loses
+    // 16 pages: config.toml, spec.toml, two logs, the children's eight small
+    // files and the two CSVs (6 + 10 or more pages) do not all fit. Which file loses
     // the race for the last pages depends on the two processes' timing; the
     // test holds for every outcome.
     let Some(fs) = Tmpfs::mount("64k", false) else {
@@ -316,16 +316,15 @@ fn bench_pair_on_a_full_disk_prints_what_it_has_and_names_what_is_missing() {
         }
     }
     assert!(missing > 0, "everything fit in 64k? {both}");
-    // And bench pair's own first file, written before the start.
-    assert!(out.join("config.toml").is_file());
+    // And bench pair's own first files, written before the start.
+    assert!(out.join("config.toml").is_file() && out.join("spec.toml").is_file());
 }
 
 #[test]
 fn bench_pair_keeps_the_children_s_words_when_not_even_their_logs_fit() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    // Two pages: config.toml and one log. A child whose stderr went to a
-    // file on this disk died of its first eprintln! (exit 101, nothing said);
-    // bench pair reads their stderr itself, so they run and report.
+    // Two pages: config.toml and spec.toml, and no room for a log. Both
+    // children run and report: bench pair reads their stderr itself.
     let Some(fs) = Tmpfs::mount("8k", false) else {
         return;
     };

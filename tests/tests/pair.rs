@@ -159,7 +159,7 @@ fn check_keys(json: &serde_json::Value) {
         assert!(json["latency_ns"][leg]["p9999"].is_u64(), "{leg}");
     }
     for side in ["plant", "controller"] {
-        for step in ["loan", "send", "notify"] {
+        for step in ["loan", "send", "notify", "receive"] {
             assert!(json["port_failures"][side][step].is_u64(), "{side} {step}");
         }
     }

@@ -124,18 +124,21 @@ fn print_guards(s: &PairSummary) {
     print_port_failures(&s.port_failures);
 }
 
-/// A line only when publishing failed somewhere.
+/// A line only when a port failed somewhere.
 fn print_port_failures(p: &ByProcess<PortFailures>) {
     if p.plant.total() + p.controller.map_or(0, |c| c.total()) == 0 {
         return;
     }
     let counts = |f: Option<&PortFailures>| {
         f.map_or("-".into(), |f| {
-            format!("{} loan, {} send, {} notify", f.loan, f.send, f.notify)
+            format!(
+                "{} loan, {} send, {} notify, {} receive",
+                f.loan, f.send, f.notify, f.receive
+            )
         })
     };
     println!(
-        "  publishing failed: plant {}; controller {}",
+        "  port failures: plant {}; controller {}",
         counts(Some(&p.plant)),
         counts(p.controller.as_ref())
     );

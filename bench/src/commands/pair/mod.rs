@@ -32,7 +32,7 @@ pub use child::{default_spec, fresh_run_dir, run_child};
 pub struct PairArgs {
     /// The whole loop as one file (the `spec.toml` a run leaves; `-`: standard
     /// input) instead of the scenario, loop, cycle, watchdog and core flags.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["ParamArgs", "SchedArgs", "CycleArgs", "WatchdogArgs", "prefix", "plant_core", "controller_core"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = spec_replaces())]
     pub spec: Option<PathBuf>,
     #[command(flatten)]
     pub params: ParamArgs,
@@ -73,6 +73,16 @@ pub struct PairArgs {
     pub rss_every: f64,
 }
 
+/// The flags `--spec` replaces (clap ids): the loop processes' and the
+/// pair's own cores.
+fn spec_replaces() -> impl Iterator<Item = &'static &'static str> {
+    common::cli::SPEC_REPLACES
+        .iter()
+        .filter(|id| **id != "core")
+        .chain(&common::cli::SPEC_REPLACES_TOO)
+        .chain(&["plant_core", "controller_core"])
+}
+
 pub fn run(args: &PairArgs) -> Result<(), Failure> {
     let (spec, period_ns) = resolve(args)?;
     let bins = Binaries::find(args.logger)?;
@@ -100,10 +110,15 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         Duration::from_secs_f64(sim.duration),
         &format!("bench pair {} Hz {}", sim.rate, spec.wait),
     );
+    let limit = if spec.until_stopped {
+        Duration::MAX
+    } else {
+        Duration::from_secs_f64(sim.duration + 60.0)
+    };
     wait::wait_for_peers(
         &mut peers,
         started,
-        Duration::from_secs_f64(sim.duration + 60.0),
+        limit,
         Duration::from_secs_f64(args.rss_every),
         &bar,
     );
@@ -274,5 +289,21 @@ fn verdict(out: &Path, ended: Ended, unwritten: Vec<String>) -> Result<(), Failu
             problems.join("; "),
             out.display()
         )))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_flag_a_spec_replaces_exists() {
+        use clap::{Args, Command};
+        let cmd = super::PairArgs::augment_args(Command::new("pair"));
+        let ids: Vec<&str> = cmd.get_arguments().map(|a| a.get_id().as_str()).collect();
+        for id in super::spec_replaces() {
+            assert!(
+                ids.contains(id),
+                "--spec conflicts with '{id}', which is no flag: {ids:?}"
+            );
+        }
     }
 }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
 
+use common::report::PairSummary;
 use serde_json::Value;
 
 /// A workspace binary beside the running test:
@@ -30,7 +31,9 @@ static ONE_PAIR: Mutex<()> = Mutex::new(());
 /// A finished `bench pair --json` run and its results folder.
 pub struct Run {
     pub dir: tempfile::TempDir,
-    pub summary: Value,
+    pub summary: PairSummary,
+    /// The same summary as JSON, for the tests of its keys.
+    pub json: Value,
     pub ok: bool,
     pub stderr: String,
 }
@@ -44,21 +47,31 @@ impl Run {
 /// `bench pair --json` on a prefix of its own (`test-<tag>-<pid>`), with
 /// `extra` flags; panics if it printed no JSON summary.
 pub fn pair(tag: &str, extra: &[&str]) -> Run {
+    let prefix = format!("test-{tag}-{}", std::process::id());
+    let mut args = vec!["--prefix", &prefix];
+    args.extend(extra);
+    pair_with(&args)
+}
+
+/// `bench pair --json --out <a fresh folder>` and `args` as they are;
+/// panics if it printed no JSON summary.
+pub fn pair_with(args: &[&str]) -> Run {
     let _one = ONE_PAIR.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let prefix = format!("test-{tag}-{}", std::process::id());
     let out = Command::new(bin("bench"))
-        .args(["pair", "--json", "--prefix", &prefix, "--out"])
+        .args(["pair", "--json", "--out"])
         .arg(dir.path())
-        .args(extra)
+        .args(args)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let summary = serde_json::from_slice(&out.stdout)
+    let summary = PairSummary::from_json(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON summary ({e}); stderr: {stderr}"));
+    let json = serde_json::from_slice(&out.stdout).expect("read above");
     Run {
         dir,
         summary,
+        json,
         ok: out.status.success(),
         stderr,
     }

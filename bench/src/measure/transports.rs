@@ -1,7 +1,6 @@
-//! `bench transports`: the loop's sensor/torque payloads ping-ponged between
-//! two pinned processes over each transport a user might pick, interleaved
-//! in rounds (A B C … A B C …) so that machine drift favours none, beside
-//! the physical floor (two atomics on a shared cache line) and bare iceoryx2.
+//! The round trips of `bench transports`: the loop's sensor/torque payloads
+//! ping-ponged between two pinned processes over each transport, beside
+//! the physical floor (two atomics on a shared cache line).
 
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixDatagram, UnixListener, UnixStream};
@@ -13,11 +12,11 @@ use std::time::Duration;
 use common::cli::CoreArg;
 use common::msg::{SensorSample, TorqueSample};
 use common::rt;
-use common::stats::{LatencyHistogram, Summary};
+use common::stats::LatencyHistogram;
+use common::wait::WaitStrategy;
 use iceoryx2::prelude::*;
-use serde_json::json;
 
-use crate::{output, Failure};
+use crate::Failure;
 
 /// Bytes of a sensor sample and of a torque sample on the wire.
 const PING: usize = 40;
@@ -57,7 +56,7 @@ pub enum Transport {
 }
 
 impl Transport {
-    const ALL: [Transport; 12] = [
+    pub const ALL: [Transport; 12] = [
         Transport::Floor,
         Transport::Iceoryx2,
         Transport::Iceoryx2Event,
@@ -72,7 +71,7 @@ impl Transport {
         Transport::Loop,
     ];
 
-    fn name(self) -> &'static str {
+    pub fn name(self) -> &'static str {
         match self {
             Transport::Floor => "shm-floor",
             Transport::Iceoryx2 => "iceoryx2-pubsub",
@@ -94,43 +93,15 @@ impl Transport {
     }
 }
 
-#[derive(clap::Args)]
-pub struct TransportsArgs {
-    /// Round trips per transport (after warm-up), split over the rounds.
-    #[arg(long, default_value_t = 20_000)]
-    pub trips: u64,
-    /// Rounds: each transport runs trips/rounds per round, in turn.
-    #[arg(long, default_value_t = 4)]
-    pub rounds: u64,
-    /// Unrecorded round trips at the start of each turn.
-    #[arg(long, default_value_t = 500)]
+/// One turn of a transport: `warmup` unrecorded and `trips` recorded round
+/// trips, the pinging side on `ping_core`, the echo on `echo_core`.
+pub struct Turn {
     pub warmup: u64,
-    /// Core of the pinging side.
-    #[arg(long, default_value = "0")]
+    pub trips: u64,
     pub ping_core: CoreArg,
-    /// Core of the echoing process.
-    #[arg(long, default_value = "1")]
     pub echo_core: CoreArg,
-    /// Rate of the closed loop and of the paced iceoryx2 ping-pong (Hz).
-    #[arg(long, default_value_t = 1000.0, allow_hyphen_values = true)]
-    pub loop_rate: f64,
-    /// Transports to run (default: all).
-    #[arg(long, value_enum, value_delimiter = ',')]
-    pub only: Vec<Transport>,
-    /// Folder for transports.json, transports.png and one .hgrm per transport.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-}
-
-/// The hidden `bench transport-echo`: answers pings until END.
-#[derive(clap::Args)]
-pub struct EchoArgs {
-    #[arg(long, value_enum)]
-    pub transport: Transport,
-    #[arg(long)]
-    pub dir: PathBuf,
-    #[arg(long, default_value = "1")]
-    pub core: CoreArg,
+    /// The loop's period, for the paced iceoryx2 ping-pong.
+    pub loop_period_ns: u64,
 }
 
 fn io(what: &str, e: impl std::fmt::Display) -> Failure {
@@ -232,16 +203,23 @@ fn wait_for(path: &Path) -> Result<(), Failure> {
     )))
 }
 
+/// A datagram socket bound to `dir/mine`, connected to `dir/theirs` once
+/// the other side (`what` of the two) has bound it.
+fn dgram(dir: &Path, mine: &str, theirs: &str, spins: bool, what: &str) -> Result<Side, Failure> {
+    let e = |x| io(what, x);
+    let s = UnixDatagram::bind(dir.join(mine)).map_err(e)?;
+    wait_for(&dir.join(theirs))?;
+    s.connect(dir.join(theirs)).map_err(e)?;
+    s.set_nonblocking(spins).map_err(e)?;
+    Ok(Side::Dgram(s))
+}
+
 /// The echo's end of `t` (the echo creates what needs creating first).
 fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
     let e = |x| io("echo", x);
     Ok(match t {
         Transport::UdsDgram | Transport::UdsDgramSpin => {
-            let s = UnixDatagram::bind(dir.join("echo.sock")).map_err(e)?;
-            wait_for(&dir.join("ping.sock"))?;
-            s.connect(dir.join("ping.sock")).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Dgram(s)
+            dgram(dir, "echo.sock", "ping.sock", t.spins(), "echo")?
         }
         Transport::UdsStream => {
             let l = UnixListener::bind(dir.join("stream.sock")).map_err(e)?;
@@ -269,12 +247,7 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
                 .map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor
-        | Transport::Iceoryx2
-        | Transport::Iceoryx2Event
-        | Transport::Iceoryx2Rr
-        | Transport::Iceoryx2Paced
-        | Transport::Loop => unreachable!("not a byte transport"),
+        _ => unreachable!("{} is not a byte transport", t.name()),
     })
 }
 
@@ -283,11 +256,7 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
     let e = |x| io("ping", x);
     Ok(match t {
         Transport::UdsDgram | Transport::UdsDgramSpin => {
-            let s = UnixDatagram::bind(dir.join("ping.sock")).map_err(e)?;
-            wait_for(&dir.join("echo.sock"))?;
-            s.connect(dir.join("echo.sock")).map_err(e)?;
-            s.set_nonblocking(t.spins()).map_err(e)?;
-            Side::Dgram(s)
+            dgram(dir, "ping.sock", "echo.sock", t.spins(), "ping")?
         }
         Transport::UdsStream => {
             wait_for(&dir.join("stream.sock"))?;
@@ -316,21 +285,17 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
             let r = std::fs::File::open(dir.join("pong.fifo")).map_err(e)?;
             Side::Pipe(r, w)
         }
-        Transport::Floor
-        | Transport::Iceoryx2
-        | Transport::Iceoryx2Event
-        | Transport::Iceoryx2Rr
-        | Transport::Iceoryx2Paced
-        | Transport::Loop => unreachable!("not a byte transport"),
+        _ => unreachable!("{} is not a byte transport", t.name()),
     })
 }
 
-pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
-    if let Some(c) = args.core.get() {
+/// The echoing process of `transport` (`bench transport-echo`): answers pings until END.
+pub fn echo(transport: Transport, dir: &Path, core: CoreArg) -> Result<(), Failure> {
+    if let Some(c) = core.get() {
         rt::pin_to_core(c);
     }
-    if args.transport == Transport::Floor {
-        let f = Floor::open(&args.dir.join("floor"), false)?;
+    if transport == Transport::Floor {
+        let f = Floor::open(&dir.join("floor"), false)?;
         let mut last = 0;
         loop {
             let s = f.slot(0).load(Ordering::Acquire);
@@ -345,10 +310,10 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
             }
         }
     }
-    if args.transport == Transport::Iceoryx2Rr {
-        return rr_echo(&args.dir);
+    if transport == Transport::Iceoryx2Rr {
+        return rr_echo(dir);
     }
-    let mut side = echo_side(args.transport, &args.dir)?;
+    let mut side = echo_side(transport, dir)?;
     let mut ping = [0u8; PING];
     let mut pong = [0u8; PONG];
     loop {
@@ -410,12 +375,7 @@ fn rr_echo(dir: &Path) -> Result<(), Failure> {
     }
 }
 
-fn rr_ping(
-    dir: &Path,
-    a: &TransportsArgs,
-    trips: u64,
-    hist: &mut LatencyHistogram,
-) -> Result<(), Failure> {
+fn rr_ping(dir: &Path, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Failure> {
     let node = common::channel::node("transports-rr").map_err(|e| io("node", e))?;
     let service = rr_service(&node, dir)?;
     let client = service
@@ -431,11 +391,11 @@ fn rr_ping(
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if let Some(c) = a.ping_core.get() {
+    if let Some(c) = p.ping_core.get() {
         rt::pin_to_core(c);
     }
-    for i in 1..=a.warmup + trips + 1 {
-        let seq = if i > a.warmup + trips { END } else { i };
+    for i in 1..=p.warmup + p.trips + 1 {
+        let seq = if i > p.warmup + p.trips { END } else { i };
         let t0 = rt::now_ns();
         let pending = client
             .send_copy(SensorSample {
@@ -450,7 +410,7 @@ fn rr_ping(
                 Err(e) => return Err(io("response", format!("{e:?}"))),
             }
         }
-        if i > a.warmup && seq != END {
+        if i > p.warmup && seq != END {
             hist.record(rt::now_ns() - t0);
         }
     }
@@ -488,42 +448,34 @@ fn mkfifo(path: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-/// One turn of `t`: `warmup` unrecorded and `trips` recorded round trips.
-fn turn(
-    t: Transport,
-    a: &TransportsArgs,
-    trips: u64,
-    hist: &mut LatencyHistogram,
-    unanswered: &mut u64,
-) -> Result<(), Failure> {
-    if matches!(
-        t,
-        Transport::Iceoryx2 | Transport::Iceoryx2Paced | Transport::Iceoryx2Event
-    ) {
-        let pace = if t == Transport::Iceoryx2Paced {
-            (1e9 / a.loop_rate).round() as u64
-        } else {
-            0
-        };
-        let h = crate::pingpong::measure(
-            "transports",
-            a.ping_core,
-            a.echo_core,
-            a.warmup,
-            trips,
-            pace,
-            if t == Transport::Iceoryx2Event {
-                common::wait::WaitStrategy::Event
-            } else {
-                common::wait::WaitStrategy::Spin
-            },
-        )?;
-        hist.inner_add(&h);
-        return Ok(());
+/// One turn of `t` into `hist` (not the closed loop: that is a `bench pair` run).
+pub fn turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Failure> {
+    match t {
+        Transport::Iceoryx2 | Transport::Iceoryx2Paced | Transport::Iceoryx2Event => {
+            let (pace, wait) = match t {
+                Transport::Iceoryx2Paced => (p.loop_period_ns, WaitStrategy::Spin),
+                Transport::Iceoryx2Event => (0, WaitStrategy::Event),
+                _ => (0, WaitStrategy::Spin),
+            };
+            let h = crate::measure::pingpong::measure(
+                "transports",
+                p.ping_core,
+                p.echo_core,
+                p.warmup,
+                p.trips,
+                pace,
+                wait,
+            )?;
+            hist.inner_add(&h);
+            Ok(())
+        }
+        Transport::Loop => unreachable!("the closed loop is a bench pair run"),
+        _ => process_turn(t, p, hist),
     }
-    if t == Transport::Loop {
-        return loop_turn(a, trips, hist, unanswered);
-    }
+}
+
+/// A turn against `bench transport-echo` in a process of its own.
+fn process_turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Failure> {
     let dir = tempfile_dir()?;
     if t == Transport::Pipe {
         mkfifo(&dir.join("ping.fifo"))?;
@@ -534,55 +486,24 @@ fn turn(
     } else {
         None
     };
-    let mut child = spawn_echo(t, &dir, a.echo_core)?;
+    let mut child = spawn_echo(t, &dir, p.echo_core)?;
     let result = std::thread::scope(|s| {
         s.spawn(|| -> Result<(), Failure> {
-            if let Some(c) = a.ping_core.get() {
+            if let Some(c) = p.ping_core.get() {
                 rt::pin_to_core(c);
             }
-            if t == Transport::Iceoryx2Rr {
-                return rr_ping(&dir, a, trips, hist);
-            }
-            if let Some(f) = &floor {
-                for seq in 1..=a.warmup + trips {
-                    let t0 = rt::now_ns();
-                    f.slot(0).store(seq, Ordering::Release);
-                    while f.slot(64).load(Ordering::Acquire) != seq {
-                        std::hint::spin_loop();
-                    }
-                    if seq > a.warmup {
-                        hist.record(rt::now_ns() - t0);
-                    }
+            match &floor {
+                _ if t == Transport::Iceoryx2Rr => rr_ping(&dir, p, hist),
+                Some(f) => {
+                    ping_floor(f, p, hist);
+                    Ok(())
                 }
-                f.slot(0).store(END, Ordering::Release);
-                return Ok(());
+                None => ping_bytes(t, &dir, p, hist),
             }
-            let mut side = ping_side(t, &dir)?;
-            let mut ping = [0u8; PING];
-            let mut pong = [0u8; PONG];
-            for seq in 1..=a.warmup + trips + 1 {
-                let seq = if seq > a.warmup + trips { END } else { seq };
-                ping[..8].copy_from_slice(&seq.to_le_bytes());
-                let t0 = rt::now_ns();
-                side.send(&ping).map_err(|e| io("ping send", e))?;
-                side.recv(&mut pong).map_err(|e| io("ping recv", e))?;
-                if seq_of(&pong) != seq {
-                    return Err(Failure::Run(format!(
-                        "{}: pong {} for ping {seq}",
-                        t.name(),
-                        seq_of(&pong)
-                    )));
-                }
-                if seq > a.warmup && seq != END {
-                    hist.record(rt::now_ns() - t0);
-                }
-            }
-            Ok(())
         })
         .join()
         .unwrap_or_else(|_| Err(Failure::Run("ping thread panicked".into())))
     });
-
     if result.is_err() {
         // The echo may be blocked on a peer that will never come.
         let _ = child.kill();
@@ -599,61 +520,50 @@ fn turn(
     Ok(())
 }
 
-/// One turn of the closed loop: a `bench pair` run of `warmup + trips`
-/// cycles; the round trips are rebuilt exactly from the plant's per-cycle
-/// record (torque received − sample sent). Cycles whose torque missed the
-/// budget have no round trip: they are counted in `unanswered`, so the
-/// loop's tail is a lower bound where misses occurred.
-fn loop_turn(
-    a: &TransportsArgs,
-    trips: u64,
-    hist: &mut LatencyHistogram,
-    unanswered: &mut u64,
-) -> Result<(), Failure> {
-    let dir = tempfile_dir()?;
-    let cycles = a.warmup + trips;
-    let args: Vec<String> = [
-        "--rate".to_string(),
-        a.loop_rate.to_string(),
-        "--duration".into(),
-        (cycles as f64 / a.loop_rate).to_string(),
-        "--warmup-cycles".into(),
-        a.warmup.to_string(),
-        "--wait".into(),
-        "spin".into(),
-        "--plant-core".into(),
-        a.ping_core.to_string(),
-        "--controller-core".into(),
-        a.echo_core.to_string(),
-        "--prefix".into(),
-        format!("transports-loop-{}", std::process::id()),
-    ]
-    .into();
-    let result = crate::pair::run_child(&dir, &args).and_then(|_| {
-        common::report::read_plant_csv(&dir.join("plant-trajectory.csv")).map_err(Failure::Run)
-    });
-    let rows = match result {
-        Ok(rows) => rows,
-        Err(e) => {
-            // Keep the folder: its logs say what went wrong.
-            return Err(Failure::Run(format!("{e} (folder {})", dir.display())));
+fn ping_floor(f: &Floor, p: &Turn, hist: &mut LatencyHistogram) {
+    for seq in 1..=p.warmup + p.trips {
+        let t0 = rt::now_ns();
+        f.slot(0).store(seq, Ordering::Release);
+        while f.slot(64).load(Ordering::Acquire) != seq {
+            std::hint::spin_loop();
         }
-    };
-    for r in rows
-        .iter()
-        .filter(|r| r.flags & common::msg::flags::WARMUP == 0)
-    {
-        if r.t_torque_ns != 0 {
-            hist.record(r.t_torque_ns - r.t_sample_ns);
-        } else {
-            *unanswered += 1;
+        if seq > p.warmup {
+            hist.record(rt::now_ns() - t0);
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    f.slot(0).store(END, Ordering::Release);
+}
+
+fn ping_bytes(
+    t: Transport,
+    dir: &Path,
+    p: &Turn,
+    hist: &mut LatencyHistogram,
+) -> Result<(), Failure> {
+    let mut side = ping_side(t, dir)?;
+    let mut ping = [0u8; PING];
+    let mut pong = [0u8; PONG];
+    for seq in 1..=p.warmup + p.trips + 1 {
+        let seq = if seq > p.warmup + p.trips { END } else { seq };
+        ping[..8].copy_from_slice(&seq.to_le_bytes());
+        let t0 = rt::now_ns();
+        side.send(&ping).map_err(|e| io("ping send", e))?;
+        side.recv(&mut pong).map_err(|e| io("ping recv", e))?;
+        if seq_of(&pong) != seq {
+            return Err(Failure::Run(format!(
+                "{}: pong {} for ping {seq}",
+                t.name(),
+                seq_of(&pong)
+            )));
+        }
+        if seq > p.warmup && seq != END {
+            hist.record(rt::now_ns() - t0);
+        }
+    }
     Ok(())
 }
 
-fn tempfile_dir() -> Result<PathBuf, Failure> {
+pub fn tempfile_dir() -> Result<PathBuf, Failure> {
     static N: AtomicU64 = AtomicU64::new(0);
     let dir = std::env::temp_dir().join(format!(
         "flexjoint-transports-{}-{}",
@@ -662,137 +572,4 @@ fn tempfile_dir() -> Result<PathBuf, Failure> {
     ));
     std::fs::create_dir_all(&dir).map_err(|e| io("temp dir", e))?;
     Ok(dir)
-}
-
-pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
-    if a.trips == 0 || a.rounds == 0 || a.rounds > a.trips {
-        return Err(Failure::Usage(format!(
-            "--trips {} --rounds {}: need trips ≥ rounds ≥ 1",
-            a.trips, a.rounds
-        )));
-    }
-    if !(a.loop_rate.is_finite() && a.loop_rate > 0.0 && a.loop_rate <= 100_000.0) {
-        return Err(Failure::Usage(format!(
-            "--loop-rate {}: must be in (0, 100000] Hz",
-            a.loop_rate
-        )));
-    }
-    let chosen: Vec<Transport> = if a.only.is_empty() {
-        Transport::ALL.to_vec()
-    } else {
-        a.only.clone()
-    };
-    let mut hists: Vec<LatencyHistogram> = chosen.iter().map(|_| LatencyHistogram::new()).collect();
-    let mut unanswered = vec![0u64; chosen.len()];
-    let per_round = a.trips / a.rounds;
-    let bar = crate::progress::bar(a.rounds * chosen.len() as u64, "bench transports");
-    for round in 0..a.rounds {
-        let trips = if round + 1 == a.rounds {
-            a.trips - per_round * (a.rounds - 1)
-        } else {
-            per_round
-        };
-        for ((t, h), u) in chosen.iter().zip(hists.iter_mut()).zip(&mut unanswered) {
-            bar.set_message(format!("round {}/{} {}", round + 1, a.rounds, t.name()));
-            turn(*t, a, trips, h, u)?;
-            bar.inc(1);
-        }
-    }
-    bar.finish_and_clear();
-    let sums: Vec<Summary> = hists.iter().map(|h| h.summary()).collect();
-    let find = |t: Transport| chosen.iter().position(|c| *c == t).map(|i| sums[i]);
-    let (ice, floor) = (find(Transport::Iceoryx2), find(Transport::Floor));
-    let ratio = |x: u64, base: Option<u64>| base.filter(|b| *b > 0).map(|b| x as f64 / b as f64);
-    let us = |v: u64| format!("{:.2}", v as f64 / 1e3);
-    let r = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
-    println!(
-        "{:<16}{:>9}{:>9}{:>9}{:>10}{:>10}   {:>12}{:>12}{:>12}{:>12}",
-        "transport",
-        "p50",
-        "p99",
-        "p99.9",
-        "p99.99",
-        "max",
-        "p50/iox2",
-        "p99/iox2",
-        "p50/floor",
-        "p99/floor"
-    );
-    let mut rows = Vec::new();
-    for ((t, s), u) in chosen.iter().zip(&sums).zip(&unanswered) {
-        let row = json!({
-            "transport": t.name(),
-            "latency_ns": s,
-            "recorded": s.count,
-            "unanswered": u,
-            "p50_over_iceoryx2": ratio(s.p50, ice.map(|i| i.p50)),
-            "p99_over_iceoryx2": ratio(s.p99, ice.map(|i| i.p99)),
-            "p50_over_floor": ratio(s.p50, floor.map(|f| f.p50)),
-            "p99_over_floor": ratio(s.p99, floor.map(|f| f.p99)),
-        });
-        println!(
-            "{:<16}{:>9}{:>9}{:>9}{:>10}{:>10}   {:>12}{:>12}{:>12}{:>12}",
-            t.name(),
-            us(s.p50),
-            us(s.p99),
-            us(s.p999),
-            us(s.p9999),
-            us(s.max),
-            r(row["p50_over_iceoryx2"].as_f64()),
-            r(row["p99_over_iceoryx2"].as_f64()),
-            r(row["p50_over_floor"].as_f64()),
-            r(row["p99_over_floor"].as_f64())
-        );
-        rows.push(row);
-    }
-    println!(
-        "(µs; {} round trips each in {} interleaved rounds, ping on core {}, echo on core {})",
-        a.trips, a.rounds, a.ping_core, a.echo_core
-    );
-    let paced = find(Transport::Iceoryx2Paced);
-    if let Some(i) = chosen.iter().position(|c| *c == Transport::Loop) {
-        let l = sums[i];
-        println!(
-            "closed loop at {} Hz, spin: p50 {} × bare iceoryx2 back to back, {} × iceoryx2 at the loop's pace; {} of {} cycles missed the budget (no round trip recorded for them)",
-            a.loop_rate,
-            r(ratio(l.p50, ice.map(|i| i.p50))),
-            r(ratio(l.p50, paced.map(|p| p.p50))),
-            unanswered[i],
-            unanswered[i] + l.count
-        );
-    }
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| io("out", e))?;
-        for (t, h) in chosen.iter().zip(&hists) {
-            common::report::write_hgrm(dir, t.name(), h).map_err(|e| io("hgrm", e))?;
-        }
-        let doc = json!({
-            "trips": a.trips,
-            "rounds": a.rounds,
-            "warmup": a.warmup,
-            "loop_rate_hz": a.loop_rate,
-            "cores": { "ping": a.ping_core.to_string(), "echo": a.echo_core.to_string() },
-            "transports": rows,
-            "environment": rt::Environment::probe(),
-        });
-        output::write_json(&dir.join("transports.json"), &doc)?;
-        let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
-            .iter()
-            .zip(&hists)
-            .map(|(t, h)| {
-                let c = h
-                    .percentile_curve()
-                    .into_iter()
-                    .map(|(q, v)| (q, v as f64))
-                    .collect();
-                (t.name(), c)
-            })
-            .collect();
-        crate::plot::percentiles(
-            &dir.join("transports.png"),
-            "round trip by transport (HdrHistogram percentiles)",
-            &curves,
-        )?;
-    }
-    Ok(())
 }

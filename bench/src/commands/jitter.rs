@@ -1,0 +1,207 @@
+//! `bench jitter`: cyclictest-style wake-up latency of the plant's periodic
+//! timer alone, so that a user can tell the machine's jitter from the loop's.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use common::cli::CoreArg;
+use common::config::SimConfig;
+use common::report as files;
+use common::rt::{self, RtReport};
+use serde_json::json;
+
+use crate::measure::jitter::{self, JitterWait, Plan, Wakeups};
+use crate::render::{output, plot};
+use crate::Failure;
+
+#[derive(clap::Args)]
+pub struct JitterArgs {
+    /// Timer rate (Hz).
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// Run length (s).
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// Core to pin to, or none.
+    #[arg(long, default_value = "0")]
+    pub core: CoreArg,
+    /// mlockall and SCHED_FIFO (each step reports what it could do).
+    #[arg(long)]
+    pub rt: bool,
+    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub priority: i32,
+    /// How to wait for each period: `sleep` (clock_nanosleep, cyclictest) or
+    /// `spin` (busy-read the clock, as the loop's spin wait does; also
+    /// counts every time the CPU was taken away for longer than --gap-us).
+    #[arg(long, value_enum, default_value = "sleep")]
+    pub wait: JitterWait,
+    /// Spin mode: a gap between two consecutive clock reads longer than
+    /// this (µs) is counted as the CPU taken away (interrupt, preemption,
+    /// hypervisor).
+    #[arg(long, default_value_t = 10.0, value_name = "US")]
+    pub gap_us: f64,
+    /// Histogram buckets of 1 µs; longer wake-ups count as overflow.
+    #[arg(long, default_value_t = 10_000)]
+    pub buckets: usize,
+    /// Folder for jitter.json, jitter.hgrm, histogram.txt and jitter.png.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+fn validate(args: &JitterArgs) -> Result<(), Failure> {
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 100_000.0) {
+        return Err(Failure::Usage(format!(
+            "--rate {}: must be in (0, 100000] Hz",
+            args.rate
+        )));
+    }
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        return Err(Failure::Usage(format!(
+            "--duration {}: must be positive",
+            args.duration
+        )));
+    }
+    if !(args.gap_us.is_finite() && args.gap_us > 0.0) {
+        return Err(Failure::Usage(format!(
+            "--gap-us {}: must be positive",
+            args.gap_us
+        )));
+    }
+    if args.buckets == 0 || args.buckets > 10_000_000 {
+        return Err(Failure::Usage(format!(
+            "--buckets {}: must be in 1..=10000000",
+            args.buckets
+        )));
+    }
+    Ok(())
+}
+
+pub fn run(args: &JitterArgs) -> Result<(), Failure> {
+    validate(args)?;
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
+    }
+    let sim = SimConfig {
+        rate: args.rate,
+        ..SimConfig::default()
+    };
+    let plan = Plan {
+        period_ns: sim.period_ns(),
+        cycles: (args.duration * args.rate).round().max(1.0) as u64,
+        wait: args.wait,
+        gap_ns: (args.gap_us * 1e3) as u64,
+        buckets: args.buckets,
+        core: args.core,
+    };
+    let report = RtReport::apply(args.core.get(), args.rt, args.priority);
+    for s in &report.steps {
+        eprintln!("bench jitter: {s}");
+    }
+    rt::install_stop_handler();
+    let w = jitter::measure(&plan);
+    print(args, &w);
+    if let Some(dir) = &args.out {
+        write(dir, args, &plan, &w, &report)?;
+    }
+    Ok(())
+}
+
+fn print(args: &JitterArgs, w: &Wakeups) {
+    let s = w.hist.summary();
+    let wall_s = w.done as f64 / args.rate;
+    let (gaps, g) = (&w.gaps, w.gaps.lengths.summary());
+    if args.wait == JitterWait::Spin {
+        println!(
+            "bench jitter: the CPU was taken from the spinning thread {} times for more than {} µs ({:.1} per s), {:.3} ms per s in all; gap p50 {:.1} µs, p99 {:.1} µs, longest {:.1} µs",
+            gaps.count,
+            args.gap_us,
+            gaps.count as f64 / wall_s.max(1e-9),
+            gaps.total_ns as f64 / 1e6 / wall_s.max(1e-9),
+            g.p50 as f64 / 1e3,
+            g.p99 as f64 / 1e3,
+            gaps.longest_ns as f64 / 1e3
+        );
+    }
+    println!(
+        "bench jitter: {} wake-ups at {} Hz: min {:.2} µs, avg {:.2} µs, max {:.2} µs; p50 {:.2} p99 {:.2} p99.9 {:.2} µs; {} over {} µs",
+        w.done,
+        args.rate,
+        w.min as f64 / 1e3,
+        w.avg / 1e3,
+        w.max as f64 / 1e3,
+        s.p50 as f64 / 1e3,
+        s.p99 as f64 / 1e3,
+        s.p999 as f64 / 1e3,
+        w.overflow,
+        args.buckets
+    );
+}
+
+/// jitter.json, the histograms, histogram.txt and jitter.png.
+fn write(
+    dir: &Path,
+    args: &JitterArgs,
+    plan: &Plan,
+    w: &Wakeups,
+    report: &RtReport,
+) -> Result<(), Failure> {
+    let wall_s = w.done as f64 / args.rate;
+    let gaps = &w.gaps;
+    let doc = json!({
+        "rate_hz": args.rate,
+        "wait": format!("{:?}", args.wait).to_lowercase(),
+        "wakeups": w.done,
+        "cpu_gaps": (args.wait == JitterWait::Spin).then(|| json!({
+            "threshold_ns": plan.gap_ns,
+            "count": gaps.count,
+            "per_s": gaps.count as f64 / wall_s.max(1e-9),
+            "total_ns": gaps.total_ns,
+            "ms_per_s": gaps.total_ns as f64 / 1e6 / wall_s.max(1e-9),
+            "longest_ns": gaps.longest_ns,
+            "length_ns": gaps.lengths.summary(),
+        })),
+        "min_ns": w.min,
+        "avg_ns": w.avg,
+        "max_ns": w.max,
+        "overflow": w.overflow,
+        "bucket_us": 1,
+        "buckets": args.buckets,
+        "latency_ns": w.hist.summary(),
+        "rt": report.steps,
+        "environment": rt::Environment::probe(),
+    });
+    output::write_json(&dir.join(files::JITTER_REPORT), &doc)?;
+    let hgrm = |name: &str, h| {
+        files::write_hgrm(dir, name, h)
+            .map_err(|e| Failure::io("write", &dir.join(format!("{name}.hgrm")), e))
+    };
+    hgrm(files::JITTER_HISTOGRAM, &w.hist)?;
+    if args.wait == JitterWait::Spin {
+        hgrm(files::CPU_GAPS_HISTOGRAM, &gaps.lengths)?;
+    }
+    write_cyclictest(&dir.join(files::JITTER_TEXT), w)?;
+    plot::wakeup_histogram(
+        &dir.join(files::JITTER_PLOT),
+        &format!(
+            "timer wake-up latency at {} Hz ({} wake-ups, {} over {} µs)",
+            args.rate, w.done, w.overflow, args.buckets
+        ),
+        &w.bins,
+    )
+}
+
+/// cyclictest's histogram format: "<µs> <count>", non-empty buckets.
+fn write_cyclictest(path: &Path, w: &Wakeups) -> Result<(), Failure> {
+    let file = std::fs::File::create(path).map_err(|e| Failure::io("create", path, e))?;
+    let mut f = std::io::BufWriter::new(file);
+    let mut line = |text: String| writeln!(f, "{text}").map_err(|e| Failure::io("write", path, e));
+    line("# latency (µs)  count".into())?;
+    for (us, n) in w.bins.iter().enumerate().filter(|(_, n)| **n > 0) {
+        line(format!("{us:06} {n}"))?;
+    }
+    line(format!("# Min Latencies: {:05}", w.min / 1000))?;
+    line(format!("# Avg Latencies: {:05}", (w.avg / 1000.0) as u64))?;
+    line(format!("# Max Latencies: {:05}", w.max / 1000))?;
+    line(format!("# Histogram Overflows: {:05}", w.overflow))?;
+    f.flush().map_err(|e| Failure::io("write", path, e))
+}

@@ -1,0 +1,66 @@
+//! The error that ends a command, and its exit code.
+
+use std::path::{Path, PathBuf};
+
+use common::channel::ChannelError;
+use common::config::ConfigError;
+use common::spec::SpecError;
+
+/// An error that ends a command: bad input (exit 2), a failed run (exit 1)
+/// or a stop asked for by a signal (exit 130).
+#[derive(Debug, thiserror::Error)]
+pub enum Failure {
+    /// A flag or a value refused before anything starts.
+    #[error("{0}")]
+    Usage(String),
+    /// A scenario refused (`--config`, a parameter flag).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A loop spec refused (`--spec`, or the flags it is made of).
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// A file that could not be created, written or read.
+    #[error("cannot {what} {}: {source}", .path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// iceoryx2 refused a node, a service or a port.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+    /// The run failed: a process, a measurement, a picture.
+    #[error("{0}")]
+    Run(String),
+    /// Ended early by SIGINT/SIGTERM, cleanly.
+    #[error("{0}")]
+    Stopped(String),
+}
+
+impl Failure {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Usage(_) | Failure::Config(_) | Failure::Spec(_) => 2,
+            Failure::Io { .. } | Failure::Channel(_) | Failure::Run(_) => 1,
+            Failure::Stopped(_) => 130,
+        }
+    }
+
+    /// iceoryx2 could not list its `what` (services, nodes).
+    pub fn iceoryx2_list(what: &str, e: impl std::fmt::Debug) -> Self {
+        Failure::Run(format!(
+            "cannot list the iceoryx2 {what} under {}: {e:?}",
+            common::channel::config().global.root_path()
+        ))
+    }
+
+    /// `cannot <what> <path>: <OS error>`.
+    pub fn io(what: &'static str, path: &Path, source: std::io::Error) -> Self {
+        Failure::Io {
+            what,
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,6 @@
+//! What a user sees: pictures, tables, progress bars, JSON and CSV files.
+
+pub mod output;
+pub mod plot;
+pub mod progress;
+pub mod table;

@@ -15,7 +15,9 @@ use flexjoint_control::fault::FaultResponse;
 use flexjoint_control::guard::{SensorRejections, TorqueRejections};
 use flexjoint_control::sim;
 use flexjoint_control::watchdog::WatchdogReport;
-use flexjoint_rt::rt::{CpuReport, Environment, RtStep};
+use flexjoint_rt::cpu::CpuReport;
+use flexjoint_rt::probe::Environment;
+use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
 use flexjoint_wire::wait::WaitStrategy;
 

@@ -1,11 +1,9 @@
 //! What the processes recorded, read back and set against the offline
 //! simulation of the same scenario: one [`PairSummary`].
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use common::config::Config;
-use common::msg::{flags, PlantState, Telemetry};
 use common::report::summary::{
     self, Allocations, ByProcess, LoggerSummary, PingPongSummary, PinnedCores,
 };
@@ -14,7 +12,6 @@ use common::rt::Environment;
 use common::sim::{self, Metrics, Row, Simulation};
 use common::spec::LoopSpec;
 use common::stats::Summary;
-use common::transform;
 
 use super::core_arg;
 use super::wait::Ended;
@@ -45,7 +42,7 @@ fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
     let traj = report::read_plant_csv(&out.join(report::PLANT_TRAJECTORY)).ok();
     let tel =
         report::read_telemetry_csv(&out.join(report::CONTROLLER_TELEMETRY)).unwrap_or_default();
-    let rows = traj.as_ref().map_or_else(Vec::new, |t| join(cfg, t, &tel));
+    let rows = traj.as_ref().map_or_else(Vec::new, |t| report::join::rows(cfg, t, &tel));
     let offline = match traj {
         Some(_) => Some(against_offline(cfg, &rows)?),
         None => None,
@@ -84,38 +81,6 @@ fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics), String>
         &cfg.model.coeffs(),
     );
     Ok((diff, m))
-}
-
-/// Joins the plant's record with the controller's telemetry by sequence number.
-pub fn join(cfg: &Config, plant: &[PlantState], telemetry: &[Telemetry]) -> Vec<Row> {
-    let true_c = cfg.plant.coeffs();
-    let mut by_seq: BTreeMap<u64, &Telemetry> = BTreeMap::new();
-    for t in telemetry {
-        by_seq.insert(t.seq, t);
-    }
-    plant
-        .iter()
-        .map(|p| {
-            let x = common::Vec4::from(p.x);
-            let tel = by_seq.get(&p.seq);
-            let nan4 = [f64::NAN; 4];
-            let z_hat = tel.map_or(nan4, |t| t.z_hat);
-            let z = transform::to_z(&true_c, x);
-            Row {
-                t: p.sim_time,
-                y: p.x[2],
-                yr: tel.map_or_else(|| cfg.reference.sample(p.sim_time).r, |t| t.yr),
-                u: p.u,
-                q: p.x,
-                z_hat,
-                theta: tel.map_or(nan4, |t| t.theta),
-                eta: tel.map_or(f64::NAN, |t| t.eta),
-                s: tel.map_or(f64::NAN, |t| t.s),
-                z_err: std::array::from_fn(|i| z[i] - z_hat[i]),
-                saturated: p.flags & flags::SATURATED != 0,
-            }
-        })
-        .collect()
 }
 
 /// The summary of a run, and its joined trajectory (empty without the

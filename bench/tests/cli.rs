@@ -193,8 +193,15 @@ fn rt_check_reports_every_item() {
         assert!(items.contains(&want), "{want} missing from {items:?}");
     }
     assert!(v["environment"]["kernel"].as_str().unwrap().len() > 3);
+    // The idle states and the PM QoS request, read and explained.
+    assert!(v["idle"]["states"].is_array(), "{}", v["idle"]);
+    assert!(v["idle_meaning"].as_array().unwrap().len() >= 2);
     let text = bench(&["rt-check"]);
-    assert!(String::from_utf8_lossy(&text.stdout).contains("checks warn"));
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("checks warn") && text.contains("CPU idle: driver"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -240,6 +247,11 @@ fn jitter_histogram_is_consistent() {
     let png = std::fs::read(dir.path().join("jitter.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert!(v["cpu_gaps"].is_null(), "sleep mode counts no gaps");
+    let steps = v["rt"].as_array().unwrap();
+    assert!(
+        steps.iter().any(|s| s["step"] == "cpu latency"),
+        "the PM QoS request is reported: {steps:?}"
+    );
 
     // Spin mode: the same wake-ups, and the CPU gaps it saw are consistent.
     let spin = bench(&[
@@ -271,6 +283,9 @@ fn jitter_histogram_is_consistent() {
     let bad = bench(&["jitter", "--gap-us", "0"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("--gap-us"));
+    let bad = bench(&["jitter", "--cpu-latency", "soon"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("'soon'"));
     let bad = bench(&["jitter", "--rate", "0"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("--rate"));

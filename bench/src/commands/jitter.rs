@@ -30,6 +30,10 @@ pub struct JitterArgs {
     pub rt: bool,
     #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
     pub priority: i32,
+    /// Hold a PM QoS CPU wake-up latency request of this many µs while
+    /// measuring (as cyclictest does by default), or off (cyclictest's --laptop).
+    #[arg(long, default_value = "0", value_name = "US|off", value_parser = |s: &str| s.parse::<rt::CpuLatency>())]
+    pub cpu_latency: rt::CpuLatency,
     /// How to wait for each period: `sleep` (clock_nanosleep, cyclictest) or
     /// `spin` (busy-read the clock, as the loop's spin wait does; also
     /// counts every time the CPU was taken away for longer than --gap-us).
@@ -93,7 +97,8 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
         buckets: args.buckets,
         core: args.core,
     };
-    let report = RtReport::apply(args.core.get(), args.rt, args.priority);
+    let report =
+        RtReport::apply(args.core.get(), args.rt, args.priority).hold_cpu_latency(args.cpu_latency);
     for s in &report.steps {
         eprintln!("bench jitter: {s}");
     }

@@ -128,8 +128,9 @@ pub fn assess(e: &Environment) -> Vec<Item> {
 pub fn run(args: &RtCheckArgs) -> Result<(), Failure> {
     let env = Environment::probe();
     let items = assess(&env);
+    let idle = common::rt::probe_idle();
     if args.json {
-        let doc = json!({ "environment": env, "checks": items });
+        let doc = json!({ "environment": env, "checks": items, "idle": idle, "idle_meaning": idle.meaning() });
         println!(
             "{}",
             serde_json::to_string_pretty(&doc).map_err(|e| Failure::Run(e.to_string()))?
@@ -150,10 +151,35 @@ pub fn run(args: &RtCheckArgs) -> Result<(), Failure> {
             i.meaning
         );
     }
+    print_idle(&idle);
     let warns = items.iter().filter(|i| !i.ok).count();
     println!(
         "\n  {warns} of {} checks warn; medians and same-run ratios stay meaningful, tails are the machine's",
         items.len()
     );
     Ok(())
+}
+
+/// The idle states and the PM QoS request: how fast a sleeping loop wakes.
+fn print_idle(idle: &common::rt::IdleReport) {
+    println!(
+        "\n  CPU idle: driver {}, governor {}, request in force {}",
+        idle.driver.as_deref().unwrap_or("none"),
+        idle.governor.as_deref().unwrap_or("none"),
+        idle.request_in_force
+            .map_or("unknown (root only)".into(), |v| format!("{v} µs"))
+    );
+    for s in idle.states.iter().filter(|s| s.cpu == 0) {
+        println!(
+            "    cpu0 {:<14} exit {:>5} µs  residency {:>5} µs  {}  entered {} times",
+            s.name,
+            s.latency_us,
+            s.residency_us,
+            if s.disabled { "disabled" } else { "enabled " },
+            s.usage
+        );
+    }
+    for m in idle.meaning() {
+        println!("    - {m}");
+    }
 }

@@ -42,7 +42,9 @@ fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
     let traj = report::read_plant_csv(&out.join(report::PLANT_TRAJECTORY)).ok();
     let tel =
         report::read_telemetry_csv(&out.join(report::CONTROLLER_TELEMETRY)).unwrap_or_default();
-    let rows = traj.as_ref().map_or_else(Vec::new, |t| report::join::rows(cfg, t, &tel));
+    let rows = traj
+        .as_ref()
+        .map_or_else(Vec::new, |t| report::join::rows(cfg, t, &tel));
     let offline = match traj {
         Some(_) => Some(against_offline(cfg, &rows)?),
         None => None,

@@ -24,8 +24,6 @@ use args::{Args, ControllerError};
 #[global_allocator]
 static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
 
-const MAX_RECORD_ROWS: u64 = 2_000_000;
-
 fn main() -> ExitCode {
     run(Args::parse()).unwrap_or_else(|e| {
         common::say!("controller-proc: error: {e}");
@@ -51,7 +49,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         period_ns: timing.period_ns,
         first_sample_ns: (args.wait_for_plant * 1e9) as u64,
         plant_timeout_ns: (args.plant_timeout * 1e9) as u64,
-        record_rows: spec.cycles().min(MAX_RECORD_ROWS) as usize,
+        record_rows: spec.cycles().min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,
         tools,
     };
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.

@@ -2,15 +2,10 @@
 
 use std::process::Command;
 
+use integration_tests::outcome;
+
 fn run(args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_controller-proc"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    outcome(Command::new(env!("CARGO_BIN_EXE_controller-proc")).args(args))
 }
 
 #[test]

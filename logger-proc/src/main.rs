@@ -34,10 +34,22 @@ fn main() -> ExitCode {
     })
 }
 
+/// Memory freed after a stall stays with the process (glibc would hand the
+/// top of the heap back and take it again): the resident size stays flat
+/// once the joiner's window was prefaulted.
+fn keep_the_heap() {
+    #[cfg(target_env = "gnu")]
+    // SAFETY: mallopt only sets glibc's trim threshold.
+    unsafe {
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+    }
+}
+
 /// Check, create the CSV, subscribe, record, report.
 fn run(args: &Args) -> Result<ExitCode, Failure> {
     let names = args.check()?;
     let csv = LoggerCsv::create(&args.out)?;
+    keep_the_heap();
     rt::install_stop_handler();
     if let Some(core) = args.core.get() {
         common::say!("logger-proc: {}", rt::pin_to_core(core));

@@ -24,11 +24,13 @@ pub fn record(
     ports: &Ports,
     csv: LoggerCsv,
 ) -> Result<Recorded, RunError> {
+    let mut joiner = Joiner::new(JOIN_WINDOW);
+    joiner.prefault();
     let mut r = Recorder {
         args,
         ports,
         csv,
-        joiner: Joiner::new(JOIN_WINDOW),
+        joiner,
         counts: Counts::default(),
         ended_at: None,
     };

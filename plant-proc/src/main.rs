@@ -24,9 +24,6 @@ use args::{Args, PlantError};
 #[global_allocator]
 static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
 
-/// Most trajectory rows kept in memory (about 160 MB).
-const MAX_RECORD_ROWS: u64 = 2_000_000;
-
 fn main() -> ExitCode {
     run(Args::parse()).unwrap_or_else(|e| {
         common::say!("plant-proc: error: {e}");
@@ -74,7 +71,7 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
         lead_ns: 2_000_000,
         safe_after: spec.watchdog.safe_after,
         resume_after: spec.watchdog.resume_after,
-        record_rows: cycles.min(MAX_RECORD_ROWS) as usize,
+        record_rows: cycles.min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,
     }
 }
 

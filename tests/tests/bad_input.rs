@@ -695,16 +695,7 @@ fn every_bad_input_is_refused_before_anything_starts_with_exit_code_2_naming_it(
 
 /// Runs `prog args` to its end (short: each gives up on its peer quickly).
 fn run(prog: Prog, args: &[&str]) -> (Option<i32>, String) {
-    let out = prog
-        .command()
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    integration_tests::outcome(prog.command().args(args))
 }
 
 /// The limits are limits, not off by one: each value at the edge is

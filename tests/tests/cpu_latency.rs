@@ -8,7 +8,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::rt::cpu_latency_in_force;
-use integration_tests::bin;
+use integration_tests::{bin, signal};
 
 /// Nothing else in this binary may hold or release a request meanwhile.
 static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -25,14 +25,8 @@ fn in_force() -> i32 {
 fn waiting_controller(tag: &str, extra: &[&str]) -> (Child, String) {
     let prefix = format!("test-pmqos-{tag}-{}", std::process::id());
     let mut child = Command::new(bin("controller-proc"))
-        .args([
-            "--prefix",
-            &prefix,
-            "--core",
-            "none",
-            "--wait-for-plant",
-            "20",
-        ])
+        .args(["--prefix", &prefix])
+        .args(["--core", "none", "--wait-for-plant", "20"])
         .args(extra)
         .stderr(Stdio::piped())
         .spawn()
@@ -46,11 +40,6 @@ fn waiting_controller(tag: &str, extra: &[&str]) -> (Child, String) {
     // Keep draining, so that the child never blocks on a full pipe.
     std::thread::spawn(move || lines.for_each(drop));
     (child, step)
-}
-
-fn signal(child: &Child, sig: libc::c_int) {
-    // SAFETY: kill(2) on our own child.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
 }
 
 #[test]

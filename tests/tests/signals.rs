@@ -10,14 +10,9 @@ use std::time::{Duration, Instant};
 
 use common::msg::flags;
 use common::report::{self, ControllerReport, PlantReport};
-use integration_tests::bin;
+use integration_tests::{bin, signal};
 
 static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn signal(child: &Child, sig: libc::c_int) {
-    // SAFETY: kill(2) on our own child.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
-}
 
 fn read<T: serde::de::DeserializeOwned>(path: &Path) -> T {
     let text = std::fs::read_to_string(path)

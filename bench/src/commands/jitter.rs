@@ -47,6 +47,14 @@ pub struct JitterArgs {
     /// Histogram buckets of 1 µs; longer wake-ups count as overflow.
     #[arg(long, default_value_t = 10_000)]
     pub buckets: usize,
+    /// Run cyclictest and bench jitter alternately, --rounds times each, with
+    /// the same settings (rate, core, policy, priority, duration, PM QoS
+    /// request), and print both distributions and their ratios.
+    #[arg(long)]
+    pub vs_cyclictest: bool,
+    /// Rounds of each tool with --vs-cyclictest.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub rounds: u32,
     /// Folder for jitter.json, jitter.hgrm, histogram.txt and jitter.png.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -71,6 +79,11 @@ fn validate(args: &JitterArgs) -> Result<(), Failure> {
             args.gap_us
         )));
     }
+    if args.vs_cyclictest && args.wait != JitterWait::Sleep {
+        return Err(Failure::Usage(
+            "--vs-cyclictest: cyclictest sleeps; it compares with --wait sleep only".into(),
+        ));
+    }
     if args.buckets == 0 || args.buckets > 10_000_000 {
         return Err(Failure::Usage(format!(
             "--buckets {}: must be in 1..=10000000",
@@ -82,6 +95,9 @@ fn validate(args: &JitterArgs) -> Result<(), Failure> {
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
     validate(args)?;
+    if args.vs_cyclictest {
+        return super::vs_cyclictest::run(args);
+    }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
     }

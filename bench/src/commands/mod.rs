@@ -9,3 +9,4 @@ pub mod sim;
 pub mod soak;
 pub mod sweep;
 pub mod transports;
+pub mod vs_cyclictest;

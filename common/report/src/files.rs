@@ -122,3 +122,5 @@ pub const CPU_GAPS_HISTOGRAM: &str = "cpu_gaps";
 /// cyclictest's histogram format.
 pub const JITTER_TEXT: &str = "histogram.txt";
 pub const JITTER_PLOT: &str = "jitter.png";
+/// `bench jitter --vs-cyclictest`: both distributions, round by round, and their ratios.
+pub const VS_CYCLICTEST_REPORT: &str = "vs_cyclictest.json";

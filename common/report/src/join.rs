@@ -43,6 +43,18 @@ impl Joiner {
         }
     }
 
+    /// Grows the heap once to what a full window of waiting rows needs, so
+    /// that a later stall of the controller reuses that memory instead of
+    /// raising the process's resident size in the middle of a run.
+    pub fn prefault(&mut self) {
+        for seq in 0..self.window {
+            self.plant.insert(seq, PlantState::default());
+            self.telemetry.insert(seq, Telemetry::default());
+        }
+        self.plant.clear();
+        self.telemetry.clear();
+    }
+
     pub fn plant(&mut self, p: PlantState) {
         if p.seq >= self.next {
             self.newest = self.newest.max(p.seq);

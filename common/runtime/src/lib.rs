@@ -38,6 +38,10 @@ pub use record::Record;
 
 use flexjoint_rt::clock::Clock;
 
+/// Most rows a loop process keeps in memory (a plant row is 80 bytes:
+/// about 160 MB); rows past it are counted as dropped.
+pub const MAX_RECORD_ROWS: u64 = 2_000_000;
+
 /// Runs one loop process's cycles with the clock `C`.
 pub struct Runner<C: Clock> {
     pub clock: C,

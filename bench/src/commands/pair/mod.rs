@@ -103,6 +103,10 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         &out,
         args.controller_extra.as_deref(),
     )?);
+    // The RSS samples, the progress and the time limit count from the loop's
+    // start, not the logger's: the first sample must find every shared-memory
+    // slot the logger reads already touched (a waiting logger shifts it).
+    let loop_started = Instant::now();
     // Both end on their own: the plant after its cycles, the controller on
     // the plant's end-of-run sample (or when the plant is gone).
     let sim = &spec.scenario.sim;
@@ -117,7 +121,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     };
     wait::wait_for_peers(
         &mut peers,
-        started,
+        loop_started,
         limit,
         Duration::from_secs_f64(args.rss_every),
         &bar,

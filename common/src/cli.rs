@@ -283,6 +283,36 @@ pub struct LoopArgs {
     pub out: Option<PathBuf>,
 }
 
+/// An error a process ends with, and the exit code it maps to.
+pub trait Exit: std::fmt::Display {
+    /// 2: bad input, nothing started; 1: the run failed.
+    fn exit_code(&self) -> u8;
+}
+
+/// A process's end: its code, or its error printed as `<program>: error: …`.
+pub fn exit<E: Exit>(
+    program: &str,
+    result: Result<std::process::ExitCode, E>,
+) -> std::process::ExitCode {
+    result.unwrap_or_else(|e| {
+        crate::say!("{program}: error: {e}");
+        std::process::ExitCode::from(e.exit_code())
+    })
+}
+
+/// The ids in `ids` that are no argument of `cmd` (a typo in a
+/// `conflicts_with_all` list is not caught by clap in a release build).
+pub fn unknown_ids<'a>(
+    cmd: &clap::Command,
+    ids: impl IntoIterator<Item = &'a &'a str>,
+) -> Vec<&'a str> {
+    let known: Vec<&str> = cmd.get_arguments().map(|a| a.get_id().as_str()).collect();
+    ids.into_iter()
+        .copied()
+        .filter(|id| !known.contains(id))
+        .collect()
+}
+
 /// The flags a `--spec` file replaces in every loop process (clap ids).
 pub const SPEC_REPLACES: [&str; 28] = [
     "config",

@@ -185,6 +185,19 @@ impl LoopSpec {
         })
     }
 
+    /// `--spec FILE` when given, else what `flags` describe; then checked.
+    pub fn resolve(
+        file: Option<&Path>,
+        flags: impl FnOnce() -> Result<Self, SpecError>,
+    ) -> Result<(Self, Timing), SpecError> {
+        let spec = match file {
+            Some(path) => Self::from_file(path)?,
+            None => flags()?,
+        };
+        let timing = spec.check()?;
+        Ok((spec, timing))
+    }
+
     /// Parses and validates the scenario of a spec file's text (`origin`
     /// names it in errors).
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SpecError> {

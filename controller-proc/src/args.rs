@@ -6,7 +6,7 @@ use clap::Parser;
 use common::channel::ChannelError;
 use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
 use common::config::ConfigError;
-use common::spec::{Cores, LoopSpec, SpecError};
+use common::spec::{Cores, LoopSpec, SpecError, Timing};
 use flexjoint_runtime::{BadTorque, TestTools};
 
 #[derive(Parser)]
@@ -107,9 +107,8 @@ pub enum ControllerError {
     },
 }
 
-impl ControllerError {
-    /// 2: bad input, nothing started; 1: the run failed.
-    pub fn exit_code(&self) -> u8 {
+impl common::cli::Exit for ControllerError {
+    fn exit_code(&self) -> u8 {
         match self {
             ControllerError::Spec(_) | ControllerError::Usage(_) | ControllerError::Config(_) => 2,
             _ => 1,
@@ -118,22 +117,25 @@ impl ControllerError {
 }
 
 impl Args {
-    /// The loop to join: the `--spec` file, or the flags.
-    pub fn spec(&self) -> Result<LoopSpec, SpecError> {
-        match &self.spec {
-            Some(path) => LoopSpec::from_file(path),
-            None => LoopSpec::from_flags(
+    /// The loop to join, checked: the `--spec` file, or the flags (the
+    /// plant's cycle and watchdog are not the controller's business).
+    pub fn spec(&self) -> Result<(LoopSpec, Timing), SpecError> {
+        let (cycle, watchdog) = (CycleArgs::default(), WatchdogArgs::default());
+        LoopSpec::resolve(self.spec.as_deref(), || {
+            let cores = Cores {
+                controller: self.core.get(),
+                ..Cores::default()
+            };
+            let lp = &self.loop_args;
+            LoopSpec::from_flags(
                 &self.params,
-                &self.loop_args.prefix,
-                &self.loop_args.sched,
-                &CycleArgs::default(),
-                &WatchdogArgs::default(),
-                Cores {
-                    controller: self.core.get(),
-                    ..Cores::default()
-                },
-            ),
-        }
+                &lp.prefix,
+                &lp.sched,
+                &cycle,
+                &watchdog,
+                cores,
+            )
+        })
     }
 
     /// What the spec does not cover: this process's waits, outputs and test tools.

@@ -21,19 +21,12 @@ use flexjoint_runtime::{ControllerRun, ControllerSchedule, ControllerTask, Runne
 
 use args::{Args, ControllerError};
 
-#[global_allocator]
-static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
-
 fn main() -> ExitCode {
-    run(Args::parse()).unwrap_or_else(|e| {
-        common::say!("controller-proc: error: {e}");
-        ExitCode::from(e.exit_code())
-    })
+    common::cli::exit("controller-proc", run(Args::parse()))
 }
 
 fn run(args: Args) -> Result<ExitCode, ControllerError> {
-    let spec = args.spec()?;
-    let timing = spec.check()?;
+    let (spec, timing) = args.spec()?;
     let tools = args.check()?;
     rt::install_stop_handler();
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
@@ -106,18 +99,21 @@ fn finish(args: &Args, rep: &ControllerReport, run: &ControllerRun) -> ExitCode 
     }
 }
 
+/// Counts every allocation, so that the report can show the cycle made none.
+#[global_allocator]
+static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
+
 #[cfg(test)]
 mod tests {
+    use clap::CommandFactory;
+    use common::cli::*;
+
     #[test]
     fn every_flag_a_spec_replaces_exists() {
-        use clap::CommandFactory;
-        let cmd = crate::args::Args::command();
-        let ids: Vec<&str> = cmd.get_arguments().map(|a| a.get_id().as_str()).collect();
-        for id in common::cli::SPEC_REPLACES.iter() {
-            assert!(
-                ids.contains(id),
-                "--spec conflicts with '{id}', which is no flag: {ids:?}"
-            );
-        }
+        let unknown = unknown_ids(&crate::args::Args::command(), &SPEC_REPLACES);
+        assert!(
+            unknown.is_empty(),
+            "--spec conflicts with no such flag: {unknown:?}"
+        );
     }
 }

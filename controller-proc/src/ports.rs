@@ -3,7 +3,7 @@
 use common::channel::{self, ChannelError, Ipc, Kind, ServiceNames};
 use common::msg::{SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
-use common::wait::{self, Receiver, WaitStrategy};
+use common::wait::{Receiver, WaitStrategy};
 
 pub type CyclePorts = flexjoint_runtime::ControllerPorts<
     Receiver<SensorSample>,
@@ -29,14 +29,8 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
     let telemetry_svc = channel::pubsub::<Telemetry>(&node, &names.telemetry, Kind::Observation)?;
     let cycle = CyclePorts {
-        torque: Sender {
-            publisher: channel::publisher(&torque_svc)?,
-            notifier: wait::notifier_for(&node, &names.torque_event, strategy)?,
-        },
-        telemetry: Sender {
-            publisher: channel::publisher(&telemetry_svc)?,
-            notifier: None,
-        },
+        torque: Sender::open(&node, &torque_svc, &names.torque_event, strategy)?,
+        telemetry: Sender::plain(&telemetry_svc)?,
         sensor: Receiver::open(&node, &sensor_svc, &names.sensor_event, strategy, margin_ns)?,
     };
     Ok(Ports {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Parser;
 use common::channel::ChannelError;
 use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
-use common::spec::{Cores, LoopSpec, SpecError};
+use common::spec::{Cores, LoopSpec, SpecError, Timing};
 
 #[derive(Parser)]
 #[command(
@@ -52,9 +52,8 @@ pub enum PlantError {
     NoController { prefix: String, waited_s: f64 },
 }
 
-impl PlantError {
-    /// 2: bad input, nothing started; 1: the run failed.
-    pub fn exit_code(&self) -> u8 {
+impl common::cli::Exit for PlantError {
+    fn exit_code(&self) -> u8 {
         match self {
             PlantError::Spec(_) | PlantError::Usage(_) => 2,
             PlantError::Channel(_) | PlantError::NoController { .. } => 1,
@@ -63,22 +62,23 @@ impl PlantError {
 }
 
 impl Args {
-    /// The loop to run: the `--spec` file, or the flags.
-    pub fn spec(&self) -> Result<LoopSpec, SpecError> {
-        match &self.spec {
-            Some(path) => LoopSpec::from_file(path),
-            None => LoopSpec::from_flags(
+    /// The loop to run, checked: the `--spec` file, or the flags.
+    pub fn spec(&self) -> Result<(LoopSpec, Timing), SpecError> {
+        let cores = Cores {
+            plant: self.core.get(),
+            ..Cores::default()
+        };
+        LoopSpec::resolve(self.spec.as_deref(), || {
+            let lp = &self.loop_args;
+            LoopSpec::from_flags(
                 &self.params,
-                &self.loop_args.prefix,
-                &self.loop_args.sched,
+                &lp.prefix,
+                &lp.sched,
                 &self.cycle,
                 &self.watchdog,
-                Cores {
-                    plant: self.core.get(),
-                    ..Cores::default()
-                },
-            ),
-        }
+                cores,
+            )
+        })
     }
 
     /// What the spec does not cover: this process's own waits and outputs.

@@ -21,19 +21,12 @@ use flexjoint_runtime::{PlantRun, PlantSchedule, PlantTask, Runner};
 
 use args::{Args, PlantError};
 
-#[global_allocator]
-static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
-
 fn main() -> ExitCode {
-    run(Args::parse()).unwrap_or_else(|e| {
-        common::say!("plant-proc: error: {e}");
-        ExitCode::from(e.exit_code())
-    })
+    common::cli::exit("plant-proc", run(Args::parse()))
 }
 
 fn run(args: Args) -> Result<ExitCode, PlantError> {
-    let spec = args.spec()?;
-    let timing = spec.check()?;
+    let (spec, timing) = args.spec()?;
     args.check()?;
     rt::install_stop_handler();
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
@@ -128,21 +121,24 @@ fn exit_code(rep: &PlantReport, failed: &[String]) -> ExitCode {
     }
 }
 
+/// Counts every allocation, so that the report can show the cycle made none.
+#[global_allocator]
+static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
+
 #[cfg(test)]
 mod tests {
+    use clap::CommandFactory;
+    use common::cli::*;
+
     #[test]
     fn every_flag_a_spec_replaces_exists() {
-        use clap::CommandFactory;
-        let cmd = crate::args::Args::command();
-        let ids: Vec<&str> = cmd.get_arguments().map(|a| a.get_id().as_str()).collect();
-        for id in common::cli::SPEC_REPLACES
-            .iter()
-            .chain(&common::cli::SPEC_REPLACES_TOO)
-        {
-            assert!(
-                ids.contains(id),
-                "--spec conflicts with '{id}', which is no flag: {ids:?}"
-            );
-        }
+        let unknown = unknown_ids(
+            &crate::args::Args::command(),
+            SPEC_REPLACES.iter().chain(&SPEC_REPLACES_TOO),
+        );
+        assert!(
+            unknown.is_empty(),
+            "--spec conflicts with no such flag: {unknown:?}"
+        );
     }
 }

@@ -6,7 +6,7 @@ use common::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, ServiceNames
 use common::msg::{PlantState, SensorSample, TorqueSample};
 use common::port::Sender;
 use common::rt::{self, Wake};
-use common::wait::{self, Receiver, WaitStrategy};
+use common::wait::{Receiver, WaitStrategy};
 use iceoryx2::prelude::PortFactory;
 
 use crate::args::PlantError;
@@ -39,14 +39,8 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
     let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)?;
     let cycle = CyclePorts {
-        sensor: Sender {
-            publisher: channel::publisher(&sensor_svc)?,
-            notifier: wait::notifier_for(&node, &names.sensor_event, strategy)?,
-        },
-        state: Sender {
-            publisher: channel::publisher(&state_svc)?,
-            notifier: None,
-        },
+        sensor: Sender::open(&node, &sensor_svc, &names.sensor_event, strategy)?,
+        state: Sender::plain(&state_svc)?,
         torque: Receiver::open(&node, &torque_svc, &names.torque_event, strategy, margin_ns)?,
     };
     Ok(Ports {

@@ -49,20 +49,5 @@ fn no_controller_is_a_clear_error_not_a_hang() {
 
 #[test]
 fn a_spec_file_is_checked_and_never_mixed_with_the_flags_it_replaces() {
-    let path = std::env::temp_dir().join(format!("bad-spec-{}.toml", std::process::id()));
-    std::fs::write(&path, "prefix = 'x'\nbogus = 1\n").unwrap();
-    let p = path.to_str().unwrap();
-    let (code, err) = run(&["--spec", p]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(
-        err.contains(&format!("--spec {p}")) && err.contains("bogus"),
-        "{err}"
-    );
-    let (code, err) = run(&["--spec", p, "--rate", "500"]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("--rate"), "{err}");
-    std::fs::remove_file(&path).unwrap();
-    let (code, err) = run(&["--spec", p]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains(p) && err.contains("No such file"), "{err}");
+    integration_tests::assert_spec_files_are_checked(env!("CARGO_BIN_EXE_plant-proc"));
 }

@@ -34,6 +34,41 @@ pub fn outcome(cmd: &mut Command) -> (Option<i32>, String) {
     )
 }
 
+/// A loop process refuses a bad `--spec` file, a missing one, and a spec
+/// mixed with a flag it replaces: each exit 2, naming the problem.
+pub fn assert_spec_files_are_checked(exe: &str) {
+    let run = |args: &[&str]| outcome(Command::new(exe).args(args));
+    let path = std::env::temp_dir().join(format!("bad-spec-{}.toml", std::process::id()));
+    std::fs::write(&path, "prefix = 'x'\nbogus = 1\n").unwrap();
+    let p = path.to_str().unwrap();
+    let (code, err) = run(&["--spec", p]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains(&format!("--spec {p}")) && err.contains("bogus"),
+        "{err}"
+    );
+    let (code, err) = run(&["--spec", p, "--rate", "500"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--rate"), "{err}");
+    std::fs::remove_file(&path).unwrap();
+    let (code, err) = run(&["--spec", p]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains(p) && err.contains("No such file"), "{err}");
+}
+
+/// `bench pair --json --out DIR ARGS…` started in the background, its
+/// stdout and stderr on pipes.
+pub fn spawn_pair(dir: &Path, args: &[&str]) -> Child {
+    Command::new(bin("bench"))
+        .args(["pair", "--json", "--out"])
+        .arg(dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// Sends `sig` to a child of this test.
 pub fn signal(child: &Child, sig: libc::c_int) {
     // SAFETY: kill(2) on our own child.

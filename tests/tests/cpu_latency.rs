@@ -86,21 +86,8 @@ fn a_whole_loop_holds_it_and_ends_with_it_released() {
     let before = in_force();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-pmqos-loop-{}", std::process::id());
-    let mut pair = Command::new(bin("bench"))
-        .args([
-            "pair",
-            "--json",
-            "--duration",
-            "3",
-            "--prefix",
-            &prefix,
-            "--out",
-        ])
-        .arg(dir.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut pair =
+        integration_tests::spawn_pair(dir.path(), &["--duration", "3", "--prefix", &prefix]);
     // Sampled from outside while the loop runs: 0 at some point.
     let started = Instant::now();
     let mut seen = Vec::new();

@@ -149,22 +149,10 @@ fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-sig-pair-{}", std::process::id());
-    let pair = Command::new(bin("bench"))
-        .args([
-            "pair",
-            "--json",
-            "--logger",
-            "--duration",
-            "20",
-            "--prefix",
-            &prefix,
-        ])
-        .arg("--out")
-        .arg(dir.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let pair = integration_tests::spawn_pair(
+        dir.path(),
+        &["--logger", "--duration", "20", "--prefix", &prefix],
+    );
     // Signal once the plant runs (its log says which core it pinned to).
     let started = Instant::now();
     while !std::fs::read_to_string(dir.path().join("plant.log")).is_ok_and(|t| t.contains("pin")) {

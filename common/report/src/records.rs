@@ -94,15 +94,16 @@ fn into_io(e: csv::Error) -> io::Error {
     io::Error::other(e)
 }
 
-/// The plant's record, one line per cycle.
-pub fn write_plant_csv(path: &Path, rows: &[PlantState]) -> io::Result<()> {
-    write_file(path, |f| plant_csv_body(f, rows)).map_err(|(_, e)| e)
+/// A per-cycle record type and its CSV columns.
+pub(crate) trait CsvRow {
+    const HEADER: &'static str;
+    fn write(&self, w: &mut RecordWriter<&mut dyn Write>) -> io::Result<()>;
 }
 
-pub(crate) fn plant_csv_body(f: &mut impl Write, rows: &[PlantState]) -> io::Result<()> {
-    let mut w = RecordWriter::new(f);
-    w.header(PLANT_CSV_HEADER)?;
-    for r in rows {
+impl CsvRow for PlantState {
+    const HEADER: &'static str = PLANT_CSV_HEADER;
+    fn write(&self, w: &mut RecordWriter<&mut dyn Write>) -> io::Result<()> {
+        let r = self;
         w.row(&[
             &r.seq,
             &r.sim_time,
@@ -112,19 +113,14 @@ pub(crate) fn plant_csv_body(f: &mut impl Write, rows: &[PlantState]) -> io::Res
             &r.miss_run,
             &r.t_sample_ns,
             &r.t_torque_ns,
-        ])?;
+        ])
     }
-    w.flush()
 }
 
-pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> io::Result<()> {
-    write_file(path, |f| telemetry_csv_body(f, rows)).map_err(|(_, e)| e)
-}
-
-pub(crate) fn telemetry_csv_body(f: &mut impl Write, rows: &[Telemetry]) -> io::Result<()> {
-    let mut w = RecordWriter::new(f);
-    w.header(TELEMETRY_CSV_HEADER)?;
-    for r in rows {
+impl CsvRow for Telemetry {
+    const HEADER: &'static str = TELEMETRY_CSV_HEADER;
+    fn write(&self, w: &mut RecordWriter<&mut dyn Write>) -> io::Result<()> {
+        let r = self;
         w.row(&[
             &r.seq,
             &r.z_hat,
@@ -136,9 +132,28 @@ pub(crate) fn telemetry_csv_body(f: &mut impl Write, rows: &[Telemetry]) -> io::
             &r.t_recv_ns,
             &r.t_send_ns,
             &r.compute_ns,
-        ])?;
+        ])
+    }
+}
+
+/// A header line, then one line per row.
+pub(crate) fn csv_body<T: CsvRow>(f: &mut dyn Write, rows: &[T]) -> io::Result<()> {
+    let mut w = RecordWriter::new(f);
+    w.header(T::HEADER)?;
+    for r in rows {
+        r.write(&mut w)?;
     }
     w.flush()
+}
+
+/// The plant's record, one line per cycle.
+pub fn write_plant_csv(path: &Path, rows: &[PlantState]) -> io::Result<()> {
+    write_file(path, |f| csv_body(f, rows)).map_err(|(_, e)| e)
+}
+
+/// The controller's telemetry, one line per answered sample.
+pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> io::Result<()> {
+    write_file(path, |f| csv_body(f, rows)).map_err(|(_, e)| e)
 }
 
 /// One row read back: its fields parsed by index.

@@ -9,7 +9,7 @@ use serde::Serialize;
 use flexjoint_rt::stats::LatencyHistogram;
 use flexjoint_wire::msg::{PlantState, Telemetry};
 
-use crate::records::{plant_csv_body, telemetry_csv_body};
+use crate::records::csv_body;
 
 /// Creates `path` and writes `body` into it through a buffer. The error
 /// says whether the file could not be created (nothing was touched) or a
@@ -82,10 +82,10 @@ impl<'a> ResultsWriter<'a> {
     }
 
     pub fn plant_csv(&mut self, name: &str, rows: &[PlantState]) {
-        self.file(name, |f| plant_csv_body(f, rows));
+        self.file(name, |f| csv_body(f, rows));
     }
 
     pub fn telemetry_csv(&mut self, name: &str, rows: &[Telemetry]) {
-        self.file(name, |f| telemetry_csv_body(f, rows));
+        self.file(name, |f| csv_body(f, rows));
     }
 }

@@ -169,15 +169,7 @@ impl ControllerRun {
         rep.end_reason = self.end;
         rep.stopped_by_signal = self.end == EndReason::Signal;
         rep.sensor_rejections = self.sensor_rejections;
-        rep.allocations_in_cycle = self.measured.allocations;
-        rep.pool_allocations_in_cycle = self.measured.pool_allocations;
-        rep.transport_loans_in_cycle = self.measured.loans;
-        rep.cpu = self.measured.cpu;
-        rep.port_failures = self.port_failures;
-        rep.rows_dropped = self.record.dropped;
-        for (leg, h) in CONTROLLER_HISTOGRAMS.iter().zip(&self.histograms) {
-            rep.latency_ns.insert(*leg, h.summary());
-        }
+        fill_counts!(self, rep, CONTROLLER_HISTOGRAMS);
     }
 }
 

@@ -17,6 +17,21 @@
 //! [`Inbox`]: flexjoint_wire::port::Inbox
 //! [`Outbox`]: flexjoint_wire::port::Outbox
 
+/// The counts both loop processes report under the same names.
+macro_rules! fill_counts {
+    ($run:expr, $rep:expr, $legs:expr) => {{
+        $rep.allocations_in_cycle = $run.measured.allocations;
+        $rep.pool_allocations_in_cycle = $run.measured.pool_allocations;
+        $rep.transport_loans_in_cycle = $run.measured.loans;
+        $rep.cpu = $run.measured.cpu;
+        $rep.port_failures = $run.port_failures;
+        $rep.rows_dropped = $run.record.dropped;
+        for (leg, h) in $legs.iter().zip(&$run.histograms) {
+            $rep.latency_ns.insert(*leg, h.summary());
+        }
+    }};
+}
+
 pub mod controller;
 #[cfg(test)]
 mod controller_tests;

@@ -178,15 +178,7 @@ impl PlantRun {
         rep.torque_rejections = self.torque_rejections;
         rep.stale_torques = self.torque_rejections.late;
         rep.watchdog = self.watchdog;
-        rep.allocations_in_cycle = self.measured.allocations;
-        rep.pool_allocations_in_cycle = self.measured.pool_allocations;
-        rep.transport_loans_in_cycle = self.measured.loans;
-        rep.cpu = self.measured.cpu;
-        rep.port_failures = self.port_failures;
-        rep.rows_dropped = self.record.dropped;
-        for (leg, h) in PLANT_HISTOGRAMS.iter().zip(&self.histograms) {
-            rep.latency_ns.insert(*leg, h.summary());
-        }
+        fill_counts!(self, rep, PLANT_HISTOGRAMS);
     }
 }
 

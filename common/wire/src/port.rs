@@ -34,6 +34,31 @@ pub struct Sender<T: std::fmt::Debug + ZeroCopySend + 'static> {
     pub notifier: Option<Notifier<Ipc>>,
 }
 
+impl<T: std::fmt::Debug + ZeroCopySend + 'static> Sender<T> {
+    /// The publisher of `service` and, for the event strategy, a notifier on `event`.
+    pub fn open(
+        node: &iceoryx2::node::Node<Ipc>,
+        service: &channel::PubSubFactory<Ipc, T, ()>,
+        event: &iceoryx2::prelude::ServiceName,
+        strategy: crate::wait::WaitStrategy,
+    ) -> Result<Self, channel::ChannelError> {
+        Ok(Self {
+            publisher: channel::publisher(service)?,
+            notifier: crate::wait::notifier_for(node, event, strategy)?,
+        })
+    }
+
+    /// A publisher that nobody waits on (observation services).
+    pub fn plain(
+        service: &channel::PubSubFactory<Ipc, T, ()>,
+    ) -> Result<Self, channel::ChannelError> {
+        Ok(Self {
+            publisher: channel::publisher(service)?,
+            notifier: None,
+        })
+    }
+}
+
 impl<T: std::fmt::Debug + ZeroCopySend + 'static> Outbox<T> for Sender<T> {
     #[inline]
     fn send(&mut self, value: T) -> Result<(), SendFailure> {

@@ -165,3 +165,18 @@ impl Args {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+    use common::cli::*;
+
+    #[test]
+    fn every_flag_a_spec_replaces_exists() {
+        let unknown = unknown_ids(&super::Args::command(), &SPEC_REPLACES);
+        assert!(
+            unknown.is_empty(),
+            "--spec conflicts with no such flag: {unknown:?}"
+        );
+    }
+}

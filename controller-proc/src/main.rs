@@ -102,18 +102,3 @@ fn finish(args: &Args, rep: &ControllerReport, run: &ControllerRun) -> ExitCode 
 /// Counts every allocation, so that the report can show the cycle made none.
 #[global_allocator]
 static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
-
-#[cfg(test)]
-mod tests {
-    use clap::CommandFactory;
-    use common::cli::*;
-
-    #[test]
-    fn every_flag_a_spec_replaces_exists() {
-        let unknown = unknown_ids(&crate::args::Args::command(), &SPEC_REPLACES);
-        assert!(
-            unknown.is_empty(),
-            "--spec conflicts with no such flag: {unknown:?}"
-        );
-    }
-}

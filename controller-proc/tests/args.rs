@@ -10,16 +10,15 @@ fn run(args: &[&str]) -> (Option<i32>, String) {
 
 #[test]
 fn bad_arguments_exit_2_naming_the_value() {
-    for (args, needle) in [
-        (&["--ko", "-1"][..], "observer.k"),
-        (&["--core", "4096"][..], "core 4096"),
-        (&["--wait-for-plant", "0"][..], "--wait-for-plant"),
-        (&["--wait", "sleepy"][..], "sleepy"),
-    ] {
-        let (code, err) = run(args);
-        assert_eq!(code, Some(2), "{args:?}: {err}");
-        assert!(err.contains(needle), "{args:?}: {err}");
-    }
+    integration_tests::assert_refused(
+        env!("CARGO_BIN_EXE_controller-proc"),
+        &[
+            (&["--ko", "-1"], "observer.k"),
+            (&["--core", "4096"], "core 4096"),
+            (&["--wait-for-plant", "0"], "--wait-for-plant"),
+            (&["--wait", "sleepy"], "sleepy"),
+        ],
+    );
 }
 
 #[test]

@@ -92,3 +92,21 @@ impl Args {
         common::cli::check_out_dir(self.loop_args.out.as_deref()).map_err(PlantError::Usage)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+    use common::cli::*;
+
+    #[test]
+    fn every_flag_a_spec_replaces_exists() {
+        let unknown = unknown_ids(
+            &super::Args::command(),
+            SPEC_REPLACES.iter().chain(&SPEC_REPLACES_TOO),
+        );
+        assert!(
+            unknown.is_empty(),
+            "--spec conflicts with no such flag: {unknown:?}"
+        );
+    }
+}

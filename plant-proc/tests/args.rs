@@ -10,23 +10,22 @@ fn run(args: &[&str]) -> (Option<i32>, String) {
 
 #[test]
 fn bad_arguments_exit_2_naming_the_value() {
-    for (args, needle) in [
-        (&["--rate", "0"][..], "sim.rate"),
-        (&["--budget-us", "5000"][..], "--budget-us"),
-        (&["--budget-us", "-1"][..], "--budget-us"),
-        (&["--core", "4096"][..], "core 4096"),
-        (&["--wait", "poll"][..], "poll"),
-        (&["--out", "/no/such/dir"][..], "/no/such/dir"),
-        (&["--prefix", "bad prefix"][..], "prefix"),
-        (&["--safe-damping", "-1"][..], "--safe-damping"),
-        (&["--safe-damping", "NaN"][..], "--safe-damping"),
-        (&["--resume-after", "0"][..], "--resume-after"),
-        (&["--safe-torque", "brake"][..], "brake"),
-    ] {
-        let (code, err) = run(args);
-        assert_eq!(code, Some(2), "{args:?}: {err}");
-        assert!(err.contains(needle), "{args:?}: {err}");
-    }
+    integration_tests::assert_refused(
+        env!("CARGO_BIN_EXE_plant-proc"),
+        &[
+            (&["--rate", "0"], "sim.rate"),
+            (&["--budget-us", "5000"], "--budget-us"),
+            (&["--budget-us", "-1"], "--budget-us"),
+            (&["--core", "4096"], "core 4096"),
+            (&["--wait", "poll"], "poll"),
+            (&["--out", "/no/such/dir"], "/no/such/dir"),
+            (&["--prefix", "bad prefix"], "prefix"),
+            (&["--safe-damping", "-1"], "--safe-damping"),
+            (&["--safe-damping", "NaN"], "--safe-damping"),
+            (&["--resume-after", "0"], "--resume-after"),
+            (&["--safe-torque", "brake"], "brake"),
+        ],
+    );
 }
 
 #[test]

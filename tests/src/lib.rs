@@ -34,6 +34,17 @@ pub fn outcome(cmd: &mut Command) -> (Option<i32>, String) {
     )
 }
 
+/// `exe` refuses each of `cases` (arguments, a text its message must hold)
+/// with exit code 2.
+pub fn assert_refused<A: AsRef<[&'static str]>>(exe: &str, cases: &[(A, &str)]) {
+    for (args, needle) in cases {
+        let args = args.as_ref();
+        let (code, err) = outcome(Command::new(exe).args(args));
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
 /// A loop process refuses a bad `--spec` file, a missing one, and a spec
 /// mixed with a flag it replaces: each exit 2, naming the problem.
 pub fn assert_spec_files_are_checked(exe: &str) {

@@ -55,6 +55,9 @@ pub struct SweepArgs {
     /// mlockall and SCHED_FIFO in both processes.
     #[arg(long)]
     pub rt: bool,
+    /// The PM QoS CPU wake-up latency request each process holds (µs), or off.
+    #[arg(long, default_value = "0", value_name = "US|off", value_parser = |s: &str| s.parse::<common::rt::CpuLatency>())]
+    pub cpu_latency: common::rt::CpuLatency,
     /// Results folder (sweep.json, sweep.png, one pair-* folder per point);
     /// default a fresh folder under runs/.
     #[arg(long, value_name = "DIR")]
@@ -153,6 +156,8 @@ impl Point {
 #[derive(Serialize)]
 struct Sweep {
     duration_s: f64,
+    rt: bool,
+    cpu_latency: common::rt::CpuLatency,
     budget_fraction: f64,
     hold_pct: f64,
     points: Vec<Point>,
@@ -174,6 +179,8 @@ pub fn run(a: &SweepArgs) -> Result<(), Failure> {
     let points = measure(a, &out)?;
     let doc = Sweep {
         duration_s: a.duration,
+        rt: a.rt,
+        cpu_latency: a.cpu_latency,
         budget_fraction: a.budget_fraction,
         hold_pct: a.hold_pct,
         highest_rate_held: highest_rates_held(a, &points),
@@ -216,6 +223,7 @@ fn measure(a: &SweepArgs, out: &Path) -> Result<Vec<Point>, Failure> {
             spec.cores.plant = a.plant_core.get();
             spec.cores.controller = a.controller_core.get();
             spec.rt = a.rt;
+            spec.cpu_latency = a.cpu_latency;
             let s = pair::run_child(&out.join(&leaf), &spec, &[])?;
             points.push(Point::new(s, rate, wait, &leaf));
             bar.inc(1);
@@ -279,6 +287,12 @@ fn draw(path: &Path, a: &SweepArgs, points: &[Point]) -> Result<(), Failure> {
 fn print_table(doc: &Sweep, out: &Path) {
     let us = |v: Option<u64>| v.map_or("-".into(), |x| format!("{:.2}", x as f64 / 1e3));
     let f2 = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
+    println!(
+        "bench sweep: {} s a point, {}, PM QoS request {}",
+        doc.duration_s,
+        if doc.rt { "SCHED_FIFO" } else { "SCHED_OTHER" },
+        doc.cpu_latency
+    );
     println!(
         "{:>8} {:<7}{:>9}{:>15}{:>10}{:>9}{:>9}{:>9}{:>10}{:>8}{:>8}{:>8}{:>7}",
         "rate",

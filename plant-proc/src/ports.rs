@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use common::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, ServiceNames};
+use common::channel::{ChannelError, LoopServices};
 use common::msg::{PlantState, SensorSample, TorqueSample};
 use common::port::Sender;
 use common::rt::{self, Wake};
@@ -27,27 +27,21 @@ pub type CyclePorts =
 /// The services and ports; the node is kept alive with them.
 pub struct Ports {
     pub cycle: CyclePorts,
-    sensor_svc: PubSubFactory<Ipc, SensorSample, ()>,
-    torque_svc: PubSubFactory<Ipc, TorqueSample, ()>,
-    _node: iceoryx2::node::Node<Ipc>,
+    services: LoopServices,
 }
 
 pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
-    let names = ServiceNames::new(prefix)?;
-    let node = channel::node_for("plant", &[&names.sensor, &names.torque, &names.plant_state])?;
-    let sensor_svc = channel::pubsub::<SensorSample>(&node, &names.sensor, Kind::Loop)?;
-    let torque_svc = channel::pubsub::<TorqueSample>(&node, &names.torque, Kind::Loop)?;
-    let state_svc = channel::pubsub::<PlantState>(&node, &names.plant_state, Kind::Observation)?;
+    let svc = LoopServices::open("plant", prefix, |n| &n.plant_state)?;
+    let state = svc.observation::<PlantState>(|n| &n.plant_state)?;
+    let (node, names) = (&svc.node, &svc.names);
     let cycle = CyclePorts {
-        sensor: Sender::open(&node, &sensor_svc, &names.sensor_event, strategy)?,
-        state: Sender::plain(&state_svc)?,
-        torque: Receiver::open(&node, &torque_svc, &names.torque_event, strategy, margin_ns)?,
+        sensor: Sender::open(node, &svc.sensor, &names.sensor_event, strategy)?,
+        state: Sender::plain(&state)?,
+        torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, margin_ns)?,
     };
     Ok(Ports {
         cycle,
-        sensor_svc,
-        torque_svc,
-        _node: node,
+        services: svc,
     })
 }
 
@@ -57,8 +51,13 @@ impl Ports {
     pub fn wait_for_controller(&self, prefix: &str, limit_s: f64) -> Result<bool, PlantError> {
         let give_up = rt::now_ns() + (limit_s * 1e9) as u64;
         loop {
-            if self.torque_svc.dynamic_config().number_of_publishers() >= 1
-                && self.sensor_svc.dynamic_config().number_of_subscribers() >= 1
+            if self.services.torque.dynamic_config().number_of_publishers() >= 1
+                && self
+                    .services
+                    .sensor
+                    .dynamic_config()
+                    .number_of_subscribers()
+                    >= 1
             {
                 return Ok(true);
             }

@@ -103,14 +103,17 @@ pub enum EndReason {
 }
 
 impl EndReason {
+    /// In declaration order: the names serde gives them.
+    const NAMES: [&'static str; 5] = [
+        "end",
+        "signal",
+        "plant-gone",
+        "rate-mismatch",
+        "transport-failed",
+    ];
+
     pub fn name(self) -> &'static str {
-        match self {
-            EndReason::End => "end",
-            EndReason::Signal => "signal",
-            EndReason::PlantGone => "plant-gone",
-            EndReason::RateMismatch => "rate-mismatch",
-            EndReason::TransportFailed => "transport-failed",
-        }
+        Self::NAMES[self as usize]
     }
 }
 
@@ -149,5 +152,21 @@ impl PortFailures {
 
     pub fn total(&self) -> u64 {
         self.loan + self.send + self.notify + self.receive
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn end_reasons_are_named_as_serde_names_them() {
+        use EndReason::*;
+        for r in [End, Signal, PlantGone, RateMismatch, TransportFailed] {
+            assert_eq!(
+                serde_json::to_string(&r).unwrap(),
+                format!("\"{}\"", r.name())
+            );
+        }
     }
 }

@@ -39,23 +39,14 @@ impl BadTorque {
     }
 }
 
-/// Test tools: faults of the controller itself, on every `every`-th sample.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Test tools: faults of the controller itself, on every `every`-th sample
+/// (0 and 1 alike: every sample).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct TestTools {
     /// Busy-wait this long before answering (provokes misses).
     pub delay_ns: u64,
     pub every: u64,
     pub bad_torque: Option<BadTorque>,
-}
-
-impl Default for TestTools {
-    fn default() -> Self {
-        Self {
-            delay_ns: 0,
-            every: 1,
-            bad_torque: None,
-        }
-    }
 }
 
 /// The controller's part of one cycle: the observer-controller and the
@@ -299,7 +290,7 @@ impl<C: Clock> Runner<C> {
         let consecutive = at.next_seq == Some(s.seq);
         let out = task.law(sim_time);
         let tools = &schedule.tools;
-        let tooled = s.seq.is_multiple_of(tools.every);
+        let tooled = s.seq.is_multiple_of(tools.every.max(1));
         if tools.delay_ns > 0 && tooled {
             self.clock.wait_until(t_recv + tools.delay_ns, Wake::Spin);
         }

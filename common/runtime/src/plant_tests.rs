@@ -79,6 +79,14 @@ fn run_with(
     )
 }
 
+/// A run of `cycles` without warm-up against `script`, zero safe torque.
+fn scripted(
+    cycles: u64,
+    script: impl FnMut(&SensorSample, &FakeClock) -> Vec<(u64, u64, f64)> + 'static,
+) -> Outcome {
+    run_custom(schedule(cycles, 0), script, vec![], SafeTorque::Zero)
+}
+
 fn run_custom(
     schedule: PlantSchedule,
     mut script: impl FnMut(&SensorSample, &FakeClock) -> Vec<(u64, u64, f64)> + 'static,
@@ -225,17 +233,12 @@ fn the_damping_law_brakes_the_motor_in_the_safe_state() {
 
 #[test]
 fn a_stall_of_n_periods_misses_n_cycles_and_the_schedule_catches_up_without_drift() {
-    let o = run_custom(
-        schedule(30, 0),
-        |s, clock| {
-            if s.seq == 10 {
-                clock.advance(5 * T); // the process was descheduled
-            }
-            vec![(DELAY, s.seq, s.seq as f64)]
-        },
-        vec![],
-        SafeTorque::Zero,
-    );
+    let o = scripted(30, |s, clock| {
+        if s.seq == 10 {
+            clock.advance(5 * T); // the process was descheduled
+        }
+        vec![(DELAY, s.seq, s.seq as f64)]
+    });
     let missed: Vec<u64> = o
         .rows
         .iter()
@@ -262,12 +265,9 @@ fn a_stall_of_n_periods_misses_n_cycles_and_the_schedule_catches_up_without_drif
 
 #[test]
 fn an_answer_sent_twice_is_applied_once_and_its_copy_discarded_as_late() {
-    let o = run_custom(
-        schedule(10, 0),
-        |s, _| vec![(DELAY, s.seq, 1.0), (2 * DELAY, s.seq, 2.0)],
-        vec![],
-        SafeTorque::Zero,
-    );
+    let o = scripted(10, |s, _| {
+        vec![(DELAY, s.seq, 1.0), (2 * DELAY, s.seq, 2.0)]
+    });
     assert_eq!(o.run.deadline_misses, 0);
     assert!(
         o.rows.iter().all(|r| r.u == 1.0),
@@ -279,15 +279,10 @@ fn an_answer_sent_twice_is_applied_once_and_its_copy_discarded_as_late() {
 
 #[test]
 fn a_peer_that_answers_another_seq_is_refused_and_the_cycle_missed() {
-    let o = run_custom(
-        schedule(10, 0),
-        |s, _| {
-            let seq = if s.seq == 3 { s.seq + 1000 } else { s.seq };
-            vec![(DELAY, seq, 1.0)]
-        },
-        vec![],
-        SafeTorque::Zero,
-    );
+    let o = scripted(10, |s, _| {
+        let seq = if s.seq == 3 { s.seq + 1000 } else { s.seq };
+        vec![(DELAY, seq, 1.0)]
+    });
     assert_eq!(o.run.torque_rejections.foreign_seq, 1);
     assert_eq!(o.run.deadline_misses, 1);
     assert_eq!(o.rows[3].flags & flags::MISS, flags::MISS);
@@ -295,20 +290,15 @@ fn a_peer_that_answers_another_seq_is_refused_and_the_cycle_missed() {
 
 #[test]
 fn non_finite_and_excessive_torques_are_refused_or_limited() {
-    let o = run_custom(
-        schedule(10, 0),
-        |s, _| {
-            let u = match s.seq {
-                2 => f64::NAN,
-                3 => f64::NEG_INFINITY,
-                4 => 1e6,
-                _ => 1.0,
-            };
-            vec![(DELAY, s.seq, u)]
-        },
-        vec![],
-        SafeTorque::Zero,
-    );
+    let o = scripted(10, |s, _| {
+        let u = match s.seq {
+            2 => f64::NAN,
+            3 => f64::NEG_INFINITY,
+            4 => 1e6,
+            _ => 1.0,
+        };
+        vec![(DELAY, s.seq, u)]
+    });
     let r = o.run.torque_rejections;
     assert_eq!((r.nan, r.infinite, r.saturated), (1, 1, 1));
     assert_eq!(
@@ -343,17 +333,12 @@ fn an_unsent_sensor_sample_is_counted_as_the_plants_failure() {
 
 #[test]
 fn a_stop_request_ends_the_run_at_a_cycle_boundary_and_sends_end() {
-    let o = run_custom(
-        schedule(100, 0),
-        |s, clock| {
-            if s.seq == 5 {
-                clock.request_stop();
-            }
-            vec![(DELAY, s.seq, 1.0)]
-        },
-        vec![],
-        SafeTorque::Zero,
-    );
+    let o = scripted(100, |s, clock| {
+        if s.seq == 5 {
+            clock.request_stop();
+        }
+        vec![(DELAY, s.seq, 1.0)]
+    });
     assert!(o.run.stopped_by_signal);
     assert_eq!(o.run.cycles, 5, "cycle 5 was interrupted while waiting");
     assert_eq!(o.rows.len(), 5);

@@ -333,6 +333,43 @@ pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, C
         .map_err(service_error(name, "cannot create the listener"))
 }
 
+/// The node of a loop process and the two services of the cycle itself
+/// (sensor and torque); `observation` names its third service, for errors.
+pub struct LoopServices {
+    pub node: Node<Ipc>,
+    pub names: ServiceNames,
+    pub sensor: PubSubFactory<Ipc, crate::msg::SensorSample, ()>,
+    pub torque: PubSubFactory<Ipc, crate::msg::TorqueSample, ()>,
+}
+
+impl LoopServices {
+    pub fn open(
+        process: &str,
+        prefix: &str,
+        observation: fn(&ServiceNames) -> &ServiceName,
+    ) -> Result<Self, ChannelError> {
+        let names = ServiceNames::new(prefix)?;
+        let node = node_for(
+            process,
+            &[&names.sensor, &names.torque, observation(&names)],
+        )?;
+        Ok(Self {
+            sensor: pubsub(&node, &names.sensor, Kind::Loop)?,
+            torque: pubsub(&node, &names.torque, Kind::Loop)?,
+            node,
+            names,
+        })
+    }
+
+    /// The observation service this process publishes.
+    pub fn observation<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        name: fn(&ServiceNames) -> &ServiceName,
+    ) -> Result<PubSubFactory<Ipc, T, ()>, ChannelError> {
+        pubsub(&self.node, name(&self.names), Kind::Observation)
+    }
+}
+
 /// Which step of publishing failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SendFailure {

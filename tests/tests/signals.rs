@@ -43,15 +43,36 @@ fn code(out: &std::process::Output) -> Option<i32> {
     out.status.code()
 }
 
+/// A loop of `seconds` whose plant (or controller) gets SIGTERM after
+/// 1.5 s: both outputs, and their results folders.
+struct Stopped {
+    plant: std::process::Output,
+    controller: std::process::Output,
+    p: tempfile::TempDir,
+    c: tempfile::TempDir,
+}
+
+fn sigterm_on(who: &str, seconds: &str) -> Stopped {
+    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (plant, controller) = start_loop(who, seconds, p.path(), c.path());
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(
+        if who == "plant" { &plant } else { &controller },
+        libc::SIGTERM,
+    );
+    Stopped {
+        plant: plant.wait_with_output().unwrap(),
+        controller: controller.wait_with_output().unwrap(),
+        p,
+        c,
+    }
+}
+
 #[test]
 fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let (plant, controller) = start_loop("plant", "10", p.path(), c.path());
-    std::thread::sleep(Duration::from_millis(1500));
-    signal(&plant, libc::SIGTERM);
-    let plant = plant.wait_with_output().unwrap();
-    let controller = controller.wait_with_output().unwrap();
+    let run = sigterm_on("plant", "10");
+    let (plant, controller, p, c) = (run.plant, run.controller, run.p, run.c);
     let err = String::from_utf8_lossy(&plant.stderr);
     assert_eq!(code(&plant), Some(130), "{err}");
     assert!(err.contains("cycles at"), "summary printed: {err}");
@@ -64,12 +85,7 @@ fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
         rep.cycles,
         "every cycle run is in the record"
     );
-    for h in [
-        "round_trip",
-        "plant_to_controller",
-        "controller_to_plant",
-        "plant_wake_jitter",
-    ] {
+    for h in report::PLANT_HISTOGRAMS {
         assert!(p.path().join(format!("{h}.hgrm")).is_file(), "{h}.hgrm");
     }
     // The plant said END on its way out: the controller ends normally.
@@ -86,12 +102,8 @@ fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
 #[test]
 fn sigterm_on_the_controller_writes_its_record_and_the_plant_goes_safe() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let (plant, controller) = start_loop("controller", "3", p.path(), c.path());
-    std::thread::sleep(Duration::from_millis(1500));
-    signal(&controller, libc::SIGTERM);
-    let controller = controller.wait_with_output().unwrap();
-    let plant = plant.wait_with_output().unwrap();
+    let run = sigterm_on("controller", "3");
+    let (plant, controller, p, c) = (run.plant, run.controller, run.p, run.c);
     assert_eq!(
         code(&controller),
         Some(130),

@@ -228,8 +228,10 @@ impl std::fmt::Display for CoreArg {
 /// same flags and hands them on in a [`crate::spec::LoopSpec`].
 #[derive(clap::Args, Debug, Clone)]
 pub struct SchedArgs {
-    /// How to wait for samples: spin, event or hybrid.
-    #[arg(long, default_value = "spin", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
+    /// How to wait for samples: spin, event or hybrid (the default: as few
+    /// misses as spin at 1 kHz with the CPU latency request held, at a fifth
+    /// of its CPU; README "Choosing the wait").
+    #[arg(long, default_value = "hybrid", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
     pub wait: crate::wait::WaitStrategy,
     /// Hybrid wait: stop sleeping this long before a sample is expected (µs); must exceed
     /// the machine's timer wake-up latency (event mode's plant_wake_jitter shows it).

@@ -102,7 +102,7 @@ impl Default for LoopSpec {
     fn default() -> Self {
         Self {
             prefix: crate::channel::DEFAULT_PREFIX.to_string(),
-            wait: WaitStrategy::Spin,
+            wait: WaitStrategy::Hybrid,
             spin_margin_us: 200.0,
             rt: false,
             priority: 80,

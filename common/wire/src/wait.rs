@@ -17,12 +17,12 @@ use crate::channel::Ipc;
 #[serde(rename_all = "kebab-case")]
 pub enum WaitStrategy {
     /// Busy polling: lowest latency, one core burnt.
-    #[default]
     Spin,
     /// Blocks on an iceoryx2 event (listener) that the sender notifies after
     /// publishing; no CPU burnt while waiting, a kernel wake-up per sample.
     Event,
     /// Sleeps until shortly before the sample is expected, then spins.
+    #[default]
     Hybrid,
 }
 

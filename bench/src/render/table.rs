@@ -165,6 +165,19 @@ fn print_processes(s: &PairSummary, out: &Path) {
         per_s(cpu.controller.map(|c| c.cpu_per_s)),
         json(&cpu.controller.map(|c| c.involuntary_switches))
     );
+    // What each process held of the CPU wake-up latency request (its rt step).
+    let held = |steps: Option<&Vec<common::rt::RtStep>>| {
+        steps
+            .and_then(|v| v.iter().find(|st| st.step == "cpu latency"))
+            .map_or("-".to_string(), |st| {
+                format!("{}{}", if st.ok { "" } else { "FAILED: " }, st.detail)
+            })
+    };
+    println!(
+        "  CPU latency request: plant {}; controller {}",
+        held(Some(&s.rt.plant)),
+        held(s.rt.controller.as_ref())
+    );
     let by_core: Vec<String> = s
         .steal_ms_per_s
         .iter()

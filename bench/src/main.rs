@@ -63,6 +63,7 @@ fn main() -> ExitCode {
         Command::Design(args) => design::run(&args),
         Command::Config(args) => sim::print_config(&args),
         Command::PingpongEcho(args) => pingpong::echo(&args),
+        Command::Jitter(args) if args.vs_cyclictest => commands::vs_cyclictest::run(&args),
         Command::Jitter(args) => jitter::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Soak(args) => soak::run(&args),

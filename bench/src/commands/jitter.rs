@@ -60,7 +60,7 @@ pub struct JitterArgs {
     pub out: Option<PathBuf>,
 }
 
-fn validate(args: &JitterArgs) -> Result<(), Failure> {
+pub fn validate(args: &JitterArgs) -> Result<(), Failure> {
     if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 100_000.0) {
         return Err(Failure::Usage(format!(
             "--rate {}: must be in (0, 100000] Hz",
@@ -95,9 +95,6 @@ fn validate(args: &JitterArgs) -> Result<(), Failure> {
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
     validate(args)?;
-    if args.vs_cyclictest {
-        return super::vs_cyclictest::run(args);
-    }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
     }

@@ -22,6 +22,7 @@ struct Round {
 }
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
+    super::jitter::validate(args)?;
     let settings = Settings {
         rate_hz: args.rate,
         duration_s: args.duration,

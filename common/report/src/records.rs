@@ -11,7 +11,7 @@ use std::str::FromStr;
 use csv::{ReaderBuilder, StringRecord};
 use flexjoint_wire::msg::{PlantState, Telemetry};
 
-use crate::writer::write_file;
+use crate::file::write_file;
 
 pub const PLANT_CSV_HEADER: &str =
     "seq,t,q1,q1_dot,q2,q2_dot,u,flags,miss_run,t_sample_ns,t_torque_ns";

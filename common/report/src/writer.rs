@@ -9,18 +9,8 @@ use serde::Serialize;
 use flexjoint_rt::stats::LatencyHistogram;
 use flexjoint_wire::msg::{PlantState, Telemetry};
 
+use crate::file::write_file;
 use crate::records::csv_body;
-
-/// Creates `path` and writes `body` into it through a buffer. The error
-/// says whether the file could not be created (nothing was touched) or a
-/// write failed after it was (a partial file is left).
-pub(crate) fn write_file(
-    path: &Path,
-    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-) -> Result<(), (bool, std::io::Error)> {
-    let mut f = BufWriter::new(File::create(path).map_err(|e| (false, e))?);
-    body(&mut f).and_then(|_| f.flush()).map_err(|e| (true, e))
-}
 
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> std::io::Result<()> {

@@ -14,8 +14,6 @@ use std::io::{Read, Write};
 
 use serde::{Deserialize, Serialize};
 
-use crate::sched::RtStep;
-
 /// The kernel's interface.
 pub const CPU_DMA_LATENCY: &str = "/dev/cpu_dma_latency";
 
@@ -81,14 +79,14 @@ pub struct CpuLatencyHold {
     pub us: u32,
 }
 
+/// What holding a request did: `Ok(detail)` or `Err(why not)`.
+pub type HoldOutcome = Result<String, String>;
+
 /// Holds `setting` for as long as the returned value lives, and says what
 /// it did; a refusal (no such interface, no permission) is reported, not fatal.
-pub fn hold_cpu_latency(setting: CpuLatency) -> (Option<CpuLatencyHold>, RtStep) {
+pub fn hold_cpu_latency(setting: CpuLatency) -> (Option<CpuLatencyHold>, HoldOutcome) {
     let CpuLatency::Us(us) = setting else {
-        return (
-            None,
-            RtStep::done("cpu latency", "no PM QoS request (--cpu-latency off)"),
-        );
+        return (None, Ok("no PM QoS request (--cpu-latency off)".into()));
     };
     let opened = OpenOptions::new().write(true).open(CPU_DMA_LATENCY);
     let written = opened.and_then(|mut f| {
@@ -99,17 +97,11 @@ pub fn hold_cpu_latency(setting: CpuLatency) -> (Option<CpuLatencyHold>, RtStep)
     match written {
         Ok(file) => (
             Some(CpuLatencyHold { _file: file, us }),
-            RtStep::done(
-                "cpu latency",
-                format!("holding a {us} µs PM QoS request on {CPU_DMA_LATENCY}"),
-            ),
+            Ok(format!("holding a {us} µs PM QoS request on {CPU_DMA_LATENCY}")),
         ),
         Err(e) => (
             None,
-            RtStep::failed(
-                "cpu latency",
-                format!("cannot hold a {us} µs request on {CPU_DMA_LATENCY}: {e} (idle CPUs may sleep deeply and wake late)"),
-            ),
+            Err(format!("cannot hold a {us} µs request on {CPU_DMA_LATENCY}: {e} (idle CPUs may sleep deeply and wake late)")),
         ),
     }
 }
@@ -276,6 +268,6 @@ mod tests {
     fn off_holds_nothing_and_says_so() {
         let (hold, step) = hold_cpu_latency(CpuLatency::Off);
         assert!(hold.is_none());
-        assert!(step.ok && step.detail.contains("off"), "{step}");
+        assert!(step.as_ref().is_ok_and(|d| d.contains("off")), "{step:?}");
     }
 }

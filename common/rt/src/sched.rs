@@ -22,10 +22,10 @@ impl RtStep {
             detail: detail.into(),
         }
     }
-    pub(crate) fn done(step: &'static str, detail: impl Into<String>) -> Self {
+    fn done(step: &'static str, detail: impl Into<String>) -> Self {
         Self::new(step, true, detail)
     }
-    pub(crate) fn failed(step: &'static str, detail: impl Into<String>) -> Self {
+    fn failed(step: &'static str, detail: impl Into<String>) -> Self {
         Self::new(step, false, detail)
     }
 }
@@ -174,9 +174,12 @@ impl RtReport {
     /// Holds the CPU wake-up latency request `setting` for as long as this
     /// report lives (see [`crate::pm_qos`]), reporting the step.
     pub fn hold_cpu_latency(mut self, setting: crate::pm_qos::CpuLatency) -> Self {
-        let (hold, step) = crate::pm_qos::hold_cpu_latency(setting);
+        let (hold, outcome) = crate::pm_qos::hold_cpu_latency(setting);
         self.cpu_latency = hold.map(std::sync::Arc::new);
-        self.steps.push(step);
+        self.steps.push(match outcome {
+            Ok(detail) => RtStep::done("cpu latency", detail),
+            Err(why) => RtStep::failed("cpu latency", why),
+        });
         self
     }
 }

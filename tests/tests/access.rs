@@ -9,7 +9,7 @@
 //! torque the plant applied must be the controller's.
 //!
 //! Needs root and `setpriv` to run a process as another user; without them
-//! it says so on stderr and passes without testing anything.
+//! it fails, saying what is missing.
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
@@ -20,8 +20,9 @@ use common::msg::flags;
 use common::report;
 use integration_tests::bin;
 
-fn skip(why: &str) {
-    eprintln!("access test SKIPPED: {why}; nothing was tested");
+/// This machine cannot run the check: the test fails, naming why.
+fn cannot_run(why: &str) -> ! {
+    panic!("the access test needs root, setpriv and a user nobody: {why}");
 }
 
 fn stderr(o: &Output) -> String {
@@ -119,17 +120,17 @@ fn open_to_others() -> Vec<String> {
 fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
-        return skip("not root, so no process can be started as another user");
+        cannot_run("not root, so no process can be started as another user");
     }
     let setpriv = Command::new("setpriv")
         .arg("--version")
         .output()
         .is_ok_and(|o| o.status.success());
     if !setpriv {
-        return skip("setpriv not found");
+        cannot_run("setpriv not found");
     }
     let (Some(uid), Some(gid)) = (id_of_nobody("-u"), id_of_nobody("-g")) else {
-        return skip("no user nobody");
+        cannot_run("no user nobody");
     };
     let other = Other { uid, gid };
     let spare = tempfile::tempdir().unwrap();
@@ -138,7 +139,7 @@ fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
         runnable(&other, "controller-proc", spare.path()),
         runnable(&other, "logger-proc", spare.path()),
     ) else {
-        return skip("nobody cannot execute the binaries, not even copied to a temporary folder");
+        cannot_run("nobody cannot execute the binaries, not even copied to a temporary folder");
     };
 
     let dir = tempfile::tempdir().unwrap();

@@ -1,5 +1,5 @@
 //! Results that cannot be written: a full disk and a read-only one (small
-//! tmpfs mounts; the tests skip, saying so, where mounting is not allowed).
+//! tmpfs mounts; where mounting is not allowed the tests fail, saying so).
 //! The loop's results still reach the screen, each file that could not be
 //! written is named with the OS error, those that fit are there and
 //! complete, and the exit code is 1. `bench pair` refuses a read-only
@@ -20,8 +20,8 @@ struct Tmpfs {
 }
 
 impl Tmpfs {
-    /// None (and a message on stderr) when this process may not mount.
-    fn mount(size: &str, read_only: bool) -> Option<Self> {
+    /// Fails the test, naming why, when this process may not mount.
+    fn mount(size: &str, read_only: bool) -> Self {
         let dir = tempfile::tempdir().unwrap();
         let status = Command::new("mount")
             .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
@@ -30,17 +30,11 @@ impl Tmpfs {
             .output();
         match status {
             Ok(o) if o.status.success() => {}
-            Ok(o) => {
-                eprintln!(
-                    "skipped: cannot mount a tmpfs (not root?): {}",
-                    String::from_utf8_lossy(&o.stderr).trim()
-                );
-                return None;
-            }
-            Err(e) => {
-                eprintln!("skipped: cannot run mount: {e}");
-                return None;
-            }
+            Ok(o) => panic!(
+                "this test needs to mount a tmpfs (root): {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ),
+            Err(e) => panic!("this test needs mount(8): {e}"),
         }
         let fs = Self { dir };
         if read_only {
@@ -51,7 +45,7 @@ impl Tmpfs {
                 .unwrap();
             assert!(ro.success(), "remount ro failed");
         }
-        Some(fs)
+        fs
     }
 
     fn path(&self) -> &Path {
@@ -135,11 +129,7 @@ fn plant_and_controller_on_full_disks_write_the_small_files_and_name_the_csv() {
     // (each < 4 KiB), its 500-row trajectory ~23 KB, six more: 8 pages take
     // the small files, never the CSV. The controller's report and two
     // histograms take three of 4; its telemetry (~300 B a row) needs more.
-    let (Some(plant_fs), Some(controller_fs)) =
-        (Tmpfs::mount("32k", false), Tmpfs::mount("16k", false))
-    else {
-        return;
-    };
+    let (plant_fs, controller_fs) = (Tmpfs::mount("32k", false), Tmpfs::mount("16k", false));
     let (pd, cd) = (plant_fs.path(), controller_fs.path());
     let (plant, controller) = direct_pair("full-disk", pd, cd);
     let (pe, ce) = (text(&plant.stderr), text(&controller.stderr));
@@ -183,9 +173,7 @@ fn plant_and_controller_on_full_disks_write_the_small_files_and_name_the_csv() {
 #[test]
 fn plant_and_controller_on_a_read_only_disk_name_every_file_and_exit_1() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(fs) = Tmpfs::mount("64k", true) else {
-        return;
-    };
+    let fs = Tmpfs::mount("64k", true);
     let dir = fs.path();
     let (plant, controller) = direct_pair("read-only", dir, dir);
     let (pe, ce) = (text(&plant.stderr), text(&controller.stderr));
@@ -267,9 +255,7 @@ fn bench_pair_on_a_full_disk_prints_what_it_has_and_names_what_is_missing() {
     // files and the two CSVs (6 + 10 or more pages) do not all fit. Which file loses
     // the race for the last pages depends on the two processes' timing; the
     // test holds for every outcome.
-    let Some(fs) = Tmpfs::mount("64k", false) else {
-        return;
-    };
+    let fs = Tmpfs::mount("64k", false);
     let out = fs.path();
     let run = bench_pair(out, "pair-full-disk");
     let (stdout, stderr) = (text(&run.stdout), text(&run.stderr));
@@ -325,9 +311,7 @@ fn bench_pair_keeps_the_children_s_words_when_not_even_their_logs_fit() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     // Two pages: config.toml and spec.toml, and no room for a log. Both
     // children run and report: bench pair reads their stderr itself.
-    let Some(fs) = Tmpfs::mount("8k", false) else {
-        return;
-    };
+    let fs = Tmpfs::mount("8k", false);
     let out = fs.path();
     let run = bench_pair(out, "pair-no-room");
     let (stdout, stderr) = (text(&run.stdout), text(&run.stderr));
@@ -358,9 +342,7 @@ fn bench_pair_keeps_the_children_s_words_when_not_even_their_logs_fit() {
 
 #[test]
 fn bench_pair_refuses_a_read_only_results_folder_before_the_start() {
-    let Some(fs) = Tmpfs::mount("64k", true) else {
-        return;
-    };
+    let fs = Tmpfs::mount("64k", true);
     for out in [fs.path().to_path_buf(), fs.path().join("sub")] {
         let started = std::time::Instant::now();
         let run = bench_pair(&out, "pair-read-only");

@@ -153,21 +153,13 @@ impl Removal {
     }
 }
 
-pub fn run(args: &CleanArgs) -> Result<(), Failure> {
-    ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
-    let prefix = &args.prefix;
-    let mut removal = Removal {
-        dry_run: args.dry_run,
-        removed: 0,
-        failures: Vec::new(),
-    };
-    let verb = removal.verb();
-    let before = services_under(prefix)?;
-
-    // Dead nodes of the prefix's services, each once, with where it was.
+/// The dead nodes of `services`, each once, with the services it was in.
+fn dead_nodes_of(
+    services: &[ServiceView],
+) -> BTreeMap<u128, (iceoryx2::node::DeadNodeView<Ipc>, Vec<String>)> {
     let mut dead: BTreeMap<u128, (iceoryx2::node::DeadNodeView<Ipc>, Vec<String>)> =
         BTreeMap::new();
-    for s in &before {
+    for s in services {
         for n in &s.nodes {
             if let NodeState::Dead(d) = n {
                 dead.entry(d.id().value())
@@ -177,44 +169,35 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
             }
         }
     }
+    dead
+}
 
-    let seen: Vec<u128> = dead.keys().copied().collect();
-    for (node, services) in dead.into_values() {
-        let what = format!(
-            "dead node {}: was in {}",
-            describe(node.id(), node.details()),
-            services.join(", ")
-        );
-        removal.remove(node, &what);
+/// What is left of the prefix after the removal (a dry run removed
+/// nothing: a service would go with its nodes when every node in it is dead).
+fn what_is_left(args: &CleanArgs, before: &[ServiceView]) -> Result<Vec<ServiceView>, Failure> {
+    if !args.dry_run {
+        return services_under(&args.prefix);
     }
+    Ok(before
+        .iter()
+        .filter(|s| s.nodes.is_empty() || !s.nodes.iter().all(|n| matches!(n, NodeState::Dead(_))))
+        .map(|s| ServiceView {
+            name: s.name.clone(),
+            pattern: s.pattern.clone(),
+            nodes: s
+                .nodes
+                .iter()
+                .filter(|n| !matches!(n, NodeState::Dead(_)))
+                .cloned()
+                .collect(),
+        })
+        .collect())
+}
 
-    // What is left of the prefix: services removed with their last node,
-    // services held by live nodes (with their owners), nodes iceoryx2
-    // cannot judge.
-    let after = if args.dry_run {
-        // Nothing removed: a service would go with its nodes when every
-        // node in it is dead.
-        before
-            .iter()
-            .filter(|s| {
-                s.nodes.is_empty() || !s.nodes.iter().all(|n| matches!(n, NodeState::Dead(_)))
-            })
-            .map(|s| ServiceView {
-                name: s.name.clone(),
-                pattern: s.pattern.clone(),
-                nodes: s
-                    .nodes
-                    .iter()
-                    .filter(|n| !matches!(n, NodeState::Dead(_)))
-                    .cloned()
-                    .collect(),
-            })
-            .collect()
-    } else {
-        services_under(prefix)?
-    };
-    let mut removed_services = 0usize;
-    for s in &before {
+/// Prints the services that went with their last node; returns how many.
+fn report_removed_services(before: &[ServiceView], after: &[ServiceView], verb: &str) -> usize {
+    let mut removed = 0;
+    for s in before {
         if !after
             .iter()
             .any(|a| a.name == s.name && a.pattern == s.pattern)
@@ -223,11 +206,16 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
                 "{verb} service {} ({}): its last node was dead",
                 s.name, s.pattern
             );
-            removed_services += 1;
+            removed += 1;
         }
     }
+    removed
+}
+
+/// Prints what is left and who holds it; returns the services in use by live nodes.
+fn report_left(after: &[ServiceView]) -> usize {
     let mut live_services = 0usize;
-    for s in &after {
+    for s in after {
         let service = format!("service {} ({})", s.name, s.pattern);
         if s.nodes.is_empty() {
             println!(
@@ -259,7 +247,17 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
         live_services += usize::from(live);
     }
 
-    // Dead nodes the prefix's services do not show.
+    live_services
+}
+
+/// Dead nodes the prefix's services do not show: removed with `--all`,
+/// else listed; returns how many were left.
+fn dead_elsewhere(
+    args: &CleanArgs,
+    seen: &[u128],
+    removal: &mut Removal,
+) -> Result<usize, Failure> {
+    let prefix = &args.prefix;
     let mut others = 0usize;
     for node in all_dead_nodes()? {
         if seen.contains(&node.id().value()) {
@@ -277,6 +275,33 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
         removal.remove(node, &what);
     }
 
+    Ok(others)
+}
+
+pub fn run(args: &CleanArgs) -> Result<(), Failure> {
+    ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let prefix = &args.prefix;
+    let mut removal = Removal {
+        dry_run: args.dry_run,
+        removed: 0,
+        failures: Vec::new(),
+    };
+    let verb = removal.verb();
+    let before = services_under(prefix)?;
+    let dead = dead_nodes_of(&before);
+    let seen: Vec<u128> = dead.keys().copied().collect();
+    for (node, services) in dead.into_values() {
+        let what = format!(
+            "dead node {}: was in {}",
+            describe(node.id(), node.details()),
+            services.join(", ")
+        );
+        removal.remove(node, &what);
+    }
+    let after = what_is_left(args, &before)?;
+    let removed_services = report_removed_services(&before, &after, verb);
+    let live_services = report_left(&after);
+    let others = dead_elsewhere(args, &seen, &mut removal)?;
     println!(
         "bench clean: prefix '{prefix}'{}: {} {} dead node(s) and {removed_services} service(s); {live_services} service(s) in use by live processes{}",
         if args.all { " and --all" } else { "" },

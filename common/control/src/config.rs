@@ -453,6 +453,13 @@ impl Config {
 
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_plant()?;
+        self.validate_law()?;
+        self.validate_reference()?;
+        self.validate_run()
+    }
+
+    fn validate_plant(&self) -> Result<(), ConfigError> {
         // Masses, lengths, stiffness and inertias must be > 0 (the model
         // divides by them, or the plant is not a flexible joint); gravity and
         // frictions may be 0 (a horizontal arm, a frictionless joint: the
@@ -472,7 +479,11 @@ impl Config {
         finite_all("plant.x0", &p.x0)?;
         finite_all("plant.pi", &p.pi)?;
         substeps("plant.substeps", p.substeps)?;
+        Ok(())
+    }
 
+    /// The model, observer and controller.
+    fn validate_law(&self) -> Result<(), ConfigError> {
         let m = &self.model;
         positive("model.jm", m.jm)?;
         non_negative("model.ma", m.ma)?;
@@ -503,7 +514,10 @@ impl Config {
             c.u_max > 0.0,
             "must be a positive number (inf for no limit)",
         )?;
+        Ok(())
+    }
 
+    fn validate_reference(&self) -> Result<(), ConfigError> {
         match self.reference {
             Reference::Cosine {
                 offset,
@@ -537,7 +551,11 @@ impl Config {
                 positive("reference.sweep", sweep)?;
             }
         }
+        Ok(())
+    }
 
+    /// The run: rate, duration, settle, bounds, faults.
+    fn validate_run(&self) -> Result<(), ConfigError> {
         let s = &self.sim;
         check(
             "sim.rate",

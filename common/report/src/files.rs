@@ -8,8 +8,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Leg {
-    /// Sensor sample sent to torque applied, on the plant's clock.
+    /// Sensor sample sent to torque applied, on the plant's clock: answers
+    /// in time only.
     RoundTrip,
+    /// Every measured cycle (coordinated omission left in): answers in
+    /// time at their round trip, late answers at when the plant had them,
+    /// unanswered cycles at the time to the next sample (at least).
+    RoundTripAllCycles,
     PlantToController,
     /// Sample received to torque sent, in the controller.
     Compute,
@@ -22,8 +27,9 @@ pub enum Leg {
 
 impl Leg {
     /// Every leg, in the order the summary shows them.
-    pub const ALL: [Leg; 6] = [
+    pub const ALL: [Leg; 7] = [
         Leg::RoundTrip,
+        Leg::RoundTripAllCycles,
         Leg::PlantToController,
         Leg::Compute,
         Leg::ControllerToPlant,
@@ -35,6 +41,7 @@ impl Leg {
     pub fn name(self) -> &'static str {
         match self {
             Leg::RoundTrip => "round_trip",
+            Leg::RoundTripAllCycles => "round_trip_all_cycles",
             Leg::PlantToController => "plant_to_controller",
             Leg::Compute => "compute",
             Leg::ControllerToPlant => "controller_to_plant",
@@ -54,8 +61,9 @@ impl std::fmt::Display for Leg {
 pub const PLANT_REPORT: &str = "plant.json";
 pub const PLANT_TRAJECTORY: &str = "plant-trajectory.csv";
 /// plant-proc's histograms, each in `<name>.hgrm` and under its name in `latency_ns`.
-pub const PLANT_HISTOGRAMS: [Leg; 4] = [
+pub const PLANT_HISTOGRAMS: [Leg; 5] = [
     Leg::RoundTrip,
+    Leg::RoundTripAllCycles,
     Leg::PlantToController,
     Leg::ControllerToPlant,
     Leg::PlantWakeJitter,

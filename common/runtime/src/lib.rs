@@ -42,6 +42,7 @@ pub mod plant;
 #[cfg(test)]
 mod plant_tests;
 pub mod record;
+pub mod sink;
 
 pub use controller::{
     BadTorque, ControllerPorts, ControllerRun, ControllerSchedule, ControllerTask, NoPlant,
@@ -50,6 +51,7 @@ pub use controller::{
 pub use meter::Meter;
 pub use plant::{PlantPorts, PlantRun, PlantSchedule, PlantTask};
 pub use record::Record;
+pub use sink::{ControllerCycle, ControllerSink, Incident, PlantCycle, PlantSink};
 
 use flexjoint_rt::clock::Clock;
 

@@ -20,6 +20,82 @@ pub mod flags {
     pub const REJECTED: u32 = 1 << 4;
     /// Plant-state: the applied torque was limited to u_max.
     pub const SATURATED: u32 = 1 << 5;
+    /// Plant-state: the hypervisor took CPU time (steal in `/proc/stat`)
+    /// during the last whole second the plant sampled before this cycle.
+    pub const STEAL: u32 = 1 << 6;
+    /// Plant-state: bits 8..=11 hold the [`MissCause`](super::MissCause)
+    /// code of a missed cycle (0 when the cycle was not missed).
+    pub const CAUSE_SHIFT: u32 = 8;
+    pub const CAUSE_MASK: u32 = 0xF << CAUSE_SHIFT;
+}
+
+/// Why a cycle had no valid torque by its deadline, as the plant judged it
+/// with what it knows: its own wake-up against t_k and the budget, and the
+/// stamps of the late answer if one came before the end of the next
+/// cycle's wait. On the wire in plant-state's `flags` bits 8..=11.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+#[repr(u8)]
+pub enum MissCause {
+    /// The plant published the sample too late to be answered in time
+    /// (its own wake-up took the largest share).
+    PlantWokeLate = 1,
+    /// The sample reached the controller late (the controller's wake-up or
+    /// the sensor leg took the largest share).
+    SensorLate = 2,
+    /// The controller took too long between receiving and answering.
+    ComputeLong = 3,
+    /// The answer was sent before the deadline and arrived after it.
+    TorqueLate = 4,
+    /// No answer to this cycle was seen up to the end of the next cycle's
+    /// wait: the controller stalled, froze or is gone.
+    NoAnswer = 5,
+    /// An answer came in time but was refused (NaN, ∞).
+    BadAnswer = 6,
+}
+
+impl MissCause {
+    pub const ALL: [MissCause; 6] = [
+        MissCause::PlantWokeLate,
+        MissCause::SensorLate,
+        MissCause::ComputeLong,
+        MissCause::TorqueLate,
+        MissCause::NoAnswer,
+        MissCause::BadAnswer,
+    ];
+
+    /// Its code in plant-state's `flags` (bits 8..=11).
+    #[inline(always)]
+    pub const fn bits(self) -> u32 {
+        (self as u32) << flags::CAUSE_SHIFT
+    }
+
+    /// The cause a plant-state's `flags` carry, if any.
+    #[inline]
+    pub fn of_flags(f: u32) -> Option<MissCause> {
+        let code = (f & flags::CAUSE_MASK) >> flags::CAUSE_SHIFT;
+        MissCause::ALL.into_iter().find(|c| *c as u32 == code)
+    }
+
+    /// Its name in reports, `summary.json` and `bench top`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MissCause::PlantWokeLate => "plant_woke_late",
+            MissCause::SensorLate => "sensor_late",
+            MissCause::ComputeLong => "compute_long",
+            MissCause::TorqueLate => "torque_late",
+            MissCause::NoAnswer => "no_answer",
+            MissCause::BadAnswer => "bad_answer",
+        }
+    }
+}
+
+impl std::fmt::Display for MissCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// `<prefix>/sensor`, published by the plant at the start of each period.
@@ -104,6 +180,20 @@ pub struct Telemetry {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_cause_round_trips_through_the_flags_without_touching_other_bits() {
+        let others = flags::MISS | flags::SAFE | flags::STEAL | flags::SATURATED;
+        for c in MissCause::ALL {
+            let f = others | c.bits();
+            assert_eq!(MissCause::of_flags(f), Some(c));
+            assert_eq!(f & !flags::CAUSE_MASK, others);
+            let json = serde_json::to_string(&c).unwrap();
+            assert_eq!(json, format!("\"{}\"", c.name()));
+        }
+        assert_eq!(MissCause::of_flags(others), None);
+        assert_eq!(MissCause::of_flags(15 << flags::CAUSE_SHIFT), None);
+    }
     use std::mem::{align_of, offset_of, size_of};
 
     /// The byte layout the README's wire-contract table documents.

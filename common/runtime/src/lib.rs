@@ -43,6 +43,7 @@ pub mod plant;
 mod plant_tests;
 pub mod record;
 pub mod sink;
+pub mod spool;
 
 pub use controller::{
     BadTorque, ControllerPorts, ControllerRun, ControllerSchedule, ControllerTask, NoPlant,
@@ -52,6 +53,7 @@ pub use meter::Meter;
 pub use plant::{PlantPorts, PlantRun, PlantSchedule, PlantTask};
 pub use record::Record;
 pub use sink::{ControllerCycle, ControllerSink, Incident, PlantCycle, PlantSink};
+pub use spool::{Spool, SpoolEnd, SpoolError};
 
 use flexjoint_rt::clock::Clock;
 

@@ -1,0 +1,694 @@
+//! A loop process's own per-cycle stream to a file, for the recording
+//! (`bench pair --record`): the cycle hands each finished row to a
+//! wait-free single-producer ring ([`rtrb`], allocated and touched before
+//! the first cycle), and a thread of its own, not real-time, appends the
+//! rows to the file. A row that does not fit the ring is counted as
+//! dropped, never waited for; the next row that fits carries the count, so
+//! the reader knows where rows are missing.
+//!
+//! The file is a spool, read back by the machine that wrote it (the merge
+//! into one recording happens right after the run): a 24-byte header
+//! (magic `FJSPOOL\0`, version, [`SpoolKind`], slot size, byte-order mark,
+//! all u32 in the writer's byte order), the [`Slot`]s as they are in
+//! memory, and a 32-byte trailer (magic `FJSPEND\0`, rows, dropped,
+//! dropped after the last row written, u64). A file without the trailer
+//! was cut short (the process was killed, or the disk filled).
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crate::sink::{ControllerCycle, ControllerSink, Incident, PlantCycle, PlantSink};
+
+pub const SPOOL_MAGIC: [u8; 8] = *b"FJSPOOL\0";
+pub const SPOOL_END: [u8; 8] = *b"FJSPEND\0";
+pub const SPOOL_VERSION: u32 = 1;
+const HEADER_LEN: u64 = 24;
+const TRAILER_LEN: u64 = 32;
+const BYTE_ORDER: u32 = 0x0102_0304;
+/// How often the writer looks into the ring: the ring holds seconds of
+/// rows, so a wake-up every 20 ms is plenty and costs the loop cores little.
+const WRITER_POLL: Duration = Duration::from_millis(20);
+
+/// Which process's rows a spool holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum SpoolKind {
+    Plant = 1,
+    Controller = 2,
+}
+
+impl SpoolKind {
+    fn name(self) -> &'static str {
+        match self {
+            SpoolKind::Plant => "plant",
+            SpoolKind::Controller => "controller",
+        }
+    }
+}
+
+/// A row type a spool can carry.
+///
+/// # Safety
+/// The type is `#[repr(C)]`, has no padding bytes, and every bit pattern of
+/// its size is a valid value (integers and floats only): the spool writes
+/// and reads its bytes as they are.
+pub unsafe trait SpoolRow: Copy + Default + Send + 'static {
+    const KIND: SpoolKind;
+    fn seq(&self) -> u64;
+}
+
+// SAFETY: both are #[repr(C)] structs of u64, u32 and f64 fields (and of
+// wire payloads made of the same) with explicit reserved fields, no padding
+// (their sizes are checked in the tests below).
+unsafe impl SpoolRow for PlantCycle {
+    const KIND: SpoolKind = SpoolKind::Plant;
+    fn seq(&self) -> u64 {
+        self.sample.seq
+    }
+}
+
+// SAFETY: as above.
+unsafe impl SpoolRow for ControllerCycle {
+    const KIND: SpoolKind = SpoolKind::Controller;
+    fn seq(&self) -> u64 {
+        self.sample.seq
+    }
+}
+
+/// One row in the ring and in the file.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct Slot<T> {
+    pub row: T,
+    /// Rows dropped (ring full) between the previous slot and this one.
+    pub dropped_before: u64,
+}
+
+fn slot_size<T: SpoolRow>() -> usize {
+    std::mem::size_of::<Slot<T>>()
+}
+
+fn bytes_of<T: SpoolRow>(slot: &Slot<T>) -> &[u8] {
+    // SAFETY: Slot<T> is repr(C) of a SpoolRow and a u64, T's alignment is
+    // 8, so no padding; reading its bytes is reading initialised memory.
+    unsafe { std::slice::from_raw_parts((slot as *const Slot<T>).cast::<u8>(), slot_size::<T>()) }
+}
+
+/// What can go wrong with a spool file, naming it.
+#[derive(Debug, thiserror::Error)]
+pub enum SpoolError {
+    #[error("cannot create {}: {source}", path.display())]
+    Create {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot start the writer thread of {}: {source}", path.display())]
+    Thread {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: not a {expected} spool file: {why}", path.display())]
+    Foreign {
+        path: PathBuf,
+        expected: &'static str,
+        why: String,
+    },
+}
+
+/// What a finished spool wrote.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SpoolEnd {
+    pub rows: u64,
+    pub dropped: u64,
+}
+
+struct Shared {
+    closing: AtomicBool,
+    dropped: AtomicU64,
+    dropped_at_end: AtomicU64,
+}
+
+struct WriterEnd {
+    rows: u64,
+    error: Option<std::io::Error>,
+}
+
+/// The cycle's end of a spool: [`Spool::push`] never blocks, allocates,
+/// locks or makes a syscall.
+pub struct Spool<T: SpoolRow> {
+    producer: rtrb::Producer<Slot<T>>,
+    /// Until the writer starts (tests start it late).
+    consumer: Option<rtrb::Consumer<Slot<T>>>,
+    file: Option<BufWriter<File>>,
+    /// Rows refused since the last one that fitted.
+    pending_drops: u64,
+    /// Rows refused in all.
+    pub dropped: u64,
+    shared: Arc<Shared>,
+    writer: Option<JoinHandle<WriterEnd>>,
+    path: PathBuf,
+}
+
+impl<T: SpoolRow> Spool<T> {
+    /// Creates `path` with its header and a ring of `capacity` rows (every
+    /// page touched now), and starts the writer thread. Create it before
+    /// the process pins itself and switches to SCHED_FIFO: the thread
+    /// inherits both from its creator, and must have neither.
+    pub fn create(path: &Path, capacity: usize) -> Result<Self, SpoolError> {
+        let mut spool = Self::prepare(path, capacity)?;
+        spool.start()?;
+        Ok(spool)
+    }
+
+    /// The file and the ring, without the writer.
+    fn prepare(path: &Path, capacity: usize) -> Result<Self, SpoolError> {
+        let create = |source| SpoolError::Create {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut file = BufWriter::with_capacity(1 << 20, File::create(path).map_err(create)?);
+        let mut header = Vec::with_capacity(HEADER_LEN as usize);
+        header.extend_from_slice(&SPOOL_MAGIC);
+        for v in [
+            SPOOL_VERSION,
+            T::KIND as u32,
+            slot_size::<T>() as u32,
+            BYTE_ORDER,
+        ] {
+            header.extend_from_slice(&v.to_ne_bytes());
+        }
+        file.write_all(&header).map_err(create)?;
+        let (mut producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(2));
+        // Write every slot once: no page of the ring is first touched in the cycle.
+        while producer.push(Slot::default()).is_ok() {}
+        while consumer.pop().is_ok() {}
+        Ok(Self {
+            producer,
+            consumer: Some(consumer),
+            file: Some(file),
+            pending_drops: 0,
+            dropped: 0,
+            shared: Arc::new(Shared {
+                closing: AtomicBool::new(false),
+                dropped: AtomicU64::new(0),
+                dropped_at_end: AtomicU64::new(0),
+            }),
+            writer: None,
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn start(&mut self) -> Result<(), SpoolError> {
+        let (Some(consumer), Some(file)) = (self.consumer.take(), self.file.take()) else {
+            return Ok(());
+        };
+        let shared = Arc::clone(&self.shared);
+        let name = self
+            .path
+            .file_name()
+            .map_or("spool".into(), |n| n.to_string_lossy().into_owned());
+        let handle = std::thread::Builder::new()
+            .name(format!("spool {name}"))
+            .spawn(move || write_rows(consumer, file, &shared))
+            .map_err(|source| SpoolError::Thread {
+                path: self.path.clone(),
+                source,
+            })?;
+        self.writer = Some(handle);
+        Ok(())
+    }
+
+    /// Hands one row to the writer; counts it as dropped if the ring is full.
+    #[inline]
+    pub fn push(&mut self, row: &T) {
+        let slot = Slot {
+            row: *row,
+            dropped_before: self.pending_drops,
+        };
+        match self.producer.push(slot) {
+            Ok(()) => self.pending_drops = 0,
+            Err(_) => {
+                self.pending_drops += 1;
+                self.dropped += 1;
+            }
+        }
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Lets the writer empty the ring, write the trailer and close the
+    /// file; what it wrote, or why it could not.
+    pub fn finish(mut self) -> Result<SpoolEnd, SpoolError> {
+        self.start()?;
+        let end = self.close();
+        match end.error {
+            Some(source) => Err(SpoolError::Write {
+                path: self.path.clone(),
+                source,
+            }),
+            None => Ok(SpoolEnd {
+                rows: end.rows,
+                dropped: self.dropped,
+            }),
+        }
+    }
+
+    fn close(&mut self) -> WriterEnd {
+        let Some(writer) = self.writer.take() else {
+            return WriterEnd {
+                rows: 0,
+                error: None,
+            };
+        };
+        self.shared.dropped.store(self.dropped, Ordering::Relaxed);
+        self.shared
+            .dropped_at_end
+            .store(self.pending_drops, Ordering::Relaxed);
+        self.shared.closing.store(true, Ordering::Release);
+        writer.thread().unpark();
+        writer.join().unwrap_or_else(|_| WriterEnd {
+            rows: 0,
+            error: Some(std::io::Error::other("the writer thread panicked")),
+        })
+    }
+}
+
+impl<T: SpoolRow> Drop for Spool<T> {
+    /// A spool dropped unfinished (an early return) still closes its file whole.
+    fn drop(&mut self) {
+        let _ = self.close();
+    }
+}
+
+/// The writer thread: rows from the ring to the file until closed, then the trailer.
+fn write_rows<T: SpoolRow>(
+    mut ring: rtrb::Consumer<Slot<T>>,
+    mut file: BufWriter<File>,
+    shared: &Shared,
+) -> WriterEnd {
+    let mut rows = 0;
+    let mut error = None;
+    loop {
+        // Read before the ring: every row pushed before closing is then seen below.
+        let closing = shared.closing.load(Ordering::Acquire);
+        let n = ring.slots();
+        if n == 0 {
+            if closing || ring.is_abandoned() {
+                break;
+            }
+            std::thread::park_timeout(WRITER_POLL);
+            continue;
+        }
+        let chunk = ring.read_chunk(n).expect("n slots are there");
+        let (a, b) = chunk.as_slices();
+        for slot in a.iter().chain(b) {
+            if error.is_none() {
+                match file.write_all(bytes_of(slot)) {
+                    Ok(()) => rows += 1,
+                    Err(e) => error = Some(e),
+                }
+            }
+        }
+        // After a failure the ring is still emptied, so that the cycle never finds it full.
+        chunk.commit_all();
+    }
+    if error.is_none() && shared.closing.load(Ordering::Acquire) {
+        let mut trailer = SPOOL_END.to_vec();
+        for v in [
+            rows,
+            shared.dropped.load(Ordering::Relaxed),
+            shared.dropped_at_end.load(Ordering::Relaxed),
+        ] {
+            trailer.extend_from_slice(&v.to_ne_bytes());
+        }
+        error = file.write_all(&trailer).and_then(|_| file.flush()).err();
+    } else if error.is_none() {
+        error = file.flush().err();
+    }
+    WriterEnd { rows, error }
+}
+
+impl PlantSink for Spool<PlantCycle> {
+    #[inline]
+    fn cycle(&mut self, row: &PlantCycle) {
+        self.push(row);
+    }
+    #[inline(always)]
+    fn incident(&mut self, _: u64, _: Incident) {}
+}
+
+impl ControllerSink for Spool<ControllerCycle> {
+    #[inline]
+    fn answered(&mut self, row: &ControllerCycle) {
+        self.push(row);
+    }
+}
+
+/// A sink that may not be there (`--record` not given).
+impl<S: PlantSink> PlantSink for Option<S> {
+    #[inline(always)]
+    fn cycle(&mut self, row: &PlantCycle) {
+        if let Some(s) = self {
+            s.cycle(row);
+        }
+    }
+    #[inline(always)]
+    fn incident(&mut self, seq: u64, what: Incident) {
+        if let Some(s) = self {
+            s.incident(seq, what);
+        }
+    }
+}
+
+impl<S: ControllerSink> ControllerSink for Option<S> {
+    #[inline(always)]
+    fn answered(&mut self, row: &ControllerCycle) {
+        if let Some(s) = self {
+            s.answered(row);
+        }
+    }
+}
+
+/// How a spool file ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SpoolTrailer {
+    pub rows: u64,
+    pub dropped: u64,
+    /// Dropped after the last row in the file (no later row carries them).
+    pub dropped_at_end: u64,
+}
+
+/// Reads a spool file back, slot by slot, in the order written.
+pub struct SpoolReader<T: SpoolRow> {
+    file: BufReader<File>,
+    path: PathBuf,
+    /// Whole slots left to read.
+    left: u64,
+    /// None: the file has no trailer (cut short).
+    pub trailer: Option<SpoolTrailer>,
+    _row: std::marker::PhantomData<T>,
+}
+
+impl<T: SpoolRow> SpoolReader<T> {
+    /// Opens `path`, refusing a file of another kind, version or machine.
+    pub fn open(path: &Path) -> Result<Self, SpoolError> {
+        let read = |source| SpoolError::Read {
+            path: path.to_path_buf(),
+            source,
+        };
+        let foreign = |why: String| SpoolError::Foreign {
+            path: path.to_path_buf(),
+            expected: T::KIND.name(),
+            why,
+        };
+        let mut file = File::open(path).map_err(read)?;
+        let len = file.metadata().map_err(read)?.len();
+        let mut header = [0u8; HEADER_LEN as usize];
+        if len < HEADER_LEN {
+            return Err(foreign(format!("{len} bytes, shorter than a header")));
+        }
+        file.read_exact(&mut header).map_err(read)?;
+        let word = |i: usize| u32::from_ne_bytes(header[8 + 4 * i..12 + 4 * i].try_into().unwrap());
+        let expected = [
+            SPOOL_VERSION,
+            T::KIND as u32,
+            slot_size::<T>() as u32,
+            BYTE_ORDER,
+        ];
+        if header[..8] != SPOOL_MAGIC {
+            return Err(foreign("no spool magic".into()));
+        }
+        for (i, what) in ["version", "kind", "slot size", "byte order"]
+            .iter()
+            .enumerate()
+        {
+            if word(i) != expected[i] {
+                return Err(foreign(format!(
+                    "{what} {:#x}, expected {:#x}",
+                    word(i),
+                    expected[i]
+                )));
+            }
+        }
+        let size = slot_size::<T>() as u64;
+        let body = len - HEADER_LEN;
+        let trailer = read_trailer(&mut file, len, size).map_err(read)?;
+        let left = match trailer {
+            Some(t) => t.rows,
+            None => body / size,
+        };
+        file.seek(SeekFrom::Start(HEADER_LEN)).map_err(read)?;
+        Ok(Self {
+            file: BufReader::with_capacity(1 << 20, file),
+            path: path.to_path_buf(),
+            left,
+            trailer,
+            _row: std::marker::PhantomData,
+        })
+    }
+}
+
+/// The trailer, if the file ends with one that matches its length.
+fn read_trailer(file: &mut File, len: u64, size: u64) -> std::io::Result<Option<SpoolTrailer>> {
+    if len < HEADER_LEN + TRAILER_LEN || (len - HEADER_LEN - TRAILER_LEN) % size != 0 {
+        return Ok(None);
+    }
+    let mut t = [0u8; TRAILER_LEN as usize];
+    file.seek(SeekFrom::Start(len - TRAILER_LEN))?;
+    file.read_exact(&mut t)?;
+    let word = |i: usize| u64::from_ne_bytes(t[8 + 8 * i..16 + 8 * i].try_into().unwrap());
+    let trailer = SpoolTrailer {
+        rows: word(0),
+        dropped: word(1),
+        dropped_at_end: word(2),
+    };
+    let whole = t[..8] == SPOOL_END && trailer.rows == (len - HEADER_LEN - TRAILER_LEN) / size;
+    Ok(whole.then_some(trailer))
+}
+
+impl<T: SpoolRow> Iterator for SpoolReader<T> {
+    type Item = Result<Slot<T>, SpoolError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        let mut slot = Slot::<T>::default();
+        // SAFETY: any bytes are a valid Slot<T> (SpoolRow's contract); the
+        // slice covers exactly the slot.
+        let bytes = unsafe {
+            std::slice::from_raw_parts_mut(
+                (&mut slot as *mut Slot<T>).cast::<u8>(),
+                slot_size::<T>(),
+            )
+        };
+        match self.file.read_exact(bytes) {
+            Ok(()) => Some(Ok(slot)),
+            Err(source) => {
+                self.left = 0;
+                Some(Err(SpoolError::Read {
+                    path: self.path.clone(),
+                    source,
+                }))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flexjoint_wire::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
+
+    fn temp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("spool-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    fn row(seq: u64) -> ControllerCycle {
+        ControllerCycle {
+            sample: SensorSample {
+                seq,
+                y: seq as f64 * 0.5,
+                ..Default::default()
+            },
+            coasted: seq % 3,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_rows_have_no_padding() {
+        use std::mem::size_of;
+        let plant = 2 * 8
+            + size_of::<SensorSample>()
+            + size_of::<TorqueSample>()
+            + size_of::<PlantState>()
+            + size_of::<Telemetry>()
+            + 2 * 4;
+        assert_eq!(size_of::<PlantCycle>(), plant);
+        let controller =
+            size_of::<SensorSample>() + size_of::<TorqueSample>() + size_of::<Telemetry>() + 8;
+        assert_eq!(size_of::<ControllerCycle>(), controller);
+        assert_eq!(slot_size::<PlantCycle>(), plant + 8);
+    }
+
+    #[test]
+    fn rows_come_back_in_order() {
+        let path = temp("order.fjs");
+        // Room for every row: this test is about order, not overflow.
+        let mut spool = Spool::<ControllerCycle>::create(&path, 10_000).unwrap();
+        for k in 0..10_000 {
+            spool.push(&row(k));
+        }
+        let end = spool.finish().unwrap();
+        assert_eq!(
+            end,
+            SpoolEnd {
+                rows: 10_000,
+                dropped: 0
+            }
+        );
+        let r = SpoolReader::<ControllerCycle>::open(&path).unwrap();
+        assert_eq!(
+            r.trailer,
+            Some(SpoolTrailer {
+                rows: 10_000,
+                dropped: 0,
+                dropped_at_end: 0
+            })
+        );
+        let back: Vec<_> = r.map(Result::unwrap).collect();
+        assert_eq!(back.len(), 10_000);
+        for (k, s) in back.iter().enumerate() {
+            assert_eq!((s.row, s.dropped_before), (row(k as u64), 0));
+        }
+    }
+
+    #[test]
+    fn a_full_ring_drops_and_the_next_row_says_how_many() {
+        let path = temp("overflow.fjs");
+        let mut spool = Spool::<ControllerCycle>::prepare(&path, 4).unwrap();
+        for k in 0..10 {
+            spool.push(&row(k));
+        }
+        assert_eq!(spool.dropped, 6);
+        spool.start().unwrap();
+        while spool.producer.slots() < 4 {
+            std::thread::yield_now();
+        }
+        spool.push(&row(10));
+        spool.push(&row(11));
+        let end = spool.finish().unwrap();
+        assert_eq!(
+            end,
+            SpoolEnd {
+                rows: 6,
+                dropped: 6
+            }
+        );
+        let r = SpoolReader::<ControllerCycle>::open(&path).unwrap();
+        assert_eq!(r.trailer.unwrap().dropped_at_end, 0);
+        let back: Vec<(u64, u64)> = r
+            .map(|s| s.map(|s| (s.row.sample.seq, s.dropped_before)).unwrap())
+            .collect();
+        assert_eq!(back, [(0, 0), (1, 0), (2, 0), (3, 0), (10, 6), (11, 0)]);
+    }
+
+    #[test]
+    fn drops_after_the_last_row_are_in_the_trailer() {
+        let path = temp("tail.fjs");
+        let mut spool = Spool::<ControllerCycle>::prepare(&path, 2).unwrap();
+        for k in 0..5 {
+            spool.push(&row(k));
+        }
+        let end = spool.finish().unwrap();
+        assert_eq!(
+            end,
+            SpoolEnd {
+                rows: 2,
+                dropped: 3
+            }
+        );
+        let r = SpoolReader::<ControllerCycle>::open(&path).unwrap();
+        assert_eq!(
+            r.trailer,
+            Some(SpoolTrailer {
+                rows: 2,
+                dropped: 3,
+                dropped_at_end: 3
+            })
+        );
+    }
+
+    #[test]
+    fn a_cut_file_reads_its_whole_rows_and_has_no_trailer() {
+        let path = temp("cut.fjs");
+        let mut spool = Spool::<ControllerCycle>::create(&path, 16).unwrap();
+        for k in 0..5 {
+            spool.push(&row(k));
+        }
+        spool.finish().unwrap();
+        let len = std::fs::metadata(&path).unwrap().len();
+        let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        // Two and a half rows gone, the trailer with them.
+        f.set_len(len - TRAILER_LEN - 2 * slot_size::<ControllerCycle>() as u64 - 10)
+            .unwrap();
+        let r = SpoolReader::<ControllerCycle>::open(&path).unwrap();
+        assert_eq!(r.trailer, None);
+        let seqs: Vec<u64> = r.map(|s| s.unwrap().row.sample.seq).collect();
+        assert_eq!(seqs, [0, 1]);
+    }
+
+    #[test]
+    fn a_file_of_another_kind_is_refused_by_name() {
+        let path = temp("kind.fjs");
+        let spool = Spool::<ControllerCycle>::create(&path, 4).unwrap();
+        spool.finish().unwrap();
+        let e = SpoolReader::<PlantCycle>::open(&path)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("not a plant spool file: kind 0x2"), "{e}");
+        std::fs::write(&path, b"hello, this is some text file").unwrap();
+        let e = SpoolReader::<ControllerCycle>::open(&path)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("not a controller spool file: no spool magic"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_unfinished_spool_still_closes_its_file_whole() {
+        let path = temp("dropped.fjs");
+        {
+            let mut spool = Spool::<PlantCycle>::create(&path, 8).unwrap();
+            spool.push(&PlantCycle::default());
+        }
+        let r = SpoolReader::<PlantCycle>::open(&path).unwrap();
+        assert_eq!(r.trailer.map(|t| t.rows), Some(1));
+    }
+}

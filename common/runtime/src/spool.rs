@@ -170,13 +170,14 @@ impl<T: SpoolRow> Spool<T> {
     /// the process pins itself and switches to SCHED_FIFO: the thread
     /// inherits both from its creator, and must have neither.
     pub fn create(path: &Path, capacity: usize) -> Result<Self, SpoolError> {
-        let mut spool = Self::prepare(path, capacity)?;
+        let mut spool = Self::paused(path, capacity)?;
         spool.start()?;
         Ok(spool)
     }
 
-    /// The file and the ring, without the writer.
-    fn prepare(path: &Path, capacity: usize) -> Result<Self, SpoolError> {
+    /// The file and the ring, without the writer: rows pushed wait in the
+    /// ring until [`Spool::start`] (tests that need a full ring).
+    pub fn paused(path: &Path, capacity: usize) -> Result<Self, SpoolError> {
         let create = |source| SpoolError::Create {
             path: path.to_path_buf(),
             source,
@@ -213,7 +214,8 @@ impl<T: SpoolRow> Spool<T> {
         })
     }
 
-    fn start(&mut self) -> Result<(), SpoolError> {
+    /// Starts the writer thread (once; [`Spool::create`] did already).
+    pub fn start(&mut self) -> Result<(), SpoolError> {
         let (Some(consumer), Some(file)) = (self.consumer.take(), self.file.take()) else {
             return Ok(());
         };
@@ -247,6 +249,11 @@ impl<T: SpoolRow> Spool<T> {
                 self.dropped += 1;
             }
         }
+    }
+
+    /// Free slots in the ring now.
+    pub fn room(&self) -> usize {
+        self.producer.slots()
     }
 
     /// The file being written.
@@ -468,7 +475,7 @@ impl<T: SpoolRow> SpoolReader<T> {
 
 /// The trailer, if the file ends with one that matches its length.
 fn read_trailer(file: &mut File, len: u64, size: u64) -> std::io::Result<Option<SpoolTrailer>> {
-    if len < HEADER_LEN + TRAILER_LEN || (len - HEADER_LEN - TRAILER_LEN) % size != 0 {
+    if len < HEADER_LEN + TRAILER_LEN || !(len - HEADER_LEN - TRAILER_LEN).is_multiple_of(size) {
         return Ok(None);
     }
     let mut t = [0u8; TRAILER_LEN as usize];
@@ -588,13 +595,13 @@ mod tests {
     #[test]
     fn a_full_ring_drops_and_the_next_row_says_how_many() {
         let path = temp("overflow.fjs");
-        let mut spool = Spool::<ControllerCycle>::prepare(&path, 4).unwrap();
+        let mut spool = Spool::<ControllerCycle>::paused(&path, 4).unwrap();
         for k in 0..10 {
             spool.push(&row(k));
         }
         assert_eq!(spool.dropped, 6);
         spool.start().unwrap();
-        while spool.producer.slots() < 4 {
+        while spool.room() < 4 {
             std::thread::yield_now();
         }
         spool.push(&row(10));
@@ -618,7 +625,7 @@ mod tests {
     #[test]
     fn drops_after_the_last_row_are_in_the_trailer() {
         let path = temp("tail.fjs");
-        let mut spool = Spool::<ControllerCycle>::prepare(&path, 2).unwrap();
+        let mut spool = Spool::<ControllerCycle>::paused(&path, 2).unwrap();
         for k in 0..5 {
             spool.push(&row(k));
         }

@@ -348,9 +348,11 @@ pub const SPEC_REPLACES: [&str; 28] = [
 ];
 
 /// And in the plant (and `bench pair`): its cycle and watchdog.
-pub const SPEC_REPLACES_TOO: [&str; 6] = [
+pub const SPEC_REPLACES_TOO: [&str; 8] = [
     "budget_us",
     "warmup_cycles",
+    "lockstep",
+    "controller_timeout",
     "safe_after",
     "resume_after",
     "safe_torque",
@@ -366,6 +368,18 @@ pub struct CycleArgs {
     /// Cycles at the start left out of the statistics.
     #[arg(long, default_value_t = 200)]
     pub warmup_cycles: u64,
+    /// No schedule and no budget: sample k is published once the answer to
+    /// k-1 is applied, so the loop is deterministic on any machine.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Lockstep: the controller counts as gone after this long without an answer (s).
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "S",
+        allow_hyphen_values = true
+    )]
+    pub controller_timeout: f64,
 }
 
 impl Default for CycleArgs {
@@ -374,6 +388,8 @@ impl Default for CycleArgs {
         Self {
             budget_us: None,
             warmup_cycles: 200,
+            lockstep: false,
+            controller_timeout: 1.0,
         }
     }
 }

@@ -88,6 +88,12 @@ pub struct LoopSpec {
     pub budget_us: Option<f64>,
     /// Cycles left out of the statistics at the start.
     pub warmup_cycles: u64,
+    /// No schedule and no budget: each sample waits for the previous answer.
+    #[serde(default)]
+    pub lockstep: bool,
+    /// Lockstep: no answer for this long ends the plant's run (s).
+    #[serde(default = "default_controller_timeout")]
+    pub controller_timeout_s: f64,
     pub watchdog: WatchdogSpec,
     pub cores: Cores,
     /// Run until SIGINT/SIGTERM instead of `scenario.sim.duration`
@@ -96,6 +102,10 @@ pub struct LoopSpec {
     pub until_stopped: bool,
     /// The scenario: plant, observer, controller, reference, rate, duration, faults.
     pub scenario: Config,
+}
+
+fn default_controller_timeout() -> f64 {
+    1.0
 }
 
 impl Default for LoopSpec {
@@ -109,6 +119,8 @@ impl Default for LoopSpec {
             cpu_latency: crate::rt::CpuLatency::default(),
             budget_us: None,
             warmup_cycles: 200,
+            lockstep: false,
+            controller_timeout_s: default_controller_timeout(),
             watchdog: WatchdogSpec::default(),
             cores: Cores::default(),
             until_stopped: false,
@@ -165,6 +177,8 @@ impl LoopSpec {
             cpu_latency: sched.cpu_latency,
             budget_us: cycle.budget_us,
             warmup_cycles: cycle.warmup_cycles,
+            lockstep: cycle.lockstep,
+            controller_timeout_s: cycle.controller_timeout,
             watchdog: WatchdogSpec {
                 safe_after: watchdog.safe_after,
                 resume_after: watchdog.resume_after,
@@ -256,6 +270,12 @@ impl LoopSpec {
         }
         if self.watchdog.resume_after == 0 {
             return Err(invalid("--resume-after 0: must be at least 1".into()));
+        }
+        let c = self.controller_timeout_s;
+        if !(c.is_finite() && c > 0.0 && c <= 3600.0) {
+            return Err(invalid(format!(
+                "--controller-timeout {c}: must be a number of seconds > 0 and ≤ 3600"
+            )));
         }
         for (who, core) in [
             ("--plant-core", self.cores.plant),

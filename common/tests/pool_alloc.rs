@@ -49,4 +49,22 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
     drop(std::hint::black_box(vec![0xffu8; 48]));
     let z = std::hint::black_box(vec![0u8; 48]);
     assert!(z.iter().all(|&b| b == 0));
+
+    // The loop thread's count leaves out the process's other threads (a
+    // writer, a sampler) and keeps its own.
+    let (sys, mine) = (system_allocations(), alloc_count::loop_system_allocations());
+    std::thread::spawn(|| drop(std::hint::black_box(vec![1u8; 4096])))
+        .join()
+        .unwrap();
+    let after_thread = alloc_count::loop_system_allocations();
+    assert!(system_allocations() > sys, "the other thread allocated");
+    drop(std::hint::black_box(vec![2u8; 4096]));
+    assert_eq!(
+        (
+            after_thread - mine,
+            alloc_count::loop_system_allocations() - mine
+        ),
+        (0, 1),
+        "only the loop thread's own allocation is the loop's"
+    );
 }

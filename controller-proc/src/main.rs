@@ -48,7 +48,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run = Runner::new(rt::Monotonic)
-        .run_controller(&mut task, &mut ports.cycle, &schedule)
+        .run_controller(&mut task, &mut ports.cycle, &schedule, &mut ())
         .map_err(|_| ControllerError::NoPlant {
             service: ports.sensor_name.clone(),
             prefix: spec.prefix.clone(),

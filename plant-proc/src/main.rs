@@ -43,12 +43,13 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     for f in &spec.scenario.faults {
         common::say!("plant-proc: fault {f} scheduled");
     }
+    common::say!("plant-proc: {}", rt::steal::start_sampler());
     let w = spec.watchdog;
     let mut task = PlantTask::new(&spec.scenario, w.safe_torque, w.safe_damping);
     let schedule = schedule(&spec, &timing);
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
-    let run = Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule);
+    let run = Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut ());
     let rep = report(&spec, &timing, rt_report, &run);
     Ok(finish(&args, &rep, run))
 }
@@ -65,6 +66,9 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
         safe_after: spec.watchdog.safe_after,
         resume_after: spec.watchdog.resume_after,
         record_rows: cycles.min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,
+        lockstep: spec
+            .lockstep
+            .then_some((spec.controller_timeout_s * 1e9) as u64),
     }
 }
 
@@ -74,6 +78,7 @@ fn report(spec: &LoopSpec, timing: &Timing, rt: RtReport, run: &PlantRun) -> Pla
         warmup_cycles: spec.warmup_cycles,
         budget_ns: timing.budget_ns,
         wait: spec.wait.to_string(),
+        lockstep: spec.lockstep,
         rt: rt.steps,
         safe_torque: spec.watchdog.safe_torque.to_string(),
         ..Default::default()
@@ -85,17 +90,42 @@ fn report(spec: &LoopSpec, timing: &Timing, rt: RtReport, run: &PlantRun) -> Pla
 /// The summary line first, then the files (small to big); the exit code.
 fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
     let rtt = rep.latency_ns[&Leg::RoundTrip];
+    let all = rep.latency_ns[&Leg::RoundTripAllCycles];
+    let budget = if rep.lockstep {
+        "in lockstep".to_string()
+    } else {
+        format!("of a {} µs budget", rep.budget_ns as f64 / 1e3)
+    };
     common::say!(
-        "plant-proc: {} cycles at {} Hz ({} warm-up), {} misses of a {} µs budget, round trip p50 {} ns p99 {} ns max {} ns",
+        "plant-proc: {} cycles at {} Hz ({} warm-up), {} misses {budget}, round trip (answered in time) p50 {} ns p99 {} ns max {} ns; all cycles p99.9 {} ns max {} ns",
         rep.cycles,
         rep.rate_hz,
         rep.warmup_cycles,
         rep.deadline_misses,
-        rep.budget_ns as f64 / 1e3,
         rtt.p50,
         rtt.p99,
-        rtt.max
+        rtt.max,
+        all.p999,
+        all.max
     );
+    if rep.deadline_misses > 0 {
+        let causes: Vec<String> = rep
+            .misses_by_cause
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(c, n)| format!("{c} {n}"))
+            .collect();
+        common::say!(
+            "plant-proc: misses by cause: {} ({} in a second with hypervisor steal)",
+            causes.join(", "),
+            rep.misses_with_steal
+        );
+    }
+    if let Some(seq) = rep.controller_gone {
+        common::say!(
+            "plant-proc: the controller is gone: no answer to seq {seq} within the lockstep timeout"
+        );
+    }
     let Some(dir) = &args.loop_args.out else {
         return exit_code(rep, &[]);
     };
@@ -112,7 +142,7 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
 }
 
 fn exit_code(rep: &PlantReport, failed: &[String]) -> ExitCode {
-    if !failed.is_empty() {
+    if !failed.is_empty() || rep.controller_gone.is_some() {
         ExitCode::FAILURE
     } else if rep.stopped_by_signal {
         ExitCode::from(130)

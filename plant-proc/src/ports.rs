@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use common::channel::{ChannelError, LoopServices};
-use common::msg::{PlantState, SensorSample, TorqueSample};
+use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::rt::{self, Wake};
 use common::wait::{Receiver, WaitStrategy};
@@ -21,8 +21,16 @@ pub fn wake(strategy: WaitStrategy, margin_ns: u64) -> Wake {
     }
 }
 
-pub type CyclePorts =
-    flexjoint_runtime::PlantPorts<Sender<SensorSample>, Sender<PlantState>, Receiver<TorqueSample>>;
+pub type CyclePorts = flexjoint_runtime::PlantPorts<
+    Sender<SensorSample>,
+    Sender<PlantState>,
+    Receiver<TorqueSample>,
+    Receiver<Telemetry>,
+>;
+
+/// Telemetry samples the plant's subscriber holds between two drains (the
+/// controller publishes one per answer; the plant drains every cycle).
+const TELEMETRY_BUFFER: usize = 4;
 
 /// The services and ports; the node is kept alive with them.
 pub struct Ports {
@@ -33,11 +41,14 @@ pub struct Ports {
 pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
     let svc = LoopServices::open("plant", prefix, |n| &n.plant_state)?;
     let state = svc.observation::<PlantState>(|n| &n.plant_state)?;
+    let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
     let (node, names) = (&svc.node, &svc.names);
     let cycle = CyclePorts {
         sensor: Sender::open(node, &svc.sensor, &names.sensor_event, strategy)?,
         state: Sender::plain(&state)?,
         torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, margin_ns)?,
+        // Drained without waiting: no listener whatever the strategy.
+        telemetry: Receiver::polled(&telemetry, TELEMETRY_BUFFER)?,
     };
     Ok(Ports {
         cycle,

@@ -59,6 +59,7 @@ fn print_latencies(s: &PairSummary) {
     for leg in Leg::ALL {
         print_row(leg.name(), s.latency_ns.get(&leg));
     }
+    println!("  (round_trip: answers in time only; round_trip_all_cycles: every measured cycle, late answers at when the plant had them, unanswered ones at the next sample)");
     if let Some(pp) = &s.pingpong {
         print_row("ping-pong, loop's pace", Some(&pp.round_trip));
         print_row("ping-pong, back to back", Some(&pp.back_to_back));
@@ -73,12 +74,29 @@ fn print_verdict(s: &PairSummary) {
     let misses = s.deadline_misses;
     let measured = s.measured_cycles.max(1);
     let verdict = if misses == 0 { "MET" } else { "MISSED" };
-    println!(
-        "\n  budget {} µs: {verdict} — {misses} misses in {measured} measured cycles ({:.4} %), longest run {}",
-        us(Some(s.budget_ns)),
-        100.0 * misses as f64 / measured as f64,
-        s.longest_miss_run
-    );
+    if s.lockstep {
+        println!("\n  lockstep: no schedule and no budget, every sample waited for its answer");
+    } else {
+        println!(
+            "\n  budget {} µs: {verdict} — {misses} misses in {measured} measured cycles ({:.4} %), longest run {}",
+            us(Some(s.budget_ns)),
+            100.0 * misses as f64 / measured as f64,
+            s.longest_miss_run
+        );
+    }
+    if misses > 0 {
+        let causes: Vec<String> = s
+            .misses_by_cause
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(c, n)| format!("{c} {n}"))
+            .collect();
+        println!(
+            "  misses by cause: {}; {} in a second with hypervisor steal",
+            causes.join(", "),
+            s.misses_with_steal
+        );
+    }
     match &s.tracking {
         None => println!(
             "  tracking: no trajectory ({} was not written)",

@@ -10,6 +10,7 @@ use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
 
 use flexjoint_wire::channel::SendFailure;
+use flexjoint_wire::msg::MissCause;
 
 use crate::files::Leg;
 
@@ -28,6 +29,18 @@ pub struct PlantReport {
     pub warmup_misses: u64,
     /// Longest run of consecutive misses.
     pub longest_miss_run: u64,
+    /// Misses after warm-up by the plant's judgement of their cause (they
+    /// add up to `deadline_misses`; every cause is listed, zeros included).
+    pub misses_by_cause: BTreeMap<MissCause, u64>,
+    /// Misses after warm-up in a second where `/proc/stat` showed
+    /// hypervisor steal.
+    pub misses_with_steal: u64,
+    /// Lockstep (no schedule, no budget): each sample waited for the answer
+    /// to the one before.
+    pub lockstep: bool,
+    /// Lockstep: the seq no answer came for within the timeout (the run
+    /// ended there: the controller is gone).
+    pub controller_gone: Option<u64>,
     /// Torque samples received for an earlier cycle (late answers);
     /// `torque_rejections.late`, kept under its first name.
     pub stale_torques: u64,

@@ -19,6 +19,7 @@ use flexjoint_rt::cpu::CpuReport;
 use flexjoint_rt::probe::Environment;
 use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
+use flexjoint_wire::msg::MissCause;
 use flexjoint_wire::wait::WaitStrategy;
 
 use crate::files::Leg;
@@ -47,6 +48,13 @@ pub struct PairSummary {
     pub budget_ns: u64,
     pub wait: WaitStrategy,
     pub deadline_misses: u64,
+    /// The plant's judgement of each miss's cause (they add up to
+    /// `deadline_misses`; every cause is a key, zeros included).
+    pub misses_by_cause: BTreeMap<MissCause, u64>,
+    /// Misses in a second where `/proc/stat` showed hypervisor steal.
+    pub misses_with_steal: u64,
+    /// The plant ran in lockstep (no schedule, no budget).
+    pub lockstep: bool,
     pub longest_miss_run: u64,
     pub warmup_misses: u64,
     pub stale_torques: u64,
@@ -440,6 +448,12 @@ mod tests {
             budget_ns: 500_000,
             wait: WaitStrategy::Hybrid,
             deadline_misses: 1,
+            misses_by_cause: MissCause::ALL
+                .into_iter()
+                .map(|c| (c, (c == MissCause::NoAnswer) as u64))
+                .collect(),
+            misses_with_steal: 0,
+            lockstep: false,
             longest_miss_run: 1,
             warmup_misses: 0,
             stale_torques: 0,

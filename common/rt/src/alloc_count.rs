@@ -35,9 +35,23 @@ static POOL_ARMED: AtomicBool = AtomicBool::new(false);
 static SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static POOL_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 
+static LOOP_SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
 thread_local! {
     /// Head of this thread's free list; each free block holds the next pointer.
     static FREE: Cell<*mut u8> = const { Cell::new(std::ptr::null_mut()) };
+    /// This thread runs the cycle (it armed the pool): its allocations are
+    /// counted apart from those of the process's non-real-time threads
+    /// (the flight recorder's writer, the steal sampler).
+    static LOOP_THREAD: Cell<bool> = const { Cell::new(false) };
+}
+
+#[inline(always)]
+fn count_system() {
+    SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    if LOOP_THREAD.try_with(Cell::get).unwrap_or(false) {
+        LOOP_SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
 }
 
 fn in_pool(ptr: *mut u8) -> bool {
@@ -88,6 +102,7 @@ fn pool_block(layout: &Layout) -> Option<*mut u8> {
 /// that the cycle never faults a page in. Returns the blocks handed over
 /// (0 if some thread armed it already).
 pub fn arm_pool() -> usize {
+    let _ = LOOP_THREAD.try_with(|l| l.set(true));
     if POOL_ARMED.swap(true, Ordering::AcqRel) {
         return 0;
     }
@@ -107,7 +122,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
         if let Some(p) = pool_block(&layout) {
             return p;
         }
-        SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_system();
         System.alloc(layout)
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
@@ -115,7 +130,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
             p.write_bytes(0, layout.size());
             return p;
         }
-        SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_system();
         System.alloc_zeroed(layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
@@ -128,7 +143,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
             }
             return new;
         }
-        SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_system();
         System.realloc(ptr, layout, new_size)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -150,6 +165,12 @@ pub fn system_allocations() -> u64 {
     SYSTEM_ALLOCATIONS.load(Ordering::Relaxed)
 }
 
+/// Calls into the system allocator so far from the thread(s) that armed
+/// the pool: the cycle's.
+pub fn loop_system_allocations() -> u64 {
+    LOOP_SYSTEM_ALLOCATIONS.load(Ordering::Relaxed)
+}
+
 /// Blocks served from the pre-faulted pool so far.
 pub fn pool_allocations() -> u64 {
     POOL_ALLOCATIONS.load(Ordering::Relaxed)
@@ -158,8 +179,10 @@ pub fn pool_allocations() -> u64 {
 /// Both counters at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct AllocCount {
-    /// Calls into the system allocator.
+    /// Calls into the system allocator, all threads.
     pub system: u64,
+    /// Of those, the calls from the loop thread (the one that armed the pool).
+    pub loop_thread: u64,
     /// Blocks served by the pool.
     pub pool: u64,
 }
@@ -168,6 +191,7 @@ impl AllocCount {
     pub fn now() -> Self {
         Self {
             system: system_allocations(),
+            loop_thread: loop_system_allocations(),
             pool: pool_allocations(),
         }
     }
@@ -177,6 +201,7 @@ impl AllocCount {
         let now = Self::now();
         Self {
             system: now.system - self.system,
+            loop_thread: now.loop_thread - self.loop_thread,
             pool: now.pool - self.pool,
         }
     }

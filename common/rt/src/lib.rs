@@ -15,6 +15,7 @@ pub mod probe;
 pub mod sched;
 pub mod signals;
 pub mod stats;
+pub mod steal;
 pub mod time;
 
 /// `eprintln!` that never panics: a loop process whose stderr is gone (its

@@ -14,6 +14,7 @@ use flexjoint_wire::port::{Inbox, Outbox};
 use flexjoint_wire::wait::Waited;
 
 use crate::meter::Measured;
+use crate::sink::{ControllerCycle, ControllerSink};
 use crate::{Record, Runner};
 
 /// Bad answers a test can make the controller send, to check the plant's guard.
@@ -182,6 +183,7 @@ impl<C: Clock> Runner<C> {
         task: &mut ControllerTask,
         ports: &mut ControllerPorts<S, T, M>,
         schedule: &ControllerSchedule,
+        sink: &mut impl ControllerSink,
     ) -> Result<ControllerRun, NoPlant>
     where
         S: Inbox<SensorSample>,
@@ -236,7 +238,9 @@ impl<C: Clock> Runner<C> {
                     break;
                 }
             };
-            if let Some(end) = self.controller_cycle(task, ports, schedule, &mut run, &mut at, s) {
+            if let Some(end) =
+                self.controller_cycle(task, ports, schedule, sink, &mut run, &mut at, s)
+            {
                 run.end = end;
                 break;
             }
@@ -249,11 +253,13 @@ impl<C: Clock> Runner<C> {
 
     /// Answers one sample; `Some` if the run ends with it.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn controller_cycle<S, T, M>(
         &mut self,
         task: &mut ControllerTask,
         ports: &mut ControllerPorts<S, T, M>,
         schedule: &ControllerSchedule,
+        sink: &mut impl ControllerSink,
         run: &mut ControllerRun,
         at: &mut Cursor,
         s: SensorSample,
@@ -283,10 +289,9 @@ impl<C: Clock> Runner<C> {
         if !warm && !self.meter.started() {
             self.meter.start();
         }
-        if let Some(expect) = at.next_seq {
-            task.coast(s.seq - expect);
-            run.gaps += s.seq - expect;
-        }
+        let coasted = at.next_seq.map_or(0, |expect| s.seq - expect);
+        task.coast(coasted);
+        run.gaps += coasted;
         let consecutive = at.next_seq == Some(s.seq);
         let out = task.law(sim_time);
         let tools = &schedule.tools;
@@ -322,6 +327,12 @@ impl<C: Clock> Runner<C> {
             compute_ns: t_send - t_recv,
         };
         self.meter.sent(ports.telemetry.send(tel));
+        sink.answered(&ControllerCycle {
+            sample: s,
+            torque,
+            telemetry: tel,
+            coasted,
+        });
         if !warm {
             run.histograms[COMPUTE].record(t_send - t_recv);
             if consecutive {

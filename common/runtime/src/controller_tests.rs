@@ -63,7 +63,7 @@ fn run(samples: &[SensorSample], fail_on_wait: Option<u64>) -> Outcome {
         tools: TestTools::default(),
     };
     let mut task = ControllerTask::new(&Config::default()).unwrap();
-    let run = Runner::new(clock).run_controller(&mut task, &mut ports, &schedule);
+    let run = Runner::new(clock).run_controller(&mut task, &mut ports, &schedule, &mut ());
     let (torques, telemetry) = (torques.borrow().clone(), tel.borrow().clone());
     Outcome {
         run,

@@ -56,7 +56,7 @@ impl Meter {
     pub fn finish(&self) -> Measured {
         let allocated = self.allocs_at_start.map(|a| a.since()).unwrap_or_default();
         Measured {
-            allocations: allocated.system,
+            allocations: allocated.loop_thread,
             pool_allocations: allocated.pool,
             loans: self.loans,
             cpu: self.cpu_at_start.map(|c| c.since()).unwrap_or_default(),

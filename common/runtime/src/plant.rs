@@ -1,8 +1,12 @@
 //! The plant's cycle: on the absolute schedule `t_k = t_0 + k T`, wake,
 //! publish the motor angle, wait for the torque answering it until
 //! `t_k + budget`, apply it (or hold the last one; the watchdog's safe torque
-//! after too many misses in a row), drive the arm over the period, publish
-//! the ground truth.
+//! after too many misses in a row), drive the arm over the period.
+//!
+//! The ground truth of cycle k is published during cycle k+1, after its
+//! wait: a late answer to k can arrive until then, and only with its stamps
+//! is the cause of k's miss known ([`classify`]). In lockstep there is no
+//! schedule: sample k goes out once the answer to k−1 is applied.
 
 use flexjoint_control::arm::Arm;
 use flexjoint_control::config::Config;
@@ -11,11 +15,13 @@ use flexjoint_control::watchdog::{SafeTorque, Watchdog, WatchdogReport};
 use flexjoint_report::{PlantReport, PortFailures, PLANT_HISTOGRAMS};
 use flexjoint_rt::clock::{Clock, Wake};
 use flexjoint_rt::stats::LatencyHistogram;
-use flexjoint_wire::msg::{flags, PlantState, SensorSample, TorqueSample};
+use flexjoint_rt::steal;
+use flexjoint_wire::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
 use flexjoint_wire::port::{Inbox, Outbox};
 use flexjoint_wire::wait::Waited;
 
 use crate::meter::Measured;
+use crate::sink::{has, Incident, PlantCycle, PlantSink, CONTROLLER_SILENT_CYCLES};
 use crate::{Record, Runner};
 
 /// The plant's part of one cycle, free of I/O and of time: the arm, the
@@ -134,20 +140,59 @@ pub struct PlantSchedule {
     pub resume_after: u32,
     /// Rows of the record (rows past it are counted as dropped).
     pub record_rows: usize,
+    /// `Some(timeout)`: no schedule, each sample waits for the previous
+    /// answer; no answer within the timeout ends the run (controller gone).
+    pub lockstep: Option<u64>,
 }
 
-/// The plant's three ends of the wire.
-pub struct PlantPorts<S, P, T> {
+/// The plant's ends of the wire: what it publishes, the torques it waits
+/// for, and the controller's telemetry it keeps for the flight recorder.
+pub struct PlantPorts<S, P, T, M> {
     pub sensor: S,
     pub state: P,
     pub torque: T,
+    pub telemetry: M,
 }
 
 /// Indices of the plant's histograms, in [`PLANT_HISTOGRAMS`] order.
-const ROUND_TRIP: usize = 0;
-const TO_CONTROLLER: usize = 1;
-const TO_PLANT: usize = 2;
-const WAKE_JITTER: usize = 3;
+pub(crate) const ROUND_TRIP: usize = 0;
+pub(crate) const ROUND_TRIP_ALL: usize = 1;
+pub(crate) const TO_CONTROLLER: usize = 2;
+pub(crate) const TO_PLANT: usize = 3;
+pub(crate) const WAKE_JITTER: usize = 4;
+
+/// The cause of a miss that had no refused answer: `late` is the answer to
+/// it that came after the deadline (before the end of the next cycle's
+/// wait), if any.
+///
+/// An answer sent before the deadline was delayed on its way back; one sent
+/// after it is blamed on the largest of the plant's own wake-up, the
+/// sensor leg (the controller's wake-up included) and the compute. With no
+/// answer, a sample published after the deadline could not be answered in
+/// time; anything else is a silent controller.
+pub fn classify(t_k: u64, budget_ns: u64, t_sample: u64, late: Option<&TorqueSample>) -> MissCause {
+    let deadline = t_k + budget_ns;
+    let Some(a) = late else {
+        return if t_sample >= deadline {
+            MissCause::PlantWokeLate
+        } else {
+            MissCause::NoAnswer
+        };
+    };
+    if a.t_send_ns < deadline {
+        return MissCause::TorqueLate;
+    }
+    let wake = t_sample.saturating_sub(t_k);
+    let sensor = a.t_recv_ns.saturating_sub(t_sample);
+    let compute = a.t_send_ns.saturating_sub(a.t_recv_ns);
+    if wake >= sensor && wake >= compute {
+        MissCause::PlantWokeLate
+    } else if sensor >= compute {
+        MissCause::SensorLate
+    } else {
+        MissCause::ComputeLong
+    }
+}
 
 /// What a plant run measured.
 #[derive(Debug)]
@@ -155,13 +200,20 @@ pub struct PlantRun {
     /// Cycles run, warm-up included.
     pub cycles: u64,
     pub stopped_by_signal: bool,
+    /// Lockstep: no answer came within the timeout (the seq it waited for).
+    pub controller_gone: Option<u64>,
     pub deadline_misses: u64,
     pub warmup_misses: u64,
     pub longest_miss_run: u64,
+    /// Misses after warm-up by cause, in [`MissCause::ALL`] order (they add
+    /// up to `deadline_misses`).
+    pub misses_by_cause: [u64; 6],
+    /// Misses after warm-up in a second with hypervisor steal.
+    pub misses_with_steal: u64,
     pub torque_rejections: TorqueRejections,
     pub watchdog: WatchdogReport,
     /// In [`PLANT_HISTOGRAMS`] order.
-    pub histograms: [LatencyHistogram; 4],
+    pub histograms: [LatencyHistogram; 5],
     pub record: Record<PlantState>,
     pub measured: Measured,
     pub port_failures: PortFailures,
@@ -172,9 +224,15 @@ impl PlantRun {
     pub fn fill(&self, rep: &mut PlantReport) {
         rep.cycles = self.cycles;
         rep.stopped_by_signal = self.stopped_by_signal;
+        rep.controller_gone = self.controller_gone;
         rep.deadline_misses = self.deadline_misses;
         rep.warmup_misses = self.warmup_misses;
         rep.longest_miss_run = self.longest_miss_run;
+        rep.misses_by_cause = MissCause::ALL
+            .into_iter()
+            .zip(self.misses_by_cause)
+            .collect();
+        rep.misses_with_steal = self.misses_with_steal;
         rep.torque_rejections = self.torque_rejections;
         rep.stale_torques = self.torque_rejections.late;
         rep.watchdog = self.watchdog;
@@ -182,36 +240,63 @@ impl PlantRun {
     }
 }
 
+/// The last telemetry samples by seq (the plant drains them each cycle and
+/// one may run ahead of the row it belongs to).
+const TELEMETRY_SLOTS: usize = 4;
+
 /// Per-cycle state of the plant loop that is neither the task's nor the meter's.
 struct Cycle {
     miss_run: u64,
     run: PlantRun,
     watchdog: Watchdog,
+    was_safe: bool,
+    /// The previous cycle's row, published once its miss cause is final.
+    pending: Option<PlantCycle>,
+    /// Misses in a row with no answer at all (ControllerSilent at the threshold).
+    silent_run: u64,
+    telemetry: [Telemetry; TELEMETRY_SLOTS],
+}
+
+/// How one cycle ended.
+enum Step {
+    Next,
+    Stopped,
+    /// Lockstep: no answer within the timeout.
+    ControllerGone,
 }
 
 impl<C: Clock> Runner<C> {
     /// Runs the plant's cycles until `schedule.cycles` or a stop request,
     /// then publishes END. Allocates nothing after its first lines.
-    pub fn run_plant<S, P, T>(
+    pub fn run_plant<S, P, T, M>(
         &mut self,
         task: &mut PlantTask,
-        ports: &mut PlantPorts<S, P, T>,
+        ports: &mut PlantPorts<S, P, T, M>,
         schedule: &PlantSchedule,
+        sink: &mut impl PlantSink,
     ) -> PlantRun
     where
         S: Outbox<SensorSample>,
         P: Outbox<PlantState>,
         T: Inbox<TorqueSample>,
+        M: Inbox<Telemetry>,
     {
         let mut c = Cycle {
             miss_run: 0,
             watchdog: Watchdog::new(schedule.safe_after, schedule.resume_after),
+            was_safe: false,
+            pending: None,
+            silent_run: 0,
+            telemetry: [Telemetry::default(); TELEMETRY_SLOTS],
             run: PlantRun {
                 cycles: 0,
                 stopped_by_signal: false,
+                controller_gone: None,
                 deadline_misses: 0,
                 warmup_misses: 0,
                 longest_miss_run: 0,
+                misses_by_cause: [0; 6],
+                misses_with_steal: 0,
                 torque_rejections: TorqueRejections::default(),
                 watchdog: WatchdogReport::default(),
                 histograms: std::array::from_fn(|_| LatencyHistogram::new()),
@@ -223,14 +308,26 @@ impl<C: Clock> Runner<C> {
         let t0 = self.clock.now_ns() + schedule.lead_ns;
         let mut k = 0;
         while k < schedule.cycles {
-            if self.clock.stop_requested()
-                || !self.plant_cycle(task, ports, schedule, &mut c, t0, k)
-            {
+            if self.clock.stop_requested() {
                 c.run.stopped_by_signal = true;
                 break;
             }
-            k += 1;
+            match self.plant_cycle(task, ports, schedule, sink, &mut c, t0, k) {
+                Step::Next => k += 1,
+                Step::Stopped => {
+                    c.run.stopped_by_signal = true;
+                    break;
+                }
+                Step::ControllerGone => {
+                    c.run.controller_gone = Some(k);
+                    break;
+                }
+            }
         }
+        // The last row has no next cycle: what came by now is all there is.
+        self.drain_telemetry(ports, &mut c);
+        let now = self.clock.now_ns();
+        self.publish_pending(ports, schedule, sink, &mut c, now, None);
         c.run.cycles = k;
         c.run.measured = self.meter.finish();
         c.run.port_failures = self.meter.port_failures;
@@ -242,59 +339,97 @@ impl<C: Clock> Runner<C> {
         c.run
     }
 
-    /// One cycle; false if a stop request ended it.
+    /// One cycle.
     #[inline]
-    fn plant_cycle<S, P, T>(
+    #[allow(clippy::too_many_arguments)]
+    fn plant_cycle<S, P, T, M>(
         &mut self,
         task: &mut PlantTask,
-        ports: &mut PlantPorts<S, P, T>,
+        ports: &mut PlantPorts<S, P, T, M>,
         schedule: &PlantSchedule,
+        sink: &mut impl PlantSink,
         c: &mut Cycle,
         t0: u64,
         k: u64,
-    ) -> bool
+    ) -> Step
     where
         S: Outbox<SensorSample>,
         P: Outbox<PlantState>,
         T: Inbox<TorqueSample>,
+        M: Inbox<Telemetry>,
     {
         let warm = k < schedule.warmup_cycles;
         if k == schedule.warmup_cycles {
             self.meter.start();
         }
-        let t_k = t0 + k * schedule.period_ns;
-        self.clock.wait_until(t_k, schedule.wake);
+        let t_k = match schedule.lockstep {
+            Some(_) => self.clock.now_ns(),
+            None => {
+                let t_k = t0 + k * schedule.period_ns;
+                self.clock.wait_until(t_k, schedule.wake);
+                t_k
+            }
+        };
         let woke = self.clock.now_ns();
         let t_sample = self.clock.now_ns();
         let sample = task.sample(k, t_sample, warm);
         self.meter.sent(ports.sensor.send(sample));
+        let mut row = PlantCycle {
+            t_scheduled_ns: t_k,
+            sample,
+            ..PlantCycle::default()
+        };
 
         let mut state_flags = if warm { flags::WARMUP } else { 0 };
         let mut t_torque = 0;
+        let deadline = match schedule.lockstep {
+            Some(timeout) => t_sample + timeout,
+            None => t_k + schedule.budget_ns,
+        };
+        // A late answer to the previous cycle's miss explains it.
+        let late_for = c
+            .pending
+            .as_ref()
+            .filter(|p| p.state.flags & flags::MISS != 0 && p.has & has::ANSWER == 0)
+            .map(|p| p.sample.seq);
+        let mut late = None;
         let rejections = &mut c.run.torque_rejections;
-        match ports.torque.wait(t_k + schedule.budget_ns, t_sample, |t| {
+        let clock = &self.clock;
+        let waited = ports.torque.wait(deadline, t_sample, |t| {
+            if Some(t.seq) == late_for && late.is_none() {
+                late = Some((*t, clock.now_ns()));
+            }
             rejections.answers(t.seq, k)
-        }) {
-            Waited::Got(t) => match task.accept(t.u, rejections) {
-                Some(applied) => {
-                    t_torque = self.clock.now_ns();
-                    if applied != t.u {
-                        state_flags |= flags::SATURATED;
+        });
+        let mut all_cycles_ns = None;
+        match waited {
+            Waited::Got(t) => {
+                row.answer = t;
+                row.has |= has::ANSWER;
+                row.t_answer_seen_ns = self.clock.now_ns();
+                match task.accept(t.u, rejections) {
+                    Some(applied) => {
+                        t_torque = row.t_answer_seen_ns;
+                        if applied != t.u {
+                            state_flags |= flags::SATURATED;
+                        }
+                        c.miss_run = 0;
+                        all_cycles_ns = Some(t_torque - t_sample);
+                        if !warm {
+                            let h = &mut c.run.histograms;
+                            h[ROUND_TRIP].record(t_torque - t_sample);
+                            h[TO_CONTROLLER].record(t.t_recv_ns.saturating_sub(t_sample));
+                            h[TO_PLANT].record(t_torque.saturating_sub(t.t_send_ns));
+                        }
                     }
-                    c.miss_run = 0;
-                    if !warm {
-                        let h = &mut c.run.histograms;
-                        h[ROUND_TRIP].record(t_torque - t_sample);
-                        h[TO_CONTROLLER].record(t.t_recv_ns.saturating_sub(t_sample));
-                        h[TO_PLANT].record(t_torque.saturating_sub(t.t_send_ns));
+                    None => {
+                        state_flags |= flags::REJECTED | flags::MISS | MissCause::BadAnswer.bits();
+                        c.miss_run += 1;
                     }
                 }
-                None => {
-                    state_flags |= flags::REJECTED | flags::MISS;
-                    c.miss_run += 1;
-                }
-            },
-            Waited::Stopped => return false,
+            }
+            Waited::Stopped => return Step::Stopped,
+            Waited::Timeout if schedule.lockstep.is_some() => return Step::ControllerGone,
             Waited::Timeout => {
                 state_flags |= flags::MISS;
                 c.miss_run += 1;
@@ -318,12 +453,107 @@ impl<C: Clock> Runner<C> {
                 c.run.longest_miss_run = c.run.longest_miss_run.max(c.miss_run);
             }
         }
-        if !warm {
+        if !warm && schedule.lockstep.is_none() {
             c.run.histograms[WAKE_JITTER].record(woke.saturating_sub(t_k));
         }
-        let state = task.drive(k, t_sample, t_torque, state_flags, c.miss_run);
-        self.meter.sent(ports.state.send(state));
-        c.run.record.push(state);
-        true
+        self.drain_telemetry(ports, c);
+        self.publish_pending(ports, schedule, sink, c, t_sample, late);
+        row.state = task.drive(k, t_sample, t_torque, state_flags, c.miss_run);
+        if let Some(ns) = all_cycles_ns.filter(|_| !warm) {
+            c.run.histograms[ROUND_TRIP_ALL].record(ns);
+        }
+        c.pending = Some(row);
+        Step::Next
+    }
+
+    /// Keeps the controller's telemetry by seq until its row is published.
+    #[inline]
+    fn drain_telemetry<S, P, T, M: Inbox<Telemetry>>(
+        &mut self,
+        ports: &mut PlantPorts<S, P, T, M>,
+        c: &mut Cycle,
+    ) {
+        let slots = &mut c.telemetry;
+        let _ = ports.telemetry.wait(0, 0, |t| {
+            slots[t.seq as usize % TELEMETRY_SLOTS] = *t;
+            false
+        });
+    }
+
+    /// Finishes the previous cycle's row: its miss cause, its place in the
+    /// all-cycles histogram, its telemetry; then publishes and records it.
+    /// `next_sample` is when the following sample went out (or now).
+    #[inline]
+    fn publish_pending<S, P: Outbox<PlantState>, T, M>(
+        &mut self,
+        ports: &mut PlantPorts<S, P, T, M>,
+        schedule: &PlantSchedule,
+        sink: &mut impl PlantSink,
+        c: &mut Cycle,
+        next_sample: u64,
+        late: Option<(TorqueSample, u64)>,
+    ) {
+        let Some(mut row) = c.pending.take() else {
+            return;
+        };
+        let f = &mut row.state.flags;
+        let warm = *f & flags::WARMUP != 0;
+        if steal::stolen_last_second() {
+            *f |= flags::STEAL;
+        }
+        if *f & flags::MISS != 0 {
+            if *f & flags::CAUSE_MASK == 0 {
+                let cause = classify(
+                    row.t_scheduled_ns,
+                    schedule.budget_ns,
+                    row.sample.t_sample_ns,
+                    late.as_ref().map(|(t, _)| t),
+                );
+                *f |= cause.bits();
+                if let Some((t, seen)) = late {
+                    row.answer = t;
+                    row.t_answer_seen_ns = seen;
+                    row.has |= has::ANSWER | has::LATE_ANSWER;
+                }
+            }
+            let cause = MissCause::of_flags(*f).unwrap_or(MissCause::NoAnswer);
+            c.silent_run = if cause == MissCause::NoAnswer {
+                c.silent_run + 1
+            } else {
+                0
+            };
+            if !warm {
+                c.run.misses_by_cause[cause as usize - 1] += 1;
+                if *f & flags::STEAL != 0 {
+                    c.run.misses_with_steal += 1;
+                }
+                let seen = if row.has & has::LATE_ANSWER != 0 {
+                    row.t_answer_seen_ns
+                } else {
+                    next_sample
+                };
+                c.run.histograms[ROUND_TRIP_ALL]
+                    .record(seen.saturating_sub(row.sample.t_sample_ns));
+            }
+        } else {
+            c.silent_run = 0;
+        }
+        let seq = row.sample.seq;
+        let tel = c.telemetry[seq as usize % TELEMETRY_SLOTS];
+        if tel.seq == seq && tel.t_send_ns != 0 {
+            row.telemetry = tel;
+            row.has |= has::TELEMETRY;
+        }
+        let safe = row.state.flags & flags::SAFE != 0;
+        if safe && !c.was_safe {
+            sink.incident(seq, Incident::SafeState);
+        }
+        c.was_safe = safe;
+        if c.silent_run == CONTROLLER_SILENT_CYCLES {
+            sink.incident(seq, Incident::ControllerSilent);
+        }
+        self.meter.sent(ports.state.send(row.state));
+        c.run.record.push(row.state);
+        sink.cycle(&row);
     }
 }

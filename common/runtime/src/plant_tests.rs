@@ -8,10 +8,14 @@ use flexjoint_control::config::Config;
 use flexjoint_control::watchdog::SafeTorque;
 use flexjoint_rt::clock::Wake;
 use flexjoint_wire::channel::SendFailure;
-use flexjoint_wire::msg::{flags, PlantState, SensorSample, TorqueSample};
+use flexjoint_wire::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
 
 use crate::fake::{Arrivals, FakeClock, Published};
-use crate::plant::{PlantPorts, PlantRun, PlantSchedule, PlantTask};
+use crate::plant::{
+    classify, PlantPorts, PlantRun, PlantSchedule, PlantTask, ROUND_TRIP, ROUND_TRIP_ALL,
+    WAKE_JITTER,
+};
+use crate::sink::{has, Incident, PlantCycle, PlantSink};
 use crate::Runner;
 use flexjoint_rt::clock::Clock;
 
@@ -39,6 +43,7 @@ fn schedule(cycles: u64, warmup: u64) -> PlantSchedule {
         safe_after: 3,
         resume_after: 2,
         record_rows: 1000,
+        lockstep: None,
     }
 }
 
@@ -64,6 +69,45 @@ struct Outcome {
     run: PlantRun,
     rows: Vec<PlantState>,
     sensor: Vec<SensorSample>,
+    sink: Kept,
+}
+
+/// A sink that keeps everything it is handed.
+#[derive(Default)]
+struct Kept {
+    cycles: Vec<PlantCycle>,
+    incidents: Vec<(u64, Incident, usize)>,
+}
+
+impl PlantSink for Kept {
+    fn cycle(&mut self, row: &PlantCycle) {
+        self.cycles.push(*row);
+    }
+    fn incident(&mut self, seq: u64, what: Incident) {
+        self.incidents.push((seq, what, self.cycles.len()));
+    }
+}
+
+/// The scripted controller's answer to `s` and its telemetry.
+fn answer(s: &SensorSample, at: u64, d: u64, seq: u64, u: f64) -> (TorqueSample, Telemetry) {
+    let t = TorqueSample {
+        seq,
+        t_sample_ns: s.t_sample_ns,
+        t_recv_ns: at - d / 2,
+        t_send_ns: at - d / 2,
+        u,
+        flags: 0,
+        reserved: 0,
+    };
+    let tel = Telemetry {
+        seq,
+        t_recv_ns: t.t_recv_ns,
+        t_send_ns: t.t_send_ns,
+        u,
+        eta: seq as f64,
+        ..Telemetry::default()
+    };
+    (t, tel)
 }
 
 fn run_with(
@@ -95,7 +139,9 @@ fn run_custom(
 ) -> Outcome {
     let clock = FakeClock::at(START);
     let torque = Arrivals::<TorqueSample>::new(&clock);
+    let telemetry = Arrivals::<Telemetry>::new(&clock);
     let queue: Rc<RefCell<VecDeque<(u64, TorqueSample)>>> = torque.queue();
+    let tel_queue = telemetry.queue();
     let peer_clock = clock.clone();
     let mut sensor = Published::to(move |s: &SensorSample| {
         if s.flags & flags::END != 0 {
@@ -104,16 +150,9 @@ fn run_custom(
         let now = peer_clock.now_ns();
         for (d, seq, u) in script(s, &peer_clock) {
             let at = peer_clock.now_ns().max(now) + d;
-            let t = TorqueSample {
-                seq,
-                t_sample_ns: s.t_sample_ns,
-                t_recv_ns: at - d / 2,
-                t_send_ns: at - d / 2,
-                u,
-                flags: 0,
-                reserved: 0,
-            };
+            let (t, tel) = answer(s, at, d, seq, u);
             queue.borrow_mut().push_back((at, t));
+            tel_queue.borrow_mut().push_back((at + 1, tel));
         }
     });
     sensor.fail = fail_sensor;
@@ -124,15 +163,24 @@ fn run_custom(
         sensor,
         state,
         torque,
+        telemetry,
     };
     let cfg = Config::default();
     let mut task = PlantTask::new(&cfg, safe, 0.5);
     let mut runner = Runner::new(clock);
-    let run = runner.run_plant(&mut task, &mut ports, &schedule);
+    let mut sink = Kept::default();
+    let run = runner.run_plant(&mut task, &mut ports, &schedule, &mut sink);
     let rows = states.borrow().clone();
     let sensor = sent.borrow().clone();
     assert_eq!(rows, run.record.rows(), "the record is what was published");
-    Outcome { run, rows, sensor }
+    let handed: Vec<PlantState> = sink.cycles.iter().map(|c| c.state).collect();
+    assert_eq!(handed, rows, "the sink gets every published row, in order");
+    Outcome {
+        run,
+        rows,
+        sensor,
+        sink,
+    }
 }
 
 #[test]
@@ -153,11 +201,11 @@ fn a_prompt_controller_meets_every_deadline_on_the_absolute_schedule() {
     }
     // Torque k is applied over cycle k.
     assert_eq!(o.rows[7].u, 7.0);
-    let rt = o.run.histograms[0].summary();
+    let rt = o.run.histograms[ROUND_TRIP].summary();
     assert_eq!((rt.count, rt.min), (15, DELAY), "warm-up is left out");
     assert!(within_histogram_precision(rt.max, DELAY), "{}", rt.max);
     // Values are clamped to ≥ 1 ns: no wake jitter on a fake clock.
-    assert_eq!(o.run.histograms[3].summary().max, 1);
+    assert_eq!(o.run.histograms[WAKE_JITTER].summary().max, 1);
     // END after the last cycle, its seq the number run.
     let end = o.sensor.last().unwrap();
     assert_eq!((end.seq, end.flags), (20, flags::END));
@@ -174,7 +222,7 @@ fn misses_at_chosen_cycles_hold_the_last_torque_and_are_counted() {
     }
     assert_eq!((o.rows[8].miss_run, o.rows[9].miss_run), (2, 0));
     assert_eq!(o.rows[9].u, 9.0);
-    assert_eq!(o.run.histograms[0].summary().count, 18);
+    assert_eq!(o.run.histograms[ROUND_TRIP].summary().count, 18);
 }
 
 #[test]
@@ -255,7 +303,7 @@ fn a_stall_of_n_periods_misses_n_cycles_and_the_schedule_catches_up_without_drif
     for r in &o.rows[16..] {
         assert_eq!(r.t_sample_ns, T0 + r.seq * T, "no drift after the stall");
     }
-    let jitter = o.run.histograms[3].summary();
+    let jitter = o.run.histograms[WAKE_JITTER].summary();
     assert!(
         within_histogram_precision(jitter.max, 4 * T),
         "cycle 11 woke 4 periods late: {}",
@@ -344,4 +392,195 @@ fn a_stop_request_ends_the_run_at_a_cycle_boundary_and_sends_end() {
     assert_eq!(o.rows.len(), 5);
     let end = o.sensor.last().unwrap();
     assert_eq!((end.seq, end.flags), (5, flags::END));
+}
+
+fn causes(o: &Outcome) -> Vec<(u64, MissCause)> {
+    o.rows
+        .iter()
+        .filter(|r| r.flags & flags::MISS != 0)
+        .map(|r| {
+            (
+                r.seq,
+                MissCause::of_flags(r.flags).expect("a miss has a cause"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn each_miss_is_blamed_on_the_leg_that_made_it_late() {
+    // Budget T/2. The scripted peer stamps receive and send at half its
+    // delay: cycle 3's answer is sent at 3T/8 (in time) and arrives at
+    // 3T/4; 5 is sent at 5T/8 and arrives after the next cycle's wait;
+    // 7 is never answered. The legs it cannot stage are staged by hand below.
+    let o = scripted(10, |s, _| {
+        let at = |d| (d, s.seq, 1.0);
+        match s.seq {
+            3 => vec![at(T * 3 / 4)],
+            5 => vec![at(T * 5 / 4)],
+            7 => vec![],
+            _ => vec![at(DELAY)],
+        }
+    });
+    assert_eq!(
+        causes(&o),
+        vec![
+            (3, MissCause::TorqueLate),
+            (5, MissCause::SensorLate),
+            (7, MissCause::NoAnswer),
+        ]
+    );
+    let t_k = 1_000;
+    let budget = 500;
+    let late = |recv, send| TorqueSample {
+        t_recv_ns: recv,
+        t_send_ns: send,
+        ..TorqueSample::default()
+    };
+    let c = |t_sample, a: Option<TorqueSample>| classify(t_k, budget, t_sample, a.as_ref());
+    assert_eq!(c(1_010, Some(late(1_020, 1_700))), MissCause::ComputeLong);
+    assert_eq!(c(1_010, Some(late(1_020, 1_400))), MissCause::TorqueLate);
+    assert_eq!(c(1_010, Some(late(1_600, 1_610))), MissCause::SensorLate);
+    assert_eq!(c(1_600, Some(late(1_610, 1_620))), MissCause::PlantWokeLate);
+    assert_eq!(c(1_600, None), MissCause::PlantWokeLate);
+    assert_eq!(c(1_010, None), MissCause::NoAnswer);
+}
+
+#[test]
+fn a_refused_answer_is_a_bad_answer_and_causes_add_up_to_the_misses() {
+    let o = scripted(12, |s, _| match s.seq {
+        4 => vec![(DELAY, 4, f64::NAN)],
+        6 => vec![(T * 5 / 4, 6, 1.0)],
+        _ => vec![(DELAY, s.seq, 1.0)],
+    });
+    assert_eq!(
+        causes(&o),
+        vec![(4, MissCause::BadAnswer), (6, MissCause::SensorLate)]
+    );
+    let by_cause = o.run.misses_by_cause;
+    assert_eq!(by_cause.iter().sum::<u64>(), o.run.deadline_misses);
+    assert_eq!(by_cause[MissCause::BadAnswer as usize - 1], 1);
+    assert_eq!(by_cause[MissCause::SensorLate as usize - 1], 1);
+    // The late answer to 6 is kept with its row, marked late.
+    let row6 = o.sink.cycles[6];
+    assert_eq!(
+        row6.has & (has::ANSWER | has::LATE_ANSWER),
+        has::ANSWER | has::LATE_ANSWER
+    );
+    assert_eq!(row6.answer.seq, 6);
+    assert!(row6.t_answer_seen_ns >= T0 + 6 * T + T * 5 / 4);
+}
+
+#[test]
+fn a_late_plant_wake_up_is_the_plants_own_miss() {
+    // The machine stalls for 3 periods right after sample 10: the answer to
+    // 10 comes after cycle 11's wait (no answer in time to tell), and
+    // cycles 11 and 12 publish their samples after their deadlines.
+    let o = scripted(20, |s, clock| {
+        if s.seq == 10 {
+            clock.advance(3 * T);
+        }
+        vec![(DELAY, s.seq, 1.0)]
+    });
+    let c = causes(&o);
+    assert_eq!(c[0], (10, MissCause::NoAnswer), "{c:?}");
+    assert!(
+        c[1..].iter().all(|(_, m)| *m == MissCause::PlantWokeLate),
+        "{c:?}"
+    );
+    assert_eq!(c.len(), 3, "{c:?}");
+}
+
+#[test]
+fn the_all_cycles_histogram_keeps_the_misses_that_the_round_trip_leaves_out() {
+    let o = scripted(20, |s, _| match s.seq {
+        5 => vec![(T * 3 / 4, 5, 1.0)],
+        9 => vec![],
+        _ => vec![(DELAY, s.seq, 1.0)],
+    });
+    let in_time = o.run.histograms[ROUND_TRIP].summary();
+    let all = o.run.histograms[ROUND_TRIP_ALL].summary();
+    assert_eq!((in_time.count, all.count), (18, 20));
+    assert!(within_histogram_precision(in_time.max, DELAY));
+    // The unanswered cycle counts at least until the next sample (one
+    // period); the late one at when the plant had it (its next wake-up).
+    assert!(all.max >= T, "{}", all.max);
+}
+
+#[test]
+fn the_sink_gets_the_telemetry_of_each_row_and_the_safe_state_as_an_incident() {
+    let o = run_with(schedule(30, 0), skip((10..=14).collect()), vec![]);
+    let with_tel: Vec<u64> = o
+        .sink
+        .cycles
+        .iter()
+        .filter(|c| c.has & has::TELEMETRY != 0)
+        .map(|c| c.telemetry.seq)
+        .collect();
+    // The last row's telemetry (1 ns after its answer) comes after the
+    // plant's final drain: best effort there, as in a process.
+    let answered: Vec<u64> = (0..29).filter(|k| !(10..=14).contains(k)).collect();
+    assert_eq!(with_tel, answered);
+    assert!(o
+        .sink
+        .cycles
+        .iter()
+        .all(|c| c.has & has::TELEMETRY == 0 || c.telemetry.seq == c.sample.seq));
+    // Safe from cycle 12; handed over before row 12.
+    assert_eq!(o.sink.incidents, vec![(12, Incident::SafeState, 12)]);
+}
+
+fn lockstep(cycles: u64) -> PlantSchedule {
+    PlantSchedule {
+        lockstep: Some(50 * T),
+        ..schedule(cycles, 0)
+    }
+}
+
+#[test]
+fn lockstep_waits_for_every_answer_however_late_and_never_misses() {
+    // Answers from 1 µs to 3 periods after their sample.
+    let o = run_custom(
+        lockstep(12),
+        |s, _| vec![(1_000 + (s.seq % 4) * T, s.seq, s.seq as f64)],
+        vec![],
+        SafeTorque::Zero,
+    );
+    assert_eq!(
+        (o.run.cycles, o.run.deadline_misses, o.run.controller_gone),
+        (12, 0, None)
+    );
+    for w in o.rows.windows(2) {
+        assert!(
+            w[1].t_sample_ns >= w[0].t_torque_ns,
+            "sample k+1 after answer k"
+        );
+        assert_eq!(w[1].u, w[1].seq as f64);
+    }
+    assert_eq!(
+        o.run.histograms[WAKE_JITTER].summary().count,
+        0,
+        "no schedule"
+    );
+}
+
+#[test]
+fn lockstep_ends_when_the_controller_stays_silent_for_the_timeout() {
+    let o = run_custom(
+        lockstep(20),
+        |s, _| {
+            if s.seq < 6 {
+                vec![(DELAY, s.seq, 1.0)]
+            } else {
+                vec![]
+            }
+        },
+        vec![],
+        SafeTorque::Zero,
+    );
+    assert_eq!(o.run.controller_gone, Some(6));
+    assert_eq!((o.run.cycles, o.run.deadline_misses), (6, 0));
+    assert_eq!(o.rows.len(), 6, "every answered cycle published");
+    let end = o.sensor.last().unwrap();
+    assert_eq!((end.seq, end.flags), (6, flags::END));
 }

@@ -166,6 +166,23 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     }
 }
 
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// A subscriber holding `buffer` samples that is only ever drained (a
+    /// wait with a deadline already passed), never waited on.
+    pub fn polled(
+        service: &crate::channel::PubSubFactory<Ipc, T, ()>,
+        buffer: usize,
+    ) -> Result<Self, crate::channel::ChannelError> {
+        Ok(Self {
+            subscriber: crate::channel::subscriber(service, buffer)?,
+            listener: None,
+            strategy: WaitStrategy::Spin,
+            spin_margin_ns: 0,
+            discarded: 0,
+        })
+    }
+}
+
 /// The notifier the sender needs for the event strategy (none otherwise).
 pub fn notifier_for(
     node: &iceoryx2::node::Node<Ipc>,

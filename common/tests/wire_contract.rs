@@ -1,13 +1,14 @@
 //! docs/wire-contract.md is what a peer in another language builds from, so
 //! it must not drift from the Rust types: this test parses its tables and
 //! checks every payload field (name, type, offset, size), every payload's
-//! size and alignment, the type names, the QoS values and the flag bits.
+//! size and alignment, the type names, the QoS values, the flag bits and
+//! the miss-cause codes.
 
 use std::collections::BTreeMap;
 use std::mem::{align_of, offset_of, size_of};
 
 use common::channel;
-use common::msg::{flags, PlantState, SensorSample, Telemetry, TorqueSample};
+use common::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
 use iceoryx2::prelude::ZeroCopySend;
 
 fn doc() -> String {
@@ -210,11 +211,38 @@ fn flag_bits_match() {
         ("SAFE", flags::SAFE),
         ("REJECTED", flags::REJECTED),
         ("SATURATED", flags::SATURATED),
+        ("STEAL", flags::STEAL),
     ];
     assert_eq!(rows.len(), expect.len());
     for (row, (name, value)) in rows.iter().zip(expect) {
         assert_eq!(row[2], name);
         assert_eq!(row[1], value.to_string(), "{name}");
         assert_eq!(row[0], value.trailing_zeros().to_string(), "{name}");
+    }
+}
+
+#[test]
+fn miss_cause_codes_match() {
+    let doc = doc();
+    let rows = table_under(&doc, "### Miss causes");
+    let documented: Vec<(String, String)> =
+        rows.iter().map(|r| (r[0].clone(), r[1].clone())).collect();
+    let actual: Vec<(String, String)> = MissCause::ALL
+        .iter()
+        .map(|c| ((*c as u32).to_string(), c.name().to_string()))
+        .collect();
+    assert_eq!(
+        documented, actual,
+        "docs/wire-contract.md (left) against MissCause (right)"
+    );
+    // Where the code sits in the flags, as the text gives it to a peer.
+    let shift = format!("(flags >> {}) & 0xF", flags::CAUSE_SHIFT);
+    let mask = format!("0x{:X}", flags::CAUSE_MASK);
+    assert_eq!(flags::CAUSE_MASK, 0xF << flags::CAUSE_SHIFT);
+    for text in [shift, mask] {
+        assert!(
+            doc.contains(&text),
+            "docs/wire-contract.md does not say {text}"
+        );
     }
 }

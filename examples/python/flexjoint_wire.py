@@ -13,8 +13,37 @@ import iceoryx2 as iox2
 
 ICEORYX2_VERSION = "0.10.0"
 
-# flags
-END, WARMUP, MISS, SAFE, REJECTED, SATURATED = 1, 2, 4, 8, 16, 32
+# flags (docs/wire-contract.md, "Flags")
+END, WARMUP, MISS, SAFE, REJECTED, SATURATED, STEAL = 1, 2, 4, 8, 16, 32, 64
+
+# Plant-state flags bits 8..11: why a cycle missed (docs/wire-contract.md,
+# "Miss causes"); 0 when it did not.
+CAUSE_SHIFT = 8
+CAUSE_MASK = 0xF << CAUSE_SHIFT
+PLANT_WOKE_LATE, SENSOR_LATE, COMPUTE_LONG, TORQUE_LATE, NO_ANSWER, BAD_ANSWER = 1, 2, 3, 4, 5, 6
+CAUSE_NAMES = {
+    PLANT_WOKE_LATE: "plant_woke_late",
+    SENSOR_LATE: "sensor_late",
+    COMPUTE_LONG: "compute_long",
+    TORQUE_LATE: "torque_late",
+    NO_ANSWER: "no_answer",
+    BAD_ANSWER: "bad_answer",
+}
+
+
+def cause_bits(code: int) -> int:
+    """A cause code placed in plant-state's flags."""
+    return (code << CAUSE_SHIFT) & CAUSE_MASK
+
+
+def miss_cause(flags: int):
+    """The cause's name a plant-state's flags carry, `None` when there is none
+    (no miss, or a plant that cannot tell), `unknown(<code>)` for a code this
+    module does not know (a newer plant)."""
+    code = (flags & CAUSE_MASK) >> CAUSE_SHIFT
+    if code == 0:
+        return None
+    return CAUSE_NAMES.get(code, f"unknown({code})")
 
 # QoS every peer opens the services with (docs/wire-contract.md, "QoS").
 MAX_SUBSCRIBERS = 8
@@ -158,7 +187,8 @@ def latest(sub, ctype):
 
 
 def percentile(sorted_values, q: float):
+    """None when there is no value (JSON has no NaN)."""
     if not sorted_values:
-        return float("nan")
+        return None
     i = min(len(sorted_values) - 1, int(q * len(sorted_values)))
     return sorted_values[i]

@@ -2,8 +2,12 @@
 """Records a running loop from Python: subscribes to sensor, torque,
 plant-state and telemetry under --prefix (it never slows the loop: a logger
 that falls behind loses the oldest samples of its own buffers, and counts
-them), joins them by sequence number and prints a line per --every cycles or
-writes --csv. Ends on Ctrl-C / SIGTERM, after --duration, or when the plant
+them), joins them by sequence number and prints a line per --every cycles
+and one for the first miss of each run, naming its cause, or writes --csv
+(its `cause` column: the cause's name on a miss, empty otherwise).
+Plant-state may trail the other services by a cycle (plant-proc publishes
+it once the miss cause is final), so rows are joined by seq, never by
+arrival. Ends on Ctrl-C / SIGTERM, after --duration, or when the plant
 sends its END sample; writes what it has in every case.
 
     target/release/bench pair --duration 30 --prefix demo &
@@ -26,9 +30,30 @@ def on_signal(_sig, _frame):
     stop = True
 
 
+def line(s):
+    """One plant-state, printed; a miss says why (its cause in the flags)."""
+    text = (f"seq {s.seq:>8}  t {s.sim_time:8.3f} s  y {s.x[2]: .5f} rad  "
+            f"u {s.u: .4f} N·m  flags {s.flags}")
+    if s.flags & w.MISS:
+        text += f"  MISS ({w.miss_cause(s.flags) or 'cause not given'}, run {s.miss_run})"
+    return text
+
+
+def shown(every, s):
+    """Every `every`-th cycle and the first miss of each run (0: none)."""
+    return every > 0 and (s.seq % every == 0 or (s.flags & w.MISS and s.miss_run == 1))
+
+
+def count_miss(causes, s):
+    """Counts a measured missed cycle under its cause's name."""
+    if s.flags & w.MISS and not s.flags & w.WARMUP:
+        cause = w.miss_cause(s.flags) or "not_given"
+        causes[cause] = causes.get(cause, 0) + 1
+
+
 COLUMNS = (["seq", "t", "y", "yr", "u", "q1", "q1_dot", "q2", "q2_dot"]
            + [f"z_hat{i}" for i in range(1, 5)] + [f"theta{i}" for i in range(1, 5)]
-           + ["eta", "s", "flags", "t_sample_ns", "t_recv_ns", "t_send_ns", "t_torque_ns"])
+           + ["eta", "s", "flags", "t_sample_ns", "t_recv_ns", "t_send_ns", "t_torque_ns", "cause"])
 
 
 def main():
@@ -65,6 +90,7 @@ def main():
     last_seq = {k: None for k in subs}
     telemetry = {}
     rows = []
+    causes = {}
     ended = False
     end_at = time.monotonic() + a.duration if a.duration > 0 else None
     while not stop:
@@ -82,9 +108,9 @@ def main():
                     telemetry[s.seq] = s
                 elif leaf == "plant-state":
                     rows.append(s)
-                    if a.every and s.seq % a.every == 0:
-                        print(f"seq {s.seq:>8}  t {s.sim_time:8.3f} s  y {s.x[2]: .5f} rad  "
-                              f"u {s.u: .4f} N·m  flags {s.flags}", flush=True)
+                    count_miss(causes, s)
+                    if shown(a.every, s):
+                        print(line(s), flush=True)
         if ended or (end_at is not None and time.monotonic() > end_at):
             break
         time.sleep(0.001)
@@ -98,6 +124,9 @@ def main():
                 telemetry[s.seq] = s
             else:
                 rows.append(s)
+                count_miss(causes, s)
+                if shown(a.every, s):
+                    print(line(s), flush=True)
 
     if a.csv:
         nan = float("nan")
@@ -112,9 +141,10 @@ def main():
                               *(map(repr, t.theta) if t else [nan] * 4),
                               repr(t.eta) if t else nan, repr(t.s) if t else nan, s.flags,
                               s.t_sample_ns, t.t_recv_ns if t else 0, t.t_send_ns if t else 0,
-                              s.t_torque_ns])
+                              s.t_torque_ns, w.miss_cause(s.flags) or ""])
     print(f"logger.py: received {received}; missed (sequence gaps) {missed}; "
-          f"{len(rows)} rows{' in ' + a.csv if a.csv else ''}", file=sys.stderr)
+          f"{len(rows)} rows{' in ' + a.csv if a.csv else ''}; "
+          f"misses by cause {dict(sorted(causes.items()))}", file=sys.stderr)
     return 0
 
 

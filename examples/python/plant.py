@@ -5,7 +5,10 @@ It takes plant-proc's place in the loop: publishes the motor angle on
 `<prefix>/sensor` at the start of every period, waits for the torque of the
 same sequence number on `<prefix>/torque` until the budget, holds the last
 torque on a miss, integrates the arm over the period (fixed-step RK4, the
-same arithmetic as the Rust plant), and publishes `<prefix>/plant-state`.
+same arithmetic as the Rust plant), and publishes `<prefix>/plant-state`
+at the end of the same cycle, with the cause of a miss in its flags
+(no_answer, bad_answer, plant_woke_late; unlike plant-proc it does not wait
+a cycle to see a late answer, so it never reports the other causes).
 It measures its own round trips (sensor published -> torque received).
 
     controller-proc --rate 200 --prefix demo &
@@ -52,6 +55,11 @@ def rk4(c, x, u, h):
     k3 = derivative(c, axpy(x, 0.5 * h, k2), u)
     k4 = derivative(c, axpy(x, h, k3), u)
     return axpy(axpy(axpy(axpy(x, h / 6.0, k1), h / 3.0, k2), h / 3.0, k3), h / 6.0, k4)
+
+
+def us(ns):
+    """A duration in ns as µs, or "none" when nothing was measured."""
+    return "none" if ns is None else f"{ns / 1e3:.1f} µs"
 
 
 def parse_args():
@@ -132,6 +140,7 @@ def main():
     u = 0.0
     miss_run = 0
     misses = stale = 0
+    causes = {}
     rtts = []
     rows = []
     t0 = w.now_ns() + 2_000_000
@@ -171,12 +180,21 @@ def main():
             if not warm:
                 rtts.append(t_torque - t_sample)
         else:
+            # The cause of this miss, as far as this plant can tell: it
+            # publishes plant-state in the same cycle, so it never waits for
+            # a late answer (docs/wire-contract.md, "Miss causes").
             if got is not None:
-                flags |= w.REJECTED
+                flags |= w.REJECTED | w.cause_bits(w.BAD_ANSWER)
+            elif t_sample >= deadline:
+                flags |= w.cause_bits(w.PLANT_WOKE_LATE)
+            else:
+                flags |= w.cause_bits(w.NO_ANSWER)
             flags |= w.MISS
             miss_run += 1
             if not warm:
                 misses += 1
+                cause = w.miss_cause(flags)
+                causes[cause] = causes.get(cause, 0) + 1
         state = w.PlantState(seq=k, t_sample_ns=t_sample, t_torque_ns=t_torque,
                              sim_time=k * period, u=u, flags=flags, miss_run=miss_run)
         state.x[:] = x
@@ -197,6 +215,7 @@ def main():
         "measured_cycles": measured,
         "budget_ns": budget_ns,
         "deadline_misses": misses,
+        "misses_by_cause": dict(sorted(causes.items())),
         "stale_torques": stale,
         "round_trip_ns": {
             "count": len(rtts),
@@ -219,8 +238,10 @@ def main():
             json.dump(summary, f, indent=2)
     rt = summary["round_trip_ns"]
     print(f"plant.py: {k} cycles at {a.rate:g} Hz, {misses} misses of a {budget_ns / 1e3:g} µs budget "
-          f"in {measured} measured; round trip p50 {rt['p50'] / 1e3:.1f} µs, p99 {rt['p99'] / 1e3:.1f} µs "
+          f"in {measured} measured; round trip p50 {us(rt['p50'])}, p99 {us(rt['p99'])} "
           f"(Python, {len(rtts)} answered)")
+    if causes:
+        print("plant.py: misses by cause: " + ", ".join(f"{n} {c}" for c, n in sorted(causes.items())))
     return 130 if stop else 0
 
 

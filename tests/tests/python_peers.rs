@@ -12,7 +12,7 @@ use std::process::{Command, Output, Stdio};
 use std::sync::{Mutex, OnceLock};
 
 use common::config::Config;
-use common::msg::flags;
+use common::msg::{flags, MissCause};
 use common::report;
 use common::sim::Simulation;
 
@@ -157,6 +157,12 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
     let rows = read_py_plant(&csv_path);
     assert_eq!(rows.len(), 600);
     assert!(rows.iter().enumerate().all(|(i, r)| r.0 == i as u64));
+    // A cause on every miss and on nothing else.
+    for r in &rows {
+        let missed = r.3 & flags::MISS != 0;
+        let cause = MissCause::of_flags(r.3);
+        assert_eq!(missed, cause.is_some(), "seq {}: flags {:#x}", r.0, r.3);
+    }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     let misses = summary["deadline_misses"].as_u64().unwrap();
@@ -210,6 +216,9 @@ fn controller_proc_refuses_a_plant_at_another_rate() {
     let py = python();
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let p = prefix("rate");
+    let dir = tempfile::tempdir().unwrap();
+    let csv_path = dir.path().join("py-plant.csv");
+    let json_path = dir.path().join("py-plant.json");
     let controller = Command::new(bin("controller-proc"))
         .args([
             "--rate",
@@ -227,6 +236,8 @@ fn controller_proc_refuses_a_plant_at_another_rate() {
     let plant = Command::new(py)
         .arg(example("plant.py"))
         .args(["--rate", "200", "--duration", "2", "--prefix", &p])
+        .args(["--csv", csv_path.to_str().unwrap()])
+        .args(["--json", json_path.to_str().unwrap()])
         .output()
         .unwrap();
     let controller = controller.wait_with_output().unwrap();
@@ -239,6 +250,68 @@ fn controller_proc_refuses_a_plant_at_another_rate() {
     // The plant outlives its controller, holding the last torque (all misses).
     assert!(plant.status.success(), "{}", stderr(&plant));
     assert!(String::from_utf8_lossy(&plant.stdout).contains("misses"));
+    // With no answer ever, each miss is no_answer, or plant_woke_late where
+    // the Python plant published after its own deadline (a VM stall).
+    let rows = read_py_plant(&csv_path);
+    assert_eq!(rows.len(), 400);
+    let mut by_cause = std::collections::BTreeMap::<&str, u64>::new();
+    for r in &rows {
+        assert_ne!(r.3 & flags::MISS, 0, "seq {} was answered", r.0);
+        let cause = MissCause::of_flags(r.3);
+        assert!(
+            matches!(cause, Some(MissCause::NoAnswer | MissCause::PlantWokeLate)),
+            "seq {}: cause {cause:?}",
+            r.0
+        );
+        if r.0 >= 20 {
+            *by_cause.entry(cause.unwrap().name()).or_default() += 1;
+        }
+    }
+    assert!(by_cause.contains_key("no_answer"), "{by_cause:?}");
+    // plant.py's summary counts the same causes.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let counted: std::collections::BTreeMap<&str, u64> = summary["misses_by_cause"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, v)| (k.as_str(), v.as_u64().unwrap()))
+        .collect();
+    assert_eq!(counted, by_cause);
+}
+
+#[test]
+fn the_python_wire_module_has_the_rust_flags_and_miss_causes() {
+    let mut code = String::from("import flexjoint_wire as w\n");
+    for (name, value) in [
+        ("END", flags::END),
+        ("WARMUP", flags::WARMUP),
+        ("MISS", flags::MISS),
+        ("SAFE", flags::SAFE),
+        ("REJECTED", flags::REJECTED),
+        ("SATURATED", flags::SATURATED),
+        ("STEAL", flags::STEAL),
+        ("CAUSE_SHIFT", flags::CAUSE_SHIFT),
+        ("CAUSE_MASK", flags::CAUSE_MASK),
+    ] {
+        code += &format!("assert w.{name} == {value}, ('{name}', w.{name})\n");
+    }
+    for c in MissCause::ALL {
+        let (code_value, name, bits) = (c as u32, c.name(), c.bits());
+        code += &format!(
+            "assert w.CAUSE_NAMES[{code_value}] == '{name}', w.CAUSE_NAMES\n\
+             assert w.cause_bits({code_value}) == {bits}\n\
+             assert w.miss_cause({bits} | w.MISS | w.STEAL) == '{name}'\n"
+        );
+    }
+    code += &format!(
+        "assert len(w.CAUSE_NAMES) == {}\n\
+         assert w.miss_cause(w.MISS | w.SAFE) is None\n\
+         assert w.miss_cause(15 << 8) == 'unknown(15)'\n",
+        MissCause::ALL.len()
+    );
+    let o = python_snippet(&code);
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]
@@ -269,6 +342,7 @@ fn python_logger_records_a_consistent_subset_of_the_loop() {
     let header = r.headers().unwrap().clone();
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let (seq_c, u_c, q1_c, q2_c) = (col("seq"), col("u"), col("q1"), col("q2"));
+    let (flags_c, cause_c) = (col("flags"), col("cause"));
     let mut seqs = Vec::new();
     for rec in r.records() {
         let rec = rec.unwrap();
@@ -279,6 +353,10 @@ fn python_logger_records_a_consistent_subset_of_the_loop() {
         assert_eq!(rec[u_c].parse::<f64>().unwrap(), p.u, "u at {seq}");
         assert_eq!(rec[q1_c].parse::<f64>().unwrap(), p.x[0], "q1 at {seq}");
         assert_eq!(rec[q2_c].parse::<f64>().unwrap(), p.x[2], "q2 at {seq}");
+        // The cause column names what the flags carry (empty: none).
+        let f: u32 = rec[flags_c].parse().unwrap();
+        let cause = MissCause::of_flags(f).map_or("", |c| c.name());
+        assert_eq!(&rec[cause_c], cause, "cause at {seq} (flags {f:#x})");
         seqs.push(seq);
     }
     assert!(

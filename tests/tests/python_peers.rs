@@ -250,12 +250,16 @@ fn controller_proc_refuses_a_plant_at_another_rate() {
     // The plant outlives its controller, holding the last torque (all misses).
     assert!(plant.status.success(), "{}", stderr(&plant));
     assert!(String::from_utf8_lossy(&plant.stdout).contains("misses"));
-    // With no answer ever, each miss is no_answer, or plant_woke_late where
-    // the Python plant published after its own deadline (a VM stall).
+    // Seq 0 (sim_time 0 at any rate) may be answered; after it, no answer
+    // ever: each miss is no_answer, or plant_woke_late where the Python
+    // plant published after its own deadline (a VM stall).
     let rows = read_py_plant(&csv_path);
     assert_eq!(rows.len(), 400);
     let mut by_cause = std::collections::BTreeMap::<&str, u64>::new();
     for r in &rows {
+        if r.0 == 0 && r.3 & flags::MISS == 0 {
+            continue;
+        }
         assert_ne!(r.3 & flags::MISS, 0, "seq {} was answered", r.0);
         let cause = MissCause::of_flags(r.3);
         assert!(

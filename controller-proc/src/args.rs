@@ -7,7 +7,7 @@ use common::channel::ChannelError;
 use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
 use common::config::ConfigError;
 use common::spec::{Cores, LoopSpec, SpecError, Timing};
-use flexjoint_runtime::{BadTorque, TestTools};
+use flexjoint_runtime::{BadTorque, SpoolError, TestTools};
 
 #[derive(Parser)]
 #[command(
@@ -43,6 +43,11 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub plant_timeout: f64,
+    /// Write every answered sample (the sample as received, the torque, the
+    /// telemetry) to FILE, through a ring the cycle never waits on; `bench
+    /// pair --record` merges it into the run's recording.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
     /// Test tool: busy-wait this long before answering (µs), to provoke misses.
     #[arg(
         long,
@@ -92,6 +97,8 @@ pub enum ControllerError {
     Config(#[from] ConfigError),
     #[error(transparent)]
     Channel(#[from] ChannelError),
+    #[error("--record: {0}")]
+    Record(#[from] SpoolError),
     #[error("no plant published on '{service}' within {waited_s} s (start plant-proc --prefix {prefix})")]
     NoPlant {
         service: String,
@@ -110,7 +117,10 @@ pub enum ControllerError {
 impl common::cli::Exit for ControllerError {
     fn exit_code(&self) -> u8 {
         match self {
-            ControllerError::Spec(_) | ControllerError::Usage(_) | ControllerError::Config(_) => 2,
+            ControllerError::Spec(_)
+            | ControllerError::Usage(_)
+            | ControllerError::Config(_)
+            | ControllerError::Record(SpoolError::Create { .. }) => 2,
             _ => 1,
         }
     }

@@ -17,7 +17,10 @@ use std::process::ExitCode;
 use clap::Parser;
 use common::report::{self, ControllerReport, EndReason, Leg};
 use common::rt::{self, RtReport};
-use flexjoint_runtime::{ControllerRun, ControllerSchedule, ControllerTask, Runner};
+use flexjoint_runtime::spool::{self, Spool};
+use flexjoint_runtime::{
+    ControllerCycle, ControllerRun, ControllerSchedule, ControllerTask, Runner,
+};
 
 use args::{Args, ControllerError};
 
@@ -29,6 +32,12 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
     let (spec, timing) = args.spec()?;
     let tools = args.check()?;
     rt::install_stop_handler();
+    // Before pinning and SCHED_FIFO, which its writer thread must not inherit.
+    let mut spool = args
+        .record
+        .as_deref()
+        .map(|p| Spool::<ControllerCycle>::create(p, spool::ring_rows(timing.period_ns)))
+        .transpose()?;
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
     let rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
@@ -48,7 +57,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run = Runner::new(rt::Monotonic)
-        .run_controller(&mut task, &mut ports.cycle, &schedule, &mut ())
+        .run_controller(&mut task, &mut ports.cycle, &schedule, &mut spool)
         .map_err(|_| ControllerError::NoPlant {
             service: ports.sensor_name.clone(),
             prefix: spec.prefix.clone(),
@@ -59,7 +68,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         ..Default::default()
     };
     run.fill(&mut rep);
-    let code = finish(&args, &rep, &run);
+    let code = finish(&args, &rep, &run, spool);
     match run.mismatch {
         Some((seq, sim_time)) => Err(ControllerError::RateMismatch {
             service: ports.sensor_name,
@@ -72,13 +81,29 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
 }
 
 /// The summary line, then the files (small to big); the exit code.
-fn finish(args: &Args, rep: &ControllerReport, run: &ControllerRun) -> ExitCode {
+fn finish(
+    args: &Args,
+    rep: &ControllerReport,
+    run: &ControllerRun,
+    spool: Option<Spool<ControllerCycle>>,
+) -> ExitCode {
     let c = rep.latency_ns[&Leg::Compute];
     common::say!(
         "controller-proc: {} samples answered ({} gaps), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
         rep.answered, rep.gaps, c.p50, c.p99, c.max, rep.end_reason
     );
     let mut failed = Vec::new();
+    if let Some(spool) = spool {
+        let path = spool.path().display().to_string();
+        match spool.finish() {
+            Ok(end) => common::say!(
+                "controller-proc: recorded {} answers to {path} ({} dropped: ring full)",
+                end.rows,
+                end.dropped
+            ),
+            Err(e) => failed.push(e.to_string()),
+        }
+    }
     if let Some(dir) = &args.loop_args.out {
         let mut w = report::ResultsWriter::new(dir);
         w.json(report::CONTROLLER_REPORT, rep);
@@ -86,7 +111,7 @@ fn finish(args: &Args, rep: &ControllerReport, run: &ControllerRun) -> ExitCode 
             w.hgrm(leg.name(), h);
         }
         w.telemetry_csv(report::CONTROLLER_TELEMETRY, run.record.rows());
-        failed = w.failed;
+        failed.extend(w.failed);
     }
     for f in &failed {
         common::say!("controller-proc: error: {f}");

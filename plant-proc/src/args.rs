@@ -6,6 +6,7 @@ use clap::Parser;
 use common::channel::ChannelError;
 use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
 use common::spec::{Cores, LoopSpec, SpecError, Timing};
+use flexjoint_runtime::spool::SpoolError;
 
 #[derive(Parser)]
 #[command(
@@ -29,6 +30,11 @@ pub struct Args {
     pub cycle: CycleArgs,
     #[command(flatten)]
     pub watchdog: WatchdogArgs,
+    /// Write every finished cycle (what was sampled, received and applied)
+    /// to FILE, through a ring the cycle never waits on; `bench pair
+    /// --record` merges it into the run's recording.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
     /// How long to wait for a controller to connect (s).
     #[arg(
         long,
@@ -48,6 +54,8 @@ pub enum PlantError {
     Usage(String),
     #[error(transparent)]
     Channel(#[from] ChannelError),
+    #[error("--record: {0}")]
+    Record(#[from] SpoolError),
     #[error("no controller on prefix '{prefix}' after {waited_s} s (start controller-proc --prefix {prefix})")]
     NoController { prefix: String, waited_s: f64 },
 }
@@ -55,8 +63,10 @@ pub enum PlantError {
 impl common::cli::Exit for PlantError {
     fn exit_code(&self) -> u8 {
         match self {
-            PlantError::Spec(_) | PlantError::Usage(_) => 2,
-            PlantError::Channel(_) | PlantError::NoController { .. } => 1,
+            PlantError::Spec(_)
+            | PlantError::Usage(_)
+            | PlantError::Record(SpoolError::Create { .. }) => 2,
+            PlantError::Channel(_) | PlantError::NoController { .. } | PlantError::Record(_) => 1,
         }
     }
 }

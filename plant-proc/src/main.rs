@@ -10,6 +10,7 @@
 
 mod args;
 mod ports;
+mod record;
 
 use std::process::ExitCode;
 
@@ -29,6 +30,7 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     let (spec, timing) = args.spec()?;
     args.check()?;
     rt::install_stop_handler();
+    let mut spool = record::open(args.record.as_deref(), timing.period_ns)?;
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
     if !ports.wait_for_controller(&spec.prefix, args.wait_for_controller)? {
         return Ok(ExitCode::from(130));
@@ -49,9 +51,11 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     let schedule = schedule(&spec, &timing);
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
-    let run = Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut ());
+    let run =
+        Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut spool);
     let rep = report(&spec, &timing, rt_report, &run);
-    Ok(finish(&args, &rep, run))
+    let record_failed = record::close(spool);
+    Ok(finish(&args, &rep, run, record_failed))
 }
 
 fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
@@ -88,7 +92,12 @@ fn report(spec: &LoopSpec, timing: &Timing, rt: RtReport, run: &PlantRun) -> Pla
 }
 
 /// The summary line first, then the files (small to big); the exit code.
-fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
+fn finish(
+    args: &Args,
+    rep: &PlantReport,
+    run: PlantRun,
+    record_failed: Option<String>,
+) -> ExitCode {
     let rtt = rep.latency_ns[&Leg::RoundTrip];
     let all = rep.latency_ns[&Leg::RoundTripAllCycles];
     let budget = if rep.lockstep {
@@ -126,8 +135,12 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
             "plant-proc: the controller is gone: no answer to seq {seq} within the lockstep timeout"
         );
     }
+    let mut failed: Vec<String> = record_failed.into_iter().collect();
     let Some(dir) = &args.loop_args.out else {
-        return exit_code(rep, &[]);
+        for f in &failed {
+            common::say!("plant-proc: error: {f}");
+        }
+        return exit_code(rep, &failed);
     };
     let mut w = report::ResultsWriter::new(dir);
     w.json(report::PLANT_REPORT, rep);
@@ -135,10 +148,11 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
         w.hgrm(leg.name(), h);
     }
     w.plant_csv(report::PLANT_TRAJECTORY, &run.record.into_rows());
-    for f in &w.failed {
+    failed.extend(w.failed);
+    for f in &failed {
         common::say!("plant-proc: error: {f}");
     }
-    exit_code(rep, &w.failed)
+    exit_code(rep, &failed)
 }
 
 fn exit_code(rep: &PlantReport, failed: &[String]) -> ExitCode {

@@ -34,6 +34,13 @@ const BYTE_ORDER: u32 = 0x0102_0304;
 /// rows, so a wake-up every 20 ms is plenty and costs the loop cores little.
 const WRITER_POLL: Duration = Duration::from_millis(20);
 
+/// Rows of a loop process's ring: two seconds of cycles (a disk stall of
+/// that long drops nothing), at least 4096, at most 2^18 (80 MB of plant
+/// rows at 100 kHz and above).
+pub fn ring_rows(period_ns: u64) -> usize {
+    (4_000_000_000 / period_ns.max(1)).clamp(4096, 1 << 18) as usize
+}
+
 /// Which process's rows a spool holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]

@@ -36,13 +36,16 @@ pub enum Failure {
     /// Ended early by SIGINT/SIGTERM, cleanly.
     #[error("{0}")]
     Stopped(String),
+    /// The command ran and its answer is "different" (`bench replay`).
+    #[error("{0}")]
+    Differs(String),
 }
 
 impl Failure {
     pub fn exit_code(&self) -> u8 {
         match self {
             Failure::Usage(_) | Failure::Config(_) | Failure::Spec(_) => 2,
-            Failure::Io { .. } | Failure::Channel(_) | Failure::Run(_) => 1,
+            Failure::Io { .. } | Failure::Channel(_) | Failure::Run(_) | Failure::Differs(_) => 1,
             Failure::Stopped(_) => 130,
         }
     }

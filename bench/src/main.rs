@@ -10,7 +10,7 @@ mod failure;
 mod measure;
 mod render;
 
-use commands::{clean, design, jitter, pair, rtcheck, sim, soak, sweep, transports};
+use commands::{clean, design, jitter, pair, replay, rtcheck, sim, soak, sweep, transports};
 pub use failure::Failure;
 use measure::pingpong;
 
@@ -29,6 +29,8 @@ struct Cli {
 enum Command {
     /// Launches plant-proc and controller-proc over iceoryx2 and reports whether the loop met its budget.
     Pair(pair::PairArgs),
+    /// Feeds a recording (bench pair --record, logger-proc --record) to a real controller-proc in lockstep and compares every answer bit for bit.
+    Replay(replay::ReplayArgs),
     /// Closed loop offline, in one process, with the controller's own step().
     Sim(sim::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
@@ -59,6 +61,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Pair(args) => pair::run(&args),
+        Command::Replay(args) => replay::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Design(args) => design::run(&args),
         Command::Config(args) => sim::print_config(&args),
@@ -74,7 +77,7 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e @ Failure::Stopped(_)) => {
+        Err(e @ (Failure::Stopped(_) | Failure::Differs(_))) => {
             eprintln!("bench: {e}");
             ExitCode::from(e.exit_code())
         }

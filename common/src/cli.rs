@@ -126,10 +126,16 @@ pub struct ParamArgs {
 impl ParamArgs {
     /// The validated configuration these flags describe.
     pub fn resolve(&self) -> Result<Config, ConfigError> {
-        let mut cfg = match &self.config {
+        let cfg = match &self.config {
             Some(path) => Config::from_file(path)?,
             None => Config::default(),
         };
+        self.resolve_on(cfg)
+    }
+
+    /// `cfg` (a recording's, say) with the scenario and each flag applied
+    /// on top, validated; `--config` is the caller's to read.
+    pub fn resolve_on(&self, mut cfg: Config) -> Result<Config, ConfigError> {
         if let Some(s) = self.scenario {
             s.apply(&mut cfg);
         }

@@ -4,6 +4,7 @@ pub mod clean;
 pub mod design;
 pub mod jitter;
 pub mod pair;
+pub mod replay;
 pub mod rtcheck;
 pub mod sim;
 pub mod soak;

@@ -12,7 +12,7 @@ use crate::Failure;
 /// so that chattering stays visible.
 const MAX_POINTS: usize = 3000;
 
-type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+pub(crate) type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
 
 fn decimate(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     if points.len() <= MAX_POINTS {
@@ -32,7 +32,7 @@ fn decimate(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     out
 }
 
-fn panel(
+pub(crate) fn panel(
     area: &DrawingArea<BitMapBackend, Shift>,
     title: &str,
     y_label: &str,
@@ -120,7 +120,7 @@ where
     Ok(())
 }
 
-const COLORS: [RGBColor; 4] = [
+pub(crate) const COLORS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),

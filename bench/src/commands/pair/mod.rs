@@ -6,6 +6,7 @@
 mod child;
 mod peers;
 mod ready;
+mod record;
 mod results;
 mod summarize;
 mod wait;
@@ -67,6 +68,10 @@ pub struct PairArgs {
     /// Also start logger-proc, recording the run to <out>/logger.csv.
     #[arg(long)]
     pub logger: bool,
+    /// Record every cycle into <out>/recording.fjr for `bench replay`: each
+    /// process writes its own stream, merged by seq after the run.
+    #[arg(long)]
+    pub record: bool,
     /// Sample each process's resident memory this often (s), from outside:
     /// one wake-up of the launcher each time.
     #[arg(long, default_value_t = 5.0, value_name = "S")]
@@ -87,6 +92,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     let (spec, period_ns) = resolve(args)?;
     let bins = Binaries::find(args.logger)?;
     let out = prepare_folder(args, &spec)?;
+    record::clear(&out);
     // bench pair's own files that could not be written (why: on stderr).
     let mut unwritten: Vec<String> = Vec::new();
     let pingpong = pingpong(args, &spec, period_ns, &out, &mut unwritten)?;
@@ -98,10 +104,12 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     if let Some(logger) = &bins.logger {
         peers.push(ready::start_logger(logger, &spec.prefix, &out)?);
     }
+    let recording = args.record.then(|| record::meta(&spec));
     peers.extend(peers::start_loop(
         &bins,
         &out,
         args.controller_extra.as_deref(),
+        args.record.then(|| record::flags(&out)),
     )?);
     // The RSS samples, the progress and the time limit count from the loop's
     // start, not the logger's: the first sample must find every shared-memory
@@ -128,6 +136,9 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     );
     bar.finish_and_clear();
     let ended = Ended::collect(&mut peers, &out, started, &steal_before, &mut unwritten);
+    if let Some(meta) = recording {
+        record::merge(&out, meta, &mut unwritten);
+    }
     let summary = summarize::summarize(&spec, &out, env, &ended, pingpong, args.logger);
     finish(args, &out, summary, &peers, ended, unwritten)
 }

@@ -109,6 +109,7 @@ pub fn start_loop(
     bins: &Binaries,
     out: &Path,
     controller_extra: Option<&str>,
+    record: Option<[[String; 2]; 2]>,
 ) -> Result<[Peer; 2], Failure> {
     let common = vec![
         "--spec".to_string(),
@@ -116,7 +117,11 @@ pub fn start_loop(
         "--out".into(),
         out.display().to_string(),
     ];
-    let mut controller_args = common.clone();
+    let [mut plant_args, mut controller_args] = [common.clone(), common];
+    if let Some([plant, controller]) = record {
+        plant_args.extend(plant);
+        controller_args.extend(controller);
+    }
     controller_args.extend(
         controller_extra
             .into_iter()
@@ -130,7 +135,13 @@ pub fn start_loop(
         out,
         report::CONTROLLER_LOG,
     )?;
-    let plant = spawn("plant-proc", &bins.plant, &common, out, report::PLANT_LOG)?;
+    let plant = spawn(
+        "plant-proc",
+        &bins.plant,
+        &plant_args,
+        out,
+        report::PLANT_LOG,
+    )?;
     Ok([controller, plant])
 }
 

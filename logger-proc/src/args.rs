@@ -61,6 +61,15 @@ pub struct Args {
     /// Core to pin to (best: one the loop does not use), or none.
     #[arg(long, default_value = "none")]
     pub core: CoreArg,
+    /// Also record the loop into FILE, a binary recording `bench replay`
+    /// feeds to a controller (docs/replay.md); the seqs this logger lost
+    /// are marked. Start it before the loop: a recording must start at seq 0.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// With --record: the controller's scenario (TOML, as `bench config`
+    /// prints it), kept in the recording so that replay can rebuild it.
+    #[arg(long, value_name = "FILE", requires = "record")]
+    pub config: Option<PathBuf>,
 }
 
 impl Args {

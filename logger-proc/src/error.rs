@@ -62,13 +62,15 @@ pub enum Failure {
     Open(#[from] ChannelError),
     #[error(transparent)]
     Run(#[from] RunError),
+    #[error(transparent)]
+    Record(#[from] crate::fjr::FjrError),
 }
 
 impl Failure {
     /// 2 for input refused before anything was opened, 1 otherwise.
     pub fn exit_code(&self) -> u8 {
         match self {
-            Self::Args(_) | Self::Csv(CsvError::Create { .. }) => 2,
+            Self::Args(_) | Self::Csv(CsvError::Create { .. }) | Self::Record(_) => 2,
             Self::Csv(CsvError::Write { .. }) | Self::Open(_) | Self::Run(_) => 1,
         }
     }

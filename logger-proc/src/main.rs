@@ -12,6 +12,7 @@
 mod args;
 mod csv_out;
 mod error;
+mod fjr;
 mod ports;
 mod recording;
 mod report;
@@ -49,6 +50,11 @@ fn keep_the_heap() {
 fn run(args: &Args) -> Result<ExitCode, Failure> {
     let names = args.check()?;
     let csv = LoggerCsv::create(&args.out)?;
+    let fjr = args
+        .record
+        .as_deref()
+        .map(|p| fjr::FjrOut::create(p, &args.prefix, args.config.as_deref()))
+        .transpose()?;
     keep_the_heap();
     rt::install_stop_handler();
     if let Some(core) = args.core.get() {
@@ -60,6 +66,6 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
         "logger-proc: subscribed to {}/{{sensor,torque,plant-state,telemetry}}",
         args.prefix
     );
-    let recorded = recording::record(args, &names, &ports, csv)?;
+    let recorded = recording::record(args, &names, &ports, csv, fjr)?;
     Ok(report::finish(args, recorded))
 }

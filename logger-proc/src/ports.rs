@@ -41,11 +41,17 @@ impl Ports {
         let torque = channel::pubsub(&node, &names.torque, Kind::Loop)?;
         let state = channel::pubsub(&node, &names.plant_state, Kind::Observation)?;
         let telemetry = channel::pubsub(&node, &names.telemetry, Kind::Observation)?;
+        // The sensor's last: what the others carry of a seq from the first
+        // sample received on was published after they joined (`--record`
+        // relies on it, src/fjr.rs).
+        let telemetry_sub = channel::subscriber(&telemetry, channel::OBSERVER_BUFFER)?;
+        let state_sub = channel::subscriber(&state, channel::OBSERVER_BUFFER)?;
+        let torque_sub = channel::subscriber(&torque, channel::LOOP_MAX_BUFFER)?;
         Ok(Self {
             sensor: channel::subscriber(&sensor, channel::LOOP_MAX_BUFFER)?,
-            torque: channel::subscriber(&torque, channel::LOOP_MAX_BUFFER)?,
-            state: channel::subscriber(&state, channel::OBSERVER_BUFFER)?,
-            telemetry: channel::subscriber(&telemetry, channel::OBSERVER_BUFFER)?,
+            torque: torque_sub,
+            state: state_sub,
+            telemetry: telemetry_sub,
             sensor_service: sensor,
             _services: (torque, state, telemetry),
             _node: node,

@@ -11,6 +11,7 @@ use common::rt;
 use crate::args::Args;
 use crate::csv_out::LoggerCsv;
 use crate::error::RunError;
+use crate::fjr::FjrOut;
 use crate::ports::{drain, Ports};
 use crate::report::{Counts, EndReason, Recorded};
 
@@ -23,6 +24,7 @@ pub fn record(
     names: &ServiceNames,
     ports: &Ports,
     csv: LoggerCsv,
+    fjr: Option<FjrOut>,
 ) -> Result<Recorded, RunError> {
     let mut joiner = Joiner::new(JOIN_WINDOW);
     joiner.prefault();
@@ -30,6 +32,7 @@ pub fn record(
         args,
         ports,
         csv,
+        fjr,
         joiner,
         counts: Counts::default(),
         ended_at: None,
@@ -42,6 +45,8 @@ struct Recorder<'a> {
     args: &'a Args,
     ports: &'a Ports,
     csv: LoggerCsv,
+    /// `--record`.
+    fjr: Option<FjrOut>,
     joiner: Joiner,
     counts: Counts,
     /// When the plant's END sample came.
@@ -99,22 +104,40 @@ impl Recorder<'_> {
     /// Takes every waiting sample of the four streams; whether there was any.
     fn drain(&mut self) -> Result<bool, RunError> {
         let (c, joiner, ended_at) = (&mut self.counts, &mut self.joiner, &mut self.ended_at);
+        let fjr = &mut self.fjr;
         let mut any = drain(&self.ports.sensor, |s: SensorSample| {
             if s.flags & flags::END != 0 {
                 ended_at.get_or_insert(Instant::now());
             } else {
                 c.sensor.saw(s.seq);
+                if let Some(f) = fjr.as_mut() {
+                    f.sensor(&s);
+                }
             }
         })?;
-        any |= drain(&self.ports.torque, |t: TorqueSample| c.torque.saw(t.seq))?;
+        any |= drain(&self.ports.torque, |t: TorqueSample| {
+            c.torque.saw(t.seq);
+            if let Some(f) = fjr.as_mut() {
+                f.torque(&t);
+            }
+        })?;
         any |= drain(&self.ports.state, |p: PlantState| {
             c.plant_state.saw(p.seq);
+            if let Some(f) = fjr.as_mut() {
+                f.state(&p);
+            }
             joiner.plant(p);
         })?;
         any |= drain(&self.ports.telemetry, |t: Telemetry| {
             c.telemetry.saw(t.seq);
+            if let Some(f) = fjr.as_mut() {
+                f.telemetry(&t);
+            }
             joiner.telemetry(t);
         })?;
+        if let Some(f) = fjr {
+            f.end_drain();
+        }
         Ok(any)
     }
 
@@ -151,6 +174,7 @@ impl Recorder<'_> {
     fn finish(mut self, end: EndReason) -> Recorded {
         self.write_ready(true);
         let (rows_written, csv_error) = self.csv.finish();
+        let fjr = self.fjr.map(|f| f.finish(end == EndReason::End));
         self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
         self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
         Recorded {
@@ -158,6 +182,7 @@ impl Recorder<'_> {
             end,
             rows_written,
             csv_error,
+            fjr,
         }
     }
 }

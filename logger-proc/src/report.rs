@@ -3,6 +3,9 @@
 
 use std::process::ExitCode;
 
+use std::path::PathBuf;
+
+use flexjoint_recording::{RecordingError, Trailer};
 use serde::Serialize;
 
 use crate::args::Args;
@@ -87,6 +90,8 @@ pub struct Recorded {
     pub end: EndReason,
     pub rows_written: u64,
     pub csv_error: Option<CsvError>,
+    /// `--record`: the recording and its counts, or why it failed.
+    pub fjr: Option<Result<(PathBuf, Trailer), RecordingError>>,
 }
 
 /// Says what was recorded, writes the JSON; the exit code: 1 when a file
@@ -120,7 +125,25 @@ pub fn finish(args: &Args, run: Recorded) -> ExitCode {
     if let Some(e) = &json_error {
         common::say!("logger-proc: error: {e}");
     }
-    if run.csv_error.is_some() || json_error.is_some() {
+    let fjr_failed = match &run.fjr {
+        Some(Ok((path, t))) => {
+            common::say!(
+                "logger-proc: recording {}: seq {}..{}, {} answered, {} lost",
+                path.display(),
+                t.first_seq,
+                t.last_seq().map_or("-".into(), |s| s.to_string()),
+                t.answered,
+                t.lost
+            );
+            false
+        }
+        Some(Err(e)) => {
+            common::say!("logger-proc: error: recording: {e}");
+            true
+        }
+        None => false,
+    };
+    if run.csv_error.is_some() || json_error.is_some() || fjr_failed {
         ExitCode::FAILURE
     } else if run.end == EndReason::Signal {
         ExitCode::from(130)

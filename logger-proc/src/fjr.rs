@@ -156,6 +156,13 @@ impl FjrOut {
         })
     }
 
+    /// The longest sleep between drains that keeps the 64-sample sensor
+    /// buffer from overflowing: 32 periods, when the rate is known.
+    pub fn max_poll(&self) -> Option<std::time::Duration> {
+        self.rate
+            .map(|r| std::time::Duration::from_secs_f64(LOOP_MAX_BUFFER as f64 / 2.0 / r))
+    }
+
     fn row(&mut self, seq: u64) -> Option<&mut Row> {
         // Before the recording's start, or already written: nothing to keep.
         if self.next.is_some_and(|n| seq < n) || self.first.is_some_and(|f| seq < f) {

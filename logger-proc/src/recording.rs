@@ -56,7 +56,18 @@ struct Recorder<'a> {
 impl Recorder<'_> {
     fn run(&mut self, names: &ServiceNames) -> Result<EndReason, RunError> {
         let started = Instant::now();
-        let poll = Duration::from_secs_f64(self.args.poll_ms / 1e3);
+        let mut poll = Duration::from_secs_f64(self.args.poll_ms / 1e3);
+        if let Some(max) = self.fjr.as_ref().and_then(FjrOut::max_poll) {
+            if max < poll {
+                common::say!(
+                    "logger-proc: --record: draining every {:.1} ms, not {} (the sensor buffer holds 64 samples, {:.1} ms of this loop)",
+                    max.as_secs_f64() * 1e3,
+                    self.args.poll_ms,
+                    2.0 * max.as_secs_f64() * 1e3
+                );
+                poll = max;
+            }
+        }
         let end_at = (self.args.duration > 0.0)
             .then(|| started + Duration::from_secs_f64(self.args.duration));
         let mut last_sample = started;

@@ -36,14 +36,18 @@ fn recorded() -> &'static Recorded {
                 "--record",
                 "--duration",
                 "2",
-                "--warmup-cycles",
-                "0",
                 "--controller-extra",
                 "--inject-delay-us 2500 --inject-every 40",
             ],
         );
         assert!(run.ok, "{}", run.stderr);
         assert!(run.summary.deadline_misses > 0, "no miss: {}", run.stderr);
+        // Recording costs the cycle no allocation: the spools' rings were made
+        // before it. (Past the warm-up: in the first cycles iceoryx2 still
+        // allocates as it connects to the peer.)
+        let a = &run.summary.allocations_in_cycle;
+        assert_eq!((a.plant, a.controller), (0, Some(0)), "{a:?}");
+        assert_eq!(a.plant_pool, a.plant_transport_loans, "{a:?}");
         let path = run.path().join("recording.fjr");
         for spool in ["plant.fjs", "controller.fjs"] {
             assert!(

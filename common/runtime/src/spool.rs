@@ -6,13 +6,16 @@
 //! dropped, never waited for; the next row that fits carries the count, so
 //! the reader knows where rows are missing.
 //!
-//! The file is a spool, read back by the machine that wrote it (the merge
-//! into one recording happens right after the run): a 24-byte header
-//! (magic `FJSPOOL\0`, version, [`SpoolKind`], slot size, byte-order mark,
-//! all u32 in the writer's byte order), the [`Slot`]s as they are in
-//! memory, and a 32-byte trailer (magic `FJSPEND\0`, rows, dropped,
-//! dropped after the last row written, u64). A file without the trailer
-//! was cut short (the process was killed, or the disk filled).
+//! The file is a spool, read back right after the run (the merge into one
+//! recording): a 24-byte header (magic `FJSPOOL\0`, then u32 version,
+//! [`SpoolKind`], slot size, 0), the slots, and a 32-byte trailer (magic
+//! `FJSPEND\0`, then u64 rows, dropped, dropped after the last row
+//! written), all little-endian. A slot is the number of rows dropped
+//! before it (u64) and what the recording keeps of the row
+//! ([`SpoolRow::encode`], done by the writer thread): 120 bytes a plant
+//! cycle, 160 an answer, 280 bytes a cycle in all during the run. A file
+//! without the trailer was cut short (the process was killed, or the disk
+//! filled).
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
@@ -29,7 +32,6 @@ pub const SPOOL_END: [u8; 8] = *b"FJSPEND\0";
 pub const SPOOL_VERSION: u32 = 1;
 const HEADER_LEN: u64 = 24;
 const TRAILER_LEN: u64 = 32;
-const BYTE_ORDER: u32 = 0x0102_0304;
 /// How often the writer looks into the ring: the ring holds seconds of
 /// rows, so a wake-up every 20 ms is plenty and costs the loop cores little.
 const WRITER_POLL: Duration = Duration::from_millis(20);
@@ -58,52 +60,167 @@ impl SpoolKind {
     }
 }
 
-/// A row type a spool can carry.
-///
-/// # Safety
-/// The type is `#[repr(C)]`, has no padding bytes, and every bit pattern of
-/// its size is a valid value (integers and floats only): the spool writes
-/// and reads its bytes as they are.
-pub unsafe trait SpoolRow: Copy + Default + Send + 'static {
+/// A row type a spool can carry: what of it a recording keeps, as bytes.
+pub trait SpoolRow: Copy + Default + Send + 'static {
     const KIND: SpoolKind;
+    /// Bytes of [`SpoolRow::encode`].
+    const SIZE: usize;
     fn seq(&self) -> u64;
+    /// What the recording keeps of the row, little-endian, into `out` (SIZE bytes).
+    fn encode(&self, out: &mut Le<'_>);
+    /// The row back from [`SpoolRow::encode`] (what it does not keep is zero).
+    fn decode(b: &mut LeRead<'_>) -> Self;
 }
 
-// SAFETY: both are #[repr(C)] structs of u64, u32 and f64 fields (and of
-// wire payloads made of the same) with explicit reserved fields, no padding
-// (their sizes are checked in the tests below).
-unsafe impl SpoolRow for PlantCycle {
+/// A little-endian writer over a slot's bytes.
+pub struct Le<'a> {
+    b: &'a mut [u8],
+    at: usize,
+}
+
+impl Le<'_> {
+    fn put(&mut self, bytes: &[u8]) {
+        self.b[self.at..self.at + bytes.len()].copy_from_slice(bytes);
+        self.at += bytes.len();
+    }
+    pub fn u64s(&mut self, v: &[u64]) {
+        v.iter().for_each(|v| self.put(&v.to_le_bytes()));
+    }
+    pub fn u32s(&mut self, v: &[u32]) {
+        v.iter().for_each(|v| self.put(&v.to_le_bytes()));
+    }
+    pub fn f64s(&mut self, v: &[f64]) {
+        v.iter().for_each(|v| self.put(&v.to_bits().to_le_bytes()));
+    }
+}
+
+/// A little-endian reader over a slot's bytes.
+pub struct LeRead<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl LeRead<'_> {
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let v = self.b[self.at..self.at + N].try_into().expect("N bytes");
+        self.at += N;
+        v
+    }
+    pub fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take())
+    }
+    pub fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+    pub fn f64(&mut self) -> f64 {
+        f64::from_bits(self.u64())
+    }
+    pub fn f64s<const N: usize>(&mut self) -> [f64; N] {
+        std::array::from_fn(|_| self.f64())
+    }
+}
+
+/// The plant keeps its sample, its state and its timing (the answer and
+/// the telemetry it saw are the controller's stream's): 112 bytes.
+impl SpoolRow for PlantCycle {
     const KIND: SpoolKind = SpoolKind::Plant;
+    const SIZE: usize = 112;
     fn seq(&self) -> u64 {
         self.sample.seq
     }
+    fn encode(&self, o: &mut Le<'_>) {
+        let (s, p) = (&self.sample, &self.state);
+        o.u64s(&[
+            s.seq,
+            s.t_sample_ns,
+            self.t_scheduled_ns,
+            self.t_answer_seen_ns,
+            p.t_torque_ns,
+        ]);
+        o.u32s(&[s.flags, p.flags, p.miss_run, self.has]);
+        o.f64s(&[s.sim_time, s.y]);
+        o.f64s(&p.x);
+        o.f64s(&[p.u]);
+    }
+    fn decode(b: &mut LeRead<'_>) -> Self {
+        let mut c = PlantCycle::default();
+        let (seq, t_sample) = (b.u64(), b.u64());
+        c.t_scheduled_ns = b.u64();
+        c.t_answer_seen_ns = b.u64();
+        c.state.t_torque_ns = b.u64();
+        c.sample.flags = b.u32();
+        c.state.flags = b.u32();
+        c.state.miss_run = b.u32();
+        c.has = b.u32();
+        c.sample.sim_time = b.f64();
+        c.sample.y = b.f64();
+        c.state.x = b.f64s();
+        c.state.u = b.f64();
+        (c.sample.seq, c.state.seq) = (seq, seq);
+        (c.sample.t_sample_ns, c.state.t_sample_ns) = (t_sample, t_sample);
+        c.state.sim_time = c.sample.sim_time;
+        c
+    }
 }
 
-// SAFETY: as above.
-unsafe impl SpoolRow for ControllerCycle {
+/// The controller keeps the sample it used, its torque and its estimate
+/// (not the reference, the telemetry's copy of u and of the stamps): 152 bytes.
+impl SpoolRow for ControllerCycle {
     const KIND: SpoolKind = SpoolKind::Controller;
+    const SIZE: usize = 152;
     fn seq(&self) -> u64 {
         self.sample.seq
     }
+    fn encode(&self, o: &mut Le<'_>) {
+        let (s, t, m) = (&self.sample, &self.torque, &self.telemetry);
+        o.u64s(&[s.seq, s.t_sample_ns, t.t_recv_ns, t.t_send_ns, self.coasted]);
+        o.u32s(&[s.flags, t.flags]);
+        o.f64s(&[s.sim_time, s.y, t.u]);
+        o.f64s(&m.z_hat);
+        o.f64s(&m.theta);
+        o.f64s(&[m.eta, m.s]);
+    }
+    fn decode(b: &mut LeRead<'_>) -> Self {
+        let mut c = ControllerCycle::default();
+        let (seq, t_sample, t_recv, t_send) = (b.u64(), b.u64(), b.u64(), b.u64());
+        c.coasted = b.u64();
+        c.sample.flags = b.u32();
+        c.torque.flags = b.u32();
+        c.sample.sim_time = b.f64();
+        c.sample.y = b.f64();
+        c.torque.u = b.f64();
+        c.telemetry.z_hat = b.f64s();
+        c.telemetry.theta = b.f64s();
+        c.telemetry.eta = b.f64();
+        c.telemetry.s = b.f64();
+        (c.sample.seq, c.torque.seq, c.telemetry.seq) = (seq, seq, seq);
+        (c.sample.t_sample_ns, c.torque.t_sample_ns) = (t_sample, t_sample);
+        (c.torque.t_recv_ns, c.telemetry.t_recv_ns) = (t_recv, t_recv);
+        (c.torque.t_send_ns, c.telemetry.t_send_ns) = (t_send, t_send);
+        c.telemetry.compute_ns = t_send.saturating_sub(t_recv);
+        c
+    }
 }
 
-/// One row in the ring and in the file.
+/// One row in the ring; in the file, `dropped_before` and the encoded row.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[repr(C)]
 pub struct Slot<T> {
     pub row: T,
     /// Rows dropped (ring full) between the previous slot and this one.
     pub dropped_before: u64,
 }
 
+/// Bytes of a slot in the file.
 fn slot_size<T: SpoolRow>() -> usize {
-    std::mem::size_of::<Slot<T>>()
+    8 + T::SIZE
 }
 
-fn bytes_of<T: SpoolRow>(slot: &Slot<T>) -> &[u8] {
-    // SAFETY: Slot<T> is repr(C) of a SpoolRow and a u64, T's alignment is
-    // 8, so no padding; reading its bytes is reading initialised memory.
-    unsafe { std::slice::from_raw_parts((slot as *const Slot<T>).cast::<u8>(), slot_size::<T>()) }
+/// `slot` as the file holds it, into `buf` (a slot's size).
+fn encode_slot<T: SpoolRow>(slot: &Slot<T>, buf: &mut [u8]) {
+    let mut o = Le { b: buf, at: 0 };
+    o.u64s(&[slot.dropped_before]);
+    slot.row.encode(&mut o);
+    debug_assert_eq!(o.at, slot_size::<T>());
 }
 
 /// What can go wrong with a spool file, naming it.
@@ -192,13 +309,8 @@ impl<T: SpoolRow> Spool<T> {
         let mut file = BufWriter::with_capacity(1 << 20, File::create(path).map_err(create)?);
         let mut header = Vec::with_capacity(HEADER_LEN as usize);
         header.extend_from_slice(&SPOOL_MAGIC);
-        for v in [
-            SPOOL_VERSION,
-            T::KIND as u32,
-            slot_size::<T>() as u32,
-            BYTE_ORDER,
-        ] {
-            header.extend_from_slice(&v.to_ne_bytes());
+        for v in [SPOOL_VERSION, T::KIND as u32, slot_size::<T>() as u32, 0] {
+            header.extend_from_slice(&v.to_le_bytes());
         }
         file.write_all(&header).map_err(create)?;
         let (mut producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(2));
@@ -320,6 +432,7 @@ fn write_rows<T: SpoolRow>(
 ) -> WriterEnd {
     let mut rows = 0;
     let mut error = None;
+    let mut buf = vec![0u8; slot_size::<T>()];
     loop {
         // Read before the ring: every row pushed before closing is then seen below.
         let closing = shared.closing.load(Ordering::Acquire);
@@ -335,7 +448,8 @@ fn write_rows<T: SpoolRow>(
         let (a, b) = chunk.as_slices();
         for slot in a.iter().chain(b) {
             if error.is_none() {
-                match file.write_all(bytes_of(slot)) {
+                encode_slot(slot, &mut buf);
+                match file.write_all(&buf) {
                     Ok(()) => rows += 1,
                     Err(e) => error = Some(e),
                 }
@@ -351,7 +465,7 @@ fn write_rows<T: SpoolRow>(
             shared.dropped.load(Ordering::Relaxed),
             shared.dropped_at_end.load(Ordering::Relaxed),
         ] {
-            trailer.extend_from_slice(&v.to_ne_bytes());
+            trailer.extend_from_slice(&v.to_le_bytes());
         }
         error = file.write_all(&trailer).and_then(|_| file.flush()).err();
     } else if error.is_none() {
@@ -418,6 +532,7 @@ pub struct SpoolReader<T: SpoolRow> {
     left: u64,
     /// None: the file has no trailer (cut short).
     pub trailer: Option<SpoolTrailer>,
+    buf: Vec<u8>,
     _row: std::marker::PhantomData<T>,
 }
 
@@ -440,20 +555,12 @@ impl<T: SpoolRow> SpoolReader<T> {
             return Err(foreign(format!("{len} bytes, shorter than a header")));
         }
         file.read_exact(&mut header).map_err(read)?;
-        let word = |i: usize| u32::from_ne_bytes(header[8 + 4 * i..12 + 4 * i].try_into().unwrap());
-        let expected = [
-            SPOOL_VERSION,
-            T::KIND as u32,
-            slot_size::<T>() as u32,
-            BYTE_ORDER,
-        ];
+        let word = |i: usize| u32::from_le_bytes(header[8 + 4 * i..12 + 4 * i].try_into().unwrap());
+        let expected = [SPOOL_VERSION, T::KIND as u32, slot_size::<T>() as u32];
         if header[..8] != SPOOL_MAGIC {
             return Err(foreign("no spool magic".into()));
         }
-        for (i, what) in ["version", "kind", "slot size", "byte order"]
-            .iter()
-            .enumerate()
-        {
+        for (i, what) in ["version", "kind", "slot size"].iter().enumerate() {
             if word(i) != expected[i] {
                 return Err(foreign(format!(
                     "{what} {:#x}, expected {:#x}",
@@ -475,6 +582,7 @@ impl<T: SpoolRow> SpoolReader<T> {
             path: path.to_path_buf(),
             left,
             trailer,
+            buf: vec![0; slot_size::<T>()],
             _row: std::marker::PhantomData,
         })
     }
@@ -488,7 +596,7 @@ fn read_trailer(file: &mut File, len: u64, size: u64) -> std::io::Result<Option<
     let mut t = [0u8; TRAILER_LEN as usize];
     file.seek(SeekFrom::Start(len - TRAILER_LEN))?;
     file.read_exact(&mut t)?;
-    let word = |i: usize| u64::from_ne_bytes(t[8 + 8 * i..16 + 8 * i].try_into().unwrap());
+    let word = |i: usize| u64::from_le_bytes(t[8 + 8 * i..16 + 8 * i].try_into().unwrap());
     let trailer = SpoolTrailer {
         rows: word(0),
         dropped: word(1),
@@ -506,17 +614,19 @@ impl<T: SpoolRow> Iterator for SpoolReader<T> {
             return None;
         }
         self.left -= 1;
-        let mut slot = Slot::<T>::default();
-        // SAFETY: any bytes are a valid Slot<T> (SpoolRow's contract); the
-        // slice covers exactly the slot.
-        let bytes = unsafe {
-            std::slice::from_raw_parts_mut(
-                (&mut slot as *mut Slot<T>).cast::<u8>(),
-                slot_size::<T>(),
-            )
-        };
-        match self.file.read_exact(bytes) {
-            Ok(()) => Some(Ok(slot)),
+        match self.file.read_exact(&mut self.buf) {
+            Ok(()) => {
+                let mut b = LeRead {
+                    b: &self.buf,
+                    at: 0,
+                };
+                let dropped_before = b.u64();
+                let row = T::decode(&mut b);
+                Some(Ok(Slot {
+                    row,
+                    dropped_before,
+                }))
+            }
             Err(source) => {
                 self.left = 0;
                 Some(Err(SpoolError::Read {
@@ -546,25 +656,127 @@ mod tests {
                 y: seq as f64 * 0.5,
                 ..Default::default()
             },
+            torque: TorqueSample {
+                seq,
+                ..Default::default()
+            },
+            telemetry: Telemetry {
+                seq,
+                ..Default::default()
+            },
             coasted: seq % 3,
-            ..Default::default()
         }
     }
 
+    /// Every field gets a value of its own.
+    fn numbered<const N: usize>(base: f64) -> [f64; N] {
+        std::array::from_fn(|i| base + i as f64 / 8.0)
+    }
+
     #[test]
-    fn the_rows_have_no_padding() {
-        use std::mem::size_of;
-        let plant = 2 * 8
-            + size_of::<SensorSample>()
-            + size_of::<TorqueSample>()
-            + size_of::<PlantState>()
-            + size_of::<Telemetry>()
-            + 2 * 4;
-        assert_eq!(size_of::<PlantCycle>(), plant);
-        let controller =
-            size_of::<SensorSample>() + size_of::<TorqueSample>() + size_of::<Telemetry>() + 8;
-        assert_eq!(size_of::<ControllerCycle>(), controller);
-        assert_eq!(slot_size::<PlantCycle>(), plant + 8);
+    fn a_spool_keeps_what_the_recording_needs_bit_for_bit() {
+        let sample = SensorSample {
+            seq: 7,
+            t_sample_ns: 1_000_007,
+            sim_time: 0.007,
+            y: f64::from_bits(0x7ff8_0000_0000_0042),
+            flags: 2,
+            reserved: 0,
+        };
+        let plant = PlantCycle {
+            t_scheduled_ns: 1_000_000,
+            t_answer_seen_ns: 1_000_900,
+            sample,
+            state: PlantState {
+                seq: 7,
+                t_sample_ns: 1_000_007,
+                t_torque_ns: 1_000_800,
+                sim_time: 0.007,
+                x: numbered(1.0),
+                u: -3.5,
+                flags: 0x504,
+                miss_run: 2,
+            },
+            answer: TorqueSample {
+                u: 9.0,
+                ..Default::default()
+            },
+            telemetry: Telemetry {
+                eta: 9.0,
+                ..Default::default()
+            },
+            has: 3,
+            reserved: 0,
+        };
+        let mut buf = vec![0u8; slot_size::<PlantCycle>()];
+        let slot = Slot {
+            row: plant,
+            dropped_before: 5,
+        };
+        encode_slot(&slot, &mut buf);
+        let mut r = LeRead { b: &buf, at: 0 };
+        assert_eq!(r.u64(), 5);
+        let back = PlantCycle::decode(&mut r);
+        assert_eq!(r.at, buf.len());
+        let kept = PlantCycle {
+            answer: TorqueSample::default(),
+            telemetry: Telemetry::default(),
+            ..plant
+        };
+        // NaN != NaN: compare the bits through Debug of the bits.
+        assert_eq!(back.sample.y.to_bits(), plant.sample.y.to_bits());
+        assert_eq!(
+            PlantCycle {
+                sample: SensorSample {
+                    y: 0.0,
+                    ..back.sample
+                },
+                ..back
+            },
+            PlantCycle {
+                sample: SensorSample {
+                    y: 0.0,
+                    ..kept.sample
+                },
+                ..kept
+            }
+        );
+        let c = ControllerCycle {
+            sample: SensorSample { y: 0.5, ..sample },
+            torque: TorqueSample {
+                seq: 7,
+                t_sample_ns: 1_000_007,
+                t_recv_ns: 1_000_100,
+                t_send_ns: 1_000_300,
+                u: 12.25,
+                flags: 1,
+                reserved: 0,
+            },
+            telemetry: Telemetry {
+                seq: 7,
+                t_recv_ns: 1_000_100,
+                t_send_ns: 1_000_300,
+                z_hat: numbered(10.0),
+                theta: numbered(20.0),
+                eta: 0.75,
+                s: -0.25,
+                yr: 0.0,
+                u: 0.0,
+                compute_ns: 200,
+            },
+            coasted: 3,
+        };
+        let mut buf = vec![0u8; slot_size::<ControllerCycle>()];
+        encode_slot(
+            &Slot {
+                row: c,
+                dropped_before: 0,
+            },
+            &mut buf,
+        );
+        let mut r = LeRead { b: &buf, at: 8 };
+        assert_eq!(ControllerCycle::decode(&mut r), c);
+        assert_eq!(r.at, buf.len());
     }
 
     #[test]

@@ -261,3 +261,26 @@ fn a_logger_recording_of_a_loop_replays_identical_or_stops_at_its_first_loss() {
         }
     }
 }
+
+#[test]
+fn a_record_file_that_cannot_be_created_is_refused_by_name() {
+    let bad = "/no/such/folder/x.fjs";
+    let why = format!("--record: cannot create {bad}: No such file");
+    for exe in ["plant-proc", "controller-proc"] {
+        let exe = bin(exe);
+        integration_tests::assert_refused(
+            exe.to_str().unwrap(),
+            &[(["--record", bad], why.as_str())],
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("l.csv");
+    let mut logger = Command::new(bin("logger-proc"));
+    logger.args(["--out", csv.to_str().unwrap(), "--record", bad]);
+    let (code, err) = integration_tests::outcome(&mut logger);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains(&format!("--record {bad}: No such file")),
+        "{err}"
+    );
+}

@@ -57,6 +57,42 @@ pub struct PlantReport {
     pub safe_torque: String,
     /// Histogram summaries by name (ns).
     pub latency_ns: BTreeMap<Leg, Summary>,
+    /// The flight recorder's dumps (with `--out`).
+    pub blackbox: BlackboxReport,
+}
+
+/// What the plant's flight recorder kept: the cycles around each incident
+/// (safe-state entry, controller silent), one `blackbox-<seq>.csv` each.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BlackboxReport {
+    /// Cycles kept before an incident and after it (both 0: recorder off).
+    pub before_cycles: u64,
+    pub after_cycles: u64,
+    /// Incidents the plant reported.
+    pub incidents: u64,
+    /// The dumps, in the order of their incidents; a failed one names its error.
+    pub dumps: Vec<BlackboxDump>,
+    /// Incidents after the allowed number of dumps: not dumped.
+    pub over_limit: u64,
+    /// Dumps dropped because the writer still held the spare ring.
+    pub writer_busy: u64,
+}
+
+/// One flight-recorder dump.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BlackboxDump {
+    /// Its file in the output folder, `blackbox-<incident_seq>.csv`.
+    pub file: String,
+    pub incident_seq: u64,
+    /// `safe_state` or `controller_silent`.
+    pub incident: String,
+    /// Incidents it covers: the first and those in its post-trigger window.
+    pub incidents: u64,
+    pub rows: u64,
+    pub first_seq: u64,
+    pub last_seq: u64,
+    /// Why the file was not written (`cannot write <path>: <OS error>`); no file then.
+    pub error: Option<String>,
 }
 
 /// The controller process's results.

@@ -7,6 +7,7 @@
 //! | [`Runner::run_plant`] | the absolute schedule `t_k = t_0 + k T`, the wake-up, the answer's deadline, misses, the watchdog, the record ([`plant`]) |
 //! | [`Runner::run_controller`] | the wait for each sample, gaps and stale samples, the compute time and arrival jitter, the record ([`controller`]) |
 //! | [`PlantTask`], [`ControllerTask`] | the physics and the control law of one cycle, no I/O |
+//! | [`FlightRecorder`] | the plant's last cycles in a ring, dumped around each incident by a thread of its own ([`blackbox`]) |
 //!
 //! The transport comes in as [`Inbox`] and [`Outbox`] (iceoryx2 in a
 //! process, fakes in the tests of this crate), the time as a [`Clock`]
@@ -32,6 +33,7 @@ macro_rules! fill_counts {
     }};
 }
 
+pub mod blackbox;
 pub mod controller;
 #[cfg(test)]
 mod controller_tests;
@@ -44,6 +46,7 @@ mod plant_tests;
 pub mod record;
 pub mod sink;
 
+pub use blackbox::{BlackboxError, FlightRecorder};
 pub use controller::{
     BadTorque, ControllerPorts, ControllerRun, ControllerSchedule, ControllerTask, NoPlant,
     TestTools,

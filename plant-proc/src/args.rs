@@ -6,6 +6,7 @@ use clap::Parser;
 use common::channel::ChannelError;
 use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
 use common::spec::{Cores, LoopSpec, SpecError, Timing};
+use flexjoint_runtime::blackbox::{BlackboxError, MAX_DUMPS, MAX_RING_ROWS};
 
 #[derive(Parser)]
 #[command(
@@ -37,6 +38,82 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub wait_for_controller: f64,
+    #[command(flatten)]
+    pub blackbox: BlackboxArgs,
+}
+
+/// The flight recorder: the cycles around each incident (safe state,
+/// controller silent) in `<out>/blackbox-<seq>.csv`; only with `--out`.
+#[derive(clap::Args)]
+pub struct BlackboxArgs {
+    /// Seconds of cycles kept before an incident; 0: no flight recorder.
+    #[arg(
+        long = "blackbox-s",
+        default_value_t = 2.0,
+        value_name = "SECONDS",
+        allow_hyphen_values = true
+    )]
+    pub before_s: f64,
+    /// Seconds recorded after the incident's cycle before the dump.
+    #[arg(
+        long = "blackbox-after-s",
+        default_value_t = 0.5,
+        value_name = "SECONDS",
+        allow_hyphen_values = true
+    )]
+    pub after_s: f64,
+    /// Dumps a run at most: the first ones are kept, later incidents counted.
+    #[arg(long = "blackbox-dumps", default_value_t = 4, value_name = "N")]
+    pub dumps: usize,
+}
+
+/// The flight recorder's rings, in cycles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BlackboxCycles {
+    pub before: usize,
+    pub after: usize,
+    /// The seconds asked for did not fit a ring: both shortened alike.
+    pub shortened: bool,
+}
+
+impl BlackboxArgs {
+    fn check(&self) -> Result<(), PlantError> {
+        for (flag, v) in [
+            ("--blackbox-s", self.before_s),
+            ("--blackbox-after-s", self.after_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(PlantError::Usage(format!(
+                    "{flag} {v}: must be a finite number of seconds ≥ 0"
+                )));
+            }
+        }
+        if self.dumps > MAX_DUMPS {
+            return Err(PlantError::Usage(format!(
+                "--blackbox-dumps {}: must be at most {MAX_DUMPS}",
+                self.dumps
+            )));
+        }
+        Ok(())
+    }
+
+    /// The rings at `rate_hz` for a run of `run_cycles` (no longer than
+    /// the run, and shortened to what a ring holds); none when off.
+    pub fn cycles(&self, rate_hz: f64, run_cycles: u64) -> Option<BlackboxCycles> {
+        if self.before_s == 0.0 {
+            return None;
+        }
+        let most = run_cycles.min(MAX_RING_ROWS as u64) as f64;
+        let before = (self.before_s * rate_hz).round().min(most);
+        let after = (self.after_s * rate_hz).round().min(most);
+        let room = (MAX_RING_ROWS - 1) as f64;
+        let scale = (room / (before + after)).min(1.0);
+        Some(BlackboxCycles {
+            before: (before * scale).floor() as usize,
+            after: (after * scale).floor() as usize,
+            shortened: scale < 1.0,
+        })
+    }
 }
 
 /// Why plant-proc did not run, or stopped.
@@ -48,6 +125,8 @@ pub enum PlantError {
     Usage(String),
     #[error(transparent)]
     Channel(#[from] ChannelError),
+    #[error(transparent)]
+    Blackbox(#[from] BlackboxError),
     #[error("no controller on prefix '{prefix}' after {waited_s} s (start controller-proc --prefix {prefix})")]
     NoController { prefix: String, waited_s: f64 },
 }
@@ -56,7 +135,7 @@ impl common::cli::Exit for PlantError {
     fn exit_code(&self) -> u8 {
         match self {
             PlantError::Spec(_) | PlantError::Usage(_) => 2,
-            PlantError::Channel(_) | PlantError::NoController { .. } => 1,
+            PlantError::Channel(_) | PlantError::NoController { .. } | PlantError::Blackbox(_) => 1,
         }
     }
 }
@@ -89,6 +168,7 @@ impl Args {
                 "--wait-for-controller {w}: must be a finite number of seconds ≥ 0"
             )));
         }
+        self.blackbox.check()?;
         common::cli::check_out_dir(self.loop_args.out.as_deref()).map_err(PlantError::Usage)
     }
 }
@@ -97,6 +177,39 @@ impl Args {
 mod tests {
     use clap::CommandFactory;
     use common::cli::*;
+
+    use super::{BlackboxArgs, BlackboxCycles};
+
+    #[test]
+    fn the_flight_recorder_keeps_its_seconds_at_the_rate_within_the_run_and_a_ring() {
+        let args = |before_s, after_s| BlackboxArgs {
+            before_s,
+            after_s,
+            dumps: 4,
+        };
+        let cycles = |before, after, shortened| {
+            Some(BlackboxCycles {
+                before,
+                after,
+                shortened,
+            })
+        };
+        assert_eq!(
+            args(2.0, 0.5).cycles(1000.0, 60_000),
+            cycles(2000, 500, false)
+        );
+        assert_eq!(
+            args(2.0, 0.5).cycles(1000.0, 1200),
+            cycles(1200, 500, false)
+        );
+        assert_eq!(args(0.0, 0.5).cycles(1000.0, 60_000), None);
+        let c = args(2.0, 0.5).cycles(1e6, u64::MAX).unwrap();
+        assert!(
+            c.shortened && c.before + c.after < super::MAX_RING_ROWS,
+            "{c:?}"
+        );
+        assert_eq!(c.before, 4 * c.after, "{c:?}");
+    }
 
     #[test]
     fn every_flag_a_spec_replaces_exists() {

@@ -14,10 +14,13 @@ mod ports;
 use std::process::ExitCode;
 
 use clap::Parser;
+use common::report::process::BlackboxReport;
 use common::report::{self, Leg, PlantReport};
 use common::rt::{self, RtReport};
 use common::spec::{LoopSpec, Timing};
-use flexjoint_runtime::{PlantRun, PlantSchedule, PlantTask, Runner};
+use flexjoint_runtime::{
+    FlightRecorder, Incident, PlantCycle, PlantRun, PlantSchedule, PlantSink, PlantTask, Runner,
+};
 
 use args::{Args, PlantError};
 
@@ -33,6 +36,8 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     if !ports.wait_for_controller(&spec.prefix, args.wait_for_controller)? {
         return Ok(ExitCode::from(130));
     }
+    // Before the real-time set-up: its writer thread stays an ordinary one.
+    let mut sinks = Sinks(flight_recorder(&args, &spec)?);
     let rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
     // Released when the process ends, whichever way.
@@ -49,8 +54,79 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run = Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule);
-    let rep = report(&spec, &timing, rt_report, &run);
-    Ok(finish(&args, &rep, run))
+    let (mut rep, mut failed) = (report(&spec, &timing, rt_report, &run), Vec::new());
+    if let Some(recorder) = sinks.0 {
+        match recorder.finish() {
+            Ok(b) => rep.blackbox = b,
+            Err(e) => failed.push(e.to_string()),
+        }
+    }
+    Ok(finish(&args, &rep, run, failed))
+}
+
+/// The flight recorder, with `--out` and `--blackbox-s` > 0.
+fn flight_recorder(args: &Args, spec: &LoopSpec) -> Result<Option<FlightRecorder>, PlantError> {
+    let rate = spec.scenario.sim.rate;
+    let (Some(dir), Some(c)) = (
+        &args.loop_args.out,
+        args.blackbox.cycles(rate, spec.cycles()),
+    ) else {
+        return Ok(None);
+    };
+    if c.shortened {
+        common::say!(
+            "plant-proc: blackbox: {} s + {} s at {rate} Hz is more than a ring holds ({} rows): keeping {} cycles before an incident and {} after",
+            args.blackbox.before_s,
+            args.blackbox.after_s,
+            flexjoint_runtime::blackbox::MAX_RING_ROWS,
+            c.before,
+            c.after
+        );
+    }
+    let recorder = FlightRecorder::new(dir, c.before, c.after, args.blackbox.dumps)?;
+    Ok(Some(recorder))
+}
+
+/// What the runner hands each finished cycle to.
+struct Sinks(Option<FlightRecorder>);
+
+impl PlantSink for Sinks {
+    #[inline]
+    fn cycle(&mut self, row: &PlantCycle) {
+        if let Some(r) = &mut self.0 {
+            r.cycle(row);
+        }
+    }
+    #[inline]
+    fn incident(&mut self, seq: u64, what: Incident) {
+        if let Some(r) = &mut self.0 {
+            r.incident(seq, what);
+        }
+    }
+}
+
+/// One line a dump, one for what was not dumped; the failed ones' errors.
+fn say_dumps(b: &BlackboxReport, max_dumps: usize) -> Vec<String> {
+    for d in b.dumps.iter().filter(|d| d.error.is_none()) {
+        common::say!(
+            "plant-proc: blackbox: {}: {} at seq {} ({} incident(s)), {} rows, seqs {}..={}",
+            d.file,
+            d.incident,
+            d.incident_seq,
+            d.incidents,
+            d.rows,
+            d.first_seq,
+            d.last_seq
+        );
+    }
+    if b.over_limit > 0 || b.writer_busy > 0 {
+        common::say!(
+            "plant-proc: blackbox: not dumped: {} incident(s) past --blackbox-dumps {max_dumps}, {} with the writer still busy",
+            b.over_limit,
+            b.writer_busy
+        );
+    }
+    b.dumps.iter().filter_map(|d| d.error.clone()).collect()
 }
 
 fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
@@ -83,7 +159,7 @@ fn report(spec: &LoopSpec, timing: &Timing, rt: RtReport, run: &PlantRun) -> Pla
 }
 
 /// The summary line first, then the files (small to big); the exit code.
-fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
+fn finish(args: &Args, rep: &PlantReport, run: PlantRun, mut failed: Vec<String>) -> ExitCode {
     let rtt = rep.latency_ns[&Leg::RoundTrip];
     common::say!(
         "plant-proc: {} cycles at {} Hz ({} warm-up), {} misses of a {} µs budget, round trip p50 {} ns p99 {} ns max {} ns",
@@ -96,10 +172,12 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun) -> ExitCode {
         rtt.p99,
         rtt.max
     );
+    failed.extend(say_dumps(&rep.blackbox, args.blackbox.dumps));
     let Some(dir) = &args.loop_args.out else {
-        return exit_code(rep, &[]);
+        return exit_code(rep, &failed);
     };
     let mut w = report::ResultsWriter::new(dir);
+    w.failed.extend(failed);
     w.json(report::PLANT_REPORT, rep);
     for (leg, h) in report::PLANT_HISTOGRAMS.iter().zip(&run.histograms) {
         w.hgrm(leg.name(), h);

@@ -35,7 +35,7 @@ pub const MAX_RING_ROWS: usize = 800_000;
 /// Most dumps a run may ask for.
 pub const MAX_DUMPS: usize = 1000;
 /// How often the writer looks for a full ring (it is no real-time thread).
-const WRITER_POLL: Duration = Duration::from_millis(10);
+const WRITER_POLL: Duration = Duration::from_millis(50);
 /// Room in the writer's cell buffer: longer than any f64 or flag list.
 const CELL_ROOM: usize = 512;
 

@@ -37,6 +37,12 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub wait_for_controller: f64,
+    /// Test tool: after waking for every --inject-late-wake-every-th cycle,
+    /// busy-wait this long before sampling (a late plant wake-up on purpose).
+    #[arg(long, default_value_t = 0.0, value_name = "US")]
+    pub inject_late_wake_us: f64,
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub inject_late_wake_every: u64,
 }
 
 /// Why plant-proc did not run, or stopped.
@@ -87,6 +93,12 @@ impl Args {
         if !(w.is_finite() && w >= 0.0) {
             return Err(PlantError::Usage(format!(
                 "--wait-for-controller {w}: must be a finite number of seconds ≥ 0"
+            )));
+        }
+        let d = self.inject_late_wake_us;
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(PlantError::Usage(format!(
+                "--inject-late-wake-us {d}: must be a finite number ≥ 0"
             )));
         }
         common::cli::check_out_dir(self.loop_args.out.as_deref()).map_err(PlantError::Usage)

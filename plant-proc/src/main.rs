@@ -17,6 +17,7 @@ use clap::Parser;
 use common::report::{self, Leg, PlantReport};
 use common::rt::{self, RtReport};
 use common::spec::{LoopSpec, Timing};
+use flexjoint_runtime::plant::LateWake;
 use flexjoint_runtime::{PlantRun, PlantSchedule, PlantTask, Runner};
 
 use args::{Args, PlantError};
@@ -46,7 +47,13 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     common::say!("plant-proc: {}", rt::steal::start_sampler());
     let w = spec.watchdog;
     let mut task = PlantTask::new(&spec.scenario, w.safe_torque, w.safe_damping);
-    let schedule = schedule(&spec, &timing);
+    let schedule = PlantSchedule {
+        late_wake: (args.inject_late_wake_us > 0.0).then_some(LateWake {
+            every: args.inject_late_wake_every.max(1),
+            delay_ns: (args.inject_late_wake_us * 1e3) as u64,
+        }),
+        ..schedule(&spec, &timing)
+    };
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run = Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut ());
@@ -69,6 +76,7 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
         lockstep: spec
             .lockstep
             .then_some((spec.controller_timeout_s * 1e9) as u64),
+        late_wake: None,
     }
 }
 

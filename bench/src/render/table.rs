@@ -22,7 +22,7 @@ fn us(ns: Option<u64>) -> String {
 fn print_row(label: &str, l: Option<&Summary>) {
     let v = |f: fn(&Summary) -> u64| us(l.map(f));
     println!(
-        "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
+        "  {:<22}{:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>11}",
         label,
         v(|s| s.min),
         v(|s| s.p50),
@@ -53,7 +53,7 @@ pub fn print_pair_summary(s: &PairSummary, out: &Path) {
 
 fn print_latencies(s: &PairSummary) {
     println!(
-        "\n  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}   (µs)",
+        "\n  {:<22}{:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>11}   (µs)",
         "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
     );
     for leg in Leg::ALL {

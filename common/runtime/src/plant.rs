@@ -143,6 +143,16 @@ pub struct PlantSchedule {
     /// `Some(timeout)`: no schedule, each sample waits for the previous
     /// answer; no answer within the timeout ends the run (controller gone).
     pub lockstep: Option<u64>,
+    /// Test tool: a late wake-up on purpose.
+    pub late_wake: Option<LateWake>,
+}
+
+/// Test tool: every `every`-th cycle, the plant busy-waits `delay_ns` after
+/// waking and before sampling, as if it had been woken that late.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LateWake {
+    pub every: u64,
+    pub delay_ns: u64,
 }
 
 /// The plant's ends of the wire: what it publishes, the torques it waits
@@ -370,6 +380,10 @@ impl<C: Clock> Runner<C> {
                 t_k
             }
         };
+        if let Some(w) = schedule.late_wake.filter(|w| k.is_multiple_of(w.every)) {
+            self.clock
+                .wait_until(self.clock.now_ns() + w.delay_ns, Wake::Spin);
+        }
         let woke = self.clock.now_ns();
         let t_sample = self.clock.now_ns();
         let sample = task.sample(k, t_sample, warm);

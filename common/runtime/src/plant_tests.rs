@@ -44,6 +44,7 @@ fn schedule(cycles: u64, warmup: u64) -> PlantSchedule {
         resume_after: 2,
         record_rows: 1000,
         lockstep: None,
+        late_wake: None,
     }
 }
 

@@ -57,6 +57,9 @@ pub struct PairArgs {
     /// Extra flags for controller-proc (testing), e.g. "--inject-delay-us 800".
     #[arg(long, value_name = "FLAGS", allow_hyphen_values = true, hide = true)]
     pub controller_extra: Option<String>,
+    /// Extra flags for plant-proc (testing), e.g. "--inject-late-wake-us 900".
+    #[arg(long, value_name = "FLAGS", allow_hyphen_values = true, hide = true)]
+    pub plant_extra: Option<String>,
     /// Before the loop, time this many round trips of a bare iceoryx2
     /// ping-pong of the same payloads on the same cores (0: none).
     #[arg(long, default_value_t = 0, value_name = "N")]
@@ -102,6 +105,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         &bins,
         &out,
         args.controller_extra.as_deref(),
+        args.plant_extra.as_deref(),
     )?);
     // The RSS samples, the progress and the time limit count from the loop's
     // start, not the logger's: the first sample must find every shared-memory

@@ -109,6 +109,7 @@ pub fn start_loop(
     bins: &Binaries,
     out: &Path,
     controller_extra: Option<&str>,
+    plant_extra: Option<&str>,
 ) -> Result<[Peer; 2], Failure> {
     let common = vec![
         "--spec".to_string(),
@@ -130,7 +131,20 @@ pub fn start_loop(
         out,
         report::CONTROLLER_LOG,
     )?;
-    let plant = spawn("plant-proc", &bins.plant, &common, out, report::PLANT_LOG)?;
+    let mut plant_args = common;
+    plant_args.extend(
+        plant_extra
+            .into_iter()
+            .flat_map(str::split_whitespace)
+            .map(String::from),
+    );
+    let plant = spawn(
+        "plant-proc",
+        &bins.plant,
+        &plant_args,
+        out,
+        report::PLANT_LOG,
+    )?;
     Ok([controller, plant])
 }
 

@@ -216,12 +216,13 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun, mut failed: Vec<String>
         return exit_code(rep, &failed);
     };
     let mut w = report::ResultsWriter::new(dir);
-    w.failed.extend(failed);
     w.json(report::PLANT_REPORT, rep);
     for (leg, h) in report::PLANT_HISTOGRAMS.iter().zip(&run.histograms) {
         w.hgrm(leg.name(), h);
     }
     w.plant_csv(report::PLANT_TRAJECTORY, &run.record.into_rows());
+    // The dumps were written during the run; their failures come last.
+    w.failed.extend(failed);
     for f in &w.failed {
         common::say!("plant-proc: error: {f}");
     }

@@ -87,6 +87,8 @@ fn direct_pair(name: &str, plant_out: &Path, controller_out: &Path) -> (Output, 
         .args(common)
         .args(["--core", "0", "--out"])
         .arg(plant_out)
+        // Only the results files: no flight-recorder dumps of this VM's stalls.
+        .args(["--blackbox-s", "0"])
         .stdin(Stdio::null())
         .stderr(Stdio::piped())
         .output()

@@ -36,6 +36,8 @@ pub const MAX_RING_ROWS: usize = 800_000;
 pub const MAX_DUMPS: usize = 1000;
 /// How often the writer looks for a full ring (it is no real-time thread).
 const WRITER_POLL: Duration = Duration::from_millis(50);
+/// The writer thread's stack.
+const WRITER_STACK: usize = 256 * 1024;
 /// Room in the writer's cell buffer: longer than any f64 or flag list.
 const CELL_ROOM: usize = 512;
 
@@ -198,6 +200,7 @@ impl FlightRecorder {
         let (dir, before) = (out_dir.to_path_buf(), before_cycles as u64);
         let writer = std::thread::Builder::new()
             .name("blackbox-writer".into())
+            .stack_size(WRITER_STACK)
             .spawn(move || write_rings(&dir, before, max_dumps, queues, ready_tx))
             .map_err(BlackboxError::Writer)?;
         // The writer's own set-up is done before the first cycle, too.
@@ -360,6 +363,9 @@ fn write_rings(
     mut q: Queues,
     ready: mpsc::Sender<()>,
 ) -> Vec<Written> {
+    // Its stack and buffers are touched now, not at the first dump (the
+    // process's resident memory stays flat).
+    flexjoint_rt::sched::prefault_stack(WRITER_STACK / 4);
     let slot = RefCell::new(None);
     let mut dumper = Dumper::new(&slot, dir, before);
     let mut done = Vec::with_capacity(max_dumps + 1);
@@ -489,6 +495,16 @@ fn warmed_writer(slot: &RefCell<Option<File>>) -> RecordWriter<Slot<'_>> {
     let long = "0".repeat(CELL_ROOM);
     let cell = Text(long.as_str());
     let _ = csv.row(&[&cell as &dyn Cells; 29]);
+    // And a full row through the formatting the dumps use.
+    let mut row = PlantCycle {
+        has: has::ANSWER | has::TELEMETRY | has::LATE_ANSWER,
+        ..Default::default()
+    };
+    row.sample.y = -f64::MIN_POSITIVE;
+    row.state.x = [f64::MAX, -f64::MAX, f64::MIN_POSITIVE, 1.0 / 3.0];
+    row.state.flags = u32::MAX;
+    row.telemetry.theta = [-f64::MIN_POSITIVE; 4];
+    let _ = write_row(&mut csv, &row);
     let _ = csv.flush();
     csv
 }

@@ -275,6 +275,29 @@ enum Step {
     ControllerGone,
 }
 
+/// The watchdog's verdict on cycle k (it overrides whatever the
+/// controller said, or did not) and the miss counts; the SAFE flag if so.
+#[inline]
+fn judge(task: &mut PlantTask, c: &mut Cycle, k: u64, warm: bool) -> u32 {
+    let safe = c.watchdog.cycle(k, c.miss_run);
+    if safe {
+        task.make_safe();
+    }
+    if c.miss_run > 0 {
+        if warm {
+            c.run.warmup_misses += 1;
+        } else {
+            c.run.deadline_misses += 1;
+            c.run.longest_miss_run = c.run.longest_miss_run.max(c.miss_run);
+        }
+    }
+    if safe {
+        flags::SAFE
+    } else {
+        0
+    }
+}
+
 impl<C: Clock> Runner<C> {
     /// Runs the plant's cycles until `schedule.cycles` or a stop request,
     /// then publishes END. Allocates nothing after its first lines.
@@ -395,7 +418,6 @@ impl<C: Clock> Runner<C> {
         };
 
         let mut state_flags = if warm { flags::WARMUP } else { 0 };
-        let mut t_torque = 0;
         let deadline = match schedule.lockstep {
             Some(timeout) => t_sample + timeout,
             None => t_k + schedule.budget_ns,
@@ -415,58 +437,23 @@ impl<C: Clock> Runner<C> {
             }
             rejections.answers(t.seq, k)
         });
-        let mut all_cycles_ns = None;
-        match waited {
-            Waited::Got(t) => {
-                row.answer = t;
-                row.has |= has::ANSWER;
-                row.t_answer_seen_ns = self.clock.now_ns();
-                match task.accept(t.u, rejections) {
-                    Some(applied) => {
-                        t_torque = row.t_answer_seen_ns;
-                        if applied != t.u {
-                            state_flags |= flags::SATURATED;
-                        }
-                        c.miss_run = 0;
-                        all_cycles_ns = Some(t_torque - t_sample);
-                        if !warm {
-                            let h = &mut c.run.histograms;
-                            h[ROUND_TRIP].record(t_torque - t_sample);
-                            h[TO_CONTROLLER].record(t.t_recv_ns.saturating_sub(t_sample));
-                            h[TO_PLANT].record(t_torque.saturating_sub(t.t_send_ns));
-                        }
-                    }
-                    None => {
-                        state_flags |= flags::REJECTED | flags::MISS | MissCause::BadAnswer.bits();
-                        c.miss_run += 1;
-                    }
-                }
-            }
+        let (t_torque, all_cycles_ns) = match waited {
+            Waited::Got(t) => self.take_answer(task, c, &mut row, &mut state_flags, t, warm),
             Waited::Stopped => return Step::Stopped,
             Waited::Timeout if schedule.lockstep.is_some() => return Step::ControllerGone,
             Waited::Timeout => {
                 state_flags |= flags::MISS;
                 c.miss_run += 1;
+                (0, None)
             }
             Waited::Failed => {
                 self.meter.port_failures.receive += 1;
                 state_flags |= flags::MISS;
                 c.miss_run += 1;
+                (0, None)
             }
-        }
-        // The watchdog overrides whatever the controller said (or did not).
-        if c.watchdog.cycle(k, c.miss_run) {
-            task.make_safe();
-            state_flags |= flags::SAFE;
-        }
-        if c.miss_run > 0 {
-            if warm {
-                c.run.warmup_misses += 1;
-            } else {
-                c.run.deadline_misses += 1;
-                c.run.longest_miss_run = c.run.longest_miss_run.max(c.miss_run);
-            }
-        }
+        };
+        state_flags |= judge(task, c, k, warm);
         if !warm && schedule.lockstep.is_none() {
             c.run.histograms[WAKE_JITTER].record(woke.saturating_sub(t_k));
         }
@@ -478,6 +465,42 @@ impl<C: Clock> Runner<C> {
         }
         c.pending = Some(row);
         Step::Next
+    }
+
+    /// The answer to this cycle came: applied (timed into the histograms)
+    /// or refused. Returns when it was applied (0: refused) and its round
+    /// trip for the all-cycles histogram.
+    #[inline]
+    fn take_answer(
+        &mut self,
+        task: &mut PlantTask,
+        c: &mut Cycle,
+        row: &mut PlantCycle,
+        state_flags: &mut u32,
+        t: TorqueSample,
+        warm: bool,
+    ) -> (u64, Option<u64>) {
+        row.answer = t;
+        row.has |= has::ANSWER;
+        row.t_answer_seen_ns = self.clock.now_ns();
+        let t_sample = row.sample.t_sample_ns;
+        let Some(applied) = task.accept(t.u, &mut c.run.torque_rejections) else {
+            *state_flags |= flags::REJECTED | flags::MISS | MissCause::BadAnswer.bits();
+            c.miss_run += 1;
+            return (0, None);
+        };
+        let t_torque = row.t_answer_seen_ns;
+        if applied != t.u {
+            *state_flags |= flags::SATURATED;
+        }
+        c.miss_run = 0;
+        if !warm {
+            let h = &mut c.run.histograms;
+            h[ROUND_TRIP].record(t_torque - t_sample);
+            h[TO_CONTROLLER].record(t.t_recv_ns.saturating_sub(t_sample));
+            h[TO_PLANT].record(t_torque.saturating_sub(t.t_send_ns));
+        }
+        (t_torque, Some(t_torque - t_sample))
     }
 
     /// Keeps the controller's telemetry by seq until its row is published.

@@ -282,3 +282,39 @@ fn the_flight_recorder_flags_are_checked() {
         ],
     );
 }
+
+#[test]
+fn bench_pair_lists_the_dumps_in_its_summary() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    // Every answer computed for 8 ms at 200 Hz against a 2 ms budget: every
+    // cycle misses, so the watchdog enters its safe state at the third
+    // cycle, whatever the machine does.
+    let run = integration_tests::pair(
+        "blackbox-summary",
+        &[
+            "--rate",
+            "200",
+            "--duration",
+            "1",
+            "--budget-us",
+            "2000",
+            "--controller-extra",
+            "--inject-delay-us 8000 --inject-every 1",
+        ],
+    );
+    assert!(run.ok, "{}", run.stderr);
+    let b = &run.summary.blackbox;
+    let first = b.dumps.first().expect("a dump of the safe state");
+    assert_eq!(first.incident, "safe_state");
+    assert_eq!(first.incident_seq, 2, "safe at the third miss in a row");
+    assert!(first.error.is_none(), "{first:?}");
+    assert!(
+        run.path().join(&first.file).is_file(),
+        "{} missing",
+        first.file
+    );
+    assert_eq!(
+        run.json["blackbox"]["dumps"][0]["file"],
+        first.file.as_str()
+    );
+}

@@ -144,12 +144,17 @@ fn check_keys(json: &serde_json::Value) {
         "files_missing",
         "rss_kb",
         "logger",
+        "misses_by_cause",
+        "misses_with_steal",
+        "lockstep",
+        "blackbox",
     ] {
         assert!(json.get(key).is_some(), "summary.json has no {key}");
     }
     assert_eq!(json["schema_version"], 1);
     for leg in [
         "round_trip",
+        "round_trip_all_cycles",
         "plant_to_controller",
         "compute",
         "controller_to_plant",

@@ -118,11 +118,32 @@ fn print_verdict(s: &PairSummary) {
         a.plant_pool,
         json(&a.controller_pool)
     );
+    print_blackbox(&s.blackbox);
     let w = &s.watchdog;
     if w.safe_entries > 0 {
         println!(
             "  watchdog: safe state ({} torque) entered {} times after {} misses in a row, {} cycles in it, left {} times",
             s.safe_torque, w.safe_entries, w.safe_after, w.safe_cycles, w.safe_exits
+        );
+    }
+}
+
+fn print_blackbox(b: &common::report::BlackboxReport) {
+    for d in &b.dumps {
+        match &d.error {
+            None => println!(
+                "  flight recorder: {} — {} at seq {}, seqs {}..={} ({} rows)",
+                d.file, d.incident, d.incident_seq, d.first_seq, d.last_seq, d.rows
+            ),
+            Some(e) => println!("  flight recorder: {} not written: {e}", d.file),
+        }
+    }
+    if b.over_limit + b.writer_busy > 0 {
+        println!(
+            "  flight recorder: {} incident(s) not dumped ({} past the limit, {} with the writer busy)",
+            b.over_limit + b.writer_busy,
+            b.over_limit,
+            b.writer_busy
         );
     }
 }

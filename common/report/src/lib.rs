@@ -11,7 +11,9 @@ pub mod summary;
 pub mod writer;
 
 pub use files::*;
-pub use process::{ControllerReport, EndReason, PlantReport, PortFailures};
+pub use process::{
+    BlackboxDump, BlackboxReport, ControllerReport, EndReason, PlantReport, PortFailures,
+};
 pub use records::{
     read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, Cells, RecordWriter,
     PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,

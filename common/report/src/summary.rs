@@ -23,7 +23,7 @@ use flexjoint_wire::msg::MissCause;
 use flexjoint_wire::wait::WaitStrategy;
 
 use crate::files::Leg;
-use crate::process::{ControllerReport, EndReason, PlantReport, PortFailures};
+use crate::process::{BlackboxReport, ControllerReport, EndReason, PlantReport, PortFailures};
 
 /// Bumped when a key of `summary.json` changes meaning or goes away (new
 /// keys do not bump it).
@@ -55,6 +55,9 @@ pub struct PairSummary {
     pub misses_with_steal: u64,
     /// The plant ran in lockstep (no schedule, no budget).
     pub lockstep: bool,
+    /// The plant's flight-recorder dumps (files in the results folder) and
+    /// the incidents it did not dump.
+    pub blackbox: BlackboxReport,
     pub longest_miss_run: u64,
     pub warmup_misses: u64,
     pub stale_torques: u64,
@@ -454,6 +457,7 @@ mod tests {
                 .collect(),
             misses_with_steal: 0,
             lockstep: false,
+            blackbox: BlackboxReport::default(),
             longest_miss_run: 1,
             warmup_misses: 0,
             stale_torques: 0,

@@ -121,6 +121,7 @@ pub fn summarize(
         misses_by_cause: p.misses_by_cause.clone(),
         misses_with_steal: p.misses_with_steal,
         lockstep: p.lockstep,
+        blackbox: p.blackbox.clone(),
         longest_miss_run: p.longest_miss_run,
         warmup_misses: p.warmup_misses,
         stale_torques: p.stale_torques,

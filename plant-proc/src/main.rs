@@ -15,10 +15,14 @@ mod record;
 use std::process::ExitCode;
 
 use clap::Parser;
+use common::report::process::BlackboxReport;
 use common::report::{self, Leg, PlantReport};
 use common::rt::{self, RtReport};
 use common::spec::{LoopSpec, Timing};
-use flexjoint_runtime::{PlantRun, PlantSchedule, PlantTask, Runner};
+use flexjoint_runtime::plant::LateWake;
+use flexjoint_runtime::{
+    FlightRecorder, Incident, PlantCycle, PlantRun, PlantSchedule, PlantSink, PlantTask, Runner,
+};
 
 use args::{Args, PlantError};
 
@@ -30,11 +34,13 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     let (spec, timing) = args.spec()?;
     args.check()?;
     rt::install_stop_handler();
-    let mut spool = record::open(args.record.as_deref(), timing.period_ns)?;
+    let spool = record::open(args.record.as_deref(), timing.period_ns)?;
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
     if !ports.wait_for_controller(&spec.prefix, args.wait_for_controller)? {
         return Ok(ExitCode::from(130));
     }
+    // Before the real-time set-up: its writer thread stays an ordinary one.
+    let mut sinks = (Sinks(flight_recorder(&args, &spec)?), spool);
     let rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
     // Released when the process ends, whichever way.
@@ -48,14 +54,92 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     common::say!("plant-proc: {}", rt::steal::start_sampler());
     let w = spec.watchdog;
     let mut task = PlantTask::new(&spec.scenario, w.safe_torque, w.safe_damping);
-    let schedule = schedule(&spec, &timing);
+    let schedule = PlantSchedule {
+        late_wake: (args.inject_late_wake_us > 0.0).then_some(LateWake {
+            every: args.inject_late_wake_every.max(1),
+            delay_ns: (args.inject_late_wake_us * 1e3) as u64,
+        }),
+        ..schedule(&spec, &timing)
+    };
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run =
-        Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut spool);
-    let rep = report(&spec, &timing, rt_report, &run);
-    let record_failed = record::close(spool);
-    Ok(finish(&args, &rep, run, record_failed))
+        Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut sinks);
+    let (mut rep, mut failed) = (report(&spec, &timing, rt_report, &run), Vec::new());
+    let (Sinks(recorder), spool) = sinks;
+    failed.extend(record::close(spool));
+    if let Some(recorder) = recorder {
+        match recorder.finish() {
+            Ok(b) => rep.blackbox = b,
+            Err(e) => failed.push(e.to_string()),
+        }
+    }
+    Ok(finish(&args, &rep, run, failed))
+}
+
+/// The flight recorder, with `--out` and `--blackbox-s` > 0.
+fn flight_recorder(args: &Args, spec: &LoopSpec) -> Result<Option<FlightRecorder>, PlantError> {
+    let rate = spec.scenario.sim.rate;
+    let (Some(dir), Some(c)) = (
+        &args.loop_args.out,
+        args.blackbox.cycles(rate, spec.cycles()),
+    ) else {
+        return Ok(None);
+    };
+    if c.shortened {
+        common::say!(
+            "plant-proc: blackbox: {} s + {} s at {rate} Hz is more than a ring holds ({} rows): keeping {} cycles before an incident and {} after",
+            args.blackbox.before_s,
+            args.blackbox.after_s,
+            flexjoint_runtime::blackbox::MAX_RING_ROWS,
+            c.before,
+            c.after
+        );
+    }
+    let recorder = FlightRecorder::new(dir, c.before, c.after, args.blackbox.dumps)?;
+    Ok(Some(recorder))
+}
+
+/// What the runner hands each finished cycle to.
+struct Sinks(Option<FlightRecorder>);
+
+impl PlantSink for Sinks {
+    #[inline]
+    fn cycle(&mut self, row: &PlantCycle) {
+        if let Some(r) = &mut self.0 {
+            r.cycle(row);
+        }
+    }
+    #[inline]
+    fn incident(&mut self, seq: u64, what: Incident) {
+        if let Some(r) = &mut self.0 {
+            r.incident(seq, what);
+        }
+    }
+}
+
+/// One line a dump, one for what was not dumped; the failed ones' errors.
+fn say_dumps(b: &BlackboxReport, max_dumps: usize) -> Vec<String> {
+    for d in b.dumps.iter().filter(|d| d.error.is_none()) {
+        common::say!(
+            "plant-proc: blackbox: {}: {} at seq {} ({} incident(s)), {} rows, seqs {}..={}",
+            d.file,
+            d.incident,
+            d.incident_seq,
+            d.incidents,
+            d.rows,
+            d.first_seq,
+            d.last_seq
+        );
+    }
+    if b.over_limit > 0 || b.writer_busy > 0 {
+        common::say!(
+            "plant-proc: blackbox: not dumped: {} incident(s) past --blackbox-dumps {max_dumps}, {} with the writer still busy",
+            b.over_limit,
+            b.writer_busy
+        );
+    }
+    b.dumps.iter().filter_map(|d| d.error.clone()).collect()
 }
 
 fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
@@ -73,6 +157,7 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
         lockstep: spec
             .lockstep
             .then_some((spec.controller_timeout_s * 1e9) as u64),
+        late_wake: None,
     }
 }
 
@@ -92,12 +177,7 @@ fn report(spec: &LoopSpec, timing: &Timing, rt: RtReport, run: &PlantRun) -> Pla
 }
 
 /// The summary line first, then the files (small to big); the exit code.
-fn finish(
-    args: &Args,
-    rep: &PlantReport,
-    run: PlantRun,
-    record_failed: Option<String>,
-) -> ExitCode {
+fn finish(args: &Args, rep: &PlantReport, run: PlantRun, mut failed: Vec<String>) -> ExitCode {
     let rtt = rep.latency_ns[&Leg::RoundTrip];
     let all = rep.latency_ns[&Leg::RoundTripAllCycles];
     let budget = if rep.lockstep {
@@ -135,7 +215,7 @@ fn finish(
             "plant-proc: the controller is gone: no answer to seq {seq} within the lockstep timeout"
         );
     }
-    let mut failed: Vec<String> = record_failed.into_iter().collect();
+    failed.extend(say_dumps(&rep.blackbox, args.blackbox.dumps));
     let Some(dir) = &args.loop_args.out else {
         for f in &failed {
             common::say!("plant-proc: error: {f}");
@@ -148,11 +228,12 @@ fn finish(
         w.hgrm(leg.name(), h);
     }
     w.plant_csv(report::PLANT_TRAJECTORY, &run.record.into_rows());
-    failed.extend(w.failed);
-    for f in &failed {
+    // The dumps were written during the run; their failures come last.
+    w.failed.extend(failed);
+    for f in &w.failed {
         common::say!("plant-proc: error: {f}");
     }
-    exit_code(rep, &failed)
+    exit_code(rep, &w.failed)
 }
 
 fn exit_code(rep: &PlantReport, failed: &[String]) -> ExitCode {

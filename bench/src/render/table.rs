@@ -22,7 +22,7 @@ fn us(ns: Option<u64>) -> String {
 fn print_row(label: &str, l: Option<&Summary>) {
     let v = |f: fn(&Summary) -> u64| us(l.map(f));
     println!(
-        "  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}",
+        "  {:<22}{:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>11}",
         label,
         v(|s| s.min),
         v(|s| s.p50),
@@ -53,7 +53,7 @@ pub fn print_pair_summary(s: &PairSummary, out: &Path) {
 
 fn print_latencies(s: &PairSummary) {
     println!(
-        "\n  {:<22}{:>9}{:>9}{:>9}{:>9}{:>10}{:>10}{:>11}   (µs)",
+        "\n  {:<22}{:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>11}   (µs)",
         "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
     );
     for leg in Leg::ALL {
@@ -118,11 +118,32 @@ fn print_verdict(s: &PairSummary) {
         a.plant_pool,
         json(&a.controller_pool)
     );
+    print_blackbox(&s.blackbox);
     let w = &s.watchdog;
     if w.safe_entries > 0 {
         println!(
             "  watchdog: safe state ({} torque) entered {} times after {} misses in a row, {} cycles in it, left {} times",
             s.safe_torque, w.safe_entries, w.safe_after, w.safe_cycles, w.safe_exits
+        );
+    }
+}
+
+fn print_blackbox(b: &common::report::BlackboxReport) {
+    for d in &b.dumps {
+        match &d.error {
+            None => println!(
+                "  flight recorder: {} — {} at seq {}, seqs {}..={} ({} rows)",
+                d.file, d.incident, d.incident_seq, d.first_seq, d.last_seq, d.rows
+            ),
+            Some(e) => println!("  flight recorder: {} not written: {e}", d.file),
+        }
+    }
+    if b.over_limit + b.writer_busy > 0 {
+        println!(
+            "  flight recorder: {} incident(s) not dumped ({} past the limit, {} with the writer busy)",
+            b.over_limit + b.writer_busy,
+            b.over_limit,
+            b.writer_busy
         );
     }
 }

@@ -109,6 +109,7 @@ pub fn start_loop(
     bins: &Binaries,
     out: &Path,
     controller_extra: Option<&str>,
+    plant_extra: Option<&str>,
     record: Option<[[String; 2]; 2]>,
 ) -> Result<[Peer; 2], Failure> {
     let common = vec![
@@ -135,6 +136,12 @@ pub fn start_loop(
         out,
         report::CONTROLLER_LOG,
     )?;
+    plant_args.extend(
+        plant_extra
+            .into_iter()
+            .flat_map(str::split_whitespace)
+            .map(String::from),
+    );
     let plant = spawn(
         "plant-proc",
         &bins.plant,

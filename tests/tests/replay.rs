@@ -197,6 +197,26 @@ fn a_truncated_foreign_newer_or_scenarioless_file_is_refused_by_name() {
     w.push(&Row::new(0)).unwrap();
     w.finish().unwrap();
     assert_refused(&bare, "the recording carries no scenario");
+    // A recording's rate is its own.
+    let path = recorded().path.to_str().unwrap();
+    let (code, _, err) = replay(&[path, "--rate", "500"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--rate: a recording's rate and length are its own (1000 Hz"),
+        "{err}"
+    );
+    let other = dir.path().join("c.toml");
+    let cfg = Command::new(bin("bench"))
+        .args(["config", "--rate", "500"])
+        .output()
+        .unwrap();
+    std::fs::write(&other, &cfg.stdout).unwrap();
+    let (code, _, err) = replay(&[path, "--config", other.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("sim.rate = 500: the recording runs at 1000 Hz"),
+        "{err}"
+    );
 }
 
 #[test]

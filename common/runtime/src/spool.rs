@@ -37,10 +37,10 @@ const TRAILER_LEN: u64 = 32;
 const WRITER_POLL: Duration = Duration::from_millis(20);
 
 /// Rows of a loop process's ring: two seconds of cycles (a disk stall of
-/// that long drops nothing), at least 4096, at most 2^18 (80 MB of plant
-/// rows at 100 kHz and above).
+/// that long drops nothing), at least 4096, at most 2^18 (86 MB of plant
+/// rows, from 131 kHz on).
 pub fn ring_rows(period_ns: u64) -> usize {
-    (4_000_000_000 / period_ns.max(1)).clamp(4096, 1 << 18) as usize
+    (2_000_000_000 / period_ns.max(1)).clamp(4096, 1 << 18) as usize
 }
 
 /// Which process's rows a spool holds.
@@ -777,6 +777,13 @@ mod tests {
         let mut r = LeRead { b: &buf, at: 8 };
         assert_eq!(ControllerCycle::decode(&mut r), c);
         assert_eq!(r.at, buf.len());
+    }
+
+    #[test]
+    fn a_ring_holds_two_seconds_within_bounds() {
+        assert_eq!(ring_rows(1_000_000), 4096, "1 kHz: the floor");
+        assert_eq!(ring_rows(100_000), 20_000, "10 kHz: 2 s");
+        assert_eq!(ring_rows(1_000), 1 << 18, "1 MHz: the ceiling");
     }
 
     #[test]

@@ -10,7 +10,7 @@ mod failure;
 mod measure;
 mod render;
 
-use commands::{clean, design, jitter, pair, rtcheck, sim, soak, sweep, transports};
+use commands::{clean, design, jitter, pair, rtcheck, sim, soak, sweep, top, transports};
 pub use failure::Failure;
 use measure::pingpong;
 
@@ -51,6 +51,8 @@ enum Command {
     RtCheck(rtcheck::RtCheckArgs),
     /// Removes what dead iceoryx2 nodes left on a prefix; lists what live processes still use.
     Clean(clean::CleanArgs),
+    /// A live view of a running loop from the wire: rates, latency, misses and their causes, plots.
+    Top(top::TopArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -71,6 +73,7 @@ fn main() -> ExitCode {
         Command::TransportEcho(args) => transports::echo(&args),
         Command::RtCheck(args) => rtcheck::run(&args),
         Command::Clean(args) => clean::run(&args),
+        Command::Top(args) => top::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,5 +8,6 @@ pub mod rtcheck;
 pub mod sim;
 pub mod soak;
 pub mod sweep;
+pub mod top;
 pub mod transports;
 pub mod vs_cyclictest;

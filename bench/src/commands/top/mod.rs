@@ -1,0 +1,213 @@
+//! `bench top`: a live view of a running loop, from the wire alone.
+//!
+//! It subscribes to `<prefix>/plant-state` and `<prefix>/telemetry` as a
+//! logger does (the loop never waits for it), runs unpinned at nice 19,
+//! and drains its subscribers at most 10 times a second into the pure
+//! [`stats::Stats`]. On a terminal it draws [`ui`] about 10 times a second
+//! until `q` (or Ctrl-C); with stdout not a terminal it prints one
+//! [`text::line`] a second; `--once` prints one snapshot (`--json`: the
+//! [`stats::Snapshot`] as JSON) after `--for-s` of collecting. It may join
+//! and leave a loop at any time; with no loop it says so and waits, and
+//! `--once` ends with exit code 2 if none publishes within `--timeout-s`.
+
+pub mod ports;
+pub mod stats;
+pub mod text;
+pub mod ui;
+
+use std::io::{IsTerminal, Write};
+use std::time::{Duration, Instant};
+
+use common::channel::{self, ServiceNames};
+
+use crate::Failure;
+use ports::Watch;
+use stats::{Stats, TracePoint};
+
+/// Shortest time between two drains (and two frames): 10 a second.
+pub const DRAIN_EVERY: Duration = Duration::from_millis(100);
+
+#[derive(clap::Args)]
+pub struct TopArgs {
+    /// Prefix of the loop's services.
+    #[arg(long, default_value = channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// Print one snapshot after --for-s of collecting, and exit.
+    #[arg(long)]
+    pub once: bool,
+    /// With --once: the snapshot as JSON (its fields: README, "Watching a
+    /// running loop").
+    #[arg(long, requires = "once")]
+    pub json: bool,
+    /// With --once: how long to collect once the first cycle is seen (s).
+    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    pub for_s: f64,
+    /// With --once: how long to wait for a loop to publish (s); then exit 2.
+    #[arg(long, default_value_t = 5.0, value_name = "S")]
+    pub timeout_s: f64,
+}
+
+pub fn run(args: &TopArgs) -> Result<(), Failure> {
+    for (flag, v) in [("--for-s", args.for_s), ("--timeout-s", args.timeout_s)] {
+        if !(v.is_finite() && v > 0.0 && v <= 86_400.0) {
+            return Err(Failure::Usage(format!(
+                "{flag} {v}: must be more than 0 and at most 86400 s"
+            )));
+        }
+    }
+    let names = ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    be_gentle();
+    common::rt::install_stop_handler();
+    let watch = Watch::open(&names, "bench-top", true)?;
+    if args.once {
+        once(args, &watch)
+    } else if std::io::stdout().is_terminal() {
+        screen(args, &watch)
+    } else {
+        lines(args, &watch)
+    }
+}
+
+/// Nice 19 for the calling thread (Linux applies `setpriority` to one
+/// thread): whatever it does yields to everything else on its core.
+pub fn be_gentle() {
+    // SAFETY: setpriority on the calling thread; raising nice needs no privilege.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
+        eprintln!(
+            "bench: warning: cannot set nice 19: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+}
+
+/// `--once`: wait for a loop, collect, print one snapshot.
+fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
+    let mut stats = Stats::new();
+    let waiting = Instant::now();
+    while watch.drain(&mut stats)? == 0 {
+        if waiting.elapsed().as_secs_f64() >= args.timeout_s {
+            return Err(Failure::Usage(format!(
+                "--prefix {}: no loop publishes there: no plant-state within {} s{}",
+                args.prefix,
+                args.timeout_s,
+                if watch.loop_seen() {
+                    " (a plant is up but sent nothing)"
+                } else {
+                    " (start one with `bench pair --prefix ...`)"
+                }
+            )));
+        }
+        stopped()?;
+        std::thread::sleep(DRAIN_EVERY);
+    }
+    let collecting = Instant::now();
+    let span = Duration::from_secs_f64(args.for_s);
+    while collecting.elapsed() < span {
+        stopped()?;
+        std::thread::sleep(DRAIN_EVERY.min(span.saturating_sub(collecting.elapsed())));
+        watch.drain(&mut stats)?;
+    }
+    let snap = stats.snapshot(
+        &args.prefix,
+        watch.loop_seen(),
+        collecting.elapsed().as_secs_f64(),
+    );
+    if args.json {
+        let json = serde_json::to_string_pretty(&snap)
+            .map_err(|e| Failure::Run(format!("cannot write the snapshot as JSON: {e}")))?;
+        println!("{json}");
+    } else {
+        println!("{}", text::line(&snap));
+    }
+    Ok(())
+}
+
+fn stopped() -> Result<(), Failure> {
+    if common::rt::stop_requested() {
+        Err(Failure::Stopped("stopped by a signal".into()))
+    } else {
+        Ok(())
+    }
+}
+
+/// No terminal: one line a second, as cyclictest; a line that did not
+/// change (no loop, or the loop gone) is said once.
+fn lines(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
+    let mut stats = Stats::new();
+    let started = Instant::now();
+    let mut next = started + Duration::from_secs(1);
+    let mut said = String::new();
+    let mut out = std::io::stdout();
+    while !common::rt::stop_requested() {
+        std::thread::sleep(DRAIN_EVERY);
+        watch.drain(&mut stats)?;
+        if Instant::now() < next {
+            continue;
+        }
+        next += Duration::from_secs(1);
+        let snap = stats.snapshot(
+            &args.prefix,
+            watch.loop_seen(),
+            started.elapsed().as_secs_f64(),
+        );
+        let line = text::line(&snap);
+        if line != said {
+            // A reader that went away ends top, quietly.
+            if writeln!(out, "{line}").and_then(|_| out.flush()).is_err() {
+                return Ok(());
+            }
+            said = line;
+        }
+    }
+    Ok(())
+}
+
+/// Leaves the alternate screen and raw mode however the screen ends.
+struct Restore;
+
+impl Drop for Restore {
+    fn drop(&mut self) {
+        ratatui::restore();
+    }
+}
+
+/// The terminal screen, ~10 frames a second, until `q`, Esc or Ctrl-C.
+fn screen(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
+    use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
+    let tty = |e: std::io::Error| Failure::Run(format!("terminal: {e}"));
+    let mut term = ratatui::try_init().map_err(tty)?;
+    let _restore = Restore;
+    let mut stats = Stats::new();
+    let started = Instant::now();
+    while !common::rt::stop_requested() {
+        let frame_at = Instant::now();
+        watch.drain(&mut stats)?;
+        let snap = stats.snapshot(
+            &args.prefix,
+            watch.loop_seen(),
+            started.elapsed().as_secs_f64(),
+        );
+        let trace: Vec<TracePoint> = stats.trace().copied().collect();
+        let view = ui::View {
+            snap: &snap,
+            trace: &trace,
+            watched_s: started.elapsed().as_secs_f64(),
+        };
+        term.draw(|f| ui::draw(f, &view)).map_err(tty)?;
+        // Keys until the next frame.
+        while let Some(left) = DRAIN_EVERY.checked_sub(frame_at.elapsed()) {
+            if !event::poll(left).map_err(tty)? {
+                break;
+            }
+            if let Event::Key(k) = event::read().map_err(tty)? {
+                let ctrl_c =
+                    k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+                let quit = matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) || ctrl_c;
+                if k.kind == KeyEventKind::Press && quit {
+                    return Ok(());
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -4,6 +4,7 @@
 //! turns what they recorded into one [`PairSummary`](common::report::PairSummary).
 
 mod child;
+mod live;
 mod peers;
 mod ready;
 mod results;
@@ -98,6 +99,8 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     if let Some(logger) = &bins.logger {
         peers.push(ready::start_logger(logger, &spec.prefix, &out)?);
     }
+    // Subscribed before the loop starts; shown only on a terminal.
+    let live = live::LiveStatus::start(&spec.prefix, spec.scenario.sim.rate);
     peers.extend(peers::start_loop(
         &bins,
         &out,
@@ -114,6 +117,9 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         Duration::from_secs_f64(sim.duration),
         &format!("bench pair {} Hz {}", sim.rate, spec.wait),
     );
+    if let Some(live) = &live {
+        live.attach(&bar);
+    }
     let limit = if spec.until_stopped {
         Duration::MAX
     } else {
@@ -126,6 +132,7 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         Duration::from_secs_f64(args.rss_every),
         &bar,
     );
+    drop(live);
     bar.finish_and_clear();
     let ended = Ended::collect(&mut peers, &out, started, &steal_before, &mut unwritten);
     let summary = summarize::summarize(&spec, &out, env, &ended, pingpong, args.logger);

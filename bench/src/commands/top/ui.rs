@@ -5,7 +5,9 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, Paragraph, Row, Table};
+use ratatui::widgets::{
+    Axis, Block, Chart, Dataset, GraphType, LegendPosition, Paragraph, Row, Table,
+};
 use ratatui::Frame;
 
 use super::stats::{Leg, Snapshot, TracePoint, WINDOW_S};
@@ -109,7 +111,18 @@ fn latency_table(s: &Snapshot) -> Table<'static> {
 
 fn health(s: &Snapshot) -> Paragraph<'static> {
     let m = &s.misses;
-    let causes: Vec<String> = m.by_cause.iter().map(|(c, n)| format!("{c} {n}")).collect();
+    // The causes that occurred: all six and `unclassified` do not fit 80 columns.
+    let causes: Vec<String> = m
+        .by_cause
+        .iter()
+        .filter(|(_, n)| **n > 0)
+        .map(|(c, n)| format!("{c} {n}"))
+        .collect();
+    let causes = if causes.is_empty() {
+        "none".to_string()
+    } else {
+        causes.join(" · ")
+    };
     let miss_style = if m.total > 0 {
         Style::default().fg(Color::Red)
     } else {
@@ -137,14 +150,14 @@ fn health(s: &Snapshot) -> Paragraph<'static> {
             )
             .into(),
         ]),
-        Line::from(format!("causes {}", causes.join(" · "))),
+        Line::from(format!("causes {causes}")),
         Line::from(vec![
             "watchdog ".into(),
             watchdog,
             format!("   safe entries {}", s.watchdog.safe_entries).into(),
         ]),
         Line::from(format!(
-            "y − yr {} rad (rms {}, max {} over the window)   θ {}   η {}",
+            "y − yr {} rad (window rms {}, max {})  θ {}  η {}",
             sci(t.error),
             sci(t.rms),
             sci(t.max_abs),
@@ -214,7 +227,10 @@ fn chart<'a>(
     } else {
         (-1.0, 1.0)
     };
+    // A legend only where two lines need telling apart.
+    let legend = (sets.len() > 1).then_some(LegendPosition::TopLeft);
     Chart::new(sets)
+        .legend_position(legend)
         .block(Block::bordered().title(title))
         .x_axis(
             Axis::default()

@@ -4,8 +4,9 @@
 # `bench top` attached (its terminal screen, in a pseudo-terminal of
 # script(1), MODE=tui; or its line-a-second output, MODE=lines), the order
 # of each pair swapped every time; prints each run's round-trip p50/p99 and
-# misses, then the medians side by side (docs/benchmarks.md, "What bench
-# top costs the loop").
+# misses (and the machine's 1-min load average, and bench top's own CPU
+# time and wake-ups per second), then the medians side by side
+# (docs/benchmarks.md, "5. What bench top costs the loop").
 set -uo pipefail
 B=${B:-target/release/bench}
 RUNS=${RUNS:-3}
@@ -34,15 +35,31 @@ run() {
     top=$!
   fi
   wait "$pair"
+  local own="-"
   if [ -n "$top" ]; then
+    # bench top's own CPU and wake-ups over its life (under script(1): its child).
+    local tp
+    tp=$(pgrep -P "$top" -x bench || echo "$top")
+    own=$(python3 - "$tp" <<'PY'
+import os, sys
+pid = sys.argv[1]
+st = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+hz = os.sysconf("SC_CLK_TCK")
+cpu_s = (int(st[11]) + int(st[12])) / hz          # utime + stime
+life_s = float(open("/proc/uptime").read().split()[0]) - int(st[19]) / hz
+wake = next(int(l.split()[1]) for l in open(f"/proc/{pid}/status") if l.startswith("voluntary_ctxt_switches"))
+print(f"{1e3 * cpu_s / life_s:.2f}ms/s,{wake / life_s:.1f}/s")
+PY
+)
     kill -INT "$top" 2>/dev/null
     wait "$top" 2>/dev/null
   fi
-  python3 - "$dir/summary.json" "$1" "$2" <<'PY'
+  python3 - "$dir/summary.json" "$1" "$2" "$own" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 rt = s["latency_ns"]["round_trip"]
-print(sys.argv[2], sys.argv[3], rt["p50"] / 1e3, rt["p99"] / 1e3, s["deadline_misses"], s["measured_cycles"])
+load = open("/proc/loadavg").read().split()[0]  # other work on the machine, 1-min average
+print(sys.argv[2], sys.argv[3], rt["p50"] / 1e3, rt["p99"] / 1e3, s["deadline_misses"], s["measured_cycles"], load, sys.argv[4])
 PY
 }
 
@@ -63,5 +80,7 @@ for w in ("without", "with"):
     m = statistics.median(int(x[4]) for x in r)
     runs = ", ".join(f"{x[4]}" for x in r)
     print(f"{w + ' bench top':22} {p50:18.2f} {p99:10.2f} {m:8.0f}   (misses per run: {runs})")
+own = [x[7] for x in rows if x[0] == "with"]
+print("bench top's own CPU and voluntary wake-ups per second of its life:", "; ".join(own))
 PY
 echo "runs in $out"

@@ -10,7 +10,8 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use common::msg::{flags, MissCause, PlantState, Telemetry};
-use common::stats::LatencyHistogram;
+use common::stats::MAX_NS;
+use hdrhistogram::Histogram;
 use serde::Serialize;
 
 const NS_PER_S: u64 = 1_000_000_000;
@@ -57,10 +58,26 @@ impl Leg {
     }
 }
 
-type Legs = [LatencyHistogram; 4];
+/// A leg's histogram, ns, 2 significant digits (1 %: enough to watch, and
+/// 1/8 of the memory of the reports' 3, so that merging and reading them
+/// ten times a second stays cheap).
+#[derive(Clone)]
+struct Hist(Histogram<u64>);
+
+impl Hist {
+    fn new() -> Self {
+        Self(Histogram::new_with_bounds(1, MAX_NS, 2).expect("valid histogram bounds"))
+    }
+
+    fn record(&mut self, ns: u64) {
+        self.0.saturating_record(ns.clamp(1, MAX_NS));
+    }
+}
+
+type Legs = [Hist; 4];
 
 fn legs() -> Legs {
-    std::array::from_fn(|_| LatencyHistogram::new())
+    std::array::from_fn(|_| Hist::new())
 }
 
 /// One second of the loop's clock (`t_sample_ns / 1 s`).
@@ -96,18 +113,18 @@ pub struct LegFigures {
 }
 
 impl LegFigures {
-    fn of(h: &LatencyHistogram) -> Self {
+    fn of(h: &Hist) -> Self {
+        let h = &h.0;
         if h.is_empty() {
             return Self::default();
         }
-        let s = h.summary();
         Self {
-            count: s.count,
-            mean: Some(s.mean),
-            p50: Some(s.p50),
-            p99: Some(s.p99),
-            p999: Some(s.p999),
-            max: Some(s.max),
+            count: h.len(),
+            mean: Some(h.mean()),
+            p50: Some(h.value_at_quantile(0.5)),
+            p99: Some(h.value_at_quantile(0.99)),
+            p999: Some(h.value_at_quantile(0.999)),
+            max: Some(h.max()),
         }
     }
 }
@@ -224,6 +241,8 @@ pub struct Snapshot {
 /// The running figures of one loop as seen from the wire.
 pub struct Stats {
     seconds: VecDeque<Second>,
+    /// The sum of the seconds' histograms, kept as they come and go.
+    window: Legs,
     total: Legs,
     cycles: u64,
     first_seq: Option<u64>,
@@ -257,6 +276,7 @@ impl Stats {
     pub fn new() -> Self {
         Self {
             seconds: VecDeque::with_capacity(WINDOW_S as usize + 1),
+            window: legs(),
             total: legs(),
             cycles: 0,
             first_seq: None,
@@ -327,16 +347,24 @@ impl Stats {
         if self.seconds.back().is_some_and(|b| b.index >= index) {
             return;
         }
+        // A second that leaves the window leaves its sum; its histograms
+        // are reused for the new one.
+        let mut reuse = None;
         while self
             .seconds
             .front()
             .is_some_and(|f| f.index + WINDOW_S <= index)
         {
-            self.seconds.pop_front();
+            let mut gone = self.seconds.pop_front().expect("checked above");
+            for (w, h) in self.window.iter_mut().zip(&mut gone.legs) {
+                w.0.subtract(&h.0).expect("the window holds its seconds");
+                h.0.reset();
+            }
+            reuse = Some(gone.legs);
         }
         self.seconds.push_back(Second {
             index,
-            legs: legs(),
+            legs: reuse.unwrap_or_else(legs),
             first: (s.seq, s.t_sample_ns),
             err_sq: 0.0,
             err_max: 0.0,
@@ -354,6 +382,7 @@ impl Stats {
         self.total[leg as usize].record(ns);
         if let Some(sec) = self.second_at(t_sample_ns) {
             sec.legs[leg as usize].record(ns);
+            self.window[leg as usize].record(ns);
         }
     }
 
@@ -443,12 +472,6 @@ impl Stats {
 
     /// The figures now; `prefix`, `loop_seen` and `collected_s` are the caller's.
     pub fn snapshot(&self, prefix: &str, loop_seen: bool, collected_s: f64) -> Snapshot {
-        let mut window = legs();
-        for sec in &self.seconds {
-            for (w, h) in window.iter_mut().zip(&sec.legs) {
-                w.inner_add(h);
-            }
-        }
         let (rate_hz, window_s) = match (self.seconds.front(), &self.last) {
             (Some(f), Some(l)) if l.t_sample_ns > f.first.1 => {
                 let span = (l.t_sample_ns - f.first.1) as f64 / NS_PER_S as f64;
@@ -470,7 +493,7 @@ impl Stats {
             window_s,
             warmup: last.is_some_and(|l| l.flags & flags::WARMUP != 0),
             latency_ns: Latency {
-                window: LegSet::of(&window),
+                window: LegSet::of(&self.window),
                 since_join: LegSet::of(&self.total),
                 round_trip_now: self.last_round_trip,
             },

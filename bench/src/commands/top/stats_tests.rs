@@ -40,9 +40,9 @@ fn tel(s: &PlantState) -> Telemetry {
     }
 }
 
-/// Within HdrHistogram's 3 significant digits.
+/// Within the 2 significant digits of top's histograms.
 fn near(got: Option<u64>, want: u64) -> bool {
-    got.is_some_and(|g| (g as f64 - want as f64).abs() <= want as f64 * 1e-3)
+    got.is_some_and(|g| (g as f64 - want as f64).abs() <= want as f64 * 1e-2)
 }
 
 #[test]

@@ -171,9 +171,11 @@ fn health(s: &Snapshot) -> Paragraph<'static> {
 fn draw_plots(frame: &mut Frame, area: Rect, trace: &[TracePoint]) {
     let [left, right] =
         Layout::horizontal([Constraint::Percentage(60), Constraint::Percentage(40)]).areas(area);
-    let y: Vec<(f64, f64)> = trace.iter().map(|p| (p.t, p.y)).collect();
-    let yr: Vec<(f64, f64)> = trace.iter().map(|p| (p.t, p.yr)).collect();
-    let u: Vec<(f64, f64)> = trace.iter().map(|p| (p.t, p.u)).collect();
+    // A braille cell is 2 dots wide: more points than that are drawn for nothing.
+    let (wl, wr) = (usize::from(left.width), usize::from(right.width));
+    let y = envelope(trace, wl, |p| p.y);
+    let yr = envelope(trace, wl, |p| p.yr);
+    let u = envelope(trace, wr, |p| p.u);
     let line = |name: &'static str, data, color| {
         Dataset::default()
             .name(name)
@@ -200,6 +202,31 @@ fn draw_plots(frame: &mut Frame, area: Rect, trace: &[TracePoint]) {
         ),
         right,
     );
+}
+
+/// `value` of the trace as the lowest and highest point of each of
+/// `columns` slices, in time order: the plot keeps its spikes with a few
+/// points per column.
+fn envelope(
+    trace: &[TracePoint],
+    columns: usize,
+    value: fn(&TracePoint) -> f64,
+) -> Vec<(f64, f64)> {
+    let per = trace.len().div_ceil(columns.max(1)).max(1);
+    let mut out = Vec::with_capacity(2 * columns);
+    for slice in trace.chunks(per) {
+        let at = |p: &TracePoint| (p.t, value(p));
+        let lo = slice.iter().map(at).min_by(|a, b| a.1.total_cmp(&b.1));
+        let hi = slice.iter().map(at).max_by(|a, b| a.1.total_cmp(&b.1));
+        if let (Some(lo), Some(hi)) = (lo, hi) {
+            let (a, b) = if lo.0 <= hi.0 { (lo, hi) } else { (hi, lo) };
+            out.push(a);
+            if b != a {
+                out.push(b);
+            }
+        }
+    }
+    out
 }
 
 fn chart<'a>(
@@ -254,6 +281,24 @@ mod tests {
     use ratatui::Terminal;
 
     use crate::commands::top::stats::Stats;
+
+    #[test]
+    fn the_plot_envelope_keeps_spikes_with_two_points_a_column() {
+        let trace: Vec<TracePoint> = (0..1000)
+            .map(|i| TracePoint {
+                t: i as f64 * 0.01,
+                y: if i == 537 { 9.0 } else { 0.0 },
+                yr: 0.0,
+                u: -(i as f64),
+            })
+            .collect();
+        let y = envelope(&trace, 50, |p| p.y);
+        assert!(y.len() <= 100, "{}", y.len());
+        assert!(y.contains(&(5.37, 9.0)), "the spike is kept");
+        assert!(y.windows(2).all(|w| w[0].0 <= w[1].0), "in time order");
+        let u = envelope(&trace, 50, |p| p.u);
+        assert_eq!((u[0], *u.last().unwrap()), ((0.0, 0.0), (9.99, -999.0)));
+    }
 
     /// The screen shows every figure it promises, on an 100×30 terminal.
     #[test]

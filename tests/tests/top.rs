@@ -254,3 +254,53 @@ fn pair_shows_its_live_status_on_a_terminal_only() {
     assert_eq!(run.summary.cycles, 1500, "{}", run.stderr);
     assert!(!run.stderr.contains("round trip now"), "{}", run.stderr);
 }
+
+#[test]
+fn top_on_a_terminal_draws_its_screen_and_q_restores_the_terminal() {
+    use std::io::Write;
+    let prefix = format!("test-top-screen-{}", std::process::id());
+    let cmd = format!(
+        "stty cols 100 rows 30; exec {} top --prefix {prefix}",
+        bin("bench").display()
+    );
+    // script(1) gives bench top a terminal and types what its stdin gets.
+    let mut screen = Command::new("script")
+        .args(["-qec", &cmd, "/dev/null"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("this test needs script(1) from util-linux: {e}"));
+    std::thread::sleep(Duration::from_millis(1500));
+    // A q typed before the screen is up may be taken by the line
+    // discipline: one every half second until it quits, for 10 s.
+    let mut typed = 0;
+    while screen.try_wait().unwrap().is_none() {
+        if typed == 20 {
+            let _ = screen.kill();
+            panic!("bench top did not quit on q within 10 s");
+        }
+        let _ = screen.stdin.as_mut().unwrap().write_all(b"q");
+        std::thread::sleep(Duration::from_millis(500));
+        typed += 1;
+    }
+    let out = screen.wait_with_output().unwrap();
+    let tty = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{tty}");
+    for drawn in [
+        prefix.as_str(),
+        "no",
+        "loop",
+        "latency:",
+        "watchdog",
+        "quits",
+    ] {
+        assert!(tty.contains(drawn), "'{drawn}' not drawn: {tty:?}");
+    }
+    // It entered the alternate screen and left it again, in that order.
+    let (enter, leave) = (tty.find("\x1b[?1049h"), tty.rfind("\x1b[?1049l"));
+    assert!(
+        matches!((enter, leave), (Some(a), Some(b)) if a < b),
+        "the terminal was not restored: {tty:?}"
+    );
+}

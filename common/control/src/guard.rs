@@ -44,7 +44,8 @@ pub struct TorqueRejections {
     pub nan: u64,
     /// Infinite torques refused (likewise).
     pub infinite: u64,
-    /// Answers to an earlier cycle, arrived after their deadline (discarded).
+    /// Answers seen after their deadline (discarded): answers to an earlier
+    /// cycle, and answers to this one the plant saw only past the deadline.
     pub late: u64,
     /// Answers naming a cycle not yet sampled: a peer that does not echo the
     /// sequence number (discarded).

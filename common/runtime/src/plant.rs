@@ -438,6 +438,18 @@ impl<C: Clock> Runner<C> {
             rejections.answers(t.seq, k)
         });
         let (t_torque, all_cycles_ns) = match waited {
+            Waited::Got(t) if schedule.lockstep.is_none() && self.clock.now_ns() > deadline => {
+                // Seen after the deadline (the plant itself was preempted
+                // in its wait): a late answer, not applied.
+                row.answer = t;
+                row.t_answer_seen_ns = self.clock.now_ns();
+                row.has |= has::ANSWER | has::LATE_ANSWER;
+                c.run.torque_rejections.late += 1;
+                let cause = classify(t_k, schedule.budget_ns, t_sample, Some(&t));
+                state_flags |= flags::MISS | cause.bits();
+                c.miss_run += 1;
+                (0, None)
+            }
             Waited::Got(t) => self.take_answer(task, c, &mut row, &mut state_flags, t, warm),
             Waited::Stopped => return Step::Stopped,
             Waited::Timeout if schedule.lockstep.is_some() => return Step::ControllerGone,

@@ -24,6 +24,9 @@ const START: u64 = 1_000_000_000;
 const LEAD: u64 = 2_000_000;
 /// t_0 of every run here.
 const T0: u64 = START + LEAD;
+/// In a script: the plant is preempted for `d` right after this sample is
+/// published (and the answers before it queued).
+const PREEMPT: u64 = u64::MAX;
 /// The scripted controller answers this long after the sample.
 const DELAY: u64 = 10_000;
 
@@ -150,6 +153,10 @@ fn run_custom(
         }
         let now = peer_clock.now_ns();
         for (d, seq, u) in script(s, &peer_clock) {
+            if seq == PREEMPT {
+                peer_clock.advance(d);
+                continue;
+            }
             let at = peer_clock.now_ns().max(now) + d;
             let (t, tel) = answer(s, at, d, seq, u);
             queue.borrow_mut().push_back((at, t));
@@ -584,4 +591,25 @@ fn lockstep_ends_when_the_controller_stays_silent_for_the_timeout() {
     assert_eq!(o.rows.len(), 6, "every answered cycle published");
     let end = o.sensor.last().unwrap();
     assert_eq!((end.seq, end.flags), (6, flags::END));
+}
+
+#[test]
+fn an_answer_the_plant_sees_only_after_its_deadline_is_a_late_one_not_applied() {
+    // The answer to 4 arrives after DELAY, in time, but the plant is
+    // preempted right after publishing sample 4 and looks at 3T/4.
+    let o = scripted(8, |s, _| {
+        let mut a = vec![(DELAY, s.seq, s.seq as f64)];
+        if s.seq == 4 {
+            a.push((T * 3 / 4, PREEMPT, 0.0));
+        }
+        a
+    });
+    assert_eq!(causes(&o), vec![(4, MissCause::TorqueLate)]);
+    assert_eq!(o.rows[4].u, 3.0, "the torque of cycle 3 is held");
+    assert_eq!(o.rows[4].t_torque_ns, 0);
+    assert_eq!(o.run.torque_rejections.late, 1);
+    let row = o.sink.cycles[4];
+    assert_eq!(row.has & has::LATE_ANSWER, has::LATE_ANSWER);
+    assert_eq!(row.t_answer_seen_ns, T0 + 4 * T + T * 3 / 4);
+    assert_eq!(o.run.histograms[ROUND_TRIP].summary().count, 7);
 }

@@ -4,8 +4,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::time::now_ns;
 
-/// The process's CPU time and context switches (getrusage RUSAGE_SELF), read
-/// before the first cycle and after the last: what the loop cost the machine.
+/// The calling thread's CPU time and context switches (getrusage
+/// RUSAGE_THREAD), read on the loop thread before the first cycle and after
+/// the last: what the loop cost the machine. The process's other threads
+/// (the flight recorder's writer, the recording spool, the steal sampler)
+/// sleep and wake on their own and are not the loop's.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CpuUsage {
     user_ns: u64,
@@ -33,7 +36,7 @@ impl CpuUsage {
     pub fn now() -> Self {
         // SAFETY: ru is a valid out-pointer for getrusage.
         let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-        unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+        unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut ru) };
         let ns = |t: libc::timeval| t.tv_sec as u64 * 1_000_000_000 + t.tv_usec as u64 * 1_000;
         Self {
             user_ns: ns(ru.ru_utime),
@@ -87,5 +90,25 @@ mod tests {
         }
         // Each sleep gives the CPU up: at least one voluntary switch per sleep.
         assert!(before.since().voluntary_switches >= 5);
+    }
+}
+
+#[cfg(test)]
+mod thread_tests {
+    use super::*;
+    use crate::time::sleep_until_ns;
+
+    #[test]
+    fn another_threads_sleeps_are_not_this_threads_switches() {
+        let before = CpuUsage::now();
+        std::thread::spawn(|| {
+            for _ in 0..20 {
+                sleep_until_ns(now_ns() + 1_000_000);
+            }
+        })
+        .join()
+        .unwrap();
+        // join() itself may block once or twice; 20 sleeps would show.
+        assert!(before.since().voluntary_switches < 20);
     }
 }

@@ -2,7 +2,8 @@
 //! controller process (its hidden `--inject-torque` test tool) and bad
 //! motor angles published by the plant (`--fault sensor-nan`). Outcomes,
 //! never timings: a VM stall may add misses, so every check is against
-//! what the records say happened.
+//! what the records say happened; the exactness checks run in lockstep,
+//! where nothing is missed on any machine.
 
 use common::config::Config;
 use common::msg::{flags, PlantState};
@@ -145,20 +146,24 @@ fn an_answer_naming_another_cycle_is_discarded_and_counted() {
 fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
     // 100 ms of NaN at 1 s, then 4 s more: the controller answers from its
     // estimate, holds the last angle, and its state never goes NaN.
+    // In lockstep no sample is missed or overwritten: the whole run is
+    // checked, on any machine.
     let run = pair(
         "sensor-nan",
-        &["--duration", "5", "--fault", "sensor-nan@1..1.1"],
+        &[
+            "--lockstep",
+            "--duration",
+            "5",
+            "--fault",
+            "sensor-nan@1..1.1",
+        ],
     );
     assert!(run.ok, "{}", run.stderr);
     let s = &run.summary;
     let refused = s.sensor_rejections.unwrap().non_finite_y;
     let gaps = s.controller_gaps.unwrap();
-    // 100 samples were NaN; the controller saw all of them but those
-    // latest-wins overwrote (gaps).
-    assert!(
-        refused <= 100 && refused + gaps >= 100,
-        "{refused} + {gaps}"
-    );
+    // 100 samples were NaN and the controller saw every one.
+    assert_eq!((refused, gaps), (100, 0));
     let tel = report::read_telemetry_csv(&run.path().join("controller-telemetry.csv")).unwrap();
     assert!(tel
         .iter()
@@ -169,9 +174,10 @@ fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
     // common/tests/faults.rs checks offline).
     let rows = plant_rows(&run);
     let first_miss = offline_up_to_first_miss(&run, &rows);
-    eprintln!(
-        "bit-exact through {first_miss} of {} cycles (the NaN window is 1000..1100)",
-        rows.len()
+    assert_eq!(
+        (first_miss, rows.len()),
+        (5000, 5000),
+        "bit-exact through the NaN window (1000..1100) and after"
     );
 }
 
@@ -180,7 +186,7 @@ fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss
     // One FaultSchedule for both: plant-proc applies the fault as bench sim does.
     let run = pair(
         "fault-exact",
-        &["--duration", "3", "--fault", "link-mass=2@1"],
+        &["--lockstep", "--duration", "3", "--fault", "link-mass=2@1"],
     );
     assert!(run.ok, "{}", run.stderr);
     let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
@@ -189,10 +195,13 @@ fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss
     let first_miss = offline_up_to_first_miss(&run, &rows);
     let f = &run.summary.faults[0];
     assert_eq!(f.fault, "link-mass=2@1");
-    // The report sets the loop against the offline run without the fault:
-    // only a loop that missed nothing is the faulty offline run exactly,
-    // so only then must its η be the faulty one's (misses change η too).
-    if first_miss == rows.len() {
-        assert!(f.first.eta_max.with_fault > f.first.eta_max.without);
-    }
+    // In lockstep the loop misses nothing: it is the faulty offline run
+    // exactly, and the report sets it against the run without the fault:
+    // the doubled link mass degrades the tracking in the second after it.
+    // (Not η's maximum: in that window it is the one reached before the
+    // fault, equal in both; an earlier version asserted it only after a
+    // miss-free run, which this VM rarely gave, so it never ran.)
+    assert_eq!(first_miss, rows.len());
+    let rms = &f.first.tracking_rms;
+    assert!(rms.with_fault > rms.without, "{rms:?}");
 }

@@ -1,9 +1,9 @@
 //! The real processes, launched by `bench pair`, on their own prefixes.
 //!
 //! These tests never assert timing: on a shared VM any cycle can miss. They
-//! assert what must hold whatever the machine does: the loop's trajectory is
-//! the offline simulation's bit for bit up to the first miss (and all of it
-//! without misses), every sample is answered at most once in order, misses
+//! assert what must hold whatever the machine does: in lockstep the loop's
+//! trajectory is the offline simulation's bit for bit, all of it; on the
+//! schedule, up to the first miss, every sample is answered at most once in order, misses
 //! are counted and answered with the fallback, and the cycle never calls the
 //! system allocator (iceoryx2's one shared state per loan comes from the
 //! pre-faulted pool).
@@ -54,12 +54,20 @@ fn check_exact_and_protocol(run: &Run) {
         );
     }
     let misses = s.deadline_misses + s.warmup_misses;
-    if misses == 0 {
+    let flagged = plant.iter().filter(|p| p.flags & flags::MISS != 0).count() as u64;
+    assert_eq!(misses, flagged, "the counts are the flags");
+    if s.lockstep {
+        assert_eq!(misses, 0, "lockstep never misses");
+        assert_eq!(exact_until, plant.len());
         assert_eq!(s.offline_max_abs_diff, Some(0.0));
         assert_eq!(tel.len() as u64, cycles, "every sample answered");
         assert!(tel.iter().enumerate().all(|(i, t)| t.seq == i as u64));
     } else {
-        eprintln!("note: {misses} misses on this machine; exact up to cycle {exact_until}");
+        // On the schedule, what noise cannot break: each cycle with an
+        // answer applied in time has a torque stamp, each miss none.
+        assert!(plant
+            .iter()
+            .all(|p| (p.flags & flags::MISS == 0) == (p.t_torque_ns != 0)));
     }
 
     // the cycle never calls the system allocator; iceoryx2's one small
@@ -94,6 +102,11 @@ fn check_exact_and_protocol(run: &Run) {
             .latency_ns
             .get(&leg)
             .unwrap_or_else(|| panic!("{leg} missing"));
+        // Lockstep has no schedule: no wake-up to time.
+        if s.lockstep && leg == Leg::PlantWakeJitter {
+            assert_eq!(l.count, 0, "{leg}");
+            continue;
+        }
         assert!(l.count > 0, "{leg} empty");
         assert!(
             l.min <= l.p50 && l.p50 <= l.p99 && l.p99 <= l.max,
@@ -171,19 +184,18 @@ fn check_keys(json: &serde_json::Value) {
     assert!(json["tracking"]["rms"].is_f64() && json["cores"]["plant"].is_string());
 }
 
-/// A short run with a budget of one full period, checked against `bench sim`.
-fn exact_run(wait: &str, rate: &str, budget_us: &str) {
+/// A short lockstep run, checked against `bench sim` whole.
+fn exact_run(wait: &str, rate: &str) {
     let run = pair(
         wait,
         &[
+            "--lockstep",
             "--wait",
             wait,
             "--rate",
             rate,
             "--duration",
             "1.5",
-            "--budget-us",
-            budget_us,
         ],
     );
     check_exact_and_protocol(&run);
@@ -191,17 +203,26 @@ fn exact_run(wait: &str, rate: &str, budget_us: &str) {
 
 #[test]
 fn spin_loop_equals_the_offline_simulation() {
-    exact_run("spin", "1000", "1000");
+    exact_run("spin", "1000");
 }
 
 #[test]
 fn event_loop_equals_the_offline_simulation() {
-    exact_run("event", "500", "2000");
+    exact_run("event", "500");
 }
 
 #[test]
 fn hybrid_loop_equals_the_offline_simulation() {
-    exact_run("hybrid", "1000", "1000");
+    exact_run("hybrid", "1000");
+}
+
+#[test]
+fn a_scheduled_loop_keeps_its_protocol_and_is_exact_up_to_its_first_miss() {
+    let run = pair(
+        "scheduled",
+        &["--rate", "1000", "--duration", "1.5", "--budget-us", "1000"],
+    );
+    check_exact_and_protocol(&run);
 }
 
 #[test]

@@ -8,8 +8,11 @@
 //! intruder's command is one that works for the right user), and every
 //! torque the plant applied must be the controller's.
 //!
-//! Needs root and `setpriv` to run a process as another user; without them
-//! it fails, saying what is missing.
+//! Needs root (no other user may start a process as `nobody`), `setpriv`
+//! (util-linux) and a user `nobody`: ignored by default, so that the
+//! README's test command passes as any user without passing this untested;
+//! `.ci/run` runs it as root (`cargo test … -- --ignored`). Run anywhere it
+//! fails, naming what is missing.
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
@@ -117,6 +120,7 @@ fn open_to_others() -> Vec<String> {
 }
 
 #[test]
+#[ignore = "needs root, setpriv and a user nobody (runs a peer as another user); .ci/run runs it"]
 fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {

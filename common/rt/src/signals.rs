@@ -18,6 +18,10 @@ pub fn install_stop_handler() {
         libc::sigemptyset(&mut action.sa_mask);
         libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
         libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
+        // Past a file-size limit (`ulimit -f`) a write then fails with
+        // EFBIG and the file is named, instead of the process being killed
+        // with its results unwritten.
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
 }
 
@@ -25,4 +29,32 @@ pub fn install_stop_handler() {
 #[inline(always)]
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    /// The only test of this binary that touches RLIMIT_FSIZE (no other
+    /// test here writes files).
+    #[test]
+    fn past_a_file_size_limit_a_write_fails_with_efbig_instead_of_killing() {
+        install_stop_handler();
+        let path = std::env::temp_dir().join(format!("fsize-{}", std::process::id()));
+        let mut f = std::fs::File::create(&path).unwrap();
+        // SAFETY: getrlimit/setrlimit on this process with valid pointers.
+        let mut old: libc::rlimit = unsafe { std::mem::zeroed() };
+        unsafe { libc::getrlimit(libc::RLIMIT_FSIZE, &mut old) };
+        let small = libc::rlimit {
+            rlim_cur: 1024,
+            rlim_max: old.rlim_max,
+        };
+        assert_eq!(unsafe { libc::setrlimit(libc::RLIMIT_FSIZE, &small) }, 0);
+        let written = f.write_all(&[0u8; 4096]).and_then(|_| f.flush());
+        unsafe { libc::setrlimit(libc::RLIMIT_FSIZE, &old) };
+        let _ = std::fs::remove_file(&path);
+        let e = written.expect_err("a write past the limit must fail");
+        assert_eq!(e.raw_os_error(), Some(libc::EFBIG), "{e}");
+    }
 }

@@ -439,15 +439,7 @@ impl<C: Clock> Runner<C> {
         });
         let (t_torque, all_cycles_ns) = match waited {
             Waited::Got(t) if schedule.lockstep.is_none() && self.clock.now_ns() > deadline => {
-                // Seen after the deadline (the plant itself was preempted
-                // in its wait): a late answer, not applied.
-                row.answer = t;
-                row.t_answer_seen_ns = self.clock.now_ns();
-                row.has |= has::ANSWER | has::LATE_ANSWER;
-                c.run.torque_rejections.late += 1;
-                let cause = classify(t_k, schedule.budget_ns, t_sample, Some(&t));
-                state_flags |= flags::MISS | cause.bits();
-                c.miss_run += 1;
+                state_flags |= self.seen_too_late(c, &mut row, t, schedule.budget_ns);
                 (0, None)
             }
             Waited::Got(t) => self.take_answer(task, c, &mut row, &mut state_flags, t, warm),
@@ -477,6 +469,31 @@ impl<C: Clock> Runner<C> {
         }
         c.pending = Some(row);
         Step::Next
+    }
+
+    /// The answer to this cycle was seen only after the deadline (the
+    /// plant itself was preempted in its wait): a late answer, not
+    /// applied, classified like one. Returns the flags of the miss.
+    #[inline]
+    fn seen_too_late(
+        &mut self,
+        c: &mut Cycle,
+        row: &mut PlantCycle,
+        t: TorqueSample,
+        budget_ns: u64,
+    ) -> u32 {
+        row.answer = t;
+        row.t_answer_seen_ns = self.clock.now_ns();
+        row.has |= has::ANSWER | has::LATE_ANSWER;
+        c.run.torque_rejections.late += 1;
+        c.miss_run += 1;
+        let cause = classify(
+            row.t_scheduled_ns,
+            budget_ns,
+            row.sample.t_sample_ns,
+            Some(&t),
+        );
+        flags::MISS | cause.bits()
     }
 
     /// The answer to this cycle came: applied (timed into the histograms)

@@ -89,8 +89,8 @@ fn finish(
 ) -> ExitCode {
     let c = rep.latency_ns[&Leg::Compute];
     common::say!(
-        "controller-proc: {} samples answered ({} gaps), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
-        rep.answered, rep.gaps, c.p50, c.p99, c.max, rep.end_reason
+        "controller-proc: {} samples answered ({} gaps, {} re-synchronised over {} periods), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
+        rep.answered, rep.gaps, rep.resyncs, rep.resynced_periods, c.p50, c.p99, c.max, rep.end_reason
     );
     let mut failed = Vec::new();
     if let Some(spool) = spool {

@@ -117,6 +117,11 @@ pub struct ControllerReport {
     /// before its first / after its last sample); between two samples the
     /// observer coasted over them with the last torque.
     pub gaps: u64,
+    /// Gaps longer than the coasting bound (`MAX_COAST_PERIODS`, 32): the
+    /// observer kept ẑ, θ and η and continued from the sample's time.
+    pub resyncs: u64,
+    /// The periods those gaps skipped.
+    pub resynced_periods: u64,
     /// Sensor samples not used as sent, by kind.
     pub sensor_rejections: guard::SensorRejections,
     pub allocations_in_cycle: u64,

@@ -50,6 +50,20 @@ pub struct TestTools {
     pub bad_torque: Option<BadTorque>,
 }
 
+/// Most periods the observer coasts over in one cycle; a longer gap (a
+/// frozen controller, a stalled plant) re-synchronises instead.
+///
+/// Why: coasting runs before the law, on the critical path, at ~0.3 µs a
+/// period on the development VM, so 32 periods are ~10 µs, a fifth of the
+/// 50 µs budget at 10 kHz (a 3 s stop at 10 kHz coasted whole took 9.5 ms
+/// of one cycle). And past a few periods the coasting models an input the
+/// plant did not apply: after `--safe-after` misses the plant's watchdog
+/// replaces the held torque with its safe torque. Re-synchronising keeps
+/// ẑ, θ and η as they were and continues from the current sample's time:
+/// the observer then corrects ẑ from the measured angle as after any
+/// disturbance.
+pub const MAX_COAST_PERIODS: u64 = 32;
+
 /// The controller's part of one cycle: the observer-controller and the
 /// last answer, free of I/O and of time.
 pub struct ControllerTask {
@@ -58,6 +72,9 @@ pub struct ControllerTask {
     /// The last valid sample's angle and answer, to coast over gaps.
     last: Option<(f64, StepOutput)>,
     pub rejections: SensorRejections,
+    /// Gaps longer than [`MAX_COAST_PERIODS`], and the periods they skipped.
+    pub resyncs: u64,
+    pub resynced_periods: u64,
 }
 
 impl ControllerTask {
@@ -67,6 +84,8 @@ impl ControllerTask {
             period_s: cfg.sim.period(),
             last: None,
             rejections: SensorRejections::default(),
+            resyncs: 0,
+            resynced_periods: 0,
         })
     }
 
@@ -86,9 +105,15 @@ impl ControllerTask {
     }
 
     /// Periods the controller never saw: the plant held the last torque
-    /// over them (its fallback), so the observer coasts the same way.
+    /// over them (its fallback), so the observer coasts the same way, up to
+    /// [`MAX_COAST_PERIODS`]; a longer gap re-synchronises (counted).
     #[inline]
     pub fn coast(&mut self, periods: u64) {
+        if periods > MAX_COAST_PERIODS {
+            self.resyncs += 1;
+            self.resynced_periods += periods;
+            return;
+        }
         if let Some((y, out)) = &self.last {
             for _ in 0..periods {
                 let _ = self.oc.advance(*y, out);
@@ -142,6 +167,9 @@ pub struct NoPlant;
 pub struct ControllerRun {
     pub answered: u64,
     pub gaps: u64,
+    /// Gaps too long to coast over, and the periods they skipped.
+    pub resyncs: u64,
+    pub resynced_periods: u64,
     pub end: EndReason,
     /// The sample that showed another rate: (seq, sim_time).
     pub mismatch: Option<(u64, f64)>,
@@ -158,6 +186,8 @@ impl ControllerRun {
     pub fn fill(&self, rep: &mut ControllerReport) {
         rep.answered = self.answered;
         rep.gaps = self.gaps;
+        rep.resyncs = self.resyncs;
+        rep.resynced_periods = self.resynced_periods;
         rep.end_reason = self.end;
         rep.stopped_by_signal = self.end == EndReason::Signal;
         rep.sensor_rejections = self.sensor_rejections;
@@ -193,6 +223,8 @@ impl<C: Clock> Runner<C> {
         let mut run = ControllerRun {
             answered: 0,
             gaps: 0,
+            resyncs: 0,
+            resynced_periods: 0,
             end: EndReason::End,
             mismatch: None,
             sensor_rejections: SensorRejections::default(),
@@ -246,6 +278,8 @@ impl<C: Clock> Runner<C> {
             }
         }
         run.sensor_rejections = task.rejections;
+        run.resyncs = task.resyncs;
+        run.resynced_periods = task.resynced_periods;
         run.measured = self.meter.finish();
         run.port_failures = self.meter.port_failures;
         Ok(run)

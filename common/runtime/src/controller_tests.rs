@@ -200,3 +200,38 @@ fn silence_is_plant_gone_none_at_all_is_no_plant_and_a_broken_wait_is_a_transpor
     assert_eq!((r.end, r.answered), (EndReason::TransportFailed, 1));
     assert_eq!(r.port_failures.receive, 1);
 }
+
+#[test]
+fn a_gap_past_the_coasting_bound_resynchronises_keeping_the_estimate() {
+    use crate::controller::MAX_COAST_PERIODS;
+    // A gap of exactly the bound is coasted; one longer is not.
+    let long = MAX_COAST_PERIODS + 1;
+    let second = 5 + MAX_COAST_PERIODS;
+    let third = second + 1 + long;
+    let seqs: Vec<u64> = (0..5).chain([second, third]).collect();
+    let mut s: Vec<_> = seqs.iter().map(|&k| sample(k, y(k))).collect();
+    s.push(end(third + 1));
+    let o = run(&s, None);
+    let r = o.run.unwrap();
+    assert_eq!((r.answered, r.resyncs, r.resynced_periods), (7, 1, long));
+    assert_eq!(r.gaps, MAX_COAST_PERIODS + long);
+    // By hand: coasted over the first gap, nothing over the second: ẑ, θ,
+    // η as after `second`, the law at the current sample's time.
+    let mut oc = Config::default().build_observer_controller().unwrap();
+    let mut expected = Vec::new();
+    let mut last = None;
+    for &k in &seqs {
+        if k == second {
+            let (yk, out) = last.unwrap();
+            for _ in 0..MAX_COAST_PERIODS {
+                oc.advance(yk, &out);
+            }
+        }
+        let out = oc.output(k as f64 * 1e-3);
+        expected.push(out.u);
+        oc.advance(y(k), &out);
+        last = Some((y(k), out));
+    }
+    let got: Vec<f64> = o.torques.iter().map(|t| t.u).collect();
+    assert_eq!(got, expected, "bit for bit");
+}

@@ -137,3 +137,41 @@ pub fn pair_with(args: &[&str]) -> Run {
         stderr,
     }
 }
+
+/// Waits until the plant on `prefix` publishes a plant-state that `want`
+/// takes, reading `<prefix>/plant-state` as a logger does; fails naming
+/// `what` if none comes within `within`. A start barrier that waits for
+/// what the test needs instead of sleeping and hoping.
+pub fn wait_for_plant_state(
+    prefix: &str,
+    what: &str,
+    within: std::time::Duration,
+    want: impl Fn(&common::msg::PlantState) -> bool,
+) -> common::msg::PlantState {
+    use common::channel::{self, Kind, ServiceNames};
+    let names = ServiceNames::new(prefix).unwrap();
+    let node = channel::node(&format!("test-wait-{}", std::process::id())).unwrap();
+    let service =
+        channel::pubsub::<common::msg::PlantState>(&node, &names.plant_state, Kind::Observation)
+            .unwrap_or_else(|e| panic!("{e}"));
+    let states = channel::subscriber(&service, channel::OBSERVER_BUFFER).unwrap();
+    let give_up = std::time::Instant::now() + within;
+    loop {
+        while let Some(s) = states.receive().unwrap() {
+            if want(&s) {
+                return *s;
+            }
+        }
+        assert!(
+            std::time::Instant::now() < give_up,
+            "no {what} on '{}' within {within:?}",
+            names.plant_state
+        );
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}
+
+/// An answered cycle (no MISS) at or after `seq`: the loop is running there.
+pub fn answered_at_or_after(seq: u64) -> impl Fn(&common::msg::PlantState) -> bool {
+    move |s| s.seq >= seq && s.flags & common::msg::flags::MISS == 0
+}

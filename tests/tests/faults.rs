@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use common::msg::flags;
 use common::report;
-use integration_tests::bin;
+use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
 
 /// The loops spin on both cores: one at a time.
 static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -35,7 +35,13 @@ fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles()
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Killed once it has answered past cycle 1000 (not after a sleep).
+    wait_for_plant_state(
+        &prefix,
+        "answered cycle past 1000",
+        Duration::from_secs(30),
+        answered_at_or_after(1001),
+    );
     controller.kill().unwrap(); // SIGKILL: no goodbye
     controller.wait().unwrap();
     let plant = plant.wait_with_output().unwrap();
@@ -101,10 +107,18 @@ fn a_new_controller_on_the_same_prefix_rejoins_after_a_kill() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1000));
+    wait_for_plant_state(
+        &prefix,
+        "answered cycle past 500",
+        Duration::from_secs(30),
+        answered_at_or_after(500),
+    );
     first.kill().unwrap();
     first.wait().unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    // The new controller comes once the plant has gone safe without one.
+    wait_for_plant_state(&prefix, "safe cycle", Duration::from_secs(30), |s| {
+        s.flags & flags::SAFE != 0
+    });
     // No manual cleanup: the new controller removes what the dead one left.
     let second = controller();
     let plant = plant.wait_with_output().unwrap();

@@ -10,7 +10,7 @@ use common::config::Config;
 use common::msg::flags;
 use common::report;
 use common::sim::Simulation;
-use integration_tests::{bin, pair, signal};
+use integration_tests::{answered_at_or_after, bin, pair, signal, wait_for_plant_state};
 
 static ONE_LOOP: Mutex<()> = Mutex::new(());
 
@@ -81,8 +81,14 @@ fn a_lockstep_plant_ends_when_the_controller_stops_answering() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Frozen, not killed: its ports stay, only its answers stop.
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    // Frozen, not killed, once the loop runs: its ports stay, only its
+    // answers stop.
+    wait_for_plant_state(
+        &prefix,
+        "answered cycle past 100",
+        std::time::Duration::from_secs(30),
+        answered_at_or_after(100),
+    );
     signal(&controller, libc::SIGSTOP);
     let out = plant.wait_with_output().unwrap();
     signal(&controller, libc::SIGCONT);

@@ -39,12 +39,24 @@ fn start_loop(tag: &str, seconds: &str, plant_dir: &Path, controller_dir: &Path)
     (plant, controller)
 }
 
+/// Returns once start_loop's loop for `tag` has answered past cycle 1000
+/// (what the tests' 1.5 s sleep used to hope for).
+fn running(tag: &str) {
+    let prefix = format!("test-sig-{tag}-{}", std::process::id());
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 1000",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(1000),
+    );
+}
+
 fn code(out: &std::process::Output) -> Option<i32> {
     out.status.code()
 }
 
-/// A loop of `seconds` whose plant (or controller) gets SIGTERM after
-/// 1.5 s: both outputs, and their results folders.
+/// A loop of `seconds` whose plant (or controller) gets SIGTERM once it has
+/// answered past cycle 1000: both outputs, and their results folders.
 struct Stopped {
     plant: std::process::Output,
     controller: std::process::Output,
@@ -55,7 +67,7 @@ struct Stopped {
 fn sigterm_on(who: &str, seconds: &str) -> Stopped {
     let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let (plant, controller) = start_loop(who, seconds, p.path(), c.path());
-    std::thread::sleep(Duration::from_millis(1500));
+    running(who);
     signal(
         if who == "plant" { &plant } else { &controller },
         libc::SIGTERM,
@@ -138,7 +150,7 @@ fn sigterm_on_the_logger_flushes_every_row_it_received() {
         .unwrap();
     // start_loop's prefix for "logger" is the one the logger listens on.
     let (plant, controller) = start_loop("logger", "3", p.path(), c.path());
-    std::thread::sleep(Duration::from_millis(1500));
+    running("logger");
     signal(&logger, libc::SIGTERM);
     let logger = logger.wait_with_output().unwrap();
     assert_eq!(

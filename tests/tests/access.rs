@@ -173,7 +173,12 @@ fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1000));
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 100",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(100),
+    );
 
     // While the loop runs: nothing of iceoryx2's is open to other users.
     let loose = open_to_others();

@@ -43,7 +43,8 @@ fn kill(pid: i32) {
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
 }
 
-/// `bench pair` for `seconds` on its own prefix, after the plant has run 1 s.
+/// `bench pair` for `seconds` on its own prefix, once its loop has answered
+/// past cycle 1000.
 fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> Child {
     let prefix = format!("test-crash-{tag}-{}", std::process::id());
     let mut cmd = Command::new(bin("bench"));
@@ -64,7 +65,12 @@ fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> Child {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(1000));
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 1000",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(1000),
+    );
     child
 }
 

@@ -136,7 +136,13 @@ fn logger_joins_and_leaves_a_running_loop_and_flushes_on_sigint() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Joins a loop already running (past cycle 1000), not one a sleep hopes for.
+    let joined = integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 1000",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(1000),
+    );
     let csv_path = dir.path().join("late.csv");
     let logger = Command::new(bin("logger-proc"))
         .args(["--prefix", &prefix, "--out"])
@@ -144,7 +150,13 @@ fn logger_joins_and_leaves_a_running_loop_and_flushes_on_sigint() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1000));
+    // Leaves 1000 cycles later by the loop's own count.
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "cycle 1000 after the logger joined",
+        Duration::from_secs(30),
+        |s| s.seq >= joined.seq + 1000,
+    );
     // SAFETY: kill(2) on our own child.
     unsafe { libc::kill(logger.id() as i32, libc::SIGINT) };
     let logger = logger.wait_with_output().unwrap();

@@ -41,6 +41,17 @@ fn plant(prefix: &str, duration: &str, out: Option<&Path>) -> Child {
     c.stderr(Stdio::piped()).spawn().unwrap()
 }
 
+/// Returns once the loop on `prefix` has answered a cycle past 100 (what
+/// a 1.5 s sleep used to hope for).
+fn running(prefix: &str) {
+    integration_tests::wait_for_plant_state(
+        prefix,
+        "answered cycle past 100",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(100),
+    );
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -95,7 +106,7 @@ fn a_new_loop_runs_on_the_prefix_of_a_killed_plant_without_cleanup() {
     let prefix = format!("test-restart-plant-{}", std::process::id());
     let c = controller(&prefix, None);
     let mut p = plant(&prefix, "30", None);
-    std::thread::sleep(Duration::from_millis(1500));
+    running(&prefix);
     p.kill().unwrap(); // SIGKILL: its node, ports and publishers stay behind
     p.wait().unwrap();
     // The controller notices and ends by itself.
@@ -118,7 +129,7 @@ fn a_new_loop_runs_where_a_killed_loop_left_everything_behind() {
     let prefix = format!("test-restart-both-{}", std::process::id());
     let mut c = controller(&prefix, None);
     let mut p = plant(&prefix, "30", None);
-    std::thread::sleep(Duration::from_millis(1500));
+    running(&prefix);
     c.kill().unwrap();
     p.kill().unwrap();
     c.wait().unwrap();
@@ -151,7 +162,7 @@ fn bench_clean_removes_a_killed_loops_nodes_and_a_fresh_pair_runs() {
     let prefix = format!("test-restart-clean-{}", std::process::id());
     let mut c = controller(&prefix, None);
     let mut p = plant(&prefix, "30", None);
-    std::thread::sleep(Duration::from_millis(1500));
+    running(&prefix);
 
     // While the loop runs, nothing of it is removed: every service is left
     // with its live owners named by pid.

@@ -1,5 +1,6 @@
-//! A second plant on a prefix that already has one is refused, naming the
-//! service and why, instead of two plants fighting over the loop.
+//! A second plant, or a second controller, on a prefix that already has one
+//! is refused, naming the service and why, instead of two fighting over the
+//! loop; the running loop goes on undisturbed.
 
 use integration_tests::bin;
 use std::process::{Command, Stdio};
@@ -107,4 +108,73 @@ fn controller_waits_for_a_plant_and_notices_when_it_goes() {
             .unwrap();
     assert_eq!(rep["end_reason"], "plant-gone");
     assert!(rep["answered"].as_u64().unwrap() > 100, "{rep}");
+}
+
+#[test]
+fn a_second_controller_on_a_running_prefix_is_refused_and_the_loop_undisturbed() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p_out, c_out) = (dir.path().join("p"), dir.path().join("c"));
+    std::fs::create_dir_all(&p_out).unwrap();
+    std::fs::create_dir_all(&c_out).unwrap();
+    let prefix = format!("test-two-controllers-{}", std::process::id());
+    let first = Command::new(bin("controller-proc"))
+        .args(["--prefix", &prefix, "--core", "none", "--out"])
+        .arg(&c_out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args(["--prefix", &prefix, "--duration", "2", "--core", "none"])
+        .args(["--blackbox-s", "0", "--out"])
+        .arg(&p_out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 200",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(200),
+    );
+    let second = Command::new(bin("controller-proc"))
+        .args([
+            "--prefix",
+            &prefix,
+            "--core",
+            "none",
+            "--wait-for-plant",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("service '{prefix}/torque'"))
+            && err.contains("another process already publishing"),
+        "{err}"
+    );
+    // The running loop ran to its end: every cycle, the controller ended
+    // on the plant's END, nobody's publishing failed.
+    let plant = plant.wait_with_output().unwrap();
+    assert!(
+        plant.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plant.stderr)
+    );
+    let first = first.wait_with_output().unwrap();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let rows =
+        common::report::read_plant_csv(&p_out.join(common::report::PLANT_TRAJECTORY)).unwrap();
+    assert_eq!(rows.len(), 2000);
+    let rep: common::report::ControllerReport = serde_json::from_str(
+        &std::fs::read_to_string(c_out.join(common::report::CONTROLLER_REPORT)).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(rep.end_reason, common::report::EndReason::End);
+    assert_eq!(rep.port_failures, common::report::PortFailures::default());
 }

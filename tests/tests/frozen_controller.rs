@@ -4,7 +4,7 @@
 //! one cycle, and the plant leaves its safe state after exactly
 //! `--resume-after` valid answers. Counts, never times.
 
-use std::io::{BufRead, BufReader};
+use std::io::BufReader;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -42,17 +42,14 @@ fn a_frozen_controller_resynchronises_and_the_plant_resumes_after_exactly_m_answ
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Ready when the plant says its last word before the first cycle.
     let mut err = BufReader::new(plant.stderr.take().unwrap());
-    let mut said = String::new();
-    while !said.contains("steal sampler") {
-        said.clear();
-        assert!(
-            err.read_line(&mut said).unwrap() > 0,
-            "plant-proc ended before its loop"
-        );
-    }
-    std::thread::sleep(Duration::from_millis(500));
+    // Frozen once the loop has run a while, by its own count.
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 5_000",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(5_000),
+    );
     signal(&controller, libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(1000));
     signal(&controller, libc::SIGCONT);

@@ -8,7 +8,7 @@
 //! impossible for them, that the injected cause shows up, and that the
 //! counts add up between the wire, the report and the summary.
 
-use std::io::{BufRead, BufReader};
+use std::io::BufReader;
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -156,17 +156,14 @@ fn a_frozen_controller_is_no_answer() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Ready when the plant says its last word before the first cycle.
     let mut err = BufReader::new(plant.stderr.take().unwrap());
-    let mut said = String::new();
-    while !said.contains("steal sampler") {
-        said.clear();
-        assert!(
-            err.read_line(&mut said).unwrap() > 0,
-            "plant-proc ended before its loop"
-        );
-    }
-    std::thread::sleep(Duration::from_millis(300));
+    // Frozen once the loop has run a while, by its own count.
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 300",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(300),
+    );
     signal(&controller, libc::SIGSTOP);
     let stopped = common::rt::now_ns();
     std::thread::sleep(Duration::from_millis(300));

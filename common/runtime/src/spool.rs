@@ -673,16 +673,21 @@ mod tests {
         std::array::from_fn(|i| base + i as f64 / 8.0)
     }
 
-    #[test]
-    fn a_spool_keeps_what_the_recording_needs_bit_for_bit() {
-        let sample = SensorSample {
+    /// A sensor sample with a NaN payload (its bits must survive).
+    fn recorded_sample() -> SensorSample {
+        SensorSample {
             seq: 7,
             t_sample_ns: 1_000_007,
             sim_time: 0.007,
             y: f64::from_bits(0x7ff8_0000_0000_0042),
             flags: 2,
             reserved: 0,
-        };
+        }
+    }
+
+    #[test]
+    fn a_plant_spool_keeps_what_the_recording_needs_bit_for_bit() {
+        let sample = recorded_sample();
         let plant = PlantCycle {
             t_scheduled_ns: 1_000_000,
             t_answer_seen_ns: 1_000_900,
@@ -741,8 +746,15 @@ mod tests {
                 ..kept
             }
         );
+    }
+
+    #[test]
+    fn a_controller_spool_keeps_what_the_recording_needs_bit_for_bit() {
         let c = ControllerCycle {
-            sample: SensorSample { y: 0.5, ..sample },
+            sample: SensorSample {
+                y: 0.5,
+                ..recorded_sample()
+            },
             torque: TorqueSample {
                 seq: 7,
                 t_sample_ns: 1_000_007,

@@ -89,8 +89,12 @@ fn finish(
 ) -> ExitCode {
     let c = rep.latency_ns[&Leg::Compute];
     common::say!(
-        "controller-proc: {} samples answered ({} gaps, {} re-synchronised over {} periods), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
-        rep.answered, rep.gaps, rep.resyncs, rep.resynced_periods, c.p50, c.p99, c.max, rep.end_reason
+        "controller-proc: {} samples answered from {} plant episode(s) ({} periods never seen, {} gaps re-synchronised over {} periods), compute p50 {} ns p99 {} ns max {} ns, ended: {}",
+        rep.answered, rep.plant_episodes, rep.gaps, rep.resyncs, rep.resynced_periods, c.p50, c.p99, c.max, rep.end_reason
+    );
+    common::say!(
+        "controller-proc: {}",
+        report::lines::sensor_rejections(&rep.sensor_rejections)
     );
     let mut failed = Vec::new();
     if let Some(spool) = spool {

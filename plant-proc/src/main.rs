@@ -210,6 +210,20 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun, mut failed: Vec<String>
             rep.misses_with_steal
         );
     }
+    common::say!(
+        "plant-proc: {}",
+        report::lines::safe_state(&rep.watchdog, &rep.safe_torque)
+    );
+    common::say!(
+        "plant-proc: {}",
+        report::lines::torque_rejections(&rep.torque_rejections)
+    );
+    if rep.controller_episodes != 1 {
+        common::say!(
+            "plant-proc: answers came from {} controllers one after the other",
+            rep.controller_episodes
+        );
+    }
     if let Some(seq) = rep.controller_gone {
         common::say!(
             "plant-proc: the controller is gone: no answer to seq {seq} within the lockstep timeout"

@@ -43,6 +43,7 @@ fn waiting_controller(tag: &str, extra: &[&str]) -> (Child, String) {
 }
 
 #[test]
+#[ignore = "needs root: reads the request in force from /dev/cpu_dma_latency (.ci/run runs it)"]
 fn the_request_is_held_while_running_and_released_by_sigterm_and_sigkill() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let before = in_force();
@@ -65,6 +66,7 @@ fn the_request_is_held_while_running_and_released_by_sigterm_and_sigkill() {
 }
 
 #[test]
+#[ignore = "needs root: reads the request in force from /dev/cpu_dma_latency (.ci/run runs it)"]
 fn a_weaker_request_is_held_as_asked_and_off_holds_none() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let before = in_force();
@@ -81,6 +83,7 @@ fn a_weaker_request_is_held_as_asked_and_off_holds_none() {
 }
 
 #[test]
+#[ignore = "needs root: reads the request in force from /dev/cpu_dma_latency (.ci/run runs it)"]
 fn a_whole_loop_holds_it_and_ends_with_it_released() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let before = in_force();

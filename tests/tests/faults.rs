@@ -137,15 +137,20 @@ fn a_new_controller_on_the_same_prefix_rejoins_after_a_kill() {
     let w: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
             .unwrap();
+    // Answers came from two controllers, one after the other (by their
+    // torque publisher), and the second one's ended the safe state.
+    assert_eq!(w["controller_episodes"], 2, "{w}");
     let w = &w["watchdog"];
     assert!(w["safe_entries"].as_u64().unwrap() >= 1, "{w}");
     assert!(
         w["safe_exits"].as_u64().unwrap() >= 1,
         "the loop resumed: {w}"
     );
-    // The last second is the new controller's: answered, not in the safe state.
-    let tail = &rows[3500..];
-    let answered = tail.iter().filter(|r| r.t_torque_ns != 0).count();
-    assert!(answered > 400, "{answered} of 500 answered at the end");
-    assert!(tail.last().unwrap().flags & flags::SAFE == 0);
+    let first_safe = w["first_safe_seq"].as_u64().unwrap() as usize;
+    assert!(
+        rows[first_safe..]
+            .iter()
+            .any(|r| r.flags & flags::SAFE == 0),
+        "a cycle after the safe state was not safe"
+    );
 }

@@ -122,8 +122,8 @@ fn print_verdict(s: &PairSummary) {
     let w = &s.watchdog;
     if w.safe_entries > 0 {
         println!(
-            "  watchdog: safe state ({} torque) entered {} times after {} misses in a row, {} cycles in it, left {} times",
-            s.safe_torque, w.safe_entries, w.safe_after, w.safe_cycles, w.safe_exits
+            "  watchdog: {}",
+            common::report::lines::safe_state(w, &s.safe_torque)
         );
     }
 }
@@ -152,12 +152,11 @@ fn print_guards(s: &PairSummary) {
     let tr = &s.torque_rejections;
     let sr = s.sensor_rejections.as_ref();
     let refused = tr.nan + tr.infinite + tr.late + tr.foreign_seq + tr.saturated;
-    if refused + sr.map_or(0, |r| r.non_finite_y + r.non_finite_time) > 0 {
+    if refused + sr.map_or(0, |r| r.non_finite_y + r.non_finite_time + r.stale) > 0 {
         println!(
-            "  guards: plant refused {} NaN, {} infinite torques, discarded {} late and {} foreign-seq answers, saturated {}; controller held its estimate over {} non-finite angles, {} non-finite times",
-            tr.nan, tr.infinite, tr.late, tr.foreign_seq, tr.saturated,
-            json(&sr.map(|r| r.non_finite_y)),
-            json(&sr.map(|r| r.non_finite_time))
+            "  guards: plant {}; controller {}",
+            common::report::lines::torque_rejections(tr),
+            sr.map_or("-".into(), common::report::lines::sensor_rejections)
         );
     }
     print_port_failures(&s.port_failures);

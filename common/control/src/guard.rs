@@ -98,6 +98,9 @@ pub struct SensorRejections {
     pub non_finite_y: u64,
     /// Samples whose sim_time was not finite: the time seq·T was used.
     pub non_finite_time: u64,
+    /// Samples from the same plant with a seq older than one already
+    /// answered: not answered.
+    pub stale: u64,
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 mod file;
 pub mod files;
 pub mod join;
+pub mod lines;
 pub mod process;
 pub mod records;
 pub mod summary;

@@ -41,6 +41,9 @@ pub struct PlantReport {
     /// Lockstep: the seq no answer came for within the timeout (the run
     /// ended there: the controller is gone).
     pub controller_gone: Option<u64>,
+    /// Controllers that answered one after the other (by their torque
+    /// publisher): 2 when one was replaced during the run, 0 if none answered.
+    pub controller_episodes: u64,
     /// Torque samples received for an earlier cycle (late answers);
     /// `torque_rejections.late`, kept under its first name.
     pub stale_torques: u64,
@@ -113,6 +116,10 @@ pub struct BlackboxDump {
 pub struct ControllerReport {
     /// Sensor samples answered.
     pub answered: u64,
+    /// Plants served one after the other: a plant restarted on the same
+    /// prefix within `--plant-timeout` is a new episode (seq from 0, a new
+    /// publisher), served from the initial estimate, θ and η again.
+    pub plant_episodes: u64,
     /// Periods the controller never saw (latest-wins overwrote them, or
     /// before its first / after its last sample); between two samples the
     /// observer coasted over them with the last torque.

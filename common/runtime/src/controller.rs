@@ -68,6 +68,9 @@ pub const MAX_COAST_PERIODS: u64 = 32;
 /// last answer, free of I/O and of time.
 pub struct ControllerTask {
     oc: ObserverController,
+    /// The observer-controller as configured, before any sample: a
+    /// restarted plant starts from it again.
+    initial: ObserverController,
     period_s: f64,
     /// The last valid sample's angle and answer, to coast over gaps.
     last: Option<(f64, StepOutput)>,
@@ -79,14 +82,24 @@ pub struct ControllerTask {
 
 impl ControllerTask {
     pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
+        let oc = cfg.build_observer_controller()?;
         Ok(Self {
-            oc: cfg.build_observer_controller()?,
+            initial: oc.clone(),
+            oc,
             period_s: cfg.sim.period(),
             last: None,
             rejections: SensorRejections::default(),
             resyncs: 0,
             resynced_periods: 0,
         })
+    }
+
+    /// A new plant on the same services (a restarted one): its episode
+    /// starts from the configured initial estimate, θ and η, as the
+    /// offline simulation does, not from what the last plant left.
+    pub fn restart(&mut self) {
+        self.oc.clone_from(&self.initial);
+        self.last = None;
     }
 
     /// The sample's time, or `None` if the plant runs at another rate (the
@@ -166,6 +179,8 @@ pub struct NoPlant;
 #[derive(Debug)]
 pub struct ControllerRun {
     pub answered: u64,
+    /// Plants served one after the other (a restarted plant is a new one).
+    pub plant_episodes: u64,
     pub gaps: u64,
     /// Gaps too long to coast over, and the periods they skipped.
     pub resyncs: u64,
@@ -185,6 +200,7 @@ impl ControllerRun {
     /// Fills the measured part of the controller's report.
     pub fn fill(&self, rep: &mut ControllerReport) {
         rep.answered = self.answered;
+        rep.plant_episodes = self.plant_episodes;
         rep.gaps = self.gaps;
         rep.resyncs = self.resyncs;
         rep.resynced_periods = self.resynced_periods;
@@ -200,9 +216,38 @@ const JITTER: usize = 1;
 
 /// Where the controller stands between two samples.
 struct Cursor {
+    /// The seq the next sample should have; `None` before an episode's first.
     next_seq: Option<u64>,
+    /// The sensor inbox's publishers seen by the last sample.
+    publishers: u64,
     last_recv: u64,
     last_sample_ns: u64,
+}
+
+impl Cursor {
+    /// Whether `s` (received when its inbox had seen `publishers`) is to be
+    /// answered. A new publisher is a restarted plant: the task restarts
+    /// and a new episode begins with `s`, whatever its seq. From the same
+    /// publisher, a seq older than the next expected one is stale (END
+    /// excepted: its seq is the number of cycles run, which may equal the
+    /// last sample's when the plant stopped while waiting for its answer).
+    #[inline]
+    fn follows(&mut self, s: &SensorSample, publishers: u64, task: &mut ControllerTask) -> bool {
+        let restarted = self.next_seq.is_some() && publishers != self.publishers;
+        self.publishers = publishers;
+        if restarted {
+            task.restart();
+            self.next_seq = None;
+            return true;
+        }
+        match self.next_seq {
+            Some(expect) if s.seq < expect && s.flags & flags::END == 0 => {
+                task.rejections.stale += 1;
+                false
+            }
+            _ => true,
+        }
+    }
 }
 
 impl<C: Clock> Runner<C> {
@@ -222,6 +267,7 @@ impl<C: Clock> Runner<C> {
     {
         let mut run = ControllerRun {
             answered: 0,
+            plant_episodes: 0,
             gaps: 0,
             resyncs: 0,
             resynced_periods: 0,
@@ -235,6 +281,7 @@ impl<C: Clock> Runner<C> {
         };
         let mut at = Cursor {
             next_seq: None,
+            publishers: 0,
             last_recv: 0,
             last_sample_ns: 0,
         };
@@ -248,12 +295,9 @@ impl<C: Clock> Runner<C> {
                     at.last_sample_ns + schedule.period_ns,
                 ),
             };
-            let floor = at.next_seq.unwrap_or(0);
-            // END's seq is the number of cycles run: it may equal the last
-            // sample's when the plant stopped while waiting for its answer.
-            let s = match ports.sensor.wait(deadline, expected, |s| {
-                s.seq >= floor || s.flags & flags::END != 0
-            }) {
+            // Every sample is taken: whether an old seq is a restarted
+            // plant or a stale sample depends on its publisher.
+            let s = match ports.sensor.wait(deadline, expected, |_| true) {
                 Waited::Got(s) => s,
                 Waited::Timeout if at.next_seq.is_none() => return Err(NoPlant),
                 Waited::Stopped => {
@@ -270,6 +314,9 @@ impl<C: Clock> Runner<C> {
                     break;
                 }
             };
+            if !at.follows(&s, ports.sensor.publishers_seen(), task) {
+                continue;
+            }
             if let Some(end) =
                 self.controller_cycle(task, ports, schedule, sink, &mut run, &mut at, s)
             {
@@ -308,7 +355,10 @@ impl<C: Clock> Runner<C> {
         // at END (whose seq is the number of cycles), after the last one.
         // Between two samples they are coasted over below.
         match at.next_seq {
-            None => run.gaps += s.seq,
+            None => {
+                run.plant_episodes += 1;
+                run.gaps += s.seq;
+            }
             Some(expect) if end => run.gaps += s.seq.saturating_sub(expect),
             _ => {}
         }

@@ -41,9 +41,22 @@ struct Outcome {
 
 /// Feeds `samples`, each arriving 1 µs after its t_sample (in order).
 fn run(samples: &[SensorSample], fail_on_wait: Option<u64>) -> Outcome {
+    run_with_publishers(samples, fail_on_wait, &[])
+}
+
+/// As [`run`], with a new publisher (a restarted plant) sending from each
+/// of `new_publisher_from` (fake-clock instants) on.
+fn run_with_publishers(
+    samples: &[SensorSample],
+    fail_on_wait: Option<u64>,
+    new_publisher_from: &[u64],
+) -> Outcome {
     let clock = FakeClock::at(START);
     let mut sensor = Arrivals::new(&clock);
     sensor.fail_on_wait = fail_on_wait;
+    for &at in new_publisher_from {
+        sensor.new_publisher_from(at);
+    }
     for s in samples {
         sensor.push(s.t_sample_ns + 1_000, *s);
     }
@@ -145,7 +158,51 @@ fn a_duplicate_or_older_sample_is_not_answered_again() {
         o.torques.iter().map(|t| t.seq).collect::<Vec<_>>(),
         vec![0, 1, 2]
     );
-    assert_eq!(o.run.unwrap().gaps, 0);
+    let r = o.run.unwrap();
+    assert_eq!((r.gaps, r.sensor_rejections.stale), (0, 2));
+    assert_eq!(r.plant_episodes, 1);
+}
+
+#[test]
+fn a_restarted_plant_is_a_new_episode_served_from_the_initial_estimate() {
+    // The first plant runs 0..30 and dies without END; a new publisher
+    // starts again from seq 0 at a later instant.
+    let restart_at = START + 40 * T;
+    let second = |k: u64| SensorSample {
+        t_sample_ns: restart_at + k * T,
+        ..sample(k, y(k))
+    };
+    let mut s: Vec<_> = (0..30).map(|k| sample(k, y(k))).collect();
+    s.extend((0..20).map(second));
+    s.push(SensorSample {
+        flags: flags::END,
+        ..second(20)
+    });
+    let o = run_with_publishers(&s, None, &[restart_at]);
+    let r = o.run.unwrap();
+    assert_eq!((r.plant_episodes, r.end), (2, EndReason::End));
+    assert_eq!((r.answered, r.gaps, r.resyncs), (50, 0, 0));
+    assert_eq!(r.sensor_rejections.stale, 0, "seq 0 again is not stale");
+    // Same angles from seq 0: the same answers as the first episode's,
+    // bit for bit, so θ, η and ẑ were reset, not carried over.
+    let (first, again) = o.torques.split_at(30);
+    assert_eq!(
+        again.iter().map(|t| t.seq).collect::<Vec<_>>(),
+        (0..20).collect::<Vec<_>>()
+    );
+    for (a, b) in first.iter().zip(again) {
+        assert_eq!(a.u, b.u, "u at seq {}", a.seq);
+    }
+    let (tel1, tel2) = o.telemetry.split_at(30);
+    assert_eq!(
+        tel1[..20]
+            .iter()
+            .map(|t| (t.theta, t.eta))
+            .collect::<Vec<_>>(),
+        tel2.iter().map(|t| (t.theta, t.eta)).collect::<Vec<_>>()
+    );
+    // And the gains had moved in the first episode (a reset is visible).
+    assert_ne!(tel1[29].eta, tel1[0].eta);
 }
 
 #[test]

@@ -52,6 +52,10 @@ pub struct Arrivals<T> {
     /// Waits that fail (the transport broke), by the wait's number.
     pub fail_on_wait: Option<u64>,
     waits: u64,
+    /// Instants from which a new publisher (a restarted peer) sends.
+    new_publisher_from: Vec<u64>,
+    /// When the last sample taken had arrived.
+    last_taken: Option<u64>,
 }
 
 impl<T> Arrivals<T> {
@@ -61,7 +65,13 @@ impl<T> Arrivals<T> {
             queue: Rc::default(),
             fail_on_wait: None,
             waits: 0,
+            new_publisher_from: Vec::new(),
+            last_taken: None,
         }
+    }
+    /// The samples arriving at `at` or later come from a new publisher.
+    pub fn new_publisher_from(&mut self, at: u64) {
+        self.new_publisher_from.push(at);
     }
     /// A handle that schedules further arrivals.
     pub fn queue(&self) -> Rc<RefCell<VecDeque<(u64, T)>>> {
@@ -89,6 +99,7 @@ impl<T: Copy> Inbox<T> for Arrivals<T> {
                 Some((at, v)) if at <= deadline_ns.max(self.clock.now_ns()) => {
                     self.queue.borrow_mut().pop_front();
                     self.clock.reach(at);
+                    self.last_taken = Some(at);
                     if accept(&v) {
                         return Waited::Got(v);
                     }
@@ -99,6 +110,12 @@ impl<T: Copy> Inbox<T> for Arrivals<T> {
                 }
             }
         }
+    }
+
+    fn publishers_seen(&self) -> u64 {
+        self.last_taken.map_or(0, |t| {
+            1 + self.new_publisher_from.iter().filter(|&&c| c <= t).count() as u64
+        })
     }
 }
 

@@ -212,6 +212,8 @@ pub struct PlantRun {
     pub stopped_by_signal: bool,
     /// Lockstep: no answer came within the timeout (the seq it waited for).
     pub controller_gone: Option<u64>,
+    /// Controllers whose answers came one after the other (by publisher).
+    pub controller_episodes: u64,
     pub deadline_misses: u64,
     pub warmup_misses: u64,
     pub longest_miss_run: u64,
@@ -235,6 +237,7 @@ impl PlantRun {
         rep.cycles = self.cycles;
         rep.stopped_by_signal = self.stopped_by_signal;
         rep.controller_gone = self.controller_gone;
+        rep.controller_episodes = self.controller_episodes;
         rep.deadline_misses = self.deadline_misses;
         rep.warmup_misses = self.warmup_misses;
         rep.longest_miss_run = self.longest_miss_run;
@@ -325,6 +328,7 @@ impl<C: Clock> Runner<C> {
                 cycles: 0,
                 stopped_by_signal: false,
                 controller_gone: None,
+                controller_episodes: 0,
                 deadline_misses: 0,
                 warmup_misses: 0,
                 longest_miss_run: 0,
@@ -362,6 +366,7 @@ impl<C: Clock> Runner<C> {
         let now = self.clock.now_ns();
         self.publish_pending(ports, schedule, sink, &mut c, now, None);
         c.run.cycles = k;
+        c.run.controller_episodes = ports.torque.publishers_seen();
         c.run.measured = self.meter.finish();
         c.run.port_failures = self.meter.port_failures;
         c.run.watchdog = c.watchdog.report;

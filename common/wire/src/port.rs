@@ -26,6 +26,10 @@ pub trait Inbox<T> {
         expected_ns: u64,
         accept: impl FnMut(&T) -> bool,
     ) -> Waited<T>;
+
+    /// Publishers seen one after the other on this inbox so far (0 before
+    /// the first sample): each change is a restarted peer.
+    fn publishers_seen(&self) -> u64;
 }
 
 /// A publisher and, for the event strategy, the notifier that wakes its reader.
@@ -76,5 +80,10 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> for Receiver<T
         accept: impl FnMut(&T) -> bool,
     ) -> Waited<T> {
         Receiver::wait(self, deadline_ns, expected_ns, accept)
+    }
+
+    #[inline]
+    fn publishers_seen(&self) -> u64 {
+        Receiver::publishers_seen(self)
     }
 }

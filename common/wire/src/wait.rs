@@ -72,9 +72,21 @@ pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     pub spin_margin_ns: u64,
     /// Samples received and not accepted (stale or foreign).
     pub discarded: u64,
+    /// The publisher of the last sample received (its iceoryx2 id).
+    last_publisher: Option<u128>,
+    /// Publishers seen one after the other: a restarted peer opens a new
+    /// publisher on the same service, so each change is a new episode.
+    publishers_seen: u64,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// Publishers whose samples came one after the other (0 before the
+    /// first sample): 1 for one peer for the whole run, 2 after a restart.
+    #[inline]
+    pub fn publishers_seen(&self) -> u64 {
+        self.publishers_seen
+    }
+
     /// Drains the subscriber and returns the first sample `accept` takes.
     #[inline]
     fn poll(&mut self, accept: &mut impl FnMut(&T) -> bool) -> Result<Option<T>, ()> {
@@ -82,7 +94,12 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             match self.subscriber.receive() {
                 Ok(Some(sample)) => {
                     let value = *sample;
+                    let publisher = sample.header().publisher_id().value();
                     drop(sample);
+                    if self.last_publisher != Some(publisher) {
+                        self.last_publisher = Some(publisher);
+                        self.publishers_seen += 1;
+                    }
                     if accept(&value) {
                         return Ok(Some(value));
                     }
@@ -162,6 +179,8 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             strategy,
             spin_margin_ns,
             discarded: 0,
+            last_publisher: None,
+            publishers_seen: 0,
         })
     }
 }
@@ -179,6 +198,8 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             strategy: WaitStrategy::Spin,
             spin_margin_ns: 0,
             discarded: 0,
+            last_publisher: None,
+            publishers_seen: 0,
         })
     }
 }

@@ -86,6 +86,13 @@ fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles()
         "{w}"
     );
     assert_eq!(rep["safe_torque"], "zero");
+    // Run alone, the plant still says so at its end, with its report's counts.
+    let said = format!(
+        "plant-proc: safe state (zero torque) entered {} times after 3 misses in a row (first at seq {}), {} cycles in it",
+        w["safe_entries"], w["first_safe_seq"], w["safe_cycles"]
+    );
+    assert!(err.contains(&said), "{said}\n{err}");
+    assert!(err.contains("plant-proc: torque answers refused: 0 NaN, 0 infinite"), "{err}");
 }
 
 #[test]

@@ -63,6 +63,12 @@ fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
             (counts.infinite, counts.nan)
         };
         assert_eq!(refused, rejected.len() as u64, "{kind}");
+        let log = std::fs::read_to_string(run.path().join("plant.log")).unwrap();
+        let said = format!(
+            "plant-proc: torque answers refused: {} NaN, {} infinite",
+            counts.nan, counts.infinite
+        );
+        assert!(log.contains(&said), "{kind}: {said}\n{log}");
         // Every 100th sample the controller answered: 20 in 2 s, fewer
         // only if a stall made it miss some of them (a loaded VM can).
         assert!(
@@ -164,6 +170,12 @@ fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
     let gaps = s.controller_gaps.unwrap();
     // 100 samples were NaN and the controller saw every one.
     assert_eq!((refused, gaps), (100, 0));
+    // And the controller's own end line says so.
+    let log = std::fs::read_to_string(run.path().join("controller.log")).unwrap();
+    assert!(
+        log.contains("controller-proc: sensor samples: 100 non-finite angles held over"),
+        "{log}"
+    );
     let tel = report::read_telemetry_csv(&run.path().join("controller-telemetry.csv")).unwrap();
     assert!(tel
         .iter()

@@ -72,6 +72,12 @@ fn a_frozen_controller_resynchronises_and_the_plant_resumes_after_exactly_m_answ
         rep.resynced_periods
     );
     assert!(rep.resynced_periods <= rep.gaps);
+    // Its end line names them, with the report's counts.
+    let said = format!(
+        "({} periods never seen, {} gaps re-synchronised over {} periods)",
+        rep.gaps, rep.resyncs, rep.resynced_periods
+    );
+    assert!(cerr.contains(&said), "{said}\n{cerr}");
 
     let rows = report::read_plant_csv(&plant_out.join(report::PLANT_TRAJECTORY)).unwrap();
     // The freeze: the longest run of misses.

@@ -92,15 +92,17 @@ fn a_frozen_controller_resynchronises_and_the_plant_resumes_after_exactly_m_answ
     let (first_miss, after_misses) = best;
     assert!(after_misses - first_miss >= 5_000, "{best:?}");
     // Safe by the SAFE_AFTER-th miss in a row: within N + 1 cycles of the
-    // last answer.
+    // last answer; at once if a stall before the freeze had left it safe
+    // (an answer does not end the safe state, RESUME_AFTER of them do).
     let first_safe = rows[first_miss..]
         .iter()
         .position(|r| r.flags & flags::SAFE != 0)
         .expect("safe during the freeze");
+    let safe_before = first_miss > 0 && rows[first_miss - 1].flags & flags::SAFE != 0;
     assert_eq!(
         first_safe,
-        SAFE_AFTER - 1,
-        "safe at the {}th miss",
+        if safe_before { 0 } else { SAFE_AFTER - 1 },
+        "safe at the {}th miss (safe before the freeze: {safe_before})",
         first_safe + 1
     );
     // The safe state ends once RESUME_AFTER valid answers came in a row:

@@ -92,16 +92,20 @@ impl Recorder<'_> {
             if self.counts.sensor.received == 0 && self.counts.plant_state.received == 0 {
                 last_sample = Instant::now();
             }
+            // The loop is judged gone from the time of this drain: a logger
+            // stalled after it (SIGSTOP, a VM pause) has not seen the loop
+            // go quiet, it has not looked.
+            let drained_at = Instant::now();
             let any = self.drain()?;
             self.write_ready(false);
             if any {
-                last_sample = Instant::now();
+                last_sample = drained_at;
             }
             if last_flush.elapsed() > Duration::from_secs(1) {
                 self.csv.flush();
                 last_flush = Instant::now();
             }
-            if let Some(end) = self.end(end_at, last_sample) {
+            if let Some(end) = self.end(end_at, drained_at.saturating_duration_since(last_sample)) {
                 return Ok(end);
             }
             std::thread::sleep(if self.counts.plant_state.received > 0 {
@@ -164,7 +168,8 @@ impl Recorder<'_> {
     }
 
     /// Whether the run is over, and why; a signal first.
-    fn end(&self, end_at: Option<Instant>, last_sample: Instant) -> Option<EndReason> {
+    /// `quiet`: how long the loop had been silent at the last drain.
+    fn end(&self, end_at: Option<Instant>, quiet: Duration) -> Option<EndReason> {
         if rt::stop_requested() {
             Some(EndReason::Signal)
         } else if self
@@ -175,7 +180,7 @@ impl Recorder<'_> {
             Some(EndReason::End)
         } else if end_at.is_some_and(|t| Instant::now() > t) {
             Some(EndReason::Duration)
-        } else if last_sample.elapsed().as_secs_f64() > self.args.loop_timeout {
+        } else if quiet.as_secs_f64() > self.args.loop_timeout {
             Some(EndReason::LoopGone)
         } else {
             None

@@ -175,3 +175,132 @@ pub fn wait_for_plant_state(
 pub fn answered_at_or_after(seq: u64) -> impl Fn(&common::msg::PlantState) -> bool {
     move |s| s.seq >= seq && s.flags & common::msg::flags::MISS == 0
 }
+
+/// Starts `cmd` with its stderr on a pipe and returns once a line of it
+/// holds `needle` (a process's own "ready" line: a start barrier that
+/// needs no sleep), or panics with what it said if it ends first or says
+/// nothing of the kind within `within`. The thread returned keeps reading
+/// its stderr (so that the pipe never fills) and gives all of it once the
+/// process has closed it.
+pub fn spawn_until_said(
+    cmd: &mut Command,
+    needle: &str,
+    within: std::time::Duration,
+) -> (Child, std::thread::JoinHandle<String>) {
+    use std::io::BufRead;
+    let mut child = cmd.stderr(Stdio::piped()).spawn().unwrap();
+    let stderr = child.stderr.take().expect("stderr piped above");
+    let (lines, seen) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr).lines() {
+            let Ok(line) = line else { break };
+            all.push_str(&line);
+            all.push('\n');
+            let _ = lines.send(line);
+        }
+        all
+    });
+    let give_up = std::time::Instant::now() + within;
+    loop {
+        let left = give_up.saturating_duration_since(std::time::Instant::now());
+        match seen.recv_timeout(left) {
+            Ok(line) if line.contains(needle) => return (child, reader),
+            Ok(_) => {}
+            Err(_) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                let said = reader.join().unwrap_or_default();
+                panic!("no line with '{needle}' within {within:?}; it said:\n{said}");
+            }
+        }
+    }
+}
+
+/// A subscriber to `<prefix>/plant-state` that stays open across the steps
+/// of a test, so that "since then" can be asked: a thread drains it every
+/// millisecond into a queue of its own, which loses nothing.
+pub struct PlantStateWatch {
+    states: std::sync::mpsc::Receiver<common::msg::PlantState>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    service: String,
+}
+
+impl PlantStateWatch {
+    /// Subscribed once this returns: every state published from then on is seen.
+    pub fn open(prefix: &str) -> Self {
+        use common::channel::{self, Kind, ServiceNames};
+        use std::sync::atomic::Ordering;
+        let names = ServiceNames::new(prefix).unwrap();
+        let service = names.plant_state.to_string();
+        let (tx, states) = std::sync::mpsc::channel();
+        let (ready_tx, ready) = std::sync::mpsc::channel();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stopped = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let node = channel::node(&format!("test-watch-{}", std::process::id())).unwrap();
+            let states = channel::pubsub::<common::msg::PlantState>(
+                &node,
+                &names.plant_state,
+                Kind::Observation,
+            )
+            .and_then(|s| channel::subscriber(&s, channel::OBSERVER_BUFFER).map(|sub| (s, sub)));
+            let (_service, sub) = match states {
+                Ok(s) => s,
+                Err(e) => return ready_tx.send(Err(e.to_string())).unwrap(),
+            };
+            ready_tx.send(Ok(())).unwrap();
+            while !stopped.load(Ordering::Relaxed) {
+                while let Some(s) = sub.receive().unwrap() {
+                    if tx.send(*s).is_err() {
+                        return;
+                    }
+                }
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+        });
+        if let Err(e) = ready.recv().expect("the watch thread answers") {
+            panic!("{e}");
+        }
+        Self {
+            states,
+            stop,
+            thread: Some(thread),
+            service,
+        }
+    }
+
+    /// The newest state received so far (all before it are taken), if any.
+    pub fn newest(&self) -> Option<common::msg::PlantState> {
+        self.states.try_iter().last()
+    }
+
+    /// Takes states until one that `want` takes; fails naming `what` if
+    /// none comes within `within`.
+    pub fn wait(
+        &self,
+        what: &str,
+        within: std::time::Duration,
+        want: impl Fn(&common::msg::PlantState) -> bool,
+    ) -> common::msg::PlantState {
+        let give_up = std::time::Instant::now() + within;
+        loop {
+            let left = give_up.saturating_duration_since(std::time::Instant::now());
+            match self.states.recv_timeout(left) {
+                Ok(s) if want(&s) => return s,
+                Ok(_) => {}
+                Err(_) => panic!("no {what} on '{}' within {within:?}", self.service),
+            }
+        }
+    }
+}
+
+impl Drop for PlantStateWatch {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

@@ -357,10 +357,11 @@ fn with_the_controller_killed_the_damping_safe_state_brakes_the_motor_to_the_end
 /// was applied to: `PlantTask::make_safe` reads the arm's state before the
 /// step, which is the row's `x` (the state at the sample), and the CSV
 /// round-trips each f64 exactly, so the comparison is exact. The law is
-/// not limited to ±u_max (`SafeTorque::torque`; the limit is applied to
-/// the controller's answers only), so neither is the expectation.
+/// limited to ±u_max like the controller's answers (`SafeTorque::torque`).
 fn assert_damping_law(rows: &[PlantState], d: f64) {
+    let u_max = common::config::Config::default().controller.u_max;
     for r in rows.iter().filter(|r| r.flags & flags::SAFE != 0) {
-        assert_eq!(r.u, 0.0 - d * r.x[3], "seq {}: q2' = {}", r.seq, r.x[3]);
+        let law = (0.0 - d * r.x[3]).clamp(-u_max, u_max);
+        assert_eq!(r.u, law, "seq {}: q2' = {}", r.seq, r.x[3]);
     }
 }

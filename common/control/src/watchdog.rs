@@ -21,13 +21,15 @@ pub enum SafeTorque {
 }
 
 impl SafeTorque {
-    /// The safe torque for motor velocity `q2_dot` (rad/s), damping `d` (N·m·s/rad).
+    /// The safe torque for motor velocity `q2_dot` (rad/s), damping `d`
+    /// (N·m·s/rad), within the actuator's ±`u_max` like any other torque
+    /// (a fast motor and a large D would ask for more than it delivers).
     #[inline(always)]
-    pub fn torque(self, q2_dot: f64, d: f64) -> f64 {
+    pub fn torque(self, q2_dot: f64, d: f64, u_max: f64) -> f64 {
         match self {
             SafeTorque::Zero => 0.0,
             // 0 − (not −): a motor at rest gets +0, not −0, in the records.
-            SafeTorque::Damping => 0.0 - d * q2_dot,
+            SafeTorque::Damping => (0.0 - d * q2_dot).clamp(-u_max, u_max),
         }
     }
 }
@@ -168,7 +170,11 @@ mod tests {
 
     #[test]
     fn the_safe_laws() {
-        assert_eq!(SafeTorque::Zero.torque(3.0, 2.0), 0.0);
-        assert_eq!(SafeTorque::Damping.torque(3.0, 2.0), -6.0);
+        assert_eq!(SafeTorque::Zero.torque(3.0, 2.0, 50.0), 0.0);
+        assert_eq!(SafeTorque::Damping.torque(3.0, 2.0, 50.0), -6.0);
+        assert_eq!(SafeTorque::Damping.torque(3.0, 2.0, f64::INFINITY), -6.0);
+        // Limited like the controller's torques.
+        assert_eq!(SafeTorque::Damping.torque(30.0, 2.0, 50.0), -50.0);
+        assert_eq!(SafeTorque::Damping.torque(-30.0, 2.0, 50.0), 50.0);
     }
 }

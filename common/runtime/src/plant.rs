@@ -81,7 +81,9 @@ impl PlantTask {
     /// The watchdog took over: the safe torque law replaces whatever is held.
     #[inline]
     pub fn make_safe(&mut self) {
-        self.u = self.safe.torque(self.arm.state()[3], self.safe_damping);
+        self.u = self
+            .safe
+            .torque(self.arm.state()[3], self.safe_damping, self.u_max);
     }
 
     /// Drives the arm over cycle `k` with the held torque; the record shows

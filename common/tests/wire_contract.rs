@@ -1,8 +1,9 @@
 //! docs/wire-contract.md is what a peer in another language builds from, so
 //! it must not drift from the Rust types: this test parses its tables and
 //! checks every payload field (name, type, offset, size), every payload's
-//! size and alignment, the type names, the QoS values, the flag bits and
-//! the miss-cause codes.
+//! size and alignment, the type names, the flag bits and the miss-cause
+//! codes. The QoS tables are checked against the services a running loop
+//! opened, not against constants: tests/tests/wire_contract_live.rs.
 
 use std::collections::BTreeMap;
 use std::mem::{align_of, offset_of, size_of};
@@ -162,41 +163,6 @@ fn services_table_names_each_type_and_size() {
     }
     for event in [&names.sensor_event, &names.torque_event] {
         assert_eq!(rows[event.as_str()][1], "event", "{event}");
-    }
-}
-
-#[test]
-fn qos_table_matches_the_channel_settings() {
-    let doc = doc();
-    let rows: BTreeMap<String, Vec<String>> = table_under(&doc, "## QoS")
-        .into_iter()
-        .map(|c| (c[0].clone(), c))
-        .collect();
-    let loop_buffer = channel::LOOP_MAX_BUFFER.to_string();
-    let observer_buffer = channel::OBSERVER_BUFFER.to_string();
-    let subscribers = channel::MAX_SUBSCRIBERS.to_string();
-    let nodes = channel::MAX_NODES.to_string();
-    for (key, on_loop, on_observation) in [
-        ("max_publishers", "1", "1"),
-        (
-            "max_subscribers",
-            subscribers.as_str(),
-            subscribers.as_str(),
-        ),
-        ("max_nodes", nodes.as_str(), nodes.as_str()),
-        ("history_size", "0", "0"),
-        ("subscriber_max_buffer_size", &loop_buffer, &observer_buffer),
-        ("subscriber_max_borrowed_samples", "2", "2"),
-        ("enable_safe_overflow", "true", "true"),
-    ] {
-        let row = rows
-            .get(key)
-            .unwrap_or_else(|| panic!("{key} missing from the QoS table"));
-        assert_eq!(
-            (row[1].as_str(), row[2].as_str()),
-            (on_loop, on_observation),
-            "{key}"
-        );
     }
 }
 

@@ -175,3 +175,89 @@ pub fn wait_for_plant_state(
 pub fn answered_at_or_after(seq: u64) -> impl Fn(&common::msg::PlantState) -> bool {
     move |s| s.seq >= seq && s.flags & common::msg::flags::MISS == 0
 }
+
+/// Waits until the publish-subscribe service `service` exists and its port
+/// counts take `want(publishers, subscribers)`; fails naming `what` and the
+/// service if that does not come within `within`. The barrier for "the
+/// peer has opened its ports", which its messages may not say.
+pub fn wait_for_ports<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
+    service: &iceoryx2::prelude::ServiceName,
+    what: &str,
+    within: std::time::Duration,
+    want: impl Fn(usize, usize) -> bool,
+) {
+    use iceoryx2::prelude::PortFactory as _;
+    let node = common::channel::node(&format!("test-ports-{}", std::process::id())).unwrap();
+    let give_up = std::time::Instant::now() + within;
+    loop {
+        // Absent, or still being created by the peer: tried again.
+        let last = match node
+            .service_builder(service)
+            .publish_subscribe::<T>()
+            .open()
+        {
+            Ok(s) => {
+                let d = s.dynamic_config();
+                let (p, c) = (d.number_of_publishers(), d.number_of_subscribers());
+                if want(p, c) {
+                    return;
+                }
+                format!("{p} publisher(s), {c} subscriber(s)")
+            }
+            Err(e) => format!("{e:?}"),
+        };
+        assert!(
+            std::time::Instant::now() < give_up,
+            "no {what} on '{service}' within {within:?} (last seen: {last})"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+/// What a child writes on one of its pipes, read on a thread of its own so
+/// that a test can wait for a line while the child runs.
+pub struct Tail {
+    text: std::sync::Arc<Mutex<Vec<u8>>>,
+    reader: std::thread::JoinHandle<()>,
+}
+
+impl Tail {
+    pub fn new(mut stream: impl std::io::Read + Send + 'static) -> Self {
+        let text = std::sync::Arc::new(Mutex::new(Vec::new()));
+        let sink = text.clone();
+        let reader = std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            while let Ok(n @ 1..) = stream.read(&mut buf) {
+                sink.lock().unwrap().extend_from_slice(&buf[..n]);
+            }
+        });
+        Self { text, reader }
+    }
+
+    /// What has come so far.
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.text.lock().unwrap()).into_owned()
+    }
+
+    /// Waits until what has come holds `needle`; fails naming `what` and
+    /// showing what did come if it is not there within `within`.
+    pub fn wait_for(&self, needle: &str, what: &str, within: std::time::Duration) {
+        let give_up = std::time::Instant::now() + within;
+        while !self.text().contains(needle) {
+            assert!(
+                std::time::Instant::now() < give_up,
+                "no {what} ({needle:?}) within {within:?}; got: {:?}",
+                self.text()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
+    /// Everything, once the pipe has closed (the child has ended).
+    pub fn finish(self) -> String {
+        let Self { text, reader } = self;
+        reader.join().unwrap();
+        let text = text.lock().unwrap();
+        String::from_utf8_lossy(&text).into_owned()
+    }
+}

@@ -13,6 +13,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::msg::flags;
 use common::report::PlantReport;
 use integration_tests::{assert_refused, bin, signal};
 
@@ -24,6 +25,7 @@ const BEFORE: u64 = 400;
 const AFTER: u64 = 100;
 
 struct Loop {
+    prefix: String,
     controller: Child,
     plant: Child,
     out: tempfile::TempDir,
@@ -51,6 +53,7 @@ fn start(tag: &str, seconds: &str, extra: &[&str]) -> Loop {
         .spawn()
         .unwrap();
     Loop {
+        prefix,
         controller,
         plant,
         out,
@@ -58,6 +61,29 @@ fn start(tag: &str, seconds: &str, extra: &[&str]) -> Loop {
 }
 
 impl Loop {
+    /// Returns once the loop has answered a cycle past the recorder's
+    /// window (and the 200 warm-up cycles): a dump then holds its full
+    /// window of cycles, answered before the incident.
+    fn running(&self) {
+        integration_tests::wait_for_plant_state(
+            &self.prefix,
+            &format!("answered cycle past {BEFORE}"),
+            Duration::from_secs(30),
+            integration_tests::answered_at_or_after(BEFORE),
+        );
+    }
+
+    /// Returns once the plant answers again outside its safe state (after
+    /// `--resume-after` valid answers), so that a new freeze is a new incident.
+    fn out_of_the_safe_state(&self) {
+        integration_tests::wait_for_plant_state(
+            &self.prefix,
+            "answered cycle out of the safe state",
+            Duration::from_secs(30),
+            |s| s.flags & (flags::MISS | flags::SAFE) == 0,
+        );
+    }
+
     /// Waits for both; the plant's stderr and report.
     fn end(self) -> (String, PlantReport, tempfile::TempDir) {
         let plant = self.plant.wait_with_output().unwrap();
@@ -81,6 +107,7 @@ impl Loop {
             if new.is_some() || ended || started.elapsed() > Duration::from_secs(60) {
                 break new;
             }
+            // A poll of the folder, bounded by the 60 s above.
             std::thread::sleep(Duration::from_millis(20));
         };
         signal(&self.controller, libc::SIGCONT);
@@ -90,6 +117,7 @@ impl Loop {
     /// Freezes the controller for `ms`.
     fn freeze_for(&self, ms: u64) {
         signal(&self.controller, libc::SIGSTOP);
+        // The scenario: a controller silent for this long.
         std::thread::sleep(Duration::from_millis(ms));
         signal(&self.controller, libc::SIGCONT);
     }
@@ -181,7 +209,7 @@ fn a_frozen_controller_leaves_a_dump_of_the_cycles_before_the_safe_state() {
         "6",
         &["--safe-after", "20", "--blackbox-dumps", "100"],
     );
-    std::thread::sleep(Duration::from_millis(2000));
+    lp.running();
     let known = dumps_in(lp.out.path());
     let frozen = lp.freeze_until_a_dump(&known);
     let (err, rep, out) = lp.end();
@@ -244,11 +272,13 @@ fn with_one_dump_allowed_the_first_of_two_incidents_is_kept() {
         "8",
         &["--safe-after", "20", "--blackbox-dumps", "1"],
     );
-    std::thread::sleep(Duration::from_millis(2000));
+    lp.running();
     let first = lp.freeze_until_a_dump(&BTreeSet::new());
-    // Answers again: the plant leaves its safe state after 10 of them.
-    std::thread::sleep(Duration::from_millis(1000));
-    lp.freeze_for(1000);
+    if first.is_some() {
+        // Answers again: the plant leaves its safe state after 10 of them.
+        lp.out_of_the_safe_state();
+        lp.freeze_for(1000);
+    }
     let (err, rep, out) = lp.end();
     let first = first.unwrap_or_else(|| panic!("no dump of the first freeze: {err}"));
     check_dumps(&rep, out.path());

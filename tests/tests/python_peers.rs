@@ -403,7 +403,7 @@ class Short(ctypes.Structure):
 n = w.node("wrong-peer")
 svc = w.pubsub(n, "{p}", "sensor", Short, False)
 print("ready", flush=True)
-time.sleep(8)
+time.sleep(8)  # holds the service until the test kills it
 "#
             ),
         ])
@@ -454,7 +454,13 @@ fn a_peer_asking_for_incompatible_qos_is_refused_naming_the_service() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    let names = common::channel::ServiceNames::new(&p).unwrap();
+    integration_tests::wait_for_ports::<common::msg::TorqueSample>(
+        &names.torque,
+        "subscriber of plant-proc",
+        std::time::Duration::from_secs(10),
+        |_, subscribers| subscribers >= 1,
+    );
     // ... and a peer that needs two publishers on the torque service cannot open it.
     let o = python_snippet(&format!(
         r#"

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::msg::flags;
 use common::report::{self, ControllerReport, PlantReport};
@@ -177,16 +177,14 @@ fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
         dir.path(),
         &["--logger", "--duration", "20", "--prefix", &prefix],
     );
-    // Signal once the plant runs (its log says which core it pinned to).
-    let started = Instant::now();
-    while !std::fs::read_to_string(dir.path().join("plant.log")).is_ok_and(|t| t.contains("pin")) {
-        assert!(
-            started.elapsed() < Duration::from_secs(30),
-            "plant never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(1000));
+    // Signal once the loop has answered past the 500 cycles asserted below
+    // (bench pair starts the loop only once its logger has subscribed).
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 1000",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(1000),
+    );
     signal(&pair, libc::SIGTERM);
     let out = pair.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

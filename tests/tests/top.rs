@@ -3,7 +3,7 @@
 //! line a second when stdout is no terminal; and `bench pair`'s live
 //! status shows on a terminal only. No latency is asserted (a shared VM).
 
-use integration_tests::{assert_refused, bin, signal, spawn_pair};
+use integration_tests::{assert_refused, bin, signal, spawn_pair, Tail};
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -139,18 +139,20 @@ fn top_without_a_terminal_prints_a_line_a_second() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("test-top-lines-{}", std::process::id());
     let running = Loop::start(&prefix, "1000");
-    let watcher = Command::new(bin("bench"))
+    let mut watcher = Command::new(bin("bench"))
         .args(["top", "--prefix", &prefix])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(2500));
+    let tail = Tail::new(watcher.stdout.take().unwrap());
+    let status_line = format!("{prefix}: seq ");
+    tail.wait_for(&status_line, "status line", Duration::from_secs(30));
     signal(&watcher, libc::SIGINT);
     let out = watcher.wait_with_output().unwrap();
     running.stop();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = tail.finish();
     assert!(
         out.status.success(),
         "{stdout}{}",
@@ -158,7 +160,7 @@ fn top_without_a_terminal_prints_a_line_a_second() {
     );
     let lines: Vec<&str> = stdout
         .lines()
-        .filter(|l| l.starts_with(&format!("{prefix}: seq ")))
+        .filter(|l| l.starts_with(&status_line))
         .collect();
     assert!(!lines.is_empty(), "no status line: {stdout}");
     for l in &lines {
@@ -182,18 +184,23 @@ fn top_without_a_terminal_prints_a_line_a_second() {
 #[test]
 fn top_with_no_loop_says_so_and_waits() {
     let prefix = format!("test-top-nobody-{}", std::process::id());
-    let watcher = Command::new(bin("bench"))
+    let mut watcher = Command::new(bin("bench"))
         .args(["top", "--prefix", &prefix])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    // Still waiting, not ended.
+    let tail = Tail::new(watcher.stdout.take().unwrap());
+    tail.wait_for("no loop", "'no loop' line", Duration::from_secs(30));
+    // The scenario: a second with no loop, in which it must neither end
+    // nor say it again.
+    std::thread::sleep(Duration::from_millis(1000));
+    let ended = watcher.try_wait().unwrap();
     signal(&watcher, libc::SIGINT);
     let out = watcher.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = tail.finish();
+    assert_eq!(ended, None, "bench top ended with no loop: {stdout}");
     assert!(out.status.success(), "{stdout}");
     assert_eq!(
         stdout.lines().collect::<Vec<_>>(),
@@ -271,8 +278,10 @@ fn top_on_a_terminal_draws_its_screen_and_q_restores_the_terminal() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap_or_else(|e| panic!("this test needs script(1) from util-linux: {e}"));
-    std::thread::sleep(Duration::from_millis(1500));
-    // A q typed before the screen is up may be taken by the line
+    let tail = Tail::new(screen.stdout.take().unwrap());
+    // The screen is up once bench top has entered the alternate screen.
+    tail.wait_for("\x1b[?1049h", "alternate screen", Duration::from_secs(30));
+    // A q typed before its first draw may still be taken by the line
     // discipline: one every half second until it quits, for 10 s.
     let mut typed = 0;
     while screen.try_wait().unwrap().is_none() {
@@ -281,11 +290,12 @@ fn top_on_a_terminal_draws_its_screen_and_q_restores_the_terminal() {
             panic!("bench top did not quit on q within 10 s");
         }
         let _ = screen.stdin.as_mut().unwrap().write_all(b"q");
+        // The interval between two q's, bounded by the 20 tries above.
         std::thread::sleep(Duration::from_millis(500));
         typed += 1;
     }
     let out = screen.wait_with_output().unwrap();
-    let tty = String::from_utf8_lossy(&out.stdout);
+    let tty = tail.finish();
     assert!(out.status.success(), "{tty}");
     for drawn in [
         prefix.as_str(),

@@ -21,8 +21,14 @@ fn a_second_plant_on_the_same_prefix_is_refused() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Let the first one create its publishers.
-    std::thread::sleep(Duration::from_millis(500));
+    // The first one holds the sensor service's one publisher slot.
+    let names = common::channel::ServiceNames::new(&prefix).unwrap();
+    integration_tests::wait_for_ports::<common::msg::SensorSample>(
+        &names.sensor,
+        "publisher of the first plant",
+        Duration::from_secs(10),
+        |publishers, _| publishers >= 1,
+    );
     let second = Command::new(bin("plant-proc"))
         .args([
             "--prefix",
@@ -96,7 +102,13 @@ fn controller_waits_for_a_plant_and_notices_when_it_goes() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Killed once the controller has answered well past the 100 asserted below.
+    integration_tests::wait_for_plant_state(
+        &prefix,
+        "answered cycle past 1000",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(1000),
+    );
     plant.kill().unwrap();
     plant.wait().unwrap();
     let out = controller.wait_with_output().unwrap();

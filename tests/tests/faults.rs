@@ -92,7 +92,10 @@ fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles()
         w["safe_entries"], w["first_safe_seq"], w["safe_cycles"]
     );
     assert!(err.contains(&said), "{said}\n{err}");
-    assert!(err.contains("plant-proc: torque answers refused: 0 NaN, 0 infinite"), "{err}");
+    assert!(
+        err.contains("plant-proc: torque answers refused: 0 NaN, 0 infinite"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -390,3 +390,39 @@ impl Tail {
         String::from_utf8_lossy(&text).into_owned()
     }
 }
+
+/// The cycles after the controller's last answer, in the trajectory of a
+/// run whose controller was killed, checked: every one a miss, safe by the
+/// `safe_after`-th (earlier if the plant was safe already) and to the last
+/// cycle. Returns them and the index among them of the first safe one.
+pub fn safe_to_the_end_after_the_last_answer(
+    rows: &[common::msg::PlantState],
+    safe_after: usize,
+) -> (&[common::msg::PlantState], usize) {
+    use common::msg::flags;
+    let last_answer = rows
+        .iter()
+        .rposition(|r| r.t_torque_ns != 0)
+        .expect("the controller answered before it was killed");
+    let after = &rows[last_answer + 1..];
+    assert!(
+        after.iter().all(|r| r.flags & flags::MISS != 0),
+        "every cycle after the last answer is a miss"
+    );
+    let first_safe = after
+        .iter()
+        .position(|r| r.flags & flags::SAFE != 0)
+        .expect("the plant entered its safe state after the last answer");
+    assert!(
+        first_safe < safe_after,
+        "safe only at the {}th miss",
+        first_safe + 1
+    );
+    assert!(
+        after[first_safe..]
+            .iter()
+            .all(|r| r.flags & flags::SAFE != 0),
+        "safe to the end"
+    );
+    (after, first_safe)
+}

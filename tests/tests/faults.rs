@@ -5,7 +5,9 @@ use std::time::Duration;
 
 use common::msg::flags;
 use common::report;
-use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
+use integration_tests::{
+    answered_at_or_after, bin, safe_to_the_end_after_the_last_answer, wait_for_plant_state,
+};
 
 /// The loops spin on both cores: one at a time.
 static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -52,30 +54,11 @@ fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles()
     let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     assert_eq!(rows.len(), 3000);
     assert!(rows.iter().enumerate().all(|(i, r)| r.seq == i as u64));
-    let last_answer = rows
-        .iter()
-        .rposition(|r| r.t_torque_ns != 0)
-        .expect("the controller answered before it was killed");
-    assert!(last_answer > 1000 && last_answer < 2990, "{last_answer}");
-    let after = &rows[last_answer + 1..];
-    assert!(
-        after.iter().all(|r| r.flags & flags::MISS != 0),
-        "every later cycle is a miss"
-    );
-    // Safe by the third miss (N = 3, so within N + 1 cycles of the last
-    // answer), and zero torque from then on to the end.
-    let first_safe = after
-        .iter()
-        .position(|r| r.flags & flags::SAFE != 0)
-        .expect("the plant entered its safe state");
-    assert!(
-        first_safe <= 2,
-        "safe only at the {}th miss",
-        first_safe + 1
-    );
-    assert!(after[first_safe..]
-        .iter()
-        .all(|r| r.flags & flags::SAFE != 0 && r.u == 0.0));
+    // Every later cycle a miss, safe by the third (N = 3, so within N + 1
+    // cycles of the last answer), and zero torque from then on to the end.
+    let (after, first_safe) = safe_to_the_end_after_the_last_answer(&rows, 3);
+    assert!(rows.len() - after.len() > 1000, "answered past 1000");
+    assert!(after[first_safe..].iter().all(|r| r.u == 0.0));
     let rep: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
             .unwrap();

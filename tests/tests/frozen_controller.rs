@@ -78,8 +78,13 @@ fn a_frozen_controller_resynchronises_and_the_plant_resumes_after_exactly_m_answ
         rep.gaps, rep.resyncs, rep.resynced_periods
     );
     assert!(cerr.contains(&said), "{said}\n{cerr}");
-
     let rows = report::read_plant_csv(&plant_out.join(report::PLANT_TRAJECTORY)).unwrap();
+    safe_within_n_plus_1_and_out_after_exactly_m(&rows);
+}
+
+/// The freeze in the plant's trajectory: safe by the `SAFE_AFTER`-th miss
+/// in a row, out of it at exactly the `RESUME_AFTER`-th valid answer.
+fn safe_within_n_plus_1_and_out_after_exactly_m(rows: &[common::msg::PlantState]) {
     // The freeze: the longest run of misses.
     let (mut best, mut start) = ((0, 0), 0);
     for (i, r) in rows.iter().enumerate() {

@@ -331,24 +331,7 @@ fn with_the_controller_killed_the_damping_safe_state_brakes_the_motor_to_the_end
     // that began then (at the 3rd miss in a row, or earlier if the loop was
     // already safe) lasts to the last cycle. Whether any cycle before the
     // kill was safe is the VM's business: misses happen, three in a row too.
-    let last_answer = rows
-        .iter()
-        .rposition(|r| r.t_torque_ns != 0)
-        .expect("the controller answered before it was killed");
-    let after = &rows[last_answer + 1..];
-    let first_safe = after
-        .iter()
-        .position(|r| r.flags & flags::SAFE != 0)
-        .expect("the plant entered its safe state after the kill");
-    assert!(
-        first_safe <= 2,
-        "safe only at the {}th miss",
-        first_safe + 1
-    );
-    assert!(after[first_safe..]
-        .iter()
-        .all(|r| r.flags & flags::SAFE != 0));
-    assert!(after.last().is_some_and(|r| r.flags & flags::SAFE != 0));
+    let (after, first_safe) = integration_tests::safe_to_the_end_after_the_last_answer(&rows, 3);
     // It brakes: not the zero law.
     assert!(after[first_safe..].iter().any(|r| r.u != 0.0));
 }

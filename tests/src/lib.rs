@@ -426,3 +426,54 @@ pub fn safe_to_the_end_after_the_last_answer(
     );
     (after, first_safe)
 }
+
+/// What a plant said and wrote in a run whose controller was killed.
+pub struct KilledController {
+    /// Its whole trajectory, checked: 3000 cycles, every one in order.
+    pub rows: Vec<common::msg::PlantState>,
+    /// Its plant.json.
+    pub report: Value,
+    pub stderr: String,
+}
+
+/// A real-time loop on `prefix` (3 s at 1 kHz, `--safe-after 3` and
+/// `plant_args`) whose controller is SIGKILLed once it has answered past
+/// cycle 1000; the plant must run its whole schedule and exit 0.
+pub fn kill_the_controller_mid_run(prefix: &str, plant_args: &[&str]) -> KilledController {
+    let dir = tempfile::tempdir().unwrap();
+    let mut controller = Command::new(bin("controller-proc"))
+        .args(["--prefix", prefix, "--core", "1"])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args(["--prefix", prefix, "--duration", "3", "--core", "0"])
+        .args(["--safe-after", "3", "--out"])
+        .arg(dir.path())
+        .args(plant_args)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Killed by the loop's own count, not after a sleep.
+    wait_for_plant_state(
+        prefix,
+        "answered cycle past 1000",
+        std::time::Duration::from_secs(30),
+        answered_at_or_after(1001),
+    );
+    controller.kill().unwrap(); // SIGKILL: no goodbye
+    controller.wait().unwrap();
+    let plant = plant.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&plant.stderr).into_owned();
+    assert!(plant.status.success(), "{stderr}");
+    // The plant kept its schedule: every cycle ran, in order.
+    let rows = common::report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(rows.len(), 3000);
+    assert!(rows.iter().enumerate().all(|(i, r)| r.seq == i as u64));
+    let text = std::fs::read_to_string(dir.path().join("plant.json")).unwrap();
+    KilledController {
+        rows,
+        report: serde_json::from_str(&text).unwrap(),
+        stderr,
+    }
+}

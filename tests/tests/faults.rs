@@ -6,7 +6,8 @@ use std::time::Duration;
 use common::msg::flags;
 use common::report;
 use integration_tests::{
-    answered_at_or_after, bin, safe_to_the_end_after_the_last_answer, wait_for_plant_state,
+    answered_at_or_after, bin, kill_the_controller_mid_run, safe_to_the_end_after_the_last_answer,
+    wait_for_plant_state, KilledController,
 };
 
 /// The loops spin on both cores: one at a time.
@@ -15,53 +16,17 @@ static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
 #[test]
 fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-kill-controller-{}", std::process::id());
-    let mut controller = Command::new(bin("controller-proc"))
-        .args(["--prefix", &prefix, "--core", "1"])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let plant = Command::new(bin("plant-proc"))
-        .args([
-            "--prefix",
-            &prefix,
-            "--duration",
-            "3",
-            "--core",
-            "0",
-            "--safe-after",
-            "3",
-        ])
-        .args(["--out", dir.path().to_str().unwrap()])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Killed once it has answered past cycle 1000 (not after a sleep).
-    wait_for_plant_state(
-        &prefix,
-        "answered cycle past 1000",
-        Duration::from_secs(30),
-        answered_at_or_after(1001),
-    );
-    controller.kill().unwrap(); // SIGKILL: no goodbye
-    controller.wait().unwrap();
-    let plant = plant.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&plant.stderr);
-    assert!(plant.status.success(), "{err}");
-
-    // The plant kept its schedule: every cycle ran, in order.
-    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
-    assert_eq!(rows.len(), 3000);
-    assert!(rows.iter().enumerate().all(|(i, r)| r.seq == i as u64));
+    let KilledController {
+        rows,
+        report: rep,
+        stderr: err,
+    } = kill_the_controller_mid_run(&prefix, &[]);
     // Every later cycle a miss, safe by the third (N = 3, so within N + 1
     // cycles of the last answer), and zero torque from then on to the end.
     let (after, first_safe) = safe_to_the_end_after_the_last_answer(&rows, 3);
     assert!(rows.len() - after.len() > 1000, "answered past 1000");
     assert!(after[first_safe..].iter().all(|r| r.u == 0.0));
-    let rep: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
-            .unwrap();
     let w = &rep["watchdog"];
     assert!(w["safe_entries"].as_u64().unwrap() >= 1, "{w}");
     assert!(

@@ -14,8 +14,7 @@ use common::msg::{flags, PlantState};
 use common::report::{self, PairSummary};
 use common::sim::Simulation;
 use integration_tests::{
-    answered_at_or_after, bin, signal, spawn_pair, spawn_until_said, wait_for_plant_state,
-    PlantStateWatch,
+    answered_at_or_after, bin, signal, spawn_pair, spawn_until_said, PlantStateWatch,
 };
 use serde_json::Value;
 
@@ -289,41 +288,14 @@ fn two_lockstep_loops_at_once_on_two_prefixes_are_each_their_own_offline_run() {
 fn with_the_controller_killed_the_damping_safe_state_brakes_the_motor_to_the_end() {
     const D: f64 = 2.0;
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-damping-{}", std::process::id());
-    let mut controller = Command::new(bin("controller-proc"))
-        .args(["--prefix", &prefix, "--core", "1"])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let plant = Command::new(bin("plant-proc"))
-        .args(["--prefix", &prefix, "--duration", "3", "--core", "0"])
-        .args(["--safe-after", "3", "--safe-torque", "damping"])
-        .args(["--safe-damping", &D.to_string(), "--out"])
-        .arg(dir.path())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for_plant_state(
+    let run = integration_tests::kill_the_controller_mid_run(
         &prefix,
-        "answered cycle past 1000",
-        Duration::from_secs(30),
-        answered_at_or_after(1000),
+        &["--safe-torque", "damping", "--safe-damping", &D.to_string()],
     );
-    controller.kill().unwrap();
-    controller.wait().unwrap();
-    let plant = plant.wait_with_output().unwrap();
-    assert!(
-        plant.status.success(),
-        "{}",
-        String::from_utf8_lossy(&plant.stderr)
-    );
-    let rows = report::read_plant_csv(&dir.path().join(report::PLANT_TRAJECTORY)).unwrap();
-    assert_eq!(rows.len(), 3000);
-    assert!(rows.iter().enumerate().all(|(i, r)| r.seq == i as u64));
-    let rep = read_json(&dir.path().join(report::PLANT_REPORT));
+    let (rows, rep) = (&run.rows, &run.report);
     assert_eq!(rep["safe_torque"], "damping", "{rep}");
-    assert_damping_law(&rows, D);
+    assert_damping_law(rows, D);
     let safe = rows.iter().filter(|r| r.flags & flags::SAFE != 0).count() as u64;
     assert_eq!(count(&rep["watchdog"], "safe_cycles"), safe, "{rep}");
 
@@ -331,7 +303,7 @@ fn with_the_controller_killed_the_damping_safe_state_brakes_the_motor_to_the_end
     // that began then (at the 3rd miss in a row, or earlier if the loop was
     // already safe) lasts to the last cycle. Whether any cycle before the
     // kill was safe is the VM's business: misses happen, three in a row too.
-    let (after, first_safe) = integration_tests::safe_to_the_end_after_the_last_answer(&rows, 3);
+    let (after, first_safe) = integration_tests::safe_to_the_end_after_the_last_answer(rows, 3);
     // It brakes: not the zero law.
     assert!(after[first_safe..].iter().any(|r| r.u != 0.0));
 }

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::mem::{align_of, offset_of, size_of};
 
 use common::channel;
-use common::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
+use common::msg::{flags, MissCause, Owner, PlantState, SensorSample, Telemetry, TorqueSample};
 use iceoryx2::prelude::ZeroCopySend;
 
 fn doc() -> String {
@@ -119,6 +119,7 @@ fn payload_tables_match_the_rust_types() {
         &doc,
         layout!(Telemetry; seq, t_recv_ns, t_send_ns, z_hat, theta, eta, s, yr, u, compute_ns),
     );
+    check::<Owner>(&doc, layout!(Owner; pid));
 }
 
 #[test]
@@ -151,6 +152,12 @@ fn services_table_names_each_type_and_size() {
                 &names.telemetry,
                 Telemetry::type_name(),
                 size_of::<Telemetry>(),
+            ),
+            (&names.owner_plant, Owner::type_name(), size_of::<Owner>()),
+            (
+                &names.owner_controller,
+                Owner::type_name(),
+                size_of::<Owner>(),
             ),
         ]
     };

@@ -1,6 +1,6 @@
 //! The controller's ends of the wire.
 
-use common::channel::{ChannelError, LoopServices};
+use common::channel::{ChannelError, Claim, LoopServices, Role};
 use common::msg::{SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::wait::{Receiver, WaitStrategy};
@@ -16,11 +16,13 @@ pub struct Ports {
     pub cycle: CyclePorts,
     /// `<prefix>/sensor`, for messages.
     pub sensor_name: String,
+    /// Taken once the ports above are open (the plant waits for it).
+    _claim: Claim,
     _services: LoopServices,
 }
 
 pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
-    let svc = LoopServices::open("controller", prefix, |n| &n.telemetry)?;
+    let svc = LoopServices::open(Role::Controller, prefix, |n| &n.telemetry)?;
     let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
     let (node, names) = (&svc.node, &svc.names);
     let cycle = CyclePorts {
@@ -31,6 +33,7 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     Ok(Ports {
         cycle,
         sensor_name: names.sensor.to_string(),
+        _claim: svc.claim()?,
         _services: svc,
     })
 }

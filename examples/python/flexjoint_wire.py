@@ -46,10 +46,22 @@ def miss_cause(flags: int):
     return CAUSE_NAMES.get(code, f"unknown({code})")
 
 # QoS every peer opens the services with (docs/wire-contract.md, "QoS").
+# Four publishers: the loop's own and the relays of up to three iceoryx2
+# links; one plant and one controller per prefix is the claim's job.
+MAX_PUBLISHERS = 4
 MAX_SUBSCRIBERS = 8
 MAX_NODES = 16
 LOOP_MAX_BUFFER = 64
 OBSERVER_BUFFER = 1024
+
+
+class Owner(ctypes.Structure):
+    """`<prefix>/owner/plant|controller`: its one publisher is the claim."""
+    _fields_ = [("pid", ctypes.c_uint64)]
+
+    @staticmethod
+    def type_name() -> str:
+        return "flexjoint::Owner"
 
 
 class SensorSample(ctypes.Structure):
@@ -146,7 +158,7 @@ def pubsub(node, prefix: str, leaf: str, payload, observation: bool):
         return (
             node.service_builder(iox2.ServiceName.new(name))
             .publish_subscribe(payload)
-            .max_publishers(1)
+            .max_publishers(MAX_PUBLISHERS)
             .max_subscribers(MAX_SUBSCRIBERS)
             .max_nodes(MAX_NODES)
             .history_size(0)
@@ -168,6 +180,40 @@ def publisher(service, name: str):
         raise SystemExit(
             f"error: service '{name}': cannot create the publisher "
             f"(is another process already publishing it?): {e!r}"
+        )
+
+
+def owner_service(node, prefix: str, role: str):
+    """`<prefix>/owner/<role>` (role: plant or controller)."""
+    name = f"{prefix}/owner/{role}"
+    try:
+        return (
+            node.service_builder(iox2.ServiceName.new(name))
+            .publish_subscribe(Owner)
+            .max_publishers(1)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .history_size(0)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(1)
+            .enable_safe_overflow(True)
+            .open_or_create()
+        )
+    except Exception as e:
+        raise SystemExit(f"error: service '{name}': cannot open or create: {e!r}")
+
+
+def claim(node, prefix: str, role: str):
+    """Takes the role on the prefix (hold the result while running); call it
+    once the process's ports are open. Exits naming the prefix if another
+    process holds the role."""
+    service = owner_service(node, prefix, role)
+    try:
+        return service, service.publisher_builder().create()
+    except Exception as e:
+        raise SystemExit(
+            f"error: another {role} already runs on prefix '{prefix}': service "
+            f"'{prefix}/owner/{role}' admits one publisher and it has one ({e!r})"
         )
 
 

@@ -118,9 +118,14 @@ def main():
     sensor_pub = w.publisher(sensor_svc, f"{a.prefix}/sensor")
     state_pub = w.publisher(state_svc, f"{a.prefix}/plant-state")
     torque_sub = w.subscriber(torque_svc, 1)
+    plant_claim = w.claim(node, a.prefix, "plant")  # noqa: F841 (held while running)
+    controller_owner = w.owner_service(node, a.prefix, "controller")
 
     give_up = time.monotonic() + a.wait_for_controller
-    while not (torque_svc.dynamic_config.number_of_publishers >= 1
+    # A controller holds its claim once its ports are open: an iceoryx2
+    # link's relay ports on the data services are no controller.
+    while not (controller_owner.dynamic_config.number_of_publishers >= 1
+               and torque_svc.dynamic_config.number_of_publishers >= 1
                and sensor_svc.dynamic_config.number_of_subscribers >= 1):
         if stop:
             return 130

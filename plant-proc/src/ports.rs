@@ -2,7 +2,8 @@
 
 use std::time::Duration;
 
-use common::channel::{ChannelError, LoopServices};
+use common::channel::{self, ChannelError, Claim, Ipc, LoopServices, PubSubFactory, Role};
+use common::msg::Owner;
 use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::rt::{self, Wake};
@@ -35,11 +36,14 @@ const TELEMETRY_BUFFER: usize = 4;
 /// The services and ports; the node is kept alive with them.
 pub struct Ports {
     pub cycle: CyclePorts,
+    /// `<prefix>/owner/controller`: a controller is there once it has a publisher.
+    controller_owner: PubSubFactory<Ipc, Owner, ()>,
+    _claim: Claim,
     services: LoopServices,
 }
 
 pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
-    let svc = LoopServices::open("plant", prefix, |n| &n.plant_state)?;
+    let svc = LoopServices::open(Role::Plant, prefix, |n| &n.plant_state)?;
     let state = svc.observation::<PlantState>(|n| &n.plant_state)?;
     let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
     let (node, names) = (&svc.node, &svc.names);
@@ -52,17 +56,26 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     };
     Ok(Ports {
         cycle,
+        controller_owner: channel::owner_service(node, names, Role::Controller)?,
+        _claim: svc.claim()?,
         services: svc,
     })
 }
 
 impl Ports {
-    /// Waits until a controller publishes torques and reads the sensor;
-    /// false if a stop request came first.
+    /// Waits until a controller holds its claim (taken once its ports are
+    /// open), publishes torques and reads the sensor; false if a stop
+    /// request came first. The claim tells a controller from the relay
+    /// ports of an iceoryx2 link on the data services.
     pub fn wait_for_controller(&self, prefix: &str, limit_s: f64) -> Result<bool, PlantError> {
         let give_up = rt::now_ns() + (limit_s * 1e9) as u64;
         loop {
-            if self.services.torque.dynamic_config().number_of_publishers() >= 1
+            if self
+                .controller_owner
+                .dynamic_config()
+                .number_of_publishers()
+                >= 1
+                && self.services.torque.dynamic_config().number_of_publishers() >= 1
                 && self
                     .services
                     .sensor

@@ -441,7 +441,7 @@ time.sleep(8)  # holds the service until the test kills it
 fn a_peer_asking_for_incompatible_qos_is_refused_naming_the_service() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let p = prefix("qos");
-    // A plant-proc creates the loop's services with max_publishers = 1 ...
+    // A plant-proc creates the loop's services with max_publishers = 4 ...
     let plant = Command::new(bin("plant-proc"))
         .args([
             "--prefix",
@@ -461,13 +461,13 @@ fn a_peer_asking_for_incompatible_qos_is_refused_naming_the_service() {
         std::time::Duration::from_secs(10),
         |_, subscribers| subscribers >= 1,
     );
-    // ... and a peer that needs two publishers on the torque service cannot open it.
+    // ... and a peer that needs eight publishers on the torque service cannot open it.
     let o = python_snippet(&format!(
         r#"
 import sys, iceoryx2 as iox2, flexjoint_wire as w
 n = w.node("qos-peer")
 try:
-    n.service_builder(iox2.ServiceName.new("{p}/torque")).publish_subscribe(w.TorqueSample).max_publishers(2).open()
+    n.service_builder(iox2.ServiceName.new("{p}/torque")).publish_subscribe(w.TorqueSample).max_publishers(8).open()
 except Exception as e:
     sys.exit(f"service '{p}/torque': {{e!r}}")
 "#

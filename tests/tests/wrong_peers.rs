@@ -43,8 +43,9 @@ fn a_second_plant_on_the_same_prefix_is_refused() {
     let err = String::from_utf8_lossy(&second.stderr);
     assert_eq!(second.status.code(), Some(1), "{err}");
     assert!(
-        err.contains(&format!("service '{prefix}/sensor'"))
-            && err.contains("another process already publishing"),
+        err.contains(&format!(
+            "another plant already runs on prefix '{prefix}': service '{prefix}/owner/plant' admits one publisher"
+        )),
         "{err}"
     );
     // The first one is unharmed: it still waits for its controller, then
@@ -162,8 +163,9 @@ fn a_second_controller_on_a_running_prefix_is_refused_and_the_loop_undisturbed()
     let err = String::from_utf8_lossy(&second.stderr);
     assert_eq!(second.status.code(), Some(1), "{err}");
     assert!(
-        err.contains(&format!("service '{prefix}/torque'"))
-            && err.contains("another process already publishing"),
+        err.contains(&format!(
+            "another controller already runs on prefix '{prefix}': service '{prefix}/owner/controller' admits one publisher"
+        )),
         "{err}"
     );
     // The running loop ran to its end: every cycle, the controller ended

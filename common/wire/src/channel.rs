@@ -24,6 +24,12 @@ pub const OBSERVER_BUFFER: usize = 1024;
 pub const LOOP_MAX_BUFFER: usize = 64;
 pub const MAX_SUBSCRIBERS: usize = 8;
 pub const MAX_NODES: usize = 16;
+/// Publishers a data service admits: the loop's own one and the relays of
+/// up to three iceoryx2 links (`iox2 link tunnel`, one per remote domain),
+/// each of which opens a publisher and a subscriber on every service it
+/// bridges. One plant and one controller per prefix is guarded by
+/// [`claim`], not by this number.
+pub const MAX_PUBLISHERS: usize = 4;
 
 /// Why a channel could not be opened.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +46,15 @@ pub enum ChannelError {
     /// The node of a process that was about to open these services.
     #[error("cannot open {services}: {reason}")]
     Join { services: String, reason: String },
+    /// Another process holds this role on the prefix.
+    #[error("another {role} already runs on prefix '{prefix}': service '{service}' admits one publisher and it has one ({source:?})")]
+    Claimed {
+        role: Role,
+        prefix: String,
+        service: String,
+        #[source]
+        source: Cause,
+    },
     #[error("service '{service}': {what}: {source:?}")]
     Service {
         service: String,
@@ -80,6 +95,9 @@ pub struct ServiceNames {
     pub sensor_event: ServiceName,
     /// Event: "a torque sample was published" (event-driven wait).
     pub torque_event: ServiceName,
+    /// `<prefix>/owner/plant` and `<prefix>/owner/controller`: see [`claim`].
+    pub owner_plant: ServiceName,
+    pub owner_controller: ServiceName,
 }
 
 impl ServiceNames {
@@ -99,7 +117,17 @@ impl ServiceNames {
             telemetry: name("telemetry")?,
             sensor_event: name("sensor-event")?,
             torque_event: name("torque-event")?,
+            owner_plant: name("owner/plant")?,
+            owner_controller: name("owner/controller")?,
         })
+    }
+
+    /// The ownership service of `role`.
+    pub fn owner(&self, role: Role) -> &ServiceName {
+        match role {
+            Role::Plant => &self.owner_plant,
+            Role::Controller => &self.owner_controller,
+        }
     }
 }
 
@@ -239,12 +267,95 @@ pub fn node_for(name: &str, services: &[&ServiceName]) -> Result<Node<Ipc>, Chan
     })
 }
 
+/// The two ends of a loop: at most one of each runs on a prefix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Plant,
+    Controller,
+}
+
+impl Role {
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+        }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A process's claim to its role on a prefix, held for as long as it runs
+/// (a SIGKILLed owner's claim goes with its dead node, which the next
+/// process's node cleans up).
+pub struct Claim {
+    _publisher: Publisher<Ipc, crate::msg::Owner, ()>,
+    _service: PubSubFactory<Ipc, crate::msg::Owner, ()>,
+}
+
+/// `<prefix>/owner/<role>`'s one publisher: the guard against a second
+/// plant or a second controller on a prefix. iceoryx2 counts a service's
+/// publishers atomically in shared memory, so of two processes starting
+/// at once exactly one gets it. A service of its own, not the data
+/// services' `max_publishers`, so that iceoryx2's link can add its relay
+/// publishers to those; a link cannot bridge this one (it would need a
+/// publisher of its own here), so a claim never leaves its machine.
+///
+/// Taken once the process's ports are open, so that a peer that sees the
+/// claim (see [`owner_service`]) knows its ports are there too: a tunnel's
+/// relay ports on the data services are no sign of a plant or controller.
+pub fn claim(node: &Node<Ipc>, names: &ServiceNames, role: Role) -> Result<Claim, ChannelError> {
+    let name = names.owner(role);
+    let service = owner_service(node, names, role)?;
+    let publisher = service
+        .publisher_builder()
+        .create()
+        .map_err(|e| ChannelError::Claimed {
+            role,
+            prefix: names.prefix.clone(),
+            service: name.to_string(),
+            source: Box::new(e),
+        })?;
+    Ok(Claim {
+        _publisher: publisher,
+        _service: service,
+    })
+}
+
+/// The ownership service of `role` on the prefix; a process holds its
+/// role while this has a publisher.
+pub fn owner_service(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    role: Role,
+) -> Result<PubSubFactory<Ipc, crate::msg::Owner, ()>, ChannelError> {
+    let name = names.owner(role);
+    node.service_builder(name)
+        .publish_subscribe::<crate::msg::Owner>()
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .history_size(0)
+        .subscriber_max_buffer_size(1)
+        .subscriber_max_borrowed_samples(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(service_error(
+            name,
+            "cannot open or create the ownership service",
+        ))
+}
+
 /// Which QoS a service gets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
-    /// sensor, torque: one publisher, latest wins.
+    /// sensor, torque: latest wins.
     Loop,
-    /// plant-state, telemetry: one publisher, buffered for loggers.
+    /// plant-state, telemetry: buffered for loggers.
     Observation,
 }
 
@@ -260,7 +371,7 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
     };
     node.service_builder(name)
         .publish_subscribe::<T>()
-        .max_publishers(1)
+        .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .history_size(0)
@@ -274,7 +385,7 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
         ))
 }
 
-/// The one publisher of a service.
+/// The loop's publisher of a service (its process holds the [`claim`]).
 pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
     service: &PubSubFactory<Ipc, T, ()>,
 ) -> Result<Publisher<Ipc, T, ()>, ChannelError> {
@@ -282,10 +393,7 @@ pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .publisher_builder()
         .max_loaned_samples(2)
         .create()
-        .map_err(service_error(
-            service.name(),
-            "cannot create the publisher (is another process already publishing it?)",
-        ))
+        .map_err(service_error(service.name(), "cannot create the publisher"))
 }
 
 /// A subscriber holding at most `buffer` samples (1 on the loop: latest wins).
@@ -337,6 +445,7 @@ pub fn listener(node: &Node<Ipc>, name: &ServiceName) -> Result<Listener<Ipc>, C
 /// (sensor and torque); `observation` names its third service, for errors.
 pub struct LoopServices {
     pub node: Node<Ipc>,
+    pub role: Role,
     pub names: ServiceNames,
     pub sensor: PubSubFactory<Ipc, crate::msg::SensorSample, ()>,
     pub torque: PubSubFactory<Ipc, crate::msg::TorqueSample, ()>,
@@ -344,21 +453,27 @@ pub struct LoopServices {
 
 impl LoopServices {
     pub fn open(
-        process: &str,
+        role: Role,
         prefix: &str,
         observation: fn(&ServiceNames) -> &ServiceName,
     ) -> Result<Self, ChannelError> {
         let names = ServiceNames::new(prefix)?;
         let node = node_for(
-            process,
+            role.name(),
             &[&names.sensor, &names.torque, observation(&names)],
         )?;
         Ok(Self {
+            role,
             sensor: pubsub(&node, &names.sensor, Kind::Loop)?,
             torque: pubsub(&node, &names.torque, Kind::Loop)?,
             node,
             names,
         })
+    }
+
+    /// This process's claim to its role: call once its ports are open.
+    pub fn claim(&self) -> Result<Claim, ChannelError> {
+        claim(&self.node, &self.names, self.role)
     }
 
     /// The observation service this process publishes.

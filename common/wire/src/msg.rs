@@ -98,6 +98,17 @@ impl std::fmt::Display for MissCause {
     }
 }
 
+/// `<prefix>/owner/plant` and `<prefix>/owner/controller`: the service's one
+/// publisher is the process that holds the role on the prefix. Nothing
+/// needs to be sent; holding the publisher is the claim.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("flexjoint::Owner")]
+#[repr(C)]
+pub struct Owner {
+    /// The owner's process id.
+    pub pid: u64,
+}
+
 /// `<prefix>/sensor`, published by the plant at the start of each period.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("flexjoint::SensorSample")]

@@ -33,6 +33,8 @@ struct Ports {
     sensor_service: PubSubFactory<Ipc, SensorSample, ()>,
     torque_service: PubSubFactory<Ipc, TorqueSample, ()>,
     _telemetry_service: PubSubFactory<Ipc, Telemetry, ()>,
+    /// The replay stands in for the plant: it holds the plant's claim.
+    _claim: channel::Claim,
     _node: iceoryx2::node::Node<Ipc>,
 }
 
@@ -43,6 +45,7 @@ impl Ports {
         let torque_service = channel::pubsub(&node, &names.torque, Kind::Loop)?;
         let telemetry_service = channel::pubsub(&node, &names.telemetry, Kind::Observation)?;
         Ok(Self {
+            _claim: channel::claim(&node, names, channel::Role::Plant)?,
             sensor: channel::publisher(&sensor_service)?,
             torque: channel::subscriber(&torque_service, 2)?,
             telemetry: channel::subscriber(&telemetry_service, 8)?,

@@ -43,6 +43,11 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub plant_timeout: f64,
+    /// Serve a plant on another host (its samples come through an iceoryx2
+    /// link, docs/remote.md): refused without this flag, since the loop
+    /// would then close over the network, tens of milliseconds per cycle.
+    #[arg(long)]
+    pub allow_remote_plant: bool,
     /// Write every answered sample (the sample as received, the torque, the
     /// telemetry) to FILE, through a ring the cycle never waits on; `bench
     /// pair --record` merges it into the run's recording.
@@ -104,6 +109,12 @@ pub enum ControllerError {
         service: String,
         prefix: String,
         waited_s: f64,
+    },
+    #[error("the plant on prefix '{prefix}' is on another host: sensor samples came on '{service}' while no process on this machine holds '{owner}' (they came through an iceoryx2 link, which would close the loop over the network); refused without --allow-remote-plant (docs/remote.md)")]
+    RemotePlant {
+        prefix: String,
+        service: String,
+        owner: String,
     },
     #[error("the plant on '{service}' runs at another rate: sample {seq} has sim_time {sim_time} s, {} s at this controller's {rate} Hz (start both with the same --rate)", *seq as f64 / rate)]
     RateMismatch {

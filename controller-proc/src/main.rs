@@ -47,9 +47,18 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         common::say!("controller-proc: {step}");
     }
     let mut task = ControllerTask::new(&spec.scenario)?;
+    let waiting_since = rt::now_ns();
+    if ports.wait_for_plant(args.wait_for_plant, args.allow_remote_plant)?
+        == ports::PlantAt::AnotherHost
+    {
+        common::say!(
+            "controller-proc: serving a plant on another host (--allow-remote-plant): the loop closes over the link"
+        );
+    }
+    let waited_ns = rt::now_ns() - waiting_since;
     let schedule = ControllerSchedule {
         period_ns: timing.period_ns,
-        first_sample_ns: (args.wait_for_plant * 1e9) as u64,
+        first_sample_ns: ((args.wait_for_plant * 1e9) as u64).saturating_sub(waited_ns),
         plant_timeout_ns: (args.plant_timeout * 1e9) as u64,
         record_rows: spec.cycles().min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,
         tools,

@@ -1,6 +1,26 @@
 //! The controller's ends of the wire.
 
-use common::channel::{ChannelError, Claim, LoopServices, Role};
+use std::time::Duration;
+
+use common::channel::{
+    self, ChannelError, Claim, Ipc, LoopServices, PubSubFactory, Role, ServiceNames,
+};
+use common::msg::Owner;
+use common::rt;
+use iceoryx2::prelude::PortFactory;
+
+use crate::args::ControllerError;
+
+/// Where the plant this controller is about to serve runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlantAt {
+    /// A process on this machine holds the plant's claim.
+    ThisMachine,
+    /// Samples came with no local claim: through an iceoryx2 link.
+    AnotherHost,
+    /// Neither yet when a stop was requested.
+    Unknown,
+}
 use common::msg::{SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::wait::{Receiver, WaitStrategy};
@@ -18,6 +38,9 @@ pub struct Ports {
     pub sensor_name: String,
     /// Taken once the ports above are open (the plant waits for it).
     _claim: Claim,
+    /// `<prefix>/owner/plant`: a plant on this machine holds it.
+    plant_owner: PubSubFactory<Ipc, Owner, ()>,
+    names: ServiceNames,
     _services: LoopServices,
 }
 
@@ -33,7 +56,52 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     Ok(Ports {
         cycle,
         sensor_name: names.sensor.to_string(),
+        plant_owner: channel::owner_service(node, names, Role::Plant)?,
+        names: names.clone(),
         _claim: svc.claim()?,
         _services: svc,
     })
+}
+
+impl Ports {
+    /// Waits, before the first cycle, until the plant shows where it runs:
+    /// its claim on this machine (a plant takes it once its ports are open,
+    /// before its first sample), or sensor samples without one. A claim
+    /// never crosses an iceoryx2 link (the link cannot open the ownership
+    /// service), so samples with no local claim came from another host.
+    /// That is refused unless `allow_remote`; no plant at all within
+    /// `limit_s` is [`ControllerError::NoPlant`].
+    pub fn wait_for_plant(
+        &self,
+        limit_s: f64,
+        allow_remote: bool,
+    ) -> Result<PlantAt, ControllerError> {
+        let give_up = rt::now_ns() + (limit_s * 1e9) as u64;
+        loop {
+            if self.plant_owner.dynamic_config().number_of_publishers() >= 1 {
+                return Ok(PlantAt::ThisMachine);
+            }
+            if self.cycle.sensor.subscriber.has_samples().unwrap_or(false) {
+                if allow_remote {
+                    return Ok(PlantAt::AnotherHost);
+                }
+                return Err(ControllerError::RemotePlant {
+                    prefix: self.names.prefix.clone(),
+                    service: self.names.sensor.to_string(),
+                    owner: self.names.owner_plant.to_string(),
+                });
+            }
+            if rt::stop_requested() {
+                return Ok(PlantAt::Unknown);
+            }
+            if rt::now_ns() >= give_up {
+                return Err(ControllerError::NoPlant {
+                    service: self.sensor_name.clone(),
+                    prefix: self.names.prefix.clone(),
+                    waited_s: limit_s,
+                });
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
 }

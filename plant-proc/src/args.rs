@@ -44,6 +44,11 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub wait_for_controller: f64,
+    /// Be served by a controller on another host (its torques come through
+    /// an iceoryx2 link, docs/remote.md): refused without this flag, since
+    /// the loop would close over the network.
+    #[arg(long)]
+    pub allow_remote_controller: bool,
     /// Test tool: after waking for every --inject-late-wake-every-th cycle,
     /// busy-wait this long before sampling (a late plant wake-up on purpose).
     #[arg(long, default_value_t = 0.0, value_name = "US")]
@@ -143,6 +148,13 @@ pub enum PlantError {
     Record(#[from] SpoolError),
     #[error("no controller on prefix '{prefix}' after {waited_s} s (start controller-proc --prefix {prefix})")]
     NoController { prefix: String, waited_s: f64 },
+    #[error("no controller on this machine holds '{owner}' after {waited_s} s, but '{torque}' has a publisher and '{sensor}' a subscriber that are no local controller's: an iceoryx2 link's relays, so a controller would answer from another host and the loop close over the network; refused without --allow-remote-controller (docs/remote.md)")]
+    RemoteController {
+        owner: String,
+        torque: String,
+        sensor: String,
+        waited_s: f64,
+    },
 }
 
 impl common::cli::Exit for PlantError {
@@ -153,6 +165,7 @@ impl common::cli::Exit for PlantError {
             | PlantError::Record(SpoolError::Create { .. }) => 2,
             PlantError::Channel(_)
             | PlantError::NoController { .. }
+            | PlantError::RemoteController { .. }
             | PlantError::Blackbox(_)
             | PlantError::Record(_) => 1,
         }

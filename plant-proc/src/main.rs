@@ -36,7 +36,11 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     rt::install_stop_handler();
     let spool = record::open(args.record.as_deref(), timing.period_ns)?;
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
-    if !ports.wait_for_controller(&spec.prefix, args.wait_for_controller)? {
+    if !ports.wait_for_controller(
+        &spec.prefix,
+        args.wait_for_controller,
+        args.allow_remote_controller,
+    )? {
         return Ok(ExitCode::from(130));
     }
     // Before the real-time set-up: its writer thread stays an ordinary one.

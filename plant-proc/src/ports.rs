@@ -65,33 +65,55 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
 impl Ports {
     /// Waits until a controller holds its claim (taken once its ports are
     /// open), publishes torques and reads the sensor; false if a stop
-    /// request came first. The claim tells a controller from the relay
-    /// ports of an iceoryx2 link on the data services.
-    pub fn wait_for_controller(&self, prefix: &str, limit_s: f64) -> Result<bool, PlantError> {
+    /// request came first. A claim never crosses an iceoryx2 link, so
+    /// ports on the data services without a local claim are a link's
+    /// relays: with `allow_remote` they are taken as a controller on
+    /// another host, otherwise the wait ends refusing them by name.
+    pub fn wait_for_controller(
+        &self,
+        prefix: &str,
+        limit_s: f64,
+        allow_remote: bool,
+    ) -> Result<bool, PlantError> {
         let give_up = rt::now_ns() + (limit_s * 1e9) as u64;
+        let names = &self.services.names;
         loop {
-            if self
+            let claimed = self
                 .controller_owner
                 .dynamic_config()
                 .number_of_publishers()
-                >= 1
-                && self.services.torque.dynamic_config().number_of_publishers() >= 1
+                >= 1;
+            let ports = self.services.torque.dynamic_config().number_of_publishers() >= 1
                 && self
                     .services
                     .sensor
                     .dynamic_config()
                     .number_of_subscribers()
-                    >= 1
-            {
+                    >= 1;
+            if ports && (claimed || allow_remote) {
+                if !claimed {
+                    common::say!(
+                        "plant-proc: no local controller: served through an iceoryx2 link (--allow-remote-controller), the loop closes over the network"
+                    );
+                }
                 return Ok(true);
             }
             if rt::stop_requested() {
                 return Ok(false);
             }
             if rt::now_ns() >= give_up {
-                return Err(PlantError::NoController {
-                    prefix: prefix.to_string(),
-                    waited_s: limit_s,
+                return Err(if ports {
+                    PlantError::RemoteController {
+                        owner: names.owner_controller.to_string(),
+                        torque: names.torque.to_string(),
+                        sensor: names.sensor.to_string(),
+                        waited_s: limit_s,
+                    }
+                } else {
+                    PlantError::NoController {
+                        prefix: prefix.to_string(),
+                        waited_s: limit_s,
+                    }
                 });
             }
             std::thread::sleep(Duration::from_millis(1));

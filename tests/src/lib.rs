@@ -477,3 +477,17 @@ pub fn kill_the_controller_mid_run(prefix: &str, plant_args: &[&str]) -> KilledC
         stderr,
     }
 }
+
+/// An installed tool `name`: on PATH, or in cargo's bin folder (where
+/// `cargo install` puts it), if anywhere.
+pub fn installed(name: &str) -> Option<PathBuf> {
+    let cargo_bin = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cargo")))
+        .map(|c| c.join("bin"));
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    std::env::split_paths(&path)
+        .chain(cargo_bin)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}

@@ -19,16 +19,7 @@ const RATE_HZ: f64 = 1000.0;
 
 /// `iox2` on PATH or in cargo's bin folder, at the workspace's iceoryx2 version.
 fn iox2() -> PathBuf {
-    let cargo_bin = std::env::var_os("CARGO_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cargo")))
-        .map(|c| c.join("bin"));
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    let found = std::env::split_paths(&path)
-        .chain(cargo_bin)
-        .map(|d| d.join("iox2"))
-        .find(|p| p.is_file());
-    let Some(exe) = found else {
+    let Some(exe) = integration_tests::installed("iox2") else {
         panic!(
             "iox2 not found on PATH nor in ~/.cargo/bin: install iceoryx2's CLI with `{INSTALL}`"
         );

@@ -7,6 +7,7 @@
 //! `cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version
 //! 0.10.0` (`.ci/run` installs it); without it these tests fail, saying so.
 
+use std::collections::BTreeMap;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -22,18 +23,9 @@ static ONE: Mutex<()> = Mutex::new(());
 
 /// The tunnel's binary, on PATH or in cargo's bin folder, at 0.10.0.
 fn tunnel_exe() -> PathBuf {
-    let cargo_bin = std::env::var_os("CARGO_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cargo")))
-        .map(|c| c.join("bin"));
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    let exe = std::env::split_paths(&path)
-        .chain(cargo_bin)
-        .map(|d| d.join("iox2-link-tunnel-zenoh"))
-        .find(|p| p.is_file())
-        .unwrap_or_else(|| {
-            panic!("iox2-link-tunnel-zenoh not found on PATH nor in ~/.cargo/bin: `{INSTALL}`")
-        });
+    let exe = integration_tests::installed("iox2-link-tunnel-zenoh").unwrap_or_else(|| {
+        panic!("iox2-link-tunnel-zenoh not found on PATH nor in ~/.cargo/bin: `{INSTALL}`")
+    });
     let v = Command::new(&exe).arg("--version").output().unwrap();
     let v = String::from_utf8_lossy(&v.stdout);
     assert!(
@@ -70,8 +62,19 @@ fn free_port() -> u16 {
 struct Reaper(Vec<Child>);
 
 impl Drop for Reaper {
+    /// SIGTERM first: a tunnel then removes its node (a SIGKILLed one's
+    /// is left to the next node's clean-up); SIGKILL what is still there
+    /// after 5 s.
     fn drop(&mut self) {
+        for c in &self.0 {
+            // SAFETY: kill(2) on our own child.
+            unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+        }
+        let give_up = std::time::Instant::now() + Duration::from_secs(5);
         for c in &mut self.0 {
+            while c.try_wait().ok().flatten().is_none() && std::time::Instant::now() < give_up {
+                std::thread::sleep(Duration::from_millis(10));
+            }
             let _ = c.kill();
             let _ = c.wait();
         }
@@ -196,6 +199,11 @@ fn a_logger_on_another_domain_records_the_loop_row_for_row() {
     );
     let (a, b) = (seq_rows(&local), seq_rows(&remote));
     assert_eq!(a.len(), 10_000, "every cycle logged on A");
+    b_logged_what_a_logged(&a, &b, &here.join("remote.csv.json"));
+}
+
+/// Every row B logged is A's, and every seq B did not log it says it lost.
+fn b_logged_what_a_logged(a: &BTreeMap<u64, String>, b: &BTreeMap<u64, String>, b_json: &Path) {
     // Every row B logged is A's: whole where B had the cycle's telemetry
     // too, its plant-state part (seq, t, y; u, q1, q1', q2, q2') otherwise.
     let plant_state = |row: &str| -> Vec<String> {
@@ -204,7 +212,7 @@ fn a_logger_on_another_domain_records_the_loop_row_for_row() {
             .map(|i| cells[i].to_string())
             .to_vec()
     };
-    for (seq, row) in &b {
+    for (seq, row) in b {
         if row.contains("NaN") {
             assert_eq!(plant_state(row), plant_state(&a[seq]), "seq {seq}");
         } else {
@@ -216,8 +224,7 @@ fn a_logger_on_another_domain_records_the_loop_row_for_row() {
     // starved of CPU for longer drops, and says so in its log).
     let lost = a.keys().filter(|k| !b.contains_key(k)).count() as u64;
     let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(here.join("remote.csv.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(b_json).unwrap()).unwrap();
     let ps = &json["plant_state"];
     let (first, last) = (
         ps["first_seq"].as_u64().unwrap(),
@@ -229,7 +236,7 @@ fn a_logger_on_another_domain_records_the_loop_row_for_row() {
 }
 
 /// A logger CSV's rows by seq.
-fn seq_rows(path: &Path) -> std::collections::BTreeMap<u64, String> {
+fn seq_rows(path: &Path) -> BTreeMap<u64, String> {
     std::fs::read_to_string(path)
         .unwrap()
         .lines()

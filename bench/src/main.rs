@@ -10,7 +10,9 @@ mod failure;
 mod measure;
 mod render;
 
-use commands::{clean, design, jitter, pair, replay, rtcheck, sim, soak, sweep, top, transports};
+use commands::{
+    clean, design, jitter, link, pair, replay, rtcheck, sim, soak, sweep, top, transports,
+};
 pub use failure::Failure;
 use measure::pingpong;
 
@@ -55,6 +57,8 @@ enum Command {
     Clean(clean::CleanArgs),
     /// A live view of a running loop from the wire: rates, latency, misses and their causes, plots.
     Top(top::TopArgs),
+    /// One-way delay, loss and throughput of the loop's samples as received here (run on a domain a link bridges the loop to).
+    Link(link::LinkArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -77,6 +81,7 @@ fn main() -> ExitCode {
         Command::RtCheck(args) => rtcheck::run(&args),
         Command::Clean(args) => clean::run(&args),
         Command::Top(args) => top::run(&args),
+        Command::Link(args) => link::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -3,6 +3,7 @@
 pub mod clean;
 pub mod design;
 pub mod jitter;
+pub mod link;
 pub mod pair;
 pub mod replay;
 pub mod rtcheck;

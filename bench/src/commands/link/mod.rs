@@ -1,0 +1,316 @@
+//! `bench link`: what a link between two iceoryx2 domains (iceoryx2's
+//! `iox2 link tunnel zenoh`, docs/remote.md) does to the loop's samples.
+//!
+//! Run on the remote domain, it subscribes to `<prefix>/sensor` and
+//! `<prefix>/plant-state` as a logger does, drains them every `--poll-us`,
+//! and for `--duration` s from the first sample (or until the plant's END)
+//! records each sample's one-way delay (arrival − `t_sample_ns`), the
+//! samples received, the seqs lost and the throughput ([`stats`]). Run on
+//! the loop's own domain it gives the same figures without the link: the
+//! baseline. The delay is a difference of two CLOCK_MONOTONIC stamps,
+//! meaningful only when both come from one machine ([`stats::CLOCK_NOTE`]).
+
+pub mod ports;
+pub mod stats;
+
+use std::time::{Duration, Instant};
+
+use common::channel::{self, ServiceNames};
+use serde::Serialize;
+
+use crate::Failure;
+use ports::Ports;
+use stats::{Figures, Link, CLOCK_NOTE, PLANT_STATE_NOTE};
+
+/// How long to wait after END for the last plant-state (two services need
+/// not keep their order across a link).
+const AFTER_END: Duration = Duration::from_secs(1);
+
+#[derive(clap::Args)]
+pub struct LinkArgs {
+    /// Prefix of the loop's services.
+    #[arg(long, default_value = channel::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// How long to measure from the first sample (s); 0: until the plant's
+    /// END sample, the loop's silence (--loop-timeout) or a signal.
+    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    pub duration: f64,
+    /// Sleep between two drains (µs); 0 spins (a core's worth of CPU).
+    #[arg(long, default_value_t = 500, value_name = "US")]
+    pub poll_us: u64,
+    /// How long to wait for the first sample (s); then exit 1.
+    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    pub wait_for_loop: f64,
+    /// Once measuring, the loop counts as gone after this long without a
+    /// sample (s); the figures so far are printed.
+    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    pub loop_timeout: f64,
+    /// Print the figures as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Why the measurement ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ended {
+    Duration,
+    /// The plant's END sample (and its last plant-state, or 1 s after END).
+    End,
+    /// Nothing for --loop-timeout.
+    Silence,
+    Signal,
+}
+
+/// What `--json` prints.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    pub prefix: String,
+    pub clock: &'static str,
+    pub poll_us: u64,
+    /// From the first sample to the end (s).
+    pub measured_s: f64,
+    pub ended_by: Ended,
+    pub end_seq: Option<u64>,
+    pub sensor: Figures,
+    pub plant_state: Figures,
+    pub plant_state_note: &'static str,
+}
+
+pub fn validate(args: &LinkArgs) -> Result<(), Failure> {
+    let checks = [
+        ("--duration", args.duration, 0.0),
+        ("--wait-for-loop", args.wait_for_loop, f64::MIN_POSITIVE),
+        ("--loop-timeout", args.loop_timeout, f64::MIN_POSITIVE),
+    ];
+    for (flag, v, least) in checks {
+        if !(v.is_finite() && v >= least && v <= 86_400.0) {
+            let range = if least == 0.0 {
+                "in [0, 86400]"
+            } else {
+                "in (0, 86400]"
+            };
+            return Err(Failure::Usage(format!("{flag} {v}: must be {range} s")));
+        }
+    }
+    if args.poll_us > 1_000_000 {
+        return Err(Failure::Usage(format!(
+            "--poll-us {}: must be at most 1000000 (1 s)",
+            args.poll_us
+        )));
+    }
+    Ok(())
+}
+
+pub fn run(args: &LinkArgs) -> Result<(), Failure> {
+    validate(args)?;
+    let names = ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    common::rt::install_stop_handler();
+    let ports = Ports::open(&names)?;
+    let mut link = Link::new();
+    wait_for_loop(args, &ports, &mut link)?;
+    let started = Instant::now();
+    let ended_by = measure(args, &ports, &mut link, started)?;
+    let report = Report {
+        prefix: args.prefix.clone(),
+        clock: CLOCK_NOTE,
+        poll_us: args.poll_us,
+        measured_s: started.elapsed().as_secs_f64(),
+        ended_by,
+        end_seq: link.end_seq,
+        sensor: link.sensor.figures(),
+        plant_state: link.plant_state.figures(),
+        plant_state_note: PLANT_STATE_NOTE,
+    };
+    if args.json {
+        let json = serde_json::to_string_pretty(&report)
+            .map_err(|e| Failure::Run(format!("cannot write the figures as JSON: {e}")))?;
+        println!("{json}");
+    } else {
+        print_table(&report);
+    }
+    if ended_by == Ended::Signal {
+        return Err(Failure::Stopped("stopped by a signal".into()));
+    }
+    Ok(())
+}
+
+fn pause(args: &LinkArgs) {
+    if args.poll_us > 0 {
+        std::thread::sleep(Duration::from_micros(args.poll_us));
+    }
+}
+
+/// Until the first sample, polling as the measurement will.
+fn wait_for_loop(args: &LinkArgs, ports: &Ports, link: &mut Link) -> Result<(), Failure> {
+    let waiting = Instant::now();
+    while ports.drain(link)? == 0 {
+        if common::rt::stop_requested() {
+            return Err(Failure::Stopped(
+                "stopped by a signal before any sample".into(),
+            ));
+        }
+        if waiting.elapsed().as_secs_f64() >= args.wait_for_loop {
+            let why = if ports.publishers() > 0 {
+                "a publisher is there (the plant, or a link's relay) but sent nothing"
+            } else {
+                "no publisher: no loop on this domain, and no link bridging one (docs/remote.md)"
+            };
+            return Err(Failure::Run(format!(
+                "no sample on '{}/sensor' nor '{}/plant-state' within {} s: {why}",
+                args.prefix, args.prefix, args.wait_for_loop
+            )));
+        }
+        pause(args);
+    }
+    Ok(())
+}
+
+/// Drains until --duration, END, silence or a signal.
+fn measure(
+    args: &LinkArgs,
+    ports: &Ports,
+    link: &mut Link,
+    started: Instant,
+) -> Result<Ended, Failure> {
+    let span = Duration::from_secs_f64(args.duration);
+    let silence = Duration::from_secs_f64(args.loop_timeout);
+    let mut last_sample = Instant::now();
+    let mut end_seen: Option<Instant> = None;
+    loop {
+        if link.complete() || end_seen.is_some_and(|t| t.elapsed() >= AFTER_END) {
+            return Ok(Ended::End);
+        }
+        if args.duration > 0.0 && started.elapsed() >= span {
+            return Ok(Ended::Duration);
+        }
+        if common::rt::stop_requested() {
+            return Ok(Ended::Signal);
+        }
+        if last_sample.elapsed() >= silence {
+            return Ok(Ended::Silence);
+        }
+        pause(args);
+        if ports.drain(link)? > 0 {
+            last_sample = Instant::now();
+        }
+        if link.end_seq.is_some() && end_seen.is_none() {
+            end_seen = Some(Instant::now());
+        }
+    }
+}
+
+fn us(ns: Option<u64>) -> String {
+    ns.map_or_else(|| "-".into(), |v| format!("{:.1}", v as f64 / 1e3))
+}
+
+fn opt(v: Option<f64>, decimals: usize) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.decimals$}"))
+}
+
+fn print_row(name: &str, f: &Figures) {
+    let d = f.delay_ns.as_ref();
+    println!(
+        "  {:<12}{:>9} {:>9} {:>9} {:>9} {:>10} {:>7} {:>7} {:>11} {:>11}",
+        name,
+        us(d.map(|d| d.p50)),
+        us(d.map(|d| d.p99)),
+        us(d.map(|d| d.p999)),
+        us(d.map(|d| d.max)),
+        f.received,
+        f.lost,
+        format!("{:.3}", f.lost_pct),
+        opt(f.rate_hz, 1),
+        opt(f.bytes_per_s, 0),
+    );
+}
+
+fn print_table(r: &Report) {
+    let ended = match r.ended_by {
+        Ended::Duration => "after --duration".to_string(),
+        Ended::End => format!("at the plant's END (seq {})", r.end_seq.unwrap_or(0)),
+        Ended::Silence => "loop silent for --loop-timeout".to_string(),
+        Ended::Signal => "by a signal".to_string(),
+    };
+    println!(
+        "bench link {}: {:.1} s measured, ended {ended}, drained every {} µs",
+        r.prefix, r.measured_s, r.poll_us
+    );
+    println!("  {CLOCK_NOTE}\n");
+    println!("  {:<12}{:^39}", "", "one-way delay (µs)");
+    println!(
+        "  {:<12}{:>9} {:>9} {:>9} {:>9} {:>10} {:>7} {:>7} {:>11} {:>11}",
+        "service",
+        "p50",
+        "p99",
+        "p99.9",
+        "max",
+        "received",
+        "lost",
+        "loss %",
+        "samples/s",
+        "bytes/s"
+    );
+    print_row("sensor", &r.sensor);
+    print_row("plant-state", &r.plant_state);
+    for (name, f) in [("sensor", &r.sensor), ("plant-state", &r.plant_state)] {
+        if f.out_of_order > 0 || f.clock_behind > 0 {
+            println!(
+                "  {name}: {} out of order (a duplicate, a reordering or a new loop), {} stamped before their sample (clocks differ)",
+                f.out_of_order, f.clock_behind
+            );
+        }
+    }
+    println!("\n  {PLANT_STATE_NOTE}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Spoils one value of good arguments.
+    type Spoil = fn(&mut LinkArgs);
+
+    fn args() -> LinkArgs {
+        LinkArgs {
+            prefix: "p".into(),
+            duration: 10.0,
+            poll_us: 500,
+            wait_for_loop: 10.0,
+            loop_timeout: 2.0,
+            json: false,
+        }
+    }
+
+    #[test]
+    fn bad_values_are_refused_by_flag_name_with_exit_code_2() {
+        let cases: [(Spoil, &str); 6] = [
+            (
+                |a| a.duration = -1.0,
+                "--duration -1: must be in [0, 86400] s",
+            ),
+            (|a| a.duration = f64::NAN, "--duration NaN"),
+            (
+                |a| a.wait_for_loop = 0.0,
+                "--wait-for-loop 0: must be in (0, 86400] s",
+            ),
+            (|a| a.loop_timeout = f64::INFINITY, "--loop-timeout inf"),
+            (
+                |a| a.poll_us = 2_000_000,
+                "--poll-us 2000000: must be at most",
+            ),
+            (|a| a.duration = 1e6, "--duration 1000000"),
+        ];
+        for (spoil, want) in cases {
+            let mut a = args();
+            spoil(&mut a);
+            let e = validate(&a).expect_err(want);
+            assert!(e.to_string().starts_with(want), "{e} (want {want})");
+            assert_eq!(e.exit_code(), 2);
+        }
+        let mut a = args();
+        a.duration = 0.0;
+        a.poll_us = 0;
+        assert!(validate(&a).is_ok(), "0 s: until END; 0 µs: spin");
+    }
+}

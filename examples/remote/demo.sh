@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# A remote observer on one machine (docs/remote.md): two iceoryx2 domains,
+# A (the loop's: iceoryx2's defaults) and B (this folder's domain-b/, the
+# stand-in for another host), joined by iceoryx2's zenoh link over
+# loopback. Starts the two tunnels, a logger-proc on each domain, then the
+# loop on A (controller-proc + plant-proc, RATE Hz for DUR s), and compares
+# the two CSVs: byte for byte, and row for row by seq when they differ.
+# Every process it started is stopped on any exit. Exit 0 when the two
+# CSVs hold the same rows.
+#
+#   examples/remote/demo.sh                      # binaries from target/release
+#   BIN=target/test-opt RATE=1000 DUR=10 examples/remote/demo.sh
+set -uo pipefail
+ex=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$ex/../.." && pwd)
+BIN=$(cd "${BIN:-$root/target/release}" && pwd)
+RATE=${RATE:-1000}
+DUR=${DUR:-10}
+POLL=${POLL:-"--reactive --poll 10"}
+prefix=${PREFIX:-remote-demo-$$}
+work=$(mktemp -d /tmp/remote-demo.XXXXXX)
+
+for b in plant-proc controller-proc logger-proc; do
+  [ -x "$BIN/$b" ] || { echo "demo: no $BIN/$b (cargo build --release --workspace, or BIN=...)" >&2; exit 2; }
+done
+command -v iox2 >/dev/null && iox2 link tunnel zenoh --version >/dev/null 2>&1 || {
+  echo "demo: no tunnel: cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0" >&2
+  exit 2
+}
+
+pids=()
+cleanup() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
+  wait 2>/dev/null
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+# The example zenoh configs on two free loopback ports (another demo or
+# test may hold 17447/17448).
+read -r pa pb < <(python3 -c '
+import socket
+s = [socket.socket() for _ in range(2)]
+for x in s: x.bind(("127.0.0.1", 0))
+print(*[x.getsockname()[1] for x in s])')
+sed "s/17447/$pa/" "$ex/zenoh-a.json5" >"$work/zenoh-a.json5"
+sed "s/17447/$pa/; s/17448/$pb/" "$ex/zenoh-b.json5" >"$work/zenoh-b.json5"
+
+# The loop's four data services; its ownership and event services stay home.
+allow=()
+for s in sensor torque plant-state telemetry; do allow+=(--allow "$prefix/$s"); done
+# shellcheck disable=SC2086 # POLL is two flags
+(cd "$ex/domain-a" && exec iox2 link tunnel zenoh -z "$work/zenoh-a.json5" "${allow[@]}" $POLL >"$work/tunnel-a.log" 2>&1) &
+pids+=($!)
+# shellcheck disable=SC2086
+(cd "$ex/domain-b" && exec iox2 link tunnel zenoh -z "$work/zenoh-b.json5" "${allow[@]}" $POLL >"$work/tunnel-b.log" 2>&1) &
+pids+=($!)
+
+# Domain B: a process run from domain-b/ reads domain-b/config/iceoryx2.toml.
+(cd "$ex/domain-b" && exec "$BIN/logger-proc" --prefix "$prefix" --out "$work/remote.csv" --wait-for-loop 30 2>"$work/logger-b.err") &
+logger_b=$!
+pids+=("$logger_b")
+# Domain A: no config file in $work.
+(cd "$work" && exec "$BIN/logger-proc" --prefix "$prefix" --out "$work/local.csv" --wait-for-loop 30 2>"$work/logger-a.err") &
+logger_a=$!
+pids+=("$logger_a")
+"$BIN/controller-proc" --prefix "$prefix" --rate "$RATE" --plant-timeout 5 2>"$work/controller.err" &
+pids+=($!)
+sleep 2 # the tunnels find each other and B's subscribers reach domain A
+echo "demo: loop on domain A, $RATE Hz for $DUR s; loggers on A and on B (files in $work)"
+# In the background: a signal to this script then ends the wait at once.
+"$BIN/plant-proc" --prefix "$prefix" --rate "$RATE" --duration "$DUR" 2>"$work/plant.err" &
+plant=$!
+pids+=("$plant")
+wait "$plant"
+grep -h "cycles at" "$work/plant.err"
+wait "$logger_a"
+# B's logger ends at the END sample the link relays; give it a few seconds.
+for _ in $(seq 50); do kill -0 "$logger_b" 2>/dev/null || break; sleep 0.1; done
+kill -INT "$logger_b" 2>/dev/null
+wait "$logger_b"
+echo "logger on A: $(tail -n 1 "$work/logger-a.err")"
+echo "logger on B: $(tail -n 1 "$work/logger-b.err")"
+
+if cmp -s "$work/local.csv" "$work/remote.csv"; then
+  echo "demo: the two CSVs are identical: $(($(wc -l <"$work/local.csv") - 1)) rows ($work/local.csv, $work/remote.csv)"
+  exit 0
+fi
+python3 - "$work/local.csv" "$work/remote.csv" <<'PY'
+import csv, sys
+def rows(f):
+    with open(f) as fh:
+        return {r["seq"]: r for r in csv.DictReader(fh)}
+a, b = rows(sys.argv[1]), rows(sys.argv[2])
+common = a.keys() & b.keys()
+differ = sum(a[k] != b[k] for k in common)
+print(f"demo: the CSVs differ: {len(a)} rows on A, {len(b)} on B, {len(common)} seqs in both, "
+      f"{differ} of them differ, {len(a.keys() - b.keys())} only on A, {len(b.keys() - a.keys())} only on B")
+sys.exit(0 if differ == 0 and a.keys() == b.keys() else 1)
+PY

@@ -36,6 +36,28 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
+# Waits up to $2 s for B's zenoh session to connect to A's listen port $1
+# (an established TCP connection to it in /proc/net/tcp): the tunnels take
+# from half a second to several on a loaded machine, and samples sent
+# before are lost.
+wait_connected() {
+  python3 - "$1" "$2" <<'PY'
+import sys, time
+port, limit = int(sys.argv[1]), float(sys.argv[2])
+end = time.monotonic() + limit
+while time.monotonic() < end:
+    for f in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            rows = [l.split() for l in open(f).read().splitlines()[1:]]
+        except OSError:
+            continue
+        if any(r[3] == "01" and int(r[2].rsplit(":", 1)[1], 16) == port for r in rows):
+            sys.exit(0)
+    time.sleep(0.05)
+sys.exit(1)
+PY
+}
+
 # The example zenoh configs on two free loopback ports (another demo or
 # test may hold 17447/17448).
 read -r pa pb < <(python3 -c '
@@ -66,7 +88,8 @@ logger_a=$!
 pids+=("$logger_a")
 "$BIN/controller-proc" --prefix "$prefix" --rate "$RATE" --plant-timeout 5 2>"$work/controller.err" &
 pids+=($!)
-sleep 2 # the tunnels find each other and B's subscribers reach domain A
+wait_connected "$pa" 30 || { echo "demo: the tunnels did not connect within 30 s ($work/tunnel-*.log)" >&2; exit 1; }
+sleep 0.5 # the tunnels' next discovery (every 10 ms) bridges the services
 echo "demo: loop on domain A, $RATE Hz for $DUR s; loggers on A and on B (files in $work)"
 # In the background: a signal to this script then ends the wait at once.
 "$BIN/plant-proc" --prefix "$prefix" --rate "$RATE" --duration "$DUR" 2>"$work/plant.err" &

@@ -7,7 +7,7 @@
 #             shared memory, the same observer polling as below)
 #   poll      the two tunnels with `--poll 10`; `bench link` on domain B
 #   reactive  the two tunnels with `--reactive --poll 10`; `bench link` on B
-#   reactive1 the two tunnels with `--reactive --poll 1` (not by default)
+#   pollN, reactiveN  the same with `--poll N` (not by default)
 # Each run: tunnels (examples/remote/zenoh-{a,b}.json5 on free loopback
 # ports, tunnel A from examples/remote/domain-a, tunnel B and bench link
 # from examples/remote/domain-b), controller-proc (core 1), bench link,
@@ -19,6 +19,7 @@
 #   docs/scripts/remote_link.sh                       # 1000 and 10000 Hz, 10 s, 1 sitting
 #   SITTINGS=2 RATES="1000 10000" DUR=10 BIN=target/release docs/scripts/remote_link.sh
 #   MODES="none reactive reactive1" RATES=10000 docs/scripts/remote_link.sh
+#   SERVICES="sensor plant-state" MODES=reactive100 docs/scripts/remote_link.sh
 set -uo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 BIN=$(cd "${BIN:-$here/target/release}" && pwd)
@@ -27,6 +28,8 @@ DUR=${DUR:-10}
 SITTINGS=${SITTINGS:-1}
 POLL_US=${POLL_US:-500}
 MODES=${MODES:-"none poll reactive"}
+# What the tunnels bridge: the loop's four data services by default.
+SERVICES=${SERVICES:-"sensor torque plant-state telemetry"}
 OUT=${OUT:-$(mktemp -d /tmp/remote_link.XXXXXX)}
 ex="$here/examples/remote"
 mkdir -p "$OUT"
@@ -97,13 +100,15 @@ run() {
   local obs="$ex/domain-b" ta="" tb="" flags load
   load=$(cut -d' ' -f1 /proc/loadavg) # other work on the machine, before this run
   mkdir -p "$dir"
-  local allow=(--allow "$p/sensor" --allow "$p/torque" --allow "$p/plant-state" --allow "$p/telemetry")
+  local allow=() svc
+  for svc in $SERVICES; do allow+=(--allow "$p/$svc"); done
   if [ "$mode" != none ]; then
     case $mode in
       poll) flags=(--poll 10) ;;
       reactive) flags=(--reactive --poll 10) ;;
-      reactive1) flags=(--reactive --poll 1) ;;
-      *) echo "remote_link.sh: MODES: unknown mode '$mode' (none, poll, reactive, reactive1)" >&2; exit 2 ;;
+      poll[0-9]*) flags=(--poll "${mode#poll}") ;;
+      reactive[0-9]*) flags=(--reactive --poll "${mode#reactive}") ;;
+      *) echo "remote_link.sh: MODES: unknown mode '$mode' (none, poll, reactive, pollN, reactiveN)" >&2; exit 2 ;;
     esac
     zenoh_configs "$dir"
     (cd "$ex/domain-a" && exec iox2 link tunnel zenoh -z "$dir/zenoh-a.json5" "${allow[@]}" "${flags[@]}" >"$dir/tunnel-a.log" 2>&1) &

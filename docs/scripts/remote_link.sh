@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # What iceoryx2's zenoh link does to the loop's samples and what it costs
-# the loop, on one machine (docs/benchmarks.md, "8. The loop seen through
-# iceoryx2's zenoh link"). For each sitting and rate, one run of DUR s
+# the loop, on one machine (docs/benchmarks.md, "7. The loop seen from
+# another domain"). For each sitting and rate, one run of DUR s
 # per mode of MODES, in an order that turns every sitting and rate:
 #   none      no tunnel; `bench link` on domain A itself (the baseline:
 #             shared memory, the same observer polling as below)
@@ -165,8 +165,11 @@ if plant:
     rt = plant["latency_ns"]["round_trip"]
     measured = plant["cycles"] - plant["warmup_cycles"]
     row += [str(plant["deadline_misses"]), str(measured), us(rt["p50"]), us(rt["p99"]), us(rt["max"])]
+    for leg in ("plant_to_controller", "controller_to_plant"):
+        l = plant["latency_ns"].get(leg) or {}
+        row += [us(l.get("p50")), us(l.get("p99"))]
 else:
-    row += ["-"] * 5
+    row += ["-"] * 9
 cpu = "-" if ca != ca else f"{1e3 * ((ca - ca0) + (cb - cb0)) / float(dur):.0f}"
 row.append(cpu)  # both tunnels, ms of CPU per second of loop
 row.append(load1)
@@ -174,7 +177,7 @@ print("\t".join(row))
 PY
 }
 
-header="sitting\trate\tmode\tsensor_p50_us\tsensor_p99_us\tsensor_max_us\tsensor_rx\tsensor_lost\tsensor_loss_pct\tsensor_hz\tsensor_Bps\tstate_p50_us\tstate_p99_us\tstate_max_us\tstate_rx\tstate_lost\tstate_loss_pct\tstate_hz\tstate_Bps\tmisses\tmeasured\trt_p50_us\trt_p99_us\trt_max_us\ttunnels_cpu_ms_per_s\tload1"
+header="sitting\trate\tmode\tsensor_p50_us\tsensor_p99_us\tsensor_max_us\tsensor_rx\tsensor_lost\tsensor_loss_pct\tsensor_hz\tsensor_Bps\tstate_p50_us\tstate_p99_us\tstate_max_us\tstate_rx\tstate_lost\tstate_loss_pct\tstate_hz\tstate_Bps\tmisses\tmeasured\trt_p50_us\trt_p99_us\trt_max_us\tp2c_p50_us\tp2c_p99_us\tc2p_p50_us\tc2p_p99_us\ttunnels_cpu_ms_per_s\tload1"
 echo -e "$header" | tee "$OUT/runs.tsv"
 # The order turns from one rate and sitting to the next: rotated by one
 # every two, reversed every other.

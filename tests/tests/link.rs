@@ -18,18 +18,19 @@ fn u(v: &Value) -> u64 {
 fn link_accounts_for_every_sample_of_a_local_loop_up_to_end() {
     let tag = "link";
     let prefix = format!("test-{tag}-{}", std::process::id());
-    // Subscribed before the plant starts: it sees seq 0.
-    let link = Command::new(bin("bench"))
-        .args(["link", "--prefix", &prefix, "--duration", "0", "--json"])
-        .args(["--wait-for-loop", "120"])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    // Subscribed before the plant starts (it says so): it sees seq 0.
+    let (link, said) = integration_tests::spawn_until_said(
+        Command::new(bin("bench"))
+            .args(["link", "--prefix", &prefix, "--duration", "0", "--json"])
+            .args(["--wait-for-loop", "120"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped()),
+        "bench link: subscribed",
+        std::time::Duration::from_secs(30),
+    );
     let run = pair(tag, &["--duration", "1.5"]);
     let out = link.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = said.join().unwrap();
     assert!(out.status.success(), "bench link failed: {stderr}");
     let r: Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON from bench link ({e}): {stderr}"));

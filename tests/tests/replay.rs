@@ -243,9 +243,13 @@ fn a_logger_recording_of_a_loop_replays_identical_or_stops_at_its_first_loss() {
         .spawn()
         .unwrap();
     // The loop starts once the logger has subscribed: its recording starts at seq 0.
+    // (Lines before it, a dead node's clean-up say, do not matter here.)
     let mut lines = BufReader::new(logger.stderr.take().unwrap()).lines();
-    let first = lines.next().unwrap().unwrap();
-    assert!(first.contains("subscribed to"), "{first}");
+    let subscribed = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .find(|l| l.contains("subscribed to"));
+    assert!(subscribed.is_some(), "the logger never said it subscribed");
     let pair = Command::new(bin("bench"))
         .args(["pair", "--prefix", &prefix, "--config"])
         .arg(&config)

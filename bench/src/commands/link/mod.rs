@@ -107,6 +107,11 @@ pub fn run(args: &LinkArgs) -> Result<(), Failure> {
     let names = ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
     common::rt::install_stop_handler();
     let ports = Ports::open(&names)?;
+    // A start barrier for whoever starts the loop after this (tests, scripts).
+    common::say!(
+        "bench link: subscribed to {}/{{sensor,plant-state}}",
+        args.prefix
+    );
     let mut link = Link::new();
     wait_for_loop(args, &ports, &mut link)?;
     let started = Instant::now();

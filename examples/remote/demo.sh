@@ -95,6 +95,11 @@ echo "demo: loop on domain A, $RATE Hz for $DUR s; loggers on A and on B (files 
 "$BIN/plant-proc" --prefix "$prefix" --rate "$RATE" --duration "$DUR" 2>"$work/plant.err" &
 plant=$!
 pids+=("$plant")
+# The live view on domain B (one snapshot of 2 s here; without --once it
+# is the full screen, `q` quits).
+echo "demo: bench top on domain B:"
+(cd "$ex/domain-b" && "$BIN/bench" top --prefix "$prefix" --once --for-s 2 --timeout-s 15) ||
+  echo "demo: bench top on domain B saw no loop" >&2
 wait "$plant"
 grep -h "cycles at" "$work/plant.err"
 wait "$logger_a"

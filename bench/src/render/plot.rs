@@ -310,6 +310,27 @@ pub fn sweep(
         .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
 }
 
+/// The sweep's line colours (the budget's is black).
+const SWEEP_PALETTE: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+/// The rate axis of the sweep's panels: every point's rate, with a margin.
+fn sweep_rates<'a, 'b: 'a>(
+    all: impl Iterator<Item = &'a SweepSeries<'b>>,
+) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    let (x0, x1) = all
+        .flat_map(|s| s.1.iter().map(|p| p.0))
+        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    if x0 > x1 {
+        return Err("the sweep has no points".into());
+    }
+    Ok((x0 / 1.3, x1 * 1.3))
+}
+
 fn draw_sweep(
     path: &Path,
     misses_pct: &[SweepSeries],
@@ -319,14 +340,7 @@ fn draw_sweep(
     let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 3));
-    let all = misses_pct.iter().chain(p99_us).chain(cpu);
-    let (x0, x1) = all
-        .flat_map(|s| s.1.iter().map(|p| p.0))
-        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
-    if x0 > x1 {
-        return Err("the sweep has no points".into());
-    }
-    let (x0, x1) = (x0 / 1.3, x1 * 1.3);
+    let (x0, x1) = sweep_rates(misses_pct.iter().chain(p99_us).chain(cpu))?;
     for (i, (area, (title, series, log_y))) in panels
         .iter()
         .zip([
@@ -348,19 +362,13 @@ fn draw_sweep(
             .margin(10)
             .x_label_area_size(36)
             .y_label_area_size(60);
-        let palette = [
-            RGBColor(31, 119, 180),
-            RGBColor(214, 39, 40),
-            RGBColor(44, 160, 44),
-            RGBColor(148, 103, 189),
-        ];
         macro_rules! lines {
             ($c:expr) => {
                 for (j, (name, pts)) in series.iter().enumerate() {
                     let color = if *name == "budget" {
                         RGBColor(0, 0, 0)
                     } else {
-                        palette[j % palette.len()]
+                        SWEEP_PALETTE[j % SWEEP_PALETTE.len()]
                     };
                     let pts: Vec<(f64, f64)> =
                         pts.iter().copied().filter(|p| p.1.is_finite()).collect();

@@ -485,6 +485,18 @@ impl LoopServices {
     }
 }
 
+/// Maps a failed receive on `service` into [`ChannelError::Service`].
+pub fn receive_failed(
+    service: &ServiceName,
+) -> impl FnOnce(iceoryx2::port::ReceiveError) -> ChannelError {
+    let service = service.to_string();
+    move |e| ChannelError::Service {
+        service,
+        what: "cannot receive",
+        source: Box::new(e),
+    }
+}
+
 /// Which step of publishing failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SendFailure {

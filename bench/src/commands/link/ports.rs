@@ -8,8 +8,6 @@ use common::msg::{PlantState, SensorSample};
 use common::rt::now_ns;
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::ReceiveError;
-use iceoryx2::prelude::ServiceName;
 use iceoryx2::service::port_factory::PortFactory as _;
 
 use super::stats::Link;
@@ -53,7 +51,7 @@ impl Ports {
         while let Some(s) = self
             .sensor
             .receive()
-            .map_err(receive_failed(self.sensor_service.name()))?
+            .map_err(channel::receive_failed(self.sensor_service.name()))?
         {
             link.sensor(&s, now_ns());
             n += 1;
@@ -61,20 +59,11 @@ impl Ports {
         while let Some(s) = self
             .state
             .receive()
-            .map_err(receive_failed(self.state_service.name()))?
+            .map_err(channel::receive_failed(self.state_service.name()))?
         {
             link.state(&s, now_ns());
             n += 1;
         }
         Ok(n)
-    }
-}
-
-fn receive_failed(service: &ServiceName) -> impl FnOnce(ReceiveError) -> ChannelError {
-    let service = service.to_string();
-    move |e| ChannelError::Service {
-        service,
-        what: "cannot receive",
-        source: Box::new(e),
     }
 }

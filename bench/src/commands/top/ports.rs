@@ -7,8 +7,6 @@ use common::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, ServiceNames
 use common::msg::{PlantState, Telemetry};
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::ReceiveError;
-use iceoryx2::prelude::ServiceName;
 use iceoryx2::service::port_factory::PortFactory as _;
 
 use super::stats::Stats;
@@ -65,7 +63,10 @@ impl Watch {
     /// the plant-state of its cycle); how many plant-state rows there were.
     pub fn drain(&self, stats: &mut Stats) -> Result<u64, ChannelError> {
         if let (Some(sub), Some(service)) = (&self.telemetry, &self.telemetry_service) {
-            while let Some(t) = sub.receive().map_err(receive_failed(service.name()))? {
+            while let Some(t) = sub
+                .receive()
+                .map_err(channel::receive_failed(service.name()))?
+            {
                 stats.telemetry(&t);
             }
         }
@@ -73,20 +74,11 @@ impl Watch {
         while let Some(s) = self
             .state
             .receive()
-            .map_err(receive_failed(self.state_service.name()))?
+            .map_err(channel::receive_failed(self.state_service.name()))?
         {
             stats.state(&s);
             rows += 1;
         }
         Ok(rows)
-    }
-}
-
-fn receive_failed(service: &ServiceName) -> impl FnOnce(ReceiveError) -> ChannelError {
-    let service = service.to_string();
-    move |e| ChannelError::Service {
-        service,
-        what: "cannot receive",
-        source: Box::new(e),
     }
 }

@@ -214,7 +214,9 @@ fn a_plant_frozen_longer_than_the_timeout_ends_the_controller_as_plant_gone() {
         (rep.end_reason, rep.plant_episodes),
         (EndReason::PlantGone, 1)
     );
-    assert!(rep.answered > 300);
+    // The barrier saw an answered cycle past 300 (the controller may have
+    // missed some before it: latest wins), so it answered at least once.
+    assert!(rep.answered >= 1, "{rep:?}");
 }
 
 fn tempdir() -> tempfile::TempDir {

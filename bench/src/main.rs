@@ -59,6 +59,8 @@ enum Command {
     Top(top::TopArgs),
     /// One-way delay, loss and throughput of the loop's samples as received here (run on a domain a link bridges the loop to).
     Link(link::LinkArgs),
+    /// Waits until the iceoryx2 links to another domain on this machine carry the loop's samples across (start the plant after it).
+    LinkReady(link::ready::ReadyArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -82,6 +84,7 @@ fn main() -> ExitCode {
         Command::Clean(args) => clean::run(&args),
         Command::Top(args) => top::run(&args),
         Command::Link(args) => link::run(&args),
+        Command::LinkReady(args) => link::ready::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

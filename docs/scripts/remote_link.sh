@@ -64,7 +64,7 @@ print(*[x.getsockname()[1] for x in s])')
   sed "s/17447/$pa/; s/17448/$pb/" "$ex/zenoh-b.json5" >"$dir/zenoh-b.json5"
 }
 
-. "$ex/wait_connected.sh"
+. "$ex/wait_said.sh"
 
 # CPU seconds a live process used so far (utime + stime).
 cpu_s() {
@@ -81,7 +81,7 @@ run() {
   load=$(cut -d' ' -f1 /proc/loadavg) # other work on the machine, before this run
   mkdir -p "$dir"
   local allow=() svc
-  for svc in $SERVICES; do allow+=(--allow "$p/$svc"); done
+  for svc in $SERVICES link-probe; do allow+=(--allow "$p/$svc"); done
   if [ "$mode" != none ]; then
     case $mode in
       poll) flags=(--poll 10) ;;
@@ -104,10 +104,13 @@ run() {
   (cd "$obs" && exec "$BIN/bench" link --prefix "$p" --duration 0 --poll-us "$POLL_US" --wait-for-loop 30 --json >"$dir/link.json" 2>"$dir/link.err") &
   local l=$!
   pids+=("$c" "$l")
+  wait_said "$dir/link.err" "subscribed to" 30 || echo "remote_link.sh: $dir: bench link did not subscribe" >&2
   if [ -n "$ta" ]; then
-    wait_connected "$pa" 30 || echo "remote_link.sh: $dir: the tunnels did not connect within 30 s" >&2
+    # The links bridge the services and carry a probe: no start-up loss.
+    "$BIN/bench" link-ready --prefix "$p" --remote-config "$ex/domain-b/config/iceoryx2.toml" \
+      --services "$(echo $SERVICES | tr ' ' ,)" --within 60 2>>"$dir/link.err" ||
+      echo "remote_link.sh: $dir: the links did not carry the loop" >&2
   fi
-  sleep 1 # the observer's subscribers bridged, the controller up
   local ca0=0 cb0=0
   [ -n "$ta" ] && { ca0=$(cpu_s "$ta"); cb0=$(cpu_s "$tb"); }
   # In the background: a signal to this script then ends the wait at once.

@@ -76,6 +76,9 @@ def main():
         svc = w.pubsub(node, a.prefix, leaf, ctype, observation)
         buffer = w.OBSERVER_BUFFER if observation else w.LOOP_MAX_BUFFER
         subs[leaf] = (svc, w.subscriber(svc, buffer), ctype)
+    # A start barrier for whoever starts the loop after this (tests, scripts).
+    print(f"logger.py: subscribed to {a.prefix}/{{sensor,torque,plant-state,telemetry}}",
+          file=sys.stderr, flush=True)
 
     give_up = time.monotonic() + a.wait_for_loop
     while subs["sensor"][0].dynamic_config.number_of_publishers == 0:

@@ -36,7 +36,7 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
-. "$ex/wait_connected.sh"
+. "$ex/wait_said.sh"
 
 # The example zenoh configs on two free loopback ports (another demo or
 # test may hold 17447/17448).
@@ -48,9 +48,10 @@ print(*[x.getsockname()[1] for x in s])')
 sed "s/17447/$pa/" "$ex/zenoh-a.json5" >"$work/zenoh-a.json5"
 sed "s/17447/$pa/; s/17448/$pb/" "$ex/zenoh-b.json5" >"$work/zenoh-b.json5"
 
-# The loop's four data services; its ownership and event services stay home.
+# The loop's four data services and `bench link-ready`'s probe; the
+# loop's ownership and event services stay home.
 allow=()
-for s in sensor torque plant-state telemetry; do allow+=(--allow "$prefix/$s"); done
+for s in sensor torque plant-state telemetry link-probe; do allow+=(--allow "$prefix/$s"); done
 # shellcheck disable=SC2086 # POLL is two flags
 (cd "$ex/domain-a" && exec iox2 link tunnel zenoh -z "$work/zenoh-a.json5" "${allow[@]}" $POLL >"$work/tunnel-a.log" 2>&1) &
 pids+=($!)
@@ -68,8 +69,13 @@ logger_a=$!
 pids+=("$logger_a")
 "$BIN/controller-proc" --prefix "$prefix" --rate "$RATE" --plant-timeout 5 2>"$work/controller.err" &
 pids+=($!)
-wait_connected "$pa" 30 || { echo "demo: the tunnels did not connect within 30 s ($work/tunnel-*.log)" >&2; exit 1; }
-sleep 0.5 # the tunnels' next discovery (every 10 ms) bridges the services
+# The loggers subscribed, the links bridge the loop's services and carry a
+# probe from A to B: only then the plant, whose first sample is not lost.
+for l in a b; do
+  wait_said "$work/logger-$l.err" "subscribed to" 30 || { echo "demo: the logger on ${l^^} did not subscribe ($work/logger-$l.err)" >&2; exit 1; }
+done
+"$BIN/bench" link-ready --prefix "$prefix" --remote-config "$ex/domain-b/config/iceoryx2.toml" --within 60 ||
+  { echo "demo: the links did not carry the loop ($work/tunnel-*.log)" >&2; exit 1; }
 echo "demo: loop on domain A, $RATE Hz for $DUR s; loggers on A and on B (files in $work)"
 # In the background: a signal to this script then ends the wait at once.
 "$BIN/plant-proc" --prefix "$prefix" --rate "$RATE" --duration "$DUR" 2>"$work/plant.err" &

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use common::report::PairSummary;
 use serde_json::Value;
@@ -490,4 +490,57 @@ pub fn installed(name: &str) -> Option<PathBuf> {
         .chain(cargo_bin)
         .map(|d| d.join(name))
         .find(|p| p.is_file())
+}
+
+/// The workspace's root folder.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// The official iceoryx2 Python bindings at the Rust crate's version.
+pub const ICEORYX2_PY: &str = "iceoryx2==0.10.0";
+
+/// A Python example of examples/python.
+pub fn python_example(name: &str) -> PathBuf {
+    workspace().join("examples/python").join(name)
+}
+
+/// A Python with `iceoryx2` importable: `$FLEXJOINT_PYTHON`, or a virtual
+/// environment at `target/py-venv` created once if need be (`.ci/run`
+/// creates it up front).
+pub fn python() -> &'static Path {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        if let Some(p) = std::env::var_os("FLEXJOINT_PYTHON") {
+            return PathBuf::from(p);
+        }
+        let venv = workspace().join("target/py-venv");
+        let py = venv.join("bin/python");
+        let has_iceoryx2 = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import iceoryx2"])
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        if !has_iceoryx2(&py) {
+            let ok = Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .status()
+                .is_ok_and(|s| s.success())
+                && Command::new(&py)
+                    .args(["-m", "pip", "install", "-q", ICEORYX2_PY])
+                    .status()
+                    .is_ok_and(|s| s.success());
+            assert!(
+                ok && has_iceoryx2(&py),
+                "could not create {} with {ICEORYX2_PY} (needs python3 with venv and access to PyPI)",
+                venv.display()
+            );
+        }
+        py
+    })
 }

@@ -6,6 +6,7 @@
 //! (docs/benchmarks.md, section 7).
 
 use integration_tests::{assert_refused, bin, outcome, pair};
+use std::path::Path;
 use std::process::{Command, Stdio};
 
 use serde_json::Value;
@@ -107,4 +108,45 @@ fn link_refuses_bad_flags_by_name() {
         (vec!["link", "--prefix", "has space"], "whitespace"),
     ];
     assert_refused(bench.to_str().unwrap(), &cases);
+}
+
+#[test]
+fn link_ready_refuses_bad_input_and_names_what_never_came() {
+    let remote =
+        integration_tests::workspace().join("examples/remote/domain-b/config/iceoryx2.toml");
+    let own = integration_tests::workspace().join("examples/remote/domain-a/config/iceoryx2.toml");
+    let run = |args: &[&str], config: &Path| {
+        Command::new(bin("bench"))
+            .arg("link-ready")
+            .args(args)
+            .arg("--remote-config")
+            .arg(config)
+            .output()
+            .unwrap()
+    };
+    let said = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    let o = run(&["--services", "sensor,foo"], &remote);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(
+        said(&o).contains("'foo' is none of the loop's data services"),
+        "{}",
+        said(&o)
+    );
+    let o = run(&[], &own);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(said(&o).contains("this domain's own"), "{}", said(&o));
+    let o = run(&[], Path::new("/nonexistent/iceoryx2.toml"));
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(said(&o).contains("ConfigFileDoesNotExist"), "{}", said(&o));
+    // No tunnel: the first service it waited for is named.
+    let prefix = format!("test-link-ready-{}", std::process::id());
+    let o = run(&["--prefix", &prefix, "--within", "0.3"], &remote);
+    assert_eq!(o.status.code(), Some(1), "{}", said(&o));
+    assert!(
+        said(&o).contains(&format!(
+            "no iceoryx2 link bridges '{prefix}/sensor' on this domain"
+        )),
+        "{}",
+        said(&o)
+    );
 }

@@ -6,10 +6,10 @@
 //! at `target/py-venv` that the first test creates (`python3 -m venv`, then
 //! `pip install iceoryx2==0.10.0`); `.ci/run` creates it up front.
 
-use integration_tests::bin;
-use std::path::{Path, PathBuf};
+use integration_tests::{bin, python, python_example as example, workspace};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::sync::{Mutex, OnceLock};
+use std::sync::Mutex;
 
 use common::config::Config;
 use common::msg::{flags, MissCause};
@@ -18,54 +18,6 @@ use common::sim::Simulation;
 
 /// The loop spins: one closed loop at a time in this binary.
 static ONE_LOOP: Mutex<()> = Mutex::new(());
-
-const ICEORYX2_PY: &str = "iceoryx2==0.10.0";
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn example(name: &str) -> PathBuf {
-    workspace().join("examples/python").join(name)
-}
-
-/// A Python with `iceoryx2` importable, created once if need be.
-fn python() -> &'static Path {
-    static PY: OnceLock<PathBuf> = OnceLock::new();
-    PY.get_or_init(|| {
-        if let Some(p) = std::env::var_os("FLEXJOINT_PYTHON") {
-            return PathBuf::from(p);
-        }
-        let venv = workspace().join("target/py-venv");
-        let py = venv.join("bin/python");
-        let has_iceoryx2 = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import iceoryx2"])
-                .status()
-                .is_ok_and(|s| s.success())
-        };
-        if !has_iceoryx2(&py) {
-            let ok = Command::new("python3")
-                .args(["-m", "venv"])
-                .arg(&venv)
-                .status()
-                .is_ok_and(|s| s.success())
-                && Command::new(&py)
-                    .args(["-m", "pip", "install", "-q", ICEORYX2_PY])
-                    .status()
-                    .is_ok_and(|s| s.success());
-            assert!(
-                ok && has_iceoryx2(&py),
-                "could not create {} with {ICEORYX2_PY} (needs python3 with venv and access to PyPI)",
-                venv.display()
-            );
-        }
-        py
-    })
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

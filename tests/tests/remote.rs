@@ -105,7 +105,8 @@ fn tunnels(dir: &Path, prefix: &str, reaper: &mut Reaper) {
     for (zenoh, cwd) in [(za, domain_a()), (zb, domain_b())] {
         let mut c = Command::new(&exe);
         c.arg("-z").arg(&zenoh).current_dir(cwd);
-        for s in ["sensor", "torque", "plant-state", "telemetry"] {
+        // The data services, and `bench link-ready`'s probe.
+        for s in ["sensor", "torque", "plant-state", "telemetry", "link-probe"] {
             c.args(["--allow", &format!("{prefix}/{s}")]);
         }
         c.args(["--reactive", "--poll", "10"])
@@ -113,6 +114,19 @@ fn tunnels(dir: &Path, prefix: &str, reaper: &mut Reaper) {
             .stderr(Stdio::null());
         reaper.0.push(c.spawn().unwrap());
     }
+}
+
+/// `bench link-ready`: the links bridge the loop's services both ways
+/// and a probe crossed from A to B; a sample sent before would be lost.
+fn link_ready(prefix: &str) {
+    let remote = domain_b().join("config/iceoryx2.toml");
+    let out = Command::new(bin("bench"))
+        .args(["link-ready", "--prefix", prefix, "--within", "60"])
+        .arg("--remote-config")
+        .arg(&remote)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "bench link-ready: {}", stderr(&out));
 }
 
 fn spawn(exe: &str, cwd: &Path, args: &[&str]) -> Child {
@@ -129,43 +143,59 @@ fn stderr(o: &Output) -> String {
 }
 
 #[test]
-fn a_logger_on_another_domain_records_the_loop_row_for_row() {
+fn loggers_on_another_domain_record_the_loop_row_for_row() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let py = integration_tests::python();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-remote-log-{}", std::process::id());
     let mut reaper = Reaper::default();
     tunnels(dir.path(), &prefix, &mut reaper);
     let here = dir.path();
-    let (local, remote) = (here.join("local.csv"), here.join("remote.csv"));
+    let csv = |name: &str| here.join(name).to_str().unwrap().to_string();
     let controller = spawn(
         "controller-proc",
         here,
         &["--prefix", &prefix, "--core", "1", "--wait", "event"],
     );
-    let remote_logger = spawn(
+    let local_logger = spawn(
+        "logger-proc",
+        here,
+        &["--prefix", &prefix, "--out", &csv("local.csv")],
+    );
+    let mut remote_logger = spawn(
         "logger-proc",
         &domain_b(),
         &[
             "--prefix",
             &prefix,
             "--out",
-            remote.to_str().unwrap(),
+            &csv("remote.csv"),
             "--wait-for-loop",
             "60",
         ],
     );
-    let local_logger = spawn(
-        "logger-proc",
-        here,
-        &["--prefix", &prefix, "--out", local.to_str().unwrap()],
+    let mut python_logger = Command::new(py)
+        .arg(integration_tests::python_example("logger.py"))
+        .args(["--prefix", &prefix, "--every", "0", "--wait-for-loop", "60"])
+        .args(["--csv", &csv("remote-py.csv")])
+        .current_dir(domain_b())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let remote_tail = integration_tests::Tail::new(remote_logger.stderr.take().unwrap());
+    let python_tail = integration_tests::Tail::new(python_logger.stderr.take().unwrap());
+    let within = Duration::from_secs(30);
+    remote_tail.wait_for(
+        "logger-proc: subscribed",
+        "subscribed line of logger-proc on B",
+        within,
     );
-    // The remote logger subscribed on B: B's link then has the services to relay.
-    integration_tests::wait_for_ports::<common::msg::SensorSample>(
-        &common::channel::ServiceNames::new(&prefix).unwrap().sensor,
-        "the local logger's and the link's subscribers on domain A",
-        Duration::from_secs(30),
-        |_, subscribers| subscribers >= 3,
+    python_tail.wait_for(
+        "logger.py: subscribed",
+        "subscribed line of logger.py on B",
+        within,
     );
+    link_ready(&prefix);
     let plant = spawn(
         "plant-proc",
         here,
@@ -190,49 +220,85 @@ fn a_logger_on_another_domain_records_the_loop_row_for_row() {
     assert!(c.status.success(), "{}", stderr(&c));
     let l = local_logger.wait_with_output().unwrap();
     assert!(l.status.success(), "{}", stderr(&l));
-    let r = remote_logger.wait_with_output().unwrap();
-    assert!(r.status.success(), "remote logger: {}", stderr(&r));
-    assert!(
-        stderr(&r).contains("ended: end"),
-        "the END crossed too: {}",
-        stderr(&r)
-    );
-    let (a, b) = (seq_rows(&local), seq_rows(&remote));
+    let (r, r_err) = (remote_logger.wait().unwrap(), remote_tail.finish());
+    assert!(r.success(), "logger-proc on B: {r_err}");
+    assert!(r_err.contains("ended: end"), "the END crossed too: {r_err}");
+    let (p, p_err) = (python_logger.wait().unwrap(), python_tail.finish());
+    assert!(p.success(), "logger.py on B: {p_err}");
+
+    let a = seq_rows(&here.join("local.csv"));
     assert_eq!(a.len(), 10_000, "every cycle logged on A");
-    b_logged_what_a_logged(&a, &b, &here.join("remote.csv.json"));
+    b_logged_what_a_logged(
+        &a,
+        &seq_rows(&here.join("remote.csv")),
+        &here.join("remote.csv.json"),
+    );
+    let a_header = std::fs::read_to_string(here.join("local.csv")).unwrap();
+    let a_header = a_header.lines().next().unwrap();
+    python_logged_what_a_logged(a_header, &a, &here.join("remote-py.csv"), &p_err);
 }
 
-/// Every row B logged is A's, and every seq B did not log it says it lost.
-fn b_logged_what_a_logged(a: &BTreeMap<u64, String>, b: &BTreeMap<u64, String>, b_json: &Path) {
-    // Every row B logged is A's: whole where B had the cycle's telemetry
-    // too, its plant-state part (seq, t, y; u, q1, q1', q2, q2') otherwise.
-    let plant_state = |row: &str| -> Vec<String> {
-        let cells: Vec<&str> = row.split(',').collect();
-        [0, 1, 2, 4, 5, 6, 7, 8]
-            .map(|i| cells[i].to_string())
-            .to_vec()
-    };
-    for (seq, row) in b {
-        if row.contains("NaN") {
-            assert_eq!(plant_state(row), plant_state(&a[seq]), "seq {seq}");
-        } else {
-            assert_eq!(row, &a[seq], "seq {seq} on domain B");
+/// The Python logger on B has A's every row, value for value (it writes
+/// Python's `repr`, not the Rust logger's text, and fewer columns).
+fn python_logged_what_a_logged(
+    a_header: &str,
+    a: &BTreeMap<u64, String>,
+    py_csv: &Path,
+    said: &str,
+) {
+    let mut r = csv::Reader::from_path(py_csv).unwrap();
+    let py_header = r.headers().unwrap().clone();
+    let rust_header: Vec<&str> = a_header.split(',').collect();
+    // The columns both write, by name.
+    let both: Vec<(usize, usize)> = py_header
+        .iter()
+        .enumerate()
+        .filter_map(|(i, name)| Some((i, rust_header.iter().position(|h| *h == name)?)))
+        .collect();
+    assert!(both.len() >= 20, "shared columns {both:?}");
+    let mut seen = 0;
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        let seq: u64 = rec[0].parse().unwrap();
+        let row: Vec<&str> = a[&seq].split(',').collect();
+        for &(py, rust) in &both {
+            let (x, y): (f64, f64) = (rec[py].parse().unwrap(), row[rust].parse().unwrap());
+            assert!(
+                x == y || (x.is_nan() && y.is_nan()),
+                "seq {seq}, {}: {x} on B (Python), {y} on A",
+                &py_header[py]
+            );
         }
+        seen += 1;
     }
-    // What B did not log it says it lost, seq for seq: before its first,
-    // between two, after its last (zenoh's inbox holds 64 frames: a link
-    // starved of CPU for longer drops, and says so in its log).
-    let lost = a.keys().filter(|k| !b.contains_key(k)).count() as u64;
+    assert_eq!(
+        seen,
+        a.len(),
+        "logger.py on B logged {seen} of {} rows: {said}",
+        a.len()
+    );
+}
+
+/// B logged every row A logged, each the same; a failure names the seqs
+/// B lacks or differs on and what B's report says it lost.
+fn b_logged_what_a_logged(a: &BTreeMap<u64, String>, b: &BTreeMap<u64, String>, b_json: &Path) {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(b_json).unwrap()).unwrap();
-    let ps = &json["plant_state"];
-    let (first, last) = (
-        ps["first_seq"].as_u64().unwrap(),
-        ps["last_seq"].as_u64().unwrap(),
+    let lacks: Vec<u64> = a.keys().filter(|k| !b.contains_key(k)).copied().collect();
+    let differs: Vec<u64> = b
+        .iter()
+        .filter(|(seq, row)| a.get(seq) != Some(row))
+        .map(|(seq, _)| *seq)
+        .collect();
+    let few = |v: &[u64]| format!("{} (first {:?})", v.len(), &v[..v.len().min(5)]);
+    assert!(
+        lacks.is_empty() && differs.is_empty(),
+        "domain B: {} seqs missing, {} rows differ from A's; its report: plant_state {}, telemetry {}",
+        few(&lacks),
+        few(&differs),
+        json["plant_state"],
+        json["telemetry"]
     );
-    let said = first + ps["missed"].as_u64().unwrap() + (9_999 - last);
-    assert_eq!(lost, said, "B lost {lost} seqs and said {ps}");
-    println!("domain B logged {} of 10000 cycles ({lost} lost)", b.len());
 }
 
 /// A logger CSV's rows by seq.
@@ -342,4 +408,39 @@ fn with_both_allowed_the_loop_closes_over_the_link() {
     assert!(answered > 0, "{cerr}");
     // The plant measured the round trip over the link.
     assert!(perr.contains("round trip (answered in time) p50"), "{perr}");
+}
+
+#[test]
+fn the_demo_script_shows_the_same_rows_on_both_domains() {
+    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let tunnel = tunnel_exe();
+    let iox2 = integration_tests::installed("iox2").expect(
+        "iox2 not found on PATH nor in ~/.cargo/bin: `cargo install iceoryx2-cli --version 0.10.0`",
+    );
+    // The script calls `iox2 link tunnel zenoh`: both binaries on its PATH.
+    let mut path: Vec<PathBuf> = [&iox2, &tunnel]
+        .iter()
+        .filter_map(|p| p.parent().map(Path::to_path_buf))
+        .collect();
+    path.extend(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    ));
+    let demo = integration_tests::workspace().join("examples/remote/demo.sh");
+    let bin_dir = bin("plant-proc").parent().unwrap().to_path_buf();
+    let out = Command::new("bash")
+        .arg(&demo)
+        .env("PATH", std::env::join_paths(path).unwrap())
+        .env("BIN", &bin_dir)
+        .env("DUR", "3")
+        .env("PREFIX", format!("test-remote-demo-{}", std::process::id()))
+        .output()
+        .unwrap();
+    let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), stderr(&out));
+    assert!(out.status.success(), "demo.sh: {said}");
+    assert!(
+        said.contains("demo: the two CSVs are identical: 3000 rows"),
+        "{said}"
+    );
+    // The live view on B saw the loop.
+    assert!(said.contains("round trip p50"), "{said}");
 }

@@ -11,6 +11,7 @@
 //! meaningful only when both come from one machine ([`stats::CLOCK_NOTE`]).
 
 pub mod ports;
+pub mod ready;
 pub mod stats;
 
 use std::time::{Duration, Instant};

@@ -11,7 +11,8 @@ mod measure;
 mod render;
 
 use commands::{
-    clean, design, jitter, link, pair, replay, rtcheck, sim, soak, sweep, top, transports,
+    clean, design, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep, top, transports,
+    tune,
 };
 pub use failure::Failure;
 use measure::pingpong;
@@ -61,6 +62,10 @@ enum Command {
     Link(link::LinkArgs),
     /// Waits until the iceoryx2 links to another domain on this machine carry the loop's samples across (start the plant after it).
     LinkReady(link::ready::ReadyArgs),
+    /// Monte Carlo and grid sweeps of the true plant around the nominal: where the loop holds.
+    Robust(robust::RobustArgs),
+    /// Chooses gains by measurement: Nelder-Mead over a set of plants, reported on a held-out set.
+    Tune(tune::TuneArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -85,6 +90,8 @@ fn main() -> ExitCode {
         Command::Top(args) => top::run(&args),
         Command::Link(args) => link::run(&args),
         Command::LinkReady(args) => link::ready::run(&args),
+        Command::Robust(args) => robust::run(&args),
+        Command::Tune(args) => tune::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -43,12 +43,13 @@ impl Arm {
     }
 
     /// Drives the arm over the period from `t` with the commanded torque
-    /// `u`; returns the torque the motor delivered (an actuator fault scales it).
+    /// `u`; returns the torque the motor delivered (a torque fault delays
+    /// or drops it, an actuator fault scales it).
     #[inline]
     pub fn drive(&mut self, t: f64, u: f64) -> f64 {
         let faulted = self.faults.plant_at(t);
         self.plant.coeffs = faulted.coeffs;
-        let delivered = u * faulted.actuator_gain;
+        let delivered = self.faults.torque(t, u) * faulted.actuator_gain;
         self.plant.step(delivered, self.period);
         delivered
     }

@@ -38,16 +38,29 @@ pub enum FaultKind {
     /// The motor angle is NaN (a broken encoder read): the controller must
     /// refuse it.
     SensorNan,
+    /// An encoder of `value` counts per revolution: the motor angle rounded
+    /// to a multiple of 2π/`value` (after any noise).
+    Encoder,
+    /// The motor applies the torque commanded one period earlier (a loop
+    /// that answers in the next period instead of within this one).
+    TorqueDelay,
+    /// Each period with probability `value` the commanded torque is lost
+    /// and the motor holds the torque it delivered last (a deadline miss,
+    /// hold-last; the draws are the same in every run).
+    TorqueDrop,
 }
 
 impl FaultKind {
-    const ALL: [(&'static str, FaultKind); 6] = [
+    const ALL: [(&'static str, FaultKind); 9] = [
         ("link-mass", FaultKind::LinkMass),
         ("stiffness", FaultKind::Stiffness),
         ("actuator-gain", FaultKind::ActuatorGain),
         ("sensor-noise", FaultKind::SensorNoise),
         ("sensor-frozen", FaultKind::SensorFrozen),
         ("sensor-nan", FaultKind::SensorNan),
+        ("encoder", FaultKind::Encoder),
+        ("torque-delay", FaultKind::TorqueDelay),
+        ("torque-drop", FaultKind::TorqueDrop),
     ];
 
     pub fn name(self) -> &'static str {
@@ -59,7 +72,10 @@ impl FaultKind {
 
     /// Whether the kind takes a value (`=VALUE`).
     fn takes_value(self) -> bool {
-        !matches!(self, FaultKind::SensorFrozen | FaultKind::SensorNan)
+        !matches!(
+            self,
+            FaultKind::SensorFrozen | FaultKind::SensorNan | FaultKind::TorqueDelay
+        )
     }
 }
 
@@ -68,8 +84,9 @@ impl FaultKind {
 #[serde(deny_unknown_fields)]
 pub struct FaultSpec {
     pub kind: FaultKind,
-    /// Factor (link-mass, stiffness, actuator-gain) or σ in rad
-    /// (sensor-noise); unused by the other kinds.
+    /// Factor (link-mass, stiffness, actuator-gain), σ in rad
+    /// (sensor-noise), counts per revolution (encoder) or a probability
+    /// (torque-drop); unused by the other kinds.
     #[serde(default)]
     pub value: f64,
     /// When it starts (s of simulated time).
@@ -90,12 +107,16 @@ impl FaultSpec {
             FaultKind::ActuatorGain | FaultKind::SensorNoise => {
                 self.value.is_finite() && self.value >= 0.0
             }
-            FaultKind::SensorFrozen | FaultKind::SensorNan => true,
+            FaultKind::Encoder => self.value.is_finite() && self.value >= 1.0,
+            FaultKind::TorqueDrop => (0.0..=1.0).contains(&self.value),
+            FaultKind::SensorFrozen | FaultKind::SensorNan | FaultKind::TorqueDelay => true,
         };
         if !ok_value {
             let why = match self.kind {
                 FaultKind::LinkMass | FaultKind::Stiffness => "a factor > 0",
                 FaultKind::ActuatorGain => "a gain ≥ 0",
+                FaultKind::Encoder => "a number of counts per revolution ≥ 1",
+                FaultKind::TorqueDrop => "a probability in [0, 1]",
                 _ => "a standard deviation ≥ 0 (rad)",
             };
             return Err(format!("fault {name}: value {} must be {why}", self.value));
@@ -192,6 +213,7 @@ pub struct FaultSchedule {
     nominal: FlexJointCoeffs,
     rng: XorShift,
     frozen_y: Option<f64>,
+    torque: TorquePath,
 }
 
 /// What the faults make of one period.
@@ -203,6 +225,18 @@ pub struct Faulted {
     pub actuator_gain: f64,
 }
 
+/// What reaches the motor of the torques commanded: a one-period delay,
+/// dropped periods. Its own draws, so that adding a sensor fault does not
+/// move them.
+#[derive(Clone, Copy, Debug)]
+struct TorquePath {
+    rng: XorShift,
+    /// The torque commanded in the period before.
+    previous: f64,
+    /// The torque delivered in the period before.
+    held: f64,
+}
+
 impl FaultSchedule {
     pub fn new(faults: &[FaultSpec], nominal: FlexJointCoeffs) -> Self {
         Self {
@@ -210,6 +244,11 @@ impl FaultSchedule {
             nominal,
             rng: XorShift(0x9E37_79B9_7F4A_7C15),
             frozen_y: None,
+            torque: TorquePath {
+                rng: XorShift(0xD1B5_4A32_D192_ED03),
+                previous: 0.0,
+                held: 0.0,
+            },
         }
     }
 
@@ -239,6 +278,31 @@ impl FaultSchedule {
         }
     }
 
+    /// The torque the motor receives at `t` when `u` is commanded (before
+    /// the actuator gain): the one of the period before under a delay, the
+    /// last delivered one in a dropped period.
+    #[inline]
+    pub fn torque(&mut self, t: f64, u: f64) -> f64 {
+        let mut out = u;
+        for i in 0..self.faults.len() {
+            let f = self.faults[i];
+            if !f.active(t) {
+                continue;
+            }
+            match f.kind {
+                FaultKind::TorqueDelay => out = self.torque.previous,
+                // next_unit is in (0, 1]: a probability 0 never drops.
+                FaultKind::TorqueDrop if self.torque.rng.next_unit() <= f.value => {
+                    out = self.torque.held
+                }
+                _ => {}
+            }
+        }
+        self.torque.previous = u;
+        self.torque.held = out;
+        out
+    }
+
     /// The motor angle the sensor reports at `t` for the true angle `y`.
     #[inline]
     pub fn measure(&mut self, t: f64, y: f64) -> f64 {
@@ -261,6 +325,13 @@ impl FaultSchedule {
         }
         if !frozen {
             self.frozen_y = None;
+        }
+        // The encoder's rounding last: it reads the (noisy) angle.
+        for f in self.faults.iter().filter(|f| f.active(t)) {
+            if f.kind == FaultKind::Encoder {
+                let count = std::f64::consts::TAU / f.value;
+                out = (out / count).round() * count;
+            }
         }
         out
     }
@@ -469,5 +540,42 @@ mod tests {
             mean.abs() < 0.005 && (sd - 0.1).abs() < 0.005,
             "{mean} {sd}"
         );
+    }
+
+    #[test]
+    fn an_encoder_rounds_to_its_counts_and_torque_faults_delay_or_hold() {
+        let specs: Vec<FaultSpec> = ["encoder=4@0..1", "torque-delay@1..2", "torque-drop=1@2..3"]
+            .iter()
+            .map(|t| t.parse().unwrap())
+            .collect();
+        let mut s = FaultSchedule::new(&specs, FlexJointCoeffs::paper_estimates());
+        // A quarter turn a count: 1.0 rad reads as π/2, 0.7 as 0.
+        assert_eq!(s.measure(0.5, 1.0), std::f64::consts::FRAC_PI_2);
+        assert_eq!(s.measure(0.5, 0.7), 0.0);
+        assert_eq!(s.measure(1.5, 0.7), 0.7, "off after 1 s");
+        // Delayed: each period gets the torque of the one before.
+        assert_eq!(s.torque(0.5, 3.0), 3.0);
+        assert_eq!(s.torque(1.0, 5.0), 3.0);
+        assert_eq!(s.torque(1.1, 7.0), 5.0);
+        // Dropped with probability 1: the last delivered torque, held.
+        assert_eq!(s.torque(2.0, 9.0), 5.0);
+        assert_eq!(s.torque(2.5, 11.0), 5.0);
+        assert_eq!(s.torque(3.0, 13.0), 13.0, "off after 3 s");
+        for bad in ["encoder=0.5@0", "torque-drop=1.5@0", "torque-delay=1@0"] {
+            assert!(bad.parse::<FaultSpec>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn dropped_periods_come_at_their_rate() {
+        let spec: FaultSpec = "torque-drop=0.1@0".parse().unwrap();
+        let mut s = FaultSchedule::new(&[spec], FlexJointCoeffs::paper_estimates());
+        let n = 100_000;
+        // Each commanded torque is new (k), so a held one shows as a repeat.
+        let held = (1..=n)
+            .filter(|k| s.torque(0.0, *k as f64) != *k as f64)
+            .count();
+        let rate = held as f64 / n as f64;
+        assert!((rate - 0.1).abs() < 0.005, "{rate}");
     }
 }

@@ -39,6 +39,7 @@ pub mod integrate;
 pub mod model;
 pub mod observer;
 pub mod reference;
+pub mod robust;
 pub mod sim;
 pub mod step;
 pub mod switching;

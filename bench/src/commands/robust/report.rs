@@ -1,0 +1,323 @@
+//! What `bench robust` found: counts by verdict, quantiles of each figure,
+//! the worst cases with the command that re-runs each; `robust.json`,
+//! `runs.csv` and `worst-<k>.toml`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+use common::config::Config;
+use common::robust::{Axis, Outcome, Thresholds, Verdict};
+use serde::Serialize;
+
+use super::{point, Space};
+use crate::render::output;
+use crate::Failure;
+
+/// `robust.json`.
+#[derive(Debug, Serialize)]
+pub struct Robust {
+    pub space: Space,
+    /// The loop settings every run had.
+    pub fixed: BTreeMap<&'static str, f64>,
+    pub thresholds: Thresholds,
+    /// Runs done (all of them unless stopped).
+    pub runs: u64,
+    pub stopped: bool,
+    pub verdicts: BTreeMap<&'static str, u64>,
+    /// p5, p50, p95 and max of each figure over the runs that did not diverge.
+    pub quantiles: BTreeMap<&'static str, Quantiles>,
+    pub worst: Vec<Worst>,
+    pub wall_s: f64,
+    pub threads: usize,
+    pub runs_per_s: f64,
+    /// Each run's simulated length and rate (the base's unless a rate axis moves it).
+    pub duration_s: f64,
+    pub rate_hz: f64,
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Quantiles {
+    pub p5: f64,
+    pub p50: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+/// One of the worst runs, and how to see it again.
+#[derive(Debug, Serialize)]
+pub struct Worst {
+    pub index: u64,
+    pub values: BTreeMap<&'static str, f64>,
+    pub outcome: Outcome,
+    pub config: String,
+    pub command: String,
+}
+
+/// The figures of an outcome, in the CSV's order.
+pub const FIGURES: [&str; 7] = [
+    "track_rms",
+    "track_max",
+    "tv_transient",
+    "tv_steady",
+    "saturated",
+    "saturated_steady",
+    "observer_link_max",
+];
+
+pub fn figures(o: &Outcome) -> [f64; 7] {
+    [
+        o.track_rms,
+        o.track_max,
+        o.tv_transient,
+        o.tv_steady,
+        o.saturated,
+        o.saturated_steady,
+        o.observer_link_max,
+    ]
+}
+
+/// Nearest-rank quantiles of the finite values.
+fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    Some(Quantiles {
+        p5: at(0.05),
+        p50: at(0.5),
+        p95: at(0.95),
+        max: v[v.len() - 1],
+    })
+}
+
+/// Worst first: by verdict, then the larger tracking RMS.
+fn worst_order(outcomes: &[Option<Outcome>]) -> Vec<u64> {
+    let mut idx: Vec<u64> = (0..outcomes.len() as u64)
+        .filter(|i| outcomes[*i as usize].is_some())
+        .collect();
+    let key = |i: &u64| {
+        let o = outcomes[*i as usize].as_ref().expect("filtered");
+        (o.verdict, std::cmp::Reverse(OrdF64(o.track_rms)))
+    };
+    // Stable: equal keys keep index order, so the list is deterministic.
+    idx.sort_by_key(key);
+    idx
+}
+
+/// A total order on f64 for sorting (NaN last).
+#[derive(PartialEq, PartialOrd)]
+struct OrdF64(f64);
+impl Eq for OrdF64 {}
+impl Ord for OrdF64 {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+impl Robust {
+    /// `run`: the wall time, the threads and the results folder.
+    pub fn new(
+        base: &Config,
+        space: &Space,
+        fixed: &[(Axis, f64)],
+        th: &Thresholds,
+        outcomes: &[Option<Outcome>],
+        worst: usize,
+        run: (Duration, usize, &Path),
+    ) -> Self {
+        let (wall, threads, out) = run;
+        let done: Vec<&Outcome> = outcomes.iter().flatten().collect();
+        let mut verdicts: BTreeMap<&'static str, u64> =
+            Verdict::ALL.iter().map(|v| (v.name(), 0)).collect();
+        for o in &done {
+            *verdicts.entry(o.verdict.name()).or_default() += 1;
+        }
+        let mut q = BTreeMap::new();
+        for (k, name) in FIGURES.iter().enumerate() {
+            let values = done
+                .iter()
+                .filter(|o| o.verdict != Verdict::Diverged)
+                .map(|o| figures(o)[k])
+                .collect();
+            if let Some(qs) = quantiles(values) {
+                q.insert(*name, qs);
+            }
+        }
+        let worst = worst_order(outcomes)
+            .into_iter()
+            .take(worst)
+            .enumerate()
+            .map(|(rank, i)| {
+                let p = point(space, fixed, base, i);
+                let file = out.join(format!("worst-{}.toml", rank + 1));
+                let png = out.join(format!("worst-{}.png", rank + 1));
+                Worst {
+                    index: i,
+                    values: p.0.iter().map(|(a, v)| (a.name(), *v)).collect(),
+                    outcome: outcomes[i as usize].clone().expect("a run that ran"),
+                    command: format!(
+                        "bench sim --config {} --plot {}",
+                        file.display(),
+                        png.display()
+                    ),
+                    config: file.display().to_string(),
+                }
+            })
+            .collect();
+        Self {
+            space: space.clone(),
+            fixed: fixed.iter().map(|(a, v)| (a.name(), *v)).collect(),
+            thresholds: *th,
+            runs: done.len() as u64,
+            stopped: done.len() < outcomes.len(),
+            verdicts,
+            quantiles: q,
+            worst,
+            wall_s: wall.as_secs_f64(),
+            threads,
+            runs_per_s: done.len() as f64 / wall.as_secs_f64().max(1e-9),
+            duration_s: base.sim.duration,
+            rate_hz: base.sim.rate,
+        }
+    }
+}
+
+/// `robust.json`, `runs.csv` and the worst cases' TOML into `out`.
+pub fn write(
+    out: &Path,
+    base: &Config,
+    space: &Space,
+    fixed: &[(Axis, f64)],
+    outcomes: &[Option<Outcome>],
+    doc: &Robust,
+) -> Result<(), Failure> {
+    output::write_json(&out.join("robust.json"), doc)?;
+    let path = out.join("runs.csv");
+    let fail = |e: csv::Error| Failure::Run(format!("cannot write {}: {e}", path.display()));
+    let mut w = csv::Writer::from_path(&path).map_err(fail)?;
+    let axes = space.axes();
+    let mut header: Vec<&str> = vec!["index"];
+    header.extend(axes.iter().map(|a| a.name()));
+    header.push("verdict");
+    header.extend(FIGURES);
+    w.write_record(&header).map_err(fail)?;
+    for (i, o) in outcomes.iter().enumerate() {
+        let Some(o) = o else { continue };
+        let p = point(space, fixed, base, i as u64);
+        let mut row = vec![i.to_string()];
+        row.extend(p.0.iter().take(axes.len()).map(|(_, v)| v.to_string()));
+        row.push(o.verdict.name().to_string());
+        row.extend(figures(o).map(|v| v.to_string()));
+        w.write_record(&row).map_err(fail)?;
+    }
+    w.flush().map_err(|e| Failure::io("write", &path, e))?;
+    for wc in &doc.worst {
+        let cfg = point(space, fixed, base, wc.index)
+            .apply(base)
+            .map_err(|e| Failure::Run(format!("worst case {}: {e}", wc.index)))?;
+        let path = Path::new(&wc.config);
+        std::fs::write(path, cfg.to_toml()).map_err(|e| Failure::io("write", path, e))?;
+    }
+    Ok(())
+}
+
+/// The table on stdout.
+pub fn print(doc: &Robust, out: &Path) {
+    println!(
+        "bench robust: {} runs of {} s at {} Hz in {:.1} s on {} threads ({:.0} runs/s)",
+        doc.runs, doc.duration_s, doc.rate_hz, doc.wall_s, doc.threads, doc.runs_per_s
+    );
+    let th = &doc.thresholds;
+    println!(
+        "  verdicts (tracked: RMS ≤ {} rad; diverged: |y − yr| > {} rad; saturated-bound: > {:.0} % of steady periods at u_max):",
+        th.track_rms,
+        th.diverged_max,
+        th.saturated * 100.0
+    );
+    let line: Vec<String> = Verdict::ALL
+        .iter()
+        .rev()
+        .map(|v| format!("{} {}", v.name(), doc.verdicts[v.name()]))
+        .collect();
+    println!("    {}", line.join(", "));
+    println!(
+        "  {:<20} {:>11} {:>11} {:>11} {:>11}",
+        "figure (not diverged)", "p5", "p50", "p95", "max"
+    );
+    for (name, q) in &doc.quantiles {
+        println!(
+            "  {name:<20} {:>11.4e} {:>11.4e} {:>11.4e} {:>11.4e}",
+            q.p5, q.p50, q.p95, q.max
+        );
+    }
+    if !doc.worst.is_empty() {
+        println!("  worst cases (re-run from {}):", out.display());
+    }
+    for w in &doc.worst {
+        let values: Vec<String> = w
+            .values
+            .iter()
+            .map(|(k, v)| format!("{k}={v:.4}"))
+            .collect();
+        println!(
+            "    #{:<6} {:<15} rms {:.3e}  {}\n            {}",
+            w.index,
+            w.outcome.verdict.name(),
+            w.outcome.track_rms,
+            values.join(" "),
+            w.command
+        );
+    }
+    println!(
+        "  files: {}/{{robust.json,runs.csv,robust.png,worst-*.toml}}",
+        out.display()
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dummy() -> Outcome {
+        Outcome {
+            verdict: Verdict::Tracked,
+            track_rms: 0.0,
+            track_max: 0.0,
+            tv_transient: 0.0,
+            tv_steady: 0.0,
+            saturated_steady: 0.0,
+            saturated: 0.0,
+            observer_link_max: 0.0,
+        }
+    }
+
+    #[test]
+    fn quantiles_are_nearest_rank_over_the_finite_values() {
+        let v: Vec<f64> = (1..=100).map(f64::from).chain([f64::INFINITY]).collect();
+        let q = quantiles(v).unwrap();
+        assert_eq!((q.p5, q.p50, q.p95, q.max), (5.0, 50.0, 95.0, 100.0));
+        assert!(quantiles(vec![f64::NAN]).is_none());
+    }
+
+    #[test]
+    fn the_worst_come_first_by_verdict_then_rms() {
+        let o = |verdict, track_rms| {
+            Some(Outcome {
+                verdict,
+                track_rms,
+                ..dummy()
+            })
+        };
+        let outcomes = [
+            o(Verdict::Tracked, 0.1),
+            o(Verdict::Untracked, 0.3),
+            None,
+            o(Verdict::Diverged, f64::INFINITY),
+            o(Verdict::Untracked, 0.5),
+        ];
+        assert_eq!(worst_order(&outcomes), [3, 4, 1, 0]);
+    }
+}

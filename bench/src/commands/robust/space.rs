@@ -1,0 +1,203 @@
+//! The points `bench robust` runs: a Monte Carlo sample of the physical
+//! constants, or a grid of one or two axes, each with the loop's fixed
+//! imperfections added. Every point comes from (seed, index) alone, so a
+//! run is the same whatever the number of threads.
+
+use common::robust::{Axis, Point};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// How a Monte Carlo factor is drawn within ±spread.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dist {
+    /// Uniform on [1 − spread, 1 + spread].
+    Uniform,
+    /// Normal with σ = spread / 2, truncated to ±spread (redrawn outside).
+    Normal,
+}
+
+/// One axis of a Monte Carlo: factors around 1 (the rate's too).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Spread {
+    pub axis: Axis,
+    pub spread: f64,
+}
+
+/// One axis of a grid: `n` values evenly from `lo` to `hi`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct GridAxis {
+    pub axis: Axis,
+    pub lo: f64,
+    pub hi: f64,
+    pub n: usize,
+}
+
+impl GridAxis {
+    pub fn value(&self, i: usize) -> f64 {
+        if self.n == 1 {
+            self.lo
+        } else {
+            self.lo + (self.hi - self.lo) * i as f64 / (self.n - 1) as f64
+        }
+    }
+}
+
+/// `AXIS=LO..HI:N`.
+pub fn parse_grid(s: &str) -> Result<GridAxis, String> {
+    let usage = || format!("--grid '{s}': expected AXIS=LO..HI:N, e.g. stiffness=0.5..1.5:21");
+    let (name, range) = s.split_once('=').ok_or_else(usage)?;
+    let axis: Axis = name.parse()?;
+    let (range, n) = range.rsplit_once(':').ok_or_else(usage)?;
+    let (lo, hi) = range.split_once("..").ok_or_else(usage)?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("--grid '{s}': '{t}' is not a finite number"))
+    };
+    let n: usize = n
+        .trim()
+        .parse()
+        .ok()
+        .filter(|n| (1..=1000).contains(n))
+        .ok_or_else(|| format!("--grid '{s}': N '{n}' must be a count in [1, 1000]"))?;
+    let (lo, hi) = (num(lo)?, num(hi)?);
+    if lo > hi {
+        return Err(format!("--grid '{s}': LO {lo} is above HI {hi}"));
+    }
+    Ok(GridAxis { axis, lo, hi, n })
+}
+
+/// `AXIS` or `AXIS=SPREAD`; a bare axis takes `default`.
+pub fn parse_spread(s: &str, default: f64) -> Result<Spread, String> {
+    let (name, spread) = match s.split_once('=') {
+        Some((n, v)) => (
+            n,
+            v.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("--vary '{s}': '{v}' is not a number"))?,
+        ),
+        None => (s, default),
+    };
+    let axis: Axis = name.parse()?;
+    if !(axis.is_factor() || axis == Axis::Rate) {
+        return Err(format!(
+            "--vary '{s}': {name} is a loop setting, not a factor: give it as a fixed flag (--delay, --miss-rate, --encoder, --noise) or a --grid axis"
+        ));
+    }
+    if !(spread.is_finite() && (0.0..1.0).contains(&spread)) {
+        return Err(format!(
+            "--vary '{s}': spread {spread} must be in [0, 1) (a factor stays > 0)"
+        ));
+    }
+    Ok(Spread { axis, spread })
+}
+
+/// The generator of point `index` of a run seeded `seed`: its own ChaCha
+/// stream, independent of the order points are made or run in.
+fn rng_of(seed: u64, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index);
+    rng
+}
+
+/// Point `index` of a Monte Carlo: one factor per axis; `base_rate` makes
+/// the rate's factor a rate.
+pub fn monte_carlo_point(
+    axes: &[Spread],
+    dist: Dist,
+    seed: u64,
+    index: u64,
+    base_rate: f64,
+) -> Point {
+    let mut rng = rng_of(seed, index);
+    let values = axes
+        .iter()
+        .map(|s| {
+            let f = draw(&mut rng, dist, s.spread);
+            let v = if s.axis == Axis::Rate {
+                f * base_rate
+            } else {
+                f
+            };
+            (s.axis, v)
+        })
+        .collect();
+    Point::new(values)
+}
+
+fn draw(rng: &mut ChaCha8Rng, dist: Dist, spread: f64) -> f64 {
+    if spread == 0.0 {
+        return 1.0;
+    }
+    match dist {
+        Dist::Uniform => 1.0 + rng.random_range(-spread..=spread),
+        Dist::Normal => {
+            let n = Normal::new(0.0, spread / 2.0).expect("σ > 0 and finite");
+            loop {
+                let d: f64 = n.sample(rng);
+                if d.abs() <= spread {
+                    return 1.0 + d;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_depends_on_its_seed_and_index_only() {
+        let axes = [
+            Spread {
+                axis: Axis::Mass,
+                spread: 0.2,
+            },
+            Spread {
+                axis: Axis::Stiffness,
+                spread: 0.3,
+            },
+        ];
+        let a = monte_carlo_point(&axes, Dist::Uniform, 7, 41, 1000.0);
+        // Made after others, or alone: the same.
+        let _ = monte_carlo_point(&axes, Dist::Uniform, 7, 40, 1000.0);
+        assert_eq!(a, monte_carlo_point(&axes, Dist::Uniform, 7, 41, 1000.0));
+        assert_ne!(a, monte_carlo_point(&axes, Dist::Uniform, 8, 41, 1000.0));
+        assert_ne!(a, monte_carlo_point(&axes, Dist::Uniform, 7, 42, 1000.0));
+        for i in 0..2000 {
+            for dist in [Dist::Uniform, Dist::Normal] {
+                let p = monte_carlo_point(&axes, dist, 1, i, 1000.0);
+                assert!((0.8..=1.2).contains(&p.get(Axis::Mass).unwrap()), "{p:?}");
+                assert!(
+                    (0.7..=1.3).contains(&p.get(Axis::Stiffness).unwrap()),
+                    "{p:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn bad_axes_are_refused_by_name() {
+        for (bad, says) in [
+            ("stifness=0..1:3", "unknown axis 'stifness'"),
+            ("mass=1..0.5:3", "LO 1 is above HI 0.5"),
+            ("mass=0.5..1:0", "must be a count"),
+            ("mass=0.5-1:3", "expected AXIS=LO..HI:N"),
+        ] {
+            let e = parse_grid(bad).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+        assert!(parse_spread("delay", 0.2)
+            .unwrap_err()
+            .contains("loop setting"));
+        assert!(parse_spread("mass=1.5", 0.2)
+            .unwrap_err()
+            .contains("[0, 1)"));
+        assert_eq!(parse_spread("mass", 0.2).unwrap().spread, 0.2);
+    }
+}

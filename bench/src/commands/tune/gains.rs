@@ -1,0 +1,172 @@
+//! The gains `bench tune` may move, their names on the command line, their
+//! default bounds and where each lives in the configuration. All are
+//! positive: the search runs on their logarithms, within the bounds.
+
+use common::config::Config;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Gain {
+    /// φ, the controller's linear gain (eq. 61).
+    Phi,
+    /// ξ, the sliding surface's slope (eq. 60).
+    Xi,
+    /// k_o, the observer's switching slope.
+    Ko,
+    /// k_c, the controller's switching slope.
+    Kc,
+    LambdaO,
+    VarthetaO,
+    LambdaC,
+    VarthetaC,
+    /// σ, the observer's pole placement (eq. 20).
+    Sigma,
+}
+
+impl Gain {
+    pub const ALL: [(&'static str, Gain); 9] = [
+        ("phi", Gain::Phi),
+        ("xi", Gain::Xi),
+        ("ko", Gain::Ko),
+        ("kc", Gain::Kc),
+        ("lambda-o", Gain::LambdaO),
+        ("vartheta-o", Gain::VarthetaO),
+        ("lambda-c", Gain::LambdaC),
+        ("vartheta-c", Gain::VarthetaC),
+        ("sigma", Gain::Sigma),
+    ];
+
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|(_, g)| *g == self)
+            .map_or("?", |(n, _)| n)
+    }
+
+    /// The range searched unless `NAME=LO..HI` says otherwise.
+    pub fn default_bounds(self) -> (f64, f64) {
+        match self {
+            Gain::Phi => (0.1, 200.0),
+            Gain::Xi => (0.5, 100.0),
+            Gain::Ko | Gain::Kc => (0.01, 100.0),
+            Gain::LambdaO | Gain::LambdaC => (1e-4, 10.0),
+            Gain::VarthetaO | Gain::VarthetaC => (1e-3, 100.0),
+            Gain::Sigma => (1.0, 100.0),
+        }
+    }
+
+    pub fn get(self, c: &Config) -> f64 {
+        match self {
+            Gain::Phi => c.controller.phi,
+            Gain::Xi => c.controller.xi,
+            Gain::Ko => c.observer.k,
+            Gain::Kc => c.controller.k,
+            Gain::LambdaO => c.observer.lambda,
+            Gain::VarthetaO => c.observer.vartheta,
+            Gain::LambdaC => c.controller.lambda,
+            Gain::VarthetaC => c.controller.vartheta,
+            Gain::Sigma => c.observer.sigma,
+        }
+    }
+
+    pub fn set(self, c: &mut Config, v: f64) {
+        let slot = match self {
+            Gain::Phi => &mut c.controller.phi,
+            Gain::Xi => &mut c.controller.xi,
+            Gain::Ko => &mut c.observer.k,
+            Gain::Kc => &mut c.controller.k,
+            Gain::LambdaO => &mut c.observer.lambda,
+            Gain::VarthetaO => &mut c.observer.vartheta,
+            Gain::LambdaC => &mut c.controller.lambda,
+            Gain::VarthetaC => &mut c.controller.vartheta,
+            Gain::Sigma => &mut c.observer.sigma,
+        };
+        *slot = v;
+    }
+}
+
+/// One gain searched within `[lo, hi]`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Bounded {
+    pub gain: Gain,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Bounded {
+    /// The gain for a search coordinate (its log), clamped into the bounds.
+    pub fn value(&self, x: f64) -> f64 {
+        x.exp().clamp(self.lo, self.hi)
+    }
+}
+
+/// `NAME` or `NAME=LO..HI`.
+pub fn parse(s: &str) -> Result<Bounded, String> {
+    let (name, range) = match s.split_once('=') {
+        Some((n, r)) => (n, Some(r)),
+        None => (s, None),
+    };
+    let gain = Gain::ALL
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, g)| *g)
+        .ok_or_else(|| {
+            format!(
+                "--gains: unknown gain '{name}' (one of {})",
+                Gain::ALL.map(|(n, _)| n).join(", ")
+            )
+        })?;
+    let (lo, hi) = match range {
+        None => gain.default_bounds(),
+        Some(r) => {
+            let (a, b) = r
+                .split_once("..")
+                .ok_or_else(|| format!("--gains '{s}': expected NAME=LO..HI, e.g. phi=1..50"))?;
+            let num = |t: &str| {
+                t.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("--gains '{s}': '{t}' is not a number"))
+            };
+            (num(a)?, num(b)?)
+        }
+    };
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi) {
+        return Err(format!(
+            "--gains '{s}': bounds {lo}..{hi} must satisfy 0 < LO < HI (finite)"
+        ));
+    }
+    Ok(Bounded { gain, lo, hi })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_read_and_write_their_own_field_only() {
+        for (_, g) in Gain::ALL {
+            let mut c = Config::default();
+            g.set(&mut c, 123.0);
+            assert_eq!(g.get(&c), 123.0, "{}", g.name());
+            for (_, other) in Gain::ALL.iter().filter(|(_, o)| *o != g) {
+                assert_eq!(other.get(&c), other.get(&Config::default()), "{}", g.name());
+            }
+        }
+    }
+
+    #[test]
+    fn bounds_are_parsed_or_refused_by_name() {
+        assert_eq!(parse("phi=1..50").unwrap().hi, 50.0);
+        assert_eq!(parse("ko").unwrap().lo, 0.01);
+        for (bad, says) in [
+            ("gamma", "unknown gain 'gamma'"),
+            ("phi=50..1", "0 < LO < HI"),
+            ("phi=0..1", "0 < LO < HI"),
+            ("phi=1-50", "expected NAME=LO..HI"),
+            ("xi=a..2", "'a' is not a number"),
+        ] {
+            let e = parse(bad).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+}

@@ -98,23 +98,17 @@ fn worst_order(outcomes: &[Option<Outcome>]) -> Vec<u64> {
     let mut idx: Vec<u64> = (0..outcomes.len() as u64)
         .filter(|i| outcomes[*i as usize].is_some())
         .collect();
-    let key = |i: &u64| {
-        let o = outcomes[*i as usize].as_ref().expect("filtered");
-        (o.verdict, std::cmp::Reverse(OrdF64(o.track_rms)))
-    };
     // Stable: equal keys keep index order, so the list is deterministic.
-    idx.sort_by_key(key);
+    idx.sort_by(|a, b| {
+        let (oa, ob) = (
+            outcomes[*a as usize].as_ref().expect("filtered"),
+            outcomes[*b as usize].as_ref().expect("filtered"),
+        );
+        oa.verdict
+            .cmp(&ob.verdict)
+            .then(ob.track_rms.total_cmp(&oa.track_rms))
+    });
     idx
-}
-
-/// A total order on f64 for sorting (NaN last).
-#[derive(PartialEq, PartialOrd)]
-struct OrdF64(f64);
-impl Eq for OrdF64 {}
-impl Ord for OrdF64 {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&o.0)
-    }
 }
 
 impl Robust {

@@ -1,0 +1,225 @@
+//! `bench robust` and `bench tune` from the command line: deterministic for
+//! a seed whatever the thread count, a grid corner known to diverge
+//! reported as diverged, each worst case re-run by the command it prints,
+//! the tuner improving its cost with a TOML that loads back to the same
+//! cost, and bad input refused by name.
+
+use std::path::Path;
+use std::process::Command;
+
+use integration_tests::{assert_refused, bin};
+use serde_json::Value;
+
+fn bench(args: &[&str], out: &Path) -> String {
+    let o = Command::new(bin("bench"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.status.success(), "bench {args:?}: {text}");
+    text
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn a_monte_carlo_is_the_same_for_a_seed_on_one_thread_or_two_and_another_seed_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, seed: &str, threads: &str| {
+        let out = dir.path().join(name);
+        let args = [
+            "robust",
+            "--samples",
+            "24",
+            "--duration",
+            "3",
+            "--seed",
+            seed,
+            "--threads",
+            threads,
+        ];
+        bench(&args, &out);
+        std::fs::read_to_string(out.join("runs.csv")).unwrap()
+    };
+    let one = run("one", "5", "1");
+    let two = run("two", "5", "2");
+    assert_eq!(one, two, "runs.csv differs between 1 and 2 threads");
+    assert_eq!(one.lines().count(), 25, "a header and 24 runs");
+    assert_ne!(one, run("other", "6", "2"), "another seed, other plants");
+}
+
+#[test]
+fn a_grid_corner_of_a_soft_joint_diverges_and_is_reported_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("grid");
+    // The grid of docs/reproduction.md diverges below 0.4 of the nominal stiffness.
+    let text = bench(
+        &[
+            "robust",
+            "--grid",
+            "stiffness=0.3..1:2",
+            "--grid",
+            "mass=1..1.1:2",
+            "--duration",
+            "6",
+        ],
+        &out,
+    );
+    let doc = json(&out.join("robust.json"));
+    assert_eq!(doc["runs"], 4);
+    assert_eq!(doc["verdicts"]["diverged"], 2, "{text}");
+    let mut r = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        let stiffness: f64 = rec[1].parse().unwrap();
+        let verdict = &rec[3];
+        assert_eq!(
+            verdict == "diverged",
+            stiffness < 0.5,
+            "stiffness {stiffness}: {verdict}"
+        );
+    }
+    assert!(out.join("robust.png").is_file());
+}
+
+#[test]
+fn the_worst_case_is_rerun_by_the_bench_sim_command_printed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mc");
+    let text = bench(
+        &[
+            "robust",
+            "--samples",
+            "16",
+            "--duration",
+            "3",
+            "--worst",
+            "2",
+            "--delay",
+        ],
+        &out,
+    );
+    let doc = json(&out.join("robust.json"));
+    let worst = &doc["worst"][0];
+    let command = worst["command"].as_str().unwrap();
+    assert!(text.contains(command), "the table prints it: {text}");
+    let mut words = command.split_whitespace();
+    assert_eq!(words.next(), Some("bench"));
+    let sim_json = dir.path().join("sim.json");
+    let o = Command::new(bin("bench"))
+        .args(words)
+        .arg("--json")
+        .arg(&sim_json)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sim = json(&sim_json);
+    assert_eq!(
+        sim["tracking"]["rms"], worst["outcome"]["track_rms"],
+        "bench sim gives the robust run's RMS"
+    );
+    // The fixed loop setting is in the configuration it re-runs.
+    let toml = std::fs::read_to_string(worst["config"].as_str().unwrap()).unwrap();
+    assert!(toml.contains("torque-delay"), "{toml}");
+}
+
+#[test]
+fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tune");
+    let args = [
+        "tune",
+        "--scenario",
+        "fig1",
+        "--gains",
+        "phi,kc=0.05..5",
+        "--plants",
+        "2",
+        "--held-out",
+        "2",
+        "--iters",
+        "12",
+        "--duration",
+        "4",
+    ];
+    bench(&args, &out);
+    let doc = json(&out.join("tune.json"));
+    let history: Vec<f64> = doc["history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let by = |name: &str| {
+        doc["compare"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["gains"] == name)
+            .unwrap()
+            .clone()
+    };
+    let (tuned, start) = (by("tuned"), by("fig1"));
+    let (t, s) = (
+        tuned["training"]["cost"].as_f64().unwrap(),
+        start["training"]["cost"].as_f64().unwrap(),
+    );
+    assert!(t < s, "tuned {t} not below the start's {s}");
+    // The cost of the TOML read back is the optimiser's best, exactly.
+    assert_eq!(t, *history.last().unwrap(), "{history:?}");
+    let tuned_toml = out.join("tuned.toml");
+    let cfg = std::fs::read_to_string(&tuned_toml).unwrap();
+    let phi = doc["gains"][0]["tuned"].as_f64().unwrap();
+    assert!(cfg.contains(&format!("phi = {phi}")), "{cfg}");
+    // And `--config` takes it (bench design checks the tuned observer).
+    let o = Command::new(bin("bench"))
+        .args(["design", "--config"])
+        .arg(&tuned_toml)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Deterministic: the same seed, the same gains.
+    let again = dir.path().join("again");
+    bench(&args, &again);
+    assert_eq!(
+        std::fs::read_to_string(again.join("tuned.toml")).unwrap(),
+        cfg
+    );
+}
+
+#[test]
+fn bad_gains_axes_and_bounds_are_refused_by_name() {
+    let exe = bin("bench");
+    assert_refused(
+        exe.to_str().unwrap(),
+        &[
+            (&["tune", "--gains", "gamma"][..], "unknown gain 'gamma'"),
+            (&["tune", "--gains", "phi=5..1"][..], "0 < LO < HI"),
+            (&["tune", "--gains", "phi,phi"][..], "phi given twice"),
+            (&["tune", "--spread", "1.5"][..], "--spread 1.5"),
+            (
+                &["robust", "--vary", "stifness"][..],
+                "unknown axis 'stifness'",
+            ),
+            (&["robust", "--vary", "delay"][..], "loop setting"),
+            (
+                &["robust", "--grid", "mass=2..1:3"][..],
+                "LO 2 is above HI 1",
+            ),
+            (&["robust", "--grid", "mass=0..1:3"][..], "mass = 0"),
+            (&["robust", "--miss-rate", "2"][..], "miss-rate = 2"),
+            (
+                &["robust", "--grid", "mass=1..2:2", "--grid", "mass=1..2:2"][..],
+                "mass given twice",
+            ),
+        ],
+    );
+}

@@ -283,19 +283,26 @@ impl FaultSchedule {
     /// last delivered one in a dropped period.
     #[inline]
     pub fn torque(&mut self, t: f64, u: f64) -> f64 {
-        let mut out = u;
+        // The delay first, then the drops, whatever order the faults were
+        // given in: a dropped period holds what the motor had.
+        let active = |kind| {
+            self.faults
+                .iter()
+                .any(move |f| f.kind == kind && f.active(t))
+        };
+        let mut out = if active(FaultKind::TorqueDelay) {
+            self.torque.previous
+        } else {
+            u
+        };
         for i in 0..self.faults.len() {
             let f = self.faults[i];
-            if !f.active(t) {
-                continue;
-            }
-            match f.kind {
-                FaultKind::TorqueDelay => out = self.torque.previous,
-                // next_unit is in (0, 1]: a probability 0 never drops.
-                FaultKind::TorqueDrop if self.torque.rng.next_unit() <= f.value => {
-                    out = self.torque.held
-                }
-                _ => {}
+            // next_unit is in (0, 1]: a probability 0 never drops.
+            if f.kind == FaultKind::TorqueDrop
+                && f.active(t)
+                && self.torque.rng.next_unit() <= f.value
+            {
+                out = self.torque.held;
             }
         }
         self.torque.previous = u;
@@ -561,6 +568,18 @@ mod tests {
         assert_eq!(s.torque(2.0, 9.0), 5.0);
         assert_eq!(s.torque(2.5, 11.0), 5.0);
         assert_eq!(s.torque(3.0, 13.0), 13.0, "off after 3 s");
+        // Both at once, in either order: delayed, and a drop holds.
+        for specs in [
+            ["torque-drop=1@1..2", "torque-delay@0"],
+            ["torque-delay@0", "torque-drop=1@1..2"],
+        ] {
+            let specs: Vec<FaultSpec> = specs.iter().map(|t| t.parse().unwrap()).collect();
+            let mut s = FaultSchedule::new(&specs, FlexJointCoeffs::paper_estimates());
+            assert_eq!(s.torque(0.0, 3.0), 0.0);
+            assert_eq!(s.torque(0.5, 5.0), 3.0);
+            assert_eq!(s.torque(1.0, 7.0), 3.0, "dropped: held");
+            assert_eq!(s.torque(2.0, 9.0), 7.0, "delayed again");
+        }
         for bad in ["encoder=0.5@0", "torque-drop=1.5@0", "torque-delay=1@0"] {
             assert!(bad.parse::<FaultSpec>().is_err(), "{bad}");
         }

@@ -31,9 +31,9 @@ pub struct Robust {
     pub wall_s: f64,
     pub threads: usize,
     pub runs_per_s: f64,
-    /// Each run's simulated length and rate (the base's unless a rate axis moves it).
+    /// Each run's simulated length and rate (none: a rate axis moves it).
     pub duration_s: f64,
-    pub rate_hz: f64,
+    pub rate_hz: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -174,7 +174,7 @@ impl Robust {
             threads,
             runs_per_s: done.len() as f64 / wall.as_secs_f64().max(1e-9),
             duration_s: base.sim.duration,
-            rate_hz: base.sim.rate,
+            rate_hz: (!space.axes().contains(&Axis::Rate)).then_some(base.sim.rate),
         }
     }
 }
@@ -220,9 +220,12 @@ pub fn write(
 
 /// The table on stdout.
 pub fn print(doc: &Robust, out: &Path) {
+    let rate = doc
+        .rate_hz
+        .map_or("the points' rates".to_string(), |r| format!("{r} Hz"));
     println!(
-        "bench robust: {} runs of {} s at {} Hz in {:.1} s on {} threads ({:.0} runs/s)",
-        doc.runs, doc.duration_s, doc.rate_hz, doc.wall_s, doc.threads, doc.runs_per_s
+        "bench robust: {} runs of {} s at {rate} in {:.1} s on {} threads ({:.0} runs/s)",
+        doc.runs, doc.duration_s, doc.wall_s, doc.threads, doc.runs_per_s
     );
     let th = &doc.thresholds;
     println!(

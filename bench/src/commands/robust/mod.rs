@@ -27,8 +27,7 @@ use crate::render::progress;
 use crate::Failure;
 use space::{Dist, GridAxis, Spread};
 
-/// The default Monte Carlo's axes: the physical constants the paper's
-/// plant has (its link friction is 0, and a factor of 0 stays 0).
+/// [`Axis::VARIED_BY_DEFAULT`], as the flag's default.
 const DEFAULT_VARY: &str = "mass,com-length,stiffness,link-inertia,motor-inertia,motor-friction";
 
 #[derive(clap::Args)]
@@ -77,15 +76,22 @@ pub struct RobustArgs {
     /// How many worst cases to list (and write as TOML).
     #[arg(long, default_value_t = 5)]
     pub worst: usize,
+    #[command(flatten)]
+    pub workers: Workers,
+    /// Print robust.json instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Where `bench robust` and `bench tune` run and write.
+#[derive(clap::Args)]
+pub struct Workers {
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Results folder; default a fresh folder under runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Print robust.json instead of the table.
-    #[arg(long)]
-    pub json: bool,
 }
 
 /// What the points are made of.
@@ -264,19 +270,27 @@ pub fn run(a: &RobustArgs) -> Result<(), Failure> {
     Point::new(fixed.clone())
         .apply(&base)
         .map_err(|e| Failure::Usage(e.to_string()))?;
-    if a.threads == Some(0) {
+    if a.workers.threads == Some(0) {
         return Err(Failure::Usage("--threads 0: give at least 1".into()));
     }
     let out = a
+        .workers
         .out
         .clone()
         .unwrap_or_else(|| pair::fresh_run_dir("robust"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     common::rt::install_stop_handler();
     let started = Instant::now();
-    let outcomes = run_all(&base, &space, &fixed, &th, a.threads, "bench robust")?;
+    let outcomes = run_all(
+        &base,
+        &space,
+        &fixed,
+        &th,
+        a.workers.threads,
+        "bench robust",
+    )?;
     let wall = started.elapsed();
-    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    let threads = a.workers.threads.unwrap_or_else(rayon::current_num_threads);
     let doc = report::Robust::new(
         &base,
         &space,
@@ -287,14 +301,14 @@ pub fn run(a: &RobustArgs) -> Result<(), Failure> {
         (wall, threads, &out),
     );
     report::write(&out, &base, &space, &fixed, &outcomes, &doc)?;
-    plot::draw(
-        &out.join("robust.png"),
-        &space,
-        &fixed,
-        &base,
-        &outcomes,
-        &th,
-    )?;
+    let runs = plot::Runs {
+        space: &space,
+        fixed: &fixed,
+        base: &base,
+        outcomes: &outcomes,
+        th: &th,
+    };
+    plot::draw(&out.join("robust.png"), &runs)?;
     if a.json {
         println!(
             "{}",
@@ -340,5 +354,14 @@ mod tests {
         );
         assert_eq!(p(2)[..2], [(Axis::Stiffness, 1.0), (Axis::MissRate, 0.0)]);
         assert_eq!(p(5)[..2], [(Axis::Stiffness, 1.5), (Axis::MissRate, 0.1)]);
+    }
+
+    #[test]
+    fn the_flag_default_is_the_default_axes() {
+        let axes: Vec<Axis> = DEFAULT_VARY
+            .split(',')
+            .map(|a| a.parse().unwrap())
+            .collect();
+        assert_eq!(axes, Axis::VARIED_BY_DEFAULT);
     }
 }

@@ -9,6 +9,7 @@ use common::robust::{Axis, Outcome, Thresholds, Verdict};
 use plotters::prelude::*;
 
 use super::report::{figures, FIGURES};
+use super::space::GridAxis;
 use super::{point, Space};
 use crate::Failure;
 
@@ -17,26 +18,30 @@ type Plot = Result<(), Box<dyn std::error::Error>>;
 const BLUE: RGBColor = RGBColor(31, 119, 180);
 const RED: RGBColor = RGBColor(214, 39, 40);
 
-pub fn draw(
-    path: &Path,
-    space: &Space,
-    fixed: &[(Axis, f64)],
-    base: &Config,
-    outcomes: &[Option<Outcome>],
-    th: &Thresholds,
-) -> Result<(), Failure> {
-    let drawn = match space {
-        Space::Grid { axes } if axes.len() == 2 => heat_map(
-            path,
-            space,
-            fixed,
-            base,
-            outcomes,
-            th,
-            [axes[0].axis, axes[1].axis],
-        ),
-        Space::Grid { axes } => curve(path, space, fixed, base, outcomes, th, axes[0].axis),
-        Space::MonteCarlo { samples, .. } => histograms(path, outcomes, *samples),
+/// A finished sweep: its points and what each gave.
+pub struct Runs<'a> {
+    pub space: &'a Space,
+    pub fixed: &'a [(Axis, f64)],
+    pub base: &'a Config,
+    pub outcomes: &'a [Option<Outcome>],
+    pub th: &'a Thresholds,
+}
+
+impl Runs<'_> {
+    /// The value on the point's `k`-th axis of each run done, with its outcome.
+    fn done(&self, k: usize) -> impl Iterator<Item = (f64, &Outcome)> {
+        self.outcomes.iter().enumerate().filter_map(move |(i, o)| {
+            let v = point(self.space, self.fixed, self.base, i as u64).0[k].1;
+            Some((v, o.as_ref()?))
+        })
+    }
+}
+
+pub fn draw(path: &Path, runs: &Runs) -> Result<(), Failure> {
+    let drawn = match runs.space {
+        Space::Grid { axes } if axes.len() == 2 => heat_map(path, runs, axes),
+        Space::Grid { axes } => curve(path, runs, axes[0].axis),
+        Space::MonteCarlo { samples, .. } => histograms(path, runs.outcomes, *samples),
     };
     drawn.map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
 }
@@ -54,19 +59,8 @@ fn ramp(f: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn heat_map(
-    path: &Path,
-    space: &Space,
-    fixed: &[(Axis, f64)],
-    base: &Config,
-    outcomes: &[Option<Outcome>],
-    th: &Thresholds,
-    axes: [Axis; 2],
-) -> Plot {
-    let Space::Grid { axes: grid } = space else {
-        unreachable!("a heat map is of a grid")
-    };
+fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
+    let (outcomes, th) = (runs.outcomes, runs.th);
     let (gx, gy) = (grid[0], grid[1]);
     let finite: Vec<f64> = outcomes
         .iter()
@@ -96,13 +90,10 @@ fn heat_map(
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_desc(label(axes[0]))
-        .y_desc(label(axes[1]))
+        .x_desc(label(gx.axis))
+        .y_desc(label(gy.axis))
         .draw()?;
-    for (i, o) in outcomes.iter().enumerate() {
-        let Some(o) = o else { continue };
-        let p = point(space, fixed, base, i as u64);
-        let (x, y) = (p.0[0].1, p.0[1].1);
+    for ((x, o), (y, _)) in runs.done(0).zip(runs.done(1)) {
         let color = match o.verdict {
             Verdict::Diverged => BLACK,
             Verdict::SaturatedBound => RGBColor(150, 150, 150),
@@ -140,21 +131,9 @@ fn label(axis: Axis) -> String {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn curve(
-    path: &Path,
-    space: &Space,
-    fixed: &[(Axis, f64)],
-    base: &Config,
-    outcomes: &[Option<Outcome>],
-    th: &Thresholds,
-    axis: Axis,
-) -> Plot {
-    let pts: Vec<(f64, &Outcome)> = outcomes
-        .iter()
-        .enumerate()
-        .filter_map(|(i, o)| Some((point(space, fixed, base, i as u64).0[0].1, o.as_ref()?)))
-        .collect();
+fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
+    let th = runs.th;
+    let pts: Vec<(f64, &Outcome)> = runs.done(0).collect();
     let (x0, x1) = pts
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (x, _)| {

@@ -13,7 +13,6 @@
 pub mod gains;
 mod plot;
 
-use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -28,19 +27,12 @@ use serde::Serialize;
 
 use crate::commands::pair;
 use crate::commands::robust::space::{self, Dist, Spread};
+use crate::commands::robust::Workers;
 use crate::render::progress;
 use crate::Failure;
 use gains::Bounded;
 
 const DEFAULT_GAINS: &str = "phi,xi,ko,kc,lambda-o,vartheta-o,lambda-c,vartheta-c";
-const DEFAULT_AXES: [Axis; 6] = [
-    Axis::Mass,
-    Axis::ComLength,
-    Axis::Stiffness,
-    Axis::LinkInertia,
-    Axis::MotorInertia,
-    Axis::MotorFriction,
-];
 
 #[derive(clap::Args)]
 pub struct TuneArgs {
@@ -78,12 +70,8 @@ pub struct TuneArgs {
     pub saturation_weight: f64,
     #[arg(long, default_value_t = Cost::default().saturation_allowed)]
     pub saturation_allowed: f64,
-    /// Worker threads (default: one per core).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Results folder; default a fresh folder under runs/.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub workers: Workers,
     /// Print tune.json instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -99,7 +87,7 @@ pub fn plant_set(
     base_rate: f64,
     nominal: bool,
 ) -> Vec<Point> {
-    let axes: Vec<Spread> = DEFAULT_AXES
+    let axes: Vec<Spread> = Axis::VARIED_BY_DEFAULT
         .iter()
         .map(|&axis| Spread { axis, spread })
         .collect();
@@ -286,7 +274,7 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
             return Err(Failure::Usage(format!("{flag} {v}: must be ≥ 0")));
         }
     }
-    if a.threads == Some(0) {
+    if a.workers.threads == Some(0) {
         return Err(Failure::Usage("--threads 0: give at least 1".into()));
     }
     Ok(gains)
@@ -307,10 +295,14 @@ fn simplex(gains: &[Bounded], x0: &[f64]) -> Vec<Vec<f64>> {
 pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     let gains = validate(a)?;
     let base = a.params.resolve()?;
-    let out = a.out.clone().unwrap_or_else(|| pair::fresh_run_dir("tune"));
+    let out = a
+        .workers
+        .out
+        .clone()
+        .unwrap_or_else(|| pair::fresh_run_dir("tune"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
+        .num_threads(a.workers.threads.unwrap_or(0))
         .build()
         .map_err(|e| Failure::Run(format!("cannot start the worker threads: {e}")))?;
     let cost = Cost {

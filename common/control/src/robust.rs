@@ -91,14 +91,7 @@ impl Axis {
     /// What a Monte Carlo varies unless told: the physical constants of
     /// the paper's plant but its link friction, which is 0 there (and a
     /// factor of 0 stays 0).
-    pub const VARIED_BY_DEFAULT: [Axis; 6] = [
-        Axis::Mass,
-        Axis::ComLength,
-        Axis::Stiffness,
-        Axis::LinkInertia,
-        Axis::MotorInertia,
-        Axis::MotorFriction,
-    ];
+    pub const VARIED_BY_DEFAULT: &'static [Axis] = Self::PHYSICAL.split_at(6).0;
 
     pub fn name(self) -> &'static str {
         Self::ALL

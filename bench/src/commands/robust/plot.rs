@@ -234,16 +234,27 @@ fn histogram(
     if v.is_empty() {
         return Ok(());
     }
-    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // Up to the 99.5th percentile: a few outliers would squash the rest
+    // into one bin; the caption says how many lie beyond and how far.
+    let mut sorted = v.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let lo = sorted[0];
+    let max = sorted[sorted.len() - 1];
+    let hi = sorted[((0.995 * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
+    let beyond = sorted.iter().filter(|x| **x > hi).count();
     let width = ((hi - lo) / BINS as f64).max(1e-12);
     let mut counts = [0u64; BINS];
-    for x in v {
+    for x in sorted.iter().filter(|x| **x <= hi) {
         counts[(((x - lo) / width) as usize).min(BINS - 1)] += 1;
     }
+    let title = if beyond > 0 {
+        format!("{title}; {beyond} above {hi:.3}, up to {max:.3}")
+    } else {
+        title.to_string()
+    };
     let top = counts.iter().copied().max().unwrap_or(1) as f64;
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 16))
+        .caption(title, ("sans-serif", 15))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(50)

@@ -222,7 +222,12 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
             dgram(dir, "echo.sock", "ping.sock", t.spins(), "echo")?
         }
         Transport::UdsStream => {
-            let l = UnixListener::bind(dir.join("stream.sock")).map_err(e)?;
+            // The path appears at bind(2), before listen(2): a ping that
+            // connects in between is refused. Bound and listening under
+            // another name, the socket is renamed to the one ping waits for.
+            let tmp = dir.join("stream.sock.tmp");
+            let l = UnixListener::bind(&tmp).map_err(e)?;
+            std::fs::rename(&tmp, dir.join("stream.sock")).map_err(e)?;
             let (s, _) = l.accept().map_err(e)?;
             Side::Stream(s)
         }

@@ -37,34 +37,8 @@ mkdir -p "$OUT"
 for b in plant-proc controller-proc bench; do
   [ -x "$BIN/$b" ] || { echo "remote_link.sh: no $BIN/$b (cargo build --release --workspace, or BIN=...)" >&2; exit 2; }
 done
-v=$(iox2 link tunnel zenoh --version 2>/dev/null)
-[ "$v" = "iox2 link tunnel zenoh 0.10.0" ] || {
-  echo "remote_link.sh: needs the tunnel 0.10.0 (cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0); found: ${v:-none}" >&2
-  exit 2
-}
-
-# Every process this script started, killed on any exit.
-pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
-  wait 2>/dev/null
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
-
-# Two free loopback ports, and the example zenoh configs on them; A's in $pa.
-zenoh_configs() {
-  local dir=$1 pb
-  read -r pa pb < <(python3 -c '
-import socket
-s = [socket.socket() for _ in range(2)]
-for x in s: x.bind(("127.0.0.1", 0))
-print(*[x.getsockname()[1] for x in s])')
-  sed "s/17447/$pa/" "$ex/zenoh-a.json5" >"$dir/zenoh-a.json5"
-  sed "s/17447/$pa/; s/17448/$pb/" "$ex/zenoh-b.json5" >"$dir/zenoh-b.json5"
-}
-
-. "$ex/wait_said.sh"
+. "$ex/lib.sh"
+need_tunnel remote_link.sh
 
 # CPU seconds a live process used so far (utime + stime).
 cpu_s() {
@@ -80,8 +54,6 @@ run() {
   local obs="$ex/domain-b" ta="" tb="" flags load
   load=$(cut -d' ' -f1 /proc/loadavg) # other work on the machine, before this run
   mkdir -p "$dir"
-  local allow=() svc
-  for svc in $SERVICES link-probe; do allow+=(--allow "$p/$svc"); done
   if [ "$mode" != none ]; then
     case $mode in
       poll) flags=(--poll 10) ;;
@@ -91,11 +63,8 @@ run() {
       *) echo "remote_link.sh: MODES: unknown mode '$mode' (none, poll, reactive, pollN, reactiveN)" >&2; exit 2 ;;
     esac
     zenoh_configs "$dir"
-    (cd "$ex/domain-a" && exec iox2 link tunnel zenoh -z "$dir/zenoh-a.json5" "${allow[@]}" "${flags[@]}" >"$dir/tunnel-a.log" 2>&1) &
-    ta=$!
-    (cd "$ex/domain-b" && exec iox2 link tunnel zenoh -z "$dir/zenoh-b.json5" "${allow[@]}" "${flags[@]}" >"$dir/tunnel-b.log" 2>&1) &
-    tb=$!
-    pids+=("$ta" "$tb")
+    tunnels "$dir" "$p" "$SERVICES" "${flags[@]}"
+    ta=${pids[-2]} tb=${pids[-1]}
   else
     obs="$dir" # domain A: no config file there
   fi

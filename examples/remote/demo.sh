@@ -20,44 +20,14 @@ POLL=${POLL:-"--reactive --poll 10"}
 prefix=${PREFIX:-remote-demo-$$}
 work=$(mktemp -d /tmp/remote-demo.XXXXXX)
 
-for b in plant-proc controller-proc logger-proc; do
+for b in plant-proc controller-proc logger-proc bench; do
   [ -x "$BIN/$b" ] || { echo "demo: no $BIN/$b (cargo build --release --workspace, or BIN=...)" >&2; exit 2; }
 done
-command -v iox2 >/dev/null && iox2 link tunnel zenoh --version >/dev/null 2>&1 || {
-  echo "demo: no tunnel: cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0" >&2
-  exit 2
-}
-
-pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
-  wait 2>/dev/null
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
-
-. "$ex/wait_said.sh"
-
-# The example zenoh configs on two free loopback ports (another demo or
-# test may hold 17447/17448).
-read -r pa pb < <(python3 -c '
-import socket
-s = [socket.socket() for _ in range(2)]
-for x in s: x.bind(("127.0.0.1", 0))
-print(*[x.getsockname()[1] for x in s])')
-sed "s/17447/$pa/" "$ex/zenoh-a.json5" >"$work/zenoh-a.json5"
-sed "s/17447/$pa/; s/17448/$pb/" "$ex/zenoh-b.json5" >"$work/zenoh-b.json5"
-
-# The loop's four data services and `bench link-ready`'s probe; the
-# loop's ownership and event services stay home.
-allow=()
-for s in sensor torque plant-state telemetry link-probe; do allow+=(--allow "$prefix/$s"); done
+. "$ex/lib.sh"
+need_tunnel demo
+zenoh_configs "$work"
 # shellcheck disable=SC2086 # POLL is two flags
-(cd "$ex/domain-a" && exec iox2 link tunnel zenoh -z "$work/zenoh-a.json5" "${allow[@]}" $POLL >"$work/tunnel-a.log" 2>&1) &
-pids+=($!)
-# shellcheck disable=SC2086
-(cd "$ex/domain-b" && exec iox2 link tunnel zenoh -z "$work/zenoh-b.json5" "${allow[@]}" $POLL >"$work/tunnel-b.log" 2>&1) &
-pids+=($!)
+tunnels "$work" "$prefix" "sensor torque plant-state telemetry" $POLL
 
 # Domain B: a process run from domain-b/ reads domain-b/config/iceoryx2.toml.
 (cd "$ex/domain-b" && exec "$BIN/logger-proc" --prefix "$prefix" --out "$work/remote.csv" --wait-for-loop 30 2>"$work/logger-b.err") &

@@ -2,12 +2,11 @@
 
 use std::time::Duration;
 
-use common::channel::{
-    self, ChannelError, Claim, Ipc, LoopServices, PubSubFactory, Role, ServiceNames,
-};
-use common::msg::Owner;
+use common::channel::{ChannelError, Claim, LoopServices, PeerClaim, Role};
+use common::msg::{SensorSample, Telemetry, TorqueSample};
+use common::port::Sender;
 use common::rt;
-use iceoryx2::prelude::PortFactory;
+use common::wait::{Receiver, WaitStrategy};
 
 use crate::args::ControllerError;
 
@@ -21,9 +20,6 @@ pub enum PlantAt {
     /// Neither yet when a stop was requested.
     Unknown,
 }
-use common::msg::{SensorSample, Telemetry, TorqueSample};
-use common::port::Sender;
-use common::wait::{Receiver, WaitStrategy};
 
 pub type CyclePorts = flexjoint_runtime::ControllerPorts<
     Receiver<SensorSample>,
@@ -39,9 +35,8 @@ pub struct Ports {
     /// Taken once the ports above are open (the plant waits for it).
     _claim: Claim,
     /// `<prefix>/owner/plant`: a plant on this machine holds it.
-    plant_owner: PubSubFactory<Ipc, Owner, ()>,
-    names: ServiceNames,
-    _services: LoopServices,
+    plant_owner: PeerClaim,
+    services: LoopServices,
 }
 
 pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
@@ -56,10 +51,9 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     Ok(Ports {
         cycle,
         sensor_name: names.sensor.to_string(),
-        plant_owner: channel::owner_service(node, names, Role::Plant)?,
-        names: names.clone(),
+        plant_owner: svc.peer_claim()?,
         _claim: svc.claim()?,
-        _services: svc,
+        services: svc,
     })
 }
 
@@ -78,7 +72,7 @@ impl Ports {
     ) -> Result<PlantAt, ControllerError> {
         let give_up = rt::now_ns() + (limit_s * 1e9) as u64;
         loop {
-            if self.plant_owner.dynamic_config().number_of_publishers() >= 1 {
+            if self.plant_owner.held() {
                 return Ok(PlantAt::ThisMachine);
             }
             if self.cycle.sensor.subscriber.has_samples().unwrap_or(false) {
@@ -86,9 +80,9 @@ impl Ports {
                     return Ok(PlantAt::AnotherHost);
                 }
                 return Err(ControllerError::RemotePlant {
-                    prefix: self.names.prefix.clone(),
-                    service: self.names.sensor.to_string(),
-                    owner: self.names.owner_plant.to_string(),
+                    prefix: self.services.names.prefix.clone(),
+                    service: self.services.names.sensor.to_string(),
+                    owner: self.services.names.owner_plant.to_string(),
                 });
             }
             if rt::stop_requested() {
@@ -97,7 +91,7 @@ impl Ports {
             if rt::now_ns() >= give_up {
                 return Err(ControllerError::NoPlant {
                     service: self.sensor_name.clone(),
-                    prefix: self.names.prefix.clone(),
+                    prefix: self.services.names.prefix.clone(),
                     waited_s: limit_s,
                 });
             }

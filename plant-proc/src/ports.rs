@@ -2,8 +2,7 @@
 
 use std::time::Duration;
 
-use common::channel::{self, ChannelError, Claim, Ipc, LoopServices, PubSubFactory, Role};
-use common::msg::Owner;
+use common::channel::{ChannelError, Claim, LoopServices, PeerClaim, Role};
 use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::rt::{self, Wake};
@@ -37,7 +36,7 @@ const TELEMETRY_BUFFER: usize = 4;
 pub struct Ports {
     pub cycle: CyclePorts,
     /// `<prefix>/owner/controller`: a controller is there once it has a publisher.
-    controller_owner: PubSubFactory<Ipc, Owner, ()>,
+    controller_owner: PeerClaim,
     _claim: Claim,
     services: LoopServices,
 }
@@ -56,7 +55,7 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     };
     Ok(Ports {
         cycle,
-        controller_owner: channel::owner_service(node, names, Role::Controller)?,
+        controller_owner: svc.peer_claim()?,
         _claim: svc.claim()?,
         services: svc,
     })
@@ -78,11 +77,7 @@ impl Ports {
         let give_up = rt::now_ns() + (limit_s * 1e9) as u64;
         let names = &self.services.names;
         loop {
-            let claimed = self
-                .controller_owner
-                .dynamic_config()
-                .number_of_publishers()
-                >= 1;
+            let claimed = self.controller_owner.held();
             let ports = self.services.torque.dynamic_config().number_of_publishers() >= 1
                 && self
                     .services

@@ -492,6 +492,30 @@ pub fn installed(name: &str) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// iceoryx2's CLI, which `.ci/run` installs: `cargo install` it by hand
+/// elsewhere.
+pub const IOX2_INSTALL: &str = "cargo install iceoryx2-cli --version 0.10.0";
+/// iceoryx2's zenoh link tunnel (`iox2 link tunnel zenoh`).
+pub const TUNNEL_INSTALL: &str =
+    "cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0";
+
+/// [`installed`] `name` at iceoryx2 0.10.0, the loop's version (its shared
+/// memory layout is 0.10.0's); fails naming `install` when it is missing
+/// or at another version.
+pub fn installed_at_0_10(name: &str, install: &str) -> PathBuf {
+    let exe = installed(name)
+        .unwrap_or_else(|| panic!("{name} not found on PATH nor in ~/.cargo/bin: `{install}`"));
+    let version = Command::new(&exe).arg("--version").output().unwrap();
+    let version = String::from_utf8_lossy(&version.stdout);
+    assert!(
+        version.contains("0.10.0"),
+        "{} is '{}', not iceoryx2 0.10.0's (the loop's shared memory is 0.10.0's): `{install} --force`",
+        exe.display(),
+        version.trim()
+    );
+    exe
+}
+
 /// The workspace's root folder.
 pub fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

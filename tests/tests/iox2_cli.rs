@@ -14,25 +14,11 @@ use common::channel;
 use common::msg::SensorSample;
 use serde_json::Value;
 
-const INSTALL: &str = "cargo install iceoryx2-cli --version 0.10.0";
 const RATE_HZ: f64 = 1000.0;
 
 /// `iox2` on PATH or in cargo's bin folder, at the workspace's iceoryx2 version.
 fn iox2() -> PathBuf {
-    let Some(exe) = integration_tests::installed("iox2") else {
-        panic!(
-            "iox2 not found on PATH nor in ~/.cargo/bin: install iceoryx2's CLI with `{INSTALL}`"
-        );
-    };
-    let version = Command::new(&exe).arg("--version").output().unwrap();
-    let version = String::from_utf8_lossy(&version.stdout);
-    assert!(
-        version.contains("0.10.0"),
-        "{} is '{}', not iceoryx2 0.10.0's CLI (the loop's shared memory is 0.10.0's): `{INSTALL} --force`",
-        exe.display(),
-        version.trim()
-    );
-    exe
+    integration_tests::installed_at_0_10("iox2", integration_tests::IOX2_INSTALL)
 }
 
 /// `iox2 <args>` with its own folder first on PATH, where `iox2` looks for

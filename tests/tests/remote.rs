@@ -16,25 +16,15 @@ use std::time::Duration;
 
 use integration_tests::bin;
 
-const INSTALL: &str = "cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0";
-
 /// Tunnels and loops take the machine: one test at a time.
 static ONE: Mutex<()> = Mutex::new(());
 
 /// The tunnel's binary, on PATH or in cargo's bin folder, at 0.10.0.
 fn tunnel_exe() -> PathBuf {
-    let exe = integration_tests::installed("iox2-link-tunnel-zenoh").unwrap_or_else(|| {
-        panic!("iox2-link-tunnel-zenoh not found on PATH nor in ~/.cargo/bin: `{INSTALL}`")
-    });
-    let v = Command::new(&exe).arg("--version").output().unwrap();
-    let v = String::from_utf8_lossy(&v.stdout);
-    assert!(
-        v.contains("0.10.0"),
-        "{} is '{}': `{INSTALL} --force`",
-        exe.display(),
-        v.trim()
-    );
-    exe
+    integration_tests::installed_at_0_10(
+        "iox2-link-tunnel-zenoh",
+        integration_tests::TUNNEL_INSTALL,
+    )
 }
 
 /// Domain B: a folder whose `config/iceoryx2.toml` iceoryx2 reads.
@@ -414,9 +404,7 @@ fn with_both_allowed_the_loop_closes_over_the_link() {
 fn the_demo_script_shows_the_same_rows_on_both_domains() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let tunnel = tunnel_exe();
-    let iox2 = integration_tests::installed("iox2").expect(
-        "iox2 not found on PATH nor in ~/.cargo/bin: `cargo install iceoryx2-cli --version 0.10.0`",
-    );
+    let iox2 = integration_tests::installed_at_0_10("iox2", integration_tests::IOX2_INSTALL);
     // The script calls `iox2 link tunnel zenoh`: both binaries on its PATH.
     let mut path: Vec<PathBuf> = [&iox2, &tunnel]
         .iter()

@@ -64,10 +64,7 @@ impl FaultKind {
     ];
 
     pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|(_, k)| *k == self)
-            .map_or("?", |(n, _)| n)
+        crate::names::name_of(&Self::ALL, self)
     }
 
     /// Whether the kind takes a value (`=VALUE`).
@@ -152,7 +149,7 @@ impl std::str::FromStr for FaultSpec {
         let usage = || {
             format!(
                 "'{s}': expected KIND[=VALUE]@START[..END] with KIND one of {}",
-                FaultKind::ALL.map(|(n, _)| n).join(", ")
+                crate::names::list(&FaultKind::ALL)
             )
         };
         let (what, when) = s.split_once('@').ok_or_else(usage)?;
@@ -160,11 +157,7 @@ impl std::str::FromStr for FaultSpec {
             Some((n, v)) => (n, Some(v)),
             None => (what, None),
         };
-        let kind = FaultKind::ALL
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, k)| *k)
-            .ok_or_else(usage)?;
+        let kind = crate::names::find(&FaultKind::ALL, name).ok_or_else(usage)?;
         let number = |t: &str| -> Result<f64, String> {
             t.trim()
                 .parse::<f64>()

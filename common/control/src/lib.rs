@@ -9,8 +9,9 @@
 //! per-period [`step`](step::ObserverController::step) that both the offline
 //! simulation and the real-time controller call, the offline closed loop
 //! ([`sim`]), the fault model ([`fault`]), the plant's judgement of an answer
-//! ([`guard`]) and its watchdog ([`watchdog`]), and the TOML configuration
-//! ([`config`]).
+//! ([`guard`]) and its watchdog ([`watchdog`]), one run's verdict over a
+//! space of true plants ([`robust`]), the TOML configuration ([`config`])
+//! and the name tables of its enums ([`names`]).
 //!
 //! Nothing here reaches iceoryx2, clap or libc (a test reads `cargo
 //! metadata` to keep it so): the crate builds for an embedded target or a
@@ -37,6 +38,7 @@ pub mod fault;
 pub mod guard;
 pub mod integrate;
 pub mod model;
+pub mod names;
 pub mod observer;
 pub mod reference;
 pub mod robust;

@@ -28,6 +28,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{Config, ConfigError};
 use crate::fault::{FaultKind, FaultSpec};
+use crate::names;
 use crate::sim::{Metrics, Simulation};
 
 /// One dimension of the parameter space.
@@ -94,10 +95,7 @@ impl Axis {
     pub const VARIED_BY_DEFAULT: &'static [Axis] = Self::PHYSICAL.split_at(6).0;
 
     pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|(_, a)| *a == self)
-            .map_or("?", |(n, _)| n)
+        names::name_of(&Self::ALL, self)
     }
 
     /// Whether the value is a factor of the base's constant.
@@ -123,16 +121,8 @@ impl Axis {
 impl std::str::FromStr for Axis {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .iter()
-            .find(|(n, _)| *n == s)
-            .map(|(_, a)| *a)
-            .ok_or_else(|| {
-                format!(
-                    "unknown axis '{s}' (one of {})",
-                    Self::ALL.map(|(n, _)| n).join(", ")
-                )
-            })
+        names::find(&Self::ALL, s)
+            .ok_or_else(|| format!("unknown axis '{s}' (one of {})", names::list(&Self::ALL)))
     }
 }
 
@@ -264,15 +254,11 @@ pub fn evaluate(cfg: &Config, th: &Thresholds) -> Outcome {
     match Simulation::new(cfg) {
         Ok(sim) => {
             let run = sim.run();
-            let settle = cfg.sim.settle();
-            let steady: Vec<bool> = run
-                .rows
-                .iter()
-                .filter(|r| r.t >= settle - 1e-12)
-                .map(|r| r.saturated)
-                .collect();
-            let saturated_steady =
-                steady.iter().filter(|s| **s).count() as f64 / steady.len().max(1) as f64;
+            let steady = crate::sim::steady(&run.rows, cfg.sim.settle());
+            let (n, at_limit) = steady.fold((0u64, 0u64), |(n, k), r| {
+                (n + 1, k + u64::from(r.saturated))
+            });
+            let saturated_steady = at_limit as f64 / n.max(1) as f64;
             judge(&run.metrics, saturated_steady, th)
         }
         // A point whose design fails (a non-Hurwitz observer) tracks nothing.

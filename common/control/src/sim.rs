@@ -145,9 +145,14 @@ impl Simulation {
     }
 }
 
+/// The rows of the steady window `[settle, end]`.
+pub fn steady(rows: &[Row], settle: f64) -> impl Iterator<Item = &Row> {
+    rows.iter().filter(move |r| r.t >= settle - 1e-12)
+}
+
 /// The summary figures of a trajectory sampled every `period`.
 pub fn metrics(rows: &[Row], period: f64, settle: f64, model: &FlexJointCoeffs) -> Metrics {
-    let steady: Vec<&Row> = rows.iter().filter(|r| r.t >= settle - 1e-12).collect();
+    let steady: Vec<&Row> = steady(rows, settle).collect();
     let (mut sq, mut max) = (0.0, 0.0f64);
     for r in &steady {
         let e = r.y - r.yr;

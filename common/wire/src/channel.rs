@@ -281,6 +281,14 @@ impl Role {
             Role::Controller => "controller",
         }
     }
+
+    /// The other end of the loop.
+    pub fn peer(self) -> Role {
+        match self {
+            Role::Plant => Role::Controller,
+            Role::Controller => Role::Plant,
+        }
+    }
 }
 
 impl std::fmt::Display for Role {
@@ -306,7 +314,7 @@ pub struct Claim {
 /// publisher of its own here), so a claim never leaves its machine.
 ///
 /// Taken once the process's ports are open, so that a peer that sees the
-/// claim (see [`owner_service`]) knows its ports are there too: a tunnel's
+/// claim (see [`PeerClaim`]) knows its ports are there too: a tunnel's
 /// relay ports on the data services are no sign of a plant or controller.
 pub fn claim(node: &Node<Ipc>, names: &ServiceNames, role: Role) -> Result<Claim, ChannelError> {
     let name = names.owner(role);
@@ -328,7 +336,7 @@ pub fn claim(node: &Node<Ipc>, names: &ServiceNames, role: Role) -> Result<Claim
 
 /// The ownership service of `role` on the prefix; a process holds its
 /// role while this has a publisher.
-pub fn owner_service(
+fn owner_service(
     node: &Node<Ipc>,
     names: &ServiceNames,
     role: Role,
@@ -348,6 +356,19 @@ pub fn owner_service(
             name,
             "cannot open or create the ownership service",
         ))
+}
+
+/// The peer's ownership service, watched: its claim is held on this
+/// machine while the service has a publisher (a claim never crosses a link).
+pub struct PeerClaim {
+    service: PubSubFactory<Ipc, crate::msg::Owner, ()>,
+}
+
+impl PeerClaim {
+    /// Whether a process on this machine holds the peer's role now.
+    pub fn held(&self) -> bool {
+        self.service.dynamic_config().number_of_publishers() >= 1
+    }
 }
 
 /// Which QoS a service gets.
@@ -474,6 +495,13 @@ impl LoopServices {
     /// This process's claim to its role: call once its ports are open.
     pub fn claim(&self) -> Result<Claim, ChannelError> {
         claim(&self.node, &self.names, self.role)
+    }
+
+    /// The ownership service of the other end of the loop.
+    pub fn peer_claim(&self) -> Result<PeerClaim, ChannelError> {
+        Ok(PeerClaim {
+            service: owner_service(&self.node, &self.names, self.role.peer())?,
+        })
     }
 
     /// The observation service this process publishes.

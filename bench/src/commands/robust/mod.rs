@@ -94,6 +94,29 @@ pub struct Workers {
     pub out: Option<PathBuf>,
 }
 
+impl Workers {
+    /// The pool of `--threads` workers (refused: 0).
+    pub fn pool(&self) -> Result<rayon::ThreadPool, Failure> {
+        if self.threads == Some(0) {
+            return Err(Failure::Usage("--threads 0: give at least 1".into()));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(self.threads.unwrap_or(0))
+            .build()
+            .map_err(|e| Failure::Run(format!("cannot start the worker threads: {e}")))
+    }
+
+    /// `--out`, or a fresh folder `runs/<kind>-…`; created.
+    pub fn out_dir(&self, kind: &str) -> Result<PathBuf, Failure> {
+        let out = self
+            .out
+            .clone()
+            .unwrap_or_else(|| pair::fresh_run_dir(kind));
+        std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
+        Ok(out)
+    }
+}
+
 /// What the points are made of.
 #[derive(Clone, Debug, serde::Serialize)]
 #[serde(rename_all = "kebab-case", tag = "kind")]
@@ -205,31 +228,28 @@ pub fn point(space: &Space, fixed: &[(Axis, f64)], base: &Config, index: u64) ->
     p
 }
 
-/// Runs every point of `space` on `threads` workers; the outcomes in index
-/// order (None: not run, stopped by a signal).
+/// Runs every point of `space` on `pool`; the outcomes in index order
+/// (None: not run, stopped by a signal).
 pub fn run_all(
     base: &Config,
     space: &Space,
     fixed: &[(Axis, f64)],
     th: &Thresholds,
-    threads: Option<usize>,
-    what: &str,
+    pool: &rayon::ThreadPool,
 ) -> Result<Vec<Option<Outcome>>, Failure> {
     let n = space.len();
-    // Every point checked before the first run: a bad grid value names its axis.
-    for i in 0..n {
+    // Every grid point checked before the first run: a bad value names its
+    // axis. Monte Carlo factors are within (0, 2): valid if the first is.
+    let checked = match space {
+        Space::Grid { .. } => n,
+        Space::MonteCarlo { .. } => n.min(1),
+    };
+    for i in 0..checked {
         point(space, fixed, base, i)
             .apply(base)
             .map_err(|e| Failure::Usage(format!("point {i}: {e}")))?;
-        if matches!(space, Space::MonteCarlo { .. }) {
-            break; // Monte Carlo factors are within (0, 2): valid whenever the base is
-        }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Failure::Run(format!("cannot start the worker threads: {e}")))?;
-    let bar = progress::bar(n, what);
+    let bar = progress::bar(n, "bench robust");
     let outcomes = pool.install(|| {
         (0..n)
             .into_par_iter()
@@ -270,27 +290,13 @@ pub fn run(a: &RobustArgs) -> Result<(), Failure> {
     Point::new(fixed.clone())
         .apply(&base)
         .map_err(|e| Failure::Usage(e.to_string()))?;
-    if a.workers.threads == Some(0) {
-        return Err(Failure::Usage("--threads 0: give at least 1".into()));
-    }
-    let out = a
-        .workers
-        .out
-        .clone()
-        .unwrap_or_else(|| pair::fresh_run_dir("robust"));
-    std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
+    let pool = a.workers.pool()?;
+    let out = a.workers.out_dir("robust")?;
     common::rt::install_stop_handler();
     let started = Instant::now();
-    let outcomes = run_all(
-        &base,
-        &space,
-        &fixed,
-        &th,
-        a.workers.threads,
-        "bench robust",
-    )?;
+    let outcomes = run_all(&base, &space, &fixed, &th, &pool)?;
     let wall = started.elapsed();
-    let threads = a.workers.threads.unwrap_or_else(rayon::current_num_threads);
+    let threads = pool.current_num_threads();
     let doc = report::Robust::new(
         &base,
         &space,

@@ -3,6 +3,7 @@
 //! positive: the search runs on their logarithms, within the bounds.
 
 use common::config::Config;
+use common::names;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -37,10 +38,7 @@ impl Gain {
     ];
 
     pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|(_, g)| *g == self)
-            .map_or("?", |(n, _)| n)
+        names::name_of(&Self::ALL, self)
     }
 
     /// The range searched unless `NAME=LO..HI` says otherwise.
@@ -106,16 +104,12 @@ pub fn parse(s: &str) -> Result<Bounded, String> {
         Some((n, r)) => (n, Some(r)),
         None => (s, None),
     };
-    let gain = Gain::ALL
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, g)| *g)
-        .ok_or_else(|| {
-            format!(
-                "--gains: unknown gain '{name}' (one of {})",
-                Gain::ALL.map(|(n, _)| n).join(", ")
-            )
-        })?;
+    let gain = names::find(&Gain::ALL, name).ok_or_else(|| {
+        format!(
+            "--gains: unknown gain '{name}' (one of {})",
+            names::list(&Gain::ALL)
+        )
+    })?;
     let (lo, hi) = match range {
         None => gain.default_bounds(),
         Some(r) => {

@@ -25,7 +25,6 @@ use common::robust::{evaluate, Axis, Cost, Outcome, Point, Thresholds, Verdict};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::commands::pair;
 use crate::commands::robust::space::{self, Dist, Spread};
 use crate::commands::robust::Workers;
 use crate::render::progress;
@@ -274,9 +273,6 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
             return Err(Failure::Usage(format!("{flag} {v}: must be ≥ 0")));
         }
     }
-    if a.workers.threads == Some(0) {
-        return Err(Failure::Usage("--threads 0: give at least 1".into()));
-    }
     Ok(gains)
 }
 
@@ -295,16 +291,8 @@ fn simplex(gains: &[Bounded], x0: &[f64]) -> Vec<Vec<f64>> {
 pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     let gains = validate(a)?;
     let base = a.params.resolve()?;
-    let out = a
-        .workers
-        .out
-        .clone()
-        .unwrap_or_else(|| pair::fresh_run_dir("tune"));
-    std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.workers.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Failure::Run(format!("cannot start the worker threads: {e}")))?;
+    let pool = a.workers.pool()?;
+    let out = a.workers.out_dir("tune")?;
     let cost = Cost {
         w: a.w,
         saturation_weight: a.saturation_weight,

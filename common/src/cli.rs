@@ -236,7 +236,7 @@ impl std::fmt::Display for CoreArg {
 pub struct SchedArgs {
     /// How to wait for samples: spin, event or hybrid (the default: as few
     /// misses as spin at 1 kHz with the CPU latency request held, at a fifth
-    /// of its CPU; README "Choosing the wait").
+    /// of its CPU; docs/loop.md, "Choosing the wait").
     #[arg(long, default_value = "hybrid", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
     pub wait: crate::wait::WaitStrategy,
     /// Hybrid wait: stop sleeping this long before a sample is expected (µs); must exceed
@@ -286,7 +286,8 @@ pub struct LoopArgs {
     pub prefix: String,
     #[command(flatten)]
     pub sched: SchedArgs,
-    /// Folder for this process's results (JSON, .hgrm, CSV); none: summary on screen only.
+    /// Folder for this process's results (JSON, .hgrm, CSV), created if
+    /// missing; none: summary on screen only.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -469,14 +470,21 @@ pub fn check_clock(cfg: &Config) -> Result<(), String> {
     }
 }
 
-/// `--out DIR` of a loop process: the folder must exist (checked before
-/// anything starts; a folder that cannot be written is found, and reported
-/// file by file, when the results are written).
-pub fn check_out_dir(dir: Option<&std::path::Path>) -> Result<(), String> {
+/// `--out DIR` of a loop process: created with its parents when missing,
+/// as every `--out` of this project is, before anything starts. A folder
+/// that cannot be written is found, and reported file by file, when the
+/// results are written.
+pub fn create_out_dir(dir: Option<&std::path::Path>) -> Result<(), String> {
     match dir {
-        Some(d) if !d.is_dir() => Err(format!("--out {}: folder does not exist", d.display())),
-        _ => Ok(()),
+        Some(d) => create_folder("--out", d),
+        None => Ok(()),
     }
+}
+
+/// Creates `dir` and its parents for `flag`; the error names both.
+pub fn create_folder(flag: &str, dir: &std::path::Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| format!("{flag} {}: cannot create the folder: {e}", dir.display()))
 }
 
 #[cfg(test)]

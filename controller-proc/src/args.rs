@@ -177,7 +177,7 @@ impl Args {
                 "--inject-delay-us {d}: must be a finite number ≥ 0"
             )));
         }
-        common::cli::check_out_dir(self.loop_args.out.as_deref())
+        common::cli::create_out_dir(self.loop_args.out.as_deref())
             .map_err(ControllerError::Usage)?;
         Ok(TestTools {
             delay_ns: (d * 1e3) as u64,

@@ -9,7 +9,7 @@
 # CSVs hold the same rows.
 #
 #   examples/remote/demo.sh                      # binaries from target/release
-#   BIN=target/test-opt RATE=1000 DUR=10 examples/remote/demo.sh
+#   BIN=target/release RATE=1000 DUR=10 WAIT=hybrid examples/remote/demo.sh
 set -uo pipefail
 ex=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$ex/../.." && pwd)
@@ -17,6 +17,11 @@ BIN=$(cd "${BIN:-$root/target/release}" && pwd)
 RATE=${RATE:-1000}
 DUR=${DUR:-10}
 POLL=${POLL:-"--reactive --poll 10"}
+# The loop's wait. Woken by events it leaves the CPU to the two tunnels,
+# the loggers and the live view, seven processes on two cores here; the
+# spinning default (hybrid) starved the links into dropping 18-25 seqs
+# in 3 of 4 runs (tests/tests/remote.rs, docs/benchmarks.md section 7).
+WAIT=${WAIT:-event}
 prefix=${PREFIX:-remote-demo-$$}
 work=$(mktemp -d /tmp/remote-demo.XXXXXX)
 
@@ -37,7 +42,7 @@ pids+=("$logger_b")
 (cd "$work" && exec "$BIN/logger-proc" --prefix "$prefix" --out "$work/local.csv" --wait-for-loop 30 2>"$work/logger-a.err") &
 logger_a=$!
 pids+=("$logger_a")
-"$BIN/controller-proc" --prefix "$prefix" --rate "$RATE" --plant-timeout 5 2>"$work/controller.err" &
+"$BIN/controller-proc" --prefix "$prefix" --rate "$RATE" --wait "$WAIT" --plant-timeout 5 2>"$work/controller.err" &
 pids+=($!)
 # The loggers subscribed, the links bridge the loop's services and carry a
 # probe from A to B: only then the plant, whose first sample is not lost.
@@ -48,7 +53,7 @@ done
   { echo "demo: the links did not carry the loop ($work/tunnel-*.log)" >&2; exit 1; }
 echo "demo: loop on domain A, $RATE Hz for $DUR s; loggers on A and on B (files in $work)"
 # In the background: a signal to this script then ends the wait at once.
-"$BIN/plant-proc" --prefix "$prefix" --rate "$RATE" --duration "$DUR" 2>"$work/plant.err" &
+"$BIN/plant-proc" --prefix "$prefix" --rate "$RATE" --wait "$WAIT" --duration "$DUR" 2>"$work/plant.err" &
 plant=$!
 pids+=("$plant")
 # The live view on domain B (one snapshot of 2 s here; without --once it

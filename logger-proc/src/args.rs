@@ -18,10 +18,11 @@ pub struct Args {
     /// Prefix of the loop's services.
     #[arg(long, default_value = channel::DEFAULT_PREFIX)]
     pub prefix: String,
-    /// The CSV to write (one row per cycle).
+    /// The CSV to write (one row per cycle); its folder is created if missing.
     #[arg(long, value_name = "FILE.csv", default_value = "logger.csv")]
     pub out: PathBuf,
-    /// Counts as JSON (default: beside the CSV, `<out>.json`).
+    /// Counts as JSON (default: beside the CSV, `<out>.json`); its folder is
+    /// created if missing.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
     /// Stop after this long (s); 0: at the plant's END sample or on a signal.
@@ -73,9 +74,10 @@ pub struct Args {
 }
 
 impl Args {
-    /// Refuses what cannot run, before anything is opened: the numbers, the
-    /// prefix, and a `--json` folder that is not there (it is written only at
-    /// the end; the CSV is created right after this).
+    /// Refuses what cannot run, before anything is opened: the numbers and
+    /// the prefix; creates the folders of `--out` and `--json` as every
+    /// `--out` of this project does (the JSON is written only at the end,
+    /// the CSV right after this), or names the one that cannot be made.
     pub fn check(&self) -> Result<ServiceNames, ArgsError> {
         for (flag, value, zero_ok) in [
             ("--duration", self.duration, true),
@@ -88,14 +90,15 @@ impl Args {
             }
         }
         let names = ServiceNames::new(&self.prefix)?;
-        if let Some(json) = &self.json {
-            if let Some(dir) = json.parent().filter(|d| !d.as_os_str().is_empty()) {
-                if !dir.is_dir() {
-                    return Err(ArgsError::NoJsonFolder {
-                        json: json.clone(),
-                        dir: dir.to_path_buf(),
-                    });
-                }
+        for (flag, file) in [("--out", Some(&self.out)), ("--json", self.json.as_ref())] {
+            let Some(file) = file else { continue };
+            if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|source| ArgsError::NoFolder {
+                    flag,
+                    file: file.clone(),
+                    dir: dir.to_path_buf(),
+                    source,
+                })?;
             }
         }
         Ok(names)

@@ -14,8 +14,13 @@ pub enum ArgsError {
     NotPositive { flag: &'static str, value: f64 },
     #[error(transparent)]
     Prefix(#[from] ChannelError),
-    #[error("--json {}: folder {} does not exist", json.display(), dir.display())]
-    NoJsonFolder { json: PathBuf, dir: PathBuf },
+    #[error("{flag} {}: cannot create the folder {}: {source}", file.display(), dir.display())]
+    NoFolder {
+        flag: &'static str,
+        file: PathBuf,
+        dir: PathBuf,
+        source: io::Error,
+    },
 }
 
 /// The CSV could not be created, or a row not written.

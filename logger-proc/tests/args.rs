@@ -17,8 +17,9 @@ fn bad_arguments_are_refused_with_exit_code_2() {
     for (args, expect) in [
         (vec!["--prefix", "has space", "--out", csv], "prefix"),
         (
-            vec!["--out", "/nonexistent-folder/x.csv"],
-            "cannot create /nonexistent-folder/x.csv",
+            // Under a file: the folder cannot be made (a missing one is).
+            vec!["--out", "/dev/null/folder/x.csv"],
+            "--out /dev/null/folder/x.csv: cannot create the folder /dev/null/folder",
         ),
         (vec!["--duration", "-1", "--out", csv], "--duration"),
         (vec!["--poll-ms", "0", "--out", csv], "--poll-ms"),

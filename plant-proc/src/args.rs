@@ -207,7 +207,7 @@ impl Args {
             )));
         }
         self.blackbox.check()?;
-        common::cli::check_out_dir(self.loop_args.out.as_deref()).map_err(PlantError::Usage)
+        common::cli::create_out_dir(self.loop_args.out.as_deref()).map_err(PlantError::Usage)
     }
 }
 

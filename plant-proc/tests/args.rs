@@ -18,7 +18,10 @@ fn bad_arguments_exit_2_naming_the_value() {
             (&["--budget-us", "-1"], "--budget-us"),
             (&["--core", "4096"], "core 4096"),
             (&["--wait", "poll"], "poll"),
-            (&["--out", "/no/such/dir"], "/no/such/dir"),
+            (
+                &["--out", "/dev/null/dir"],
+                "--out /dev/null/dir: cannot create the folder",
+            ),
             (&["--prefix", "bad prefix"], "prefix"),
             (&["--safe-damping", "-1"], "--safe-damping"),
             (&["--safe-damping", "NaN"], "--safe-damping"),

@@ -533,8 +533,8 @@ pub fn python_example(name: &str) -> PathBuf {
 }
 
 /// A Python with `iceoryx2` importable: `$FLEXJOINT_PYTHON`, or a virtual
-/// environment at `target/py-venv` created once if need be (`.ci/run`
-/// creates it up front).
+/// environment at `target/py-venv` that the first test to need it creates
+/// ([`install_once`]: one install for every test and cargo run at once).
 pub fn python() -> &'static Path {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
@@ -542,29 +542,121 @@ pub fn python() -> &'static Path {
             return PathBuf::from(p);
         }
         let venv = workspace().join("target/py-venv");
-        let py = venv.join("bin/python");
-        let has_iceoryx2 = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import iceoryx2"])
-                .status()
-                .is_ok_and(|s| s.success())
-        };
-        if !has_iceoryx2(&py) {
-            let ok = Command::new("python3")
-                .args(["-m", "venv"])
-                .arg(&venv)
-                .status()
-                .is_ok_and(|s| s.success())
-                && Command::new(&py)
-                    .args(["-m", "pip", "install", "-q", ICEORYX2_PY])
-                    .status()
-                    .is_ok_and(|s| s.success());
-            assert!(
-                ok && has_iceoryx2(&py),
-                "could not create {} with {ICEORYX2_PY} (needs python3 with venv and access to PyPI)",
-                venv.display()
-            );
-        }
-        py
+        let by_hand = format!(
+            "python3 -m venv {0} && {0}/bin/pip install {ICEORYX2_PY}",
+            venv.display()
+        );
+        install_once(
+            &venv,
+            &format!("{ICEORYX2_PY} (the official Python bindings, for the Python peers' tests; a wheel from PyPI, about half a minute)"),
+            |dir| {
+                let run = |cmd: &mut Command| match cmd.status() {
+                    Ok(s) if s.success() => Ok(()),
+                    Ok(s) => Err(format!("{cmd:?}: {s}")),
+                    Err(e) => Err(format!("{cmd:?}: {e}")),
+                };
+                run(Command::new("python3").args(["-m", "venv"]).arg(dir))?;
+                run(Command::new(dir.join("bin/python")).args(["-m", "pip", "install", "-q", ICEORYX2_PY]))?;
+                run(Command::new(dir.join("bin/python")).args(["-c", "import iceoryx2"]))
+            },
+        )
+        .unwrap_or_else(|e| {
+            panic!("could not create {} ({e}); needs python3 with venv and PyPI, or run by hand: {by_hand}", venv.display())
+        });
+        venv.join("bin/python")
     })
+}
+
+/// Installs what `install` puts into `dir`, once for every test and cargo
+/// run on the machine: under an exclusive flock(2) on `<dir>.lock`, so
+/// that concurrent runs wait for one install instead of racing, and with
+/// `<dir>/.installed` written last, so that a folder without it (an
+/// install killed half-way) is removed and done again. The kernel drops a
+/// flock with the process that held it: a killed install leaves no stale
+/// lock behind. Says on stderr what it installs and why it takes time.
+pub fn install_once(
+    dir: &Path,
+    what: &str,
+    install: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), String> {
+    use std::os::fd::AsRawFd;
+    let done = dir.join(".installed");
+    if done.is_file() {
+        return Ok(());
+    }
+    let lock_path = dir.with_extension("lock");
+    if let Some(parent) = lock_path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+    }
+    let lock =
+        std::fs::File::create(&lock_path).map_err(|e| format!("{}: {e}", lock_path.display()))?;
+    // SAFETY: flock(2) on a descriptor this function owns.
+    if unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX) } != 0 {
+        return Err(format!(
+            "flock {}: {}",
+            lock_path.display(),
+            std::io::Error::last_os_error()
+        ));
+    }
+    // Another run may have finished it while this one waited.
+    if done.is_file() {
+        return Ok(());
+    }
+    if dir.exists() {
+        eprintln!("integration-tests: {} has no .installed mark (an install that did not finish): removing it", dir.display());
+        std::fs::remove_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    eprintln!(
+        "integration-tests: installing {what} into {} (once)",
+        dir.display()
+    );
+    install(dir)?;
+    std::fs::write(&done, what).map_err(|e| format!("{}: {e}", done.display()))
+    // The lock is released when `lock` is dropped here.
+}
+
+#[cfg(test)]
+mod tests {
+    use super::install_once;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    #[test]
+    fn concurrent_installs_wait_for_one_and_a_half_done_one_is_redone() {
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("tool");
+        let runs = AtomicUsize::new(0);
+        let install = |d: &std::path::Path| {
+            runs.fetch_add(1, Ordering::SeqCst);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            std::fs::create_dir_all(d).unwrap();
+            std::fs::write(d.join("bin"), "x").map_err(|e| e.to_string())
+        };
+        std::thread::scope(|s| {
+            for _ in 0..4 {
+                s.spawn(|| install_once(&dir, "a tool", install).unwrap());
+            }
+        });
+        assert_eq!(
+            runs.load(Ordering::SeqCst),
+            1,
+            "one install for four callers"
+        );
+        assert!(dir.join(".installed").is_file() && dir.join("bin").is_file());
+        // Killed half-way: the folder is there, its mark is not.
+        std::fs::remove_file(dir.join(".installed")).unwrap();
+        std::fs::write(dir.join("partial"), "").unwrap();
+        install_once(&dir, "a tool", install).unwrap();
+        assert_eq!(runs.load(Ordering::SeqCst), 2);
+        assert!(
+            !dir.join("partial").exists(),
+            "the half-done folder was removed"
+        );
+        // A failed install leaves no mark, and the next call tries again.
+        let other = root.path().join("other");
+        let err = install_once(&other, "b", |_| Err("no registry".into())).unwrap_err();
+        assert_eq!(err, "no registry");
+        assert!(!other.join(".installed").exists());
+        install_once(&other, "b", install).unwrap();
+        assert_eq!(runs.load(Ordering::SeqCst), 3);
+    }
 }

@@ -494,21 +494,22 @@ fn flag_rows() -> Vec<FlagRow> {
         &["--wait-for-loop", "0"],
         &["--wait-for-loop 0: must be"],
     );
-    // Output folders that do not exist.
+    // Output folders that cannot be made (every --out creates a missing
+    // one: `out_folders_that_do_not_exist_are_created`): under a file.
     row(
         &[Plant, Controller],
-        &["--out", "/no/such/dir"],
-        &["--out /no/such/dir: folder does not exist"],
+        &["--out", "/dev/null/dir"],
+        &["--out /dev/null/dir: cannot create the folder: Not a directory"],
     );
     row(
         &[Logger],
-        &["--out", "/no/such/dir/x.csv"],
-        &["cannot create /no/such/dir/x.csv"],
+        &["--out", "/dev/null/dir/x.csv"],
+        &["--out /dev/null/dir/x.csv: cannot create the folder /dev/null/dir: Not a directory"],
     );
     row(
         &[Logger],
-        &["--json", "/no/such/dir/x.json"],
-        &["--json /no/such/dir/x.json: folder /no/such/dir does not exist"],
+        &["--json", "/dev/null/dir/x.json"],
+        &["--json /dev/null/dir/x.json: cannot create the folder /dev/null/dir: Not a directory"],
     );
     for flag in ["--csv", "--json", "--plot"] {
         row(&[Sim], &[flag, "/no/such/dir/f"], &["/no/such/dir"]);

@@ -7,7 +7,7 @@ use common::msg::flags;
 use common::report;
 use integration_tests::{
     answered_at_or_after, bin, kill_the_controller_mid_run, safe_to_the_end_after_the_last_answer,
-    wait_for_plant_state, KilledController,
+    signal, wait_for_plant_state, KilledController,
 };
 
 /// The loops spin on both cores: one at a time.
@@ -59,8 +59,10 @@ fn a_new_controller_on_the_same_prefix_rejoins_after_a_kill() {
             .unwrap()
     };
     let mut first = controller();
+    // Until stopped: each step below waits for what it needs, however long
+    // a loaded machine takes, instead of racing a fixed run length.
     let plant = Command::new(bin("plant-proc"))
-        .args(["--prefix", &prefix, "--duration", "4", "--core", "0"])
+        .args(["--prefix", &prefix, "--duration", "0", "--core", "0"])
         .args(["--out", dir.path().to_str().unwrap()])
         .stderr(Stdio::piped())
         .spawn()
@@ -74,27 +76,31 @@ fn a_new_controller_on_the_same_prefix_rejoins_after_a_kill() {
     first.kill().unwrap();
     first.wait().unwrap();
     // The new controller comes once the plant has gone safe without one.
-    wait_for_plant_state(&prefix, "safe cycle", Duration::from_secs(30), |s| {
+    let safe = wait_for_plant_state(&prefix, "safe cycle", Duration::from_secs(30), |s| {
         s.flags & flags::SAFE != 0
     });
     // No manual cleanup: the new controller removes what the dead one left.
     let second = controller();
-    let plant = plant.wait_with_output().unwrap();
-    assert!(
-        plant.status.success(),
-        "{}",
-        String::from_utf8_lossy(&plant.stderr)
+    wait_for_plant_state(
+        &prefix,
+        "a cycle out of the safe state, answered by the new controller",
+        Duration::from_secs(60),
+        |s| s.seq > safe.seq && s.flags & flags::SAFE == 0,
     );
+    signal(&plant, libc::SIGINT);
+    let plant = plant.wait_with_output().unwrap();
+    let perr = String::from_utf8_lossy(&plant.stderr);
+    assert_eq!(plant.status.code(), Some(130), "stopped by SIGINT: {perr}");
     let second = second.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&second.stderr);
     assert!(second.status.success(), "{err}");
     assert!(err.contains("ended: end"), "{err}");
 
-    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
-    assert_eq!(rows.len(), 4000);
     let w: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
             .unwrap();
+    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
+    assert_eq!(Some(rows.len() as u64), w["cycles"].as_u64(), "{w}");
     // Answers came from two controllers, one after the other (by their
     // torque publisher), and the second one's ended the safe state.
     assert_eq!(w["controller_episodes"], 2, "{w}");

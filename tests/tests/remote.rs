@@ -133,6 +133,7 @@ fn stderr(o: &Output) -> String {
 }
 
 #[test]
+#[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn loggers_on_another_domain_record_the_loop_row_for_row() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let py = integration_tests::python();
@@ -338,6 +339,7 @@ fn split_loop(tag: &str, plant_args: &[&str], controller_args: &[&str]) -> (Outp
 }
 
 #[test]
+#[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn a_controller_refuses_a_plant_on_another_host_without_allow_remote_plant() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let (plant, controller) = split_loop(
@@ -356,6 +358,7 @@ fn a_controller_refuses_a_plant_on_another_host_without_allow_remote_plant() {
 }
 
 #[test]
+#[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn a_plant_refuses_a_controller_on_another_host_without_allow_remote_controller() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let (plant, controller) = split_loop(
@@ -375,6 +378,7 @@ fn a_plant_refuses_a_controller_on_another_host_without_allow_remote_controller(
 }
 
 #[test]
+#[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn with_both_allowed_the_loop_closes_over_the_link() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let (plant, controller) = split_loop(
@@ -401,6 +405,7 @@ fn with_both_allowed_the_loop_closes_over_the_link() {
 }
 
 #[test]
+#[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn the_demo_script_shows_the_same_rows_on_both_domains() {
     let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
     let tunnel = tunnel_exe();

@@ -55,7 +55,8 @@ pub struct JitterArgs {
     /// Rounds of each tool with --vs-cyclictest.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub rounds: u32,
-    /// Folder for jitter.json, jitter.hgrm, histogram.txt and jitter.png.
+    /// Folder for jitter.json, jitter.hgrm, histogram.txt and jitter.png,
+    /// created if missing.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }

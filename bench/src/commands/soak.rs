@@ -30,7 +30,8 @@ pub struct SoakArgs {
     /// the last sample (kB) for "flat".
     #[arg(long, default_value_t = 64, value_name = "KB")]
     pub rss_slack_kb: u64,
-    /// Results folder (soak.json, one pair-* folder per point); default under runs/.
+    /// Results folder (soak.json, one pair-* folder per point), created if
+    /// missing; default under runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print soak.json instead of the table.

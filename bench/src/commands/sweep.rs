@@ -58,8 +58,8 @@ pub struct SweepArgs {
     /// The PM QoS CPU wake-up latency request each process holds (µs), or off.
     #[arg(long, default_value = "0", value_name = "US|off", value_parser = |s: &str| s.parse::<common::rt::CpuLatency>())]
     pub cpu_latency: common::rt::CpuLatency,
-    /// Results folder (sweep.json, sweep.png, one pair-* folder per point);
-    /// default a fresh folder under runs/.
+    /// Results folder (sweep.json, sweep.png, one pair-* folder per point),
+    /// created if missing; default a fresh folder under runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print sweep.json instead of the table.

@@ -42,7 +42,8 @@ pub struct TransportsArgs {
     /// Transports to run (default: all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub only: Vec<Transport>,
-    /// Folder for transports.json, transports.png and one .hgrm per transport.
+    /// Folder for transports.json, transports.png and one .hgrm per
+    /// transport, created if missing.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }

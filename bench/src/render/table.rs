@@ -44,8 +44,9 @@ pub fn print_pair_summary(s: &PairSummary, out: &Path) {
         s.wait,
         us(Some(s.budget_ns))
     );
-    print_latencies(s);
     print_verdict(s);
+    print_latencies(s);
+    print_details(s);
     print_guards(s);
     print_fault_responses(&s.faults);
     print_processes(s, out);
@@ -70,46 +71,21 @@ fn print_latencies(s: &PairSummary) {
     }
 }
 
+/// The answer first: two to four lines computed from the run
+/// ([`common::report::Verdict`]), before any table.
 fn print_verdict(s: &PairSummary) {
-    let misses = s.deadline_misses;
-    let measured = s.measured_cycles.max(1);
-    let verdict = if misses == 0 { "MET" } else { "MISSED" };
-    if s.lockstep {
-        println!("\n  lockstep: no schedule and no budget, every sample waited for its answer");
-    } else {
-        println!(
-            "\n  budget {} µs: {verdict} — {misses} misses in {measured} measured cycles ({:.4} %), longest run {}",
-            us(Some(s.budget_ns)),
-            100.0 * misses as f64 / measured as f64,
-            s.longest_miss_run
-        );
+    for line in s.verdict().lines() {
+        println!("  {line}");
     }
-    if misses > 0 {
-        let causes: Vec<String> = s
-            .misses_by_cause
-            .iter()
-            .filter(|(_, n)| **n > 0)
-            .map(|(c, n)| format!("{c} {n}"))
-            .collect();
-        println!(
-            "  misses by cause: {}; {} in a second with hypervisor steal",
-            causes.join(", "),
-            s.misses_with_steal
-        );
-    }
-    match &s.tracking {
-        None => println!(
-            "  tracking: no trajectory ({} was not written)",
-            common::report::PLANT_TRAJECTORY
-        ),
-        Some(t) => println!(
-            "  tracking |y - yr| after {} s: rms {:.3e} rad, max {:.3e} rad; offline max |y_loop - y_sim| = {:e}",
-            json(&t.settle),
-            t.rms,
-            t.max,
-            s.offline_max_abs_diff.unwrap_or(f64::NAN)
-        ),
-    }
+}
+
+/// What the verdict rests on, below the tables: allocations, the flight
+/// recorder, the watchdog, with misses the steal they met.
+fn print_details(s: &PairSummary) {
+    println!(
+        "\n  misses: {} in warm-up (not counted), longest run {}, {} late answers discarded",
+        s.warmup_misses, s.longest_miss_run, s.stale_torques
+    );
     let a = &s.allocations_in_cycle;
     println!(
         "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",

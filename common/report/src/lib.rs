@@ -9,6 +9,7 @@ pub mod lines;
 pub mod process;
 pub mod records;
 pub mod summary;
+pub mod verdict;
 pub mod writer;
 
 pub use files::*;
@@ -20,6 +21,7 @@ pub use records::{
     PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
 };
 pub use summary::{write_whole, PairSummary};
+pub use verdict::Verdict;
 pub use writer::{write_hgrm, write_json, ResultsWriter};
 
 #[cfg(test)]

@@ -75,6 +75,11 @@ pub struct PairSummary {
     /// None without the plant's trajectory.
     #[serde(deserialize_with = "required")]
     pub tracking: Option<TrackingSummary>,
+    /// The offline loop's tracking over the same window (what `bench sim`
+    /// gives for the same scenario); none without the trajectory. Optional
+    /// as a key: summaries written before it read as `None`.
+    #[serde(default)]
+    pub offline_tracking: Option<TrackingSummary>,
     #[serde(deserialize_with = "required")]
     pub observer_error: Option<ObserverErrorSummary>,
     /// Largest |y_loop − y_sim| against the offline run (0 without misses).
@@ -295,6 +300,11 @@ impl PairSummary {
         Self::from_json(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
+    /// The run's answer in words: budget, causes, tracking, what next.
+    pub fn verdict(&self) -> crate::verdict::Verdict {
+        crate::verdict::Verdict::of(self)
+    }
+
     /// The loop's round trip, always measured by the plant.
     pub fn round_trip(&self) -> Option<&Summary> {
         self.latency_ns.get(&Leg::RoundTrip)
@@ -434,10 +444,11 @@ mod nan {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn sample() -> PairSummary {
+    /// A small summary with one no_answer miss, for the tests of this crate.
+    pub(crate) fn sample() -> PairSummary {
         let plant = PlantReport {
             latency_ns: [(Leg::RoundTrip, Summary::default())].into(),
             ..Default::default()
@@ -473,6 +484,7 @@ mod tests {
                 max: f64::NAN,
                 settle: 5.0,
             }),
+            offline_tracking: None,
             observer_error: None,
             offline_max_abs_diff: Some(0.0),
             faults: Vec::new(),

@@ -207,7 +207,7 @@ mod tests {
     }
     use std::mem::{align_of, offset_of, size_of};
 
-    /// The byte layout the README's wire-contract table documents.
+    /// The byte layout docs/wire-contract.md documents.
     #[test]
     fn layouts_match_the_documented_contract() {
         assert_eq!(

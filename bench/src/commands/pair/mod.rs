@@ -53,7 +53,7 @@ pub struct PairArgs {
     /// Core of the controller process (or none).
     #[arg(long, default_value = "1")]
     pub controller_core: CoreArg,
-    /// Results folder; default a fresh folder under runs/.
+    /// Results folder, created if missing; default a fresh folder under runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Extra flags for controller-proc (testing), e.g. "--inject-delay-us 800".

@@ -23,8 +23,9 @@ struct Recorded {
     controller: Option<ControllerReport>,
     /// The joined trajectory; empty without the plant's record.
     rows: Vec<Row>,
-    /// Against the offline run: max |y_loop − y_sim| and the metrics.
-    offline: Option<(f64, Metrics)>,
+    /// Against the offline run: max |y_loop − y_sim|, the loop's metrics
+    /// and the offline run's tracking.
+    offline: Option<(f64, Metrics, sim::Tracking)>,
     logger: Option<LoggerSummary>,
 }
 
@@ -68,8 +69,9 @@ fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
 }
 
 /// The largest |y_loop − y_sim| against the offline run of the same
-/// scenario (0 without misses), and the loop's metrics.
-fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics), String> {
+/// scenario (0 without misses), the loop's metrics and the offline run's
+/// tracking.
+fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics, sim::Tracking), String> {
     let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
     let diff = rows
         .iter()
@@ -82,7 +84,7 @@ fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics), String>
         cfg.sim.settle(),
         &cfg.model.coeffs(),
     );
-    Ok((diff, m))
+    Ok((diff, m, offline.metrics.tracking))
 }
 
 /// The summary of a run, and its joined trajectory (empty without the
@@ -132,9 +134,13 @@ pub fn summarize(
         controller_gaps: c.map(|c| c.gaps),
         controller_answered: c.map(|c| c.answered),
         latency_ns,
-        tracking: r.offline.as_ref().map(|(_, m)| (&m.tracking).into()),
-        observer_error: r.offline.as_ref().map(|(_, m)| (&m.observer_error).into()),
-        offline_max_abs_diff: r.offline.as_ref().map(|(d, _)| *d),
+        tracking: r.offline.as_ref().map(|(_, m, _)| (&m.tracking).into()),
+        offline_tracking: r.offline.as_ref().map(|(_, _, t)| t.into()),
+        observer_error: r
+            .offline
+            .as_ref()
+            .map(|(_, m, _)| (&m.observer_error).into()),
+        offline_max_abs_diff: r.offline.as_ref().map(|(d, _, _)| *d),
         faults,
         pingpong,
         allocations_in_cycle: Allocations::of(p, c),

@@ -35,8 +35,8 @@ pub struct ReplayArgs {
     /// FILE`, with these flags on top; a change shows what it would have done.
     #[command(flatten)]
     pub params: ParamArgs,
-    /// Folder for the difference table and the plot (with a changed
-    /// controller, default a fresh folder under runs/); given, the whole
+    /// Folder for the difference table and the plot, created if missing
+    /// (with a changed controller, default a fresh folder under runs/); given, the whole
     /// recording is replayed even past the first difference.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

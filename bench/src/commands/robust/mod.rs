@@ -89,7 +89,7 @@ pub struct Workers {
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Results folder; default a fresh folder under runs/.
+    /// Results folder, created if missing; default a fresh folder under runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }

@@ -35,7 +35,7 @@ pub struct TopArgs {
     /// Print one snapshot after --for-s of collecting, and exit.
     #[arg(long)]
     pub once: bool,
-    /// With --once: the snapshot as JSON (its fields: README, "Watching a
+    /// With --once: the snapshot as JSON (its fields: docs/loop.md, "Watching a
     /// running loop").
     #[arg(long, requires = "once")]
     pub json: bool,

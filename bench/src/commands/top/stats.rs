@@ -202,7 +202,7 @@ pub struct Tracking {
     pub yr: Option<f64>,
 }
 
-/// What `bench top --once --json` prints (schema in docs and README).
+/// What `bench top --once --json` prints (its fields: docs/loop.md, "Watching a running loop").
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Snapshot {
     pub prefix: String,

@@ -1,0 +1,180 @@
+//! What a newcomer sees first: `bench pair`'s verdict leads its screen and
+//! is computed from the run (its figures are the summary's), and every
+//! `--out` creates a folder that is not there.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use common::msg::MissCause;
+use common::report::{self, PairSummary};
+use integration_tests::bin;
+
+/// `bench pair ARGS… --out <dir>` as a user runs it (the table, not
+/// `--json`): its stdout, and the summary.json it left.
+fn pair_screen(dir: &Path, args: &[&str]) -> (String, PairSummary) {
+    let out = Command::new(bin("bench"))
+        .arg("pair")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    let summary = PairSummary::read(&dir.join(report::PAIR_SUMMARY))
+        .unwrap_or_else(|e| panic!("{e}\n{stdout}\n{stderr}"));
+    (stdout, summary)
+}
+
+/// The verdict's lines: those right after the header, up to the first
+/// blank line.
+fn verdict_lines(screen: &str) -> Vec<&str> {
+    let mut lines = screen.lines();
+    let header = lines.next().unwrap_or_default();
+    assert!(header.starts_with("bench pair: "), "{screen}");
+    lines
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect()
+}
+
+#[test]
+fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-screen-lockstep-{}", std::process::id());
+    let (screen, s) = pair_screen(
+        dir.path(),
+        &["--prefix", &prefix, "--lockstep", "--duration", "1"],
+    );
+    let v = verdict_lines(&screen);
+    assert_eq!(v.len(), 2, "met: budget and tracking only\n{screen}");
+    assert!(v[0].starts_with("verdict: lockstep"), "{screen}");
+    assert!(v[0].contains(" MET: "), "{screen}");
+    assert!(
+        v[0].contains(&format!("{} of {} samples answered", s.cycles, s.cycles)),
+        "{screen}"
+    );
+    assert_eq!(s.offline_max_abs_diff, Some(0.0));
+    let (t, o) = (s.tracking.unwrap(), s.offline_tracking.unwrap());
+    assert_eq!(t.rms, o.rms, "lockstep is the offline loop");
+    assert!(v[1].starts_with("tracking: "), "{screen}");
+    assert!(v[1].contains(&format!("{:.3e} rad", t.rms)), "{screen}");
+    assert!(v[1].contains("(1.00×)"), "{screen}");
+    assert!(v[1].contains("bit for bit"), "{screen}");
+    // The tables come after it.
+    let table = screen.find("  leg ").expect("the latency table");
+    assert!(screen.find("verdict: ").unwrap() < table, "{screen}");
+}
+
+#[test]
+fn an_injected_compute_delay_is_named_compute_long_with_its_advice() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-screen-compute-{}", std::process::id());
+    // Every other answer computed for 900 µs against a 300 µs budget: 500
+    // compute_long misses, more than a noisy machine's own.
+    let (screen, s) = pair_screen(
+        dir.path(),
+        &[
+            "--prefix",
+            &prefix,
+            "--rate",
+            "1000",
+            "--duration",
+            "1",
+            "--budget-us",
+            "300",
+            "--warmup-cycles",
+            "0",
+            "--controller-extra",
+            "--inject-delay-us 900 --inject-every 2",
+        ],
+    );
+    let compute_long = s.misses_by_cause[&MissCause::ComputeLong];
+    let most = s.misses_by_cause.values().max().copied().unwrap();
+    assert_eq!(compute_long, most, "{:?}", s.misses_by_cause);
+    let v = verdict_lines(&screen);
+    assert_eq!(
+        v.len(),
+        4,
+        "missed: budget, causes, tracking, next\n{screen}"
+    );
+    assert!(
+        v[0].starts_with(&format!(
+            "verdict: budget 300 µs at 1000 Hz MISSED: {} of {} measured cycles late",
+            s.deadline_misses, s.measured_cycles
+        )),
+        "{screen}"
+    );
+    assert!(v[1].starts_with("misses by cause: "), "{screen}");
+    assert!(
+        v[1].contains(&format!(
+            "{compute_long} compute_long (the controller's step running past the budget)"
+        )),
+        "{screen}"
+    );
+    assert!(v[2].starts_with("tracking: "), "{screen}");
+    let compute = &s.latency_ns[&report::Leg::Compute];
+    assert!(compute.max >= 900_000, "{compute:?}");
+    assert!(v[3].starts_with("next: the step took p50 "), "{screen}");
+    assert!(
+        v[3].contains(&format!("max {:.0} µs", compute.max as f64 / 1e3)),
+        "{screen}"
+    );
+    assert!(
+        v[3].contains("compute_long is the controller's own time"),
+        "{screen}"
+    );
+}
+
+#[test]
+fn out_folders_that_do_not_exist_are_created() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-screen-out-{}", std::process::id());
+    let at = |p: &str| dir.path().join(p);
+    let logger_csv = at("logger/new/loop.csv");
+    let mut logger = Command::new(bin("logger-proc"))
+        .args(["--prefix", &prefix, "--out"])
+        .arg(&logger_csv)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut controller = Command::new(bin("controller-proc"))
+        .args(["--prefix", &prefix, "--core", "none", "--out"])
+        .arg(at("controller/new"))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args(["--prefix", &prefix, "--core", "none", "--lockstep"])
+        .args(["--duration", "0.2", "--out"])
+        .arg(at("plant/new"))
+        .output()
+        .unwrap();
+    assert!(
+        plant.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plant.stderr)
+    );
+    assert!(controller.wait().unwrap().success());
+    assert!(logger.wait().unwrap().success());
+    assert!(at("plant/new").join(report::PLANT_REPORT).is_file());
+    assert!(at("controller/new")
+        .join(report::CONTROLLER_REPORT)
+        .is_file());
+    assert!(logger_csv.is_file());
+    // bench pair's --out too.
+    let nested = at("pair/new/deeper");
+    let (_, s) = pair_screen(
+        &nested,
+        &[
+            "--prefix",
+            &format!("{prefix}-pair"),
+            "--lockstep",
+            "--duration",
+            "0.1",
+        ],
+    );
+    assert_eq!(s.cycles, 100);
+}

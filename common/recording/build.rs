@@ -12,8 +12,17 @@ fn git(args: &[&str]) -> Option<String> {
 
 fn main() {
     if let Some(commit) = git(&["rev-parse", "--short=12", "HEAD"]) {
-        let dirty =
-            git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+        // --no-optional-locks: a plain `git status` rewrites .git/index to
+        // refresh its stat data, which the rerun-if-changed below then saw
+        // as a change: every cargo call rebuilt this crate, bench and
+        // logger-proc (88 s of the test command's build on a fresh clone).
+        let dirty = git(&[
+            "--no-optional-locks",
+            "status",
+            "--porcelain",
+            "--untracked-files=no",
+        ])
+        .is_some_and(|s| !s.is_empty());
         let suffix = if dirty { "-dirty" } else { "" };
         println!("cargo:rustc-env=FLEXJOINT_GIT_COMMIT={commit}{suffix}");
     }

@@ -186,7 +186,7 @@ fn advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
                 )
             });
             format!(
-                "next: {figures}compute_long is the controller's own time, not the machine's wake-ups; profile its step (`bench sim` runs the same step offline), lower --rate or --observer-substeps, or keep other work off its core"
+                "next: {figures}compute_long is the controller's own time, not the machine's wake-ups; profile its step (`bench sim` runs the same step offline), lower --rate or observer.substeps (--config), or keep other work off its core"
             )
         }
         MissCause::TorqueLate => {

@@ -602,17 +602,23 @@ pub fn install_once(
     if done.is_file() {
         return Ok(());
     }
+    // Straight to stderr: libtest captures eprintln!, and whoever waits for
+    // an install should see what it is.
+    let say = |line: String| {
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr(), "integration-tests: {line}");
+    };
     if dir.exists() {
-        eprintln!("integration-tests: {} has no .installed mark (an install that did not finish): removing it", dir.display());
+        say(format!(
+            "{} has no .installed mark (an install that did not finish): removing it",
+            dir.display()
+        ));
         std::fs::remove_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
-    eprintln!(
-        "integration-tests: installing {what} into {} (once)",
-        dir.display()
-    );
+    say(format!("installing {what} into {} (once)", dir.display()));
     install(dir)?;
+    // Marked last; the lock goes with `lock` on return.
     std::fs::write(&done, what).map_err(|e| format!("{}: {e}", done.display()))
-    // The lock is released when `lock` is dropped here.
 }
 
 #[cfg(test)]

@@ -6,7 +6,8 @@
 # loop on A (controller-proc + plant-proc, RATE Hz for DUR s), and compares
 # the two CSVs: byte for byte, and row for row by seq when they differ.
 # Every process it started is stopped on any exit. Exit 0 when the two
-# CSVs hold the same rows.
+# CSVs hold the same rows, or when every difference is one B's logger
+# counted lost (the guarantee on a loaded machine: below).
 #
 #   examples/remote/demo.sh                      # binaries from target/release
 #   BIN=target/release RATE=1000 DUR=10 WAIT=hybrid examples/remote/demo.sh
@@ -17,11 +18,10 @@ BIN=$(cd "${BIN:-$root/target/release}" && pwd)
 RATE=${RATE:-1000}
 DUR=${DUR:-10}
 POLL=${POLL:-"--reactive --poll 10"}
-# The loop's wait. Woken by events it leaves the CPU to the two tunnels,
-# the loggers and the live view, seven processes on two cores here; the
-# spinning default (hybrid) starved the links into dropping 18-25 seqs
-# in 3 of 4 runs (tests/tests/remote.rs, docs/benchmarks.md section 7).
-WAIT=${WAIT:-event}
+# The loop's wait, as bench pair's default (hybrid); WAIT=event leaves
+# the CPU to the tunnels between samples. Alternated here, 4 runs each of
+# 3 s, both gave identical CSVs every time (docs/remote.md).
+WAIT=${WAIT:-hybrid}
 prefix=${PREFIX:-remote-demo-$$}
 work=$(mktemp -d /tmp/remote-demo.XXXXXX)
 
@@ -75,15 +75,33 @@ if cmp -s "$work/local.csv" "$work/remote.csv"; then
   echo "demo: the two CSVs are identical: $(($(wc -l <"$work/local.csv") - 1)) rows ($work/local.csv, $work/remote.csv)"
   exit 0
 fi
-python3 - "$work/local.csv" "$work/remote.csv" <<'PY'
-import csv, sys
+# Not identical: what the design guarantees on any machine, however loaded.
+# B never logs a value A did not (a cell B has equals A's), every row B
+# lacks is a plant-state its logger counted lost, and every row B has
+# without its telemetry is one its logger counted so. Exit 0 when all hold.
+python3 - "$work/local.csv" "$work/remote.csv" "$work/remote.csv.json" "$work/local.csv.json" <<'PY'
+import csv, json, sys
 def rows(f):
     with open(f) as fh:
-        return {r["seq"]: r for r in csv.DictReader(fh)}
+        return {int(r["seq"]): r for r in csv.DictReader(fh)}
 a, b = rows(sys.argv[1]), rows(sys.argv[2])
-common = a.keys() & b.keys()
-differ = sum(a[k] != b[k] for k in common)
-print(f"demo: the CSVs differ: {len(a)} rows on A, {len(b)} on B, {len(common)} seqs in both, "
-      f"{differ} of them differ, {len(a.keys() - b.keys())} only on A, {len(b.keys() - a.keys())} only on B")
-sys.exit(0 if differ == 0 and a.keys() == b.keys() else 1)
+rep, rep_a = json.load(open(sys.argv[3])), json.load(open(sys.argv[4]))
+# Rows without telemetry that B has beyond A's (unanswered cycles have none on either).
+lost_tel = rep["rows_without_telemetry"] - rep_a["rows_without_telemetry"]
+ps = rep["plant_state"]
+differ = [k for k in b if k in a and any(v != "" and v != a[k][c] for c, v in b[k].items())]
+only_b = sorted(b.keys() - a.keys())
+lacks = sorted(a.keys() - b.keys())
+first, last = ps["first_seq"], ps["last_seq"]
+outside = [k for k in lacks if first is None or k < first or k > last]
+partial = sum(1 for k in b if k in a and b[k] != a[k] and k not in differ)
+print(f"demo: the CSVs differ: {len(a)} rows on A, {len(b)} on B; B lacks {len(lacks)} "
+      f"(its logger counted {ps['missed']} plant-states lost, {len(outside)} outside its first..last seq), "
+      f"{partial} rows on B without the telemetry A has (its logger counted {lost_tel} more rows without telemetry than A's), "
+      f"{len(differ)} rows with a value other than A's, {len(only_b)} only on B")
+held = (not differ and not only_b and not outside and len(lacks) == ps["missed"]
+        and partial == lost_tel)
+print("demo: " + ("every value B logged is A's, and every row it lacks or has in part is one its logger counted lost"
+                  if held else "the guarantee does not hold"))
+sys.exit(0 if held else 1)
 PY

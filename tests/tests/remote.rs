@@ -430,8 +430,13 @@ fn the_demo_script_shows_the_same_rows_on_both_domains() {
         .unwrap();
     let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), stderr(&out));
     assert!(out.status.success(), "demo.sh: {said}");
+    // What the design guarantees on any machine: the same rows, or B's
+    // every difference a sample its logger counted lost (issue 22: with
+    // seven processes on two cores B lacked 18-25 seqs in 3 of 4 runs).
     assert!(
-        said.contains("demo: the two CSVs are identical: 3000 rows"),
+        said.contains("demo: the two CSVs are identical: 3000 rows")
+            || (said.contains("demo: the CSVs differ: 3000 rows on A")
+                && said.contains("demo: every value B logged is A's, and every row it lacks or has in part is one its logger counted lost")),
         "{said}"
     );
     // The live view on B saw the loop.

@@ -206,3 +206,57 @@ impl AllocCount {
         }
     }
 }
+
+/// The proofs' allocator: counts the allocations of the threads that armed
+/// it, and only while they do ([`count_in`]); everything else goes to the
+/// system allocator untouched. Per thread, so that tests running in
+/// parallel threads never count each other's allocations. The loop
+/// processes use [`CountingAllocator`] instead (process-wide, with the pool).
+///
+/// ```text
+/// #[global_allocator]
+/// static ALLOC: flexjoint_rt::alloc_count::ThreadCounting = flexjoint_rt::alloc_count::ThreadCounting;
+///
+/// let n = flexjoint_rt::alloc_count::count_in(|| { /* the cycle */ });
+/// assert_eq!(n, 0);
+/// ```
+pub struct ThreadCounting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static ARMED_ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count_armed() {
+    // try_with: a thread's locals may be gone while it exits.
+    let _ = ARMED.try_with(|a| {
+        if a.get() {
+            ARMED_ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        }
+    });
+}
+
+// SAFETY: every call is forwarded to System as it came.
+unsafe impl GlobalAlloc for ThreadCounting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count_armed();
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_armed();
+        System.realloc(ptr, layout, new_size)
+    }
+}
+
+/// The allocations (and reallocations) this thread made inside `f`, as
+/// [`ThreadCounting`] counts them: 0 unless it is the global allocator.
+pub fn count_in(f: impl FnOnce()) -> usize {
+    let before = ARMED_ALLOCATIONS.with(Cell::get);
+    ARMED.with(|a| a.set(true));
+    f();
+    ARMED.with(|a| a.set(false));
+    ARMED_ALLOCATIONS.with(Cell::get) - before
+}

@@ -2,52 +2,13 @@
 //! allocator, armed on this thread only, around thousands of pushes, with
 //! the writer thread emptying the ring meanwhile and the ring overflowing.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use flexjoint_rt::alloc_count::count_in;
 use flexjoint_runtime::sink::{ControllerSink, PlantSink};
 use flexjoint_runtime::{ControllerCycle, PlantCycle, Spool};
 
-struct Counting;
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn bump() {
-    // try_with: the writer thread's locals may be gone while it exits.
-    let _ = ARMED.try_with(|a| {
-        if a.get() {
-            ALLOCATIONS.with(|n| n.set(n.get() + 1));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        bump();
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        bump();
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn count_in(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(Cell::get);
-    ARMED.with(|a| a.set(true));
-    f();
-    ARMED.with(|a| a.set(false));
-    ALLOCATIONS.with(Cell::get) - before
-}
+static GLOBAL: flexjoint_rt::alloc_count::ThreadCounting =
+    flexjoint_rt::alloc_count::ThreadCounting;
 
 #[test]
 fn the_counter_sees_an_allocation() {

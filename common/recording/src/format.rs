@@ -22,6 +22,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use flexjoint_runtime::spool::{Le, LeRead};
+
 use crate::row::{Row, ROW_SIZE};
 
 pub const MAGIC: [u8; 8] = *b"\x89FJR\r\n\x1a\n";
@@ -142,13 +144,9 @@ impl Trailer {
 
     fn encode(&self) -> [u8; TRAILER_SIZE] {
         let mut b = [0u8; TRAILER_SIZE];
-        b[..8].copy_from_slice(&END_MAGIC);
-        for (i, v) in [self.rows, self.first_seq, self.answered, self.lost]
-            .iter()
-            .enumerate()
-        {
-            b[8 + 8 * i..16 + 8 * i].copy_from_slice(&v.to_le_bytes());
-        }
+        let mut le = Le::new(&mut b);
+        le.bytes(&END_MAGIC);
+        le.u64s(&[self.rows, self.first_seq, self.answered, self.lost]);
         b
     }
 }
@@ -174,11 +172,12 @@ impl Writer {
     /// that cannot be written before anything starts).
     pub fn on_file(file: File, path: &Path, meta: &Meta) -> Result<Self, RecordingError> {
         let json = serde_json::to_vec(meta).expect("Meta serialises");
+        let mut fixed = [0u8; FIXED_HEADER];
+        let mut le = Le::new(&mut fixed);
+        le.bytes(&MAGIC);
+        le.u32s(&[VERSION, ROW_SIZE as u32, json.len() as u32, 0]);
         let mut head = Vec::with_capacity(FIXED_HEADER + json.len() + 8);
-        head.extend_from_slice(&MAGIC);
-        for v in [VERSION, ROW_SIZE as u32, json.len() as u32, 0] {
-            head.extend_from_slice(&v.to_le_bytes());
-        }
+        head.extend_from_slice(&fixed);
         head.extend_from_slice(&json);
         head.resize(head.len().next_multiple_of(8), 0);
         let mut w = Self {
@@ -357,12 +356,12 @@ fn read_trailer(file: &mut File, len: u64, rows_at: u64) -> std::io::Result<Opti
     let mut b = [0u8; TRAILER_SIZE];
     file.seek(SeekFrom::Start(len - TRAILER_SIZE as u64))?;
     file.read_exact(&mut b)?;
-    let word = |i: usize| u64::from_le_bytes(b[8 + 8 * i..16 + 8 * i].try_into().unwrap());
+    let mut r = LeRead::new(&b[END_MAGIC.len()..]);
     let t = Trailer {
-        rows: word(0),
-        first_seq: word(1),
-        answered: word(2),
-        lost: word(3),
+        rows: r.u64(),
+        first_seq: r.u64(),
+        answered: r.u64(),
+        lost: r.u64(),
     };
     let whole = b[..8] == END_MAGIC && t.rows == (body - TRAILER_SIZE as u64) / ROW_SIZE as u64;
     Ok(whole.then_some(t))

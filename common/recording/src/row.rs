@@ -32,6 +32,7 @@
 //! processes had, bit for bit. Time differences are u32 ns, saturating at
 //! 4.29 s (`u32::MAX`).
 
+use flexjoint_runtime::spool::{Le, LeRead};
 use flexjoint_wire::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 
 /// Bytes of one row.
@@ -196,29 +197,25 @@ impl Row {
 
     pub fn encode(&self) -> [u8; ROW_SIZE] {
         let mut b = [0u8; ROW_SIZE];
-        let mut w = Cursor { b: &mut b, at: 0 };
-        w.u64(self.seq);
-        for v in [
+        let mut w = Le::new(&mut b);
+        w.u64s(&[self.seq]);
+        w.u32s(&[
             self.parts,
             self.sample_flags,
             self.state_flags,
             self.miss_run,
             self.torque_flags,
             self.coasted,
-        ] {
-            w.u32(v);
-        }
-        w.u64(self.t_sample_ns);
-        for v in [
+        ]);
+        w.u64s(&[self.t_sample_ns]);
+        w.u32s(&[
             self.wake_ns,
             self.recv_ns,
             self.compute_ns,
             self.torque_ns,
             self.answer_ns,
             0,
-        ] {
-            w.u32(v);
-        }
+        ]);
         for v in [self.sim_time, self.y]
             .iter()
             .chain(&self.x)
@@ -227,14 +224,14 @@ impl Row {
             .chain(&self.theta)
             .chain([&self.eta, &self.s])
         {
-            w.f64(*v);
+            w.f64s(&[*v]);
         }
-        debug_assert_eq!(w.at, ROW_SIZE);
+        debug_assert_eq!(w.written(), ROW_SIZE);
         b
     }
 
     pub fn decode(b: &[u8; ROW_SIZE]) -> Self {
-        let mut r = Reader { b, at: 0 };
+        let mut r = LeRead::new(b);
         let seq = r.u64();
         let [parts, sample_flags, state_flags, miss_run, torque_flags, coasted] = r.u32s();
         let t_sample_ns = r.u64();
@@ -269,49 +266,6 @@ impl Row {
             eta,
             s,
         }
-    }
-}
-
-struct Cursor<'a> {
-    b: &'a mut [u8; ROW_SIZE],
-    at: usize,
-}
-
-impl Cursor<'_> {
-    fn put(&mut self, bytes: &[u8]) {
-        self.b[self.at..self.at + bytes.len()].copy_from_slice(bytes);
-        self.at += bytes.len();
-    }
-    fn u64(&mut self, v: u64) {
-        self.put(&v.to_le_bytes());
-    }
-    fn u32(&mut self, v: u32) {
-        self.put(&v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.put(&v.to_bits().to_le_bytes());
-    }
-}
-
-struct Reader<'a> {
-    b: &'a [u8; ROW_SIZE],
-    at: usize,
-}
-
-impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> [u8; N] {
-        let v = self.b[self.at..self.at + N].try_into().expect("N bytes");
-        self.at += N;
-        v
-    }
-    fn u64(&mut self) -> u64 {
-        u64::from_le_bytes(self.take())
-    }
-    fn u32s<const N: usize>(&mut self) -> [u32; N] {
-        std::array::from_fn(|_| u32::from_le_bytes(self.take()))
-    }
-    fn f64s<const N: usize>(&mut self) -> [f64; N] {
-        std::array::from_fn(|_| f64::from_bits(u64::from_le_bytes(self.take())))
     }
 }
 

@@ -72,16 +72,28 @@ pub trait SpoolRow: Copy + Default + Send + 'static {
     fn decode(b: &mut LeRead<'_>) -> Self;
 }
 
-/// A little-endian writer over a slot's bytes.
+/// A little-endian writer over fixed bytes: a slot, a header, a trailer.
+/// The one encoder of this crate's spools and of `.fjr` recordings.
 pub struct Le<'a> {
     b: &'a mut [u8],
     at: usize,
 }
 
-impl Le<'_> {
-    fn put(&mut self, bytes: &[u8]) {
+impl<'a> Le<'a> {
+    pub fn new(b: &'a mut [u8]) -> Self {
+        Self { b, at: 0 }
+    }
+    /// Bytes as they are (a magic).
+    pub fn bytes(&mut self, bytes: &[u8]) {
         self.b[self.at..self.at + bytes.len()].copy_from_slice(bytes);
         self.at += bytes.len();
+    }
+    fn put(&mut self, bytes: &[u8]) {
+        self.bytes(bytes);
+    }
+    /// Bytes written so far.
+    pub fn written(&self) -> usize {
+        self.at
     }
     pub fn u64s(&mut self, v: &[u64]) {
         v.iter().for_each(|v| self.put(&v.to_le_bytes()));
@@ -94,13 +106,16 @@ impl Le<'_> {
     }
 }
 
-/// A little-endian reader over a slot's bytes.
+/// A little-endian reader over fixed bytes, [`Le`]'s counterpart.
 pub struct LeRead<'a> {
     b: &'a [u8],
     at: usize,
 }
 
-impl LeRead<'_> {
+impl<'a> LeRead<'a> {
+    pub fn new(b: &'a [u8]) -> Self {
+        Self { b, at: 0 }
+    }
     fn take<const N: usize>(&mut self) -> [u8; N] {
         let v = self.b[self.at..self.at + N].try_into().expect("N bytes");
         self.at += N;
@@ -111,6 +126,9 @@ impl LeRead<'_> {
     }
     pub fn u32(&mut self) -> u32 {
         u32::from_le_bytes(self.take())
+    }
+    pub fn u32s<const N: usize>(&mut self) -> [u32; N] {
+        std::array::from_fn(|_| self.u32())
     }
     pub fn f64(&mut self) -> f64 {
         f64::from_bits(self.u64())
@@ -217,7 +235,7 @@ fn slot_size<T: SpoolRow>() -> usize {
 
 /// `slot` as the file holds it, into `buf` (a slot's size).
 fn encode_slot<T: SpoolRow>(slot: &Slot<T>, buf: &mut [u8]) {
-    let mut o = Le { b: buf, at: 0 };
+    let mut o = Le::new(buf);
     o.u64s(&[slot.dropped_before]);
     slot.row.encode(&mut o);
     debug_assert_eq!(o.at, slot_size::<T>());
@@ -307,11 +325,10 @@ impl<T: SpoolRow> Spool<T> {
             source,
         };
         let mut file = BufWriter::with_capacity(1 << 20, File::create(path).map_err(create)?);
-        let mut header = Vec::with_capacity(HEADER_LEN as usize);
-        header.extend_from_slice(&SPOOL_MAGIC);
-        for v in [SPOOL_VERSION, T::KIND as u32, slot_size::<T>() as u32, 0] {
-            header.extend_from_slice(&v.to_le_bytes());
-        }
+        let mut header = [0u8; HEADER_LEN as usize];
+        let mut le = Le::new(&mut header);
+        le.bytes(&SPOOL_MAGIC);
+        le.u32s(&[SPOOL_VERSION, T::KIND as u32, slot_size::<T>() as u32, 0]);
         file.write_all(&header).map_err(create)?;
         let (mut producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(2));
         // Write every slot once: no page of the ring is first touched in the cycle.
@@ -459,14 +476,14 @@ fn write_rows<T: SpoolRow>(
         chunk.commit_all();
     }
     if error.is_none() && shared.closing.load(Ordering::Acquire) {
-        let mut trailer = SPOOL_END.to_vec();
-        for v in [
+        let mut trailer = [0u8; TRAILER_LEN as usize];
+        let mut le = Le::new(&mut trailer);
+        le.bytes(&SPOOL_END);
+        le.u64s(&[
             rows,
             shared.dropped.load(Ordering::Relaxed),
             shared.dropped_at_end.load(Ordering::Relaxed),
-        ] {
-            trailer.extend_from_slice(&v.to_le_bytes());
-        }
+        ]);
         error = file.write_all(&trailer).and_then(|_| file.flush()).err();
     } else if error.is_none() {
         error = file.flush().err();
@@ -596,11 +613,11 @@ fn read_trailer(file: &mut File, len: u64, size: u64) -> std::io::Result<Option<
     let mut t = [0u8; TRAILER_LEN as usize];
     file.seek(SeekFrom::Start(len - TRAILER_LEN))?;
     file.read_exact(&mut t)?;
-    let word = |i: usize| u64::from_le_bytes(t[8 + 8 * i..16 + 8 * i].try_into().unwrap());
+    let mut r = LeRead::new(&t[SPOOL_END.len()..]);
     let trailer = SpoolTrailer {
-        rows: word(0),
-        dropped: word(1),
-        dropped_at_end: word(2),
+        rows: r.u64(),
+        dropped: r.u64(),
+        dropped_at_end: r.u64(),
     };
     let whole = t[..8] == SPOOL_END && trailer.rows == (len - HEADER_LEN - TRAILER_LEN) / size;
     Ok(whole.then_some(trailer))
@@ -616,10 +633,7 @@ impl<T: SpoolRow> Iterator for SpoolReader<T> {
         self.left -= 1;
         match self.file.read_exact(&mut self.buf) {
             Ok(()) => {
-                let mut b = LeRead {
-                    b: &self.buf,
-                    at: 0,
-                };
+                let mut b = LeRead::new(&self.buf);
                 let dropped_before = b.u64();
                 let row = T::decode(&mut b);
                 Some(Ok(Slot {
@@ -719,7 +733,7 @@ mod tests {
             dropped_before: 5,
         };
         encode_slot(&slot, &mut buf);
-        let mut r = LeRead { b: &buf, at: 0 };
+        let mut r = LeRead::new(&buf);
         assert_eq!(r.u64(), 5);
         let back = PlantCycle::decode(&mut r);
         assert_eq!(r.at, buf.len());

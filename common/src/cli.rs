@@ -481,7 +481,8 @@ pub fn create_out_dir(dir: Option<&std::path::Path>) -> Result<(), String> {
     }
 }
 
-/// Creates `dir` and its parents for `flag`; the error names both.
+/// Creates `dir` and its parents for `flag`; the error names both. The
+/// loop processes' `--out` and `bench pair`'s results folder.
 pub fn create_folder(flag: &str, dir: &std::path::Path) -> Result<(), String> {
     std::fs::create_dir_all(dir)
         .map_err(|e| format!("{flag} {}: cannot create the folder: {e}", dir.display()))

@@ -216,16 +216,12 @@ impl Row {
             self.answer_ns,
             0,
         ]);
-        for v in [self.sim_time, self.y]
-            .iter()
-            .chain(&self.x)
-            .chain([&self.u_applied, &self.u])
-            .chain(&self.z_hat)
-            .chain(&self.theta)
-            .chain([&self.eta, &self.s])
-        {
-            w.f64s(&[*v]);
-        }
+        w.f64s(&[self.sim_time, self.y]);
+        w.f64s(&self.x);
+        w.f64s(&[self.u_applied, self.u]);
+        w.f64s(&self.z_hat);
+        w.f64s(&self.theta);
+        w.f64s(&[self.eta, self.s]);
         debug_assert_eq!(w.written(), ROW_SIZE);
         b
     }

@@ -97,30 +97,23 @@ fn share(lead: u64, causes: &[(MissCause, u64)]) -> String {
 }
 
 fn budget_line(s: &PairSummary) -> String {
-    let measured = s.measured_cycles.max(1);
+    let word = if s.deadline_misses == 0 {
+        "MET"
+    } else {
+        "MISSED"
+    };
     if s.lockstep {
         // No schedule: a cycle is met once its answer came at all.
-        let word = if s.deadline_misses == 0 {
-            "MET"
-        } else {
-            "MISSED"
-        };
         return format!(
             "verdict: lockstep (no schedule, no budget) {word}: {} of {} samples answered before the next went out",
             s.cycles - s.deadline_misses.min(s.cycles),
             s.cycles
         );
     }
-    let (word, rt) = (
-        if s.deadline_misses == 0 {
-            "MET"
-        } else {
-            "MISSED"
-        },
-        s.round_trip().map_or(String::new(), |r| {
-            format!("; round trip p50 {}, p99 {}", us(r.p50), us(r.p99))
-        }),
-    );
+    let measured = s.measured_cycles.max(1);
+    let rt = s.round_trip().map_or(String::new(), |r| {
+        format!("; round trip p50 {}, p99 {}", us(r.p50), us(r.p99))
+    });
     format!(
         "verdict: budget {} at {} Hz {word}: {} of {measured} measured cycles late ({:.3} %){rt}",
         us(s.budget_ns),

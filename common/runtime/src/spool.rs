@@ -88,21 +88,19 @@ impl<'a> Le<'a> {
         self.b[self.at..self.at + bytes.len()].copy_from_slice(bytes);
         self.at += bytes.len();
     }
-    fn put(&mut self, bytes: &[u8]) {
-        self.bytes(bytes);
-    }
     /// Bytes written so far.
     pub fn written(&self) -> usize {
         self.at
     }
     pub fn u64s(&mut self, v: &[u64]) {
-        v.iter().for_each(|v| self.put(&v.to_le_bytes()));
+        v.iter().for_each(|v| self.bytes(&v.to_le_bytes()));
     }
     pub fn u32s(&mut self, v: &[u32]) {
-        v.iter().for_each(|v| self.put(&v.to_le_bytes()));
+        v.iter().for_each(|v| self.bytes(&v.to_le_bytes()));
     }
     pub fn f64s(&mut self, v: &[f64]) {
-        v.iter().for_each(|v| self.put(&v.to_bits().to_le_bytes()));
+        v.iter()
+            .for_each(|v| self.bytes(&v.to_bits().to_le_bytes()));
     }
 }
 

@@ -205,7 +205,7 @@ fn prepare_folder(args: &PairArgs, spec: &LoopSpec) -> Result<PathBuf, Failure> 
     let refuse = |what: String, e: std::io::Error| {
         Failure::Usage(format!("{folder} {}: {what}: {e}", out.display()))
     };
-    std::fs::create_dir_all(&out).map_err(|e| refuse("cannot create the folder".into(), e))?;
+    common::cli::create_folder(folder, &out).map_err(Failure::Usage)?;
     for (name, text) in [
         (report::CONFIG, spec.scenario.to_toml()),
         (report::SPEC, spec.to_toml()),

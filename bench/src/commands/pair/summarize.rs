@@ -23,9 +23,8 @@ struct Recorded {
     controller: Option<ControllerReport>,
     /// The joined trajectory; empty without the plant's record.
     rows: Vec<Row>,
-    /// Against the offline run: max |y_loop − y_sim|, the loop's metrics
-    /// and the offline run's tracking.
-    offline: Option<(f64, Metrics, sim::Tracking)>,
+    /// Set against the offline run; none without the trajectory.
+    offline: Option<AgainstOffline>,
     logger: Option<LoggerSummary>,
 }
 
@@ -68,10 +67,17 @@ fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
     })
 }
 
-/// The largest |y_loop − y_sim| against the offline run of the same
-/// scenario (0 without misses), the loop's metrics and the offline run's
-/// tracking.
-fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics, sim::Tracking), String> {
+/// The loop against the offline run of the same scenario.
+struct AgainstOffline {
+    /// The largest |y_loop − y_sim| (0 without misses).
+    max_abs_diff: f64,
+    /// The loop's own metrics.
+    metrics: Metrics,
+    /// The offline run's tracking.
+    offline: sim::Tracking,
+}
+
+fn against_offline(cfg: &Config, rows: &[Row]) -> Result<AgainstOffline, String> {
     let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
     let diff = rows
         .iter()
@@ -84,7 +90,11 @@ fn against_offline(cfg: &Config, rows: &[Row]) -> Result<(f64, Metrics, sim::Tra
         cfg.sim.settle(),
         &cfg.model.coeffs(),
     );
-    Ok((diff, m, offline.metrics.tracking))
+    Ok(AgainstOffline {
+        max_abs_diff: diff,
+        metrics: m,
+        offline: offline.metrics.tracking,
+    })
 }
 
 /// The summary of a run, and its joined trajectory (empty without the
@@ -134,13 +144,13 @@ pub fn summarize(
         controller_gaps: c.map(|c| c.gaps),
         controller_answered: c.map(|c| c.answered),
         latency_ns,
-        tracking: r.offline.as_ref().map(|(_, m, _)| (&m.tracking).into()),
-        offline_tracking: r.offline.as_ref().map(|(_, _, t)| t.into()),
+        tracking: r.offline.as_ref().map(|o| (&o.metrics.tracking).into()),
+        offline_tracking: r.offline.as_ref().map(|o| (&o.offline).into()),
         observer_error: r
             .offline
             .as_ref()
-            .map(|(_, m, _)| (&m.observer_error).into()),
-        offline_max_abs_diff: r.offline.as_ref().map(|(d, _, _)| *d),
+            .map(|o| (&o.metrics.observer_error).into()),
+        offline_max_abs_diff: r.offline.as_ref().map(|o| o.max_abs_diff),
         faults,
         pingpong,
         allocations_in_cycle: Allocations::of(p, c),

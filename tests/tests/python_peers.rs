@@ -391,6 +391,9 @@ time.sleep(8)  # holds the service until the test kills it
 
 #[test]
 fn a_peer_asking_for_incompatible_qos_is_refused_naming_the_service() {
+    // The Python first: on a fresh machine its install takes longer than the
+    // plant below waits for a controller, and the services would be gone.
+    python();
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let p = prefix("qos");
     // A plant-proc creates the loop's services with max_publishers = 4 ...

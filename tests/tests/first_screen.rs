@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use common::msg::MissCause;
-use common::report::{self, PairSummary};
+use common::report::{self, PairSummary, Verdict};
 use integration_tests::bin;
 
 /// `bench pair ARGS… --out <dir>` as a user runs it (the table, not
@@ -69,11 +69,11 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
 }
 
 #[test]
-fn an_injected_compute_delay_is_named_compute_long_with_its_advice() {
+fn an_injected_compute_delay_is_counted_as_compute_long_and_the_screen_says_the_summary_s_verdict()
+{
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-screen-compute-{}", std::process::id());
-    // Every other answer computed for 900 µs against a 300 µs budget: 500
-    // compute_long misses, more than a noisy machine's own.
+    // Every other answer computed for 900 µs against a 300 µs budget.
     let (screen, s) = pair_screen(
         dir.path(),
         &[
@@ -91,10 +91,18 @@ fn an_injected_compute_delay_is_named_compute_long_with_its_advice() {
             "--inject-delay-us 900 --inject-every 2",
         ],
     );
+    // Counted under its cause whatever else the machine adds. Which cause
+    // leads, and so which advice comes, depends on the machine's own misses
+    // too (a loaded CI runner's late wake-ups can outnumber these): the
+    // advice for each lead is the verdict's unit tests' to check.
     let compute_long = s.misses_by_cause[&MissCause::ComputeLong];
-    let most = s.misses_by_cause.values().max().copied().unwrap();
-    assert_eq!(compute_long, most, "{:?}", s.misses_by_cause);
+    assert!(compute_long > 0, "{:?}", s.misses_by_cause);
+    let compute = &s.latency_ns[&report::Leg::Compute];
+    assert!(compute.max >= 900_000, "{compute:?}");
     let v = verdict_lines(&screen);
+    // The screen says what the summary it wrote says, line for line.
+    let expected = Verdict::of(&s);
+    assert_eq!(v, expected.lines().collect::<Vec<_>>(), "{screen}");
     assert_eq!(
         v.len(),
         4,
@@ -107,7 +115,6 @@ fn an_injected_compute_delay_is_named_compute_long_with_its_advice() {
         )),
         "{screen}"
     );
-    assert!(v[1].starts_with("misses by cause: "), "{screen}");
     assert!(
         v[1].contains(&format!(
             "{compute_long} compute_long (the controller's step running past the budget)"
@@ -115,17 +122,7 @@ fn an_injected_compute_delay_is_named_compute_long_with_its_advice() {
         "{screen}"
     );
     assert!(v[2].starts_with("tracking: "), "{screen}");
-    let compute = &s.latency_ns[&report::Leg::Compute];
-    assert!(compute.max >= 900_000, "{compute:?}");
-    assert!(v[3].starts_with("next: the step took p50 "), "{screen}");
-    assert!(
-        v[3].contains(&format!("max {:.0} µs", compute.max as f64 / 1e3)),
-        "{screen}"
-    );
-    assert!(
-        v[3].contains("compute_long is the controller's own time"),
-        "{screen}"
-    );
+    assert!(v[3].starts_with("next: "), "{screen}");
 }
 
 #[test]

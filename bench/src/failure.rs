@@ -30,6 +30,15 @@ pub enum Failure {
     /// iceoryx2 refused a node, a service or a port.
     #[error(transparent)]
     Channel(#[from] ChannelError),
+    /// A measurement ended without its figures.
+    #[error(transparent)]
+    Measure(#[from] flexjoint_measure::MeasureError),
+    /// A loop that could not be launched, or that failed.
+    #[error(transparent)]
+    Launch(#[from] flexjoint_launch::LaunchError),
+    /// A loop that ran and left no summary.
+    #[error("no summary: {0}")]
+    NoSummary(#[from] flexjoint_launch::SummaryError),
     /// The run failed: a process, a measurement, a picture.
     #[error("{0}")]
     Run(String),
@@ -45,7 +54,14 @@ impl Failure {
     pub fn exit_code(&self) -> u8 {
         match self {
             Failure::Usage(_) | Failure::Config(_) | Failure::Spec(_) => 2,
-            Failure::Io { .. } | Failure::Channel(_) | Failure::Run(_) | Failure::Differs(_) => 1,
+            Failure::Measure(flexjoint_measure::MeasureError::Prefix { .. }) => 2,
+            Failure::Launch(e) => e.exit_code(),
+            Failure::Io { .. }
+            | Failure::Channel(_)
+            | Failure::Measure(_)
+            | Failure::NoSummary(_)
+            | Failure::Run(_)
+            | Failure::Differs(_) => 1,
             Failure::Stopped(_) => 130,
         }
     }

@@ -7,15 +7,17 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 mod failure;
-mod measure;
+mod point;
 mod render;
+mod space;
+mod watch;
+mod workers;
 
 use commands::{
     clean, design, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep, top, transports,
     tune,
 };
 pub use failure::Failure;
-use measure::pingpong;
 
 #[derive(Parser)]
 #[command(
@@ -38,14 +40,8 @@ enum Command {
     Sim(sim::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
     Design(design::DesignArgs),
-    /// The answering side of the bare ping-pong (started by bench itself).
-    #[command(hide = true)]
-    PingpongEcho(pingpong::EchoArgs),
     /// Ping-pong of the loop's payloads over iceoryx2, the shared-memory floor, sockets and pipes.
     Transports(transports::TransportsArgs),
-    /// The answering side of `bench transports` (started by bench itself).
-    #[command(hide = true)]
-    TransportEcho(transports::EchoArgs),
     /// The closed loop across rates and wait strategies: misses, round trip, CPU; table and plot.
     Sweep(sweep::SweepArgs),
     /// Long runs with the logger attached: allocations, resident memory, every sample and miss accounted.
@@ -78,13 +74,10 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim::run(&args),
         Command::Design(args) => design::run(&args),
         Command::Config(args) => sim::print_config(&args),
-        Command::PingpongEcho(args) => pingpong::echo(&args),
-        Command::Jitter(args) if args.vs_cyclictest => commands::vs_cyclictest::run(&args),
         Command::Jitter(args) => jitter::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Soak(args) => soak::run(&args),
         Command::Transports(args) => transports::run(&args),
-        Command::TransportEcho(args) => transports::echo(&args),
         Command::RtCheck(args) => rtcheck::run(&args),
         Command::Clean(args) => clean::run(&args),
         Command::Top(args) => top::run(&args),
@@ -95,7 +88,8 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e @ (Failure::Stopped(_) | Failure::Differs(_))) => {
+        // A stop by a signal and a "differs" are answers, not errors.
+        Err(e) if e.exit_code() == 130 || matches!(e, Failure::Differs(_)) => {
             eprintln!("bench: {e}");
             ExitCode::from(e.exit_code())
         }

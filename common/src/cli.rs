@@ -488,6 +488,49 @@ pub fn create_folder(flag: &str, dir: &std::path::Path) -> Result<(), String> {
         .map_err(|e| format!("{flag} {}: cannot create the folder: {e}", dir.display()))
 }
 
+/// The folder the workspace's binaries are in: `$FLEXJOINT_BIN_DIR` when
+/// set; else this executable's folder, or its parent when that is cargo's
+/// `deps/` or `examples/` (a test, a doc test, an example of the workspace).
+pub fn binary_dir() -> Result<std::path::PathBuf, NotBuilt> {
+    if let Some(dir) = std::env::var_os("FLEXJOINT_BIN_DIR") {
+        return Ok(dir.into());
+    }
+    let exe = std::env::current_exe().map_err(NotBuilt::NoExe)?;
+    let dir = exe.parent().ok_or(NotBuilt::NoFolder)?;
+    match dir.file_name().and_then(|n| n.to_str()) {
+        Some("deps" | "examples") => Ok(dir.parent().unwrap_or(dir).to_path_buf()),
+        _ => Ok(dir.to_path_buf()),
+    }
+}
+
+/// The workspace binary `name` ([`binary_dir`]), there or refused by name.
+pub fn sibling_binary(name: &'static str) -> Result<std::path::PathBuf, NotBuilt> {
+    let dir = binary_dir()?;
+    let path = dir.join(name);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(NotBuilt::Missing { name, dir })
+    }
+}
+
+/// A workspace binary that is not where [`binary_dir`] looks.
+#[derive(Debug, thiserror::Error)]
+pub enum NotBuilt {
+    #[error("cannot locate this executable: {0}")]
+    NoExe(#[source] std::io::Error),
+    #[error("this executable has no parent folder")]
+    NoFolder,
+    #[error(
+        "{name} not found in {} (this executable's folder, or $FLEXJOINT_BIN_DIR): build the whole workspace first with `cargo build --release --workspace`",
+        dir.display()
+    )]
+    Missing {
+        name: &'static str,
+        dir: std::path::PathBuf,
+    },
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

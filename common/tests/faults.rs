@@ -2,8 +2,8 @@
 //! that plant-proc and controller-proc run.
 
 use common::config::Config;
-use common::fault::{self, FaultSpec};
-use common::sim::{SimRun, Simulation};
+use common::fault::FaultSpec;
+use common::sim::{self, SimRun, Simulation};
 
 fn run(faults: &[&str]) -> SimRun {
     let mut cfg = Config::default();
@@ -81,7 +81,7 @@ fn the_adaptive_gains_flag_a_heavier_load_and_a_weak_actuator_but_not_a_softer_j
     let check = |f: &str| {
         let spec: FaultSpec = f.parse().unwrap();
         let with = run(&[f]);
-        fault::responses(&with.rows, &without.rows, &[spec], 1.0).remove(0)
+        sim::responses(&with.rows, &without.rows, &[spec], 1.0).remove(0)
     };
     for f in ["link-mass=2@6", "actuator-gain=0.5@6"] {
         let r = check(f);

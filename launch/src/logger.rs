@@ -1,4 +1,4 @@
-//! `bench pair --logger`: logger-proc starts first, and the loop only once
+//! A launch with a logger: logger-proc starts first, and the loop only once
 //! iceoryx2 itself shows the logger's subscribers on the loop's four
 //! services; otherwise its first cycles would not be recorded.
 
@@ -12,8 +12,8 @@ use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::prelude::*;
 
-use super::peers::{describe, spawn, Peer};
-use crate::Failure;
+use crate::peers::{describe, spawn, Peer};
+use crate::{LaunchError, LoggerProblem};
 
 /// How long logger-proc has to subscribe.
 const LOGGER_READY_WITHIN: Duration = Duration::from_secs(10);
@@ -29,8 +29,8 @@ struct Services {
 }
 
 impl Services {
-    fn open(prefix: &str) -> Result<Self, Failure> {
-        let names = ServiceNames::new(prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    fn open(prefix: &str) -> Result<Self, LaunchError> {
+        let names = ServiceNames::new(prefix)?;
         let node = channel::node("bench-pair")?;
         Ok(Self {
             sensor: channel::pubsub(&node, &names.sensor, Kind::Loop)?,
@@ -67,7 +67,7 @@ fn subscribed<T: std::fmt::Debug + ZeroCopySend>(
 }
 
 /// The node of the live process `pid`, once it has created one.
-fn node_of(pid: u32) -> Result<Option<UniqueNodeId>, Failure> {
+fn node_of(pid: u32) -> Result<Option<UniqueNodeId>, LaunchError> {
     let mut id = None;
     Node::<Ipc>::list(channel::config(), |n| {
         if let NodeState::Alive(view) = &n {
@@ -82,14 +82,17 @@ fn node_of(pid: u32) -> Result<Option<UniqueNodeId>, Failure> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| Failure::iceoryx2_list("nodes", e))?;
+    .map_err(|e| LaunchError::ListNodes {
+        root: channel::config().global.root_path().to_string(),
+        why: format!("{e:?}"),
+    })?;
     Ok(id)
 }
 
 /// Starts logger-proc on `prefix`, recording to `<out>/logger.csv`, and
 /// returns once it is subscribed to every service. Before the loop, so
 /// polling every 5 ms disturbs nothing.
-pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, Failure> {
+pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, LaunchError> {
     // Opened before the logger starts: the two never race to create them.
     let services = Services::open(prefix)?;
     let args = [
@@ -111,18 +114,17 @@ pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, Failur
         if let Ok(Some(st)) = logger.child.try_wait() {
             // Its last words reach the pipe before its end.
             logger.join_reader();
-            return Err(Failure::Run(format!(
-                "logger-proc ended with {} before the loop started: {}",
-                describe(&st),
-                logger.stderr().trim()
-            )));
+            return Err(LaunchError::Logger {
+                how: LoggerProblem::Ended(describe(&st)),
+                stderr: logger.stderr().trim().to_string(),
+            });
         }
         if started.elapsed() > LOGGER_READY_WITHIN {
             let _ = logger.child.kill();
-            return Err(Failure::Run(format!(
-                "logger-proc did not subscribe within 10 s: {}",
-                logger.stderr().trim()
-            )));
+            return Err(LaunchError::Logger {
+                how: LoggerProblem::NotSubscribed(LOGGER_READY_WITHIN.as_secs()),
+                stderr: logger.stderr().trim().to_string(),
+            });
         }
         std::thread::sleep(Duration::from_millis(5));
     }

@@ -1,4 +1,4 @@
-//! The processes `bench pair` starts: where their binaries are, how each is
+//! The processes a launch starts: where their binaries are, how each is
 //! started, and what each said on stderr.
 
 use std::fs::File;
@@ -9,42 +9,27 @@ use std::sync::{Arc, Mutex};
 
 use common::report::{self, summary::RssTrack};
 
-use crate::Failure;
+use crate::LaunchError;
 
 /// The binaries of one run, found before anything starts.
+#[derive(Clone, Debug)]
 pub struct Binaries {
     pub plant: PathBuf,
     pub controller: PathBuf,
-    /// With `--logger`.
+    /// With a logger.
     pub logger: Option<PathBuf>,
 }
 
 impl Binaries {
-    pub fn find(logger: bool) -> Result<Self, Failure> {
+    /// The workspace's own, where its build puts them
+    /// ([`common::cli::binary_dir`]).
+    pub fn find(logger: bool) -> Result<Self, LaunchError> {
+        use common::cli::sibling_binary;
         Ok(Self {
             plant: sibling_binary("plant-proc")?,
             controller: sibling_binary("controller-proc")?,
             logger: logger.then(|| sibling_binary("logger-proc")).transpose()?,
         })
-    }
-}
-
-/// Where the loop binaries are: beside this executable.
-fn sibling_binary(name: &str) -> Result<PathBuf, Failure> {
-    let exe = std::env::current_exe()
-        .map_err(|e| Failure::Run(format!("cannot locate bench itself: {e}")))?;
-    let dir = exe
-        .parent()
-        .ok_or_else(|| Failure::Run("bench has no parent folder".into()))?;
-    let path = dir.join(name);
-    if path.is_file() {
-        Ok(path)
-    } else {
-        Err(Failure::Run(format!(
-            "{} not found beside bench ({}): build the whole workspace first with `cargo build --release --workspace`",
-            name,
-            dir.display()
-        )))
     }
 }
 
@@ -70,6 +55,9 @@ pub fn describe(status: &ExitStatus) -> String {
 
 pub struct Peer {
     pub name: &'static str,
+    /// What it was started as: a restart starts the same again.
+    pub bin: PathBuf,
+    pub args: Vec<String>,
     pub child: Child,
     pub status: Option<ExitStatus>,
     /// Its log's name in the results folder.
@@ -108,10 +96,10 @@ impl Peer {
 pub fn start_loop(
     bins: &Binaries,
     out: &Path,
-    controller_extra: Option<&str>,
-    plant_extra: Option<&str>,
+    controller_extra: &[String],
+    plant_extra: &[String],
     record: Option<[[String; 2]; 2]>,
-) -> Result<[Peer; 2], Failure> {
+) -> Result<[Peer; 2], LaunchError> {
     let common = vec![
         "--spec".to_string(),
         out.join(report::SPEC).display().to_string(),
@@ -123,12 +111,7 @@ pub fn start_loop(
         plant_args.extend(plant);
         controller_args.extend(controller);
     }
-    controller_args.extend(
-        controller_extra
-            .into_iter()
-            .flat_map(str::split_whitespace)
-            .map(String::from),
-    );
+    controller_args.extend_from_slice(controller_extra);
     let controller = spawn(
         "controller-proc",
         &bins.controller,
@@ -136,12 +119,7 @@ pub fn start_loop(
         out,
         report::CONTROLLER_LOG,
     )?;
-    plant_args.extend(
-        plant_extra
-            .into_iter()
-            .flat_map(str::split_whitespace)
-            .map(String::from),
-    );
+    plant_args.extend_from_slice(plant_extra);
     let plant = spawn(
         "plant-proc",
         &bins.plant,
@@ -164,14 +142,17 @@ pub fn spawn(
     args: &[String],
     out: &Path,
     log: &'static str,
-) -> Result<Peer, Failure> {
+) -> Result<Peer, LaunchError> {
     let mut child = Command::new(bin)
         .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .map_err(|e| Failure::Run(format!("cannot start {}: {e}", bin.display())))?;
+        .map_err(|source| LaunchError::Start {
+            what: bin.display().to_string(),
+            source,
+        })?;
     let pipe = child.stderr.take().expect("stderr is piped");
     let stderr = Arc::new(Mutex::new(String::new()));
     let reader = {
@@ -182,13 +163,18 @@ pub fn spawn(
     };
     let reader = match reader {
         Ok(r) => r,
-        Err(e) => {
+        Err(source) => {
             let _ = child.kill();
-            return Err(Failure::Run(format!("cannot start a thread: {e}")));
+            return Err(LaunchError::Start {
+                what: "a thread".into(),
+                source,
+            });
         }
     };
     Ok(Peer {
         name,
+        bin: bin.to_path_buf(),
+        args: args.to_vec(),
         child,
         status: None,
         log,

@@ -1,4 +1,4 @@
-//! `bench pair --record`: each loop process writes its own stream
+//! A recorded launch (`bench pair --record`): each loop process writes its own stream
 //! (`--record <out>/plant.fjs`, `<out>/controller.fjs`); after the run they
 //! are merged by seq into `<out>/recording.fjr` (docs/replay.md) and removed.
 
@@ -6,17 +6,6 @@ use std::path::Path;
 
 use common::spec::LoopSpec;
 use flexjoint_recording::{self as recording, Meta};
-
-/// Removes what an earlier run's recording left in the folder.
-pub fn clear(out: &Path) {
-    for name in [
-        recording::RECORDING,
-        recording::PLANT_SPOOL,
-        recording::CONTROLLER_SPOOL,
-    ] {
-        let _ = std::fs::remove_file(out.join(name));
-    }
-}
 
 /// The flags that make the plant and the controller write their streams.
 pub fn flags(out: &Path) -> [[String; 2]; 2] {
@@ -28,8 +17,8 @@ pub fn flags(out: &Path) -> [[String; 2]; 2] {
 }
 
 /// Who recorded, now: taken when the loop starts.
-pub fn meta(spec: &LoopSpec) -> Meta {
-    let mut meta = Meta::new("bench pair", &spec.prefix, spec.scenario.sim.rate);
+pub fn meta(label: &str, spec: &LoopSpec) -> Meta {
+    let mut meta = Meta::new(label, &spec.prefix, spec.scenario.sim.rate);
     meta.scenario_toml = Some(spec.scenario.to_toml());
     meta.spec_toml = Some(spec.to_toml());
     meta
@@ -37,7 +26,7 @@ pub fn meta(spec: &LoopSpec) -> Meta {
 
 /// Merges the two streams into the recording; says what it holds, or
 /// names it among the files not written (keeping the streams).
-pub fn merge(out: &Path, meta: Meta, unwritten: &mut Vec<String>) {
+pub fn merge(label: &str, out: &Path, meta: Meta, unwritten: &mut Vec<String>) {
     let path = out.join(recording::RECORDING);
     let (plant, controller) = (
         out.join(recording::PLANT_SPOOL),
@@ -48,7 +37,7 @@ pub fn merge(out: &Path, meta: Meta, unwritten: &mut Vec<String>) {
             let bytes = std::fs::metadata(&path).map_or(0, |m| m.len());
             let t = m.trailer;
             eprintln!(
-                "bench pair: recording {}: {} cycles, {} answered, {} lost; {:.1} MB ({} B a cycle){}",
+                "{label}: recording {}: {} cycles, {} answered, {} lost; {:.1} MB ({} B a cycle){}",
                 path.display(),
                 t.rows,
                 t.answered,
@@ -68,7 +57,7 @@ pub fn merge(out: &Path, meta: Meta, unwritten: &mut Vec<String>) {
             let _ = std::fs::remove_file(controller);
         }
         Err(e) => {
-            eprintln!("bench pair: error: recording: {e}");
+            eprintln!("{label}: error: recording: {e}");
             let _ = std::fs::remove_file(&path);
             unwritten.push(path.display().to_string());
         }

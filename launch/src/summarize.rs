@@ -13,8 +13,8 @@ use common::sim::{self, Metrics, Row, Simulation};
 use common::spec::LoopSpec;
 use common::stats::Summary;
 
-use super::core_arg;
-use super::wait::Ended;
+use crate::wait::Ended;
+use crate::{core_arg, SummaryError};
 
 /// The processes' reports and records, as far as they were written.
 struct Recorded {
@@ -28,15 +28,21 @@ struct Recorded {
     logger: Option<LoggerSummary>,
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SummaryError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SummaryError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| SummaryError::Parse {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Reads what the run left in `out`. Without the trajectory (a full disk)
 /// the latencies and counts still make a summary; tracking and the offline
 /// comparison are then none.
-fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
+fn read(label: &str, cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, SummaryError> {
     let plant: PlantReport = read_json(&out.join(report::PLANT_REPORT))?;
     let controller = read_json(&out.join(report::CONTROLLER_REPORT)).ok();
     let traj = report::read_plant_csv(&out.join(report::PLANT_TRAJECTORY)).ok();
@@ -55,7 +61,7 @@ fn read(cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, String> {
         .then(|| read_json(&logger_report))
         .transpose()
         .unwrap_or_else(|e| {
-            eprintln!("bench pair: warning: {e}");
+            eprintln!("{label}: warning: {e}");
             None
         });
     Ok(Recorded {
@@ -77,8 +83,8 @@ struct AgainstOffline {
     offline: sim::Tracking,
 }
 
-fn against_offline(cfg: &Config, rows: &[Row]) -> Result<AgainstOffline, String> {
-    let offline = Simulation::new(cfg).map_err(|e| e.to_string())?.run();
+fn against_offline(cfg: &Config, rows: &[Row]) -> Result<AgainstOffline, SummaryError> {
+    let offline = Simulation::new(cfg)?.run();
     let diff = rows
         .iter()
         .zip(&offline.rows)
@@ -100,22 +106,23 @@ fn against_offline(cfg: &Config, rows: &[Row]) -> Result<AgainstOffline, String>
 /// The summary of a run, and its joined trajectory (empty without the
 /// plant's record).
 pub fn summarize(
+    label: &str,
     spec: &LoopSpec,
     out: &Path,
     environment: Environment,
     ended: &Ended,
     pingpong: Option<(Summary, Summary)>,
     logger: bool,
-) -> Result<(PairSummary, Vec<Row>), String> {
+) -> Result<(PairSummary, Vec<Row>), SummaryError> {
     let cfg = &spec.scenario;
-    let r = read(cfg, out, logger)?;
-    let faults = crate::commands::sim::fault_responses(cfg, &r.rows).map_err(|e| e.to_string())?;
+    let r = read(label, cfg, out, logger)?;
+    let faults = sim::fault_responses(cfg, &r.rows)?;
     let latency_ns = summary::latencies(&r.plant, r.controller.as_ref());
     let pingpong = match pingpong {
         Some((paced, hot)) => {
             let loop_rt = latency_ns
                 .get(&report::Leg::RoundTrip)
-                .ok_or_else(|| format!("{}: no round_trip latency", report::PLANT_REPORT))?;
+                .ok_or(SummaryError::NoRoundTrip(report::PLANT_REPORT))?;
             Some(PingPongSummary::new(paced, hot, loop_rt))
         }
         None => None,

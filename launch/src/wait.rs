@@ -9,7 +9,8 @@ use std::time::{Duration, Instant};
 
 use common::report::summary::RssTrack;
 
-use super::peers::{self, Peer};
+use crate::peers::{self, Peer};
+use crate::Problem;
 
 /// SIGALRM's only job is to interrupt the blocked waitpid (EINTR).
 extern "C" fn on_alarm(_: libc::c_int) {}
@@ -47,13 +48,13 @@ fn disarm_timer() {
 /// would wake up on a core where a loop process spins and preempt it. The
 /// only wake-ups are SIGINT/SIGTERM (forwarded to the peers), the resident
 /// memory samples, the time limit, and, when stderr is a terminal, one per
-/// second for the progress bar.
+/// second for `on_tick` (told the time since `started`: a progress bar).
 pub fn wait_for_peers(
     peers: &mut [Peer],
     started: Instant,
     limit: Duration,
     rss_every: Duration,
-    bar: &indicatif::ProgressBar,
+    on_tick: &mut dyn FnMut(Duration),
 ) {
     use std::io::IsTerminal;
     let tick = if std::io::stderr().is_terminal() {
@@ -82,7 +83,7 @@ pub fn wait_for_peers(
             }
             break;
         }
-        bar.set_position((started.elapsed().as_secs_f64() * 10.0) as u64);
+        on_tick(started.elapsed());
         if Instant::now() >= next_rss {
             for p in peers.iter_mut().filter(|p| p.status.is_none()) {
                 p.rss.record(common::rt::rss_kb(p.child.id()));
@@ -107,11 +108,12 @@ pub fn wait_for_peers(
 }
 
 /// What the launcher saw of the run once every peer had ended.
+#[derive(Clone, Debug)]
 pub struct Ended {
     /// Each process's exit, by name.
     pub statuses: BTreeMap<String, String>,
-    /// Processes that failed, as `<name> ended with <status>`.
-    pub failed: Vec<String>,
+    /// Processes that failed.
+    pub failed: Vec<Problem>,
     /// SIGINT/SIGTERM reached bench pair (and through it the peers).
     pub stopped: bool,
     pub rss: BTreeMap<String, RssTrack>,
@@ -123,6 +125,7 @@ pub struct Ended {
 
 impl Ended {
     pub fn collect(
+        label: &str,
         peers: &mut [Peer],
         out: &Path,
         started: Instant,
@@ -145,11 +148,14 @@ impl Ended {
                 p.status
                     .is_some_and(|st| !(st.success() || stopped && st.code() == Some(130)))
             })
-            .map(|p| format!("{} ended with {}", p.name, p.status_text()))
+            .map(|p| Problem::Ended {
+                name: p.name.to_string(),
+                status: p.status_text(),
+            })
             .collect();
         for p in peers.iter_mut() {
             if let Some(e) = p.join_reader() {
-                eprintln!("bench pair: error: {e} (the log is incomplete; it is shown below)");
+                eprintln!("{label}: error: {e} (the log is incomplete; it is shown below)");
                 unwritten.push(out.join(p.log).display().to_string());
             }
         }

@@ -5,7 +5,7 @@ use std::process::Command;
 
 use common::rt::CpuLatency;
 
-use crate::Failure;
+use crate::MeasureError;
 
 /// One wake-up latency distribution at 1 µs resolution (cyclictest's).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -84,7 +84,16 @@ pub fn args(s: &Settings) -> Vec<String> {
 
 /// Reads cyclictest's `-h` output: `<µs> <count>` lines, then `# Max Latencies:` and
 /// `# Histogram Overflows:`.
-pub fn parse(text: &str, limit_us: u64) -> Result<Distribution, String> {
+/// What cyclictest's output lacked.
+#[derive(Debug, PartialEq, Eq, thiserror::Error)]
+pub enum OutputError {
+    #[error("no '# Max Latencies:' line in cyclictest's output")]
+    NoMax,
+    #[error("no histogram in cyclictest's output")]
+    NoHistogram,
+}
+
+pub fn parse(text: &str, limit_us: u64) -> Result<Distribution, OutputError> {
     let mut buckets = Vec::new();
     let (mut max, mut overflow) = (None, 0);
     for line in text.lines() {
@@ -107,9 +116,9 @@ pub fn parse(text: &str, limit_us: u64) -> Result<Distribution, String> {
             overflow = v;
         }
     }
-    let max = max.ok_or_else(|| "no '# Max Latencies:' line in cyclictest's output".to_string())?;
+    let max = max.ok_or(OutputError::NoMax)?;
     if buckets.is_empty() {
-        return Err("no histogram in cyclictest's output".into());
+        return Err(OutputError::NoHistogram);
     }
     Ok(Distribution::from_buckets(
         &buckets, overflow, max as f64, limit_us,
@@ -117,24 +126,19 @@ pub fn parse(text: &str, limit_us: u64) -> Result<Distribution, String> {
 }
 
 /// Runs cyclictest once with `s`.
-pub fn run(s: &Settings) -> Result<Distribution, Failure> {
+pub fn run(s: &Settings) -> Result<Distribution, MeasureError> {
     let out = Command::new("cyclictest")
         .args(args(s))
         .output()
-        .map_err(|e| {
-            Failure::Run(format!(
-                "cannot run cyclictest: {e} (install it: apt-get install rt-tests)"
-            ))
-        })?;
+        .map_err(MeasureError::NoCyclictest)?;
     if !out.status.success() {
-        return Err(Failure::Run(format!(
-            "cyclictest {} failed ({}): {}",
-            args(s).join(" "),
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
+        return Err(MeasureError::Cyclictest {
+            args: args(s).join(" "),
+            status: out.status,
+            stderr: String::from_utf8_lossy(&out.stderr).trim().to_string(),
+        });
     }
-    parse(&String::from_utf8_lossy(&out.stdout), s.buckets).map_err(Failure::Run)
+    Ok(parse(&String::from_utf8_lossy(&out.stdout), s.buckets)?)
 }
 
 #[cfg(test)]

@@ -68,8 +68,11 @@ pub struct Plan {
     pub core: CoreArg,
 }
 
-/// `plan.cycles` wake-ups on an absolute schedule, each one's lateness recorded.
-pub fn measure(plan: &Plan) -> Wakeups {
+/// `plan.cycles` wake-ups on an absolute schedule, each one's lateness
+/// recorded. `progress` is told the wake-ups done four times a second, from
+/// a thread of its own off the measured core (the timed loop only stores a
+/// counter), and once more at the end.
+pub fn measure(plan: &Plan, progress: &(dyn Fn(u64) + Sync)) -> Wakeups {
     // Everything allocated and touched before the first wake-up.
     let mut w = Wakeups {
         done: 0,
@@ -88,9 +91,9 @@ pub fn measure(plan: &Plan) -> Wakeups {
     };
     let mut sum = 0u128;
     let t0 = rt::now_ns() + 1_000_000;
-    // The bar is drawn by a thread of its own, away from the measured core
+    // Progress is told by a thread of its own, away from the measured core
     // where there is another; the loop only stores a counter.
-    let progress = AtomicU64::new(0);
+    let done = AtomicU64::new(0);
     let finished = AtomicBool::new(false);
     std::thread::scope(|scope| {
         scope.spawn(|| {
@@ -98,12 +101,11 @@ pub fn measure(plan: &Plan) -> Wakeups {
             if let Some(c) = other {
                 rt::pin_to_core(c);
             }
-            let bar = crate::render::progress::bar(plan.cycles, "bench jitter");
             while !finished.load(Ordering::Relaxed) {
-                bar.set_position(progress.load(Ordering::Relaxed));
+                progress(done.load(Ordering::Relaxed));
                 std::thread::sleep(std::time::Duration::from_millis(250));
             }
-            bar.finish_and_clear();
+            progress(done.load(Ordering::Relaxed));
         });
         for k in 0..plan.cycles {
             if rt::stop_requested() {
@@ -124,7 +126,7 @@ pub fn measure(plan: &Plan) -> Wakeups {
             w.max = w.max.max(late);
             sum += late as u128;
             w.done += 1;
-            progress.store(w.done, Ordering::Relaxed);
+            done.store(w.done, Ordering::Relaxed);
         }
         finished.store(true, Ordering::Relaxed);
     });

@@ -13,16 +13,10 @@ use common::stats::LatencyHistogram;
 use common::wait::{self, Receiver, WaitStrategy, Waited};
 use iceoryx2::prelude::*;
 
-use crate::Failure;
+use crate::{echo_binary, MeasureError};
 
-/// A ping or pong that could not be published ends the measurement: its
-/// round would time out and count as a slow one.
-fn unsent(e: common::channel::SendFailure) -> Failure {
-    Failure::Run(format!("ping-pong: publishing failed at the {e:?} step"))
-}
-
-/// The hidden `bench pingpong-echo` subcommand: the answering side.
-#[derive(clap::Args)]
+/// `flexjoint-echo pingpong`: the answering side.
+#[derive(Clone, Debug, clap::Args)]
 pub struct EchoArgs {
     #[arg(long)]
     pub prefix: String,
@@ -40,10 +34,12 @@ struct Names {
     pong_event: ServiceName,
 }
 
-fn names(prefix: &str) -> Result<Names, Failure> {
+fn names(prefix: &str) -> Result<Names, MeasureError> {
     let n = |s: &str| {
-        ServiceName::new(&format!("{prefix}/pingpong/{s}"))
-            .map_err(|e| Failure::Usage(format!("prefix '{prefix}': {e:?}")))
+        ServiceName::new(&format!("{prefix}/pingpong/{s}")).map_err(|e| MeasureError::Prefix {
+            prefix: prefix.to_string(),
+            why: format!("{e:?}"),
+        })
     };
     Ok(Names {
         ping: n("ping")?,
@@ -53,12 +49,8 @@ fn names(prefix: &str) -> Result<Names, Failure> {
     })
 }
 
-fn io<E: std::fmt::Display>(e: E) -> Failure {
-    Failure::Run(e.to_string())
-}
-
 /// Answers every ping with a pong of the same sequence number until END.
-pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
+pub fn echo(args: &EchoArgs) -> Result<(), MeasureError> {
     let n = names(&args.prefix)?;
     let node = channel::node("pingpong-echo")?;
     let ping_svc = channel::pubsub::<SensorSample>(&node, &n.ping, Kind::Loop)?;
@@ -82,10 +74,10 @@ pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
                         ..Default::default()
                     },
                 )
-                .map_err(unsent)?;
+                .map_err(MeasureError::Unsent)?;
                 let _ = channel::notify(notifier.as_ref());
             }
-            _ => return Err(Failure::Run("pingpong-echo: no ping for 10 s".into())),
+            _ => return Err(MeasureError::NoPing("pingpong-echo")),
         }
     }
 }
@@ -106,14 +98,12 @@ pub fn measure(
     rounds: u64,
     pace_ns: u64,
     wait: WaitStrategy,
-) -> Result<LatencyHistogram, Failure> {
+) -> Result<LatencyHistogram, MeasureError> {
     let prefix = format!("{prefix}-pp{}", std::process::id());
     let n = names(&prefix)?;
-    let (ping, pong) = (&n.ping, &n.pong);
-    let exe = std::env::current_exe().map_err(io)?;
-    let mut child = Command::new(exe)
+    let mut child = Command::new(echo_binary()?)
         .args([
-            "pingpong-echo",
+            "pingpong",
             "--prefix",
             &prefix,
             "--core",
@@ -123,76 +113,93 @@ pub fn measure(
         ])
         .stdin(Stdio::null())
         .spawn()
-        .map_err(|e| Failure::Run(format!("cannot start the ping-pong echo: {e}")))?;
+        .map_err(MeasureError::io("cannot start the ping-pong echo"))?;
     let result = std::thread::scope(|scope| {
         scope
-            .spawn(|| -> Result<LatencyHistogram, Failure> {
-                let node = channel::node("pingpong")?;
-                let ping_svc = channel::pubsub::<SensorSample>(&node, ping, Kind::Loop)?;
-                let pong_svc = channel::pubsub::<TorqueSample>(&node, pong, Kind::Loop)?;
-                let publisher = channel::publisher(&ping_svc)?;
-                let notifier = wait::notifier_for(&node, &n.ping_event, wait)?;
-                let mut rx = Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
-                let deadline = rt::now_ns() + 10_000_000_000;
-                while pong_svc.dynamic_config().number_of_publishers() == 0
-                    || ping_svc.dynamic_config().number_of_subscribers() == 0
-                {
-                    if rt::now_ns() > deadline {
-                        return Err(Failure::Run(
-                            "ping-pong echo did not connect within 10 s".into(),
-                        ));
-                    }
-                    std::thread::sleep(std::time::Duration::from_millis(1));
-                }
-                if let Some(c) = ping_core.get() {
-                    rt::pin_to_core(c);
-                }
-                let mut hist = LatencyHistogram::new();
-                let mut lost = 0u64;
-                let start = rt::now_ns();
-                for seq in 0..warmup + rounds {
-                    if pace_ns > 0 {
-                        // Same absolute schedule as the plant's.
-                        rt::spin_until_ns(start + seq * pace_ns);
-                    }
-                    let t0 = rt::now_ns();
-                    channel::publish(
-                        &publisher,
-                        SensorSample {
-                            seq,
-                            t_sample_ns: t0,
-                            ..Default::default()
-                        },
-                    )
-                    .map_err(unsent)?;
-                    let _ = channel::notify(notifier.as_ref());
-                    match rx.wait(t0 + 100_000_000, t0, |t: &TorqueSample| t.seq == seq) {
-                        Waited::Got(_) if seq >= warmup => hist.record(rt::now_ns() - t0),
-                        Waited::Got(_) => {}
-                        _ => lost += 1,
-                    }
-                }
-                channel::publish(
-                    &publisher,
-                    SensorSample {
-                        seq: warmup + rounds,
-                        flags: flags::END,
-                        ..Default::default()
-                    },
-                )
-                .map_err(unsent)?;
-                let _ = channel::notify(notifier.as_ref());
-                if lost > 0 {
-                    eprintln!("bench: ping-pong: {lost} pongs lost (waited 100 ms each)");
-                }
-                Ok(hist)
-            })
+            .spawn(|| ping(&n, ping_core, warmup, rounds, pace_ns, wait))
             .join()
-            .unwrap_or_else(|_| Err(Failure::Run("ping-pong thread panicked".into())))
+            .unwrap_or_else(|_| Err(MeasureError::Panicked("ping-pong")))
     });
-    let status = child.wait().map_err(io)?;
+    let status = child
+        .wait()
+        .map_err(MeasureError::io("waiting for the ping-pong echo"))?;
     if !status.success() && result.is_ok() {
-        return Err(Failure::Run(format!("ping-pong echo ended with {status}")));
+        return Err(MeasureError::EchoEnded {
+            peer: "ping-pong echo".into(),
+            status,
+        });
     }
     result
+}
+
+/// The pinging side, on a thread of its own pinned to `ping_core`: `warmup`
+/// unrecorded and `rounds` recorded round trips, one every `pace_ns`.
+fn ping(
+    n: &Names,
+    ping_core: CoreArg,
+    warmup: u64,
+    rounds: u64,
+    pace_ns: u64,
+    wait: WaitStrategy,
+) -> Result<LatencyHistogram, MeasureError> {
+    let node = channel::node("pingpong")?;
+    let ping_svc = channel::pubsub::<SensorSample>(&node, &n.ping, Kind::Loop)?;
+    let pong_svc = channel::pubsub::<TorqueSample>(&node, &n.pong, Kind::Loop)?;
+    let publisher = channel::publisher(&ping_svc)?;
+    let notifier = wait::notifier_for(&node, &n.ping_event, wait)?;
+    let mut rx = Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
+    let deadline = rt::now_ns() + 10_000_000_000;
+    while pong_svc.dynamic_config().number_of_publishers() == 0
+        || ping_svc.dynamic_config().number_of_subscribers() == 0
+    {
+        if rt::now_ns() > deadline {
+            return Err(MeasureError::NoPeer {
+                peer: "ping-pong echo",
+                within_s: 10,
+            });
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    if let Some(c) = ping_core.get() {
+        rt::pin_to_core(c);
+    }
+    let mut hist = LatencyHistogram::new();
+    let mut lost = 0u64;
+    let start = rt::now_ns();
+    for seq in 0..warmup + rounds {
+        if pace_ns > 0 {
+            // Same absolute schedule as the plant's.
+            rt::spin_until_ns(start + seq * pace_ns);
+        }
+        let t0 = rt::now_ns();
+        channel::publish(
+            &publisher,
+            SensorSample {
+                seq,
+                t_sample_ns: t0,
+                ..Default::default()
+            },
+        )
+        .map_err(MeasureError::Unsent)?;
+        let _ = channel::notify(notifier.as_ref());
+        match rx.wait(t0 + 100_000_000, t0, |t: &TorqueSample| t.seq == seq) {
+            Waited::Got(_) if seq >= warmup => hist.record(rt::now_ns() - t0),
+            Waited::Got(_) => {}
+            _ => lost += 1,
+        }
+    }
+    channel::publish(
+        &publisher,
+        SensorSample {
+            seq: warmup + rounds,
+            flags: flags::END,
+            ..Default::default()
+        },
+    )
+    .map_err(MeasureError::Unsent)?;
+    let _ = channel::notify(notifier.as_ref());
+    if lost > 0 {
+        eprintln!("bench: ping-pong: {lost} pongs lost (waited 100 ms each)");
+    }
+    Ok(hist)
 }

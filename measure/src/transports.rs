@@ -16,7 +16,7 @@ use common::stats::LatencyHistogram;
 use common::wait::WaitStrategy;
 use iceoryx2::prelude::*;
 
-use crate::Failure;
+use crate::{echo_binary, MeasureError};
 
 /// Bytes of a sensor sample and of a torque sample on the wire.
 const PING: usize = 40;
@@ -104,8 +104,12 @@ pub struct Turn {
     pub loop_period_ns: u64,
 }
 
-fn io(what: &str, e: impl std::fmt::Display) -> Failure {
-    Failure::Run(format!("{what}: {e}"))
+/// A failed step, in the words of whatever failed.
+fn io(what: &'static str, e: impl std::fmt::Display) -> MeasureError {
+    MeasureError::Step {
+        what,
+        why: e.to_string(),
+    }
 }
 
 fn seq_of(buf: &[u8]) -> u64 {
@@ -122,7 +126,7 @@ unsafe impl Sync for Floor {}
 unsafe impl Send for Floor {}
 
 impl Floor {
-    fn open(path: &Path, create: bool) -> Result<Self, Failure> {
+    fn open(path: &Path, create: bool) -> Result<Self, MeasureError> {
         let f = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
@@ -190,22 +194,28 @@ impl Side {
     }
 }
 
-fn wait_for(path: &Path) -> Result<(), Failure> {
+fn wait_for(path: &Path) -> Result<(), MeasureError> {
     for _ in 0..5000 {
         if path.exists() {
             return Ok(());
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    Err(Failure::Run(format!(
-        "echo did not create {} within 5 s",
-        path.display()
-    )))
+    Err(MeasureError::NoPeer {
+        peer: "echo (its socket or file)",
+        within_s: 5,
+    })
 }
 
 /// A datagram socket bound to `dir/mine`, connected to `dir/theirs` once
 /// the other side (`what` of the two) has bound it.
-fn dgram(dir: &Path, mine: &str, theirs: &str, spins: bool, what: &str) -> Result<Side, Failure> {
+fn dgram(
+    dir: &Path,
+    mine: &str,
+    theirs: &str,
+    spins: bool,
+    what: &'static str,
+) -> Result<Side, MeasureError> {
     let e = |x| io(what, x);
     let s = UnixDatagram::bind(dir.join(mine)).map_err(e)?;
     wait_for(&dir.join(theirs))?;
@@ -215,7 +225,7 @@ fn dgram(dir: &Path, mine: &str, theirs: &str, spins: bool, what: &str) -> Resul
 }
 
 /// The echo's end of `t` (the echo creates what needs creating first).
-fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
+fn echo_side(t: Transport, dir: &Path) -> Result<Side, MeasureError> {
     let e = |x| io("echo", x);
     Ok(match t {
         Transport::UdsDgram | Transport::UdsDgramSpin => {
@@ -257,7 +267,7 @@ fn echo_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
 }
 
 /// The pinging end of `t`.
-fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
+fn ping_side(t: Transport, dir: &Path) -> Result<Side, MeasureError> {
     let e = |x| io("ping", x);
     Ok(match t {
         Transport::UdsDgram | Transport::UdsDgramSpin => {
@@ -294,8 +304,8 @@ fn ping_side(t: Transport, dir: &Path) -> Result<Side, Failure> {
     })
 }
 
-/// The echoing process of `transport` (`bench transport-echo`): answers pings until END.
-pub fn echo(transport: Transport, dir: &Path, core: CoreArg) -> Result<(), Failure> {
+/// The echoing process of `transport` (`flexjoint-echo transport`): answers pings until END.
+pub fn echo(transport: Transport, dir: &Path, core: CoreArg) -> Result<(), MeasureError> {
     if let Some(c) = core.get() {
         rt::pin_to_core(c);
     }
@@ -343,7 +353,7 @@ fn rr_service(
         TorqueSample,
         (),
     >,
-    Failure,
+    MeasureError,
 > {
     let leaf = dir.file_name().and_then(|n| n.to_str()).unwrap_or("rr");
     let name = ServiceName::new(&format!("{leaf}/reqresp"))
@@ -354,7 +364,7 @@ fn rr_service(
         .map_err(|e| io("request-response service", format!("{e:?}")))
 }
 
-fn rr_echo(dir: &Path) -> Result<(), Failure> {
+fn rr_echo(dir: &Path) -> Result<(), MeasureError> {
     let node = common::channel::node("transports-rr-echo").map_err(|e| io("node", e))?;
     let service = rr_service(&node, dir)?;
     let server = service
@@ -380,7 +390,7 @@ fn rr_echo(dir: &Path) -> Result<(), Failure> {
     }
 }
 
-fn rr_ping(dir: &Path, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Failure> {
+fn rr_ping(dir: &Path, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), MeasureError> {
     let node = common::channel::node("transports-rr").map_err(|e| io("node", e))?;
     let service = rr_service(&node, dir)?;
     let client = service
@@ -390,9 +400,10 @@ fn rr_ping(dir: &Path, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Fail
     let give_up = rt::now_ns() + 5_000_000_000;
     while service.dynamic_config().number_of_servers() == 0 {
         if rt::now_ns() > give_up {
-            return Err(Failure::Run(
-                "request-response echo did not connect within 5 s".into(),
-            ));
+            return Err(MeasureError::NoPeer {
+                peer: "request-response echo",
+                within_s: 5,
+            });
         }
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -422,15 +433,15 @@ fn rr_ping(dir: &Path, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Fail
     Ok(())
 }
 
-fn spawn_echo(t: Transport, dir: &Path, core: CoreArg) -> Result<Child, Failure> {
-    let exe = std::env::current_exe().map_err(|e| io("bench", e))?;
+fn spawn_echo(t: Transport, dir: &Path, core: CoreArg) -> Result<Child, MeasureError> {
+    let exe = echo_binary()?;
     let name = clap::ValueEnum::to_possible_value(&t)
         .expect("named")
         .get_name()
         .to_string();
     Command::new(exe)
         .args([
-            "transport-echo",
+            "transport",
             "--transport",
             &name,
             "--core",
@@ -443,7 +454,7 @@ fn spawn_echo(t: Transport, dir: &Path, core: CoreArg) -> Result<Child, Failure>
         .map_err(|e| io("cannot start the echo", e))
 }
 
-fn mkfifo(path: &Path) -> Result<(), Failure> {
+fn mkfifo(path: &Path) -> Result<(), MeasureError> {
     let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes())
         .map_err(|e| io("fifo path", e))?;
     // SAFETY: valid NUL-terminated path.
@@ -454,7 +465,7 @@ fn mkfifo(path: &Path) -> Result<(), Failure> {
 }
 
 /// One turn of `t` into `hist` (not the closed loop: that is a `bench pair` run).
-pub fn turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Failure> {
+pub fn turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), MeasureError> {
     match t {
         Transport::Iceoryx2 | Transport::Iceoryx2Paced | Transport::Iceoryx2Event => {
             let (pace, wait) = match t {
@@ -462,7 +473,7 @@ pub fn turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), F
                 Transport::Iceoryx2Event => (0, WaitStrategy::Event),
                 _ => (0, WaitStrategy::Spin),
             };
-            let h = crate::measure::pingpong::measure(
+            let h = crate::pingpong::measure(
                 "transports",
                 p.ping_core,
                 p.echo_core,
@@ -479,8 +490,8 @@ pub fn turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), F
     }
 }
 
-/// A turn against `bench transport-echo` in a process of its own.
-fn process_turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Failure> {
+/// A turn against `flexjoint-echo transport` in a process of its own.
+fn process_turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), MeasureError> {
     let dir = tempfile_dir()?;
     if t == Transport::Pipe {
         mkfifo(&dir.join("ping.fifo"))?;
@@ -493,7 +504,7 @@ fn process_turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(
     };
     let mut child = spawn_echo(t, &dir, p.echo_core)?;
     let result = std::thread::scope(|s| {
-        s.spawn(|| -> Result<(), Failure> {
+        s.spawn(|| -> Result<(), MeasureError> {
             if let Some(c) = p.ping_core.get() {
                 rt::pin_to_core(c);
             }
@@ -507,7 +518,7 @@ fn process_turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(
             }
         })
         .join()
-        .unwrap_or_else(|_| Err(Failure::Run("ping thread panicked".into())))
+        .unwrap_or_else(|_| Err(MeasureError::Panicked("ping")))
     });
     if result.is_err() {
         // The echo may be blocked on a peer that will never come.
@@ -517,10 +528,10 @@ fn process_turn(t: Transport, p: &Turn, hist: &mut LatencyHistogram) -> Result<(
     let _ = std::fs::remove_dir_all(&dir);
     result?;
     if !status.success() {
-        return Err(Failure::Run(format!(
-            "{} echo ended with {status}",
-            t.name()
-        )));
+        return Err(MeasureError::EchoEnded {
+            peer: format!("{} echo", t.name()),
+            status,
+        });
     }
     Ok(())
 }
@@ -544,7 +555,7 @@ fn ping_bytes(
     dir: &Path,
     p: &Turn,
     hist: &mut LatencyHistogram,
-) -> Result<(), Failure> {
+) -> Result<(), MeasureError> {
     let mut side = ping_side(t, dir)?;
     let mut ping = [0u8; PING];
     let mut pong = [0u8; PONG];
@@ -555,11 +566,11 @@ fn ping_bytes(
         side.send(&ping).map_err(|e| io("ping send", e))?;
         side.recv(&mut pong).map_err(|e| io("ping recv", e))?;
         if seq_of(&pong) != seq {
-            return Err(Failure::Run(format!(
-                "{}: pong {} for ping {seq}",
-                t.name(),
-                seq_of(&pong)
-            )));
+            return Err(MeasureError::WrongPong {
+                transport: t.name(),
+                got: seq_of(&pong),
+                sent: seq,
+            });
         }
         if seq > p.warmup && seq != END {
             hist.record(rt::now_ns() - t0);
@@ -568,7 +579,7 @@ fn ping_bytes(
     Ok(())
 }
 
-pub fn tempfile_dir() -> Result<PathBuf, Failure> {
+pub fn tempfile_dir() -> Result<PathBuf, MeasureError> {
     static N: AtomicU64 = AtomicU64::new(0);
     let dir = std::env::temp_dir().join(format!(
         "flexjoint-transports-{}-{}",
@@ -577,4 +588,15 @@ pub fn tempfile_dir() -> Result<PathBuf, Failure> {
     ));
     std::fs::create_dir_all(&dir).map_err(|e| io("temp dir", e))?;
     Ok(dir)
+}
+
+/// `flexjoint-echo transport`: the answering side of one transport's turn.
+#[derive(Clone, Debug, clap::Args)]
+pub struct EchoArgs {
+    #[arg(long, value_enum)]
+    pub transport: Transport,
+    #[arg(long)]
+    pub dir: PathBuf,
+    #[arg(long, default_value = "1")]
+    pub core: CoreArg,
 }

@@ -46,6 +46,20 @@ fn parse_b(s: &str) -> Result<[f64; 3], String> {
 }
 
 pub fn run(args: &DesignArgs) -> Result<(), Failure> {
+    let d = scenario(args)?.design()?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&d).map_err(|e| Failure::Run(e.to_string()))?
+        );
+    } else {
+        print(&d);
+    }
+    Ok(())
+}
+
+/// The scenario with the design flags applied, checked.
+fn scenario(args: &DesignArgs) -> Result<common::config::Config, Failure> {
     let mut cfg = args.params.resolve()?;
     if let Some(b) = &args.b {
         cfg.observer.b = [1.0, b[0], b[1], b[2]];
@@ -64,14 +78,10 @@ pub fn run(args: &DesignArgs) -> Result<(), Failure> {
         }
     }
     cfg.validate()?;
-    let d = cfg.design()?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&d).map_err(|e| Failure::Run(e.to_string()))?
-        );
-        return Ok(());
-    }
+    Ok(cfg)
+}
+
+fn print(d: &common::design::Design) {
     let list = |v: &[f64]| {
         v.iter()
             .map(|x| format!("{x}"))
@@ -130,5 +140,4 @@ pub fn run(args: &DesignArgs) -> Result<(), Failure> {
         }
         Err(e) => println!("  no bound: {e}"),
     }
-    Ok(())
 }

@@ -14,4 +14,3 @@ pub mod sweep;
 pub mod top;
 pub mod transports;
 pub mod tune;
-pub mod vs_cyclictest;

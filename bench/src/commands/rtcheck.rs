@@ -28,6 +28,14 @@ fn mib(b: u64) -> String {
 }
 
 pub fn assess(e: &Environment) -> Vec<Item> {
+    let mut v = kernel(e);
+    v.extend(clocks(e));
+    v.extend(memory(e));
+    v
+}
+
+/// The kernel's scheduling: preemption, throttling, isolated and online cores.
+fn kernel(e: &Environment) -> Vec<Item> {
     let mut v = Vec::new();
     let rt = e.preemption == "PREEMPT_RT";
     v.push(Item {
@@ -71,6 +79,12 @@ pub fn assess(e: &Environment) -> Vec<Item> {
         ok: e.cores_online >= 2,
         meaning: "plant and controller each want a core of their own".into(),
     });
+    v
+}
+
+/// Time: the clock source, the frequency governor, the timer slack.
+fn clocks(e: &Environment) -> Vec<Item> {
+    let mut v = Vec::new();
     let cs = e.clocksource.clone().unwrap_or_else(|| "unknown".into());
     v.push(Item {
         item: "clock source",
@@ -100,6 +114,12 @@ pub fn assess(e: &Environment) -> Vec<Item> {
         ok: true,
         meaning: "the loop processes set their own to 1 ns (unprivileged); the default 50 µs would make every sleep late".into(),
     });
+    v
+}
+
+/// Memory: the memlock limit, /dev/shm.
+fn memory(e: &Environment) -> Vec<Item> {
+    let mut v = Vec::new();
     let memlock = e.memlock_limit_bytes;
     // SAFETY: geteuid has no preconditions.
     let root = unsafe { libc::geteuid() } == 0;

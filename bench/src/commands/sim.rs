@@ -47,7 +47,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
     let started = Instant::now();
     let run = Simulation::new(&cfg)?.run();
     let elapsed = started.elapsed();
-    let faults = fault_responses(&cfg, &run.rows)?;
+    let faults = common::sim::fault_responses(&cfg, &run.rows)?;
     let m = &run.metrics;
     if !args.quiet {
         println!(
@@ -100,26 +100,6 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         plot::response(path, &run.rows, &plot_title(&cfg))?;
     }
     Ok(())
-}
-
-/// How the run with faults differs from the same run without them (none
-/// without faults).
-pub fn fault_responses(
-    cfg: &common::config::Config,
-    rows: &[common::sim::Row],
-) -> Result<Vec<common::fault::FaultResponse>, Failure> {
-    if cfg.faults.is_empty() {
-        return Ok(Vec::new());
-    }
-    let mut nominal = cfg.clone();
-    nominal.faults.clear();
-    let without = Simulation::new(&nominal)?.run();
-    Ok(common::fault::responses(
-        rows,
-        &without.rows,
-        &cfg.faults,
-        common::fault::RESPONSE_WINDOW_S,
-    ))
 }
 
 fn plot_title(cfg: &common::config::Config) -> String {

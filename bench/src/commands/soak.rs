@@ -13,9 +13,9 @@ use common::report::summary::Allocations;
 use common::report::{self, PairSummary};
 use serde::Serialize;
 
-use crate::commands::pair;
 use crate::render::output;
 use crate::Failure;
+use flexjoint_launch::{default_spec, fresh_run_dir, Launch};
 
 #[derive(clap::Args)]
 pub struct SoakArgs {
@@ -114,22 +114,17 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
             args.rss_every
         )));
     }
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| pair::fresh_run_dir("soak"));
+    let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("soak"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     let mut points = Vec::new();
     for &(rate, secs) in &args.points {
         let dir = out.join(format!("pair-{rate}hz-{secs}s"));
         eprintln!("bench soak: {rate} Hz for {secs} s with the logger …");
         let prefix = format!("soak-{}-{rate}", std::process::id());
-        let extra = [
-            "--logger".to_string(),
-            "--rss-every".into(),
-            args.rss_every.to_string(),
-        ];
-        let summary = pair::run_child(&dir, &pair::default_spec(prefix, rate, secs), &extra)?;
+        let launch = Launch::new(default_spec(prefix, rate, secs))
+            .logger(true)
+            .rss_every(std::time::Duration::from_secs_f64(args.rss_every));
+        let summary = crate::point::run("soak", &dir, launch)?;
         points.push(book(rate, secs, &summary, &dir, args.rss_slack_kb)?);
     }
     let doc = Soak {

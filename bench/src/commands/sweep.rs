@@ -14,9 +14,9 @@ use common::stats::Summary;
 use common::wait::WaitStrategy;
 use serde::Serialize;
 
-use crate::commands::pair;
 use crate::render::{output, plot};
 use crate::Failure;
+use flexjoint_launch::{default_spec, fresh_run_dir, Launch};
 
 #[derive(clap::Args)]
 pub struct SweepArgs {
@@ -168,10 +168,7 @@ struct Sweep {
 
 pub fn run(a: &SweepArgs) -> Result<(), Failure> {
     validate(a)?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| pair::fresh_run_dir("sweep"));
+    let out = a.out.clone().unwrap_or_else(|| fresh_run_dir("sweep"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     // Ctrl-C reaches the running pair too (same process group): it ends
     // cleanly, and the sweep keeps the points it has.
@@ -216,7 +213,7 @@ fn measure(a: &SweepArgs, out: &Path) -> Result<Vec<Point>, Failure> {
             bar.set_message(format!("{rate} Hz {wait}"));
             let leaf = format!("pair-{rate}-{wait}");
             let prefix = format!("sweep-{}-{}", std::process::id(), points.len());
-            let mut spec = pair::default_spec(prefix, rate, a.duration);
+            let mut spec = default_spec(prefix, rate, a.duration);
             spec.wait = wait;
             spec.budget_us = Some(a.budget_fraction * 1e6 / rate);
             spec.warmup_cycles = a.warmup_cycles;
@@ -224,7 +221,7 @@ fn measure(a: &SweepArgs, out: &Path) -> Result<Vec<Point>, Failure> {
             spec.cores.controller = a.controller_core.get();
             spec.rt = a.rt;
             spec.cpu_latency = a.cpu_latency;
-            let s = pair::run_child(&out.join(&leaf), &spec, &[])?;
+            let s = crate::point::run("sweep", &out.join(&leaf), Launch::new(spec))?;
             points.push(Point::new(s, rate, wait, &leaf));
             bar.inc(1);
         }

@@ -14,10 +14,10 @@ use common::stats::{LatencyHistogram, Summary};
 use serde::Serialize;
 use serde_json::json;
 
-use crate::commands::pair;
-use crate::measure::transports::{self as measure, Transport, Turn};
 use crate::render::output;
 use crate::Failure;
+use flexjoint_launch::{default_spec, Launch};
+use flexjoint_measure::transports::{self as measure, Transport, Turn};
 
 #[derive(clap::Args)]
 pub struct TransportsArgs {
@@ -48,21 +48,6 @@ pub struct TransportsArgs {
     pub out: Option<PathBuf>,
 }
 
-/// The hidden `bench transport-echo`: answers pings until END.
-#[derive(clap::Args)]
-pub struct EchoArgs {
-    #[arg(long, value_enum)]
-    pub transport: Transport,
-    #[arg(long)]
-    pub dir: PathBuf,
-    #[arg(long, default_value = "1")]
-    pub core: CoreArg,
-}
-
-pub fn echo(args: &EchoArgs) -> Result<(), Failure> {
-    measure::echo(args.transport, &args.dir, args.core)
-}
-
 /// One turn of the closed loop: a `bench pair` run of `warmup + trips`
 /// cycles; the round trips are rebuilt exactly from the plant's per-cycle
 /// record (torque received − sample sent). Cycles whose torque missed the
@@ -77,12 +62,12 @@ fn loop_turn(
     let dir = measure::tempfile_dir()?;
     let cycles = a.warmup + trips;
     let prefix = format!("transports-loop-{}", std::process::id());
-    let mut spec = pair::default_spec(prefix, a.loop_rate, cycles as f64 / a.loop_rate);
+    let mut spec = default_spec(prefix, a.loop_rate, cycles as f64 / a.loop_rate);
     spec.warmup_cycles = a.warmup;
     spec.wait = common::wait::WaitStrategy::Spin;
     spec.cores.plant = a.ping_core.get();
     spec.cores.controller = a.echo_core.get();
-    let result = pair::run_child(&dir, &spec, &[]).and_then(|_| {
+    let result = crate::point::run("transports", &dir, Launch::new(spec)).and_then(|_| {
         report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY)).map_err(Failure::Run)
     });
     let rows = match result {

@@ -1,6 +1,7 @@
 //! What a user sees: pictures, tables, progress bars, JSON and CSV files.
 
 pub mod output;
+pub mod pictures;
 pub mod plot;
 pub mod progress;
 pub mod table;

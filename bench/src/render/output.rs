@@ -1,12 +1,10 @@
 //! Files a run leaves behind: CSV trajectories and JSON summaries.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 use std::time::Duration;
 
 use common::config::Config;
-use common::sim::{Row, SimRun, CSV_HEADER};
+use common::sim::{Row, SimRun};
 use serde_json::{json, Value};
 
 use crate::Failure;
@@ -30,24 +28,14 @@ pub fn check_writable(path: &Path) -> Result<(), Failure> {
 }
 
 pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), Failure> {
-    let file = File::create(path).map_err(|e| Failure::io("create", path, e))?;
-    let mut w = csv::Writer::from_writer(BufWriter::new(file));
-    let fail = |e: csv::Error| Failure::Run(format!("cannot write {}: {e}", path.display()));
-    w.write_record(CSV_HEADER).map_err(fail)?;
-    for r in rows {
-        // `{}` of an f64 is the shortest text that reads back to the same value.
-        w.write_record(r.csv_values().iter().map(f64::to_string))
-            .map_err(fail)?;
-    }
-    w.flush().map_err(|e| Failure::io("write", path, e))?;
-    Ok(())
+    common::report::write_trajectory_csv(path, rows).map_err(|e| Failure::io("write", path, e))
 }
 
 /// The `--json` document of `bench sim`.
 pub fn sim_summary(
     cfg: &Config,
     run: &SimRun,
-    faults: &[common::fault::FaultResponse],
+    faults: &[common::sim::FaultResponse],
     elapsed: Duration,
 ) -> Value {
     let m = &run.metrics;

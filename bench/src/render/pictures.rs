@@ -1,58 +1,37 @@
-//! bench pair's own files: the summary, the joined trajectory, the pictures.
+//! The pictures of a loop run (bench pair's, and each point's of a sweep):
+//! the latency percentiles and the response.
 
 use std::path::Path;
 
-use common::report::{self, Leg, PairSummary};
-use common::sim::Row;
+use common::report::{self, Leg};
 use common::stats::parse_hgrm;
+use flexjoint_launch::{attempt, Finished};
 
-use crate::render::{output, plot};
+use crate::render::plot;
 use crate::Failure;
 
-/// What bench pair writes of its own after the run (removed before it,
-/// so that an earlier run's do not pass for this one's).
-pub fn own_files() -> Vec<String> {
-    let mut v: Vec<String> = [
-        report::PAIR_SUMMARY,
-        report::PAIR_TRAJECTORY,
-        report::LATENCY_PLOT,
-        report::RESPONSE_PLOT,
-    ]
-    .map(String::from)
-    .into();
-    v.extend(report::PINGPONG_HISTOGRAMS.map(|h| format!("{h}.hgrm")));
-    v
-}
+/// The pictures bench pair draws (removed before a run, so that an
+/// earlier run's do not pass for this one's).
+const PICTURES: [&str; 2] = [report::LATENCY_PLOT, report::RESPONSE_PLOT];
 
-/// Writes one file whole or not at all; on failure says why on stderr and
-/// keeps its path for the final error.
-pub fn attempt(
-    path: &Path,
-    unwritten: &mut Vec<String>,
-    write: impl FnOnce() -> Result<(), Failure>,
-) {
-    if let Err(e) = report::write_whole(path, write) {
-        eprintln!("bench pair: error: {e}");
-        unwritten.push(path.display().to_string());
+pub fn clear(out: &Path) {
+    for name in PICTURES {
+        let _ = std::fs::remove_file(out.join(name));
     }
 }
 
-/// summary.json, trajectory.csv, latency.png and response.png.
-pub fn write(out: &Path, summary: &PairSummary, rows: &[Row], unwritten: &mut Vec<String>) {
-    let path = out.join(report::PAIR_SUMMARY);
-    attempt(&path, unwritten, || {
-        report::write_json(&path, summary).map_err(|e| Failure::io("write", &path, e))
-    });
-    // Without the plant's trajectory there is nothing to join or draw.
-    if !rows.is_empty() {
-        let path = out.join(report::PAIR_TRAJECTORY);
-        attempt(&path, unwritten, || output::write_csv(&path, rows));
-    }
+/// latency.png and response.png; one that cannot be written is named
+/// among the run's unwritten files.
+pub fn draw(run: &mut Finished) {
+    let out = run.out.clone();
     let path = out.join(report::LATENCY_PLOT);
-    attempt(&path, unwritten, || latency_plot(out, &path));
-    if !rows.is_empty() {
+    attempt("bench pair", &path, &mut run.unwritten, || {
+        latency_plot(&out, &path)
+    });
+    if !run.rows.is_empty() {
         let path = out.join(report::RESPONSE_PLOT);
-        attempt(&path, unwritten, || {
+        let rows = &run.rows;
+        attempt("bench pair", &path, &mut run.unwritten, || {
             plot::response(&path, rows, "closed loop over iceoryx2")
         });
     }

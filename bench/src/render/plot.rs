@@ -199,6 +199,22 @@ pub fn percentiles(
         .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
 }
 
+/// The percentile plot's line colours, one per curve in turn.
+const PERCENTILE_PALETTE: [RGBColor; 12] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(0, 0, 0),
+    RGBColor(255, 187, 120),
+];
+
 fn draw_percentiles(
     path: &Path,
     title: &str,
@@ -251,22 +267,8 @@ fn draw_percentiles(
         })
         .y_label_formatter(&|v| format!("{v}"))
         .draw()?;
-    let palette = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-        RGBColor(148, 103, 189),
-        RGBColor(255, 127, 14),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(127, 127, 127),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-        RGBColor(0, 0, 0),
-        RGBColor(255, 187, 120),
-    ];
     for (i, (name, c)) in curves.iter().enumerate() {
-        let color = palette[i % palette.len()];
+        let color = PERCENTILE_PALETTE[i % PERCENTILE_PALETTE.len()];
         chart
             .draw_series(LineSeries::new(
                 c.iter().map(|&(q, v)| (to_x(q), (v / 1e3).max(1e-3))),
@@ -318,6 +320,17 @@ const SWEEP_PALETTE: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
+/// The smallest positive value of a panel's series (1 with none: a log
+/// axis needs one) and the largest (0 with none), NaNs left out.
+fn finite_range(series: &[SweepSeries]) -> (f64, f64) {
+    let ys = series.iter().flat_map(|s| s.1.iter().map(|p| p.1));
+    let ys = ys.filter(|y| y.is_finite());
+    let (min, max) = ys.fold((f64::MAX, 0.0f64), |(lo, hi), y| {
+        (if y > 0.0 { lo.min(y) } else { lo }, hi.max(y))
+    });
+    (if min == f64::MAX { 1.0 } else { min }, max)
+}
+
 /// The rate axis of the sweep's panels: every point's rate, with a margin.
 fn sweep_rates<'a, 'b: 'a>(
     all: impl Iterator<Item = &'a SweepSeries<'b>>,
@@ -350,12 +363,7 @@ fn draw_sweep(
         ])
         .enumerate()
     {
-        let ys: Vec<f64> = series
-            .iter()
-            .flat_map(|s| s.1.iter().map(|p| p.1))
-            .filter(|y| y.is_finite())
-            .collect();
-        let y_max = ys.iter().copied().fold(0.0, f64::max);
+        let (y_min, y_max) = finite_range(series);
         let mut chart = ChartBuilder::on(area);
         chart
             .caption(title, ("sans-serif", 18))
@@ -389,12 +397,6 @@ fn draw_sweep(
             };
         }
         if log_y {
-            let y_min = ys
-                .iter()
-                .copied()
-                .filter(|y| *y > 0.0)
-                .fold(f64::MAX, f64::min);
-            let y_min = if y_min == f64::MAX { 1.0 } else { y_min };
             let mut c = chart.build_cartesian_2d(
                 (x0..x1).log_scale(),
                 ((y_min * 0.7).max(1e-3)..(y_max * 1.5).max(y_min * 10.0)).log_scale(),

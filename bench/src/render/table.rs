@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use common::fault::FaultResponse;
 use common::report::summary::ByProcess;
 use common::report::{Leg, PairSummary, PortFailures};
+use common::sim::FaultResponse;
 use common::stats::Summary;
 
 /// A value as summary.json shows it (`1000.0`, `null`): the table prints

@@ -9,7 +9,7 @@ use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::service::port_factory::PortFactory as _;
 
-use super::stats::Stats;
+use crate::watch::stats::Stats;
 
 type Sub<T> = Subscriber<Ipc, T, ()>;
 

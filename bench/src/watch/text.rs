@@ -1,7 +1,7 @@
 //! The snapshot as one line of text: `bench top` with no terminal (one a
 //! second, as cyclictest prints) and `bench pair`'s live status.
 
-use super::stats::Snapshot;
+use crate::watch::stats::Snapshot;
 
 /// ns as µs with one decimal, `-` when there is no figure.
 pub fn us(ns: Option<u64>) -> String {

@@ -113,8 +113,6 @@ pub const LOGGER_LOG: &str = "logger.log";
 /// logger-proc's files under `bench pair --logger`.
 pub const LOGGER_CSV: &str = "logger.csv";
 pub const LOGGER_REPORT: &str = "logger.csv.json";
-/// The stderr of a `bench pair` that `sweep`, `soak` or `transports` ran.
-pub const PAIR_LOG: &str = "pair.log";
 
 /// The files of bench's other commands.
 pub const SWEEP_REPORT: &str = "sweep.json";

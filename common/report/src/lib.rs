@@ -17,8 +17,8 @@ pub use process::{
     BlackboxDump, BlackboxReport, ControllerReport, EndReason, PlantReport, PortFailures,
 };
 pub use records::{
-    read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, Cells, RecordWriter,
-    PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
+    read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, write_trajectory_csv,
+    Cells, RecordWriter, PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
 };
 pub use summary::{write_whole, PairSummary};
 pub use verdict::Verdict;

@@ -156,6 +156,19 @@ pub fn write_telemetry_csv(path: &Path, rows: &[Telemetry]) -> io::Result<()> {
     write_file(path, |f| csv_body(f, rows)).map_err(|(_, e)| e)
 }
 
+/// A joined trajectory (`bench sim`'s CSV, `bench pair`'s trajectory.csv),
+/// one line per period in [`flexjoint_control::sim::CSV_HEADER`]'s columns;
+/// `{}` of an f64 is the shortest text that reads back to the same value.
+pub fn write_trajectory_csv(path: &Path, rows: &[flexjoint_control::sim::Row]) -> io::Result<()> {
+    let file = File::create(path)?;
+    let mut w = csv::Writer::from_writer(io::BufWriter::new(file));
+    w.write_record(flexjoint_control::sim::CSV_HEADER)?;
+    for r in rows {
+        w.write_record(r.csv_values().iter().map(f64::to_string))?;
+    }
+    w.flush()
+}
+
 /// One row read back: its fields parsed by index.
 struct Fields<'a>(&'a StringRecord);
 

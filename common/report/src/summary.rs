@@ -11,9 +11,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use flexjoint_control::fault::FaultResponse;
 use flexjoint_control::guard::{SensorRejections, TorqueRejections};
 use flexjoint_control::sim;
+use flexjoint_control::sim::FaultResponse;
 use flexjoint_control::watchdog::WatchdogReport;
 use flexjoint_rt::cpu::CpuReport;
 use flexjoint_rt::probe::Environment;

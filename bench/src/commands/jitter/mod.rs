@@ -1,6 +1,8 @@
 //! `bench jitter`: cyclictest-style wake-up latency of the plant's periodic
 //! timer alone, so that a user can tell the machine's jitter from the loop's.
 
+mod vs_cyclictest;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -10,9 +12,9 @@ use common::report as files;
 use common::rt::{self, RtReport};
 use serde_json::json;
 
-use crate::measure::jitter::{self, JitterWait, Plan, Wakeups};
-use crate::render::{output, plot};
+use crate::render::{output, plot, progress};
 use crate::Failure;
+use flexjoint_measure::jitter::{self, JitterWait, Plan, Wakeups};
 
 #[derive(clap::Args)]
 pub struct JitterArgs {
@@ -95,6 +97,9 @@ pub fn validate(args: &JitterArgs) -> Result<(), Failure> {
 }
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
+    if args.vs_cyclictest {
+        return vs_cyclictest::run(args);
+    }
     validate(args)?;
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
@@ -117,7 +122,9 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
         eprintln!("bench jitter: {s}");
     }
     rt::install_stop_handler();
-    let w = jitter::measure(&plan);
+    let bar = progress::bar(plan.cycles, "bench jitter");
+    let w = jitter::measure(&plan, &|done| bar.set_position(done));
+    bar.finish_and_clear();
     print(args, &w);
     if let Some(dir) = &args.out {
         write(dir, args, &plan, &w, &report)?;

@@ -9,10 +9,10 @@ use std::process::{Command, Stdio};
 use common::report as files;
 use serde_json::json;
 
-use super::jitter::JitterArgs;
-use crate::measure::cyclictest::{self, Distribution, Settings};
+use super::JitterArgs;
 use crate::render::output;
 use crate::Failure;
+use flexjoint_measure::cyclictest::{self, Distribution, Settings};
 
 /// One round: cyclictest, then bench jitter.
 #[derive(Clone, Copy, Debug, serde::Serialize)]
@@ -22,7 +22,7 @@ struct Round {
 }
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
-    super::jitter::validate(args)?;
+    super::validate(args)?;
     let settings = Settings {
         rate_hz: args.rate,
         duration_s: args.duration,
@@ -34,7 +34,7 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::commands::pair::fresh_run_dir("vs-cyclictest"));
+        .unwrap_or_else(|| flexjoint_launch::fresh_run_dir("vs-cyclictest"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     let mut rounds = Vec::new();
     for k in 0..args.rounds {

@@ -3,7 +3,7 @@
 //! misses) in the message of the progress line, redrawn in place. It comes
 //! from a subscriber to `<prefix>/plant-state` in a thread of the launcher
 //! itself (not of the loop's processes), unpinned at nice 19, fed into
-//! `bench top`'s stats model. Nothing of it when stderr is no terminal
+//! the stats model `bench top` draws ([`crate::watch`]). Nothing of it when stderr is no terminal
 //! (tests, CI, pipes).
 
 use std::io::IsTerminal;
@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use common::channel::{ServiceNames, OBSERVER_BUFFER};
 use indicatif::ProgressBar;
 
-use crate::commands::top::{self, ports::Watch, stats::Stats, text};
+use crate::watch::{self, ports::Watch, stats::Stats, text};
 
 /// How long the thread may take to subscribe before the loop starts.
 const SUBSCRIBED_WITHIN: Duration = Duration::from_secs(2);
@@ -30,7 +30,7 @@ pub struct LiveStatus {
 /// Half a subscriber buffer between two drains, at most 10 drains a second
 /// and at least one: nothing is lost up to 10 kHz.
 fn drain_interval(rate_hz: f64) -> Duration {
-    let s = (0.5 * OBSERVER_BUFFER as f64 / rate_hz).clamp(top::DRAIN_EVERY.as_secs_f64(), 1.0);
+    let s = (0.5 * OBSERVER_BUFFER as f64 / rate_hz).clamp(watch::DRAIN_EVERY.as_secs_f64(), 1.0);
     Duration::from_secs_f64(s)
 }
 
@@ -49,7 +49,7 @@ impl LiveStatus {
         let (stop_t, bar_t) = (stop.clone(), bar.clone());
         let every = drain_interval(rate_hz);
         let thread = spawn_deaf(move || {
-            top::be_gentle();
+            watch::be_gentle();
             let watch = Watch::open(&names, "bench-pair-live", false);
             let _ = subscribed.send(watch.as_ref().err().map(|e| e.to_string()));
             if let Ok(watch) = watch {

@@ -1,34 +1,18 @@
 //! `bench pair`: resolves its flags (or `--spec FILE`) once into a
-//! [`LoopSpec`], writes it to `<out>/spec.toml`, starts `plant-proc` and
-//! `controller-proc` (and `logger-proc`) on that file, waits for them, and
-//! turns what they recorded into one [`PairSummary`](common::report::PairSummary).
+//! [`LoopSpec`], hands it to the launcher ([`flexjoint_launch::Launch`]),
+//! and shows what it summarised: the table (or JSON), and two pictures.
 
-mod child;
 mod live;
-mod peers;
-mod ready;
-mod record;
-mod results;
-mod summarize;
-mod wait;
 
-use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::time::Duration;
 
 use common::cli::{CoreArg, CycleArgs, ParamArgs, SchedArgs, WatchdogArgs};
-use common::report::{self, PairSummary};
-use common::rt::Environment;
-use common::sim::Row;
 use common::spec::{Cores, LoopSpec};
-use common::stats::Summary;
+use flexjoint_launch::{fresh_run_dir, Finished, Launch};
 
-use crate::measure::pingpong;
-use crate::render::{progress, table};
+use crate::render::{pictures, progress, table};
 use crate::Failure;
-use peers::{Binaries, Peer};
-use wait::Ended;
-
-pub use child::{default_spec, fresh_run_dir, run_child};
 
 #[derive(clap::Args)]
 pub struct PairArgs {
@@ -93,37 +77,26 @@ fn spec_replaces() -> impl Iterator<Item = &'static &'static str> {
 }
 
 pub fn run(args: &PairArgs) -> Result<(), Failure> {
-    let (spec, period_ns) = resolve(args)?;
-    let bins = Binaries::find(args.logger)?;
-    let out = prepare_folder(args, &spec)?;
-    record::clear(&out);
-    // bench pair's own files that could not be written (why: on stderr).
-    let mut unwritten: Vec<String> = Vec::new();
-    let pingpong = pingpong(args, &spec, period_ns, &out, &mut unwritten)?;
-    common::rt::install_stop_handler();
-    let env = Environment::probe();
-    let steal_before = common::rt::steal_ms_by_core();
-    let started = Instant::now();
-    let mut peers = Vec::new();
-    if let Some(logger) = &bins.logger {
-        peers.push(ready::start_logger(logger, &spec.prefix, &out)?);
-    }
-    let recording = args.record.then(|| record::meta(&spec));
+    let spec = resolve(args)?;
+    let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("pair"));
+    let folder = if args.out.is_some() {
+        "--out"
+    } else {
+        "results folder"
+    };
+    pictures::clear(&out);
+    let launch = Launch::new(spec.clone())
+        .out_as(folder, &out)
+        .label("bench pair")
+        .logger(args.logger)
+        .record(args.record)
+        .rss_every(Duration::from_secs_f64(args.rss_every))
+        .pingpong(args.pingpong)
+        .controller_flags(split(args.controller_extra.as_deref()))
+        .plant_flags(split(args.plant_extra.as_deref()));
     // Subscribed before the loop starts; shown only on a terminal.
     let live = live::LiveStatus::start(&spec.prefix, spec.scenario.sim.rate);
-    peers.extend(peers::start_loop(
-        &bins,
-        &out,
-        args.controller_extra.as_deref(),
-        args.plant_extra.as_deref(),
-        args.record.then(|| record::flags(&out)),
-    )?);
-    // The RSS samples, the progress and the time limit count from the loop's
-    // start, not the logger's: the first sample must find every shared-memory
-    // slot the logger reads already touched (a waiting logger shifts it).
-    let loop_started = Instant::now();
-    // Both end on their own: the plant after its cycles, the controller on
-    // the plant's end-of-run sample (or when the plant is gone).
+    let running = launch.start()?;
     let sim = &spec.scenario.sim;
     let bar = progress::timed(
         Duration::from_secs_f64(sim.duration),
@@ -132,31 +105,24 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
     if let Some(live) = &live {
         live.attach(&bar);
     }
-    let limit = if spec.until_stopped {
-        Duration::MAX
-    } else {
-        Duration::from_secs_f64(sim.duration + 60.0)
-    };
-    wait::wait_for_peers(
-        &mut peers,
-        loop_started,
-        limit,
-        Duration::from_secs_f64(args.rss_every),
-        &bar,
-    );
+    let finished = running.wait(&mut |t| bar.set_position((t.as_secs_f64() * 10.0) as u64));
     drop(live);
     bar.finish_and_clear();
-    let ended = Ended::collect(&mut peers, &out, started, &steal_before, &mut unwritten);
-    if let Some(meta) = recording {
-        record::merge(&out, meta, &mut unwritten);
-    }
-    let summary = summarize::summarize(&spec, &out, env, &ended, pingpong, args.logger);
-    finish(args, &out, summary, &peers, ended, unwritten)
+    finish(args, finished)
+}
+
+/// `--plant-extra "--a 1 --b"`: its words.
+fn split(flags: Option<&str>) -> Vec<String> {
+    flags
+        .into_iter()
+        .flat_map(str::split_whitespace)
+        .map(String::from)
+        .collect()
 }
 
 /// The loop the flags (or `--spec`) describe, checked as both processes
-/// will check it, and its period in ns.
-fn resolve(args: &PairArgs) -> Result<(LoopSpec, u64), Failure> {
+/// will check it.
+fn resolve(args: &PairArgs) -> Result<LoopSpec, Failure> {
     let spec = match &args.spec {
         Some(path) => LoopSpec::from_file(path)?,
         None => LoopSpec::from_flags(
@@ -171,7 +137,7 @@ fn resolve(args: &PairArgs) -> Result<(LoopSpec, u64), Failure> {
             },
         )?,
     };
-    let timing = spec.check()?;
+    spec.check()?;
     if !(args.rss_every.is_finite() && args.rss_every >= 0.01) {
         return Err(Failure::Usage(format!(
             "--rss-every {}: must be at least 0.01 s",
@@ -183,139 +149,31 @@ fn resolve(args: &PairArgs) -> Result<(LoopSpec, u64), Failure> {
             eprintln!("bench pair: warning: plant and controller share core {p}; spin waits will starve each other");
         }
     }
-    Ok((spec, timing.period_ns))
+    Ok(spec)
 }
 
-/// `--core` of a spec's core.
-fn core_arg(core: Option<usize>) -> CoreArg {
-    core.map_or(CoreArg::None, CoreArg::Core)
-}
-
-/// Creates the results folder with the spec the processes will read and
-/// the scenario alone (`config.toml`, for people and `bench sim`), and
-/// clears what an earlier run left there. A folder that cannot take them
-/// (read-only, not creatable) is refused before anything starts.
-fn prepare_folder(args: &PairArgs, spec: &LoopSpec) -> Result<PathBuf, Failure> {
-    let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("pair"));
-    let folder = if args.out.is_some() {
-        "--out"
-    } else {
-        "results folder"
-    };
-    let refuse = |what: String, e: std::io::Error| {
-        Failure::Usage(format!("{folder} {}: {what}: {e}", out.display()))
-    };
-    common::cli::create_folder(folder, &out).map_err(Failure::Usage)?;
-    for (name, text) in [
-        (report::CONFIG, spec.scenario.to_toml()),
-        (report::SPEC, spec.to_toml()),
-    ] {
-        std::fs::write(out.join(name), text)
-            .map_err(|e| refuse(format!("cannot write {name} there"), e))?;
-    }
-    for name in peers::expected_files(true)
-        .into_iter()
-        .chain(results::own_files())
-    {
-        let _ = std::fs::remove_file(out.join(name));
-    }
-    Ok(out)
-}
-
-/// `--pingpong N`: the bare iceoryx2 ping-pong on the loop's cores, paced
-/// like the loop and back to back.
-fn pingpong(
-    args: &PairArgs,
-    spec: &LoopSpec,
-    period_ns: u64,
-    out: &Path,
-    unwritten: &mut Vec<String>,
-) -> Result<Option<(Summary, Summary)>, Failure> {
-    if args.pingpong == 0 {
-        return Ok(None);
-    }
-    let mut both = Vec::new();
-    for (name, pace) in report::PINGPONG_HISTOGRAMS.into_iter().zip([period_ns, 0]) {
-        let h = pingpong::measure(
-            &spec.prefix,
-            core_arg(spec.cores.plant),
-            core_arg(spec.cores.controller),
-            spec.warmup_cycles,
-            args.pingpong,
-            pace,
-            spec.wait,
-        )?;
-        let path = out.join(format!("{name}.hgrm"));
-        results::attempt(&path, unwritten, || {
-            report::write_hgrm(out, name, &h).map_err(|e| Failure::io("write", &path, e))
-        });
-        both.push(h.summary());
-    }
-    Ok(Some((both[0], both[1])))
-}
-
-/// Shows the summary, writes bench pair's own files, and says what went
-/// wrong, if anything did.
-fn finish(
-    args: &PairArgs,
-    out: &Path,
-    summary: Result<(PairSummary, Vec<Row>), String>,
-    peers: &[Peer],
-    ended: Ended,
-    mut unwritten: Vec<String>,
-) -> Result<(), Failure> {
-    let no_summary = summary.is_err();
-    match summary {
-        Ok((summary, rows)) => {
-            // On screen first: the run's results do not depend on the disk.
-            if args.json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&summary).unwrap_or_default()
-                );
-            } else {
-                table::print_pair_summary(&summary, out);
-            }
-            results::write(out, &summary, &rows, &mut unwritten);
-        }
+/// Shows the summary, writes the run's files and pictures, and says what
+/// went wrong, if anything did.
+fn finish(args: &PairArgs, mut run: Finished) -> Result<(), Failure> {
+    match &run.summary {
+        // On screen first: the run's results do not depend on the disk.
+        Ok(summary) if args.json => println!(
+            "{}",
+            serde_json::to_string_pretty(summary).unwrap_or_default()
+        ),
+        Ok(summary) => table::print_pair_summary(summary, &run.out),
         Err(e) => eprintln!("bench pair: no summary: {e}"),
     }
-    if no_summary || !ended.failed.is_empty() || !ended.missing.is_empty() || !unwritten.is_empty()
-    {
+    run.write_files();
+    pictures::draw(&mut run);
+    if run.went_wrong() {
         // Each process's own account, from memory: its log in the folder
         // may be missing too.
-        for p in peers {
-            eprintln!(
-                "--- {} ({}) ---\n{}",
-                p.name,
-                p.status_text(),
-                p.stderr().trim_end()
-            );
+        for p in &run.logs {
+            eprintln!("--- {} ({}) ---\n{}", p.name, p.status, p.stderr.trim_end());
         }
     }
-    verdict(out, ended, unwritten)
-}
-
-fn verdict(out: &Path, ended: Ended, unwritten: Vec<String>) -> Result<(), Failure> {
-    let mut problems = ended.failed;
-    let not_written: Vec<String> = ended.missing.into_iter().chain(unwritten).collect();
-    if !not_written.is_empty() {
-        problems.push(format!("files not written: {}", not_written.join(", ")));
-    }
-    if problems.is_empty() && ended.stopped {
-        Err(Failure::Stopped(format!(
-            "stopped by a signal; what the loop recorded up to then is in {}",
-            out.display()
-        )))
-    } else if problems.is_empty() {
-        Ok(())
-    } else {
-        Err(Failure::Run(format!(
-            "{} (results in {})",
-            problems.join("; "),
-            out.display()
-        )))
-    }
+    Ok(run.outcome()?)
 }
 
 #[cfg(test)]

@@ -65,7 +65,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
     let out = whole.then(|| {
         args.out
             .clone()
-            .unwrap_or_else(|| super::pair::fresh_run_dir("replay"))
+            .unwrap_or_else(|| flexjoint_launch::fresh_run_dir("replay"))
     });
     if let Some(dir) = &out {
         std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;

@@ -12,9 +12,7 @@
 
 pub mod plot;
 pub mod report;
-pub mod space;
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use common::cli::ParamArgs;
@@ -22,10 +20,10 @@ use common::config::Config;
 use common::robust::{evaluate, Axis, Outcome, Point, Thresholds};
 use rayon::prelude::*;
 
-use crate::commands::pair;
 use crate::render::progress;
+use crate::space::{self, Dist, GridAxis, Spread};
+use crate::workers::Workers;
 use crate::Failure;
-use space::{Dist, GridAxis, Spread};
 
 /// [`Axis::VARIED_BY_DEFAULT`], as the flag's default.
 const DEFAULT_VARY: &str = "mass,com-length,stiffness,link-inertia,motor-inertia,motor-friction";
@@ -81,40 +79,6 @@ pub struct RobustArgs {
     /// Print robust.json instead of the table.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Where `bench robust` and `bench tune` run and write.
-#[derive(clap::Args)]
-pub struct Workers {
-    /// Worker threads (default: one per core).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Results folder, created if missing; default a fresh folder under runs/.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-}
-
-impl Workers {
-    /// The pool of `--threads` workers (refused: 0).
-    pub fn pool(&self) -> Result<rayon::ThreadPool, Failure> {
-        if self.threads == Some(0) {
-            return Err(Failure::Usage("--threads 0: give at least 1".into()));
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(self.threads.unwrap_or(0))
-            .build()
-            .map_err(|e| Failure::Run(format!("cannot start the worker threads: {e}")))
-    }
-
-    /// `--out`, or a fresh folder `runs/<kind>-…`; created.
-    pub fn out_dir(&self, kind: &str) -> Result<PathBuf, Failure> {
-        let out = self
-            .out
-            .clone()
-            .unwrap_or_else(|| pair::fresh_run_dir(kind));
-        std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
-        Ok(out)
-    }
 }
 
 /// What the points are made of.

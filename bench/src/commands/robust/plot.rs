@@ -9,8 +9,8 @@ use common::robust::{Axis, Outcome, Thresholds, Verdict};
 use plotters::prelude::*;
 
 use super::report::{figures, FIGURES};
-use super::space::GridAxis;
 use super::{point, Space};
+use crate::space::GridAxis;
 use crate::Failure;
 
 type Plot = Result<(), Box<dyn std::error::Error>>;

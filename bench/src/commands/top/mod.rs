@@ -3,29 +3,24 @@
 //! It subscribes to `<prefix>/plant-state` and `<prefix>/telemetry` as a
 //! logger does (the loop never waits for it), runs unpinned at nice 19,
 //! and drains its subscribers at most 10 times a second into the pure
-//! [`stats::Stats`]. On a terminal it draws [`ui`] about 10 times a second
+//! [`crate::watch::stats::Stats`]. On a terminal it draws [`ui`] about 10 times a second
 //! until `q` (or Ctrl-C); with stdout not a terminal it prints one
-//! [`text::line`] a second; `--once` prints one snapshot (`--json`: the
-//! [`stats::Snapshot`] as JSON) after `--for-s` of collecting. It may join
+//! [`crate::watch::text::line`] a second; `--once` prints one snapshot (`--json`: the
+//! [`crate::watch::stats::Snapshot`] as JSON) after `--for-s` of collecting. It may join
 //! and leave a loop at any time; with no loop it says so and waits, and
 //! `--once` ends with exit code 2 if none publishes within `--timeout-s`.
 
-pub mod ports;
-pub mod stats;
-pub mod text;
-pub mod ui;
+mod ui;
 
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
 
 use common::channel::{self, ServiceNames};
 
+use crate::watch::ports::Watch;
+use crate::watch::stats::{Stats, TracePoint};
+use crate::watch::{be_gentle, text, DRAIN_EVERY};
 use crate::Failure;
-use ports::Watch;
-use stats::{Stats, TracePoint};
-
-/// Shortest time between two drains (and two frames): 10 a second.
-pub const DRAIN_EVERY: Duration = Duration::from_millis(100);
 
 #[derive(clap::Args)]
 pub struct TopArgs {
@@ -65,18 +60,6 @@ pub fn run(args: &TopArgs) -> Result<(), Failure> {
         screen(args, &watch)
     } else {
         lines(args, &watch)
-    }
-}
-
-/// Nice 19 for the calling thread (Linux applies `setpriority` to one
-/// thread): whatever it does yields to everything else on its core.
-pub fn be_gentle() {
-    // SAFETY: setpriority on the calling thread; raising nice needs no privilege.
-    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
-        eprintln!(
-            "bench: warning: cannot set nice 19: {}",
-            std::io::Error::last_os_error()
-        );
     }
 }
 

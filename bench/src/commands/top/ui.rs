@@ -10,8 +10,8 @@ use ratatui::widgets::{
 };
 use ratatui::Frame;
 
-use super::stats::{Leg, Snapshot, TracePoint, WINDOW_S};
-use super::text::{sci, us};
+use crate::watch::stats::{Leg, Snapshot, TracePoint, WINDOW_S};
+use crate::watch::text::{sci, us};
 
 /// What one frame shows.
 pub struct View<'a> {
@@ -280,7 +280,7 @@ mod tests {
     use ratatui::backend::TestBackend;
     use ratatui::Terminal;
 
-    use crate::commands::top::stats::Stats;
+    use crate::watch::stats::Stats;
 
     #[test]
     fn the_plot_envelope_keeps_spikes_with_two_points_a_column() {

@@ -25,9 +25,9 @@ use common::robust::{evaluate, Axis, Cost, Outcome, Point, Thresholds, Verdict};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::commands::robust::space::{self, Dist, Spread};
-use crate::commands::robust::Workers;
 use crate::render::progress;
+use crate::space::{self, Dist, Spread};
+use crate::workers::Workers;
 use crate::Failure;
 use gains::Bounded;
 
@@ -342,17 +342,7 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     let compare = pool.install(|| compare(&base, &reloaded, &training, &held_out, &cost));
     let history = history.best.lock().expect("not poisoned").clone();
     let doc = Tuned {
-        gains: gains
-            .iter()
-            .zip(&x0)
-            .map(|(g, x)| TunedGain {
-                name: g.gain.name(),
-                start: x.exp(),
-                tuned: g.gain.get(&reloaded),
-                lo: g.lo,
-                hi: g.hi,
-            })
-            .collect(),
+        gains: tuned_gains(&gains, &x0, &reloaded),
         cost,
         seed: a.seed,
         held_out_seed,
@@ -363,15 +353,32 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
         compare,
         toml: toml_path.display().to_string(),
     };
-    crate::render::output::write_json(&out.join("tune.json"), &doc)?;
+    show(a, &doc, &out)
+}
+
+/// Each gain where it started (`x0`, log scale) and where `tuned` has it.
+fn tuned_gains(gains: &[Bounded], x0: &[f64], tuned: &Config) -> Vec<TunedGain> {
+    gains
+        .iter()
+        .zip(x0)
+        .map(|(g, x)| TunedGain {
+            name: g.gain.name(),
+            start: x.exp(),
+            tuned: g.gain.get(tuned),
+            lo: g.lo,
+            hi: g.hi,
+        })
+        .collect()
+}
+
+/// tune.json and cost.png, then the table (or the JSON).
+fn show(a: &TuneArgs, doc: &Tuned, out: &std::path::Path) -> Result<(), Failure> {
+    crate::render::output::write_json(&out.join("tune.json"), doc)?;
     plot::cost_history(&out.join("cost.png"), &doc.history)?;
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&doc).expect("serialises")
-        );
+        println!("{}", serde_json::to_string_pretty(doc).expect("serialises"));
     } else {
-        print(&doc, &out);
+        print(doc, out);
     }
     Ok(())
 }

@@ -2,6 +2,12 @@
 //! process, as fast as the CPU goes, with the very `step()` the controller
 //! process runs.
 
+mod response;
+
+pub use response::{
+    fault_responses, responses, FaultResponse, Versus, WindowResponse, RESPONSE_WINDOW_S,
+};
+
 use serde::Serialize;
 
 use crate::arm::Arm;

@@ -1,0 +1,25 @@
+//! Watching a running loop from the wire, as a logger does (the loop never
+//! waits for it): the subscribers ([`ports`]), the pure statistics they are
+//! drained into ([`stats`]) and their one-line texts ([`text`]). `bench
+//! top` draws them; `bench pair` shows a line of them while it waits.
+
+pub mod ports;
+pub mod stats;
+pub mod text;
+
+use std::time::Duration;
+
+/// Shortest time between two drains (and two frames): 10 a second.
+pub const DRAIN_EVERY: Duration = Duration::from_millis(100);
+
+/// Nice 19 for the calling thread (Linux applies `setpriority` to one
+/// thread): whatever it does yields to everything else on its core.
+pub fn be_gentle() {
+    // SAFETY: setpriority on the calling thread; raising nice needs no privilege.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
+        eprintln!(
+            "bench: warning: cannot set nice 19: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+}

@@ -5,19 +5,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-mod commands;
-mod failure;
-mod point;
-mod render;
-mod space;
-mod watch;
-mod workers;
-
-use commands::{
+use bench::commands::{
     clean, design, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep, top, transports,
     tune,
 };
-pub use failure::Failure;
+use bench::Failure;
 
 #[derive(Parser)]
 #[command(

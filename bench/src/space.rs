@@ -9,7 +9,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 /// How a Monte Carlo factor is drawn within ±spread.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Dist {
     /// Uniform on [1 − spread, 1 + spread].
@@ -19,14 +21,14 @@ pub enum Dist {
 }
 
 /// One axis of a Monte Carlo: factors around 1 (the rate's too).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Spread {
     pub axis: Axis,
     pub spread: f64,
 }
 
 /// One axis of a grid: `n` values evenly from `lo` to `hi`.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GridAxis {
     pub axis: Axis,
     pub lo: f64,

@@ -3,6 +3,8 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+use common::report::document::{self, Document};
+
 fn bench(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_bench"))
         .args(args)
@@ -16,6 +18,15 @@ fn stderr(o: &Output) -> String {
 
 fn path_str(p: &Path) -> &str {
     p.to_str().unwrap()
+}
+
+/// `v` read as the document it is (version checked), holding every key:
+/// written back, it is `v` again.
+fn typed<D: Document>(v: &serde_json::Value) -> D {
+    let d: D =
+        document::from_json(&serde_json::to_vec(v).unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(&serde_json::to_value(&d).unwrap(), v, "{}", D::WHAT);
+    d
 }
 
 #[test]
@@ -63,6 +74,7 @@ fn sim_writes_csv_json_and_plot() {
 
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    typed::<bench::commands::sim::SimSummary>(&v);
     for key in ["rms", "max"] {
         assert!(v["tracking"][key].as_f64().unwrap() >= 0.0);
     }
@@ -152,6 +164,7 @@ fn design_prints_the_paper_gains() {
     let out = bench(&["design", "--json"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    typed::<bench::commands::design::DesignJson>(&v);
     assert_eq!(v["gamma"], serde_json::json!([-13.0, -33.0, -31.0, -10.0]));
     assert_eq!(v["l"], serde_json::json!([13.0, 33.0, 31.0, 10.0]));
     assert_eq!(
@@ -174,6 +187,7 @@ fn rt_check_reports_every_item() {
     let out = bench(&["rt-check", "--json"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    typed::<bench::commands::rtcheck::RtCheck>(&v);
     let items: Vec<&str> = v["checks"]
         .as_array()
         .unwrap()
@@ -207,6 +221,14 @@ fn rt_check_reports_every_item() {
 #[test]
 fn jitter_histogram_is_consistent() {
     let dir = tempfile::tempdir().unwrap();
+    sleep_mode_histogram_counts_every_wakeup(dir.path());
+    spin_mode_counts_consistent_cpu_gaps(dir.path());
+    jitter_refuses_bad_flags();
+}
+
+/// `bench jitter` in sleep mode: its statistics, histogram, plot and
+/// report agree with one another.
+fn sleep_mode_histogram_counts_every_wakeup(dir: &Path) {
     let out = bench(&[
         "jitter",
         "--rate",
@@ -216,12 +238,12 @@ fn jitter_histogram_is_consistent() {
         "--buckets",
         "200",
         "--out",
-        path_str(dir.path()),
+        path_str(dir),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("jitter.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("jitter.json")).unwrap()).unwrap();
+    typed::<bench::commands::jitter::JitterReport>(&v);
     let n = v["wakeups"].as_u64().unwrap();
     assert_eq!(n, 300);
     let (min, avg, max) = (
@@ -232,7 +254,7 @@ fn jitter_histogram_is_consistent() {
     assert!(min <= avg && avg <= max);
     let l = &v["latency_ns"];
     assert!(l["p50"].as_u64() <= l["p99"].as_u64() && l["p99"].as_u64() <= l["max"].as_u64());
-    let hist = std::fs::read_to_string(dir.path().join("histogram.txt")).unwrap();
+    let hist = std::fs::read_to_string(dir.join("histogram.txt")).unwrap();
     let counted: u64 = hist
         .lines()
         .filter(|l| !l.starts_with('#'))
@@ -243,8 +265,8 @@ fn jitter_histogram_is_consistent() {
         n,
         "buckets + overflow = wake-ups"
     );
-    assert!(dir.path().join("jitter.hgrm").is_file());
-    let png = std::fs::read(dir.path().join("jitter.png")).unwrap();
+    assert!(dir.join("jitter.hgrm").is_file());
+    let png = std::fs::read(dir.join("jitter.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert!(v["cpu_gaps"].is_null(), "sleep mode counts no gaps");
     let steps = v["rt"].as_array().unwrap();
@@ -252,7 +274,9 @@ fn jitter_histogram_is_consistent() {
         steps.iter().any(|s| s["step"] == "cpu latency"),
         "the PM QoS request is reported: {steps:?}"
     );
+}
 
+fn spin_mode_counts_consistent_cpu_gaps(dir: &Path) {
     // Spin mode: the same wake-ups, and the CPU gaps it saw are consistent.
     let spin = bench(&[
         "jitter",
@@ -263,12 +287,12 @@ fn jitter_histogram_is_consistent() {
         "--gap-us",
         "5",
         "--out",
-        path_str(dir.path()),
+        path_str(dir),
     ]);
     assert!(spin.status.success(), "{}", stderr(&spin));
     let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("jitter.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("jitter.json")).unwrap()).unwrap();
+    typed::<bench::commands::jitter::JitterReport>(&v);
     assert_eq!(v["wait"], "spin");
     assert_eq!(v["wakeups"], 200);
     let g = &v["cpu_gaps"];
@@ -280,6 +304,9 @@ fn jitter_histogram_is_consistent() {
     assert_eq!(g["threshold_ns"], 5000);
     assert!(total >= count * 5000 && longest <= total, "{g}");
     assert!(longest >= 5000 || count == 0, "{g}");
+}
+
+fn jitter_refuses_bad_flags() {
     let bad = bench(&["jitter", "--gap-us", "0"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(stderr(&bad).contains("--gap-us"));
@@ -316,6 +343,7 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("transports.json")).unwrap())
             .unwrap();
+    typed::<bench::commands::transports::TransportsReport>(&v);
     let rows = v["transports"].as_array().unwrap();
     // 10 transports, bare iceoryx2 at the loop's pace, and the closed loop itself.
     assert_eq!(rows.len(), 12);
@@ -353,6 +381,36 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
 #[test]
 fn sweep_runs_every_point_and_its_table_is_consistent() {
     let dir = tempfile::tempdir().unwrap();
+    let v = sweep_prints_what_it_writes(dir.path());
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 4);
+    let mut seen = Vec::new();
+    for p in points {
+        let rate = p["rate_hz"].as_f64().unwrap();
+        let wait = p["wait"].as_str().unwrap().to_string();
+        seen.push((rate as u64, wait));
+        sweep_point_is_consistent(dir.path(), p, rate);
+    }
+    seen.sort();
+    assert_eq!(
+        seen,
+        [
+            (500, "hybrid".to_string()),
+            (500, "spin".into()),
+            (1000, "hybrid".into()),
+            (1000, "spin".into())
+        ]
+    );
+    highest_rate_held_follows_from_the_points(&v, points);
+    let png = std::fs::read(dir.path().join("sweep.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+
+    sweep_refuses_bad_flags();
+}
+
+/// Runs the sweep (two rates, two waits) into `dir`: the JSON it prints is
+/// its sweep.json, which this returns.
+fn sweep_prints_what_it_writes(dir: &Path) -> serde_json::Value {
     let out = bench(&[
         "sweep",
         "--rates",
@@ -365,61 +423,52 @@ fn sweep_runs_every_point_and_its_table_is_consistent() {
         "50",
         "--json",
         "--out",
-        path_str(dir.path()),
+        path_str(dir),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+    typed::<bench::commands::sweep::Sweep>(&v);
     assert_eq!(printed, v);
-    let points = v["points"].as_array().unwrap();
-    assert_eq!(points.len(), 4);
-    let mut seen = Vec::new();
-    for p in points {
-        let rate = p["rate_hz"].as_f64().unwrap();
-        let wait = p["wait"].as_str().unwrap().to_string();
-        seen.push((rate as u64, wait));
-        let measured = p["measured_cycles"].as_u64().unwrap();
-        let misses = p["deadline_misses"].as_u64().unwrap();
-        assert_eq!(measured, (0.6 * rate).round() as u64 - 50, "{p}");
-        assert!(misses <= measured, "{p}");
-        let inside = p["inside_budget_pct"].as_f64().unwrap();
-        let expect = 100.0 * (measured - misses) as f64 / measured as f64;
-        assert!((inside - expect).abs() < 1e-9, "{p}");
-        assert_eq!(
-            p["budget_ns"].as_u64().unwrap(),
-            (0.5e9 / rate).round() as u64
-        );
-        let rtt = &p["round_trip_ns"];
-        let n = |k: &str| rtt[k].as_u64().unwrap();
-        assert_eq!(n("count") + misses, measured, "{p}");
-        assert!(
-            n("p50") <= n("p99") && n("p99") <= n("p999") && n("p999") <= n("max"),
-            "{p}"
-        );
-        for side in ["plant", "controller"] {
-            let c = &p["cpu"][side];
-            let per_s = c["cpu_per_s"].as_f64().unwrap();
-            assert!(per_s.is_finite() && per_s >= 0.0, "{side}: {c}");
-            assert!(c["wall_s"].as_f64().unwrap() > 0.0, "{side}: {c}");
-        }
-        // Both processes ran the cycle without the system allocator.
-        assert_eq!(p["allocations_in_cycle"]["plant"], 0, "{p}");
-        assert_eq!(p["allocations_in_cycle"]["controller"], 0, "{p}");
-        let leaf = p["dir"].as_str().unwrap();
-        assert!(dir.path().join(leaf).join("summary.json").is_file());
-    }
-    seen.sort();
+    v
+}
+
+/// One point of the sweep at `rate`: its cycles, misses, budget, round
+/// trips, CPU time and allocations agree, and its folder has a summary.
+fn sweep_point_is_consistent(dir: &Path, p: &serde_json::Value, rate: f64) {
+    let measured = p["measured_cycles"].as_u64().unwrap();
+    let misses = p["deadline_misses"].as_u64().unwrap();
+    assert_eq!(measured, (0.6 * rate).round() as u64 - 50, "{p}");
+    assert!(misses <= measured, "{p}");
+    let inside = p["inside_budget_pct"].as_f64().unwrap();
+    let expect = 100.0 * (measured - misses) as f64 / measured as f64;
+    assert!((inside - expect).abs() < 1e-9, "{p}");
     assert_eq!(
-        seen,
-        [
-            (500, "hybrid".to_string()),
-            (500, "spin".into()),
-            (1000, "hybrid".into()),
-            (1000, "spin".into())
-        ]
+        p["budget_ns"].as_u64().unwrap(),
+        (0.5e9 / rate).round() as u64
     );
+    let rtt = &p["round_trip_ns"];
+    let n = |k: &str| rtt[k].as_u64().unwrap();
+    assert_eq!(n("count") + misses, measured, "{p}");
+    assert!(
+        n("p50") <= n("p99") && n("p99") <= n("p999") && n("p999") <= n("max"),
+        "{p}"
+    );
+    for side in ["plant", "controller"] {
+        let c = &p["cpu"][side];
+        let per_s = c["cpu_per_s"].as_f64().unwrap();
+        assert!(per_s.is_finite() && per_s >= 0.0, "{side}: {c}");
+        assert!(c["wall_s"].as_f64().unwrap() > 0.0, "{side}: {c}");
+    }
+    // Both processes ran the cycle without the system allocator.
+    assert_eq!(p["allocations_in_cycle"]["plant"], 0, "{p}");
+    assert_eq!(p["allocations_in_cycle"]["controller"], 0, "{p}");
+    let leaf = p["dir"].as_str().unwrap();
+    assert!(dir.join(leaf).join("summary.json").is_file());
+}
+
+fn highest_rate_held_follows_from_the_points(v: &serde_json::Value, points: &[serde_json::Value]) {
     // "Highest rate held" follows from the points and the threshold.
     for wait in ["spin", "hybrid"] {
         let held = |rate: f64| {
@@ -436,9 +485,9 @@ fn sweep_runs_every_point_and_its_table_is_consistent() {
         };
         assert_eq!(v["highest_rate_held"][wait], expect, "{wait}");
     }
-    let png = std::fs::read(dir.path().join("sweep.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
 
+fn sweep_refuses_bad_flags() {
     for (flag, value) in [
         ("--rates", "0"),
         ("--duration", "-1"),

@@ -8,7 +8,7 @@ use common::rt::CpuLatency;
 use crate::MeasureError;
 
 /// One wake-up latency distribution at 1 µs resolution (cyclictest's).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Distribution {
     pub count: u64,
     pub p50_us: f64,

@@ -8,7 +8,10 @@ use common::cli::CoreArg;
 use common::rt;
 use common::stats::LatencyHistogram;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum JitterWait {
     Sleep,
     Spin,

@@ -16,7 +16,7 @@
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
 
 use common::msg::flags;
@@ -119,9 +119,17 @@ fn open_to_others() -> Vec<String> {
     found
 }
 
-#[test]
-#[ignore = "needs root, setpriv and a user nobody (runs a peer as another user); .ci/run runs it"]
-fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
+/// `nobody`, and the loop's peers as `nobody` can run them.
+struct Intruder {
+    other: Other,
+    /// A folder anyone may use: copies of the binaries, nobody's output.
+    spare: tempfile::TempDir,
+    controller: PathBuf,
+    logger: PathBuf,
+}
+
+/// This machine can run a peer as `nobody`, or the test fails naming why.
+fn nobody_can_run_the_loops_peers() -> Intruder {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
         cannot_run("not root, so no process can be started as another user");
@@ -145,40 +153,22 @@ fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
     ) else {
         cannot_run("nobody cannot execute the binaries, not even copied to a temporary folder");
     };
+    Intruder {
+        other,
+        spare,
+        controller: intruder_controller,
+        logger: intruder_logger,
+    }
+}
+
+#[test]
+#[ignore = "needs root, setpriv and a user nobody (runs a peer as another user); .ci/run runs it"]
+fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
+    let intruder = nobody_can_run_the_loops_peers();
 
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-access-{}", std::process::id());
-    // A slow rate, woken by events: on a loaded VM a spinning pair would
-    // miss most cycles, and the test needs answered ones to compare.
-    let lp = ["--rate", "250", "--wait", "event"];
-    let controller = Command::new(bin("controller-proc"))
-        .args(lp)
-        .args(["--prefix", &prefix, "--core", "1", "--out"])
-        .arg(dir.path())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let plant = Command::new(bin("plant-proc"))
-        .args(lp)
-        .args([
-            "--prefix",
-            &prefix,
-            "--duration",
-            "6",
-            "--core",
-            "0",
-            "--out",
-        ])
-        .arg(dir.path())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    integration_tests::wait_for_plant_state(
-        &prefix,
-        "answered cycle past 100",
-        Duration::from_secs(30),
-        integration_tests::answered_at_or_after(100),
-    );
+    let (controller, plant) = start_the_loop(dir.path(), &prefix);
 
     // While the loop runs: nothing of iceoryx2's is open to other users.
     let loose = open_to_others();
@@ -188,70 +178,9 @@ fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
         loose.join("\n")
     );
 
-    // The control: as root, the logger reaches the loop.
-    let root_csv = dir.path().join("root-logger.csv");
-    let root_logger = Command::new(&intruder_logger)
-        .args(["--prefix", &prefix, "--duration", "0.5", "--out"])
-        .arg(&root_csv)
-        .output()
-        .unwrap();
-    let err = stderr(&root_logger);
-    assert!(root_logger.status.success(), "root's logger: {err}");
-    let counts: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("root-logger.csv.json")).unwrap(),
-    )
-    .unwrap();
-    assert!(
-        counts["sensor"]["received"].as_u64().unwrap() > 0,
-        "root's logger received nothing: {counts}"
-    );
-
-    // nobody's controller: it would publish <prefix>/torque.
-    let intruder = other
-        .command(&intruder_controller)
-        .args([
-            "--prefix",
-            &prefix,
-            "--core",
-            "none",
-            "--wait-for-plant",
-            "1",
-        ])
-        .output()
-        .unwrap();
-    let err = stderr(&intruder);
-    assert!(!intruder.status.success(), "nobody's controller ran: {err}");
-    assert!(
-        err.contains(&format!("'{prefix}/torque'")) && err.contains(&format!("'{prefix}/sensor'")),
-        "the refusal does not name the services: {err}"
-    );
-    assert!(
-        err.contains("may not use it") && !err.contains("already publishing"),
-        "refused for another reason than permissions: {err}"
-    );
-
-    // nobody's logger: it would only subscribe.
-    let nobody_csv = spare.path().join("nobody-logger.csv");
-    let intruder = other
-        .command(&intruder_logger)
-        .args([
-            "--prefix",
-            &prefix,
-            "--duration",
-            "0.5",
-            "--wait-for-loop",
-            "1",
-        ])
-        .arg("--out")
-        .arg(&nobody_csv)
-        .output()
-        .unwrap();
-    let err = stderr(&intruder);
-    assert!(!intruder.status.success(), "nobody's logger ran: {err}");
-    assert!(
-        err.contains(&format!("'{prefix}/sensor'")) && err.contains("may not use it"),
-        "{err}"
-    );
+    roots_logger_reaches_the_loop(&intruder, dir.path(), &prefix);
+    nobodys_controller_is_refused(&intruder, &prefix);
+    nobodys_logger_is_refused(&intruder, &prefix);
 
     let plant = plant.wait_with_output().unwrap();
     let plant_err = stderr(&plant);
@@ -261,10 +190,123 @@ fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
     assert!(controller.status.success(), "controller: {err}");
     assert!(err.contains("ended: end"), "{err}");
 
+    every_torque_applied_is_our_controllers(dir.path(), &plant_err);
+}
+
+/// Our controller and plant on `prefix`, writing into `dir`, once the
+/// plant has an answered cycle past 100: (controller, plant).
+fn start_the_loop(dir: &Path, prefix: &str) -> (Child, Child) {
+    // A slow rate, woken by events: on a loaded VM a spinning pair would
+    // miss most cycles, and the test needs answered ones to compare.
+    let lp = ["--rate", "250", "--wait", "event"];
+    let controller = Command::new(bin("controller-proc"))
+        .args(lp)
+        .args(["--prefix", prefix, "--core", "1", "--out"])
+        .arg(dir)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(bin("plant-proc"))
+        .args(lp)
+        .args([
+            "--prefix",
+            prefix,
+            "--duration",
+            "6",
+            "--core",
+            "0",
+            "--out",
+        ])
+        .arg(dir)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    integration_tests::wait_for_plant_state(
+        prefix,
+        "answered cycle past 100",
+        Duration::from_secs(30),
+        integration_tests::answered_at_or_after(100),
+    );
+    (controller, plant)
+}
+
+fn roots_logger_reaches_the_loop(intruder: &Intruder, dir: &Path, prefix: &str) {
+    // The control: as root, the logger reaches the loop.
+    let root_csv = dir.join("root-logger.csv");
+    let root_logger = Command::new(&intruder.logger)
+        .args(["--prefix", prefix, "--duration", "0.5", "--out"])
+        .arg(&root_csv)
+        .output()
+        .unwrap();
+    let err = stderr(&root_logger);
+    assert!(root_logger.status.success(), "root's logger: {err}");
+    let counts: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("root-logger.csv.json")).unwrap())
+            .unwrap();
+    assert!(
+        counts["sensor"]["received"].as_u64().unwrap() > 0,
+        "root's logger received nothing: {counts}"
+    );
+}
+
+fn nobodys_controller_is_refused(intruder: &Intruder, prefix: &str) {
+    // nobody's controller: it would publish <prefix>/torque.
+    let refused = intruder
+        .other
+        .command(&intruder.controller)
+        .args([
+            "--prefix",
+            prefix,
+            "--core",
+            "none",
+            "--wait-for-plant",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let err = stderr(&refused);
+    assert!(!refused.status.success(), "nobody's controller ran: {err}");
+    assert!(
+        err.contains(&format!("'{prefix}/torque'")) && err.contains(&format!("'{prefix}/sensor'")),
+        "the refusal does not name the services: {err}"
+    );
+    assert!(
+        err.contains("may not use it") && !err.contains("already publishing"),
+        "refused for another reason than permissions: {err}"
+    );
+}
+
+fn nobodys_logger_is_refused(intruder: &Intruder, prefix: &str) {
+    // nobody's logger: it would only subscribe.
+    let nobody_csv = intruder.spare.path().join("nobody-logger.csv");
+    let refused = intruder
+        .other
+        .command(&intruder.logger)
+        .args([
+            "--prefix",
+            prefix,
+            "--duration",
+            "0.5",
+            "--wait-for-loop",
+            "1",
+        ])
+        .arg("--out")
+        .arg(&nobody_csv)
+        .output()
+        .unwrap();
+    let err = stderr(&refused);
+    assert!(!refused.status.success(), "nobody's logger ran: {err}");
+    assert!(
+        err.contains(&format!("'{prefix}/sensor'")) && err.contains("may not use it"),
+        "{err}"
+    );
+}
+
+fn every_torque_applied_is_our_controllers(dir: &Path, plant_err: &str) {
     // Every torque the plant applied is the one our controller sent for
     // that cycle: nobody else answered.
-    let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
-    let tel = report::read_telemetry_csv(&dir.path().join("controller-telemetry.csv")).unwrap();
+    let rows = report::read_plant_csv(&dir.join("plant-trajectory.csv")).unwrap();
+    let tel = report::read_telemetry_csv(&dir.join("controller-telemetry.csv")).unwrap();
     assert_eq!(rows.len(), 1500);
     let sent: std::collections::HashMap<u64, f64> = tel.iter().map(|t| (t.seq, t.u)).collect();
     let mut applied = 0;
@@ -291,8 +333,7 @@ fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
         "only {applied} answered cycles to compare: {plant_err}"
     );
     let rep: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plant.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("plant.json")).unwrap()).unwrap();
     // Torques for another cycle are our controller's late answers, one per
     // missed cycle at most: a second publisher would add to them.
     let n = |k: &str| rep[k].as_u64().unwrap();

@@ -80,113 +80,144 @@ fn strings(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
 
-/// One TOML document per row: (what, document, needles).
-fn config_rows() -> Vec<(String, String, Vec<String>)> {
-    let mut rows: Vec<(String, String, Vec<String>)> = Vec::new();
-    let mut row = |what: &str, toml: &str, needles: &[&str]| {
-        rows.push((what.to_string(), toml.to_string(), strings(needles)));
-    };
-    const COSINE: &str =
-        "[reference]\nkind = \"cosine\"\noffset = 1.0\namplitude = 1.0\nomega = 2.0\n";
+/// A config row: (what, document, needles).
+type ConfigRow = (String, String, Vec<String>);
 
+/// The config rows, section by section.
+#[derive(Default)]
+struct ConfigRows(Vec<ConfigRow>);
+
+impl ConfigRows {
+    fn row(&mut self, what: &str, toml: &str, needles: &[&str]) {
+        self.0
+            .push((what.to_string(), toml.to_string(), strings(needles)));
+    }
+}
+
+/// A valid reference section, for the rows that spoil one of its keys.
+const COSINE: &str = "[reference]\nkind = \"cosine\"\noffset = 1.0\namplitude = 1.0\nomega = 2.0\n";
+
+/// The plant's physical constants.
+const PLANT_KEYS: [&str; 9] = [
+    "mass",
+    "gravity",
+    "com_length",
+    "stiffness",
+    "link_inertia",
+    "motor_inertia",
+    "motor_friction",
+    "link_friction",
+    "km",
+];
+
+/// One TOML document per row: (what, document, needles).
+fn config_rows() -> Vec<ConfigRow> {
+    let mut rows = ConfigRows::default();
+    unknown_keys(&mut rows);
+    wrong_types(&mut rows);
+    nan_and_inf_in_the_plant(&mut rows);
+    nan_and_inf_in_the_other_sections(&mut rows);
+    nan_and_inf_in_arrays(&mut rows);
+    negative_and_zero_constants(&mut rows);
+    bad_rate_and_duration(&mut rows);
+    rows.0
+}
+
+fn unknown_keys(rows: &mut ConfigRows) {
     // An unknown key in each section, an unknown section, an unknown top-level key.
-    row("unknown key [plant]", "[plant]\nmas = 5.0\n", &["mas"]);
-    row("unknown key [model]", "[model]\njmm = 0.05\n", &["jmm"]);
-    row(
+    rows.row("unknown key [plant]", "[plant]\nmas = 5.0\n", &["mas"]);
+    rows.row("unknown key [model]", "[model]\njmm = 0.05\n", &["jmm"]);
+    rows.row(
         "unknown key [observer]",
         "[observer]\nsigmaa = 10.0\n",
         &["sigmaa"],
     );
-    row(
+    rows.row(
         "unknown key [controller]",
         "[controller]\nphii = 1.0\n",
         &["phii"],
     );
-    row(
+    rows.row(
         "unknown key [reference]",
         &format!("{COSINE}extra = 1.0\n"),
         &["extra"],
     );
-    row("unknown key [sim]", "[sim]\nratee = 1000.0\n", &["ratee"]);
-    row("unknown key [bounds]", "[bounds]\nmuu = 1.0\n", &["muu"]);
-    row("unknown section", "[plantt]\nmass = 1.0\n", &["plantt"]);
-    row("unknown top-level key", "bogus = 1\n", &["bogus"]);
+    rows.row("unknown key [sim]", "[sim]\nratee = 1000.0\n", &["ratee"]);
+    rows.row("unknown key [bounds]", "[bounds]\nmuu = 1.0\n", &["muu"]);
+    rows.row("unknown section", "[plantt]\nmass = 1.0\n", &["plantt"]);
+    rows.row("unknown top-level key", "bogus = 1\n", &["bogus"]);
+}
 
+fn wrong_types(rows: &mut ConfigRows) {
     // Wrong types.
-    row(
+    rows.row(
         "string for a float",
         "[plant]\nmass = \"heavy\"\n",
         &["mass", "heavy"],
     );
-    row(
+    rows.row(
         "string for the rate",
         "[sim]\nrate = \"fast\"\n",
         &["rate", "fast"],
     );
-    row(
+    rows.row(
         "bool for a float",
         "[sim]\nduration = true\n",
         &["duration"],
     );
-    row(
+    rows.row(
         "float for an integer",
         "[plant]\nsubsteps = 1.5\n",
         &["substeps"],
     );
-    row(
+    rows.row(
         "negative integer",
         "[plant]\nsubsteps = -1\n",
         &["substeps", "-1"],
     );
-    row(
+    rows.row(
         "string for a bool",
         "[observer]\nadapt = \"yes\"\n",
         &["adapt"],
     );
-    row("short array", "[plant]\nx0 = [0.0, 1.0]\n", &["x0"]);
-    row(
+    rows.row("short array", "[plant]\nx0 = [0.0, 1.0]\n", &["x0"]);
+    rows.row(
         "unknown preset",
         "[plant]\npreset = \"heavy\"\n",
         &["heavy"],
     );
-    row(
+    rows.row(
         "unknown switching",
         "[observer]\nswitching = \"bang\"\n",
         &["bang"],
     );
-    row(
+    rows.row(
         "unknown reference",
         "[reference]\nkind = \"square\"\n",
         &["square"],
     );
-    row(
+    rows.row(
         "string for u_max",
         "[controller]\nu_max = \"none\"\n",
         &["u_max"],
     );
-    row("a value for a section", "plant = 5\n", &["plant"]);
+    rows.row("a value for a section", "plant = 5\n", &["plant"]);
+}
 
+fn nan_and_inf_in_the_plant(rows: &mut ConfigRows) {
     // nan and inf are TOML floats: every float of the plant as nan, and as inf.
-    let plant_keys = [
-        "mass",
-        "gravity",
-        "com_length",
-        "stiffness",
-        "link_inertia",
-        "motor_inertia",
-        "motor_friction",
-        "link_friction",
-        "km",
-    ];
-    for key in plant_keys {
+    for key in PLANT_KEYS {
         for (v, shown) in [("nan", "NaN"), ("inf", "inf"), ("-inf", "-inf")] {
-            row(
+            rows.row(
                 &format!("plant.{key} = {v}"),
                 &format!("[plant]\n{key} = {v}\n"),
                 &[&format!("plant.{key} = {shown}")],
             );
         }
     }
+}
+
+fn nan_and_inf_in_the_other_sections(rows: &mut ConfigRows) {
     for (section, key, v, shown) in [
         ("model", "jm", "nan", "NaN"),
         ("model", "ma", "inf", "inf"),
@@ -215,17 +246,20 @@ fn config_rows() -> Vec<(String, String, Vec<String>)> {
         ("bounds", "mu", "inf", "inf"),
         ("bounds", "alpha", "nan", "NaN"),
     ] {
-        row(
+        rows.row(
             &format!("{section}.{key} = {v}"),
             &format!("[{section}]\n{key} = {v}\n"),
             &[&format!("{section}.{key} = {shown}")],
         );
     }
-    row(
+    rows.row(
         "reference.offset = nan",
         &COSINE.replace("offset = 1.0", "offset = nan"),
         &["reference.offset = NaN"],
     );
+}
+
+fn nan_and_inf_in_arrays(rows: &mut ConfigRows) {
     for (what, toml, key) in [
         (
             "plant.x0 with nan",
@@ -253,14 +287,16 @@ fn config_rows() -> Vec<(String, String, Vec<String>)> {
             "observer.z0",
         ),
     ] {
-        row(what, toml, &[key]);
+        rows.row(what, toml, &[key]);
     }
+}
 
+fn negative_and_zero_constants(rows: &mut ConfigRows) {
     // Every physical constant of the plant negative; those that must be
     // positive also zero (gravity and frictions may be 0: see
     // zero_gravity_and_friction_are_a_valid_plant).
-    for key in plant_keys {
-        row(
+    for key in PLANT_KEYS {
+        rows.row(
             &format!("plant.{key} negative"),
             &format!("[plant]\n{key} = -1.0\n"),
             &[&format!("plant.{key} = -1")],
@@ -274,7 +310,7 @@ fn config_rows() -> Vec<(String, String, Vec<String>)> {
         "motor_inertia",
         "km",
     ] {
-        row(
+        rows.row(
             &format!("plant.{key} zero"),
             &format!("[plant]\n{key} = 0.0\n"),
             &[&format!("plant.{key} = 0")],
@@ -287,23 +323,25 @@ fn config_rows() -> Vec<(String, String, Vec<String>)> {
         ("ma", "-1.0"),
         ("bm", "-1.0"),
     ] {
-        row(
+        rows.row(
             &format!("model.{key} = {v}"),
             &format!("[model]\n{key} = {v}\n"),
             &[&format!("model.{key} = ")],
         );
     }
-    row(
+    rows.row(
         "plant.substeps zero",
         "[plant]\nsubsteps = 0\n",
         &["plant.substeps = 0"],
     );
-    row(
+    rows.row(
         "observer.substeps zero",
         "[observer]\nsubsteps = 0\n",
         &["observer.substeps = 0"],
     );
+}
 
+fn bad_rate_and_duration(rows: &mut ConfigRows) {
     // Rate and duration.
     for (v, shown) in [
         ("0.0", "0"),
@@ -311,43 +349,61 @@ fn config_rows() -> Vec<(String, String, Vec<String>)> {
         ("1000001.0", "1000001"),
         ("1e300", "1000000000000000"),
     ] {
-        row(
+        rows.row(
             &format!("sim.rate = {v}"),
             &format!("[sim]\nrate = {v}\n"),
             &[&format!("sim.rate = {shown}")],
         );
     }
-    row(
+    rows.row(
         "sim.duration negative",
         "[sim]\nduration = -1.0\n",
         &["sim.duration = -1"],
     );
-    row(
+    rows.row(
         "sim.duration zero",
         "[sim]\nduration = 0.0\n",
         &["sim.duration = 0"],
     );
-    row(
+    rows.row(
         "sim.settle past the end",
         "[sim]\nduration = 2.0\nsettle = 3.0\n",
         &["sim.settle = 3"],
     );
-    rows
 }
 
 /// A flag row: (programs, what, args, needles).
 type FlagRow = (Vec<Prog>, String, Vec<String>, Vec<String>);
 
-fn flag_rows() -> Vec<FlagRow> {
-    let mut rows = Vec::new();
-    let mut row = |progs: &[Prog], args: &[&str], needles: &[&str]| {
-        rows.push((
+/// The flag rows, section by section.
+#[derive(Default)]
+struct FlagRows(Vec<FlagRow>);
+
+impl FlagRows {
+    fn row(&mut self, progs: &[Prog], args: &[&str], needles: &[&str]) {
+        self.0.push((
             progs.to_vec(),
             args.join(" "),
             strings(args),
             strings(needles),
         ));
-    };
+    }
+}
+
+fn flag_rows() -> Vec<FlagRow> {
+    let mut rows = FlagRows::default();
+    bad_rate_flags(&mut rows);
+    bad_run_parameter_flags(&mut rows);
+    bad_budgets(&mut rows);
+    cores_that_do_not_exist(&mut rows);
+    bad_wait_strategies(&mut rows);
+    bad_watchdog_flags(&mut rows);
+    bad_waits_for_a_peer(&mut rows);
+    output_folders_that_cannot_be_made(&mut rows);
+    rows.0
+}
+
+fn bad_rate_flags(rows: &mut FlagRows) {
     // Rate: zero, negative, above MAX_RATE_HZ, not a number.
     for v in ["0", "-1000", "1000001", "2e6", "nan", "inf", "-inf"] {
         let shown = match v {
@@ -355,31 +411,37 @@ fn flag_rows() -> Vec<FlagRow> {
             "2e6" => "2000000",
             o => o,
         };
-        row(
+        rows.row(
             &WITH_PARAMS,
             &["--rate", v],
             &[&format!("sim.rate = {shown}")],
         );
     }
+}
+
+fn bad_run_parameter_flags(rows: &mut FlagRows) {
     // Duration and settle.
     for v in ["-1", "-0.5", "nan", "inf"] {
         let shown = if v == "nan" { "NaN" } else { v };
-        row(
+        rows.row(
             &WITH_PARAMS,
             &["--duration", v],
             &[&format!("sim.duration = {shown}")],
         );
     }
-    row(&WITH_PARAMS, &["--settle", "-1"], &["sim.settle = -1"]);
-    row(&WITH_PARAMS, &["--ko", "0"], &["observer.k = 0"]);
-    row(&WITH_PARAMS, &["--u-max", "-5"], &["controller.u_max = -5"]);
-    row(&WITH_PARAMS, &["--pi", "nan,1"], &["--pi", "nan,1"]);
-    row(&WITH_PARAMS, &["--preset", "heavy"], &["heavy"]);
-    row(
+    rows.row(&WITH_PARAMS, &["--settle", "-1"], &["sim.settle = -1"]);
+    rows.row(&WITH_PARAMS, &["--ko", "0"], &["observer.k = 0"]);
+    rows.row(&WITH_PARAMS, &["--u-max", "-5"], &["controller.u_max = -5"]);
+    rows.row(&WITH_PARAMS, &["--pi", "nan,1"], &["--pi", "nan,1"]);
+    rows.row(&WITH_PARAMS, &["--preset", "heavy"], &["heavy"]);
+    rows.row(
         &WITH_PARAMS,
         &["--config", "/no/such/file.toml"],
         &["/no/such/file.toml"],
     );
+}
+
+fn bad_budgets(rows: &mut FlagRows) {
     // Budget: longer than the period, zero, negative, not a number.
     for (args, period) in [
         (&["--budget-us", "1500"][..], "1000 µs"),
@@ -396,125 +458,139 @@ fn flag_rows() -> Vec<FlagRow> {
     ] {
         let value = args[args.len() - 1];
         let shown = if value == "nan" { "NaN" } else { value };
-        row(
+        rows.row(
             &[Plant, Pair],
             args,
             &[&format!("--budget-us {shown}: must be"), period],
         );
     }
+}
+
+fn cores_that_do_not_exist(rows: &mut FlagRows) {
     // Cores that do not exist.
-    row(
+    rows.row(
         &[Plant, Controller, Logger],
         &["--core", "99"],
         &["core 99 does not exist"],
     );
-    row(&[Plant, Controller, Logger], &["--core", "abc"], &["'abc'"]);
-    row(
+    rows.row(&[Plant, Controller, Logger], &["--core", "abc"], &["'abc'"]);
+    rows.row(
         &[Pair],
         &["--plant-core", "99"],
         &["core 99 does not exist"],
     );
-    row(
+    rows.row(
         &[Pair],
         &["--controller-core", "99"],
         &["core 99 does not exist"],
     );
+}
+
+fn bad_wait_strategies(rows: &mut FlagRows) {
     // Wait strategy and its margin.
-    row(&LOOPS, &["--wait", "poll"], &["poll"]);
+    rows.row(&LOOPS, &["--wait", "poll"], &["poll"]);
     for v in ["-1", "nan", "inf"] {
         let shown = if v == "nan" { "NaN" } else { v };
-        row(
+        rows.row(
             &LOOPS,
             &["--spin-margin-us", v],
             &[&format!("--spin-margin-us {shown}: must be")],
         );
     }
-    row(&LOOPS, &["--priority", "0"], &["--priority", "0"]);
+    rows.row(&LOOPS, &["--priority", "0"], &["--priority", "0"]);
+}
+
+fn bad_watchdog_flags(rows: &mut FlagRows) {
     // The watchdog.
     for v in ["-1", "nan", "inf"] {
         let shown = if v == "nan" { "NaN" } else { v };
-        row(
+        rows.row(
             &[Plant, Pair],
             &["--safe-damping", v],
             &[&format!("--safe-damping {shown}: must be")],
         );
     }
-    row(
+    rows.row(
         &[Plant, Pair],
         &["--resume-after", "0"],
         &["--resume-after", "0"],
     );
-    row(&[Plant, Pair], &["--safe-torque", "brake"], &["brake"]);
+    rows.row(&[Plant, Pair], &["--safe-torque", "brake"], &["brake"]);
+}
+
+fn bad_waits_for_a_peer(rows: &mut FlagRows) {
     // Each process's own waits.
     for v in ["-1", "nan"] {
         let shown = if v == "nan" { "NaN" } else { v };
-        row(
+        rows.row(
             &[Plant],
             &["--wait-for-controller", v],
             &[&format!("--wait-for-controller {shown}: must be")],
         );
-        row(
+        rows.row(
             &[Controller],
             &["--wait-for-plant", v],
             &[&format!("--wait-for-plant {shown}: must be")],
         );
-        row(
+        rows.row(
             &[Controller],
             &["--plant-timeout", v],
             &[&format!("--plant-timeout {shown}: must be")],
         );
-        row(
+        rows.row(
             &[Controller],
             &["--inject-delay-us", v],
             &[&format!("--inject-delay-us {shown}: must be")],
         );
-        row(
+        rows.row(
             &[Logger],
             &["--duration", v],
             &[&format!("--duration {shown}: must be")],
         );
-        row(
+        rows.row(
             &[Logger],
             &["--loop-timeout", v],
             &[&format!("--loop-timeout {shown}: must be")],
         );
-        row(
+        rows.row(
             &[Logger],
             &["--poll-ms", v],
             &[&format!("--poll-ms {shown}: must be")],
         );
     }
-    row(
+    rows.row(
         &[Controller],
         &["--wait-for-plant", "0"],
         &["--wait-for-plant 0: must be"],
     );
-    row(
+    rows.row(
         &[Logger],
         &["--wait-for-loop", "0"],
         &["--wait-for-loop 0: must be"],
     );
+}
+
+fn output_folders_that_cannot_be_made(rows: &mut FlagRows) {
     // Output folders that cannot be made (every --out creates a missing
     // one: `out_folders_that_do_not_exist_are_created`): under a file.
-    row(
+    rows.row(
         &[Plant, Controller],
         &["--out", "/dev/null/dir"],
         &["--out /dev/null/dir: cannot create the folder: Not a directory"],
     );
-    row(
+    rows.row(
         &[Logger],
         &["--out", "/dev/null/dir/x.csv"],
         &["--out /dev/null/dir/x.csv: cannot create the folder /dev/null/dir: Not a directory"],
     );
-    row(
+    rows.row(
         &[Logger],
         &["--json", "/dev/null/dir/x.json"],
         &["--json /dev/null/dir/x.json: cannot create the folder /dev/null/dir: Not a directory"],
     );
     for flag in ["--csv", "--json", "--plot"] {
-        row(&[Sim], &[flag, "/no/such/dir/f"], &["/no/such/dir"]);
+        rows.row(&[Sim], &[flag, "/no/such/dir/f"], &["/no/such/dir"]);
     }
-    rows
 }
 
 /// Prefixes iceoryx2 refuses as (part of) a service name, or that no

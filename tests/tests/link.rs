@@ -35,6 +35,10 @@ fn link_accounts_for_every_sample_of_a_local_loop_up_to_end() {
     assert!(out.status.success(), "bench link failed: {stderr}");
     let r: Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON from bench link ({e}): {stderr}"));
+    // The same text read as its type, version checked.
+    let typed: bench::commands::link::Report =
+        common::report::document::from_json(&out.stdout).unwrap();
+    assert_eq!(serde_json::to_value(&typed).unwrap(), r);
     let cycles = run.summary.cycles;
     assert_eq!(cycles, 1500, "{}", run.stderr);
     assert_eq!(r["ended_by"], "end", "{r}");

@@ -49,6 +49,25 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let p = prefix("plant");
+    let csv_path = dir.path().join("py-plant.csv");
+    let json_path = dir.path().join("py-plant.json");
+    run_the_python_plant_under_controller_proc(py, dir.path(), &p, &csv_path, &json_path);
+
+    let rows = read_py_plant(&csv_path);
+    a_cause_on_every_miss_and_the_summary_counts_the_misses(&rows, &json_path);
+    the_python_plant_is_the_offline_simulation_and_tracks_the_reference(&rows);
+}
+
+/// controller-proc at 200 Hz on prefix `p`, writing into `dir`, and
+/// plant.py against it (after plant.py refused an option it lacks): both
+/// end well, plant.py writing its CSV and JSON.
+fn run_the_python_plant_under_controller_proc(
+    py: &Path,
+    dir: &Path,
+    p: &str,
+    csv_path: &Path,
+    json_path: &Path,
+) {
     let controller = Command::new(bin("controller-proc"))
         .args([
             "--rate",
@@ -58,14 +77,12 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
             "--wait-for-plant",
             "20",
             "--prefix",
-            &p,
+            p,
         ])
-        .args(["--out", dir.path().to_str().unwrap()])
+        .args(["--out", dir.to_str().unwrap()])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let csv_path = dir.path().join("py-plant.csv");
-    let json_path = dir.path().join("py-plant.json");
     let plant = Command::new(py)
         .arg(example("plant.py"))
         .args([
@@ -74,7 +91,7 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
             "--duration",
             "3",
             "--prefix",
-            &p,
+            p,
             "--core-free",
         ])
         .output()
@@ -84,7 +101,7 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
     assert!(stderr(&plant).contains("--core-free"), "{}", stderr(&plant));
     let plant = Command::new(py)
         .arg(example("plant.py"))
-        .args(["--rate", "200", "--duration", "3", "--prefix", &p])
+        .args(["--rate", "200", "--duration", "3", "--prefix", p])
         .args([
             "--csv",
             csv_path.to_str().unwrap(),
@@ -105,18 +122,24 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
         "{}",
         stderr(&controller)
     );
+}
 
-    let rows = read_py_plant(&csv_path);
+/// plant.py's CSV has every cycle in order and a miss cause on exactly its
+/// misses; its summary counts the misses past the first 20 cycles.
+fn a_cause_on_every_miss_and_the_summary_counts_the_misses(
+    rows: &[(u64, f64, f64, u32)],
+    json_path: &Path,
+) {
     assert_eq!(rows.len(), 600);
     assert!(rows.iter().enumerate().all(|(i, r)| r.0 == i as u64));
     // A cause on every miss and on nothing else.
-    for r in &rows {
+    for r in rows {
         let missed = r.3 & flags::MISS != 0;
         let cause = MissCause::of_flags(r.3);
         assert_eq!(missed, cause.is_some(), "seq {}: flags {:#x}", r.0, r.3);
     }
     let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(json_path).unwrap()).unwrap();
     let misses = summary["deadline_misses"].as_u64().unwrap();
     assert_eq!(
         misses,
@@ -125,7 +148,11 @@ fn controller_proc_closes_the_loop_with_the_python_plant() {
             .filter(|r| r.3 & flags::MISS != 0)
             .count() as u64
     );
+}
 
+fn the_python_plant_is_the_offline_simulation_and_tracks_the_reference(
+    rows: &[(u64, f64, f64, u32)],
+) {
     // Same model, same arithmetic: the Python plant under controller-proc is
     // the offline simulation bit for bit, up to the first miss.
     let mut cfg = Config::default();

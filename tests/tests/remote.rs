@@ -153,46 +153,107 @@ fn loggers_on_another_domain_record_the_loop_row_for_row() {
         here,
         &["--prefix", &prefix, "--out", &csv("local.csv")],
     );
-    let mut remote_logger = spawn(
-        "logger-proc",
-        &domain_b(),
-        &[
-            "--prefix",
-            &prefix,
-            "--out",
-            &csv("remote.csv"),
-            "--wait-for-loop",
-            "60",
-        ],
-    );
-    let mut python_logger = Command::new(py)
-        .arg(integration_tests::python_example("logger.py"))
-        .args(["--prefix", &prefix, "--every", "0", "--wait-for-loop", "60"])
-        .args(["--csv", &csv("remote-py.csv")])
-        .current_dir(domain_b())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let remote_tail = integration_tests::Tail::new(remote_logger.stderr.take().unwrap());
-    let python_tail = integration_tests::Tail::new(python_logger.stderr.take().unwrap());
-    let within = Duration::from_secs(30);
-    remote_tail.wait_for(
-        "logger-proc: subscribed",
-        "subscribed line of logger-proc on B",
-        within,
-    );
-    python_tail.wait_for(
-        "logger.py: subscribed",
-        "subscribed line of logger.py on B",
-        within,
-    );
+    let on_b = LoggersOnB::subscribed(py, &prefix, &csv);
     link_ready(&prefix);
+    let plant = run_the_plant(here, &prefix);
+    assert!(plant.status.success(), "{}", stderr(&plant));
+    let c = controller.wait_with_output().unwrap();
+    assert!(c.status.success(), "{}", stderr(&c));
+    let l = local_logger.wait_with_output().unwrap();
+    assert!(l.status.success(), "{}", stderr(&l));
+    let p_err = on_b.ended_well();
+
+    let a = seq_rows(&here.join("local.csv"));
+    assert_eq!(a.len(), 10_000, "every cycle logged on A");
+    b_logged_what_a_logged(
+        &a,
+        &seq_rows(&here.join("remote.csv")),
+        &here.join("remote.csv.json"),
+    );
+    let a_header = std::fs::read_to_string(here.join("local.csv")).unwrap();
+    let a_header = a_header.lines().next().unwrap();
+    python_logged_what_a_logged(a_header, &a, &here.join("remote-py.csv"), &p_err);
+}
+
+/// The loggers on domain B, logger-proc and logger.py, and their stderr.
+struct LoggersOnB {
+    remote_logger: Child,
+    remote_tail: integration_tests::Tail,
+    python_logger: Child,
+    python_tail: integration_tests::Tail,
+}
+
+impl LoggersOnB {
+    /// Starts both on `prefix` (into remote.csv and remote-py.csv, as
+    /// `csv` names them) and waits until each has subscribed.
+    fn subscribed(py: &Path, prefix: &str, csv: &dyn Fn(&str) -> String) -> Self {
+        let mut remote_logger = spawn(
+            "logger-proc",
+            &domain_b(),
+            &[
+                "--prefix",
+                prefix,
+                "--out",
+                &csv("remote.csv"),
+                "--wait-for-loop",
+                "60",
+            ],
+        );
+        let mut python_logger = Command::new(py)
+            .arg(integration_tests::python_example("logger.py"))
+            .args(["--prefix", prefix, "--every", "0", "--wait-for-loop", "60"])
+            .args(["--csv", &csv("remote-py.csv")])
+            .current_dir(domain_b())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let remote_tail = integration_tests::Tail::new(remote_logger.stderr.take().unwrap());
+        let python_tail = integration_tests::Tail::new(python_logger.stderr.take().unwrap());
+        let within = Duration::from_secs(30);
+        remote_tail.wait_for(
+            "logger-proc: subscribed",
+            "subscribed line of logger-proc on B",
+            within,
+        );
+        python_tail.wait_for(
+            "logger.py: subscribed",
+            "subscribed line of logger.py on B",
+            within,
+        );
+        LoggersOnB {
+            remote_logger,
+            remote_tail,
+            python_logger,
+            python_tail,
+        }
+    }
+
+    /// Both ended well, logger-proc having received the END too: what
+    /// logger.py said.
+    fn ended_well(self) -> String {
+        let LoggersOnB {
+            mut remote_logger,
+            remote_tail,
+            mut python_logger,
+            python_tail,
+        } = self;
+        let (r, r_err) = (remote_logger.wait().unwrap(), remote_tail.finish());
+        assert!(r.success(), "logger-proc on B: {r_err}");
+        assert!(r_err.contains("ended: end"), "the END crossed too: {r_err}");
+        let (p, p_err) = (python_logger.wait().unwrap(), python_tail.finish());
+        assert!(p.success(), "logger.py on B: {p_err}");
+        p_err
+    }
+}
+
+/// The plant on domain A at 1000 Hz for 10 s, run to its end.
+fn run_the_plant(here: &Path, prefix: &str) -> Output {
     let plant = spawn(
         "plant-proc",
         here,
         &[
             "--prefix",
-            &prefix,
+            prefix,
             "--core",
             "0",
             "--rate",
@@ -205,28 +266,7 @@ fn loggers_on_another_domain_record_the_loop_row_for_row() {
             "event",
         ],
     );
-    let plant = plant.wait_with_output().unwrap();
-    assert!(plant.status.success(), "{}", stderr(&plant));
-    let c = controller.wait_with_output().unwrap();
-    assert!(c.status.success(), "{}", stderr(&c));
-    let l = local_logger.wait_with_output().unwrap();
-    assert!(l.status.success(), "{}", stderr(&l));
-    let (r, r_err) = (remote_logger.wait().unwrap(), remote_tail.finish());
-    assert!(r.success(), "logger-proc on B: {r_err}");
-    assert!(r_err.contains("ended: end"), "the END crossed too: {r_err}");
-    let (p, p_err) = (python_logger.wait().unwrap(), python_tail.finish());
-    assert!(p.success(), "logger.py on B: {p_err}");
-
-    let a = seq_rows(&here.join("local.csv"));
-    assert_eq!(a.len(), 10_000, "every cycle logged on A");
-    b_logged_what_a_logged(
-        &a,
-        &seq_rows(&here.join("remote.csv")),
-        &here.join("remote.csv.json"),
-    );
-    let a_header = std::fs::read_to_string(here.join("local.csv")).unwrap();
-    let a_header = a_header.lines().next().unwrap();
-    python_logged_what_a_logged(a_header, &a, &here.join("remote-py.csv"), &p_err);
+    plant.wait_with_output().unwrap()
 }
 
 /// The Python logger on B has A's every row, value for value (it writes

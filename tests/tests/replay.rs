@@ -153,6 +153,11 @@ fn a_changed_phi_diverges_at_the_first_cycle_and_says_so() {
                 "{file} missing: {out}{err}"
             );
         }
+        let doc: bench::commands::replay::report::ReplayJson =
+            common::report::document::read(&dir.path().join("replay.json")).unwrap();
+        assert!(!doc.identical);
+        let d = doc.first_divergence.expect("it diverged");
+        assert_eq!((d.seq, d.signal.as_ref()), (first.seq, "u"), "{out}");
         let table = std::fs::read_to_string(dir.path().join("differences.csv")).unwrap();
         let u = table.lines().find(|l| l.starts_with("u,")).unwrap();
         let max: f64 = u.split(',').nth(1).unwrap().parse().unwrap();

@@ -76,6 +76,9 @@ fn a_grid_corner_of_a_soft_joint_diverges_and_is_reported_so() {
     let doc = json(&out.join("robust.json"));
     assert_eq!(doc["runs"], 4);
     assert_eq!(doc["verdicts"]["diverged"], 2, "{text}");
+    let typed: bench::commands::robust::report::Robust =
+        common::report::document::read(&out.join("robust.json")).unwrap();
+    assert_eq!((typed.runs, typed.verdicts["diverged"]), (4, 2));
     let mut r = csv::Reader::from_path(out.join("runs.csv")).unwrap();
     for rec in r.records() {
         let rec = rec.unwrap();
@@ -152,6 +155,8 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
     ];
     bench(&args, &out);
     let doc = json(&out.join("tune.json"));
+    let typed: bench::commands::tune::Tuned =
+        common::report::document::read(&out.join("tune.json")).unwrap();
     let history: Vec<f64> = doc["history"]
         .as_array()
         .unwrap()
@@ -167,6 +172,7 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
             .unwrap()
             .clone()
     };
+    assert_eq!(typed.history, history);
     let (tuned, start) = (by("tuned"), by("fig1"));
     let (t, s) = (
         tuned["training"]["cost"].as_f64().unwrap(),

@@ -25,6 +25,10 @@ fn thirty_seconds_at_1_khz_with_the_logger_balance_the_books() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("no soak.json on stdout ({e}): {stderr}"));
+    // What it printed is its soak.json, and both read as the type.
+    let typed: bench::commands::soak::Soak =
+        common::report::document::read(&dir.path().join("soak.json")).unwrap();
+    assert_eq!(serde_json::to_value(&typed).unwrap(), doc);
     let p = &doc["points"][0];
     for check in p["checks"].as_array().unwrap() {
         assert!(check[1].as_bool().unwrap(), "{}: {p:#}", check[0]);

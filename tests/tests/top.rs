@@ -94,6 +94,10 @@ fn top_joins_a_running_loop_its_snapshot_adds_up_and_it_fails_by_name_once_the_l
     );
     let snap: Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON snapshot ({e}): {stderr}"));
+    // The same text read as its type, version checked.
+    let typed: bench::watch::stats::Snapshot =
+        common::report::document::from_json(&out.stdout).unwrap();
+    assert_eq!(serde_json::to_value(&typed).unwrap(), snap);
 
     assert_eq!(snap["prefix"], prefix.as_str(), "{snap}");
     assert_eq!(snap["loop_seen"], true, "{snap}");

@@ -1,6 +1,9 @@
 //! `bench design`: the gain design and the paper's bounds.
 
 use common::cli::ParamArgs;
+use common::design::Design;
+use common::report::Document;
+use serde::{Deserialize, Serialize};
 
 use crate::Failure;
 
@@ -45,12 +48,33 @@ fn parse_b(s: &str) -> Result<[f64; 3], String> {
     <[f64; 3]>::try_from(v).map_err(|v| format!("expected three numbers b2,b3,b4, got {}", v.len()))
 }
 
+/// `bench design --json`: the design, versioned.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+pub struct DesignJson {
+    pub schema_version: u32,
+    #[serde(flatten)]
+    pub design: Design,
+}
+
+impl Document for DesignJson {
+    const WHAT: &'static str = "bench design --json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
 pub fn run(args: &DesignArgs) -> Result<(), Failure> {
     let d = scenario(args)?.design()?;
     if args.json {
+        let doc = DesignJson {
+            schema_version: DesignJson::SCHEMA_VERSION,
+            design: d,
+        };
         println!(
             "{}",
-            serde_json::to_string_pretty(&d).map_err(|e| Failure::Run(e.to_string()))?
+            serde_json::to_string_pretty(&doc).map_err(|e| Failure::Run(e.to_string()))?
         );
     } else {
         print(&d);
@@ -81,7 +105,7 @@ fn scenario(args: &DesignArgs) -> Result<common::config::Config, Failure> {
     Ok(cfg)
 }
 
-fn print(d: &common::design::Design) {
+fn print(d: &Design) {
     let list = |v: &[f64]| {
         v.iter()
             .map(|x| format!("{x}"))

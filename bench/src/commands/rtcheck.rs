@@ -1,8 +1,10 @@
 //! `bench rt-check`: the machine's real-time readiness on one screen.
 
-use common::rt::Environment;
-use serde::Serialize;
-use serde_json::json;
+use std::borrow::Cow;
+
+use common::report::Document;
+use common::rt::{Environment, IdleReport};
+use serde::{Deserialize, Serialize};
 
 use crate::Failure;
 
@@ -13,11 +15,30 @@ pub struct RtCheckArgs {
     pub json: bool,
 }
 
+/// `bench rt-check --json`: what was read, each check, the idle states.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RtCheck {
+    pub schema_version: u32,
+    pub environment: Environment,
+    pub checks: Vec<Item>,
+    pub idle: IdleReport,
+    pub idle_meaning: Vec<String>,
+}
+
+impl Document for RtCheck {
+    const WHAT: &'static str = "bench rt-check --json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
 /// One line of the verdict: what was read, whether it is fine for a hard
 /// real-time loop, and what it means.
-#[derive(Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Item {
-    pub item: &'static str,
+    pub item: Cow<'static, str>,
     pub value: String,
     pub ok: bool,
     pub meaning: String,
@@ -39,7 +60,7 @@ fn kernel(e: &Environment) -> Vec<Item> {
     let mut v = Vec::new();
     let rt = e.preemption == "PREEMPT_RT";
     v.push(Item {
-        item: "preemption model",
+        item: Cow::Borrowed("preemption model"),
         value: e.preemption.clone(),
         ok: rt,
         meaning: if rt {
@@ -53,7 +74,7 @@ fn kernel(e: &Environment) -> Vec<Item> {
         .clone()
         .unwrap_or_else(|| "unknown".into());
     v.push(Item {
-        item: "RT throttling",
+        item: Cow::Borrowed("RT throttling"),
         ok: throttle == "-1",
         meaning: if throttle == "-1" {
             "off: a SCHED_FIFO loop may use the whole core".into()
@@ -64,7 +85,7 @@ fn kernel(e: &Environment) -> Vec<Item> {
     });
     let iso = e.isolated_cores.clone().unwrap_or_default();
     v.push(Item {
-        item: "isolated cores",
+        item: Cow::Borrowed("isolated cores"),
         ok: !iso.is_empty(),
         meaning: if iso.is_empty() {
             "none: the scheduler and interrupts share the loop's cores (isolcpus=, nohz_full= on the kernel command line)".into()
@@ -74,7 +95,7 @@ fn kernel(e: &Environment) -> Vec<Item> {
         value: if iso.is_empty() { "none".into() } else { iso },
     });
     v.push(Item {
-        item: "cores online",
+        item: Cow::Borrowed("cores online"),
         value: e.cores_online.to_string(),
         ok: e.cores_online >= 2,
         meaning: "plant and controller each want a core of their own".into(),
@@ -87,7 +108,7 @@ fn clocks(e: &Environment) -> Vec<Item> {
     let mut v = Vec::new();
     let cs = e.clocksource.clone().unwrap_or_else(|| "unknown".into());
     v.push(Item {
-        item: "clock source",
+        item: Cow::Borrowed("clock source"),
         ok: cs == "tsc",
         meaning: if cs == "tsc" {
             "TSC: CLOCK_MONOTONIC is read in the vDSO, tens of ns".into()
@@ -98,7 +119,7 @@ fn clocks(e: &Environment) -> Vec<Item> {
     });
     let gov = e.governor.clone();
     v.push(Item {
-        item: "CPU frequency governor",
+        item: Cow::Borrowed("CPU frequency governor"),
         ok: gov.as_deref().is_none_or(|g| g == "performance"),
         meaning: match gov.as_deref() {
             None => "not exposed (typical of a VM): the host decides".into(),
@@ -109,7 +130,7 @@ fn clocks(e: &Environment) -> Vec<Item> {
     });
     let slack = e.timer_slack_ns;
     v.push(Item {
-        item: "default timer slack",
+        item: Cow::Borrowed("default timer slack"),
         value: slack.map_or("unknown".into(), |s| format!("{s} ns")),
         ok: true,
         meaning: "the loop processes set their own to 1 ns (unprivileged); the default 50 µs would make every sleep late".into(),
@@ -124,7 +145,7 @@ fn memory(e: &Environment) -> Vec<Item> {
     // SAFETY: geteuid has no preconditions.
     let root = unsafe { libc::geteuid() } == 0;
     v.push(Item {
-        item: "memlock limit",
+        item: Cow::Borrowed("memlock limit"),
         value: memlock.map_or("unlimited".into(), mib),
         ok: root || memlock.is_none_or(|m| m >= 512 * 1024 * 1024),
         meaning: if root {
@@ -134,7 +155,7 @@ fn memory(e: &Environment) -> Vec<Item> {
         },
     });
     v.push(Item {
-        item: "/dev/shm",
+        item: Cow::Borrowed("/dev/shm"),
         value: match (e.shm_total_bytes, e.shm_free_bytes) {
             (Some(t), Some(f)) => format!("{} free of {}", mib(f), mib(t)),
             _ => "not mounted".into(),
@@ -150,7 +171,13 @@ pub fn run(args: &RtCheckArgs) -> Result<(), Failure> {
     let items = assess(&env);
     let idle = common::rt::probe_idle();
     if args.json {
-        let doc = json!({ "environment": env, "checks": items, "idle": idle, "idle_meaning": idle.meaning() });
+        let doc = RtCheck {
+            schema_version: RtCheck::SCHEMA_VERSION,
+            idle_meaning: idle.meaning(),
+            environment: env,
+            checks: items,
+            idle,
+        };
         println!(
             "{}",
             serde_json::to_string_pretty(&doc).map_err(|e| Failure::Run(e.to_string()))?

@@ -1,13 +1,64 @@
 //! `bench sim`: the offline closed loop.
 
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use common::cli::ParamArgs;
-use common::sim::Simulation;
+use common::config::Config;
+use common::report::Document;
+use common::sim::{Chattering, FaultResponse, ObserverError, SimRun, Simulation, Tracking};
+use serde::{Deserialize, Serialize};
 
 use crate::render::{output, plot, table};
 use crate::Failure;
+
+/// `bench sim --json FILE`: the run's figures and the scenario it ran.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimSummary {
+    pub schema_version: u32,
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub periods: usize,
+    pub wall_time_s: f64,
+    pub plant_km: f64,
+    pub tracking: Tracking,
+    pub observer_error: ObserverError,
+    pub chattering: Chattering,
+    pub saturated_fraction: f64,
+    pub finite: bool,
+    pub faults: Vec<FaultResponse>,
+    pub config: Config,
+}
+
+impl Document for SimSummary {
+    const WHAT: &'static str = "bench sim's --json file";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
+impl SimSummary {
+    fn new(cfg: &Config, run: &SimRun, faults: Vec<FaultResponse>, elapsed: Duration) -> Self {
+        let m = &run.metrics;
+        Self {
+            schema_version: Self::SCHEMA_VERSION,
+            rate_hz: cfg.sim.rate,
+            duration_s: cfg.sim.duration,
+            periods: run.rows.len(),
+            wall_time_s: elapsed.as_secs_f64(),
+            plant_km: cfg.plant.coeffs().km,
+            tracking: m.tracking.clone(),
+            observer_error: m.observer_error.clone(),
+            chattering: m.chattering.clone(),
+            saturated_fraction: m.saturated_fraction,
+            finite: m.finite,
+            faults,
+            config: cfg.clone(),
+        }
+    }
+}
 
 #[derive(clap::Args)]
 pub struct SimArgs {
@@ -94,7 +145,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         output::write_csv(path, &run.rows)?;
     }
     if let Some(path) = &args.json {
-        output::write_json(path, &output::sim_summary(&cfg, &run, &faults, elapsed))?;
+        output::write_json(path, &SimSummary::new(&cfg, &run, faults.clone(), elapsed))?;
     }
     if let Some(path) = &args.plot {
         plot::response(path, &run.rows, &plot_title(&cfg))?;

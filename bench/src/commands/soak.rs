@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 use common::msg::flags;
 use common::report::summary::Allocations;
-use common::report::{self, PairSummary};
-use serde::Serialize;
+use common::report::{self, Document, PairSummary};
+use serde::{Deserialize, Serialize};
 
 use crate::render::output;
 use crate::Failure;
@@ -59,7 +59,7 @@ fn parse_point(s: &str) -> Result<(f64, f64), String> {
 
 /// What one point's books say. A figure a process did not report (it
 /// crashed) is none, and the checks on it fail.
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct SoakPoint {
     pub rate_hz: f64,
     pub duration_s: f64,
@@ -90,7 +90,7 @@ pub struct SoakPoint {
 }
 
 /// One process's resident memory over a point.
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct RssGrowth {
     pub first: Option<u64>,
     pub last: Option<u64>,
@@ -100,11 +100,21 @@ pub struct RssGrowth {
 }
 
 /// soak.json.
-#[derive(Serialize)]
-struct Soak<'a> {
-    points: &'a [SoakPoint],
-    rss_every_s: f64,
-    rss_slack_kb: u64,
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+pub struct Soak {
+    pub schema_version: u32,
+    pub points: Vec<SoakPoint>,
+    pub rss_every_s: f64,
+    pub rss_slack_kb: u64,
+}
+
+impl Document for Soak {
+    const WHAT: &'static str = "bench soak's soak.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
 }
 
 pub fn run(args: &SoakArgs) -> Result<(), Failure> {
@@ -128,7 +138,8 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
         points.push(book(rate, secs, &summary, &dir, args.rss_slack_kb)?);
     }
     let doc = Soak {
-        points: &points,
+        schema_version: Soak::SCHEMA_VERSION,
+        points,
         rss_every_s: args.rss_every,
         rss_slack_kb: args.rss_slack_kb,
     };
@@ -137,9 +148,13 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
     } else {
-        print_table(&points, &out);
+        print_table(&doc.points, &out);
     }
-    if points.iter().all(|p| p.checks.iter().all(|(_, ok)| *ok)) {
+    if doc
+        .points
+        .iter()
+        .all(|p| p.checks.iter().all(|(_, ok)| *ok))
+    {
         Ok(())
     } else {
         Err(Failure::Run(format!(

@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 
 use common::cli::CoreArg;
 use common::report::summary::{Allocations, ByProcess, PinnedCores};
-use common::report::{self, PairSummary};
+use common::report::{self, Document, PairSummary};
 use common::rt::{CpuReport, Environment};
 use common::stats::Summary;
 use common::wait::WaitStrategy;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::render::{output, plot};
 use crate::Failure;
@@ -102,22 +102,22 @@ fn validate(a: &SweepArgs) -> Result<(), Failure> {
 }
 
 /// One point of the sweep (a row of sweep.json), from its `bench pair` summary.
-#[derive(Serialize)]
-struct Point {
-    rate_hz: f64,
-    wait: WaitStrategy,
-    budget_ns: u64,
-    measured_cycles: u64,
-    deadline_misses: u64,
-    inside_budget_pct: f64,
-    longest_miss_run: u64,
-    controller_gaps: Option<u64>,
-    round_trip_ns: Option<Summary>,
-    cpu: ByProcess<CpuReport>,
-    steal_ms_per_s: BTreeMap<String, f64>,
-    allocations_in_cycle: Allocations,
-    processes: BTreeMap<String, String>,
-    dir: String,
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    pub rate_hz: f64,
+    pub wait: WaitStrategy,
+    pub budget_ns: u64,
+    pub measured_cycles: u64,
+    pub deadline_misses: u64,
+    pub inside_budget_pct: f64,
+    pub longest_miss_run: u64,
+    pub controller_gaps: Option<u64>,
+    pub round_trip_ns: Option<Summary>,
+    pub cpu: ByProcess<CpuReport>,
+    pub steal_ms_per_s: BTreeMap<String, f64>,
+    pub allocations_in_cycle: Allocations,
+    pub processes: BTreeMap<String, String>,
+    pub dir: String,
 }
 
 impl Point {
@@ -153,17 +153,27 @@ impl Point {
 }
 
 /// sweep.json.
-#[derive(Serialize)]
-struct Sweep {
-    duration_s: f64,
-    rt: bool,
-    cpu_latency: common::rt::CpuLatency,
-    budget_fraction: f64,
-    hold_pct: f64,
-    points: Vec<Point>,
-    highest_rate_held: BTreeMap<String, Option<f64>>,
-    environment: Environment,
-    cores: PinnedCores,
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    pub schema_version: u32,
+    pub duration_s: f64,
+    pub rt: bool,
+    pub cpu_latency: common::rt::CpuLatency,
+    pub budget_fraction: f64,
+    pub hold_pct: f64,
+    pub points: Vec<Point>,
+    pub highest_rate_held: BTreeMap<String, Option<f64>>,
+    pub environment: Environment,
+    pub cores: PinnedCores,
+}
+
+impl Document for Sweep {
+    const WHAT: &'static str = "bench sweep's sweep.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
 }
 
 pub fn run(a: &SweepArgs) -> Result<(), Failure> {
@@ -175,6 +185,7 @@ pub fn run(a: &SweepArgs) -> Result<(), Failure> {
     common::rt::install_stop_handler();
     let points = measure(a, &out)?;
     let doc = Sweep {
+        schema_version: Sweep::SCHEMA_VERSION,
         duration_s: a.duration,
         rt: a.rt,
         cpu_latency: a.cpu_latency,

@@ -4,15 +4,15 @@
 //! none, beside the physical floor and bare iceoryx2, and the closed loop
 //! itself.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use common::cli::CoreArg;
 use common::config::SimConfig;
-use common::report;
+use common::report::{self, Document};
 use common::rt;
 use common::stats::{LatencyHistogram, Summary};
-use serde::Serialize;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
 use crate::render::output;
 use crate::Failure;
@@ -107,16 +107,45 @@ fn turn_of(a: &TransportsArgs, trips: u64) -> Turn {
 }
 
 /// One row of the table and of transports.json.
-#[derive(Serialize)]
-struct Row {
-    transport: &'static str,
-    latency_ns: Summary,
-    recorded: u64,
-    unanswered: u64,
-    p50_over_iceoryx2: Option<f64>,
-    p99_over_iceoryx2: Option<f64>,
-    p50_over_floor: Option<f64>,
-    p99_over_floor: Option<f64>,
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub transport: Cow<'static, str>,
+    pub latency_ns: Summary,
+    pub recorded: u64,
+    pub unanswered: u64,
+    pub p50_over_iceoryx2: Option<f64>,
+    pub p99_over_iceoryx2: Option<f64>,
+    pub p50_over_floor: Option<f64>,
+    pub p99_over_floor: Option<f64>,
+}
+
+/// transports.json: the settings and one row per transport.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransportsReport {
+    pub schema_version: u32,
+    pub trips: u64,
+    pub rounds: u64,
+    pub warmup: u64,
+    pub loop_rate_hz: f64,
+    pub cores: Cores,
+    pub transports: Vec<Row>,
+    pub environment: rt::Environment,
+}
+
+/// The pinging and the echoing side's cores.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Cores {
+    pub ping: String,
+    pub echo: String,
+}
+
+impl Document for TransportsReport {
+    const WHAT: &'static str = "bench transports' transports.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
 }
 
 /// `x / base`, none without a base.
@@ -151,7 +180,7 @@ pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
         .zip(&sums)
         .zip(&unanswered)
         .map(|((t, s), u)| Row {
-            transport: t.name(),
+            transport: Cow::Borrowed(t.name()),
             latency_ns: *s,
             recorded: s.count,
             unanswered: *u,
@@ -262,15 +291,19 @@ fn write(
         report::write_hgrm(dir, t.name(), h)
             .map_err(|e| Failure::io("write", &dir.join(format!("{}.hgrm", t.name())), e))?;
     }
-    let doc = json!({
-        "trips": a.trips,
-        "rounds": a.rounds,
-        "warmup": a.warmup,
-        "loop_rate_hz": a.loop_rate,
-        "cores": { "ping": a.ping_core.to_string(), "echo": a.echo_core.to_string() },
-        "transports": rows,
-        "environment": rt::Environment::probe(),
-    });
+    let doc = TransportsReport {
+        schema_version: TransportsReport::SCHEMA_VERSION,
+        trips: a.trips,
+        rounds: a.rounds,
+        warmup: a.warmup,
+        loop_rate_hz: a.loop_rate,
+        cores: Cores {
+            ping: a.ping_core.to_string(),
+            echo: a.echo_core.to_string(),
+        },
+        transports: rows.to_vec(),
+        environment: rt::Environment::probe(),
+    };
     output::write_json(&dir.join(report::TRANSPORTS_REPORT), &doc)?;
     let curves: Vec<(&str, Vec<(f64, f64)>)> = chosen
         .iter()

@@ -1,11 +1,8 @@
 //! Files a run leaves behind: CSV trajectories and JSON summaries.
 
 use std::path::Path;
-use std::time::Duration;
 
-use common::config::Config;
-use common::sim::{Row, SimRun};
-use serde_json::{json, Value};
+use common::sim::Row;
 
 use crate::Failure;
 
@@ -29,28 +26,4 @@ pub fn check_writable(path: &Path) -> Result<(), Failure> {
 
 pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), Failure> {
     common::report::write_trajectory_csv(path, rows).map_err(|e| Failure::io("write", path, e))
-}
-
-/// The `--json` document of `bench sim`.
-pub fn sim_summary(
-    cfg: &Config,
-    run: &SimRun,
-    faults: &[common::sim::FaultResponse],
-    elapsed: Duration,
-) -> Value {
-    let m = &run.metrics;
-    json!({
-        "rate_hz": cfg.sim.rate,
-        "duration_s": cfg.sim.duration,
-        "periods": run.rows.len(),
-        "wall_time_s": elapsed.as_secs_f64(),
-        "plant_km": cfg.plant.coeffs().km,
-        "tracking": m.tracking,
-        "observer_error": m.observer_error,
-        "chattering": m.chattering,
-        "saturated_fraction": m.saturated_fraction,
-        "finite": m.finite,
-        "faults": faults,
-        "config": cfg,
-    })
 }

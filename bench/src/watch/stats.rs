@@ -12,7 +12,7 @@ use std::collections::{BTreeMap, VecDeque};
 use common::msg::{flags, MissCause, PlantState, Telemetry};
 use common::stats::MAX_NS;
 use hdrhistogram::Histogram;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 const NS_PER_S: u64 = 1_000_000_000;
 /// Seconds of the latency window (the current one, partly filled, included).
@@ -102,7 +102,7 @@ pub struct TracePoint {
 }
 
 /// The figures of one leg, ns (`None` while nothing was recorded).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LegFigures {
     pub count: u64,
     pub mean: Option<f64>,
@@ -130,7 +130,7 @@ impl LegFigures {
 }
 
 /// The four legs, by name.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LegSet {
     pub round_trip: LegFigures,
     pub plant_to_controller: LegFigures,
@@ -158,7 +158,7 @@ impl LegSet {
     }
 }
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Latency {
     /// Over the last [`WINDOW_S`] seconds of the loop's clock.
     pub window: LegSet,
@@ -168,7 +168,7 @@ pub struct Latency {
     pub round_trip_now: Option<u64>,
 }
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Misses {
     /// Missed cycles seen (warm-up left out, as in the plant's report).
     pub total: u64,
@@ -183,7 +183,7 @@ pub struct Misses {
     pub by_cause: BTreeMap<String, u64>,
 }
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Watchdog {
     /// The latest cycle carried SAFE.
     pub safe: bool,
@@ -191,7 +191,7 @@ pub struct Watchdog {
     pub safe_entries: u64,
 }
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {
     /// y − yr of the latest matched cycle (y = q2, the measured output), rad.
     pub error: Option<f64>,
@@ -202,9 +202,19 @@ pub struct Tracking {
     pub yr: Option<f64>,
 }
 
+impl common::report::Document for Snapshot {
+    const WHAT: &'static str = "bench top --once --json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
 /// What `bench top --once --json` prints (its fields: docs/loop.md, "Watching a running loop").
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
+    pub schema_version: u32,
     pub prefix: String,
     /// A plant publishes plant-state on the prefix now.
     pub loop_seen: bool,
@@ -481,6 +491,7 @@ impl Stats {
         };
         let last = self.last.as_ref();
         Snapshot {
+            schema_version: <Snapshot as common::report::Document>::SCHEMA_VERSION,
             prefix: prefix.to_string(),
             loop_seen,
             collected_s,

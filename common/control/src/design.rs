@@ -3,7 +3,7 @@
 //! Design-time code: it may allocate, and is never called inside the cycle.
 
 use nalgebra::{DMatrix, Matrix4, SymmetricEigen};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Order of the plant (n) and its relative degree (ρ).
 pub const N: usize = 4;
@@ -28,7 +28,7 @@ pub enum DesignError {
 }
 
 /// A complex number for printing poles.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pole {
     pub re: f64,
     pub im: f64,
@@ -131,7 +131,7 @@ pub fn lyapunov(d: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 }
 
 /// Uncertainty bounds of assumptions (16)-(17) and the margin μ of (37).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Uncertainty {
     pub alpha: f64,
     pub epsilon: f64,
@@ -140,7 +140,7 @@ pub struct Uncertainty {
 }
 
 /// The bounds the paper derives for given uncertainty.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Bounds {
     /// δ of (41): bound on the first ρ transformed estimation errors.
     pub delta: f64,
@@ -151,7 +151,7 @@ pub struct Bounds {
 }
 
 /// Everything the design command prints.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Design {
     pub b: [f64; 4],
     pub sigma: f64,

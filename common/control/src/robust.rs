@@ -203,7 +203,7 @@ impl Default for Thresholds {
 }
 
 /// A run's verdict, worst first.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Verdict {
     Diverged,
@@ -232,7 +232,7 @@ impl Verdict {
 }
 
 /// One run's figures and verdict.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     pub verdict: Verdict,
     /// RMS and max of `|y − yr|` after settle (rad).

@@ -2,6 +2,7 @@
 //! files ([`files`]), their per-cycle records ([`records`]) and how they are
 //! written ([`writer`]). `bench pair` reads them back with the same types.
 
+pub mod document;
 mod file;
 pub mod files;
 pub mod join;
@@ -12,6 +13,7 @@ pub mod summary;
 pub mod verdict;
 pub mod writer;
 
+pub use document::{Document, DocumentError};
 pub use files::*;
 pub use process::{
     BlackboxDump, BlackboxReport, ControllerReport, EndReason, PlantReport, PortFailures,

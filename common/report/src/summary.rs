@@ -11,6 +11,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::document::DocumentError;
+
 use flexjoint_control::guard::{SensorRejections, TorqueRejections};
 use flexjoint_control::sim;
 use flexjoint_control::sim::FaultResponse;
@@ -279,25 +281,25 @@ pub fn latencies(
     all
 }
 
+impl crate::Document for PairSummary {
+    const WHAT: &'static str = "bench pair's summary.json";
+    const SCHEMA_VERSION: u32 = SCHEMA_VERSION;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
 impl PairSummary {
-    /// Reads a summary back. serde_json writes a NaN as `null`: where an
-    /// `f64` is wanted, `null` reads back as NaN.
-    pub fn from_json(text: &[u8]) -> Result<Self, String> {
-        let value: serde_json::Value = serde_json::from_slice(text).map_err(|e| e.to_string())?;
-        let s = Self::deserialize(nan::NullAsNan(&value)).map_err(|e| e.to_string())?;
-        if s.schema_version != SCHEMA_VERSION {
-            return Err(format!(
-                "schema_version {}: this reader knows {SCHEMA_VERSION}",
-                s.schema_version
-            ));
-        }
-        Ok(s)
+    /// Reads a summary back ([`crate::document::from_json`]: NaN as
+    /// `null`, another schema_version refused by name).
+    pub fn from_json(text: &[u8]) -> Result<Self, DocumentError> {
+        crate::document::from_json(text)
     }
 
     /// Reads `summary.json`; the error names the file.
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Self::from_json(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn read(path: &Path) -> Result<Self, DocumentError> {
+        crate::document::read(path)
     }
 
     /// The run's answer in words: budget, causes, tracking, what next.
@@ -330,117 +332,6 @@ pub fn write_whole<E: std::fmt::Display>(
             }
         )
     })
-}
-
-/// A `serde_json::Value` read with `null` as NaN wherever an `f64` is wanted.
-mod nan {
-    use serde::de::{self, DeserializeSeed, MapAccess, SeqAccess, Visitor};
-    use serde_json::{Error, Value};
-
-    pub struct NullAsNan<'a>(pub &'a Value);
-
-    impl<'de> de::Deserializer<'de> for NullAsNan<'_> {
-        type Error = Error;
-
-        fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, Error> {
-            match self.0 {
-                Value::Array(items) => visitor.visit_seq(Items(items.iter())),
-                Value::Object(map) => visitor.visit_map(Entries {
-                    iter: map.iter(),
-                    value: None,
-                }),
-                other => other.clone().deserialize_any(visitor),
-            }
-        }
-
-        fn deserialize_f64<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, Error> {
-            match self.0 {
-                Value::Null => visitor.visit_f64(f64::NAN),
-                _ => self.deserialize_any(visitor),
-            }
-        }
-
-        fn deserialize_f32<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, Error> {
-            self.deserialize_f64(visitor)
-        }
-
-        fn deserialize_option<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, Error> {
-            match self.0 {
-                Value::Null => visitor.visit_none(),
-                _ => visitor.visit_some(self),
-            }
-        }
-
-        fn deserialize_newtype_struct<V: Visitor<'de>>(
-            self,
-            _name: &'static str,
-            visitor: V,
-        ) -> Result<V::Value, Error> {
-            visitor.visit_newtype_struct(self)
-        }
-
-        fn deserialize_enum<V: Visitor<'de>>(
-            self,
-            name: &'static str,
-            variants: &'static [&'static str],
-            visitor: V,
-        ) -> Result<V::Value, Error> {
-            self.0.clone().deserialize_enum(name, variants, visitor)
-        }
-
-        serde::forward_to_deserialize_any! {
-            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 char str string bytes byte_buf
-            unit unit_struct seq tuple tuple_struct map struct identifier ignored_any
-        }
-    }
-
-    struct Items<'a>(std::slice::Iter<'a, Value>);
-
-    impl<'de> SeqAccess<'de> for Items<'_> {
-        type Error = Error;
-
-        fn next_element_seed<T: DeserializeSeed<'de>>(
-            &mut self,
-            seed: T,
-        ) -> Result<Option<T::Value>, Error> {
-            self.0
-                .next()
-                .map(|v| seed.deserialize(NullAsNan(v)))
-                .transpose()
-        }
-
-        fn size_hint(&self) -> Option<usize> {
-            Some(self.0.len())
-        }
-    }
-
-    struct Entries<'a> {
-        iter: serde_json::map::Iter<'a>,
-        value: Option<&'a Value>,
-    }
-
-    impl<'de> MapAccess<'de> for Entries<'_> {
-        type Error = Error;
-
-        fn next_key_seed<K: DeserializeSeed<'de>>(
-            &mut self,
-            seed: K,
-        ) -> Result<Option<K::Value>, Error> {
-            let Some((key, value)) = self.iter.next() else {
-                return Ok(None);
-            };
-            self.value = Some(value);
-            seed.deserialize(Value::String(key.clone())).map(Some)
-        }
-
-        fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, Error> {
-            let value = self
-                .value
-                .take()
-                .ok_or_else(|| de::Error::custom("a value without its key"))?;
-            seed.deserialize(NullAsNan(value))
-        }
-    }
 }
 
 #[cfg(test)]
@@ -537,19 +428,30 @@ pub(crate) mod tests {
     #[test]
     fn a_missing_key_is_an_error_not_a_zero_or_a_none() {
         let v = serde_json::to_value(sample()).unwrap();
-        for key in ["cycles", "logger", "controller_gaps", "schema_version"] {
+        for key in ["cycles", "logger", "controller_gaps"] {
             let mut w = v.clone();
             w.as_object_mut().unwrap().remove(key);
             let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
+            let e = e.to_string();
             assert!(e.contains(&format!("missing field `{key}`")), "{key}: {e}");
         }
+        let mut w = v.clone();
+        w.as_object_mut().unwrap().remove("schema_version");
+        let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "bench pair's summary.json: no schema_version key (not such a document)"
+        );
         let mut w = v.clone();
         w["cpu"].as_object_mut().unwrap().remove("controller");
         assert!(PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).is_err());
         let mut w = v;
         w["schema_version"] = 2.into();
         let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
-        assert!(e.contains("schema_version 2"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "bench pair's summary.json: schema_version 2, this reader knows 1"
+        );
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! `bench jitter`: cyclictest-style wake-up latency of the plant's periodic
 //! timer alone, so that a user can tell the machine's jitter from the loop's.
 
-mod vs_cyclictest;
+pub mod vs_cyclictest;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -9,8 +9,11 @@ use std::path::{Path, PathBuf};
 use common::cli::CoreArg;
 use common::config::SimConfig;
 use common::report as files;
+use common::report::Document;
+use common::rt::RtStep;
 use common::rt::{self, RtReport};
-use serde_json::json;
+use common::stats::Summary;
+use serde::{Deserialize, Serialize};
 
 use crate::render::{output, plot, progress};
 use crate::Failure;
@@ -163,6 +166,79 @@ fn print(args: &JitterArgs, w: &Wakeups) {
     );
 }
 
+/// jitter.json.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JitterReport {
+    pub schema_version: u32,
+    pub rate_hz: f64,
+    pub wait: JitterWait,
+    pub wakeups: u64,
+    /// With `--wait spin`: the times the CPU was taken from the thread.
+    pub cpu_gaps: Option<CpuGaps>,
+    pub min_ns: u64,
+    pub avg_ns: f64,
+    pub max_ns: u64,
+    /// Wake-ups later than the last bucket.
+    pub overflow: u64,
+    pub bucket_us: u64,
+    pub buckets: usize,
+    pub latency_ns: Summary,
+    pub rt: Vec<RtStep>,
+    pub environment: rt::Environment,
+}
+
+/// The CPU taken from a spinning thread, longer than `threshold_ns` a time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CpuGaps {
+    pub threshold_ns: u64,
+    pub count: u64,
+    pub per_s: f64,
+    pub total_ns: u64,
+    pub ms_per_s: f64,
+    pub longest_ns: u64,
+    pub length_ns: Summary,
+}
+
+impl Document for JitterReport {
+    const WHAT: &'static str = "bench jitter's jitter.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
+impl JitterReport {
+    fn new(args: &JitterArgs, plan: &Plan, w: &Wakeups, report: &RtReport) -> Self {
+        let wall_s = (w.done as f64 / args.rate).max(1e-9);
+        let gaps = &w.gaps;
+        Self {
+            schema_version: Self::SCHEMA_VERSION,
+            rate_hz: args.rate,
+            wait: args.wait,
+            wakeups: w.done,
+            cpu_gaps: (args.wait == JitterWait::Spin).then(|| CpuGaps {
+                threshold_ns: plan.gap_ns,
+                count: gaps.count,
+                per_s: gaps.count as f64 / wall_s,
+                total_ns: gaps.total_ns,
+                ms_per_s: gaps.total_ns as f64 / 1e6 / wall_s,
+                longest_ns: gaps.longest_ns,
+                length_ns: gaps.lengths.summary(),
+            }),
+            min_ns: w.min,
+            avg_ns: w.avg,
+            max_ns: w.max,
+            overflow: w.overflow,
+            bucket_us: 1,
+            buckets: args.buckets,
+            latency_ns: w.hist.summary(),
+            rt: report.steps.clone(),
+            environment: rt::Environment::probe(),
+        }
+    }
+}
+
 /// jitter.json, the histograms, histogram.txt and jitter.png.
 fn write(
     dir: &Path,
@@ -171,31 +247,8 @@ fn write(
     w: &Wakeups,
     report: &RtReport,
 ) -> Result<(), Failure> {
-    let wall_s = w.done as f64 / args.rate;
     let gaps = &w.gaps;
-    let doc = json!({
-        "rate_hz": args.rate,
-        "wait": format!("{:?}", args.wait).to_lowercase(),
-        "wakeups": w.done,
-        "cpu_gaps": (args.wait == JitterWait::Spin).then(|| json!({
-            "threshold_ns": plan.gap_ns,
-            "count": gaps.count,
-            "per_s": gaps.count as f64 / wall_s.max(1e-9),
-            "total_ns": gaps.total_ns,
-            "ms_per_s": gaps.total_ns as f64 / 1e6 / wall_s.max(1e-9),
-            "longest_ns": gaps.longest_ns,
-            "length_ns": gaps.lengths.summary(),
-        })),
-        "min_ns": w.min,
-        "avg_ns": w.avg,
-        "max_ns": w.max,
-        "overflow": w.overflow,
-        "bucket_us": 1,
-        "buckets": args.buckets,
-        "latency_ns": w.hist.summary(),
-        "rt": report.steps,
-        "environment": rt::Environment::probe(),
-    });
+    let doc = JitterReport::new(args, plan, w, report);
     output::write_json(&dir.join(files::JITTER_REPORT), &doc)?;
     let hgrm = |name: &str, h| {
         files::write_hgrm(dir, name, h)

@@ -6,8 +6,9 @@
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use common::report as files;
-use serde_json::json;
+use common::report::{self as files, Document};
+use common::rt::CpuLatency;
+use serde::{Deserialize, Serialize};
 
 use super::JitterArgs;
 use crate::render::output;
@@ -15,10 +16,54 @@ use crate::Failure;
 use flexjoint_measure::cyclictest::{self, Distribution, Settings};
 
 /// One round: cyclictest, then bench jitter.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-struct Round {
-    cyclictest: Distribution,
-    bench: Distribution,
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Round {
+    pub cyclictest: Distribution,
+    pub bench: Distribution,
+}
+
+/// vs-cyclictest.json: the settings, every round, the medians and ratios.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VsCyclictest {
+    pub schema_version: u32,
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub core: String,
+    pub fifo_priority: Option<i32>,
+    pub cpu_latency: CpuLatency,
+    pub cyclictest_args: Vec<String>,
+    pub rounds: Vec<Round>,
+    pub median: Medians,
+    pub ratio: Ratio,
+}
+
+/// The medians over the rounds, by tool.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Medians {
+    pub cyclictest: Percentiles,
+    pub bench: Percentiles,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    pub p50_us: f64,
+    pub p99_us: f64,
+}
+
+/// bench jitter's median over cyclictest's.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ratio {
+    pub p50: f64,
+    pub p99: f64,
+}
+
+impl Document for VsCyclictest {
+    const WHAT: &'static str = "bench jitter --vs-cyclictest's vs_cyclictest.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
 }
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
@@ -121,17 +166,27 @@ fn report(args: &JitterArgs, s: &Settings, rounds: &[Round], out: &Path) -> Resu
     println!(
         "\n  medians: cyclictest p50 {c50} p99 {c99}; bench jitter p50 {b50} p99 {b99}; ratio bench/cyclictest p50 {r50:.2}, p99 {r99:.2} (goal: within 10 %)"
     );
-    let doc = json!({
-        "rate_hz": args.rate,
-        "duration_s": args.duration,
-        "core": args.core.to_string(),
-        "fifo_priority": s.fifo,
-        "cpu_latency": args.cpu_latency,
-        "cyclictest_args": cyclictest::args(s),
-        "rounds": rounds,
-        "median": { "cyclictest": { "p50_us": c50, "p99_us": c99 }, "bench": { "p50_us": b50, "p99_us": b99 } },
-        "ratio": { "p50": r50, "p99": r99 },
-    });
+    let doc = VsCyclictest {
+        schema_version: VsCyclictest::SCHEMA_VERSION,
+        rate_hz: args.rate,
+        duration_s: args.duration,
+        core: args.core.to_string(),
+        fifo_priority: s.fifo,
+        cpu_latency: args.cpu_latency,
+        cyclictest_args: cyclictest::args(s),
+        rounds: rounds.to_vec(),
+        median: Medians {
+            cyclictest: Percentiles {
+                p50_us: c50,
+                p99_us: c99,
+            },
+            bench: Percentiles {
+                p50_us: b50,
+                p99_us: b99,
+            },
+        },
+        ratio: Ratio { p50: r50, p99: r99 },
+    };
     let path = out.join(files::VS_CYCLICTEST_REPORT);
     output::write_json(&path, &doc)?;
     println!("  results in {}", out.display());

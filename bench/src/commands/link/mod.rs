@@ -14,10 +14,12 @@ pub mod ports;
 pub mod ready;
 pub mod stats;
 
+use std::borrow::Cow;
 use std::time::{Duration, Instant};
 
 use common::channel::{self, ServiceNames};
-use serde::Serialize;
+use common::report::Document;
+use serde::{Deserialize, Serialize};
 
 use crate::Failure;
 use ports::Ports;
@@ -52,7 +54,7 @@ pub struct LinkArgs {
 }
 
 /// Why the measurement ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ended {
     Duration,
@@ -64,10 +66,11 @@ pub enum Ended {
 }
 
 /// What `--json` prints.
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
+    pub schema_version: u32,
     pub prefix: String,
-    pub clock: &'static str,
+    pub clock: Cow<'static, str>,
     pub poll_us: u64,
     /// From the first sample to the end (s).
     pub measured_s: f64,
@@ -75,7 +78,16 @@ pub struct Report {
     pub end_seq: Option<u64>,
     pub sensor: Figures,
     pub plant_state: Figures,
-    pub plant_state_note: &'static str,
+    pub plant_state_note: Cow<'static, str>,
+}
+
+impl Document for Report {
+    const WHAT: &'static str = "bench link --json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
 }
 
 pub fn validate(args: &LinkArgs) -> Result<(), Failure> {
@@ -118,15 +130,16 @@ pub fn run(args: &LinkArgs) -> Result<(), Failure> {
     let started = Instant::now();
     let ended_by = measure(args, &ports, &mut link, started)?;
     let report = Report {
+        schema_version: Report::SCHEMA_VERSION,
         prefix: args.prefix.clone(),
-        clock: CLOCK_NOTE,
+        clock: Cow::Borrowed(CLOCK_NOTE),
         poll_us: args.poll_us,
         measured_s: started.elapsed().as_secs_f64(),
         ended_by,
         end_seq: link.end_seq,
         sensor: link.sensor.figures(),
         plant_state: link.plant_state.figures(),
-        plant_state_note: PLANT_STATE_NOTE,
+        plant_state_note: Cow::Borrowed(PLANT_STATE_NOTE),
     };
     if args.json {
         let json = serde_json::to_string_pretty(&report)

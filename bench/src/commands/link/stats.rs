@@ -109,7 +109,7 @@ impl Arrivals {
 }
 
 /// One service's figures.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Figures {
     pub payload_bytes: usize,
     pub received: u64,

@@ -48,10 +48,10 @@ pub fn pairs(row: &Row, a: &Answer) -> [(f64, f64); 12] {
 }
 
 /// The first value that differs.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Divergence {
     pub seq: u64,
-    pub signal: &'static str,
+    pub signal: std::borrow::Cow<'static, str>,
     pub recorded: f64,
     pub replayed: f64,
 }
@@ -64,14 +64,14 @@ pub fn first_difference(row: &Row, a: &Answer) -> Option<Divergence> {
         .find(|(_, (r, p))| r.to_bits() != p.to_bits())
         .map(|(name, (recorded, replayed))| Divergence {
             seq: row.seq,
-            signal: name,
+            signal: std::borrow::Cow::Borrowed(name),
             recorded,
             replayed,
         })
 }
 
 /// One signal's differences over the replay.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct SignalStats {
     pub max_abs: f64,
     pub at_seq: Option<u64>,
@@ -256,7 +256,7 @@ mod tests {
         assert_eq!(first_difference(&row, &a), None);
         a.z_hat[2] = -0.0;
         let d = first_difference(&row, &a).unwrap();
-        assert_eq!((d.seq, d.signal), (7, "z_hat3"));
+        assert_eq!((d.seq, d.signal.as_ref()), (7, "z_hat3"));
         let mut st = Stats::new(1);
         st.add(0, &row, &a);
         st.close(1);

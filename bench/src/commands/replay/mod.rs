@@ -7,10 +7,10 @@
 //! plant does not answer them: open loop), with a difference table and a
 //! plot. docs/replay.md.
 
-mod compare;
+pub mod compare;
 mod drive;
 mod live;
-mod report;
+pub mod report;
 
 use std::path::PathBuf;
 

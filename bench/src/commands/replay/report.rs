@@ -2,11 +2,13 @@
 //! replay the difference table (`differences.csv`, on screen), the JSON
 //! (`replay.json`) and the plot (`replay.png`: recorded and replayed u and ẑ).
 
+use std::borrow::Cow;
 use std::path::Path;
 
+use common::report::Document;
 use flexjoint_recording::Recording;
 use plotters::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::compare::{Divergence, Outcome, SignalStats, Stats, SIGNALS};
 use crate::render::{output, plot};
@@ -51,17 +53,28 @@ pub fn say_recording(rec: &Recording, changes: &[String], offline: bool) {
     );
 }
 
-#[derive(Serialize)]
-struct ReplayJson<'a> {
-    recording: String,
-    changes: &'a [String],
-    identical: bool,
-    compared: u64,
-    skipped_as_live: u64,
-    stopped_at_lost_seq: Option<u64>,
-    first_divergence: Option<&'a Divergence>,
-    cycles_per_s: f64,
-    signals: Vec<(&'static str, SignalStats)>,
+/// replay.json: what was compared, the first divergence, each signal's.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayJson {
+    pub schema_version: u32,
+    pub recording: String,
+    pub changes: Vec<String>,
+    pub identical: bool,
+    pub compared: u64,
+    pub skipped_as_live: u64,
+    pub stopped_at_lost_seq: Option<u64>,
+    pub first_divergence: Option<Divergence>,
+    pub cycles_per_s: f64,
+    pub signals: Vec<(Cow<'static, str>, SignalStats)>,
+}
+
+impl Document for ReplayJson {
+    const WHAT: &'static str = "bench replay's replay.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
 }
 
 /// The table on screen, then the files.
@@ -83,15 +96,20 @@ pub fn write(dir: &Path, rec: &Recording, changes: &[String], o: &Outcome) -> Re
     }
     std::fs::write(&csv, text).map_err(|e| Failure::io("write", &csv, e))?;
     let json = ReplayJson {
+        schema_version: ReplayJson::SCHEMA_VERSION,
         recording: rec.path.display().to_string(),
-        changes,
+        changes: changes.to_vec(),
         identical: o.first.is_none(),
         compared: o.compared,
         skipped_as_live: o.skipped,
         stopped_at_lost_seq: o.stopped_at,
-        first_divergence: o.first.as_ref(),
+        first_divergence: o.first.clone(),
         cycles_per_s: o.cycles_per_s(),
-        signals: SIGNALS.iter().copied().zip(stats.signals).collect(),
+        signals: SIGNALS
+            .iter()
+            .map(|s| Cow::Borrowed(*s))
+            .zip(stats.signals)
+            .collect(),
     };
     output::write_json(&dir.join(REPLAY_JSON), &json)?;
     draw(&dir.join(REPLAY_PLOT), stats, changes).map_err(|e| {

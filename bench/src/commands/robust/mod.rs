@@ -82,7 +82,7 @@ pub struct RobustArgs {
 }
 
 /// What the points are made of.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "kind")]
 pub enum Space {
     MonteCarlo {
@@ -97,11 +97,16 @@ pub enum Space {
 }
 
 impl Space {
+    /// Points in the space.
     pub fn len(&self) -> u64 {
         match self {
             Space::MonteCarlo { samples, .. } => *samples,
             Space::Grid { axes } => axes.iter().map(|g| g.n as u64).product(),
         }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
     }
 
     /// The axes a run's point sets, in column order.

@@ -2,31 +2,34 @@
 //! the worst cases with the command that re-runs each; `robust.json`,
 //! `runs.csv` and `worst-<k>.toml`.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
 use common::config::Config;
+use common::report::Document;
 use common::robust::{Axis, Outcome, Thresholds, Verdict};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{point, Space};
 use crate::render::output;
 use crate::Failure;
 
 /// `robust.json`.
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Robust {
+    pub schema_version: u32,
     pub space: Space,
     /// The loop settings every run had.
-    pub fixed: BTreeMap<&'static str, f64>,
+    pub fixed: BTreeMap<Name, f64>,
     pub thresholds: Thresholds,
     /// Runs done (all of them unless stopped).
     pub runs: u64,
     pub stopped: bool,
-    pub verdicts: BTreeMap<&'static str, u64>,
+    pub verdicts: BTreeMap<Name, u64>,
     /// p5, p50, p95 and max of each figure over the runs that did not diverge.
-    pub quantiles: BTreeMap<&'static str, Quantiles>,
+    pub quantiles: BTreeMap<Name, Quantiles>,
     pub worst: Vec<Worst>,
     pub wall_s: f64,
     pub threads: usize,
@@ -36,7 +39,20 @@ pub struct Robust {
     pub rate_hz: Option<f64>,
 }
 
-#[derive(Clone, Copy, Debug, Serialize)]
+impl Document for Robust {
+    const WHAT: &'static str = "bench robust's robust.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
+/// An axis', a verdict's or a figure's name: borrowed when written, owned
+/// when read back.
+pub type Name = Cow<'static, str>;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Quantiles {
     pub p5: f64,
     pub p50: f64,
@@ -45,10 +61,10 @@ pub struct Quantiles {
 }
 
 /// One of the worst runs, and how to see it again.
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Worst {
     pub index: u64,
-    pub values: BTreeMap<&'static str, f64>,
+    pub values: BTreeMap<Name, f64>,
     pub outcome: Outcome,
     pub config: String,
     pub command: String,
@@ -124,10 +140,10 @@ impl Robust {
     ) -> Self {
         let (wall, threads, out) = run;
         let done: Vec<&Outcome> = outcomes.iter().flatten().collect();
-        let mut verdicts: BTreeMap<&'static str, u64> =
-            Verdict::ALL.iter().map(|v| (v.name(), 0)).collect();
+        let mut verdicts: BTreeMap<Name, u64> =
+            Verdict::ALL.iter().map(|v| (v.name().into(), 0)).collect();
         for o in &done {
-            *verdicts.entry(o.verdict.name()).or_default() += 1;
+            *verdicts.entry(o.verdict.name().into()).or_default() += 1;
         }
         let mut q = BTreeMap::new();
         for (k, name) in FIGURES.iter().enumerate() {
@@ -137,7 +153,7 @@ impl Robust {
                 .map(|o| figures(o)[k])
                 .collect();
             if let Some(qs) = quantiles(values) {
-                q.insert(*name, qs);
+                q.insert(Cow::Borrowed(*name), qs);
             }
         }
         let worst = worst_order(outcomes)
@@ -150,7 +166,7 @@ impl Robust {
                 let png = out.join(format!("worst-{}.png", rank + 1));
                 Worst {
                     index: i,
-                    values: p.0.iter().map(|(a, v)| (a.name(), *v)).collect(),
+                    values: p.0.iter().map(|(a, v)| (a.name().into(), *v)).collect(),
                     outcome: outcomes[i as usize].clone().expect("a run that ran"),
                     command: format!(
                         "bench sim --config {} --plot {}",
@@ -162,8 +178,9 @@ impl Robust {
             })
             .collect();
         Self {
+            schema_version: Self::SCHEMA_VERSION,
             space: space.clone(),
-            fixed: fixed.iter().map(|(a, v)| (a.name(), *v)).collect(),
+            fixed: fixed.iter().map(|(a, v)| (a.name().into(), *v)).collect(),
             thresholds: *th,
             runs: done.len() as u64,
             stopped: done.len() < outcomes.len(),

@@ -13,6 +13,7 @@
 pub mod gains;
 mod plot;
 
+use std::borrow::Cow;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -21,9 +22,10 @@ use argmin::core::{CostFunction, Error as ArgminError, Executor, State, KV};
 use argmin::solver::neldermead::NelderMead;
 use common::cli::ParamArgs;
 use common::config::{Config, Scenario};
+use common::report::Document;
 use common::robust::{evaluate, Axis, Cost, Outcome, Point, Thresholds, Verdict};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::render::progress;
 use crate::space::{self, Dist, Spread};
@@ -99,7 +101,7 @@ pub fn plant_set(
 }
 
 /// A set's figures under one configuration.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SetFigures {
     pub cost: f64,
     pub track_rms_mean: f64,
@@ -200,8 +202,9 @@ impl<I: State<Float = f64>> Observe<I> for History {
 }
 
 /// `tune.json`.
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Tuned {
+    pub schema_version: u32,
     pub gains: Vec<TunedGain>,
     pub cost: Cost,
     pub seed: u64,
@@ -217,18 +220,27 @@ pub struct Tuned {
     pub toml: String,
 }
 
-#[derive(Debug, Serialize)]
+impl Document for Tuned {
+    const WHAT: &'static str = "bench tune's tune.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunedGain {
-    pub name: &'static str,
+    pub name: Cow<'static, str>,
     pub start: f64,
     pub tuned: f64,
     pub lo: f64,
     pub hi: f64,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Compared {
-    pub gains: &'static str,
+    pub gains: Cow<'static, str>,
     pub nominal: SetFigures,
     pub training: SetFigures,
     pub held_out: SetFigures,
@@ -342,6 +354,7 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     let compare = pool.install(|| compare(&base, &reloaded, &training, &held_out, &cost));
     let history = history.best.lock().expect("not poisoned").clone();
     let doc = Tuned {
+        schema_version: Tuned::SCHEMA_VERSION,
         gains: tuned_gains(&gains, &x0, &reloaded),
         cost,
         seed: a.seed,
@@ -362,7 +375,7 @@ fn tuned_gains(gains: &[Bounded], x0: &[f64], tuned: &Config) -> Vec<TunedGain> 
         .iter()
         .zip(x0)
         .map(|(g, x)| TunedGain {
-            name: g.gain.name(),
+            name: Cow::Borrowed(g.gain.name()),
             start: x.exp(),
             tuned: g.gain.get(tuned),
             lo: g.lo,
@@ -403,7 +416,7 @@ fn compare(
     ]
     .into_iter()
     .map(|(name, cfg)| Compared {
-        gains: name,
+        gains: Cow::Borrowed(name),
         nominal: set_figures(&cfg, &[Point::new(Vec::new())], cost),
         training: set_figures(&cfg, training, cost),
         held_out: set_figures(&cfg, held_out, cost),

@@ -8,7 +8,7 @@ pub use response::{
     fault_responses, responses, FaultResponse, Versus, WindowResponse, RESPONSE_WINDOW_S,
 };
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::arm::Arm;
 use crate::config::{Config, ConfigError};
@@ -52,7 +52,7 @@ impl Row {
 }
 
 /// Summary figures of a run.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     pub tracking: Tracking,
     pub observer_error: ObserverError,
@@ -64,7 +64,7 @@ pub struct Metrics {
 }
 
 /// `|y - yr|` on `[settle, end]`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {
     pub rms: f64,
     pub max: f64,
@@ -72,7 +72,7 @@ pub struct Tracking {
 }
 
 /// `|z_i - ẑ_i|` per state.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObserverError {
     /// Max on `[settle, end]`.
     pub max: [f64; 4],
@@ -83,7 +83,7 @@ pub struct ObserverError {
 }
 
 /// Total variation of u per second: a chattering index.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Chattering {
     /// On `[0, 2)` s: the transient.
     pub transient: f64,

@@ -39,15 +39,22 @@ pub enum LaunchError {
     /// iceoryx2 refused the launcher's own node or services.
     #[error(transparent)]
     Channel(#[from] ChannelError),
-    /// iceoryx2 could not list its nodes.
-    #[error("cannot list the iceoryx2 nodes under {root}: {why}")]
-    ListNodes { root: String, why: String },
     /// The logger ended, or did not subscribe, before the loop started.
     #[error("logger-proc {how}: {stderr}")]
     Logger { how: LoggerProblem, stderr: String },
     /// `pingpong(n)`: the ping-pong before the loop failed.
     #[error(transparent)]
     PingPong(#[from] MeasureError),
+    /// A process asked for is not part of this run (a logger without one).
+    #[error("{0} is not part of this run")]
+    NotInRun(&'static str),
+    /// A process of the run could not be signalled.
+    #[error("cannot signal {what}: {source}")]
+    Signal {
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
     /// The run ended on SIGINT/SIGTERM, cleanly.
     #[error("stopped by a signal; what the loop recorded up to then is in {}", out.display())]
     Stopped { out: PathBuf },

@@ -7,10 +7,8 @@ use std::time::{Duration, Instant};
 
 use common::channel::{self, Ipc, Kind, PubSubFactory, ServiceNames};
 use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
+use common::observe::{self, Node, NodeId};
 use common::report;
-use iceoryx2::identifiers::UniqueNodeId;
-use iceoryx2::node::{NodeState, NodeView};
-use iceoryx2::prelude::*;
 
 use crate::peers::{describe, spawn, Peer};
 use crate::{LaunchError, LoggerProblem};
@@ -42,51 +40,12 @@ impl Services {
     }
 
     /// Each of the four lists a subscriber of `node`.
-    fn all_subscribed_by(&self, node: &UniqueNodeId) -> bool {
-        subscribed(&self.sensor, node)
-            && subscribed(&self.torque, node)
-            && subscribed(&self.plant_state, node)
-            && subscribed(&self.telemetry, node)
+    fn all_subscribed_by(&self, node: &NodeId) -> bool {
+        observe::subscribed_by(&self.sensor, node)
+            && observe::subscribed_by(&self.torque, node)
+            && observe::subscribed_by(&self.plant_state, node)
+            && observe::subscribed_by(&self.telemetry, node)
     }
-}
-
-fn subscribed<T: std::fmt::Debug + ZeroCopySend>(
-    service: &PubSubFactory<Ipc, T, ()>,
-    node: &UniqueNodeId,
-) -> bool {
-    let mut found = false;
-    service.dynamic_config().list_subscribers(|s| {
-        found = s.node_id == *node;
-        if found {
-            CallbackProgression::Stop
-        } else {
-            CallbackProgression::Continue
-        }
-    });
-    found
-}
-
-/// The node of the live process `pid`, once it has created one.
-fn node_of(pid: u32) -> Result<Option<UniqueNodeId>, LaunchError> {
-    let mut id = None;
-    Node::<Ipc>::list(channel::config(), |n| {
-        if let NodeState::Alive(view) = &n {
-            if view
-                .details()
-                .as_ref()
-                .is_some_and(|d| d.process_id().value() == pid as i32)
-            {
-                id = Some(*view.id());
-                return CallbackProgression::Stop;
-            }
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| LaunchError::ListNodes {
-        root: channel::config().global.root_path().to_string(),
-        why: format!("{e:?}"),
-    })?;
-    Ok(id)
 }
 
 /// Starts logger-proc on `prefix`, recording to `<out>/logger.csv`, and
@@ -106,7 +65,7 @@ pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, Launch
     let mut logger = spawn("logger-proc", bin, &args, out, report::LOGGER_LOG)?;
     let started = Instant::now();
     loop {
-        if let Some(node) = node_of(logger.child.id())? {
+        if let Some(node) = observe::node_of_process(logger.child.id())? {
             if services.all_subscribed_by(&node) {
                 return Ok(logger);
             }

@@ -67,6 +67,9 @@ pub struct Peer {
     stderr: Arc<Mutex<String>>,
     /// Ends at the process's end; says what could not go into its log.
     reader: Option<std::thread::JoinHandle<Option<String>>>,
+    /// Earlier runs of it in this launch (restarted): how each ended and
+    /// what it said.
+    pub earlier: Vec<(String, String)>,
 }
 
 impl Peer {
@@ -143,6 +146,43 @@ pub fn spawn(
     out: &Path,
     log: &'static str,
 ) -> Result<Peer, LaunchError> {
+    spawn_logging(name, bin, args, out, log, Log::Create)
+}
+
+/// How a process's log file is opened: anew, or after what an earlier run
+/// of the same process wrote (a restart).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Log {
+    Create,
+    Append,
+}
+
+/// Kills `p` if it runs, waits for it, and starts the same binary with the
+/// same flags in its place; its log goes on after a line that says so.
+pub fn restart(p: &mut Peer, out: &Path) -> Result<(), LaunchError> {
+    let _ = p.child.kill();
+    let status = p.child.wait().map_err(|source| LaunchError::Start {
+        what: format!("waiting for {} to restart it", p.name),
+        source,
+    })?;
+    p.join_reader();
+    let fresh = spawn_logging(p.name, &p.bin, &p.args, out, p.log, Log::Append)?;
+    let earlier = std::mem::replace(p, fresh);
+    let said = earlier.stderr();
+    p.rss = earlier.rss;
+    p.earlier = earlier.earlier;
+    p.earlier.push((describe(&status), said));
+    Ok(())
+}
+
+fn spawn_logging(
+    name: &'static str,
+    bin: &Path,
+    args: &[String],
+    out: &Path,
+    log: &'static str,
+    mode: Log,
+) -> Result<Peer, LaunchError> {
     let mut child = Command::new(bin)
         .args(args)
         .stdin(Stdio::null())
@@ -159,7 +199,7 @@ pub fn spawn(
         let (text, path) = (Arc::clone(&stderr), out.join(log));
         std::thread::Builder::new()
             .name(format!("{name} stderr"))
-            .spawn(move || capture(pipe, &text, &path))
+            .spawn(move || capture(pipe, &text, &path, mode))
     };
     let reader = match reader {
         Ok(r) => r,
@@ -181,12 +221,13 @@ pub fn spawn(
         rss: RssTrack::default(),
         stderr,
         reader: Some(reader),
+        earlier: Vec::new(),
     })
 }
 
 /// Reads `pipe` to its end into `text`, line by line, and copies each line
 /// into `log` until a write fails; returns that failure.
-fn capture(pipe: ChildStderr, text: &Mutex<String>, log: &Path) -> Option<String> {
+fn capture(pipe: ChildStderr, text: &Mutex<String>, log: &Path, mode: Log) -> Option<String> {
     // SIGALRM, SIGINT and SIGTERM must interrupt the main thread's waitpid
     // (wait_for_peers), not this thread's read.
     // SAFETY: plain signal-set calls on a local set; affects this thread only.
@@ -199,7 +240,18 @@ fn capture(pipe: ChildStderr, text: &Mutex<String>, log: &Path) -> Option<String
         libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
     }
     let failed = |e: std::io::Error| format!("cannot write {}: {e}", log.display());
-    let mut file = File::create(log).map_err(failed);
+    let mut file = match mode {
+        Log::Create => File::create(log),
+        Log::Append => std::fs::OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(log)
+            .and_then(|mut f| {
+                f.write_all(b"--- restarted by the launcher ---\n")
+                    .map(|()| f)
+            }),
+    }
+    .map_err(failed);
     let mut reader = BufReader::new(pipe);
     let mut line = Vec::new();
     loop {

@@ -190,6 +190,7 @@ impl Launch {
             recording,
             pingpong,
             unwritten,
+            stop_sent: false,
         })
     }
 
@@ -257,6 +258,8 @@ pub struct RunningLoop {
     recording: Option<Meta>,
     pingpong: Option<(Summary, Summary)>,
     unwritten: Vec<String>,
+    /// [`RunningLoop::stop`] was called: exit 130 is the end asked for.
+    stop_sent: bool,
 }
 
 impl RunningLoop {
@@ -275,15 +278,42 @@ impl RunningLoop {
     }
 
     /// Sends SIGKILL to `role` (a crash, as the loop's fault tests make
-    /// one); the others see it go and end as they would.
-    pub fn kill(&mut self, role: Role) -> std::io::Result<()> {
-        match self.peers.iter_mut().find(|p| p.name == role.name()) {
-            Some(p) => p.child.kill(),
-            None => Err(std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                format!("{} is not part of this run", role.name()),
-            )),
+    /// one); the others see it go and go on as they would.
+    pub fn kill(&mut self, role: Role) -> Result<(), LaunchError> {
+        let p = self
+            .peers
+            .iter_mut()
+            .find(|p| p.name == role.name())
+            .ok_or(LaunchError::NotInRun(role.name()))?;
+        p.child.kill().map_err(|source| LaunchError::Signal {
+            what: role.name(),
+            source,
+        })
+    }
+
+    /// Kills `role` if it still runs, waits for it, and starts it again
+    /// with the same binary and flags (the replacement a supervisor would
+    /// start); returns its new process id. Its log in the folder goes on
+    /// after a line that says so, and what the earlier one said stays in
+    /// [`ProcessLog::earlier`].
+    pub fn restart(&mut self, role: Role) -> Result<u32, LaunchError> {
+        let p = self
+            .peers
+            .iter_mut()
+            .find(|p| p.name == role.name())
+            .ok_or(LaunchError::NotInRun(role.name()))?;
+        peers::restart(p, &self.out)?;
+        Ok(p.child.id())
+    }
+
+    /// SIGINT to every process of the run (what Ctrl-C does): the clean
+    /// end of a run until stopped. Their exit 130 is then no failure.
+    pub fn stop(&mut self) {
+        for p in &self.peers {
+            // SAFETY: plain kill(2) on our own child.
+            unsafe { libc::kill(p.child.id() as i32, libc::SIGINT) };
         }
+        self.stop_sent = true;
     }
 
     fn peer(&self, role: Role) -> Option<&Peer> {
@@ -310,6 +340,7 @@ impl RunningLoop {
         );
         let ended = Ended::collect(
             &self.label,
+            self.stop_sent,
             &mut self.peers,
             &self.out,
             self.started,
@@ -344,6 +375,7 @@ impl RunningLoop {
                     name: p.name,
                     status: p.status_text(),
                     stderr: p.stderr(),
+                    earlier: p.earlier.clone(),
                 })
                 .collect(),
             ended,
@@ -360,6 +392,8 @@ pub struct ProcessLog {
     /// `exit status 0`, `killed by signal 9`.
     pub status: String,
     pub stderr: String,
+    /// Earlier runs of it ([`RunningLoop::restart`]): status and stderr.
+    pub earlier: Vec<(String, String)>,
 }
 
 /// A run that ended: its summary (or why there is none), the joined

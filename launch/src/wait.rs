@@ -126,6 +126,7 @@ pub struct Ended {
 impl Ended {
     pub fn collect(
         label: &str,
+        asked_to_stop: bool,
         peers: &mut [Peer],
         out: &Path,
         started: Instant,
@@ -141,7 +142,7 @@ impl Ended {
             .collect();
         // On Ctrl-C / SIGTERM the peers were told to stop: their exit 130 is
         // the clean end we asked for, not a failure.
-        let stopped = common::rt::stop_requested();
+        let stopped = common::rt::stop_requested() || asked_to_stop;
         let failed = peers
             .iter()
             .filter(|p| {

@@ -5,7 +5,6 @@ use std::io;
 use std::path::PathBuf;
 
 use common::channel::ChannelError;
-use iceoryx2::port::ReceiveError;
 
 /// A command line that cannot run.
 #[derive(Debug, thiserror::Error)]
@@ -52,7 +51,7 @@ pub enum RunError {
         prefix: String,
     },
     #[error("receive failed: {0}")]
-    Receive(#[source] ReceiveError),
+    Receive(#[from] ChannelError),
 }
 
 /// What ends logger-proc before it has recorded anything to report.

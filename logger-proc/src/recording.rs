@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use common::channel::ServiceNames;
-use common::msg::{flags, PlantState, SensorSample, Telemetry, TorqueSample};
+use common::msg::{flags, PlantState, Telemetry};
 use common::report::join::Joiner;
 use common::rt;
 
@@ -12,7 +12,7 @@ use crate::args::Args;
 use crate::csv_out::LoggerCsv;
 use crate::error::RunError;
 use crate::fjr::FjrOut;
-use crate::ports::{drain, Ports};
+use crate::ports::Ports;
 use crate::report::{Counts, EndReason, Recorded};
 
 /// A second of the loop at 1 kHz; at higher rates telemetry trails less.
@@ -120,36 +120,38 @@ impl Recorder<'_> {
     fn drain(&mut self) -> Result<bool, RunError> {
         let (c, joiner, ended_at) = (&mut self.counts, &mut self.joiner, &mut self.ended_at);
         let fjr = &mut self.fjr;
-        let mut any = drain(&self.ports.sensor, |s: SensorSample| {
+        let ports = &self.ports;
+        let mut n = ports.sensor.drain(|s| {
             if s.flags & flags::END != 0 {
                 ended_at.get_or_insert(Instant::now());
             } else {
                 c.sensor.saw(s.seq);
                 if let Some(f) = fjr.as_mut() {
-                    f.sensor(&s);
+                    f.sensor(s);
                 }
             }
         })?;
-        any |= drain(&self.ports.torque, |t: TorqueSample| {
+        n += ports.torque.drain(|t| {
             c.torque.saw(t.seq);
             if let Some(f) = fjr.as_mut() {
-                f.torque(&t);
+                f.torque(t);
             }
         })?;
-        any |= drain(&self.ports.state, |p: PlantState| {
+        n += ports.state.drain(|p| {
             c.plant_state.saw(p.seq);
             if let Some(f) = fjr.as_mut() {
-                f.state(&p);
+                f.state(p);
             }
-            joiner.plant(p);
+            joiner.plant(*p);
         })?;
-        any |= drain(&self.ports.telemetry, |t: Telemetry| {
+        n += ports.telemetry.drain(|t| {
             c.telemetry.saw(t.seq);
             if let Some(f) = fjr.as_mut() {
-                f.telemetry(&t);
+                f.telemetry(t);
             }
-            joiner.telemetry(t);
+            joiner.telemetry(*t);
         })?;
+        let any = n > 0;
         if let Some(f) = fjr {
             f.end_drain();
         }

@@ -7,7 +7,6 @@ use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::rt::{self, Wake};
 use common::wait::{Receiver, WaitStrategy};
-use iceoryx2::prelude::PortFactory;
 
 use crate::args::PlantError;
 
@@ -78,13 +77,7 @@ impl Ports {
         let names = &self.services.names;
         loop {
             let claimed = self.controller_owner.held();
-            let ports = self.services.torque.dynamic_config().number_of_publishers() >= 1
-                && self
-                    .services
-                    .sensor
-                    .dynamic_config()
-                    .number_of_subscribers()
-                    >= 1;
+            let ports = self.services.controller_ports_up();
             if ports && (claimed || allow_remote) {
                 if !claimed {
                     common::say!(

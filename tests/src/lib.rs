@@ -309,37 +309,15 @@ impl Drop for PlantStateWatch {
 /// counts take `want(publishers, subscribers)`; fails naming `what` and the
 /// service if that does not come within `within`. The barrier for "the
 /// peer has opened its ports", which its messages may not say.
-pub fn wait_for_ports<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
-    service: &iceoryx2::prelude::ServiceName,
+pub fn wait_for_ports<T: common::observe::Payload>(
+    service: &common::channel::ServiceName,
     what: &str,
     within: std::time::Duration,
     want: impl Fn(usize, usize) -> bool,
 ) {
-    use iceoryx2::prelude::PortFactory as _;
     let node = common::channel::node(&format!("test-ports-{}", std::process::id())).unwrap();
-    let give_up = std::time::Instant::now() + within;
-    loop {
-        // Absent, or still being created by the peer: tried again.
-        let last = match node
-            .service_builder(service)
-            .publish_subscribe::<T>()
-            .open()
-        {
-            Ok(s) => {
-                let d = s.dynamic_config();
-                let (p, c) = (d.number_of_publishers(), d.number_of_subscribers());
-                if want(p, c) {
-                    return;
-                }
-                format!("{p} publisher(s), {c} subscriber(s)")
-            }
-            Err(e) => format!("{e:?}"),
-        };
-        assert!(
-            std::time::Instant::now() < give_up,
-            "no {what} on '{service}' within {within:?} (last seen: {last})"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(5));
+    if let Err(e) = common::observe::wait_for_ports::<T>(&node, service, what, within, want) {
+        panic!("{e}");
     }
 }
 

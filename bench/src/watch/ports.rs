@@ -3,22 +3,16 @@
 //! them; when a buffer is full between two drains its oldest sample is
 //! overwritten, and the stats count the gap.
 
-use common::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, ServiceNames};
+use common::channel::{self, ChannelError, Ipc, Kind, ServiceNames};
 use common::msg::{PlantState, Telemetry};
-use iceoryx2::node::Node;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::service::port_factory::PortFactory as _;
+use common::observe::{Node, Tap};
 
 use crate::watch::stats::Stats;
 
-type Sub<T> = Subscriber<Ipc, T, ()>;
-
-/// Fields drop in order: subscribers, then their services, then the node.
+/// Fields drop in order: the taps, then the node.
 pub struct Watch {
-    state: Sub<PlantState>,
-    telemetry: Option<Sub<Telemetry>>,
-    state_service: PubSubFactory<Ipc, PlantState, ()>,
-    telemetry_service: Option<PubSubFactory<Ipc, Telemetry, ()>>,
+    state: Tap<PlantState>,
+    telemetry: Option<Tap<Telemetry>>,
     _node: Node<Ipc>,
 }
 
@@ -35,50 +29,29 @@ impl Watch {
             services.push(&names.telemetry);
         }
         let node = channel::node_for(node, &services)?;
-        let state_service = channel::pubsub(&node, &names.plant_state, Kind::Observation)?;
-        let telemetry_service = if with_telemetry {
-            Some(channel::pubsub(&node, &names.telemetry, Kind::Observation)?)
-        } else {
-            None
-        };
-        let telemetry = match &telemetry_service {
-            Some(s) => Some(channel::subscriber(s, channel::OBSERVER_BUFFER)?),
-            None => None,
-        };
+        let buffer = channel::OBSERVER_BUFFER;
+        let state = Tap::open(&node, &names.plant_state, Kind::Observation, buffer)?;
+        let telemetry = with_telemetry
+            .then(|| Tap::open(&node, &names.telemetry, Kind::Observation, buffer))
+            .transpose()?;
         Ok(Self {
-            state: channel::subscriber(&state_service, channel::OBSERVER_BUFFER)?,
+            state,
             telemetry,
-            state_service,
-            telemetry_service,
             _node: node,
         })
     }
 
     /// Whether a plant publishes plant-state on the prefix now.
     pub fn loop_seen(&self) -> bool {
-        self.state_service.dynamic_config().number_of_publishers() > 0
+        self.state.publishers() > 0
     }
 
     /// Feeds every waiting row to `stats`, telemetry first (it comes before
     /// the plant-state of its cycle); how many plant-state rows there were.
     pub fn drain(&self, stats: &mut Stats) -> Result<u64, ChannelError> {
-        if let (Some(sub), Some(service)) = (&self.telemetry, &self.telemetry_service) {
-            while let Some(t) = sub
-                .receive()
-                .map_err(channel::receive_failed(service.name()))?
-            {
-                stats.telemetry(&t);
-            }
+        if let Some(t) = &self.telemetry {
+            t.drain(|t| stats.telemetry(t))?;
         }
-        let mut rows = 0;
-        while let Some(s) = self
-            .state
-            .receive()
-            .map_err(channel::receive_failed(self.state_service.name()))?
-        {
-            stats.state(&s);
-            rows += 1;
-        }
-        Ok(rows)
+        self.state.drain(|s| stats.state(s))
     }
 }

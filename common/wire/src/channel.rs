@@ -9,9 +9,14 @@
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+
+/// The iceoryx2 types a process of the loop holds, named here so that no
+/// crate but this one imports iceoryx2 (`common/tests/layers.rs`).
+pub use iceoryx2::node::Node;
+pub use iceoryx2::port::publisher::Publisher;
+pub use iceoryx2::port::subscriber::Subscriber;
+pub use iceoryx2::prelude::ServiceName;
 pub use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub use iceoryx2::service::ipc::Service as Ipc;
@@ -59,6 +64,14 @@ pub enum ChannelError {
     Service {
         service: String,
         what: &'static str,
+        #[source]
+        source: Cause,
+    },
+    /// iceoryx2 could not list its nodes (or services) under its root.
+    #[error("cannot list the iceoryx2 {what} under {root}: {source:?}")]
+    List {
+        what: &'static str,
+        root: String,
         #[source]
         source: Cause,
     },
@@ -406,6 +419,20 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
         ))
 }
 
+/// Publishers on `service` now.
+pub fn publishers<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+) -> usize {
+    service.dynamic_config().number_of_publishers()
+}
+
+/// Subscribers on `service` now.
+pub fn subscribers<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    service: &PubSubFactory<Ipc, T, ()>,
+) -> usize {
+    service.dynamic_config().number_of_subscribers()
+}
+
 /// The loop's publisher of a service (its process holds the [`claim`]).
 pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
     service: &PubSubFactory<Ipc, T, ()>,
@@ -502,6 +529,13 @@ impl LoopServices {
         Ok(PeerClaim {
             service: owner_service(&self.node, &self.names, self.role.peer())?,
         })
+    }
+
+    /// A controller's ports on the cycle's services now: one publishes
+    /// torques and one subscribes to the samples (its own, or a link's).
+    pub fn controller_ports_up(&self) -> bool {
+        self.torque.dynamic_config().number_of_publishers() >= 1
+            && self.sensor.dynamic_config().number_of_subscribers() >= 1
     }
 
     /// The observation service this process publishes.

@@ -6,6 +6,7 @@
 
 pub mod channel;
 pub mod msg;
+pub mod observe;
 pub mod port;
 pub mod wait;
 

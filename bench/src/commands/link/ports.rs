@@ -3,23 +3,17 @@
 //! loop and a link relay never wait for them; a buffer that fills between
 //! two drains overwrites its oldest sample, which the stats count as lost.
 
-use common::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, ServiceNames};
+use common::channel::{self, ChannelError, Ipc, Kind, ServiceNames};
 use common::msg::{PlantState, SensorSample};
+use common::observe::{Node, Tap};
 use common::rt::now_ns;
-use iceoryx2::node::Node;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::service::port_factory::PortFactory as _;
 
 use super::stats::Link;
 
-type Sub<T> = Subscriber<Ipc, T, ()>;
-
-/// Fields drop in order: subscribers, then their services, then the node.
+/// Fields drop in order: the taps, then the node.
 pub struct Ports {
-    sensor: Sub<SensorSample>,
-    state: Sub<PlantState>,
-    sensor_service: PubSubFactory<Ipc, SensorSample, ()>,
-    state_service: PubSubFactory<Ipc, PlantState, ()>,
+    sensor: Tap<SensorSample>,
+    state: Tap<PlantState>,
     _node: Node<Ipc>,
 }
 
@@ -27,13 +21,14 @@ impl Ports {
     /// Subscribes to `<prefix>/sensor` and `<prefix>/plant-state`.
     pub fn open(names: &ServiceNames) -> Result<Self, ChannelError> {
         let node = channel::node_for("bench-link", &[&names.sensor, &names.plant_state])?;
-        let sensor_service = channel::pubsub(&node, &names.sensor, Kind::Loop)?;
-        let state_service = channel::pubsub(&node, &names.plant_state, Kind::Observation)?;
         Ok(Self {
-            sensor: channel::subscriber(&sensor_service, channel::LOOP_MAX_BUFFER)?,
-            state: channel::subscriber(&state_service, channel::OBSERVER_BUFFER)?,
-            sensor_service,
-            state_service,
+            sensor: Tap::open(&node, &names.sensor, Kind::Loop, channel::LOOP_MAX_BUFFER)?,
+            state: Tap::open(
+                &node,
+                &names.plant_state,
+                Kind::Observation,
+                channel::OBSERVER_BUFFER,
+            )?,
             _node: node,
         })
     }
@@ -41,29 +36,13 @@ impl Ports {
     /// Publishers on the sensor service now: the plant on its own domain,
     /// a link's relay on another.
     pub fn publishers(&self) -> usize {
-        self.sensor_service.dynamic_config().number_of_publishers()
+        self.sensor.publishers()
     }
 
     /// Feeds every waiting sample to `link`, each stamped when received;
     /// how many there were.
     pub fn drain(&self, link: &mut Link) -> Result<u64, ChannelError> {
-        let mut n = 0;
-        while let Some(s) = self
-            .sensor
-            .receive()
-            .map_err(channel::receive_failed(self.sensor_service.name()))?
-        {
-            link.sensor(&s, now_ns());
-            n += 1;
-        }
-        while let Some(s) = self
-            .state
-            .receive()
-            .map_err(channel::receive_failed(self.state_service.name()))?
-        {
-            link.state(&s, now_ns());
-            n += 1;
-        }
-        Ok(n)
+        let sensor = self.sensor.drain(|s| link.sensor(s, now_ns()))?;
+        Ok(sensor + self.state.drain(|s| link.state(s, now_ns()))?)
     }
 }

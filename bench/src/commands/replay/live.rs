@@ -8,15 +8,14 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::channel::{self, Ipc, Kind, PubSubFactory, ServiceNames};
+use common::channel::{Node, Publisher, Subscriber};
 use common::config::Config;
 use common::msg::{flags, SensorSample, Telemetry, TorqueSample};
+use common::observe::Payload;
 use common::rt::{now_ns, CpuLatency};
 use common::spec::{Cores, LoopSpec};
 use common::wait::WaitStrategy;
 use flexjoint_recording::{Recording, Row};
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::{PortFactory, ZeroCopySend};
 
 use super::compare::Answer;
 use super::drive::Replayed;
@@ -35,7 +34,7 @@ struct Ports {
     _telemetry_service: PubSubFactory<Ipc, Telemetry, ()>,
     /// The replay stands in for the plant: it holds the plant's claim.
     _claim: channel::Claim,
-    _node: iceoryx2::node::Node<Ipc>,
+    _node: Node<Ipc>,
 }
 
 impl Ports {
@@ -58,8 +57,8 @@ impl Ports {
 
     /// controller-proc reads the sensor and publishes torques.
     fn joined(&self) -> bool {
-        self.torque_service.dynamic_config().number_of_publishers() >= 1
-            && self.sensor_service.dynamic_config().number_of_subscribers() >= 1
+        channel::publishers(&self.torque_service) >= 1
+            && channel::subscribers(&self.sensor_service) >= 1
     }
 }
 
@@ -170,7 +169,7 @@ impl Live {
     }
 
     /// Spins until `sub` has the sample of `seq`.
-    fn wait_for<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    fn wait_for<T: Payload + Copy>(
         sub: &Subscriber<Ipc, T, ()>,
         child: &mut Child,
         seq: u64,

@@ -1,0 +1,172 @@
+//! Watching the loop's services as an observer does (logger-proc,
+//! `bench top`, `bench link`, the launcher waiting for a logger, the
+//! tests): ordinary subscribers, so the loop never waits for them; a buffer
+//! full between two drains overwrites its oldest sample. One [`Tap`] per
+//! service; a struct of taps ends with the [`Node`] they were opened on,
+//! so that they drop before it.
+//!
+//! ```no_run
+//! use flexjoint_wire::channel::{self, Kind, ServiceNames, OBSERVER_BUFFER};
+//! use flexjoint_wire::msg::PlantState;
+//! use flexjoint_wire::observe::Tap;
+//!
+//! let names = ServiceNames::new("flexjoint")?;
+//! let node = channel::node_for("my-observer", &[&names.plant_state])?;
+//! let states: Tap<PlantState> = Tap::open(&node, &names.plant_state, Kind::Observation, OBSERVER_BUFFER)?;
+//! let got = states.drain(|s| println!("seq {} link angle {}", s.seq, s.x[0]))?;
+//! # Ok::<(), flexjoint_wire::channel::ChannelError>(())
+//! ```
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::{NodeState, NodeView};
+use iceoryx2::prelude::*;
+
+use crate::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, Subscriber};
+
+pub use crate::channel::Node;
+pub use iceoryx2::identifiers::UniqueNodeId as NodeId;
+
+/// What the loop's services carry (a `#[repr(C)]` payload of `msg`).
+pub trait Payload: std::fmt::Debug + ZeroCopySend + 'static {}
+impl<T: std::fmt::Debug + ZeroCopySend + 'static> Payload for T {}
+
+/// One service, subscribed with the loop's QoS. Fields drop in order: the
+/// subscriber before its service.
+pub struct Tap<T: Payload> {
+    subscriber: Subscriber<Ipc, T, ()>,
+    service: PubSubFactory<Ipc, T, ()>,
+}
+
+impl<T: Payload> Tap<T> {
+    /// Opens (or creates) `name` with the loop's QoS for `kind` and
+    /// subscribes with room for `buffer` samples.
+    pub fn open(
+        node: &Node<Ipc>,
+        name: &ServiceName,
+        kind: Kind,
+        buffer: usize,
+    ) -> Result<Self, ChannelError> {
+        let service = channel::pubsub(node, name, kind)?;
+        Ok(Self {
+            subscriber: channel::subscriber(&service, buffer)?,
+            service,
+        })
+    }
+
+    /// Hands every waiting sample to `each`, oldest first; how many.
+    pub fn drain(&self, mut each: impl FnMut(&T)) -> Result<u64, ChannelError> {
+        let mut n = 0;
+        while let Some(s) = self
+            .subscriber
+            .receive()
+            .map_err(channel::receive_failed(self.service.name()))?
+        {
+            each(&s);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Publishers on the service now (the loop's own, and links' relays).
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
+    /// Whether `node` holds a subscriber of this service now.
+    pub fn subscribed_by(&self, node: &NodeId) -> bool {
+        subscribed_by(&self.service, node)
+    }
+
+    pub fn name(&self) -> &ServiceName {
+        self.service.name()
+    }
+}
+
+/// Whether `node` holds a subscriber of `service` now.
+pub fn subscribed_by<T: Payload>(service: &PubSubFactory<Ipc, T, ()>, node: &NodeId) -> bool {
+    let mut found = false;
+    service.dynamic_config().list_subscribers(|s| {
+        found = s.node_id == *node;
+        if found {
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    found
+}
+
+/// The iceoryx2 node of the live process `pid`, once it has made one.
+pub fn node_of_process(pid: u32) -> Result<Option<NodeId>, ChannelError> {
+    let mut id = None;
+    Node::<Ipc>::list(channel::config(), |n| {
+        if let NodeState::Alive(view) = &n {
+            if view
+                .details()
+                .as_ref()
+                .is_some_and(|d| d.process_id().value() == pid as i32)
+            {
+                id = Some(*view.id());
+                return CallbackProgression::Stop;
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ChannelError::List {
+        what: "nodes",
+        root: channel::config().global.root_path().to_string(),
+        source: Box::new(e),
+    })?;
+    Ok(id)
+}
+
+/// What [`wait_for_ports`] saw last, when what it waited for did not come.
+#[derive(Debug, thiserror::Error)]
+#[error("no {what} on '{service}' within {within:?} (last seen: {last})")]
+pub struct NotThere {
+    pub what: String,
+    pub service: String,
+    pub within: Duration,
+    pub last: String,
+}
+
+/// Waits until `service` (a payload `T`) has ports `want(publishers,
+/// subscribers)` takes: a start barrier on what a peer has opened, polled
+/// every 5 ms, instead of a sleep. A service not there yet, or still being
+/// created by the peer, is tried again.
+pub fn wait_for_ports<T: Payload>(
+    node: &Node<Ipc>,
+    service: &ServiceName,
+    what: &str,
+    within: Duration,
+    want: impl Fn(usize, usize) -> bool,
+) -> Result<(), NotThere> {
+    let give_up = Instant::now() + within;
+    loop {
+        let last = match node
+            .service_builder(service)
+            .publish_subscribe::<T>()
+            .open()
+        {
+            Ok(s) => {
+                let d = s.dynamic_config();
+                let (p, c) = (d.number_of_publishers(), d.number_of_subscribers());
+                if want(p, c) {
+                    return Ok(());
+                }
+                format!("{p} publisher(s), {c} subscriber(s)")
+            }
+            Err(e) => format!("{e:?}"),
+        };
+        if Instant::now() >= give_up {
+            return Err(NotThere {
+                what: what.to_string(),
+                service: service.to_string(),
+                within,
+                last,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}

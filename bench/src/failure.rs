@@ -1,18 +1,33 @@
-//! The error that ends a command, and its exit code.
+//! The error that ends a command, and its exit code. Each variant says what
+//! went wrong in the domain's terms (the flag, the file, the process); the
+//! texts the tests check (`tests/tests/bad_input.rs`) are the same as
+//! before the variants were typed.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
+use std::process::ExitStatus;
 
 use common::channel::ChannelError;
+use common::cli::NotBuilt;
 use common::config::ConfigError;
+use common::report::DocumentError;
 use common::spec::SpecError;
 
 /// An error that ends a command: bad input (exit 2), a failed run (exit 1)
 /// or a stop asked for by a signal (exit 130).
 #[derive(Debug, thiserror::Error)]
 pub enum Failure {
-    /// A flag or a value refused before anything starts.
-    #[error("{0}")]
-    Usage(String),
+    /// A flag whose value is refused before anything starts.
+    #[error("{flag} {value}: {must}")]
+    Flag {
+        flag: Cow<'static, str>,
+        value: String,
+        must: Cow<'static, str>,
+    },
+    /// An input other than one flag's value (a recording, flags together, a
+    /// sampled point) refused before anything starts.
+    #[error("{what}: {why}")]
+    Input { what: String, why: String },
     /// A scenario refused (`--config`, a parameter flag).
     #[error(transparent)]
     Config(#[from] ConfigError),
@@ -27,9 +42,55 @@ pub enum Failure {
         #[source]
         source: std::io::Error,
     },
+    /// A file of records (CSV) that could not be read back.
+    #[error(transparent)]
+    Records(#[from] common::report::RecordsError),
+    /// A CSV of bench's own that could not be written.
+    #[error("cannot write {}: {source}", .path.display())]
+    Csv {
+        path: PathBuf,
+        #[source]
+        source: csv::Error,
+    },
+    /// cyclictest's output (or bench jitter's in its format) lacks what is
+    /// read from it.
+    #[error("{}: {source}", .path.display())]
+    CyclictestOutput {
+        path: PathBuf,
+        #[source]
+        source: flexjoint_measure::cyclictest::OutputError,
+    },
+    /// A recording that could not be read.
+    #[error(transparent)]
+    Recording(flexjoint_recording::RecordingError),
+    /// A recording refused as what it is (not one, another version, cut).
+    #[error(transparent)]
+    RecordingRefused(flexjoint_recording::RecordingError),
+    /// A JSON document of another kind or version, or unreadable.
+    #[error(transparent)]
+    Document(#[from] DocumentError),
+    /// A value that could not be written as JSON.
+    #[error("cannot write {what} as JSON: {source}")]
+    Json {
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A picture that could not be drawn.
+    #[error("cannot draw {}: {why}", .path.display())]
+    Draw { path: PathBuf, why: String },
     /// iceoryx2 refused a node, a service or a port.
     #[error(transparent)]
     Channel(#[from] ChannelError),
+    /// A workspace binary bench starts is not built.
+    #[error(transparent)]
+    NotBuilt(#[from] NotBuilt),
+    /// A process bench starts could not start, or failed.
+    #[error("{program}: {why}")]
+    Child {
+        program: &'static str,
+        why: ChildProblem,
+    },
     /// A measurement ended without its figures.
     #[error(transparent)]
     Measure(#[from] flexjoint_measure::MeasureError),
@@ -39,39 +100,90 @@ pub enum Failure {
     /// A loop that ran and left no summary.
     #[error("no summary: {0}")]
     NoSummary(#[from] flexjoint_launch::SummaryError),
-    /// The run failed: a process, a measurement, a picture.
-    #[error("{0}")]
-    Run(String),
-    /// Ended early by SIGINT/SIGTERM, cleanly.
-    #[error("{0}")]
-    Stopped(String),
+    /// What a command waited for did not come.
+    #[error("{what} within {within_s} s{why}")]
+    NotWithin {
+        what: String,
+        within_s: f64,
+        why: Cow<'static, str>,
+    },
+    /// A step of the command's own work failed (its tool's words).
+    #[error("{step}: {why}")]
+    Step { step: &'static str, why: String },
+    /// A run whose own checks failed; the report says which.
+    #[error("{failed} (see {})", .report.display())]
+    Checks { failed: String, report: PathBuf },
+    /// Ended early by SIGINT/SIGTERM, cleanly: what holds the results.
+    #[error("stopped by a signal{}", .then.as_deref().unwrap_or(""))]
+    Stopped { then: Option<String> },
     /// The command ran and its answer is "different" (`bench replay`).
     #[error("{0}")]
-    Differs(String),
+    Differs(Difference),
+}
+
+/// How a child process of bench failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ChildProblem {
+    #[error("cannot start it: {0}")]
+    Start(#[source] std::io::Error),
+    #[error("ended with {0}")]
+    Ended(ExitStatus),
+    #[error("{what}; its stderr:\n{stderr}")]
+    Said {
+        what: Cow<'static, str>,
+        stderr: String,
+    },
+}
+
+/// What `bench replay` found different.
+#[derive(Debug, thiserror::Error)]
+pub enum Difference {
+    #[error("the replay differs from the recording")]
+    Answers,
+    #[error("the replayed controller differs from the recorded one ({}): its answers do too", .0.join(", "))]
+    Controller(Vec<String>),
 }
 
 impl Failure {
     pub fn exit_code(&self) -> u8 {
         match self {
-            Failure::Usage(_) | Failure::Config(_) | Failure::Spec(_) => 2,
+            Failure::Flag { .. } | Failure::Input { .. } | Failure::RecordingRefused(_) => 2,
+            Failure::Config(_) | Failure::Spec(_) => 2,
+            Failure::Channel(ChannelError::BadPrefix { .. }) => 2,
             Failure::Measure(flexjoint_measure::MeasureError::Prefix { .. }) => 2,
             Failure::Launch(e) => e.exit_code(),
-            Failure::Io { .. }
-            | Failure::Channel(_)
-            | Failure::Measure(_)
-            | Failure::NoSummary(_)
-            | Failure::Run(_)
-            | Failure::Differs(_) => 1,
-            Failure::Stopped(_) => 130,
+            Failure::Stopped { .. } => 130,
+            _ => 1,
         }
     }
 
-    /// iceoryx2 could not list its `what` (services, nodes).
-    pub fn iceoryx2_list(what: &str, e: impl std::fmt::Debug) -> Self {
-        Failure::Run(format!(
-            "cannot list the iceoryx2 {what} under {}: {e:?}",
-            common::channel::config().global.root_path()
-        ))
+    /// `<flag> <value>: <must>`, refused before anything starts (exit 2).
+    pub fn flag(
+        flag: impl Into<Cow<'static, str>>,
+        value: impl std::fmt::Display,
+        must: impl Into<Cow<'static, str>>,
+    ) -> Self {
+        Failure::Flag {
+            flag: flag.into(),
+            value: value.to_string(),
+            must: must.into(),
+        }
+    }
+
+    /// `<what>: <why>`, an input refused before anything starts (exit 2).
+    pub fn input(what: impl Into<String>, why: impl Into<String>) -> Self {
+        Failure::Input {
+            what: what.into(),
+            why: why.into(),
+        }
+    }
+
+    /// A parser's own `<what>: <why>` (`--vary 'x': …`), as an input refused.
+    pub fn parsed(message: String) -> Self {
+        match message.split_once(": ") {
+            Some((what, why)) => Self::input(what, why),
+            None => Self::input(message, "refused"),
+        }
     }
 
     /// `cannot <what> <path>: <OS error>`.
@@ -80,6 +192,14 @@ impl Failure {
             what,
             path: path.to_path_buf(),
             source,
+        }
+    }
+
+    /// `cannot draw <path>: <why>`.
+    pub fn draw(path: &Path) -> impl FnOnce(Box<dyn std::error::Error>) -> Self + '_ {
+        move |e| Failure::Draw {
+            path: path.to_path_buf(),
+            why: e.to_string(),
         }
     }
 }

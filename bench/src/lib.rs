@@ -4,7 +4,7 @@
 //! [`common::report::Document`], read back by the tests).
 
 pub mod commands;
-mod failure;
+pub mod failure;
 pub mod point;
 pub mod render;
 pub mod space;

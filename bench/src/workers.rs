@@ -20,12 +20,15 @@ impl Workers {
     /// The pool of `--threads` workers (refused: 0).
     pub fn pool(&self) -> Result<rayon::ThreadPool, Failure> {
         if self.threads == Some(0) {
-            return Err(Failure::Usage("--threads 0: give at least 1".into()));
+            return Err(Failure::flag("--threads", 0, "give at least 1"));
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(self.threads.unwrap_or(0))
             .build()
-            .map_err(|e| Failure::Run(format!("cannot start the worker threads: {e}")))
+            .map_err(|e| Failure::Step {
+                step: "cannot start the worker threads",
+                why: e.to_string(),
+            })
     }
 
     /// `--out`, or a fresh folder `runs/<kind>-…`; created.

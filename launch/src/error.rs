@@ -95,8 +95,8 @@ pub enum FolderProblem {
 /// How the logger failed to get ready.
 #[derive(Debug, thiserror::Error)]
 pub enum LoggerProblem {
-    #[error("ended with {0} before the loop started")]
-    Ended(String),
+    #[error("ended with {} before the loop started", crate::describe(.0))]
+    Ended(std::process::ExitStatus),
     #[error("did not subscribe within {0} s")]
     NotSubscribed(u64),
 }

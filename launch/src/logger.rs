@@ -10,7 +10,7 @@ use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::observe::{self, Node, NodeId};
 use common::report;
 
-use crate::peers::{describe, spawn, Peer};
+use crate::peers::{spawn, Peer};
 use crate::{LaunchError, LoggerProblem};
 
 /// How long logger-proc has to subscribe.
@@ -74,7 +74,7 @@ pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, Launch
             // Its last words reach the pipe before its end.
             logger.join_reader();
             return Err(LaunchError::Logger {
-                how: LoggerProblem::Ended(describe(&st)),
+                how: LoggerProblem::Ended(st),
                 stderr: logger.stderr().trim().to_string(),
             });
         }

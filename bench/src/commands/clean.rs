@@ -42,7 +42,7 @@
 
 use std::collections::BTreeMap;
 
-use common::channel::{self, Ipc, ServiceNames};
+use common::channel::{self, ChannelError, Ipc, ServiceNames};
 use iceoryx2::node::{NodeDetails, NodeState, NodeView};
 use iceoryx2::prelude::*;
 
@@ -96,9 +96,18 @@ fn services_under(prefix: &str) -> Result<Vec<ServiceView>, Failure> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| Failure::iceoryx2_list("services", e))?;
+    .map_err(|e| list_failed("services", e))?;
     found.sort_by(|a, b| (&a.name, &a.pattern).cmp(&(&b.name, &b.pattern)));
     Ok(found)
+}
+
+/// iceoryx2 could not list its `what` (services, nodes).
+fn list_failed(what: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> Failure {
+    Failure::Channel(ChannelError::List {
+        what,
+        root: channel::config().global.root_path().to_string(),
+        source: Box::new(e),
+    })
 }
 
 fn all_dead_nodes() -> Result<Vec<iceoryx2::node::DeadNodeView<Ipc>>, Failure> {
@@ -109,7 +118,7 @@ fn all_dead_nodes() -> Result<Vec<iceoryx2::node::DeadNodeView<Ipc>>, Failure> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| Failure::iceoryx2_list("nodes", e))?;
+    .map_err(|e| list_failed("nodes", e))?;
     Ok(dead)
 }
 
@@ -279,7 +288,7 @@ fn dead_elsewhere(
 }
 
 pub fn run(args: &CleanArgs) -> Result<(), Failure> {
-    ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    ServiceNames::new(&args.prefix)?;
     let prefix = &args.prefix;
     let mut removal = Removal {
         dry_run: args.dry_run,
@@ -316,10 +325,13 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
     if removal.failures.is_empty() {
         Ok(())
     } else {
-        Err(Failure::Run(format!(
-            "{} dead node(s) could not be removed: {}",
-            removal.failures.len(),
-            removal.failures.join(", ")
-        )))
+        Err(Failure::Step {
+            step: "clean",
+            why: format!(
+                "{} dead node(s) could not be removed: {}",
+                removal.failures.len(),
+                removal.failures.join(", ")
+            ),
+        })
     }
 }

@@ -180,7 +180,10 @@ pub fn run(args: &RtCheckArgs) -> Result<(), Failure> {
         };
         println!(
             "{}",
-            serde_json::to_string_pretty(&doc).map_err(|e| Failure::Run(e.to_string()))?
+            serde_json::to_string_pretty(&doc).map_err(|source| Failure::Json {
+                what: "the checks",
+                source,
+            })?
         );
         return Ok(());
     }

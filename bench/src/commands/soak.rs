@@ -119,10 +119,11 @@ impl Document for Soak {
 
 pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     if !(args.rss_every.is_finite() && args.rss_every >= 0.1) {
-        return Err(Failure::Usage(format!(
-            "--rss-every {}: must be at least 0.1 s",
-            args.rss_every
-        )));
+        return Err(Failure::flag(
+            "--rss-every",
+            args.rss_every,
+            "must be at least 0.1 s",
+        ));
     }
     let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("soak"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
@@ -157,10 +158,10 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     {
         Ok(())
     } else {
-        Err(Failure::Run(format!(
-            "some checks failed (see {})",
-            path.display()
-        )))
+        Err(Failure::Checks {
+            failed: "some checks failed".into(),
+            report: path,
+        })
     }
 }
 
@@ -197,8 +198,7 @@ fn book(
     dir: &Path,
     slack: u64,
 ) -> Result<SoakPoint, Failure> {
-    let rows = report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))
-        .map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
+    let rows = report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))?;
     let cycles = s.cycles;
     let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
     let (answered, overwritten) = (s.controller_answered, s.controller_gaps);

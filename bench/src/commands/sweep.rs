@@ -69,34 +69,39 @@ pub struct SweepArgs {
 
 fn validate(a: &SweepArgs) -> Result<(), Failure> {
     if a.rates.is_empty() || a.waits.is_empty() {
-        return Err(Failure::Usage(
-            "--rates and --waits need at least one value".into(),
+        return Err(Failure::input(
+            "--rates and --waits",
+            "need at least one value",
         ));
     }
     for r in &a.rates {
         if !(r.is_finite() && *r > 0.0 && *r <= 100_000.0) {
-            return Err(Failure::Usage(format!(
-                "--rates: {r} Hz is not a loop rate (0 < rate ≤ 100000)"
-            )));
+            return Err(Failure::input(
+                "--rates",
+                format!("{r} Hz is not a loop rate (0 < rate ≤ 100000)"),
+            ));
         }
     }
     if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(Failure::Usage(format!(
-            "--duration {}: must be a positive number of seconds",
-            a.duration
-        )));
+        return Err(Failure::flag(
+            "--duration",
+            a.duration,
+            "must be a positive number of seconds",
+        ));
     }
     if !(a.budget_fraction > 0.0 && a.budget_fraction <= 1.0) {
-        return Err(Failure::Usage(format!(
-            "--budget-fraction {}: must be in (0, 1]",
-            a.budget_fraction
-        )));
+        return Err(Failure::flag(
+            "--budget-fraction",
+            a.budget_fraction,
+            "must be in (0, 1]",
+        ));
     }
     if !(a.hold_pct > 0.0 && a.hold_pct <= 100.0) {
-        return Err(Failure::Usage(format!(
-            "--hold-pct {}: must be in (0, 100]",
-            a.hold_pct
-        )));
+        return Err(Failure::flag(
+            "--hold-pct",
+            a.hold_pct,
+            "must be in (0, 100]",
+        ));
     }
     Ok(())
 }

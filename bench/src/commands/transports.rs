@@ -67,14 +67,16 @@ fn loop_turn(
     spec.wait = common::wait::WaitStrategy::Spin;
     spec.cores.plant = a.ping_core.get();
     spec.cores.controller = a.echo_core.get();
-    let result = crate::point::run("transports", &dir, Launch::new(spec)).and_then(|_| {
-        report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY)).map_err(Failure::Run)
-    });
+    let result = crate::point::run("transports", &dir, Launch::new(spec))
+        .and_then(|_| Ok(report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))?));
     let rows = match result {
         Ok(rows) => rows,
         Err(e) => {
             // Keep the folder: its logs say what went wrong.
-            return Err(Failure::Run(format!("{e} (folder {})", dir.display())));
+            return Err(Failure::Step {
+                step: "the closed loop's turn",
+                why: format!("{e} (folder {})", dir.display()),
+            });
         }
     };
     for r in rows
@@ -155,16 +157,17 @@ fn ratio(x: u64, base: Option<u64>) -> Option<f64> {
 
 pub fn run(a: &TransportsArgs) -> Result<(), Failure> {
     if a.trips == 0 || a.rounds == 0 || a.rounds > a.trips {
-        return Err(Failure::Usage(format!(
-            "--trips {} --rounds {}: need trips ≥ rounds ≥ 1",
-            a.trips, a.rounds
-        )));
+        return Err(Failure::input(
+            format!("--trips {} --rounds {}", a.trips, a.rounds),
+            "need trips ≥ rounds ≥ 1",
+        ));
     }
     if !(a.loop_rate.is_finite() && a.loop_rate > 0.0 && a.loop_rate <= 100_000.0) {
-        return Err(Failure::Usage(format!(
-            "--loop-rate {}: must be in (0, 100000] Hz",
-            a.loop_rate
-        )));
+        return Err(Failure::flag(
+            "--loop-rate",
+            a.loop_rate,
+            "must be in (0, 100000] Hz",
+        ));
     }
     let chosen: Vec<Transport> = if a.only.is_empty() {
         Transport::ALL.to_vec()

@@ -15,11 +15,10 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), Fai
 pub fn check_writable(path: &Path) -> Result<(), Failure> {
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
     match parent {
-        Some(dir) if !dir.is_dir() => Err(Failure::Usage(format!(
-            "cannot write {}: folder {} does not exist",
-            path.display(),
-            dir.display()
-        ))),
+        Some(dir) if !dir.is_dir() => Err(Failure::input(
+            format!("cannot write {}", path.display()),
+            format!("folder {} does not exist", dir.display()),
+        )),
         _ => Ok(()),
     }
 }

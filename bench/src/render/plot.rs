@@ -129,8 +129,7 @@ pub(crate) const COLORS: [RGBColor; 4] = [
 
 /// Eight panels: y and yr, u, the four observer errors, θ (log scale), η.
 pub fn response(path: &Path, rows: &[Row], title: &str) -> Result<(), Failure> {
-    draw_response(path, rows, title)
-        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+    draw_response(path, rows, title).map_err(Failure::draw(path))
 }
 
 fn draw_response(path: &Path, rows: &[Row], title: &str) -> Result<(), Box<dyn std::error::Error>> {
@@ -195,8 +194,7 @@ pub fn percentiles(
     title: &str,
     curves: &[(&str, Vec<(f64, f64)>)],
 ) -> Result<(), Failure> {
-    draw_percentiles(path, title, curves)
-        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+    draw_percentiles(path, title, curves).map_err(Failure::draw(path))
 }
 
 /// The percentile plot's line colours, one per curve in turn.
@@ -308,8 +306,7 @@ pub fn sweep(
     p99_us: &[SweepSeries],
     cpu: &[SweepSeries],
 ) -> Result<(), Failure> {
-    draw_sweep(path, misses_pct, p99_us, cpu)
-        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+    draw_sweep(path, misses_pct, p99_us, cpu).map_err(Failure::draw(path))
 }
 
 /// The sweep's line colours (the budget's is black).
@@ -426,8 +423,7 @@ fn draw_sweep(
 /// cyclictest's picture: wake-ups per 1 µs bucket, log count, up to the
 /// last non-empty bucket.
 pub fn wakeup_histogram(path: &Path, title: &str, bins: &[u64]) -> Result<(), Failure> {
-    draw_wakeup_histogram(path, title, bins)
-        .map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+    draw_wakeup_histogram(path, title, bins).map_err(Failure::draw(path))
 }
 
 fn draw_wakeup_histogram(

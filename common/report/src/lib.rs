@@ -20,7 +20,7 @@ pub use process::{
 };
 pub use records::{
     read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, write_trajectory_csv,
-    Cells, RecordWriter, PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
+    Cells, RecordWriter, RecordsError, PLANT_CSV_HEADER, TELEMETRY_CSV_HEADER,
 };
 pub use summary::{write_whole, PairSummary};
 pub use verdict::Verdict;
@@ -65,7 +65,14 @@ mod tests {
         assert_eq!(read_telemetry_csv(&dir.join("t.csv")).unwrap(), tel);
         std::fs::write(dir.join("bad.csv"), format!("{PLANT_CSV_HEADER}\n1,2,3\n")).unwrap();
         let err = read_plant_csv(&dir.join("bad.csv")).unwrap_err();
-        assert!(err.contains("line 2 is malformed"), "{err}");
+        assert!(
+            matches!(err, RecordsError::Malformed { line: 2, .. }),
+            "{err}"
+        );
+        assert!(
+            err.to_string().ends_with("bad.csv: line 2 is malformed"),
+            "{err}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -186,15 +186,41 @@ impl Fields<'_> {
     }
 }
 
+/// A CSV of this module's that could not be read back.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordsError {
+    #[error("{}: {source}", path.display())]
+    Open {
+        path: std::path::PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    /// A row of another length, or a cell that does not parse.
+    #[error("{}: line {line} is malformed", path.display())]
+    Malformed { path: std::path::PathBuf, line: u64 },
+    #[error("{}: {source}", path.display())]
+    Csv {
+        path: std::path::PathBuf,
+        #[source]
+        source: csv::Error,
+    },
+}
+
 /// Reads a CSV written by this module: a header, then rows of `n` cells.
 /// A row that is not (or cannot be parsed) is an error naming its line.
 fn read_rows<T>(
     path: &Path,
     n: usize,
     row: impl Fn(&Fields) -> Option<T>,
-) -> Result<Vec<T>, String> {
-    let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let malformed = |line: u64| format!("{}: line {line} is malformed", path.display());
+) -> Result<Vec<T>, RecordsError> {
+    let file = File::open(path).map_err(|source| RecordsError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let malformed = |line: u64| RecordsError::Malformed {
+        path: path.to_path_buf(),
+        line,
+    };
     let mut csv = ReaderBuilder::new().flexible(true).from_reader(file);
     let mut record = StringRecord::new();
     let mut rows = Vec::new();
@@ -209,7 +235,10 @@ fn read_rows<T>(
             Err(e) => {
                 return Err(match e.position() {
                     Some(p) => malformed(p.line()),
-                    None => format!("{}: {e}", path.display()),
+                    None => RecordsError::Csv {
+                        path: path.to_path_buf(),
+                        source: e,
+                    },
                 })
             }
         }
@@ -217,7 +246,7 @@ fn read_rows<T>(
 }
 
 /// Reads back [`write_plant_csv`].
-pub fn read_plant_csv(path: &Path) -> Result<Vec<PlantState>, String> {
+pub fn read_plant_csv(path: &Path) -> Result<Vec<PlantState>, RecordsError> {
     read_rows(path, 11, |c| {
         Some(PlantState {
             seq: c.get(0)?,
@@ -233,7 +262,7 @@ pub fn read_plant_csv(path: &Path) -> Result<Vec<PlantState>, String> {
 }
 
 /// Reads back [`write_telemetry_csv`].
-pub fn read_telemetry_csv(path: &Path) -> Result<Vec<Telemetry>, String> {
+pub fn read_telemetry_csv(path: &Path) -> Result<Vec<Telemetry>, RecordsError> {
     read_rows(path, 16, |c| {
         Some(Telemetry {
             seq: c.get(0)?,

@@ -79,8 +79,32 @@ pub struct CpuLatencyHold {
     pub us: u32,
 }
 
-/// What holding a request did: `Ok(detail)` or `Err(why not)`.
-pub type HoldOutcome = Result<String, String>;
+/// What holding a request did: `Ok(detail)` or why not.
+pub type HoldOutcome = Result<String, HoldRefused>;
+
+/// A request the kernel did not take (no such interface, no permission).
+#[derive(Debug)]
+pub struct HoldRefused {
+    /// The request asked for, µs.
+    pub us: u32,
+    pub source: std::io::Error,
+}
+
+impl std::fmt::Display for HoldRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "cannot hold a {} µs request on {CPU_DMA_LATENCY}: {} (idle CPUs may sleep deeply and wake late)",
+            self.us, self.source
+        )
+    }
+}
+
+impl std::error::Error for HoldRefused {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.source)
+    }
+}
 
 /// Holds `setting` for as long as the returned value lives, and says what
 /// it did; a refusal (no such interface, no permission) is reported, not fatal.
@@ -97,12 +121,11 @@ pub fn hold_cpu_latency(setting: CpuLatency) -> (Option<CpuLatencyHold>, HoldOut
     match written {
         Ok(file) => (
             Some(CpuLatencyHold { _file: file, us }),
-            Ok(format!("holding a {us} µs PM QoS request on {CPU_DMA_LATENCY}")),
+            Ok(format!(
+                "holding a {us} µs PM QoS request on {CPU_DMA_LATENCY}"
+            )),
         ),
-        Err(e) => (
-            None,
-            Err(format!("cannot hold a {us} µs request on {CPU_DMA_LATENCY}: {e} (idle CPUs may sleep deeply and wake late)")),
-        ),
+        Err(e) => (None, Err(HoldRefused { us, source: e })),
     }
 }
 

@@ -178,7 +178,7 @@ impl RtReport {
         self.cpu_latency = hold.map(std::sync::Arc::new);
         self.steps.push(match outcome {
             Ok(detail) => RtStep::done("cpu latency", detail),
-            Err(why) => RtStep::failed("cpu latency", why),
+            Err(why) => RtStep::failed("cpu latency", why.to_string()),
         });
         self
     }

@@ -68,33 +68,34 @@ pub struct JitterArgs {
 
 pub fn validate(args: &JitterArgs) -> Result<(), Failure> {
     if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 100_000.0) {
-        return Err(Failure::Usage(format!(
-            "--rate {}: must be in (0, 100000] Hz",
-            args.rate
-        )));
+        return Err(Failure::flag(
+            "--rate",
+            args.rate,
+            "must be in (0, 100000] Hz",
+        ));
     }
     if !(args.duration.is_finite() && args.duration > 0.0) {
-        return Err(Failure::Usage(format!(
-            "--duration {}: must be positive",
-            args.duration
-        )));
+        return Err(Failure::flag(
+            "--duration",
+            args.duration,
+            "must be positive",
+        ));
     }
     if !(args.gap_us.is_finite() && args.gap_us > 0.0) {
-        return Err(Failure::Usage(format!(
-            "--gap-us {}: must be positive",
-            args.gap_us
-        )));
+        return Err(Failure::flag("--gap-us", args.gap_us, "must be positive"));
     }
     if args.vs_cyclictest && args.wait != JitterWait::Sleep {
-        return Err(Failure::Usage(
-            "--vs-cyclictest: cyclictest sleeps; it compares with --wait sleep only".into(),
+        return Err(Failure::input(
+            "--vs-cyclictest",
+            "cyclictest sleeps; it compares with --wait sleep only",
         ));
     }
     if args.buckets == 0 || args.buckets > 10_000_000 {
-        return Err(Failure::Usage(format!(
-            "--buckets {}: must be in 1..=10000000",
-            args.buckets
-        )));
+        return Err(Failure::flag(
+            "--buckets",
+            args.buckets,
+            "must be in 1..=10000000",
+        ));
     }
     Ok(())
 }

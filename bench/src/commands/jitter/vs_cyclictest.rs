@@ -11,6 +11,7 @@ use common::rt::CpuLatency;
 use serde::{Deserialize, Serialize};
 
 use super::JitterArgs;
+use crate::failure::ChildProblem;
 use crate::render::output;
 use crate::Failure;
 use flexjoint_measure::cyclictest::{self, Distribution, Settings};
@@ -104,8 +105,7 @@ pub fn run(args: &JitterArgs) -> Result<(), Failure> {
 /// `bench jitter` with the same flags, as a child; its histogram read back
 /// at cyclictest's 1 µs resolution.
 fn bench_round(args: &JitterArgs, dir: &Path) -> Result<Distribution, Failure> {
-    let exe =
-        std::env::current_exe().map_err(|e| Failure::Run(format!("cannot locate bench: {e}")))?;
+    let exe = common::cli::sibling_binary("bench")?;
     let mut cmd = Command::new(exe);
     cmd.args(["jitter", "--wait", "sleep"])
         .args(["--rate", &args.rate.to_string()])
@@ -119,16 +119,20 @@ fn bench_round(args: &JitterArgs, dir: &Path) -> Result<Distribution, Failure> {
     if args.rt {
         cmd.args(["--rt", "--priority", &args.priority.to_string()]);
     }
-    let status = cmd
-        .status()
-        .map_err(|e| Failure::Run(format!("cannot start bench jitter: {e}")))?;
+    let status = cmd.status().map_err(|e| Failure::Child {
+        program: "bench jitter",
+        why: ChildProblem::Start(e),
+    })?;
     if !status.success() {
-        return Err(Failure::Run(format!("bench jitter ended with {status}")));
+        return Err(Failure::Child {
+            program: "bench jitter",
+            why: ChildProblem::Ended(status),
+        });
     }
     let path = dir.join(files::JITTER_TEXT);
     let text = std::fs::read_to_string(&path).map_err(|e| Failure::io("read", &path, e))?;
     cyclictest::parse(&text, args.buckets as u64)
-        .map_err(|e| Failure::Run(format!("{}: {e}", path.display())))
+        .map_err(|source| Failure::CyclictestOutput { path, source })
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -103,21 +103,22 @@ pub fn validate(args: &LinkArgs) -> Result<(), Failure> {
             } else {
                 "in (0, 86400]"
             };
-            return Err(Failure::Usage(format!("{flag} {v}: must be {range} s")));
+            return Err(Failure::flag(flag, v, format!("must be {range} s")));
         }
     }
     if args.poll_us > 1_000_000 {
-        return Err(Failure::Usage(format!(
-            "--poll-us {}: must be at most 1000000 (1 s)",
-            args.poll_us
-        )));
+        return Err(Failure::flag(
+            "--poll-us",
+            args.poll_us,
+            "must be at most 1000000 (1 s)",
+        ));
     }
     Ok(())
 }
 
 pub fn run(args: &LinkArgs) -> Result<(), Failure> {
     validate(args)?;
-    let names = ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let names = ServiceNames::new(&args.prefix)?;
     common::rt::install_stop_handler();
     let ports = Ports::open(&names)?;
     // A start barrier for whoever starts the loop after this (tests, scripts).
@@ -142,14 +143,16 @@ pub fn run(args: &LinkArgs) -> Result<(), Failure> {
         plant_state_note: Cow::Borrowed(PLANT_STATE_NOTE),
     };
     if args.json {
-        let json = serde_json::to_string_pretty(&report)
-            .map_err(|e| Failure::Run(format!("cannot write the figures as JSON: {e}")))?;
+        let json = serde_json::to_string_pretty(&report).map_err(|source| Failure::Json {
+            what: "the figures",
+            source,
+        })?;
         println!("{json}");
     } else {
         print_table(&report);
     }
     if ended_by == Ended::Signal {
-        return Err(Failure::Stopped("stopped by a signal".into()));
+        return Err(Failure::Stopped { then: None });
     }
     Ok(())
 }
@@ -165,9 +168,9 @@ fn wait_for_loop(args: &LinkArgs, ports: &Ports, link: &mut Link) -> Result<(), 
     let waiting = Instant::now();
     while ports.drain(link)? == 0 {
         if common::rt::stop_requested() {
-            return Err(Failure::Stopped(
-                "stopped by a signal before any sample".into(),
-            ));
+            return Err(Failure::Stopped {
+                then: Some(" before any sample".into()),
+            });
         }
         if waiting.elapsed().as_secs_f64() >= args.wait_for_loop {
             let why = if ports.publishers() > 0 {
@@ -175,10 +178,14 @@ fn wait_for_loop(args: &LinkArgs, ports: &Ports, link: &mut Link) -> Result<(), 
             } else {
                 "no publisher: no loop on this domain, and no link bridging one (docs/remote.md)"
             };
-            return Err(Failure::Run(format!(
-                "no sample on '{}/sensor' nor '{}/plant-state' within {} s: {why}",
-                args.prefix, args.prefix, args.wait_for_loop
-            )));
+            return Err(Failure::NotWithin {
+                what: format!(
+                    "no sample on '{}/sensor' nor '{}/plant-state'",
+                    args.prefix, args.prefix
+                ),
+                within_s: args.wait_for_loop,
+                why: format!(": {why}").into(),
+            });
         }
         pause(args);
     }

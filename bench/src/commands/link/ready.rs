@@ -62,12 +62,13 @@ pub fn probe_service(prefix: &str) -> String {
 
 pub fn run(args: &ReadyArgs) -> Result<(), Failure> {
     if !(args.within.is_finite() && args.within > 0.0 && args.within <= 86_400.0) {
-        return Err(Failure::Usage(format!(
-            "--within {}: must be in (0, 86400] s",
-            args.within
-        )));
+        return Err(Failure::flag(
+            "--within",
+            args.within,
+            "must be in (0, 86400] s",
+        ));
     }
-    let names = ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let names = ServiceNames::new(&args.prefix)?;
     let here = channel::config().clone();
     let there = remote_config(args, &here)?;
     let started = Instant::now();
@@ -76,21 +77,29 @@ pub fn run(args: &ReadyArgs) -> Result<(), Failure> {
     let data = data_services(args, &names)?;
     for (domain, config) in [("this domain", &here), ("the other domain", &there)] {
         for service in &data {
-            wait(deadline, || bridged(service, config)).map_err(|why| {
-                Failure::Run(format!(
-                    "no iceoryx2 link bridges '{service}' on {domain} ({}) within {} s{why}: are the tunnels running with --allow for it (docs/remote.md)?",
-                    config.global.prefix, args.within
-                ))
+            wait(deadline, || bridged(service, config)).map_err(|why| Failure::NotWithin {
+                what: format!(
+                    "no iceoryx2 link bridges '{service}' on {domain} ({})",
+                    config.global.prefix
+                ),
+                within_s: args.within,
+                why: format!(
+                    "{why}: are the tunnels running with --allow for it (docs/remote.md)?"
+                )
+                .into(),
             })?;
         }
     }
     let bridged_at = started.elapsed();
     let probes = probe(&args.prefix, &here, &there, deadline).map_err(|why| {
-        Failure::Run(format!(
-            "the links bridge the loop's services but no probe on '{}' crossed to the other domain within {} s{why}: do both tunnels --allow it?",
-            probe_service(&args.prefix),
-            args.within
-        ))
+        Failure::NotWithin {
+            what: format!(
+                "the links bridge the loop's services but no probe on '{}' crossed to the other domain",
+                probe_service(&args.prefix)
+            ),
+            within_s: args.within,
+            why: format!("{why}: do both tunnels --allow it?").into(),
+        }
     })?;
     common::say!(
         "bench link-ready: the links bridge {}'s services after {:.0} ms; probe {probes} crossed after {:.0} ms",
@@ -110,10 +119,13 @@ fn data_services(args: &ReadyArgs, names: &ServiceNames) -> Result<Vec<ServiceNa
             "torque" => Ok(names.torque),
             "plant-state" => Ok(names.plant_state),
             "telemetry" => Ok(names.telemetry),
-            other => Err(Failure::Usage(format!(
-                "--services: '{other}' is none of the loop's data services ({})",
-                DATA.join(", ")
-            ))),
+            other => Err(Failure::input(
+                "--services",
+                format!(
+                    "'{other}' is none of the loop's data services ({})",
+                    DATA.join(", ")
+                ),
+            )),
         })
         .collect()
 }
@@ -122,17 +134,21 @@ fn data_services(args: &ReadyArgs, names: &ServiceNames) -> Result<Vec<ServiceNa
 fn remote_config(args: &ReadyArgs, here: &Config) -> Result<Config, Failure> {
     let path = args.remote_config.to_string_lossy();
     let file = FilePath::new(path.as_bytes())
-        .map_err(|e| Failure::Usage(format!("--remote-config {path}: not a file path ({e:?})")))?;
+        .map_err(|e| Failure::flag("--remote-config", &path, format!("not a file path ({e:?})")))?;
     let there = Config::from_file(&file)
-        .map_err(|e| Failure::Usage(format!("--remote-config {path}: {e:?}")))?;
+        .map_err(|e| Failure::flag("--remote-config", &path, format!("{e:?}")))?;
     if there.global.prefix == here.global.prefix
         && there.global.root_path() == here.global.root_path()
     {
-        return Err(Failure::Usage(format!(
-            "--remote-config {path}: this domain's own (prefix '{}' in {}): give the other domain's",
-            here.global.prefix,
-            here.global.root_path()
-        )));
+        return Err(Failure::flag(
+            "--remote-config",
+            &path,
+            format!(
+                "this domain's own (prefix '{}' in {}): give the other domain's",
+                here.global.prefix,
+                here.global.root_path()
+            ),
+        ));
     }
     Ok(there)
 }

@@ -139,10 +139,11 @@ fn resolve(args: &PairArgs) -> Result<LoopSpec, Failure> {
     };
     spec.check()?;
     if !(args.rss_every.is_finite() && args.rss_every >= 0.01) {
-        return Err(Failure::Usage(format!(
-            "--rss-every {}: must be at least 0.01 s",
-            args.rss_every
-        )));
+        return Err(Failure::flag(
+            "--rss-every",
+            args.rss_every,
+            "must be at least 0.01 s",
+        ));
     }
     if let (Some(p), Some(c)) = (spec.cores.plant, spec.cores.controller) {
         if p == c {

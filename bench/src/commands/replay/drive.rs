@@ -77,10 +77,13 @@ impl Replayed for Offline {
     fn answer(&mut self, row: &Row) -> Result<Answer, Failure> {
         let sample = row.sample();
         let t = self.task.sim_time(&sample).ok_or_else(|| {
-            Failure::Usage(format!(
-                "seq {}: sim_time {} s is not seq × T at the replayed rate",
-                row.seq, sample.sim_time
-            ))
+            Failure::input(
+                format!("seq {}", row.seq),
+                format!(
+                    "sim_time {} s is not seq × T at the replayed rate",
+                    sample.sim_time
+                ),
+            )
         })?;
         // As Runner::run_controller: coast over the gap, the law, then the observer.
         let coasted = self.next_seq.map_or(0, |expect| sample.seq - expect);

@@ -19,6 +19,7 @@ use flexjoint_recording::{Recording, Row};
 
 use super::compare::Answer;
 use super::drive::Replayed;
+use crate::failure::ChildProblem;
 use crate::Failure;
 
 /// How long controller-proc may take to start and join the services.
@@ -105,7 +106,10 @@ impl Live {
             .stdout(Stdio::null())
             .stderr(File::create(&log).map_err(|e| Failure::io("create", &log, e))?)
             .spawn()
-            .map_err(|e| Failure::Run(format!("cannot start controller-proc: {e}")))?;
+            .map_err(|e| Failure::Child {
+                program: "controller-proc",
+                why: ChildProblem::Start(e),
+            })?;
         let mut live = Self {
             child,
             ports,
@@ -122,7 +126,7 @@ impl Live {
         let started = Instant::now();
         while !self.ports.joined() {
             if let Some(status) = self.child.try_wait().ok().flatten() {
-                return Err(self.failed(&format!(
+                return Err(self.failed(format!(
                     "controller-proc ended before the replay ({status})"
                 )));
             }
@@ -135,9 +139,15 @@ impl Live {
     }
 
     /// `what`, with what controller-proc said.
-    fn failed(&self, what: &str) -> Failure {
+    fn failed(&self, what: impl Into<std::borrow::Cow<'static, str>>) -> Failure {
         let log = std::fs::read_to_string(self.dir.join("controller-proc.log")).unwrap_or_default();
-        Failure::Run(format!("{what}; its stderr:\n{}", log.trim_end()))
+        Failure::Child {
+            program: "controller-proc",
+            why: ChildProblem::Said {
+                what: what.into(),
+                stderr: log.trim_end().to_string(),
+            },
+        }
     }
 
     /// Sends END (seq = the number of rows) and waits for controller-proc
@@ -163,7 +173,7 @@ impl Live {
         };
         match status {
             Some(s) if s.success() => Ok(()),
-            Some(s) => Err(self.failed(&format!("controller-proc ended with {s}"))),
+            Some(s) => Err(self.failed(format!("controller-proc ended with {s}"))),
             None => Err(self.failed("controller-proc did not end within 10 s of END")),
         }
     }
@@ -202,8 +212,10 @@ impl Replayed for Live {
         let mut sample = row.sample();
         sample.t_sample_ns = now_ns();
         sample.flags &= !flags::END;
-        channel::publish(&self.ports.sensor, sample)
-            .map_err(|e| Failure::Run(format!("cannot publish sample {}: {e:?}", row.seq)))?;
+        channel::publish(&self.ports.sensor, sample).map_err(|e| Failure::Step {
+            step: "cannot publish a sample",
+            why: format!("seq {}: {e:?}", row.seq),
+        })?;
         let deadline = now_ns() + self.timeout_ns;
         let p = &self.ports;
         let got = Self::wait_for(&p.torque, &mut self.child, row.seq, |t| t.seq, deadline)
@@ -211,7 +223,7 @@ impl Replayed for Live {
                 Self::wait_for(&p.telemetry, &mut self.child, row.seq, |t| t.seq, deadline)
                     .map(|tel| (torque, tel))
             });
-        let (torque, tel) = got.map_err(|why| self.failed(&format!("seq {}: {why}", row.seq)))?;
+        let (torque, tel) = got.map_err(|why| self.failed(format!("seq {}: {why}", row.seq)))?;
         // Not on the wire: controller-proc coasts over the seqs it was not sent.
         let coasted = self.next_seq.map_or(0, |expect| row.seq - expect);
         self.next_seq = Some(row.seq + 1);
@@ -257,17 +269,7 @@ fn spec(cfg: &Config, rec: &Recording, prefix: &str) -> LoopSpec {
     }
 }
 
-/// controller-proc beside this executable.
+/// controller-proc, where the workspace build puts it.
 fn controller_binary() -> Result<PathBuf, Failure> {
-    let exe = std::env::current_exe()
-        .map_err(|e| Failure::Run(format!("cannot locate bench itself: {e}")))?;
-    let path = exe.with_file_name("controller-proc");
-    if path.is_file() {
-        Ok(path)
-    } else {
-        Err(Failure::Run(format!(
-            "{} not found beside bench: build the whole workspace first (or replay --offline)",
-            path.display()
-        )))
-    }
+    Ok(common::cli::sibling_binary("controller-proc")?)
 }

@@ -18,6 +18,7 @@ use common::cli::ParamArgs;
 use common::config::Config;
 use flexjoint_recording::{Recording, RecordingError};
 
+use crate::failure::Difference;
 use crate::Failure;
 use compare::Outcome;
 
@@ -49,17 +50,20 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
     let rec = Recording::open(&args.recording).map_err(refused)?;
     let (cfg, changes) = scenario(args, &rec)?;
     if rec.trailer.first_seq > 0 {
-        return Err(Failure::Usage(format!(
-            "{}: it starts at seq {} (the recorder joined a running loop): the controller's state before it is unknown, nothing can be replayed",
-            args.recording.display(),
-            rec.trailer.first_seq
-        )));
+        return Err(Failure::input(
+            args.recording.display().to_string(),
+            format!(
+                "it starts at seq {} (the recorder joined a running loop): the controller's state before it is unknown, nothing can be replayed",
+                rec.trailer.first_seq
+            ),
+        ));
     }
     if !(args.answer_timeout.is_finite() && args.answer_timeout > 0.0) {
-        return Err(Failure::Usage(format!(
-            "--answer-timeout {}: must be a positive number of seconds",
-            args.answer_timeout
-        )));
+        return Err(Failure::flag(
+            "--answer-timeout",
+            args.answer_timeout,
+            "must be a positive number of seconds",
+        ));
     }
     let whole = !changes.is_empty() || args.out.is_some();
     let out = whole.then(|| {
@@ -91,8 +95,8 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
 /// A recording refused as what it is (exit 2), or one that could not be read (1).
 fn refused(e: RecordingError) -> Failure {
     match e {
-        RecordingError::Read { .. } | RecordingError::Write { .. } => Failure::Run(e.to_string()),
-        _ => Failure::Usage(e.to_string()),
+        RecordingError::Read { .. } | RecordingError::Write { .. } => Failure::Recording(e),
+        _ => Failure::RecordingRefused(e),
     }
 }
 
@@ -105,10 +109,13 @@ fn scenario(args: &ReplayArgs, rec: &Recording) -> Result<(Config, Vec<String>),
         ("--duration", p.duration.is_some()),
     ] {
         if given {
-            return Err(Failure::Usage(format!(
-                "{flag}: a recording's rate and length are its own ({} Hz, {} rows)",
-                rec.meta.rate_hz, rec.trailer.rows
-            )));
+            return Err(Failure::input(
+                flag,
+                format!(
+                    "a recording's rate and length are its own ({} Hz, {} rows)",
+                    rec.meta.rate_hz, rec.trailer.rows
+                ),
+            ));
         }
     }
     let recorded = rec
@@ -118,27 +125,27 @@ fn scenario(args: &ReplayArgs, rec: &Recording) -> Result<(Config, Vec<String>),
         .map(Config::from_toml_str)
         .transpose()
         .map_err(|e| {
-            Failure::Usage(format!(
-                "{}: its scenario is refused: {e}",
-                rec.path.display()
-            ))
+            Failure::input(
+                rec.path.display().to_string(),
+                format!("its scenario is refused: {e}"),
+            )
         })?;
     let base = match (&p.config, &recorded) {
         (Some(path), _) => Config::from_file(path)?,
         (None, Some(cfg)) => cfg.clone(),
         (None, None) => {
-            return Err(Failure::Usage(format!(
-                "{}: the recording carries no scenario (logger-proc --record without --config): give the controller's with --config FILE",
-                rec.path.display()
-            )))
+            return Err(Failure::input(
+                rec.path.display().to_string(),
+                "the recording carries no scenario (logger-proc --record without --config): give the controller's with --config FILE",
+            ))
         }
     };
     let cfg = p.resolve_on(base)?;
     if cfg.sim.rate != rec.meta.rate_hz {
-        return Err(Failure::Usage(format!(
-            "sim.rate = {}: the recording runs at {} Hz",
-            cfg.sim.rate, rec.meta.rate_hz
-        )));
+        return Err(Failure::input(
+            format!("sim.rate = {}", cfg.sim.rate),
+            format!("the recording runs at {} Hz", rec.meta.rate_hz),
+        ));
     }
     let changes = recorded.map_or_else(Vec::new, |r| compare::changes(&r, &cfg));
     Ok((cfg, changes))
@@ -149,12 +156,9 @@ fn verdict(outcome: &Outcome, changes: &[String]) -> Result<(), Failure> {
     println!("{}", outcome.verdict());
     match &outcome.first {
         None => Ok(()),
-        Some(_) if !changes.is_empty() => Err(Failure::Differs(format!(
-            "the replayed controller differs from the recorded one ({}): its answers do too",
-            changes.join(", ")
-        ))),
-        Some(_) => Err(Failure::Differs(
-            "the replay differs from the recording".into(),
-        )),
+        Some(_) if !changes.is_empty() => {
+            Err(Failure::Differs(Difference::Controller(changes.to_vec())))
+        }
+        Some(_) => Err(Failure::Differs(Difference::Answers)),
     }
 }

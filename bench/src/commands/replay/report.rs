@@ -112,12 +112,8 @@ pub fn write(dir: &Path, rec: &Recording, changes: &[String], o: &Outcome) -> Re
             .collect(),
     };
     output::write_json(&dir.join(REPLAY_JSON), &json)?;
-    draw(&dir.join(REPLAY_PLOT), stats, changes).map_err(|e| {
-        Failure::Run(format!(
-            "cannot draw {}: {e}",
-            dir.join(REPLAY_PLOT).display()
-        ))
-    })?;
+    let plot = dir.join(REPLAY_PLOT);
+    draw(&plot, stats, changes).map_err(Failure::draw(&plot))?;
     println!("  table, plot and JSON in {}", dir.display());
     Ok(())
 }

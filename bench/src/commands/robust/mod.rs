@@ -138,17 +138,17 @@ pub fn fixed_settings(a: &RobustArgs) -> Vec<(Axis, f64)> {
 
 fn space_of(a: &RobustArgs) -> Result<Space, Failure> {
     if a.grid.len() > 2 {
-        return Err(Failure::Usage(format!(
-            "--grid: {} axes given; a grid has one or two",
-            a.grid.len()
-        )));
+        return Err(Failure::input(
+            "--grid",
+            format!("{} axes given; a grid has one or two", a.grid.len()),
+        ));
     }
     if let [g1, g2] = a.grid.as_slice() {
         if g1.axis == g2.axis {
-            return Err(Failure::Usage(format!(
-                "--grid: {} given twice",
-                g1.axis.name()
-            )));
+            return Err(Failure::input(
+                "--grid",
+                format!("{} given twice", g1.axis.name()),
+            ));
         }
     }
     if !a.grid.is_empty() {
@@ -157,17 +157,18 @@ fn space_of(a: &RobustArgs) -> Result<Space, Failure> {
         });
     }
     if !(1..=10_000_000).contains(&a.samples) {
-        return Err(Failure::Usage(format!(
-            "--samples {}: must be in [1, 10000000]",
-            a.samples
-        )));
+        return Err(Failure::flag(
+            "--samples",
+            a.samples,
+            "must be in [1, 10000000]",
+        ));
     }
     let axes = a
         .vary
         .iter()
         .map(|s| space::parse_spread(s, a.spread))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(Failure::Usage)?;
+        .map_err(Failure::parsed)?;
     Ok(Space::MonteCarlo {
         axes,
         dist: a.dist,
@@ -216,7 +217,7 @@ pub fn run_all(
     for i in 0..checked {
         point(space, fixed, base, i)
             .apply(base)
-            .map_err(|e| Failure::Usage(format!("point {i}: {e}")))?;
+            .map_err(|e| Failure::input(format!("point {i}"), e.to_string()))?;
     }
     let bar = progress::bar(n, "bench robust");
     let outcomes = pool.install(|| {
@@ -252,13 +253,13 @@ pub fn run(a: &RobustArgs) -> Result<(), Failure> {
         ("--saturated", th.saturated),
     ] {
         if !(v.is_finite() && v > 0.0) {
-            return Err(Failure::Usage(format!("{flag} {v}: must be > 0")));
+            return Err(Failure::flag(flag, v, "must be > 0"));
         }
     }
     // A loop setting that makes no loop (a miss rate of 2) is refused here.
     Point::new(fixed.clone())
         .apply(&base)
-        .map_err(|e| Failure::Usage(e.to_string()))?;
+        .map_err(|e| Failure::input("the loop settings", e.to_string()))?;
     let pool = a.workers.pool()?;
     let out = a.workers.out_dir("robust")?;
     common::rt::install_stop_handler();
@@ -293,12 +294,14 @@ pub fn run(a: &RobustArgs) -> Result<(), Failure> {
         report::print(&doc, &out);
     }
     if doc.stopped {
-        return Err(Failure::Stopped(format!(
-            "stopped by a signal after {} of {} runs; {} holds them",
-            doc.runs,
-            space.len(),
-            out.display()
-        )));
+        return Err(Failure::Stopped {
+            then: Some(format!(
+                " after {} of {} runs; {} holds them",
+                doc.runs,
+                space.len(),
+                out.display()
+            )),
+        });
     }
     Ok(())
 }

@@ -43,7 +43,7 @@ pub fn draw(path: &Path, runs: &Runs) -> Result<(), Failure> {
         Space::Grid { axes } => curve(path, runs, axes[0].axis),
         Space::MonteCarlo { samples, .. } => histograms(path, runs.outcomes, *samples),
     };
-    drawn.map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+    drawn.map_err(Failure::draw(path))
 }
 
 /// A colour for `f` in [0, 1]: blue, through yellow, to red.

@@ -207,7 +207,10 @@ pub fn write(
 ) -> Result<(), Failure> {
     output::write_json(&out.join("robust.json"), doc)?;
     let path = out.join("runs.csv");
-    let fail = |e: csv::Error| Failure::Run(format!("cannot write {}: {e}", path.display()));
+    let fail = |source: csv::Error| Failure::Csv {
+        path: path.clone(),
+        source,
+    };
     let mut w = csv::Writer::from_path(&path).map_err(fail)?;
     let axes = space.axes();
     let mut header: Vec<&str> = vec!["index"];
@@ -228,7 +231,10 @@ pub fn write(
     for wc in &doc.worst {
         let cfg = point(space, fixed, base, wc.index)
             .apply(base)
-            .map_err(|e| Failure::Run(format!("worst case {}: {e}", wc.index)))?;
+            .map_err(|e| Failure::Step {
+                step: "a worst case's configuration",
+                why: format!("point {}: {e}", wc.index),
+            })?;
         let path = Path::new(&wc.config);
         std::fs::write(path, cfg.to_toml()).map_err(|e| Failure::io("write", path, e))?;
     }

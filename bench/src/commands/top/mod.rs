@@ -45,12 +45,14 @@ pub struct TopArgs {
 pub fn run(args: &TopArgs) -> Result<(), Failure> {
     for (flag, v) in [("--for-s", args.for_s), ("--timeout-s", args.timeout_s)] {
         if !(v.is_finite() && v > 0.0 && v <= 86_400.0) {
-            return Err(Failure::Usage(format!(
-                "{flag} {v}: must be more than 0 and at most 86400 s"
-            )));
+            return Err(Failure::flag(
+                flag,
+                v,
+                "must be more than 0 and at most 86400 s",
+            ));
         }
     }
-    let names = ServiceNames::new(&args.prefix).map_err(|e| Failure::Usage(e.to_string()))?;
+    let names = ServiceNames::new(&args.prefix)?;
     be_gentle();
     common::rt::install_stop_handler();
     let watch = Watch::open(&names, "bench-top", true)?;
@@ -69,16 +71,19 @@ fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
     let waiting = Instant::now();
     while watch.drain(&mut stats)? == 0 {
         if waiting.elapsed().as_secs_f64() >= args.timeout_s {
-            return Err(Failure::Usage(format!(
-                "--prefix {}: no loop publishes there: no plant-state within {} s{}",
-                args.prefix,
-                args.timeout_s,
-                if watch.loop_seen() {
-                    " (a plant is up but sent nothing)"
-                } else {
-                    " (start one with `bench pair --prefix ...`)"
-                }
-            )));
+            return Err(Failure::flag(
+                "--prefix",
+                &args.prefix,
+                format!(
+                    "no loop publishes there: no plant-state within {} s{}",
+                    args.timeout_s,
+                    if watch.loop_seen() {
+                        " (a plant is up but sent nothing)"
+                    } else {
+                        " (start one with `bench pair --prefix ...`)"
+                    }
+                ),
+            ));
         }
         stopped()?;
         std::thread::sleep(DRAIN_EVERY);
@@ -96,8 +101,10 @@ fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
         collecting.elapsed().as_secs_f64(),
     );
     if args.json {
-        let json = serde_json::to_string_pretty(&snap)
-            .map_err(|e| Failure::Run(format!("cannot write the snapshot as JSON: {e}")))?;
+        let json = serde_json::to_string_pretty(&snap).map_err(|source| Failure::Json {
+            what: "the snapshot",
+            source,
+        })?;
         println!("{json}");
     } else {
         println!("{}", text::line(&snap));
@@ -107,7 +114,7 @@ fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
 
 fn stopped() -> Result<(), Failure> {
     if common::rt::stop_requested() {
-        Err(Failure::Stopped("stopped by a signal".into()))
+        Err(Failure::Stopped { then: None })
     } else {
         Ok(())
     }
@@ -157,7 +164,10 @@ impl Drop for Restore {
 /// The terminal screen, ~10 frames a second, until `q`, Esc or Ctrl-C.
 fn screen(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
-    let tty = |e: std::io::Error| Failure::Run(format!("terminal: {e}"));
+    let tty = |e: std::io::Error| Failure::Step {
+        step: "terminal",
+        why: e.to_string(),
+    };
     let mut term = ratatui::try_init().map_err(tty)?;
     let _restore = Restore;
     let mut stats = Stats::new();

@@ -252,27 +252,28 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
         .iter()
         .map(|s| gains::parse(s))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(Failure::Usage)?;
+        .map_err(Failure::parsed)?;
     for (i, g) in gains.iter().enumerate() {
         if gains[..i].iter().any(|o| o.gain == g.gain) {
-            return Err(Failure::Usage(format!(
-                "--gains: {} given twice",
-                g.gain.name()
-            )));
+            return Err(Failure::input(
+                "--gains",
+                format!("{} given twice", g.gain.name()),
+            ));
         }
     }
     if gains.is_empty() {
-        return Err(Failure::Usage("--gains: name at least one gain".into()));
+        return Err(Failure::input("--gains", "name at least one gain"));
     }
     if !(a.spread.is_finite() && (0.0..1.0).contains(&a.spread)) {
-        return Err(Failure::Usage(format!(
-            "--spread {}: must be in [0, 1)",
-            a.spread
-        )));
+        return Err(Failure::flag("--spread", a.spread, "must be in [0, 1)"));
     }
     if !(1..=100_000).contains(&a.iters) || a.plants > 100_000 || a.held_out > 100_000 {
-        return Err(Failure::Usage(
-            "--iters must be in [1, 100000], --plants and --held-out at most 100000".into(),
+        return Err(Failure::input(
+            format!(
+                "--iters {} --plants {} --held-out {}",
+                a.iters, a.plants, a.held_out
+            ),
+            "--iters must be in [1, 100000], --plants and --held-out at most 100000",
         ));
     }
     let weights = [
@@ -282,7 +283,7 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
     ];
     for (flag, v) in weights {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(Failure::Usage(format!("{flag} {v}: must be ≥ 0")));
+            return Err(Failure::flag(flag, v, "must be ≥ 0"));
         }
     }
     Ok(gains)
@@ -331,7 +332,7 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     };
     let solver = NelderMead::new(simplex(&gains, &x0))
         .with_sd_tolerance(1e-5)
-        .map_err(|e| Failure::Run(format!("Nelder-Mead: {e}")))?;
+        .map_err(nelder_mead)?;
     let result = pool.install(|| {
         Executor::new(problem, solver)
             .configure(|s| s.max_iters(a.iters))
@@ -339,12 +340,15 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
             .run()
     });
     history.bar.finish_and_clear();
-    let result = result.map_err(|e| Failure::Run(format!("Nelder-Mead: {e}")))?;
+    let result = result.map_err(nelder_mead)?;
     let best = result
         .state()
         .get_best_param()
         .cloned()
-        .ok_or_else(|| Failure::Run("Nelder-Mead ended without a best point".into()))?;
+        .ok_or_else(|| Failure::Step {
+            step: "Nelder-Mead",
+            why: "it ended without a best point".into(),
+        })?;
     let iterations = result.state().get_iter();
     let tuned = with_gains(&base, &gains, &best);
     let toml_path = out.join("tuned.toml");
@@ -367,6 +371,14 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
         toml: toml_path.display().to_string(),
     };
     show(a, &doc, &out)
+}
+
+/// The optimiser's failure, in its words.
+fn nelder_mead(e: ArgminError) -> Failure {
+    Failure::Step {
+        step: "Nelder-Mead",
+        why: e.to_string(),
+    }
 }
 
 /// Each gain where it started (`x0`, log scale) and where `tuned` has it.

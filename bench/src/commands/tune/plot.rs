@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use crate::Failure;
 
 pub fn cost_history(path: &Path, best: &[f64]) -> Result<(), Failure> {
-    draw(path, best).map_err(|e| Failure::Run(format!("cannot draw {}: {e}", path.display())))
+    draw(path, best).map_err(Failure::draw(path))
 }
 
 fn draw(path: &Path, best: &[f64]) -> Result<(), Box<dyn std::error::Error>> {

@@ -10,7 +10,7 @@ use bench::commands::{
 };
 use bench::watch::stats::Snapshot;
 use common::report::document::{self, Document};
-use common::report::PairSummary;
+use common::report::{ControllerReport, PairSummary, PlantReport};
 
 fn refused_by_name<D: Document>() -> &'static str {
     for found in [0, D::SCHEMA_VERSION + 1] {
@@ -37,6 +37,8 @@ fn refused_by_name<D: Document>() -> &'static str {
 fn every_document_refuses_another_schema_version_naming_itself() {
     let names = [
         refused_by_name::<PairSummary>(),
+        refused_by_name::<PlantReport>(),
+        refused_by_name::<ControllerReport>(),
         refused_by_name::<SimSummary>(),
         refused_by_name::<DesignJson>(),
         refused_by_name::<RtCheck>(),

@@ -127,6 +127,9 @@ pub enum SummaryError {
         #[source]
         source: serde_json::Error,
     },
+    /// A process's report of another version, or unreadable.
+    #[error(transparent)]
+    Report(#[from] common::report::DocumentError),
     #[error("{0}: no round_trip latency")]
     NoRoundTrip(&'static str),
     #[error(transparent)]

@@ -7,7 +7,7 @@ use common::config::Config;
 use common::report::summary::{
     self, Allocations, ByProcess, LoggerSummary, PingPongSummary, PinnedCores,
 };
-use common::report::{self, ControllerReport, PairSummary, PlantReport};
+use common::report::{self, document, ControllerReport, PairSummary, PlantReport};
 use common::rt::Environment;
 use common::sim::{self, Metrics, Row, Simulation};
 use common::spec::LoopSpec;
@@ -28,7 +28,8 @@ struct Recorded {
     logger: Option<LoggerSummary>,
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SummaryError> {
+/// logger-proc's report (no `schema_version` of its own yet).
+fn read_logger(path: &Path) -> Result<LoggerSummary, SummaryError> {
     let text = std::fs::read_to_string(path).map_err(|source| SummaryError::Read {
         path: path.to_path_buf(),
         source,
@@ -43,8 +44,8 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SummaryEr
 /// the latencies and counts still make a summary; tracking and the offline
 /// comparison are then none.
 fn read(label: &str, cfg: &Config, out: &Path, logger: bool) -> Result<Recorded, SummaryError> {
-    let plant: PlantReport = read_json(&out.join(report::PLANT_REPORT))?;
-    let controller = read_json(&out.join(report::CONTROLLER_REPORT)).ok();
+    let plant: PlantReport = document::read(&out.join(report::PLANT_REPORT))?;
+    let controller = document::read(&out.join(report::CONTROLLER_REPORT)).ok();
     let traj = report::read_plant_csv(&out.join(report::PLANT_TRAJECTORY)).ok();
     let tel =
         report::read_telemetry_csv(&out.join(report::CONTROLLER_TELEMETRY)).unwrap_or_default();
@@ -58,7 +59,7 @@ fn read(label: &str, cfg: &Config, out: &Path, logger: bool) -> Result<Recorded,
     let logger_report = out.join(report::LOGGER_REPORT);
     // A report that is not there is named among the missing files.
     let logger = (logger && logger_report.is_file())
-        .then(|| read_json(&logger_report))
+        .then(|| read_logger(&logger_report))
         .transpose()
         .unwrap_or_else(|e| {
             eprintln!("{label}: warning: {e}");

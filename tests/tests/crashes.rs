@@ -108,6 +108,18 @@ fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let pair = pair_running("logger", "3", dir.path(), true);
+    // Killed once it has flushed rows (it flushes every second of its own
+    // clock): what it had written must stay. Waiting for the rows, not for
+    // a time, holds on a loaded machine too.
+    let csv = dir.path().join("logger.csv");
+    let started = Instant::now();
+    while !std::fs::read_to_string(&csv).is_ok_and(|t| t.lines().count() > 1) {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "the logger flushed no row within 30 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     kill(pid_of("logger-proc", dir.path()).expect("logger-proc runs"));
     let out = pair.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

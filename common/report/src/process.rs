@@ -17,6 +17,8 @@ use crate::files::Leg;
 /// The plant process's results.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PlantReport {
+    /// [`crate::Document::SCHEMA_VERSION`] of the writer (set by the run's `fill`).
+    pub schema_version: u32,
     pub rate_hz: f64,
     /// Cycles run, warm-up included.
     pub cycles: u64,
@@ -114,6 +116,8 @@ pub struct BlackboxDump {
 /// The controller process's results.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct ControllerReport {
+    /// [`crate::Document::SCHEMA_VERSION`] of the writer (set by the run's `fill`).
+    pub schema_version: u32,
     /// Sensor samples answered.
     pub answered: u64,
     /// Plants served one after the other: a plant restarted on the same
@@ -213,6 +217,24 @@ impl PortFailures {
 
     pub fn total(&self) -> u64 {
         self.loan + self.send + self.notify + self.receive
+    }
+}
+
+impl crate::Document for PlantReport {
+    const WHAT: &'static str = "plant-proc's plant.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
+    }
+}
+
+impl crate::Document for ControllerReport {
+    const WHAT: &'static str = "controller-proc's controller.json";
+    const SCHEMA_VERSION: u32 = 1;
+
+    fn schema_version(&self) -> u32 {
+        self.schema_version
     }
 }
 

@@ -199,6 +199,7 @@ pub struct ControllerRun {
 impl ControllerRun {
     /// Fills the measured part of the controller's report.
     pub fn fill(&self, rep: &mut ControllerReport) {
+        rep.schema_version = <ControllerReport as flexjoint_report::Document>::SCHEMA_VERSION;
         rep.answered = self.answered;
         rep.plant_episodes = self.plant_episodes;
         rep.gaps = self.gaps;

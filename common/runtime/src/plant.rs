@@ -236,6 +236,7 @@ pub struct PlantRun {
 impl PlantRun {
     /// Fills the measured part of the plant's report.
     pub fn fill(&self, rep: &mut PlantReport) {
+        rep.schema_version = <PlantReport as flexjoint_report::Document>::SCHEMA_VERSION;
         rep.cycles = self.cycles;
         rep.stopped_by_signal = self.stopped_by_signal;
         rep.controller_gone = self.controller_gone;

@@ -56,14 +56,7 @@ pub struct DesignJson {
     pub design: Design,
 }
 
-impl Document for DesignJson {
-    const WHAT: &'static str = "bench design --json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(DesignJson, "bench design --json", 1);
 
 pub fn run(args: &DesignArgs) -> Result<(), Failure> {
     let d = scenario(args)?.design()?;

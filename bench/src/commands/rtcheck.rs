@@ -25,14 +25,7 @@ pub struct RtCheck {
     pub idle_meaning: Vec<String>,
 }
 
-impl Document for RtCheck {
-    const WHAT: &'static str = "bench rt-check --json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(RtCheck, "bench rt-check --json", 1);
 
 /// One line of the verdict: what was read, whether it is fine for a hard
 /// real-time loop, and what it means.

@@ -30,14 +30,7 @@ pub struct SimSummary {
     pub config: Config,
 }
 
-impl Document for SimSummary {
-    const WHAT: &'static str = "bench sim's --json file";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(SimSummary, "bench sim's --json file", 1);
 
 impl SimSummary {
     fn new(cfg: &Config, run: &SimRun, faults: Vec<FaultResponse>, elapsed: Duration) -> Self {

@@ -108,14 +108,7 @@ pub struct Soak {
     pub rss_slack_kb: u64,
 }
 
-impl Document for Soak {
-    const WHAT: &'static str = "bench soak's soak.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(Soak, "bench soak's soak.json", 1);
 
 pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     if !(args.rss_every.is_finite() && args.rss_every >= 0.1) {

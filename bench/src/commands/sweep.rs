@@ -172,14 +172,7 @@ pub struct Sweep {
     pub cores: PinnedCores,
 }
 
-impl Document for Sweep {
-    const WHAT: &'static str = "bench sweep's sweep.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(Sweep, "bench sweep's sweep.json", 1);
 
 pub fn run(a: &SweepArgs) -> Result<(), Failure> {
     validate(a)?;

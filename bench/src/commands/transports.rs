@@ -141,14 +141,7 @@ pub struct Cores {
     pub echo: String,
 }
 
-impl Document for TransportsReport {
-    const WHAT: &'static str = "bench transports' transports.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(TransportsReport, "bench transports' transports.json", 1);
 
 /// `x / base`, none without a base.
 fn ratio(x: u64, base: Option<u64>) -> Option<f64> {

@@ -202,14 +202,7 @@ pub struct Tracking {
     pub yr: Option<f64>,
 }
 
-impl common::report::Document for Snapshot {
-    const WHAT: &'static str = "bench top --once --json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(Snapshot, "bench top --once --json", 1);
 
 /// What `bench top --once --json` prints (its fields: docs/loop.md, "Watching a running loop").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

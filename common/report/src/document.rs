@@ -37,6 +37,22 @@ pub trait Document: Serialize + DeserializeOwned {
     fn schema_version(&self) -> u32;
 }
 
+/// Implements [`Document`] for a struct with a `schema_version: u32` field:
+/// `document!(Sweep, "bench sweep's sweep.json", 1);`.
+#[macro_export]
+macro_rules! document {
+    ($ty:ty, $what:expr, $version:expr) => {
+        impl $crate::Document for $ty {
+            const WHAT: &'static str = $what;
+            const SCHEMA_VERSION: u32 = $version;
+
+            fn schema_version(&self) -> u32 {
+                self.schema_version
+            }
+        }
+    };
+}
+
 /// A document that could not be read as the kind it was read as.
 #[derive(Debug, thiserror::Error)]
 pub enum DocumentError {

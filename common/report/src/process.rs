@@ -220,23 +220,9 @@ impl PortFailures {
     }
 }
 
-impl crate::Document for PlantReport {
-    const WHAT: &'static str = "plant-proc's plant.json";
-    const SCHEMA_VERSION: u32 = 1;
+crate::document!(PlantReport, "plant-proc's plant.json", 1);
 
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
-
-impl crate::Document for ControllerReport {
-    const WHAT: &'static str = "controller-proc's controller.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+crate::document!(ControllerReport, "controller-proc's controller.json", 1);
 
 #[cfg(test)]
 mod tests {

@@ -281,14 +281,7 @@ pub fn latencies(
     all
 }
 
-impl crate::Document for PairSummary {
-    const WHAT: &'static str = "bench pair's summary.json";
-    const SCHEMA_VERSION: u32 = SCHEMA_VERSION;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+crate::document!(PairSummary, "bench pair's summary.json", SCHEMA_VERSION);
 
 impl PairSummary {
     /// Reads a summary back ([`crate::document::from_json`]: NaN as

@@ -200,14 +200,7 @@ pub struct CpuGaps {
     pub length_ns: Summary,
 }
 
-impl Document for JitterReport {
-    const WHAT: &'static str = "bench jitter's jitter.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(JitterReport, "bench jitter's jitter.json", 1);
 
 impl JitterReport {
     fn new(args: &JitterArgs, plan: &Plan, w: &Wakeups, report: &RtReport) -> Self {

@@ -58,14 +58,11 @@ pub struct Ratio {
     pub p99: f64,
 }
 
-impl Document for VsCyclictest {
-    const WHAT: &'static str = "bench jitter --vs-cyclictest's vs_cyclictest.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(
+    VsCyclictest,
+    "bench jitter --vs-cyclictest's vs_cyclictest.json",
+    1
+);
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
     super::validate(args)?;

@@ -81,14 +81,7 @@ pub struct Report {
     pub plant_state_note: Cow<'static, str>,
 }
 
-impl Document for Report {
-    const WHAT: &'static str = "bench link --json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(Report, "bench link --json", 1);
 
 pub fn validate(args: &LinkArgs) -> Result<(), Failure> {
     let checks = [

@@ -68,14 +68,7 @@ pub struct ReplayJson {
     pub signals: Vec<(Cow<'static, str>, SignalStats)>,
 }
 
-impl Document for ReplayJson {
-    const WHAT: &'static str = "bench replay's replay.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(ReplayJson, "bench replay's replay.json", 1);
 
 /// The table on screen, then the files.
 pub fn write(dir: &Path, rec: &Recording, changes: &[String], o: &Outcome) -> Result<(), Failure> {

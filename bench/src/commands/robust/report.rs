@@ -39,14 +39,7 @@ pub struct Robust {
     pub rate_hz: Option<f64>,
 }
 
-impl Document for Robust {
-    const WHAT: &'static str = "bench robust's robust.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(Robust, "bench robust's robust.json", 1);
 
 /// An axis', a verdict's or a figure's name: borrowed when written, owned
 /// when read back.

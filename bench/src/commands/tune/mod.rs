@@ -220,14 +220,7 @@ pub struct Tuned {
     pub toml: String,
 }
 
-impl Document for Tuned {
-    const WHAT: &'static str = "bench tune's tune.json";
-    const SCHEMA_VERSION: u32 = 1;
-
-    fn schema_version(&self) -> u32 {
-        self.schema_version
-    }
-}
+common::report::document!(Tuned, "bench tune's tune.json", 1);
 
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunedGain {

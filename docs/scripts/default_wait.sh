@@ -13,7 +13,7 @@ for i in $(seq 1 "$RUNS"); do
   for w in spin hybrid; do
     "$B" pair --wait "$w" --rate "$RATE" --duration "$DUR" --cpu-latency "${LATENCY:-0}" --json \
       --out "$out/$w-$i" 2>/dev/null \
-      | python3 -c "import json,sys; s=json.load(sys.stdin); print('$w', $i, 100*s['deadline_misses']/max(1,s['measured_cycles']), s['cpu']['plant']['cpu_per_s'] + s['cpu']['controller']['cpu_per_s'])"
+      | python3 -c "import json,sys; s=json.load(sys.stdin); p=s['plant']; print('$w', $i, 100*p['deadline_misses']/max(1,p['cycles']-p['warmup_cycles']), p['cpu']['cpu_per_s'] + s['controller']['cpu']['cpu_per_s'])"
   done
 done | tee "$out/runs.txt"
 python3 - "$out/runs.txt" <<'PY'

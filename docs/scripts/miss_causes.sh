@@ -21,10 +21,10 @@ causes = ["plant_woke_late", "sensor_late", "compute_long", "torque_late", "no_a
 print("| rate | measured cycles | misses | " + " | ".join(causes) + " | in a steal second | round trip p99.9 (in time / all cycles) µs |")
 print("|---" * (len(causes) + 5) + "|")
 for r in rates:
-    s = json.load(open(f"{out}/{r}.json"))
+    s = json.load(open(f"{out}/{r}.json"))["plant"]
     c = s["misses_by_cause"]
     rt, al = s["latency_ns"]["round_trip"], s["latency_ns"]["round_trip_all_cycles"]
-    print(f"| {int(float(r))} Hz | {s['measured_cycles']} | {s['deadline_misses']} | "
+    print(f"| {int(float(r))} Hz | {s['cycles'] - s['warmup_cycles']} | {s['deadline_misses']} | "
           + " | ".join(str(c[k]) for k in causes)
           + f" | {s['misses_with_steal']} | {rt['p999']/1e3:.1f} / {al['p999']/1e3:.1f} |")
 PY

@@ -47,10 +47,11 @@ import json, statistics as st, sys
 runs, n = sys.argv[1], int(sys.argv[2])
 for p in ["fat", "thin", "nolto"]:
     v = [json.load(open(f"{runs}/{p}-{i}/stdout.json")) for i in range(1, n + 1)]
-    col = lambda leg, q: [j["latency_ns"][leg][q] / 1e3 for j in v]
+    legs = lambda j: {**j["plant"]["latency_ns"], **(j["controller"] or {}).get("latency_ns", {})}
+    col = lambda leg, q: [legs(j)[leg][q] / 1e3 for j in v]
     rt, c, p99 = col("round_trip", "p50"), col("compute", "p50"), col("round_trip", "p99")
-    m = [j["deadline_misses"] for j in v]
+    m = [j["plant"]["deadline_misses"] for j in v]
     print(f"{p:6} round trip p50 {st.median(rt):.2f} ({min(rt):.2f}-{max(rt):.2f}) µs, "
           f"compute p50 {st.median(c):.2f} ({min(c):.2f}-{max(c):.2f}) µs, "
-          f"round trip p99 {st.median(p99):.1f} µs, misses {st.median(m):.0f} ({min(m)}-{max(m)}) of {v[0]['measured_cycles']}")
+          f"round trip p99 {st.median(p99):.1f} µs, misses {st.median(m):.0f} ({min(m)}-{max(m)}) of {v[0]['plant']['cycles'] - v[0]['plant']['warmup_cycles']}")
 PY

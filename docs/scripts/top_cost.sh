@@ -56,10 +56,10 @@ PY
   fi
   python3 - "$dir/summary.json" "$1" "$2" "$own" <<'PY'
 import json, sys
-s = json.load(open(sys.argv[1]))
+s = json.load(open(sys.argv[1]))["plant"]
 rt = s["latency_ns"]["round_trip"]
 load = open("/proc/loadavg").read().split()[0]  # other work on the machine, 1-min average
-print(sys.argv[2], sys.argv[3], rt["p50"] / 1e3, rt["p99"] / 1e3, s["deadline_misses"], s["measured_cycles"], load, sys.argv[4])
+print(sys.argv[2], sys.argv[3], rt["p50"] / 1e3, rt["p99"] / 1e3, s["deadline_misses"], s["cycles"] - s["warmup_cycles"], load, sys.argv[4])
 PY
 }
 

@@ -11,7 +11,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let summary = run.summary.as_ref().map_err(|e| e.to_string())?;
     println!(
         "{} misses of {} cycles",
-        summary.deadline_misses, summary.measured_cycles
+        summary.plant.deadline_misses,
+        summary.measured_cycles()
     );
     for line in summary.verdict().lines() {
         println!("{line}");

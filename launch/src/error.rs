@@ -115,18 +115,6 @@ pub enum Problem {
 /// Why the run's files did not make a summary.
 #[derive(Debug, thiserror::Error)]
 pub enum SummaryError {
-    #[error("{}: {source}", path.display())]
-    Read {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{}: {source}", path.display())]
-    Parse {
-        path: PathBuf,
-        #[source]
-        source: serde_json::Error,
-    },
     /// A process's report of another version, or unreadable.
     #[error(transparent)]
     Report(#[from] common::report::DocumentError),

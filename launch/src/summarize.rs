@@ -4,10 +4,8 @@
 use std::path::Path;
 
 use common::config::Config;
-use common::report::summary::{
-    self, Allocations, ByProcess, LoggerSummary, PingPongSummary, PinnedCores,
-};
-use common::report::{self, document, ControllerReport, PairSummary, PlantReport};
+use common::report::summary::{self, PingPongSummary, PinnedCores};
+use common::report::{self, document, ControllerReport, LoggerReport, PairSummary, PlantReport};
 use common::rt::Environment;
 use common::sim::{self, Metrics, Row, Simulation};
 use common::spec::LoopSpec;
@@ -25,19 +23,7 @@ struct Recorded {
     rows: Vec<Row>,
     /// Set against the offline run; none without the trajectory.
     offline: Option<AgainstOffline>,
-    logger: Option<LoggerSummary>,
-}
-
-/// logger-proc's report (no `schema_version` of its own yet).
-fn read_logger(path: &Path) -> Result<LoggerSummary, SummaryError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SummaryError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    serde_json::from_str(&text).map_err(|source| SummaryError::Parse {
-        path: path.to_path_buf(),
-        source,
-    })
+    logger: Option<LoggerReport>,
 }
 
 /// Reads what the run left in `out`. Without the trajectory (a full disk)
@@ -59,7 +45,7 @@ fn read(label: &str, cfg: &Config, out: &Path, logger: bool) -> Result<Recorded,
     let logger_report = out.join(report::LOGGER_REPORT);
     // A report that is not there is named among the missing files.
     let logger = (logger && logger_report.is_file())
-        .then(|| read_logger(&logger_report))
+        .then(|| document::read(&logger_report))
         .transpose()
         .unwrap_or_else(|e| {
             eprintln!("{label}: warning: {e}");
@@ -118,73 +104,38 @@ pub fn summarize(
     let cfg = &spec.scenario;
     let r = read(label, cfg, out, logger)?;
     let faults = sim::fault_responses(cfg, &r.rows)?;
-    let latency_ns = summary::latencies(&r.plant, r.controller.as_ref());
     let pingpong = match pingpong {
         Some((paced, hot)) => {
-            let loop_rt = latency_ns
+            let loop_rt = r
+                .plant
+                .latency_ns
                 .get(&report::Leg::RoundTrip)
                 .ok_or(SummaryError::NoRoundTrip(report::PLANT_REPORT))?;
             Some(PingPongSummary::new(paced, hot, loop_rt))
         }
         None => None,
     };
-    let (p, c) = (&r.plant, r.controller.as_ref());
+    let offline = r.offline.as_ref();
     let s = PairSummary {
         schema_version: summary::SCHEMA_VERSION,
-        rate_hz: cfg.sim.rate,
-        cycles: p.cycles,
-        warmup_cycles: p.warmup_cycles,
-        measured_cycles: p.cycles.saturating_sub(p.warmup_cycles),
-        budget_ns: p.budget_ns,
-        wait: spec.wait,
-        deadline_misses: p.deadline_misses,
-        misses_by_cause: p.misses_by_cause.clone(),
-        misses_with_steal: p.misses_with_steal,
-        lockstep: p.lockstep,
-        blackbox: p.blackbox.clone(),
-        longest_miss_run: p.longest_miss_run,
-        warmup_misses: p.warmup_misses,
-        stale_torques: p.stale_torques,
-        torque_rejections: p.torque_rejections,
-        sensor_rejections: c.map(|c| c.sensor_rejections),
-        watchdog: p.watchdog,
-        safe_torque: p.safe_torque.clone(),
-        controller_gaps: c.map(|c| c.gaps),
-        controller_answered: c.map(|c| c.answered),
-        latency_ns,
-        tracking: r.offline.as_ref().map(|o| (&o.metrics.tracking).into()),
-        offline_tracking: r.offline.as_ref().map(|o| (&o.offline).into()),
-        observer_error: r
-            .offline
-            .as_ref()
-            .map(|o| (&o.metrics.observer_error).into()),
-        offline_max_abs_diff: r.offline.as_ref().map(|o| o.max_abs_diff),
+        plant: r.plant,
+        controller: r.controller,
+        logger: r.logger,
+        tracking: offline.map(|o| (&o.metrics.tracking).into()),
+        offline_tracking: offline.map(|o| (&o.offline).into()),
+        observer_error: offline.map(|o| (&o.metrics.observer_error).into()),
+        offline_max_abs_diff: offline.map(|o| o.max_abs_diff),
         faults,
         pingpong,
-        allocations_in_cycle: Allocations::of(p, c),
-        cpu: ByProcess {
-            plant: p.cpu,
-            controller: c.map(|c| c.cpu),
-        },
         processes: ended.statuses.clone(),
-        controller_end: c.map(|c| c.end_reason),
-        rt: ByProcess {
-            plant: p.rt.clone(),
-            controller: c.map(|c| c.rt.clone()),
-        },
         environment,
         cores: PinnedCores {
             plant: core_arg(spec.cores.plant).to_string(),
             controller: core_arg(spec.cores.controller).to_string(),
         },
-        port_failures: ByProcess {
-            plant: p.port_failures,
-            controller: c.map(|c| c.port_failures),
-        },
         steal_ms_per_s: ended.steal_ms_per_s.clone(),
         files_missing: ended.missing.clone(),
         rss_kb: ended.rss.clone(),
-        logger: r.logger,
     };
     Ok((s, r.rows))
 }

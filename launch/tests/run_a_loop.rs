@@ -18,11 +18,11 @@ fn the_doc_example_runs_a_loop_and_reads_its_summary() {
     example::run().expect("the example ran to its end");
     let results = dir.path().join("runs/my-loop");
     let summary = flexjoint_launch::PairSummary::read(&results.join("summary.json")).unwrap();
-    assert_eq!(summary.cycles, 1000, "a second at 1 kHz");
-    assert_eq!(summary.rate_hz, 1000.0);
+    assert_eq!(summary.plant.cycles, 1000, "a second at 1 kHz");
+    assert_eq!(summary.plant.rate_hz, 1000.0);
     assert_eq!(
-        summary.measured_cycles,
-        summary.cycles - summary.warmup_cycles
+        summary.measured_cycles(),
+        summary.plant.cycles - summary.plant.warmup_cycles
     );
     assert!(summary.tracking.is_some(), "the trajectory was joined");
     for f in [

@@ -6,56 +6,12 @@ use std::process::ExitCode;
 use std::path::PathBuf;
 
 use flexjoint_recording::{RecordingError, Trailer};
-use serde::Serialize;
 
 use crate::args::Args;
 use crate::error::{CsvError, JsonError};
 
-#[derive(Debug, Default, Serialize, Clone, Copy)]
-pub struct StreamCount {
-    pub received: u64,
-    /// Sequence numbers skipped between two received samples: lost to a
-    /// full buffer (or never sent, e.g. torques for missed cycles).
-    pub missed: u64,
-    pub first_seq: Option<u64>,
-    pub last_seq: Option<u64>,
-}
-
-impl StreamCount {
-    pub fn saw(&mut self, seq: u64) {
-        self.received += 1;
-        if let Some(last) = self.last_seq {
-            if seq > last + 1 {
-                self.missed += seq - last - 1;
-            }
-        } else {
-            self.first_seq = Some(seq);
-        }
-        self.last_seq = Some(seq);
-    }
-}
-
-/// Why the recording ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EndReason {
-    /// The plant's END sample.
-    End,
-    Duration,
-    Signal,
-    LoopGone,
-}
-
-impl EndReason {
-    fn as_str(self) -> &'static str {
-        match self {
-            Self::End => "end",
-            Self::Duration => "duration",
-            Self::Signal => "signal",
-            Self::LoopGone => "loop-gone",
-        }
-    }
-}
+use common::report::{Document, LoggerReport};
+pub use common::report::{LoggerEnd as EndReason, StreamCount};
 
 /// What the loop counted; [`LoggerReport`] adds the rest at the end.
 #[derive(Debug, Default)]
@@ -66,22 +22,6 @@ pub struct Counts {
     pub telemetry: StreamCount,
     pub rows_without_telemetry: u64,
     pub telemetry_unmatched: u64,
-}
-
-/// `<out>.json`.
-#[derive(Debug, Serialize)]
-struct LoggerReport {
-    prefix: String,
-    csv: String,
-    sensor: StreamCount,
-    torque: StreamCount,
-    plant_state: StreamCount,
-    telemetry: StreamCount,
-    rows_written: u64,
-    rows_without_telemetry: u64,
-    telemetry_unmatched: u64,
-    end_reason: EndReason,
-    write_error: Option<String>,
 }
 
 /// A recording that ran to its end: what it counted and wrote.
@@ -99,6 +39,7 @@ pub struct Recorded {
 pub fn finish(args: &Args, run: Recorded) -> ExitCode {
     let c = &run.counts;
     let rep = LoggerReport {
+        schema_version: LoggerReport::SCHEMA_VERSION,
         prefix: args.prefix.clone(),
         csv: args.out.display().to_string(),
         sensor: c.sensor,
@@ -166,23 +107,13 @@ fn say_summary(args: &Args, rep: &LoggerReport) {
         rep.torque.missed,
         rep.plant_state.missed,
         rep.telemetry.missed,
-        rep.end_reason.as_str()
+        rep.end_reason
     );
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_stream_count_counts_the_gaps_between_received_samples() {
-        let mut c = StreamCount::default();
-        for seq in [3, 4, 7, 8, 10] {
-            c.saw(seq);
-        }
-        assert_eq!((c.received, c.missed), (5, 3));
-        assert_eq!((c.first_seq, c.last_seq), (Some(3), Some(10)));
-    }
 
     #[test]
     fn end_reasons_are_written_as_before() {
@@ -193,7 +124,7 @@ mod tests {
             (EndReason::LoopGone, "loop-gone"),
         ] {
             assert_eq!(serde_json::to_value(r).unwrap(), s);
-            assert_eq!(r.as_str(), s);
+            assert_eq!(r.to_string(), s);
         }
     }
 }

@@ -170,7 +170,7 @@ fn report(spec: &LoopSpec, timing: &Timing, rt: RtReport, run: &PlantRun) -> Pla
         rate_hz: spec.scenario.sim.rate,
         warmup_cycles: spec.warmup_cycles,
         budget_ns: timing.budget_ns,
-        wait: spec.wait.to_string(),
+        wait: spec.wait,
         lockstep: spec.lockstep,
         rt: rt.steps,
         safe_torque: spec.watchdog.safe_torque.to_string(),

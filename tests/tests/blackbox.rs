@@ -333,7 +333,7 @@ fn bench_pair_lists_the_dumps_in_its_summary() {
         ],
     );
     assert!(run.ok, "{}", run.stderr);
-    let b = &run.summary.blackbox;
+    let b = &run.summary.plant.blackbox;
     let first = b.dumps.first().expect("a dump of the safe state");
     assert_eq!(first.incident, "safe_state");
     assert_eq!(first.incident_seq, 2, "safe at the third miss in a row");
@@ -344,7 +344,7 @@ fn bench_pair_lists_the_dumps_in_its_summary() {
         first.file
     );
     assert_eq!(
-        run.json["blackbox"]["dumps"][0]["file"],
+        run.json["plant"]["blackbox"]["dumps"][0]["file"],
         first.file.as_str()
     );
 }

@@ -108,7 +108,7 @@ fn a_whole_loop_holds_it_and_ends_with_it_released() {
     assert_eq!(in_force(), before, "released at the end");
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for who in ["plant", "controller"] {
-        let steps = summary["rt"][who].as_array().unwrap();
+        let steps = summary[who]["rt"].as_array().unwrap();
         assert!(
             steps
                 .iter()

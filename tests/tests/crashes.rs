@@ -91,11 +91,17 @@ fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() 
         PairSummary::from_json(&out.stdout).unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
     assert_eq!(s.processes["controller-proc"], "killed by signal 9");
     assert_eq!(s.processes["plant-proc"], "exit status 0");
-    assert_eq!(s.cycles, 3000, "the plant ran its whole schedule");
-    assert!(s.watchdog.safe_entries >= 1);
+    assert_eq!(s.plant.cycles, 3000, "the plant ran its whole schedule");
+    assert!(s.plant.watchdog.safe_entries >= 1);
     // Its report is not there: what it would have said is none, not zero.
-    assert_eq!((s.controller_end, s.controller_answered), (None, None));
-    assert!(s.cpu.controller.is_none() && s.allocations_in_cycle.controller.is_none());
+    assert_eq!(
+        (
+            s.controller.as_ref().map(|c| c.end_reason),
+            s.controller.as_ref().map(|c| c.answered)
+        ),
+        (None, None)
+    );
+    assert!(s.controller.as_ref().map(|c| c.cpu).is_none() && s.allocations().controller.is_none());
     let rows = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     assert!(
         rows.last().unwrap().flags & flags::SAFE != 0,
@@ -134,8 +140,11 @@ fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
     // holds what it had flushed (it flushes every second).
     assert_eq!(s.processes["plant-proc"], "exit status 0");
     assert_eq!(s.processes["controller-proc"], "exit status 0");
-    assert_eq!(s.controller_end, Some(EndReason::End));
-    assert_eq!(s.cycles, 3000);
+    assert_eq!(
+        s.controller.as_ref().map(|c| c.end_reason),
+        Some(EndReason::End)
+    );
+    assert_eq!(s.plant.cycles, 3000);
     let logged = std::fs::read_to_string(dir.path().join("logger.csv")).unwrap();
     assert!(
         logged.lines().count() > 1,

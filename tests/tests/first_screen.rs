@@ -53,7 +53,10 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
     assert!(v[0].starts_with("verdict: lockstep"), "{screen}");
     assert!(v[0].contains(" MET: "), "{screen}");
     assert!(
-        v[0].contains(&format!("{} of {} samples answered", s.cycles, s.cycles)),
+        v[0].contains(&format!(
+            "{} of {} samples answered",
+            s.plant.cycles, s.plant.cycles
+        )),
         "{screen}"
     );
     assert_eq!(s.offline_max_abs_diff, Some(0.0));
@@ -95,9 +98,11 @@ fn an_injected_compute_delay_is_counted_as_compute_long_and_the_screen_says_the_
     // leads, and so which advice comes, depends on the machine's own misses
     // too (a loaded CI runner's late wake-ups can outnumber these): the
     // advice for each lead is the verdict's unit tests' to check.
-    let compute_long = s.misses_by_cause[&MissCause::ComputeLong];
-    assert!(compute_long > 0, "{:?}", s.misses_by_cause);
-    let compute = &s.latency_ns[&report::Leg::Compute];
+    let compute_long = s.plant.misses_by_cause[&MissCause::ComputeLong];
+    assert!(compute_long > 0, "{:?}", s.plant.misses_by_cause);
+    let compute = s
+        .leg(report::Leg::Compute)
+        .expect("the controller's compute leg");
     assert!(compute.max >= 900_000, "{compute:?}");
     let v = verdict_lines(&screen);
     // The screen says what the summary it wrote says, line for line.
@@ -111,7 +116,8 @@ fn an_injected_compute_delay_is_counted_as_compute_long_and_the_screen_says_the_
     assert!(
         v[0].starts_with(&format!(
             "verdict: budget 300 µs at 1000 Hz MISSED: {} of {} measured cycles late",
-            s.deadline_misses, s.measured_cycles
+            s.plant.deadline_misses,
+            s.measured_cycles()
         )),
         "{screen}"
     );
@@ -173,5 +179,5 @@ fn out_folders_that_do_not_exist_are_created() {
             "0.1",
         ],
     );
-    assert_eq!(s.cycles, 100);
+    assert_eq!(s.plant.cycles, 100);
 }

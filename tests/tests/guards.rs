@@ -56,7 +56,7 @@ fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
             .iter()
             .filter(|r| r.flags & flags::REJECTED != 0)
             .collect();
-        let counts = &run.summary.torque_rejections;
+        let counts = &run.summary.plant.torque_rejections;
         let (refused, other) = if kind == "nan" {
             (counts.nan, counts.infinite)
         } else {
@@ -103,7 +103,7 @@ fn a_torque_beyond_u_max_is_saturated_and_counted() {
         .filter(|r| r.flags & flags::SATURATED != 0)
         .collect();
     assert_eq!(
-        run.summary.torque_rejections.saturated,
+        run.summary.plant.torque_rejections.saturated,
         saturated.len() as u64
     );
     let corrupted = saturated.iter().filter(|r| r.seq % 100 == 0).count();
@@ -131,7 +131,7 @@ fn an_answer_naming_another_cycle_is_discarded_and_counted() {
     let run = injected("wrong-seq");
     assert!(run.ok, "{}", run.stderr);
     let rows = plant_rows(&run);
-    let foreign = run.summary.torque_rejections.foreign_seq;
+    let foreign = run.summary.plant.torque_rejections.foreign_seq;
     assert!((1..=20).contains(&foreign), "{foreign}");
     // Those cycles had no valid answer: misses, none of them applied.
     let missed_corrupted = rows
@@ -166,8 +166,13 @@ fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
     );
     assert!(run.ok, "{}", run.stderr);
     let s = &run.summary;
-    let refused = s.sensor_rejections.unwrap().non_finite_y;
-    let gaps = s.controller_gaps.unwrap();
+    let refused = s
+        .controller
+        .as_ref()
+        .map(|c| c.sensor_rejections)
+        .unwrap()
+        .non_finite_y;
+    let gaps = s.controller.as_ref().map(|c| c.gaps).unwrap();
     // 100 samples were NaN and the controller saw every one.
     assert_eq!((refused, gaps), (100, 0));
     // And the controller's own end line says so.

@@ -208,5 +208,5 @@ fn iox2_lists_details_and_measures_the_running_loop() {
     let err = String::from_utf8_lossy(&out.stderr);
     let summary = common::report::PairSummary::from_json(&out.stdout)
         .unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
-    assert!(summary.cycles > 0, "{err}");
+    assert!(summary.plant.cycles > 0, "{err}");
 }

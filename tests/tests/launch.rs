@@ -51,8 +51,12 @@ fn a_restarted_controller_takes_the_loop_back_and_a_stop_ends_it_cleanly() {
     );
     done.write_files();
     let summary = done.summary.as_ref().unwrap();
-    assert!(summary.watchdog.safe_entries >= 1, "{:?}", summary.watchdog);
-    assert!(summary.watchdog.safe_exits >= 1, "the loop resumed");
+    assert!(
+        summary.plant.watchdog.safe_entries >= 1,
+        "{:?}",
+        summary.plant.watchdog
+    );
+    assert!(summary.plant.watchdog.safe_exits >= 1, "the loop resumed");
     // The first controller's end is kept; its log goes on after a marker.
     let controller = done
         .logs

@@ -39,7 +39,7 @@ fn link_accounts_for_every_sample_of_a_local_loop_up_to_end() {
     let typed: bench::commands::link::Report =
         common::report::document::from_json(&out.stdout).unwrap();
     assert_eq!(serde_json::to_value(&typed).unwrap(), r);
-    let cycles = run.summary.cycles;
+    let cycles = run.summary.plant.cycles;
     assert_eq!(cycles, 1500, "{}", run.stderr);
     assert_eq!(r["ended_by"], "end", "{r}");
     assert_eq!(u(&r["end_seq"]), cycles, "END carries the cycles run");

@@ -32,8 +32,12 @@ fn a_lockstep_loop_equals_the_offline_simulation_bit_for_bit() {
         );
         assert!(run.ok, "{wait}: {}", run.stderr);
         let s = &run.summary;
-        assert!(s.lockstep);
-        assert_eq!((s.deadline_misses, s.warmup_misses), (0, 0), "{wait}");
+        assert!(s.plant.lockstep);
+        assert_eq!(
+            (s.plant.deadline_misses, s.plant.warmup_misses),
+            (0, 0),
+            "{wait}"
+        );
         assert_eq!(s.offline_max_abs_diff, Some(0.0), "{wait}");
         let plant = report::read_plant_csv(&run.path().join(report::PLANT_TRAJECTORY)).unwrap();
         let tel =
@@ -50,7 +54,7 @@ fn a_lockstep_loop_equals_the_offline_simulation_bit_for_bit() {
             assert_eq!(p.u, sim.rows[k].u, "{wait}: applied u at cycle {k}");
         }
         // The counting allocator covers lockstep too.
-        let a = &s.allocations_in_cycle;
+        let a = &s.allocations();
         assert_eq!((a.plant, a.controller), (0, Some(0)), "{wait}: {a:?}");
         // Sample k+1 after answer k: the plant's own stamps say so.
         for w in plant.windows(2) {

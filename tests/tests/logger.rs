@@ -57,7 +57,7 @@ fn logger_output_matches_the_plant_state_stream_row_for_row() {
     assert!(out.status.success(), "{stderr}");
     let summary = PairSummary::from_json(&out.stdout).unwrap();
     let lg = summary.logger.as_ref().expect("the logger's counts");
-    assert_eq!(lg.end_reason, "end", "{lg:?}");
+    assert_eq!(lg.end_reason, report::LoggerEnd::End, "{lg:?}");
 
     let plant = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     let tel = report::read_telemetry_csv(&dir.path().join("controller-telemetry.csv")).unwrap();

@@ -261,8 +261,12 @@ fn two_lockstep_loops_at_once_on_two_prefixes_are_each_their_own_offline_run() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{tag}: {err}");
         let s = PairSummary::from_json(&out.stdout).unwrap_or_else(|e| panic!("{tag}: {e}: {err}"));
-        assert!(s.lockstep, "{tag}");
-        assert_eq!((s.deadline_misses, s.warmup_misses), (0, 0), "{tag}");
+        assert!(s.plant.lockstep, "{tag}");
+        assert_eq!(
+            (s.plant.deadline_misses, s.plant.warmup_misses),
+            (0, 0),
+            "{tag}"
+        );
         assert_eq!(s.offline_max_abs_diff, Some(0.0), "{tag}");
         let cfg = Config::from_file(&dir.path().join(report::CONFIG)).unwrap();
         let plant = assert_offline_exact(

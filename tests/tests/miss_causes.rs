@@ -35,14 +35,17 @@ fn check_counts(run: &Run, rows: &[PlantState]) {
         );
     }
     let s = &run.summary;
-    assert_eq!(s.misses_by_cause.len(), MissCause::ALL.len());
-    assert_eq!(s.misses_by_cause.values().sum::<u64>(), s.deadline_misses);
+    assert_eq!(s.plant.misses_by_cause.len(), MissCause::ALL.len());
+    assert_eq!(
+        s.plant.misses_by_cause.values().sum::<u64>(),
+        s.plant.deadline_misses
+    );
     for c in MissCause::ALL {
         let on_wire = rows
             .iter()
             .filter(|r| r.flags & flags::WARMUP == 0 && cause(r) == Some(c))
             .count() as u64;
-        assert_eq!(s.misses_by_cause[&c], on_wire, "{c}");
+        assert_eq!(s.plant.misses_by_cause[&c], on_wire, "{c}");
     }
 }
 

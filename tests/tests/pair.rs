@@ -31,9 +31,16 @@ fn offline(run: &Run) -> Vec<f64> {
 fn check_exact_and_protocol(run: &Run) {
     assert!(run.ok, "bench pair failed: {}", run.stderr);
     let s = &run.summary;
+    // Each process's report reaches the summary whole, as it wrote it.
+    let plant_json: report::PlantReport =
+        report::document::read(&run.path().join(report::PLANT_REPORT)).unwrap();
+    assert_eq!(s.plant, plant_json);
+    let controller_json: report::ControllerReport =
+        report::document::read(&run.path().join(report::CONTROLLER_REPORT)).unwrap();
+    assert_eq!(s.controller.as_ref(), Some(&controller_json));
     let plant = report::read_plant_csv(&run.path().join("plant-trajectory.csv")).unwrap();
     let tel = report::read_telemetry_csv(&run.path().join("controller-telemetry.csv")).unwrap();
-    let cycles = s.cycles;
+    let cycles = s.plant.cycles;
     assert_eq!(plant.len() as u64, cycles);
     // the plant's sequence is continuous from 0
     assert!(plant.iter().enumerate().all(|(i, p)| p.seq == i as u64));
@@ -53,10 +60,10 @@ fn check_exact_and_protocol(run: &Run) {
             "y differs from bench sim at cycle {k} (first miss: {first_miss:?})"
         );
     }
-    let misses = s.deadline_misses + s.warmup_misses;
+    let misses = s.plant.deadline_misses + s.plant.warmup_misses;
     let flagged = plant.iter().filter(|p| p.flags & flags::MISS != 0).count() as u64;
     assert_eq!(misses, flagged, "the counts are the flags");
-    if s.lockstep {
+    if s.plant.lockstep {
         assert_eq!(misses, 0, "lockstep never misses");
         assert_eq!(exact_until, plant.len());
         assert_eq!(s.offline_max_abs_diff, Some(0.0));
@@ -72,7 +79,7 @@ fn check_exact_and_protocol(run: &Run) {
 
     // the cycle never calls the system allocator; iceoryx2's one small
     // shared state per loan comes from the pre-faulted pool, one per loan
-    let a = &s.allocations_in_cycle;
+    let a = &s.allocations();
     assert_eq!(
         a.plant, 0,
         "plant called the system allocator in the cycle: {a:?}"
@@ -98,12 +105,9 @@ fn check_exact_and_protocol(run: &Run) {
         assert!(run.path().join(f).is_file(), "{f} missing");
     }
     for leg in Leg::ALL {
-        let l = s
-            .latency_ns
-            .get(&leg)
-            .unwrap_or_else(|| panic!("{leg} missing"));
+        let l = s.leg(leg).unwrap_or_else(|| panic!("{leg} missing"));
         // Lockstep has no schedule: no wake-up to time.
-        if s.lockstep && leg == Leg::PlantWakeJitter {
+        if s.plant.lockstep && leg == Leg::PlantWakeJitter {
             assert_eq!(l.count, 0, "{leg}");
             continue;
         }
@@ -121,50 +125,60 @@ fn check_exact_and_protocol(run: &Run) {
 /// summary.json's keys, as users and scripts read them: every one is there,
 /// under its name (the JSON on purpose, not the struct).
 fn check_keys(json: &serde_json::Value) {
+    // The launcher's own keys, then each process's report nested whole.
     for key in [
         "schema_version",
-        "rate_hz",
-        "cycles",
-        "warmup_cycles",
-        "measured_cycles",
-        "budget_ns",
-        "wait",
-        "deadline_misses",
-        "longest_miss_run",
-        "warmup_misses",
-        "stale_torques",
-        "torque_rejections",
-        "sensor_rejections",
-        "watchdog",
-        "safe_torque",
-        "controller_gaps",
-        "controller_answered",
-        "latency_ns",
+        "plant",
+        "controller",
+        "logger",
         "tracking",
+        "offline_tracking",
         "observer_error",
         "offline_max_abs_diff",
         "faults",
         "pingpong",
-        "allocations_in_cycle",
-        "cpu",
         "processes",
-        "controller_end",
-        "rt",
         "environment",
         "cores",
-        "port_failures",
         "steal_ms_per_s",
         "files_missing",
         "rss_kb",
-        "logger",
-        "misses_by_cause",
-        "misses_with_steal",
-        "lockstep",
-        "blackbox",
     ] {
         assert!(json.get(key).is_some(), "summary.json has no {key}");
     }
-    assert_eq!(json["schema_version"], 1);
+    for key in [
+        "rate_hz",
+        "cycles",
+        "warmup_cycles",
+        "budget_ns",
+        "wait",
+        "deadline_misses",
+        "misses_by_cause",
+        "watchdog",
+        "latency_ns",
+        "allocations_in_cycle",
+        "cpu",
+        "rt",
+        "blackbox",
+    ] {
+        assert!(
+            json["plant"].get(key).is_some(),
+            "summary.json's plant has no {key}"
+        );
+    }
+    for key in [
+        "answered",
+        "gaps",
+        "sensor_rejections",
+        "end_reason",
+        "latency_ns",
+    ] {
+        assert!(
+            json["controller"].get(key).is_some(),
+            "summary.json's controller has no {key}"
+        );
+    }
+    assert_eq!(json["schema_version"], 2);
     for leg in [
         "round_trip",
         "round_trip_all_cycles",
@@ -174,11 +188,13 @@ fn check_keys(json: &serde_json::Value) {
         "plant_wake_jitter",
         "controller_jitter",
     ] {
-        assert!(json["latency_ns"][leg]["p9999"].is_u64(), "{leg}");
+        // Each leg under the process that measured it.
+        let by = |who: &str| json[who]["latency_ns"][leg]["p9999"].is_u64();
+        assert!(by("plant") ^ by("controller"), "{leg}");
     }
     for side in ["plant", "controller"] {
         for step in ["loan", "send", "notify", "receive"] {
-            assert!(json["port_failures"][side][step].is_u64(), "{side} {step}");
+            assert!(json[side]["port_failures"][step].is_u64(), "{side} {step}");
         }
     }
     assert!(json["tracking"]["rms"].is_f64() && json["cores"]["plant"].is_string());
@@ -261,7 +277,7 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
             );
         }
     }
-    let misses = s.deadline_misses;
+    let misses = s.plant.deadline_misses;
     assert!(
         misses >= injected.len() as u64,
         "{misses} misses, {} injected",
@@ -272,7 +288,7 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
         plant.iter().filter(|p| p.flags & flags::MISS != 0).count() as u64
     );
     // late answers arrive afterwards and are discarded, not applied
-    assert!(s.stale_torques > 0);
+    assert!(s.plant.stale_torques > 0);
     assert!(s.offline_max_abs_diff.unwrap() > 0.0);
 }
 
@@ -306,13 +322,13 @@ fn a_run_s_spec_file_runs_the_same_loop_again_and_bad_ones_are_refused() {
     let again = pair_with(&["--spec", spec.to_str().unwrap()]);
     assert!(again.ok, "{}", again.stderr);
     let s = &again.summary;
-    assert_eq!((s.cycles, s.budget_ns), (1000, 1_000_000));
+    assert_eq!((s.plant.cycles, s.plant.budget_ns), (1000, 1_000_000));
     assert_eq!(
         std::fs::read_to_string(again.path().join("spec.toml")).unwrap(),
         text,
         "the spec the processes read is the one given"
     );
-    if s.deadline_misses + s.warmup_misses == 0 {
+    if s.plant.deadline_misses + s.plant.warmup_misses == 0 {
         assert_eq!(s.offline_max_abs_diff, Some(0.0));
     }
 

@@ -41,11 +41,15 @@ fn recorded() -> &'static Recorded {
             ],
         );
         assert!(run.ok, "{}", run.stderr);
-        assert!(run.summary.deadline_misses > 0, "no miss: {}", run.stderr);
+        assert!(
+            run.summary.plant.deadline_misses > 0,
+            "no miss: {}",
+            run.stderr
+        );
         // Recording costs the cycle no allocation: the spools' rings were made
         // before it. (Past the warm-up: in the first cycles iceoryx2 still
         // allocates as it connects to the peer.)
-        let a = &run.summary.allocations_in_cycle;
+        let a = &run.summary.allocations();
         assert_eq!((a.plant, a.controller), (0, Some(0)), "{a:?}");
         assert_eq!(a.plant_pool, a.plant_transport_loans, "{a:?}");
         let path = run.path().join("recording.fjr");

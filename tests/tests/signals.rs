@@ -192,13 +192,17 @@ fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
     assert!(err.contains("stopped by a signal"), "{err}");
     let s = common::report::PairSummary::from_json(&out.stdout)
         .unwrap_or_else(|e| panic!("no summary ({e}): {err}"));
-    let cycles = s.cycles;
+    let cycles = s.plant.cycles;
     assert!(cycles > 500 && cycles < 20_000, "{cycles}");
     assert_eq!(s.processes["plant-proc"], "exit status 130", "{s:?}");
     // The launcher forwards the signal to each child in turn: the plant
     // stops and sends END, and a peer may read that END before its own
     // signal lands. Either way it ended as its report says.
-    let controller_end = s.controller_end.expect("the controller's report");
+    let controller_end = s
+        .controller
+        .as_ref()
+        .map(|c| c.end_reason)
+        .expect("the controller's report");
     let expected = match controller_end {
         common::report::EndReason::Signal => "exit status 130",
         common::report::EndReason::End => "exit status 0",
@@ -206,7 +210,7 @@ fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
     };
     assert_eq!(s.processes["controller-proc"], expected, "{s:?}");
     let logger_end = &s.logger.as_ref().expect("the logger's counts").end_reason;
-    let expected = match logger_end.as_str() {
+    let expected = match logger_end.name() {
         "signal" => "exit status 130",
         "end" => "exit status 0",
         other => panic!("logger ended {other}: {err}"),

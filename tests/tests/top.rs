@@ -262,7 +262,7 @@ fn pair_shows_its_live_status_on_a_terminal_only() {
     );
     // Without a terminal (as in every other test): none.
     let run = integration_tests::pair("top-notty", &["--duration", "1.5"]);
-    assert_eq!(run.summary.cycles, 1500, "{}", run.stderr);
+    assert_eq!(run.summary.plant.cycles, 1500, "{}", run.stderr);
     assert!(!run.stderr.contains("round trip now"), "{}", run.stderr);
 }
 

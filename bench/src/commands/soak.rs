@@ -192,16 +192,19 @@ fn book(
     slack: u64,
 ) -> Result<SoakPoint, Failure> {
     let rows = report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))?;
-    let cycles = s.cycles;
+    let cycles = s.plant.cycles;
     let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
-    let (answered, overwritten) = (s.controller_answered, s.controller_gaps);
+    let (answered, overwritten) = (
+        s.controller.as_ref().map(|c| c.answered),
+        s.controller.as_ref().map(|c| c.gaps),
+    );
     let unaccounted = answered
         .zip(overwritten)
         .map(|(a, o)| cycles as i64 - a as i64 - o as i64);
     let lg = s.logger.as_ref();
     let logger_rows = lg.map(|l| l.rows_written);
     let missed_plant_state = lg.map(|l| l.plant_state.missed);
-    let a = &s.allocations_in_cycle;
+    let a = &s.allocations();
     let (rss_kb, rss_flat) = rss_growth(s, slack);
     let checks = vec![
         (
@@ -223,7 +226,7 @@ fn book(
         ),
         (
             "every miss in the record".into(),
-            misses_in_record == s.deadline_misses + s.warmup_misses,
+            misses_in_record == s.plant.deadline_misses + s.plant.warmup_misses,
         ),
         (
             "every sensor sample answered or counted as overwritten".into(),
@@ -242,15 +245,15 @@ fn book(
         rate_hz: rate,
         duration_s: secs,
         cycles,
-        deadline_misses: s.deadline_misses,
-        warmup_misses: s.warmup_misses,
-        longest_miss_run: s.longest_miss_run,
+        deadline_misses: s.plant.deadline_misses,
+        warmup_misses: s.plant.warmup_misses,
+        longest_miss_run: s.plant.longest_miss_run,
         misses_in_record,
-        safe_entries: s.watchdog.safe_entries,
+        safe_entries: s.plant.watchdog.safe_entries,
         answered,
         sensor_overwritten: overwritten,
         sensor_unaccounted: unaccounted,
-        late_answers: s.stale_torques,
+        late_answers: s.plant.stale_torques,
         logger_rows,
         logger_missed_plant_state: missed_plant_state,
         logger_missed_telemetry: lg.map(|l| l.telemetry.missed),

@@ -127,25 +127,25 @@ pub struct Point {
 
 impl Point {
     fn new(s: PairSummary, rate: f64, wait: WaitStrategy, dir: &str) -> Self {
-        let measured = s.measured_cycles;
+        let measured = s.measured_cycles();
         let inside = if measured > 0 {
-            100.0 * (measured - s.deadline_misses.min(measured)) as f64 / measured as f64
+            100.0 * (measured - s.plant.deadline_misses.min(measured)) as f64 / measured as f64
         } else {
             0.0
         };
         Self {
             rate_hz: rate,
             wait,
-            budget_ns: s.budget_ns,
+            budget_ns: s.plant.budget_ns,
             measured_cycles: measured,
-            deadline_misses: s.deadline_misses,
+            deadline_misses: s.plant.deadline_misses,
             inside_budget_pct: inside,
-            longest_miss_run: s.longest_miss_run,
-            controller_gaps: s.controller_gaps,
+            longest_miss_run: s.plant.longest_miss_run,
+            controller_gaps: s.controller.as_ref().map(|c| c.gaps),
             round_trip_ns: s.round_trip().copied(),
-            cpu: s.cpu,
+            cpu: s.cpu(),
+            allocations_in_cycle: s.allocations(),
             steal_ms_per_s: s.steal_ms_per_s,
-            allocations_in_cycle: s.allocations_in_cycle,
             processes: s.processes,
             dir: dir.to_string(),
         }

@@ -38,11 +38,11 @@ fn print_row(label: &str, l: Option<&Summary>) {
 pub fn print_pair_summary(s: &PairSummary, out: &Path) {
     println!(
         "bench pair: {} cycles at {} Hz ({} warm-up), wait = {}, budget {} µs",
-        s.cycles,
-        json(&s.rate_hz),
-        s.warmup_cycles,
-        s.wait,
-        us(Some(s.budget_ns))
+        s.plant.cycles,
+        json(&s.plant.rate_hz),
+        s.plant.warmup_cycles,
+        s.plant.wait,
+        us(Some(s.plant.budget_ns))
     );
     print_verdict(s);
     print_latencies(s);
@@ -58,7 +58,7 @@ fn print_latencies(s: &PairSummary) {
         "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
     );
     for leg in Leg::ALL {
-        print_row(leg.name(), s.latency_ns.get(&leg));
+        print_row(leg.name(), s.leg(leg));
     }
     println!("  (round_trip: answers in time only; round_trip_all_cycles: every measured cycle, late answers at when the plant had them, unanswered ones at the next sample)");
     if let Some(pp) = &s.pingpong {
@@ -84,9 +84,9 @@ fn print_verdict(s: &PairSummary) {
 fn print_details(s: &PairSummary) {
     println!(
         "\n  misses: {} in warm-up (not counted), longest run {}, {} late answers discarded",
-        s.warmup_misses, s.longest_miss_run, s.stale_torques
+        s.plant.warmup_misses, s.plant.longest_miss_run, s.plant.stale_torques
     );
-    let a = &s.allocations_in_cycle;
+    let a = &s.allocations();
     println!(
         "  system allocations in the cycle: plant {}, controller {} (pool blocks for iceoryx2's per-loan state: {} and {})",
         a.plant,
@@ -94,12 +94,12 @@ fn print_details(s: &PairSummary) {
         a.plant_pool,
         json(&a.controller_pool)
     );
-    print_blackbox(&s.blackbox);
-    let w = &s.watchdog;
+    print_blackbox(&s.plant.blackbox);
+    let w = &s.plant.watchdog;
     if w.safe_entries > 0 {
         println!(
             "  watchdog: {}",
-            common::report::lines::safe_state(w, &s.safe_torque)
+            common::report::lines::safe_state(w, &s.plant.safe_torque)
         );
     }
 }
@@ -125,8 +125,8 @@ fn print_blackbox(b: &common::report::BlackboxReport) {
 }
 
 fn print_guards(s: &PairSummary) {
-    let tr = &s.torque_rejections;
-    let sr = s.sensor_rejections.as_ref();
+    let tr = &s.plant.torque_rejections;
+    let sr = s.controller.as_ref().map(|c| &c.sensor_rejections);
     let refused = tr.nan + tr.infinite + tr.late + tr.foreign_seq + tr.saturated;
     if refused + sr.map_or(0, |r| r.non_finite_y + r.non_finite_time + r.stale) > 0 {
         println!(
@@ -135,7 +135,7 @@ fn print_guards(s: &PairSummary) {
             sr.map_or("-".into(), common::report::lines::sensor_rejections)
         );
     }
-    print_port_failures(&s.port_failures);
+    print_port_failures(&s.port_failures());
 }
 
 /// A line only when a port failed somewhere.
@@ -170,7 +170,7 @@ fn print_processes(s: &PairSummary, out: &Path) {
             lg.telemetry.missed
         );
     }
-    let cpu = &s.cpu;
+    let cpu = s.cpu();
     let per_s = |c: Option<f64>| c.map_or("-".into(), |x| format!("{x:.2}"));
     println!(
         "  CPU per second of loop: plant {} ({} preemptions), controller {} ({} preemptions)",
@@ -189,8 +189,8 @@ fn print_processes(s: &PairSummary, out: &Path) {
     };
     println!(
         "  CPU latency request: plant {}; controller {}",
-        held(Some(&s.rt.plant)),
-        held(s.rt.controller.as_ref())
+        held(Some(&s.plant.rt)),
+        held(s.controller.as_ref().map(|c| &c.rt))
     );
     let by_core: Vec<String> = s
         .steal_ms_per_s

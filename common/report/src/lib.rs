@@ -16,7 +16,8 @@ pub mod writer;
 pub use document::{Document, DocumentError};
 pub use files::*;
 pub use process::{
-    BlackboxDump, BlackboxReport, ControllerReport, EndReason, PlantReport, PortFailures,
+    BlackboxDump, BlackboxReport, ControllerReport, EndReason, LoggerEnd, LoggerReport,
+    PlantReport, PortFailures, StreamCount,
 };
 pub use records::{
     read_plant_csv, read_telemetry_csv, write_plant_csv, write_telemetry_csv, write_trajectory_csv,

@@ -11,11 +11,14 @@ use flexjoint_rt::stats::Summary;
 
 use flexjoint_wire::channel::SendFailure;
 use flexjoint_wire::msg::MissCause;
+use flexjoint_wire::wait::WaitStrategy;
+
+use crate::summary::required;
 
 use crate::files::Leg;
 
 /// The plant process's results.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlantReport {
     /// [`crate::Document::SCHEMA_VERSION`] of the writer (set by the run's `fill`).
     pub schema_version: u32,
@@ -24,7 +27,7 @@ pub struct PlantReport {
     pub cycles: u64,
     pub warmup_cycles: u64,
     pub budget_ns: u64,
-    pub wait: String,
+    pub wait: WaitStrategy,
     /// Cycles without a valid torque by the deadline (after warm-up).
     pub deadline_misses: u64,
     /// Misses during warm-up (not in the statistics).
@@ -42,6 +45,7 @@ pub struct PlantReport {
     pub lockstep: bool,
     /// Lockstep: the seq no answer came for within the timeout (the run
     /// ended there: the controller is gone).
+    #[serde(deserialize_with = "crate::summary::required")]
     pub controller_gone: Option<u64>,
     /// Controllers that answered one after the other (by their torque
     /// publisher): 2 when one was replaced during the run, 0 if none answered.
@@ -110,11 +114,12 @@ pub struct BlackboxDump {
     pub first_seq: u64,
     pub last_seq: u64,
     /// Why the file was not written (`cannot write <path>: <OS error>`); no file then.
+    #[serde(deserialize_with = "crate::summary::required")]
     pub error: Option<String>,
 }
 
 /// The controller process's results.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ControllerReport {
     /// [`crate::Document::SCHEMA_VERSION`] of the writer (set by the run's `fill`).
     pub schema_version: u32,
@@ -220,13 +225,115 @@ impl PortFailures {
     }
 }
 
+/// logger-proc's report (`<csv>.json`): what it counted and wrote, and why
+/// it ended. logger-proc writes this struct, the launcher reads it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LoggerReport {
+    /// [`crate::Document::SCHEMA_VERSION`] of the writer.
+    pub schema_version: u32,
+    pub prefix: String,
+    pub csv: String,
+    pub sensor: StreamCount,
+    pub torque: StreamCount,
+    pub plant_state: StreamCount,
+    pub telemetry: StreamCount,
+    pub rows_written: u64,
+    pub rows_without_telemetry: u64,
+    pub telemetry_unmatched: u64,
+    pub end_reason: LoggerEnd,
+    /// Why the CSV could not be written to its end.
+    #[serde(deserialize_with = "required")]
+    pub write_error: Option<String>,
+}
+
+/// One stream as the logger saw it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StreamCount {
+    pub received: u64,
+    /// Sequence numbers skipped between two received samples: lost to a
+    /// full buffer (or never sent, e.g. torques for missed cycles).
+    pub missed: u64,
+    #[serde(deserialize_with = "required")]
+    pub first_seq: Option<u64>,
+    #[serde(deserialize_with = "required")]
+    pub last_seq: Option<u64>,
+}
+
+impl StreamCount {
+    /// Counts a received seq and the gap before it.
+    pub fn saw(&mut self, seq: u64) {
+        self.received += 1;
+        if let Some(last) = self.last_seq {
+            if seq > last + 1 {
+                self.missed += seq - last - 1;
+            }
+        } else {
+            self.first_seq = Some(seq);
+        }
+        self.last_seq = Some(seq);
+    }
+}
+
+/// Why logger-proc's recording ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoggerEnd {
+    /// The plant's END sample.
+    End,
+    /// Its `--duration` was up.
+    Duration,
+    Signal,
+    /// No sample for its timeout.
+    LoopGone,
+}
+
+impl LoggerEnd {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::End => "end",
+            Self::Duration => "duration",
+            Self::Signal => "signal",
+            Self::LoopGone => "loop-gone",
+        }
+    }
+}
+
+impl std::fmt::Display for LoggerEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 crate::document!(PlantReport, "plant-proc's plant.json", 1);
+
+crate::document!(LoggerReport, "logger-proc's report", 1);
 
 crate::document!(ControllerReport, "controller-proc's controller.json", 1);
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stream_count_counts_the_gaps_between_received_samples() {
+        let mut c = StreamCount::default();
+        for seq in [3, 4, 7, 8, 10] {
+            c.saw(seq);
+        }
+        assert_eq!((c.received, c.missed), (5, 3));
+        assert_eq!((c.first_seq, c.last_seq), (Some(3), Some(10)));
+    }
+
+    #[test]
+    fn logger_ends_are_named_as_serde_names_them() {
+        use LoggerEnd::*;
+        for r in [End, Duration, Signal, LoopGone] {
+            assert_eq!(
+                serde_json::to_string(&r).unwrap(),
+                format!("\"{}\"", r.name())
+            );
+        }
+    }
 
     #[test]
     fn end_reasons_are_named_as_serde_names_them() {

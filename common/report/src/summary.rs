@@ -13,74 +13,55 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::document::DocumentError;
 
-use flexjoint_control::guard::{SensorRejections, TorqueRejections};
 use flexjoint_control::sim;
 use flexjoint_control::sim::FaultResponse;
-use flexjoint_control::watchdog::WatchdogReport;
 use flexjoint_rt::cpu::CpuReport;
 use flexjoint_rt::probe::Environment;
-use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
-use flexjoint_wire::msg::MissCause;
-use flexjoint_wire::wait::WaitStrategy;
 
 use crate::files::Leg;
-use crate::process::{BlackboxReport, ControllerReport, EndReason, PlantReport, PortFailures};
+use crate::process::{ControllerReport, LoggerReport, PlantReport, PortFailures};
 
 /// Bumped when a key of `summary.json` changes meaning or goes away (new
-/// keys do not bump it).
-pub const SCHEMA_VERSION: u32 = 1;
+/// keys do not bump it). 2: the processes' reports nested whole under
+/// `plant`, `controller` and `logger` instead of copied key by key.
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// An `Option` whose key must be there (`null` for none): serde would
 /// otherwise take a missing key for `None`.
-fn required<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T>, D::Error> {
+pub(crate) fn required<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Option<T>, D::Error> {
     Option::<T>::deserialize(d)
 }
 
 /// `summary.json`. Field names are its keys.
+///
+/// Each process's report is nested whole, as the process wrote it: a
+/// counter a process adds reaches the summary without a line here. What
+/// the summary adds is what no single process knows: the launcher's view
+/// (exits, cores, memory, steal, missing files) and the records set
+/// against the offline simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PairSummary {
     /// [`SCHEMA_VERSION`] of the writer.
     pub schema_version: u32,
-    pub rate_hz: f64,
-    /// Cycles run, warm-up included.
-    pub cycles: u64,
-    pub warmup_cycles: u64,
-    pub measured_cycles: u64,
-    pub budget_ns: u64,
-    pub wait: WaitStrategy,
-    pub deadline_misses: u64,
-    /// The plant's judgement of each miss's cause (they add up to
-    /// `deadline_misses`; every cause is a key, zeros included).
-    pub misses_by_cause: BTreeMap<MissCause, u64>,
-    /// Misses in a second where `/proc/stat` showed hypervisor steal.
-    pub misses_with_steal: u64,
-    /// The plant ran in lockstep (no schedule, no budget).
-    pub lockstep: bool,
-    /// The plant's flight-recorder dumps (files in the results folder) and
-    /// the incidents it did not dump.
-    pub blackbox: BlackboxReport,
-    pub longest_miss_run: u64,
-    pub warmup_misses: u64,
-    pub stale_torques: u64,
-    pub torque_rejections: TorqueRejections,
+    /// plant-proc's `plant.json`: cycles, misses by cause, the watchdog,
+    /// its legs' latencies, allocations, CPU, real-time steps.
+    pub plant: PlantReport,
+    /// controller-proc's `controller.json`; none when it wrote no report
+    /// (it crashed).
     #[serde(deserialize_with = "required")]
-    pub sensor_rejections: Option<SensorRejections>,
-    pub watchdog: WatchdogReport,
-    pub safe_torque: String,
+    pub controller: Option<ControllerReport>,
+    /// logger-proc's report with `--logger`.
     #[serde(deserialize_with = "required")]
-    pub controller_gaps: Option<u64>,
-    #[serde(deserialize_with = "required")]
-    pub controller_answered: Option<u64>,
-    /// Every leg measured: the plant's always, the controller's with its report.
-    pub latency_ns: BTreeMap<Leg, Summary>,
+    pub logger: Option<LoggerReport>,
     /// None without the plant's trajectory.
     #[serde(deserialize_with = "required")]
     pub tracking: Option<TrackingSummary>,
     /// The offline loop's tracking over the same window (what `bench sim`
-    /// gives for the same scenario); none without the trajectory. Optional
-    /// as a key: summaries written before it read as `None`.
-    #[serde(default)]
+    /// gives for the same scenario); none without the trajectory.
+    #[serde(deserialize_with = "required")]
     pub offline_tracking: Option<TrackingSummary>,
     #[serde(deserialize_with = "required")]
     pub observer_error: Option<ObserverErrorSummary>,
@@ -90,27 +71,17 @@ pub struct PairSummary {
     pub faults: Vec<FaultResponse>,
     #[serde(deserialize_with = "required")]
     pub pingpong: Option<PingPongSummary>,
-    pub allocations_in_cycle: Allocations,
-    pub cpu: ByProcess<CpuReport>,
     /// Each process's exit, by name (`plant-proc`: `exit status 0`).
     pub processes: BTreeMap<String, String>,
-    #[serde(deserialize_with = "required")]
-    pub controller_end: Option<EndReason>,
-    pub rt: ByProcess<Vec<RtStep>>,
     pub environment: Environment,
     /// Each process's core as given (`0`, `none`).
     pub cores: PinnedCores,
-    /// Publishing that failed in each cycle, by step.
-    pub port_failures: ByProcess<PortFailures>,
     /// Time the hypervisor took from each core during the run (ms per s), by core.
     pub steal_ms_per_s: BTreeMap<String, f64>,
     /// Files a process should have written and did not.
     pub files_missing: Vec<String>,
     /// Each process's resident memory, by name.
     pub rss_kb: BTreeMap<String, RssTrack>,
-    /// logger-proc's counts with `--logger`.
-    #[serde(deserialize_with = "required")]
-    pub logger: Option<LoggerSummary>,
 }
 
 /// A figure of the plant and, when its report is there, of the controller.
@@ -239,48 +210,6 @@ impl RssTrack {
     }
 }
 
-/// What logger-proc counted (its `<csv>.json`).
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct LoggerSummary {
-    pub prefix: String,
-    pub csv: String,
-    pub sensor: StreamCount,
-    pub torque: StreamCount,
-    pub plant_state: StreamCount,
-    pub telemetry: StreamCount,
-    pub rows_written: u64,
-    pub rows_without_telemetry: u64,
-    pub telemetry_unmatched: u64,
-    /// `end`, `duration`, `signal` or `loop-gone`.
-    pub end_reason: String,
-    #[serde(deserialize_with = "required")]
-    pub write_error: Option<String>,
-}
-
-/// One stream as the logger saw it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct StreamCount {
-    pub received: u64,
-    /// Sequence numbers skipped between two received samples.
-    pub missed: u64,
-    #[serde(deserialize_with = "required")]
-    pub first_seq: Option<u64>,
-    #[serde(deserialize_with = "required")]
-    pub last_seq: Option<u64>,
-}
-
-/// The latency of every leg measured, by leg.
-pub fn latencies(
-    plant: &PlantReport,
-    controller: Option<&ControllerReport>,
-) -> BTreeMap<Leg, Summary> {
-    let mut all = plant.latency_ns.clone();
-    if let Some(c) = controller {
-        all.extend(&c.latency_ns);
-    }
-    all
-}
-
 crate::document!(PairSummary, "bench pair's summary.json", SCHEMA_VERSION);
 
 impl PairSummary {
@@ -300,9 +229,52 @@ impl PairSummary {
         crate::verdict::Verdict::of(self)
     }
 
+    /// Cycles after warm-up: the ones the statistics count.
+    pub fn measured_cycles(&self) -> u64 {
+        self.plant.cycles.saturating_sub(self.plant.warmup_cycles)
+    }
+
+    /// One leg's latency, from whichever process measured it.
+    pub fn leg(&self, leg: Leg) -> Option<&Summary> {
+        self.plant
+            .latency_ns
+            .get(&leg)
+            .or_else(|| self.controller.as_ref()?.latency_ns.get(&leg))
+    }
+
+    /// Every leg measured: the plant's always, the controller's with its report.
+    pub fn legs(&self) -> BTreeMap<Leg, Summary> {
+        let mut all = self.plant.latency_ns.clone();
+        if let Some(c) = &self.controller {
+            all.extend(&c.latency_ns);
+        }
+        all
+    }
+
     /// The loop's round trip, always measured by the plant.
     pub fn round_trip(&self) -> Option<&Summary> {
-        self.latency_ns.get(&Leg::RoundTrip)
+        self.plant.latency_ns.get(&Leg::RoundTrip)
+    }
+
+    /// CPU used by each process.
+    pub fn cpu(&self) -> ByProcess<CpuReport> {
+        ByProcess {
+            plant: self.plant.cpu,
+            controller: self.controller.as_ref().map(|c| c.cpu),
+        }
+    }
+
+    /// Publishing and receiving that failed in each process's cycle.
+    pub fn port_failures(&self) -> ByProcess<PortFailures> {
+        ByProcess {
+            plant: self.plant.port_failures,
+            controller: self.controller.as_ref().map(|c| c.port_failures),
+        }
+    }
+
+    /// Allocations in the cycle, both processes.
+    pub fn allocations(&self) -> Allocations {
+        Allocations::of(&self.plant, self.controller.as_ref())
     }
 }
 
@@ -310,59 +282,76 @@ impl PairSummary {
 /// pictures) whole or not at all, as [`crate::ResultsWriter`] does a loop
 /// process's: after a failure nothing is left at `path`, so a results
 /// file that is there is complete and this run's.
-pub fn write_whole<E: std::fmt::Display>(
+pub fn write_whole<E>(
     path: &Path,
     write: impl FnOnce() -> Result<(), E>,
-) -> Result<(), String> {
-    write().map_err(|e| {
-        let removed = path.exists() && std::fs::remove_file(path).is_ok();
-        format!(
-            "{e}{}",
-            if removed {
-                " (the incomplete file was removed)"
-            } else {
-                ""
-            }
-        )
+) -> Result<(), NotWhole<E>> {
+    write().map_err(|error| NotWhole {
+        removed: path.exists() && std::fs::remove_file(path).is_ok(),
+        error,
     })
+}
+
+/// A file [`write_whole`] could not write, and whether what it had begun
+/// was removed.
+#[derive(Debug)]
+pub struct NotWhole<E> {
+    pub error: E,
+    pub removed: bool,
+}
+
+impl<E: std::fmt::Display> std::fmt::Display for NotWhole<E> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.error)?;
+        if self.removed {
+            f.write_str(" (the incomplete file was removed)")?;
+        }
+        Ok(())
+    }
+}
+
+impl<E: std::error::Error + 'static> std::error::Error for NotWhole<E> {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.error)
+    }
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::process::EndReason;
+    use flexjoint_wire::msg::MissCause;
 
     /// A small summary with one no_answer miss, for the tests of this crate.
     pub(crate) fn sample() -> PairSummary {
         let plant = PlantReport {
-            latency_ns: [(Leg::RoundTrip, Summary::default())].into(),
-            ..Default::default()
-        };
-        PairSummary {
-            schema_version: SCHEMA_VERSION,
+            schema_version: 1,
             rate_hz: 1000.0,
             cycles: 10,
             warmup_cycles: 2,
-            measured_cycles: 8,
             budget_ns: 500_000,
-            wait: WaitStrategy::Hybrid,
             deadline_misses: 1,
             misses_by_cause: MissCause::ALL
                 .into_iter()
                 .map(|c| (c, (c == MissCause::NoAnswer) as u64))
                 .collect(),
-            misses_with_steal: 0,
-            lockstep: false,
-            blackbox: BlackboxReport::default(),
             longest_miss_run: 1,
-            warmup_misses: 0,
-            stale_torques: 0,
-            torque_rejections: TorqueRejections::default(),
-            sensor_rejections: None,
-            watchdog: WatchdogReport::default(),
             safe_torque: "zero".into(),
-            controller_gaps: Some(3),
-            controller_answered: None,
-            latency_ns: latencies(&plant, Some(&ControllerReport::default())),
+            latency_ns: [(Leg::RoundTrip, Summary::default())].into(),
+            ..Default::default()
+        };
+        let controller = ControllerReport {
+            schema_version: 1,
+            gaps: 3,
+            end_reason: EndReason::PlantGone,
+            latency_ns: [(Leg::Compute, Summary::default())].into(),
+            ..Default::default()
+        };
+        PairSummary {
+            schema_version: SCHEMA_VERSION,
+            plant,
+            controller: Some(controller),
+            logger: None,
             tracking: Some(TrackingSummary {
                 rms: 0.5,
                 max: f64::NAN,
@@ -373,30 +362,15 @@ pub(crate) mod tests {
             offline_max_abs_diff: Some(0.0),
             faults: Vec::new(),
             pingpong: None,
-            allocations_in_cycle: Allocations::of(&plant, None),
-            cpu: ByProcess {
-                plant: CpuReport::default(),
-                controller: None,
-            },
             processes: [("plant-proc".to_string(), "exit status 0".to_string())].into(),
-            controller_end: Some(EndReason::PlantGone),
-            rt: ByProcess {
-                plant: Vec::new(),
-                controller: Some(Vec::new()),
-            },
             environment: Environment::probe(),
             cores: PinnedCores {
                 plant: "0".into(),
                 controller: "none".into(),
             },
-            port_failures: ByProcess {
-                plant: PortFailures::default(),
-                controller: None,
-            },
             steal_ms_per_s: [("0".to_string(), 1.5)].into(),
             files_missing: Vec::new(),
             rss_kb: [("plant-proc".to_string(), RssTrack::default())].into(),
-            logger: None,
         }
     }
 
@@ -412,16 +386,20 @@ pub(crate) mod tests {
         back.tracking.as_mut().unwrap().max = 0.0;
         assert_eq!(back, finite);
         let v: serde_json::Value = serde_json::from_slice(&text).unwrap();
-        assert_eq!(v["wait"], "hybrid");
-        assert_eq!(v["controller_end"], "plant-gone");
-        assert!(v["latency_ns"]["round_trip"].is_object());
+        assert_eq!(v["plant"]["wait"], "hybrid");
+        assert_eq!(v["controller"]["end_reason"], "plant-gone");
+        assert!(v["plant"]["latency_ns"]["round_trip"].is_object());
+        assert!(v["controller"]["latency_ns"]["compute"].is_object());
         assert!(v["logger"].is_null() && v["pingpong"].is_null());
+        assert_eq!(back.legs().len(), 2);
+        assert_eq!(back.leg(Leg::Compute), Some(&Summary::default()));
+        assert_eq!(back.measured_cycles(), 8);
     }
 
     #[test]
     fn a_missing_key_is_an_error_not_a_zero_or_a_none() {
         let v = serde_json::to_value(sample()).unwrap();
-        for key in ["cycles", "logger", "controller_gaps"] {
+        for key in ["plant", "controller", "logger", "tracking"] {
             let mut w = v.clone();
             w.as_object_mut().unwrap().remove(key);
             let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
@@ -436,14 +414,21 @@ pub(crate) mod tests {
             "bench pair's summary.json: no schema_version key (not such a document)"
         );
         let mut w = v.clone();
-        w["cpu"].as_object_mut().unwrap().remove("controller");
-        assert!(PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).is_err());
+        w["plant"]
+            .as_object_mut()
+            .unwrap()
+            .remove("deadline_misses");
+        let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
+        assert!(
+            e.to_string().contains("missing field `deadline_misses`"),
+            "{e}"
+        );
         let mut w = v;
-        w["schema_version"] = 2.into();
+        w["schema_version"] = 1.into();
         let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "bench pair's summary.json: schema_version 2, this reader knows 1"
+            "bench pair's summary.json: schema_version 1, this reader knows 2"
         );
     }
 
@@ -457,7 +442,8 @@ pub(crate) mod tests {
             Err::<(), _>(std::io::Error::other("disk full"))
         })
         .unwrap_err();
-        assert_eq!(e, "disk full (the incomplete file was removed)");
+        assert_eq!(e.to_string(), "disk full (the incomplete file was removed)");
+        assert!(e.removed);
         assert!(!path.exists());
         write_whole(&path, || std::fs::write(&path, "whole")).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "whole");

@@ -77,6 +77,7 @@ impl Verdict {
 /// The causes with misses, largest first (ties in the wire's order).
 fn ranked_causes(s: &PairSummary) -> Vec<(MissCause, u64)> {
     let mut v: Vec<(MissCause, u64)> = s
+        .plant
         .misses_by_cause
         .iter()
         .filter(|(_, n)| **n > 0)
@@ -97,29 +98,29 @@ fn share(lead: u64, causes: &[(MissCause, u64)]) -> String {
 }
 
 fn budget_line(s: &PairSummary) -> String {
-    let word = if s.deadline_misses == 0 {
+    let word = if s.plant.deadline_misses == 0 {
         "MET"
     } else {
         "MISSED"
     };
-    if s.lockstep {
+    if s.plant.lockstep {
         // No schedule: a cycle is met once its answer came at all.
         return format!(
             "verdict: lockstep (no schedule, no budget) {word}: {} of {} samples answered before the next went out",
-            s.cycles - s.deadline_misses.min(s.cycles),
-            s.cycles
+            s.plant.cycles - s.plant.deadline_misses.min(s.plant.cycles),
+            s.plant.cycles
         );
     }
-    let measured = s.measured_cycles.max(1);
+    let measured = s.measured_cycles().max(1);
     let rt = s.round_trip().map_or(String::new(), |r| {
         format!("; round trip p50 {}, p99 {}", us(r.p50), us(r.p99))
     });
     format!(
         "verdict: budget {} at {} Hz {word}: {} of {measured} measured cycles late ({:.3} %){rt}",
-        us(s.budget_ns),
-        s.rate_hz,
-        s.deadline_misses,
-        100.0 * s.deadline_misses as f64 / measured as f64,
+        us(s.plant.budget_ns),
+        s.plant.rate_hz,
+        s.plant.deadline_misses,
+        100.0 * s.plant.deadline_misses as f64 / measured as f64,
     )
 }
 
@@ -128,10 +129,10 @@ fn causes_line(s: &PairSummary, causes: &[(MissCause, u64)]) -> String {
         .iter()
         .map(|(c, n)| format!("{n} {c} ({})", in_words(*c)))
         .collect();
-    let steal = if s.misses_with_steal > 0 {
+    let steal = if s.plant.misses_with_steal > 0 {
         format!(
             "; {} of them in a second with hypervisor steal",
-            s.misses_with_steal
+            s.plant.misses_with_steal
         )
     } else {
         String::new()
@@ -166,7 +167,7 @@ fn tracking_line(s: &PairSummary) -> String {
 
 /// The one thing most worth trying next, for the leading cause.
 fn advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
-    let leg = |l: Leg| s.latency_ns.get(&l);
+    let leg = |l: Leg| s.leg(l);
     match lead {
         MissCause::PlantWokeLate | MissCause::SensorLate => wake_up_advice(s, lead, share),
         MissCause::ComputeLong => {
@@ -175,7 +176,7 @@ fn advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
                     "the step took p50 {}, max {} against the {} budget: ",
                     us(c.p50),
                     us(c.max),
-                    us(s.budget_ns)
+                    us(s.plant.budget_ns)
                 )
             });
             format!(
@@ -187,12 +188,12 @@ fn advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
                 .map_or(String::new(), |c| format!(" (its leg p99 {}, max {})", us(c.p99), us(c.max)));
             format!(
                 "next: the answers were sent in time and reached the plant late{figures}: the plant's --wait {} is the leg to change; --wait spin reads the torque soonest",
-                s.wait
+                s.plant.wait
             )
         }
         MissCause::NoAnswer => format!(
             "next: the controller stopped answering ({}); its log ({}) in the results folder says why",
-            s.controller_end
+            s.controller.as_ref().map(|c| c.end_reason)
                 .map_or("it wrote no report".to_string(), |e| format!("it ended: {e}")),
             crate::files::CONTROLLER_LOG
         ),
@@ -226,7 +227,7 @@ fn wake_up_advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
         steps.is_some_and(|v| v.iter().any(|st| st.step == "SCHED_FIFO" && st.ok))
     };
     let mut steps = Vec::new();
-    if !(fifo(Some(&s.rt.plant)) && fifo(s.rt.controller.as_ref())) {
+    if !(fifo(Some(&s.plant.rt)) && fifo(s.controller.as_ref().map(|c| &c.rt))) {
         steps.push("`--rt` (SCHED_FIFO)".to_string());
     } else if e.sched_rt_runtime_us.as_deref() != Some("-1") {
         // A SCHED_FIFO loop is stopped for the rest of each second past it.
@@ -272,14 +273,14 @@ mod tests {
 
     fn with_misses(causes: &[(MissCause, u64)]) -> PairSummary {
         let mut s = sample();
-        s.measured_cycles = 10_000;
+        s.plant.cycles = s.plant.warmup_cycles + 10_000;
         for c in MissCause::ALL {
-            s.misses_by_cause.insert(c, 0);
+            s.plant.misses_by_cause.insert(c, 0);
         }
         for (c, n) in causes {
-            s.misses_by_cause.insert(*c, *n);
+            s.plant.misses_by_cause.insert(*c, *n);
         }
-        s.deadline_misses = causes.iter().map(|(_, n)| n).sum();
+        s.plant.deadline_misses = causes.iter().map(|(_, n)| n).sum();
         s.environment.preemption = "PREEMPT_DYNAMIC (not RT)".into();
         s.environment.isolated_cores = None;
         s
@@ -335,8 +336,8 @@ mod tests {
             ok: true,
             detail: "priority 80".into(),
         };
-        s.rt.plant = vec![fifo.clone()];
-        s.rt.controller = Some(vec![fifo]);
+        s.plant.rt = vec![fifo.clone()];
+        s.controller.as_mut().unwrap().rt = vec![fifo];
         s.environment.preemption = "PREEMPT_RT".into();
         s.environment.isolated_cores = Some("0-1".into());
         s.environment.sched_rt_runtime_us = Some("950000".into());
@@ -363,7 +364,7 @@ mod tests {
     #[test]
     fn compute_long_names_the_step_s_time_against_the_budget() {
         let mut s = with_misses(&[(MissCause::ComputeLong, 40), (MissCause::PlantWokeLate, 2)]);
-        s.latency_ns.insert(
+        s.controller.as_mut().unwrap().latency_ns.insert(
             Leg::Compute,
             Summary {
                 p50: 1_200,
@@ -386,12 +387,13 @@ mod tests {
     #[test]
     fn a_lockstep_run_counts_its_answers() {
         let mut s = with_misses(&[]);
-        s.lockstep = true;
+        s.plant.lockstep = true;
+        s.plant.cycles = 10;
         assert!(s
             .verdict()
             .budget
             .contains("MET: 10 of 10 samples answered"));
-        s.deadline_misses = 1;
+        s.plant.deadline_misses = 1;
         assert!(s
             .verdict()
             .budget

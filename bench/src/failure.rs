@@ -150,7 +150,9 @@ impl Failure {
             Failure::Flag { .. } | Failure::Input { .. } | Failure::RecordingRefused(_) => 2,
             Failure::Config(_) | Failure::Spec(_) => 2,
             Failure::Channel(ChannelError::BadPrefix { .. }) => 2,
-            Failure::Measure(flexjoint_measure::MeasureError::Prefix { .. }) => 2,
+            Failure::Measure(flexjoint_measure::MeasureError::Channel(
+                ChannelError::BadPrefix { .. },
+            )) => 2,
             Failure::Launch(e) => e.exit_code(),
             Failure::Stopped { .. } => 130,
             _ => 1,

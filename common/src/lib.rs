@@ -47,4 +47,4 @@ pub mod rt {
     pub use flexjoint_rt::steal;
     pub use flexjoint_rt::time::{clock_resolution_ns, now_ns, sleep_until_ns, spin_until_ns};
 }
-pub use flexjoint_wire::{channel, msg, observe, port, wait};
+pub use flexjoint_wire::{census, channel, link, msg, observe, port, wait};

@@ -2,29 +2,12 @@
 //! other crate names its types through `common::channel` and
 //! `common::observe`, so that the wire's QoS, names and errors stay in one
 //! place. Read from the sources, as `layers.rs` reads the crates from
-//! cargo. The exceptions are listed with why; the list may only shrink.
+//! cargo. There are no exceptions: what measures iceoryx2 itself
+//! (`flexjoint-measure`'s ping-pong and request-response) opens its ports
+//! through `channel` too, and `bench clean` / `bench link-ready` read the
+//! machine's nodes and the links through `census` and `link`.
 
 use std::path::{Path, PathBuf};
-
-/// Files outside the wire crate that still import iceoryx2, and why.
-const EXCEPTIONS: [(&str, &str); 4] = [
-    (
-        "measure/src/pingpong.rs",
-        "measures iceoryx2 itself (its services and event ports, bare)",
-    ),
-    (
-        "measure/src/transports.rs",
-        "measures iceoryx2 itself (request-response, which the loop does not use)",
-    ),
-    (
-        "bench/src/commands/clean.rs",
-        "iceoryx2's dead-node cleanup: to move into flexjoint-wire",
-    ),
-    (
-        "bench/src/commands/link/ready.rs",
-        "two iceoryx2 domains' configs and their links: to move into flexjoint-wire",
-    ),
-];
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
@@ -74,21 +57,10 @@ fn only_the_wire_crate_imports_iceoryx2() {
             found.push((rel, line + 1));
         }
     }
-    let unexpected: Vec<_> = found
-        .iter()
-        .filter(|(rel, _)| !EXCEPTIONS.iter().any(|(e, _)| e == rel))
-        .collect();
     assert!(
-        unexpected.is_empty(),
-        "iceoryx2 imported outside flexjoint-wire (use common::channel or common::observe): {unexpected:?}"
+        found.is_empty(),
+        "iceoryx2 imported outside flexjoint-wire (use common::channel, common::observe, common::census or common::link): {found:?}"
     );
-    // An exception that no longer imports it leaves the list.
-    for (e, why) in EXCEPTIONS {
-        assert!(
-            found.iter().any(|(rel, _)| rel == e),
-            "{e} no longer imports iceoryx2 ({why}): remove it from EXCEPTIONS"
-        );
-    }
 }
 
 #[test]

@@ -71,7 +71,7 @@ impl LaunchError {
     pub fn exit_code(&self) -> u8 {
         match self {
             LaunchError::Spec(_) | LaunchError::Config(_) | LaunchError::Folder { .. } => 2,
-            LaunchError::PingPong(MeasureError::Prefix { .. }) => 2,
+            LaunchError::PingPong(MeasureError::Channel(ChannelError::BadPrefix { .. })) => 2,
             LaunchError::Channel(ChannelError::BadPrefix { .. }) => 2,
             LaunchError::Stopped { .. } => 130,
             _ => 1,

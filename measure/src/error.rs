@@ -8,10 +8,8 @@ use common::cli::NotBuilt;
 /// A measurement that ended without its figures.
 #[derive(Debug, thiserror::Error)]
 pub enum MeasureError {
-    /// A prefix that makes no valid iceoryx2 service name.
-    #[error("prefix '{prefix}': {why}")]
-    Prefix { prefix: String, why: String },
-    /// iceoryx2 refused a node, a service or a port.
+    /// iceoryx2 refused a node, a service or a port, or a prefix that
+    /// makes no service name.
     #[error(transparent)]
     Channel(#[from] ChannelError),
     /// The echo's binary is not where the workspace build puts it.

@@ -5,13 +5,12 @@
 
 use std::process::{Command, Stdio};
 
-use common::channel::{self, Kind};
+use common::channel::{self, Kind, ServiceName};
 use common::cli::CoreArg;
 use common::msg::{flags, SensorSample, TorqueSample};
 use common::rt;
 use common::stats::LatencyHistogram;
 use common::wait::{self, Receiver, WaitStrategy, Waited};
-use iceoryx2::prelude::*;
 
 use crate::{echo_binary, MeasureError};
 
@@ -35,12 +34,7 @@ struct Names {
 }
 
 fn names(prefix: &str) -> Result<Names, MeasureError> {
-    let n = |s: &str| {
-        ServiceName::new(&format!("{prefix}/pingpong/{s}")).map_err(|e| MeasureError::Prefix {
-            prefix: prefix.to_string(),
-            why: format!("{e:?}"),
-        })
-    };
+    let n = |s: &str| channel::service_name(prefix, &format!("pingpong/{s}"));
     Ok(Names {
         ping: n("ping")?,
         pong: n("pong")?,
@@ -149,9 +143,7 @@ fn ping(
     let notifier = wait::notifier_for(&node, &n.ping_event, wait)?;
     let mut rx = Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
     let deadline = rt::now_ns() + 10_000_000_000;
-    while pong_svc.dynamic_config().number_of_publishers() == 0
-        || ping_svc.dynamic_config().number_of_subscribers() == 0
-    {
+    while channel::publishers(&pong_svc) == 0 || channel::subscribers(&ping_svc) == 0 {
         if rt::now_ns() > deadline {
             return Err(MeasureError::NoPeer {
                 peer: "ping-pong echo",

@@ -9,12 +9,12 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
+use common::channel::{self, Ipc, Node, ReqRespFactory};
 use common::cli::CoreArg;
 use common::msg::{SensorSample, TorqueSample};
 use common::rt;
 use common::stats::LatencyHistogram;
 use common::wait::WaitStrategy;
-use iceoryx2::prelude::*;
 
 use crate::{echo_binary, MeasureError};
 
@@ -343,25 +343,12 @@ pub fn echo(transport: Transport, dir: &Path, core: CoreArg) -> Result<(), Measu
 
 /// The request-response service of one turn, named after its folder.
 fn rr_service(
-    node: &iceoryx2::node::Node<common::channel::Ipc>,
+    node: &Node<Ipc>,
     dir: &Path,
-) -> Result<
-    iceoryx2::service::port_factory::request_response::PortFactory<
-        common::channel::Ipc,
-        SensorSample,
-        (),
-        TorqueSample,
-        (),
-    >,
-    MeasureError,
-> {
+) -> Result<ReqRespFactory<Ipc, SensorSample, (), TorqueSample, ()>, MeasureError> {
     let leaf = dir.file_name().and_then(|n| n.to_str()).unwrap_or("rr");
-    let name = ServiceName::new(&format!("{leaf}/reqresp"))
-        .map_err(|e| io("service name", format!("{e:?}")))?;
-    node.service_builder(&name)
-        .request_response::<SensorSample, TorqueSample>()
-        .open_or_create()
-        .map_err(|e| io("request-response service", format!("{e:?}")))
+    let name = channel::service_name(leaf, "reqresp")?;
+    Ok(channel::request_response(node, &name)?)
 }
 
 fn rr_echo(dir: &Path) -> Result<(), MeasureError> {
@@ -398,7 +385,7 @@ fn rr_ping(dir: &Path, p: &Turn, hist: &mut LatencyHistogram) -> Result<(), Meas
         .create()
         .map_err(|e| io("client", format!("{e:?}")))?;
     let give_up = rt::now_ns() + 5_000_000_000;
-    while service.dynamic_config().number_of_servers() == 0 {
+    while channel::servers(&service) == 0 {
         if rt::now_ns() > give_up {
             return Err(MeasureError::NoPeer {
                 peer: "request-response echo",

@@ -42,9 +42,8 @@
 
 use std::collections::BTreeMap;
 
-use common::channel::{self, ChannelError, Ipc, ServiceNames};
-use iceoryx2::node::{NodeDetails, NodeState, NodeView};
-use iceoryx2::prelude::*;
+use common::census::{self, DeadNode, NodeSeen, NotRemoved, ServiceSeen};
+use common::channel::{self, ServiceNames};
 
 use crate::Failure;
 
@@ -60,66 +59,6 @@ pub struct CleanArgs {
     /// service of the prefix included.
     #[arg(long)]
     pub all: bool,
-}
-
-/// A service under the prefix and the nodes registered in it.
-struct ServiceView {
-    name: String,
-    pattern: String,
-    nodes: Vec<NodeState<Ipc>>,
-}
-
-/// "pid 1234, plant-proc, node 'plant'", or what iceoryx2 could not read.
-fn describe(id: &impl std::fmt::Display, details: &Option<NodeDetails>) -> String {
-    match details {
-        Some(d) => format!(
-            "{id} (pid {}, {}, node '{}')",
-            d.process_id(),
-            d.executable(),
-            d.name()
-        ),
-        None => format!("{id} (owner unknown: its details are not readable)"),
-    }
-}
-
-fn services_under(prefix: &str) -> Result<Vec<ServiceView>, Failure> {
-    let want = format!("{prefix}/");
-    let mut found = Vec::new();
-    Ipc::list(channel::config(), |s| {
-        let name = s.static_details.name().to_string();
-        if name.starts_with(&want) {
-            found.push(ServiceView {
-                name,
-                pattern: s.static_details.messaging_pattern().to_string(),
-                nodes: s.dynamic_details.map(|d| d.nodes).unwrap_or_default(),
-            });
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| list_failed("services", e))?;
-    found.sort_by(|a, b| (&a.name, &a.pattern).cmp(&(&b.name, &b.pattern)));
-    Ok(found)
-}
-
-/// iceoryx2 could not list its `what` (services, nodes).
-fn list_failed(what: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> Failure {
-    Failure::Channel(ChannelError::List {
-        what,
-        root: channel::config().global.root_path().to_string(),
-        source: Box::new(e),
-    })
-}
-
-fn all_dead_nodes() -> Result<Vec<iceoryx2::node::DeadNodeView<Ipc>>, Failure> {
-    let mut dead = Vec::new();
-    Node::<Ipc>::list(channel::config(), |n| {
-        if let NodeState::Dead(d) = n {
-            dead.push(d);
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| list_failed("nodes", e))?;
-    Ok(dead)
 }
 
 /// Dead nodes removed (or, on a dry run, that would be), one line each.
@@ -139,40 +78,30 @@ impl Removal {
     }
 
     /// Removes one dead node (`what` says which) and reports it.
-    fn remove(&mut self, node: iceoryx2::node::DeadNodeView<Ipc>, what: &str) {
-        use iceoryx2::node::NodeCleanupFailure as F;
-        let outcome = if self.dry_run {
-            Ok(())
-        } else {
-            node.try_remove_stale_resources()
-        };
+    fn remove(&mut self, node: DeadNode, what: &str) {
+        let outcome = if self.dry_run { Ok(()) } else { node.remove() };
         match outcome {
             Ok(()) => {
                 println!("{} {what}", self.verb());
                 self.removed += 1;
             }
-            Err(F::ResourcesAlreadyCleanedUp) | Err(F::AnotherInstanceIsCleaningUpTheNode) => {
-                println!("left     {what}: another process removed it first")
-            }
+            Err(e @ NotRemoved::AlreadyGone) => println!("left     {what}: {e}"),
             Err(e) => {
-                println!("failed   {what}: {e:?}");
-                self.failures.push(format!("{e:?}"));
+                println!("failed   {what}: {e}");
+                self.failures.push(e.to_string());
             }
         }
     }
 }
 
 /// The dead nodes of `services`, each once, with the services it was in.
-fn dead_nodes_of(
-    services: &[ServiceView],
-) -> BTreeMap<u128, (iceoryx2::node::DeadNodeView<Ipc>, Vec<String>)> {
-    let mut dead: BTreeMap<u128, (iceoryx2::node::DeadNodeView<Ipc>, Vec<String>)> =
-        BTreeMap::new();
+fn dead_nodes_of(services: &[ServiceSeen]) -> BTreeMap<u128, (DeadNode, Vec<String>)> {
+    let mut dead: BTreeMap<u128, (DeadNode, Vec<String>)> = BTreeMap::new();
     for s in services {
         for n in &s.nodes {
-            if let NodeState::Dead(d) = n {
-                dead.entry(d.id().value())
-                    .or_insert_with(|| (d.clone(), Vec::new()))
+            if let NodeSeen::Dead(d) = n {
+                dead.entry(d.id())
+                    .or_insert_with(|| ((**d).clone(), Vec::new()))
                     .1
                     .push(s.name.clone());
             }
@@ -183,28 +112,22 @@ fn dead_nodes_of(
 
 /// What is left of the prefix after the removal (a dry run removed
 /// nothing: a service would go with its nodes when every node in it is dead).
-fn what_is_left(args: &CleanArgs, before: &[ServiceView]) -> Result<Vec<ServiceView>, Failure> {
+fn what_is_left(args: &CleanArgs, before: &[ServiceSeen]) -> Result<Vec<ServiceSeen>, Failure> {
     if !args.dry_run {
-        return services_under(&args.prefix);
+        return Ok(census::services_under(&args.prefix)?);
     }
     Ok(before
         .iter()
-        .filter(|s| s.nodes.is_empty() || !s.nodes.iter().all(|n| matches!(n, NodeState::Dead(_))))
-        .map(|s| ServiceView {
-            name: s.name.clone(),
-            pattern: s.pattern.clone(),
-            nodes: s
-                .nodes
-                .iter()
-                .filter(|n| !matches!(n, NodeState::Dead(_)))
-                .cloned()
-                .collect(),
+        .filter(|s| s.nodes.is_empty() || !s.nodes.iter().all(NodeSeen::is_dead))
+        .map(|s| ServiceSeen {
+            nodes: s.nodes.iter().filter(|n| !n.is_dead()).cloned().collect(),
+            ..s.clone()
         })
         .collect())
 }
 
 /// Prints the services that went with their last node; returns how many.
-fn report_removed_services(before: &[ServiceView], after: &[ServiceView], verb: &str) -> usize {
+fn report_removed_services(before: &[ServiceSeen], after: &[ServiceSeen], verb: &str) -> usize {
     let mut removed = 0;
     for s in before {
         if !after
@@ -222,7 +145,7 @@ fn report_removed_services(before: &[ServiceView], after: &[ServiceView], verb: 
 }
 
 /// Prints what is left and who holds it; returns the services in use by live nodes.
-fn report_left(after: &[ServiceView]) -> usize {
+fn report_left(after: &[ServiceSeen]) -> usize {
     let mut live_services = 0usize;
     for s in after {
         let service = format!("service {} ({})", s.name, s.pattern);
@@ -234,21 +157,18 @@ fn report_left(after: &[ServiceView]) -> usize {
         let mut live = false;
         for n in &s.nodes {
             match n {
-                NodeState::Alive(a) => {
+                NodeSeen::Alive { who } => {
                     live = true;
-                    println!(
-                        "left     {service}: in use by live node {}",
-                        describe(a.id(), a.details())
-                    );
+                    println!("left     {service}: in use by live node {who}");
                 }
-                NodeState::Dead(d) => println!(
+                NodeSeen::Dead(d) => println!(
                     "left     {service}: dead node {} still registered",
-                    describe(d.id(), d.details())
+                    d.who()
                 ),
-                NodeState::Inaccessible(id) => println!(
+                NodeSeen::Inaccessible { id } => println!(
                     "left     {service}: node {id} is not accessible to this user (another user's?)"
                 ),
-                NodeState::Undefined(id) => println!(
+                NodeSeen::Undefined { id } => println!(
                     "left     {service}: node {id} is in an undefined state (iceoryx2 cannot judge it)"
                 ),
             }
@@ -268,14 +188,11 @@ fn dead_elsewhere(
 ) -> Result<usize, Failure> {
     let prefix = &args.prefix;
     let mut others = 0usize;
-    for node in all_dead_nodes()? {
-        if seen.contains(&node.id().value()) {
+    for node in census::dead_nodes()? {
+        if seen.contains(&node.id()) {
             continue; // a prefix node (dry run: still there)
         }
-        let what = format!(
-            "dead node {}: in no '{prefix}/' service",
-            describe(node.id(), node.details())
-        );
+        let what = format!("dead node {}: in no '{prefix}/' service", node.who());
         if !args.all {
             println!("left     {what} (bench clean --all removes it)");
             others += 1;
@@ -296,15 +213,11 @@ pub fn run(args: &CleanArgs) -> Result<(), Failure> {
         failures: Vec::new(),
     };
     let verb = removal.verb();
-    let before = services_under(prefix)?;
+    let before = census::services_under(prefix)?;
     let dead = dead_nodes_of(&before);
     let seen: Vec<u128> = dead.keys().copied().collect();
     for (node, services) in dead.into_values() {
-        let what = format!(
-            "dead node {}: was in {}",
-            describe(node.id(), node.details()),
-            services.join(", ")
-        );
+        let what = format!("dead node {}: was in {}", node.who(), services.join(", "));
         removal.remove(node, &what);
     }
     let after = what_is_left(args, &before)?;

@@ -18,6 +18,9 @@ pub use iceoryx2::port::publisher::Publisher;
 pub use iceoryx2::port::subscriber::Subscriber;
 pub use iceoryx2::prelude::ServiceName;
 pub use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+/// A request-response service: the loop does not use one, `bench
+/// transports` measures it beside publish-subscribe.
+pub use iceoryx2::service::port_factory::request_response::PortFactory as ReqRespFactory;
 
 pub use iceoryx2::service::ipc::Service as Ipc;
 
@@ -116,12 +119,7 @@ pub struct ServiceNames {
 impl ServiceNames {
     pub fn new(prefix: &str) -> Result<Self, ChannelError> {
         check_prefix(prefix)?;
-        let name = |suffix: &str| {
-            ServiceName::new(&format!("{prefix}/{suffix}")).map_err(|e| ChannelError::BadPrefix {
-                prefix: prefix.to_string(),
-                reason: format!("must give a valid iceoryx2 service name ({e:?})"),
-            })
-        };
+        let name = |suffix: &str| service_name(prefix, suffix);
         Ok(Self {
             prefix: prefix.to_string(),
             sensor: name("sensor")?,
@@ -417,6 +415,42 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
             name,
             "cannot open or create the publish-subscribe service",
         ))
+}
+
+/// Opens (or creates) a request-response service of `Req` and `Resp`
+/// with iceoryx2's default QoS (what `bench transports` measures).
+pub fn request_response<Req, Resp>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+) -> Result<ReqRespFactory<Ipc, Req, (), Resp, ()>, ChannelError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + 'static,
+    Resp: std::fmt::Debug + ZeroCopySend + 'static,
+{
+    node.service_builder(name)
+        .request_response::<Req, Resp>()
+        .open_or_create()
+        .map_err(service_error(
+            name,
+            "cannot open or create the request-response service",
+        ))
+}
+
+/// Servers on a request-response service now.
+pub fn servers<Req, Resp>(service: &ReqRespFactory<Ipc, Req, (), Resp, ()>) -> usize
+where
+    Req: std::fmt::Debug + ZeroCopySend + 'static,
+    Resp: std::fmt::Debug + ZeroCopySend + 'static,
+{
+    service.dynamic_config().number_of_servers()
+}
+
+/// `<prefix>/<suffix>` as a service name, or why the prefix makes none.
+pub fn service_name(prefix: &str, suffix: &str) -> Result<ServiceName, ChannelError> {
+    ServiceName::new(&format!("{prefix}/{suffix}")).map_err(|e| ChannelError::BadPrefix {
+        prefix: prefix.to_string(),
+        reason: format!("must give a valid iceoryx2 service name ({e:?})"),
+    })
 }
 
 /// Publishers on `service` now.

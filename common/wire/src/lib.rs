@@ -4,7 +4,9 @@
 //! ([`port`]). `docs/wire-contract.md` is its reference
 //! for peers in other languages.
 
+pub mod census;
 pub mod channel;
+pub mod link;
 pub mod msg;
 pub mod observe;
 pub mod port;

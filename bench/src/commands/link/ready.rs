@@ -22,9 +22,8 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use common::channel::{self, Ipc, ServiceNames};
-use iceoryx2::node::NodeView as _;
-use iceoryx2::prelude::*;
+use common::channel::{self, ServiceName, ServiceNames};
+use common::link::{probe_service, Domain, Probe};
 
 use crate::Failure;
 
@@ -55,11 +54,6 @@ pub struct ReadyArgs {
 
 const DATA: [&str; 4] = ["sensor", "torque", "plant-state", "telemetry"];
 
-/// The probe's service name under `prefix`.
-pub fn probe_service(prefix: &str) -> String {
-    format!("{prefix}/link-probe")
-}
-
 pub fn run(args: &ReadyArgs) -> Result<(), Failure> {
     if !(args.within.is_finite() && args.within > 0.0 && args.within <= 86_400.0) {
         return Err(Failure::flag(
@@ -69,18 +63,18 @@ pub fn run(args: &ReadyArgs) -> Result<(), Failure> {
         ));
     }
     let names = ServiceNames::new(&args.prefix)?;
-    let here = channel::config().clone();
-    let there = remote_config(args, &here)?;
+    let here = Domain::here();
+    let there = remote_domain(args, &here)?;
     let started = Instant::now();
     let deadline = started + Duration::from_secs_f64(args.within);
     common::rt::install_stop_handler();
     let data = data_services(args, &names)?;
     for (domain, config) in [("this domain", &here), ("the other domain", &there)] {
         for service in &data {
-            wait(deadline, || bridged(service, config)).map_err(|why| Failure::NotWithin {
+            wait(deadline, || config.bridges(service)).map_err(|why| Failure::NotWithin {
                 what: format!(
                     "no iceoryx2 link bridges '{service}' on {domain} ({})",
-                    config.global.prefix
+                    config.prefix()
                 ),
                 within_s: args.within,
                 why: format!(
@@ -131,22 +125,18 @@ fn data_services(args: &ReadyArgs, names: &ServiceNames) -> Result<Vec<ServiceNa
 }
 
 /// The other domain's config; refused when it is this domain's.
-fn remote_config(args: &ReadyArgs, here: &Config) -> Result<Config, Failure> {
-    let path = args.remote_config.to_string_lossy();
-    let file = FilePath::new(path.as_bytes())
-        .map_err(|e| Failure::flag("--remote-config", &path, format!("not a file path ({e:?})")))?;
-    let there = Config::from_file(&file)
-        .map_err(|e| Failure::flag("--remote-config", &path, format!("{e:?}")))?;
-    if there.global.prefix == here.global.prefix
-        && there.global.root_path() == here.global.root_path()
-    {
+fn remote_domain(args: &ReadyArgs, here: &Domain) -> Result<Domain, Failure> {
+    let path = args.remote_config.display();
+    let there = Domain::from_file(&args.remote_config)
+        .map_err(|e| Failure::flag("--remote-config", &path, e.to_string()))?;
+    if there.is(here) {
         return Err(Failure::flag(
             "--remote-config",
             &path,
             format!(
                 "this domain's own (prefix '{}' in {}): give the other domain's",
-                here.global.prefix,
-                here.global.root_path()
+                here.prefix(),
+                here.root()
             ),
         ));
     }
@@ -167,66 +157,35 @@ fn wait(deadline: Instant, mut done: impl FnMut() -> bool) -> Result<(), &'stati
     Ok(())
 }
 
-/// Whether a live node without a name (a link's) holds a port on `service`.
-fn bridged(service: &ServiceName, config: &Config) -> bool {
-    let Ok(Some(details)) = Ipc::details(service, config, MessagingPattern::PublishSubscribe)
-    else {
-        return false;
-    };
-    details
-        .dynamic_details
-        .is_some_and(|d| d.nodes.iter().any(is_link))
-}
-
-fn is_link(node: &NodeState<Ipc>) -> bool {
-    match node {
-        NodeState::Alive(view) => view
-            .details()
-            .as_ref()
-            .is_some_and(|d| d.name().as_str().is_empty()),
-        _ => false,
-    }
+/// Why no probe crossed; its words follow the step's message.
+#[derive(Debug, thiserror::Error)]
+enum NotCrossed {
+    #[error(" ({0})")]
+    Ports(#[from] common::channel::ChannelError),
+    #[error("{0}")]
+    Wait(&'static str),
 }
 
 /// Publishes the probe here until it arrives there; the probes sent.
-fn probe(prefix: &str, here: &Config, there: &Config, deadline: Instant) -> Result<u64, String> {
-    let name = ServiceName::new(&probe_service(prefix)).map_err(|e| format!(" ({e:?})"))?;
-    let node = |config: &Config| {
-        NodeBuilder::new()
-            .name(&NodeName::new("bench-link-ready").expect("a valid node name"))
-            .config(config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
-            .map_err(|e| format!(" (node: {e:?})"))
-    };
-    let (node_here, node_there) = (node(here)?, node(there)?);
-    let open = |node: &Node<Ipc>| {
-        node.service_builder(&name)
-            .publish_subscribe::<u64>()
-            .open_or_create()
-            .map_err(|e| format!(" (service: {e:?})"))
-    };
-    let (service_here, service_there) = (open(&node_here)?, open(&node_there)?);
-    let publisher = service_here
-        .publisher_builder()
-        .create()
-        .map_err(|e| format!(" (publisher: {e:?})"))?;
-    let subscriber = service_there
-        .subscriber_builder()
-        .create()
-        .map_err(|e| format!(" (subscriber: {e:?})"))?;
+fn probe(
+    prefix: &str,
+    here: &Domain,
+    there: &Domain,
+    deadline: Instant,
+) -> Result<u64, NotCrossed> {
+    let probe = Probe::open(prefix, here, there)?;
     let mut sent = 0u64;
     let mut arrived = None;
     wait(deadline, || {
-        if let Ok(Some(s)) = subscriber.receive() {
-            arrived = Some(*s.payload());
+        arrived = probe.arrived();
+        if arrived.is_some() {
             return true;
         }
         sent += 1;
         // A failed send is one probe fewer: the deadline says the rest.
-        let _ = publisher.send_copy(sent);
+        probe.send(sent);
         false
     })
-    .map_err(str::to_string)?;
-    arrived.ok_or_else(String::new)
+    .map_err(NotCrossed::Wait)?;
+    arrived.ok_or(NotCrossed::Wait(""))
 }

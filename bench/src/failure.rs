@@ -180,14 +180,6 @@ impl Failure {
         }
     }
 
-    /// A parser's own `<what>: <why>` (`--vary 'x': …`), as an input refused.
-    pub fn parsed(message: String) -> Self {
-        match message.split_once(": ") {
-            Some((what, why)) => Self::input(what, why),
-            None => Self::input(message, "refused"),
-        }
-    }
-
     /// `cannot <what> <path>: <OS error>`.
     pub fn io(what: &'static str, path: &Path, source: std::io::Error) -> Self {
         Failure::Io {

@@ -8,6 +8,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+use crate::Failure;
+
 /// How a Monte Carlo factor is drawn within ±spread.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -73,27 +75,29 @@ pub fn parse_grid(s: &str) -> Result<GridAxis, String> {
     Ok(GridAxis { axis, lo, hi, n })
 }
 
-/// `AXIS` or `AXIS=SPREAD`; a bare axis takes `default`.
-pub fn parse_spread(s: &str, default: f64) -> Result<Spread, String> {
+/// `AXIS` or `AXIS=SPREAD`; a bare axis takes `default` (`--spread`, so
+/// not a clap value parser: the refusal is `--vary '<s>': <why>`).
+pub fn parse_spread(s: &str, default: f64) -> Result<Spread, Failure> {
+    let refused = |why: String| Failure::input(format!("--vary '{s}'"), why);
     let (name, spread) = match s.split_once('=') {
         Some((n, v)) => (
             n,
             v.trim()
                 .parse::<f64>()
-                .map_err(|_| format!("--vary '{s}': '{v}' is not a number"))?,
+                .map_err(|_| refused(format!("'{v}' is not a number")))?,
         ),
         None => (s, default),
     };
-    let axis: Axis = name.parse()?;
+    let axis: Axis = name.parse().map_err(refused)?;
     if !(axis.is_factor() || axis == Axis::Rate) {
-        return Err(format!(
-            "--vary '{s}': {name} is a loop setting, not a factor: give it as a fixed flag (--delay, --miss-rate, --encoder, --noise) or a --grid axis"
-        ));
+        return Err(refused(format!(
+            "{name} is a loop setting, not a factor: give it as a fixed flag (--delay, --miss-rate, --encoder, --noise) or a --grid axis"
+        )));
     }
     if !(spread.is_finite() && (0.0..1.0).contains(&spread)) {
-        return Err(format!(
-            "--vary '{s}': spread {spread} must be in [0, 1) (a factor stays > 0)"
-        ));
+        return Err(refused(format!(
+            "spread {spread} must be in [0, 1) (a factor stays > 0)"
+        )));
     }
     Ok(Spread { axis, spread })
 }
@@ -194,12 +198,18 @@ mod tests {
             let e = parse_grid(bad).unwrap_err();
             assert!(e.contains(says), "{bad}: {e}");
         }
-        assert!(parse_spread("delay", 0.2)
-            .unwrap_err()
-            .contains("loop setting"));
-        assert!(parse_spread("mass=1.5", 0.2)
-            .unwrap_err()
-            .contains("[0, 1)"));
+        let e = parse_spread("delay", 0.2).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--vary 'delay': delay is a loop setting"),
+            "{e}"
+        );
+        let e = parse_spread("mass=1.5", 0.2).unwrap_err().to_string();
+        assert!(e.contains("[0, 1)"), "{e}");
+        let e = parse_spread("stifness", 0.2).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--vary 'stifness': unknown axis 'stifness'"),
+            "{e}"
+        );
         assert_eq!(parse_spread("mass", 0.2).unwrap().spread, 0.2);
     }
 }

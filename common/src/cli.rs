@@ -262,16 +262,6 @@ pub struct SchedArgs {
 }
 
 impl SchedArgs {
-    /// Refuses a margin that is not a finite number of µs ≥ 0.
-    pub fn validate(&self) -> Result<(), String> {
-        let m = self.spin_margin_us;
-        if m.is_finite() && m >= 0.0 {
-            Ok(())
-        } else {
-            Err(format!("--spin-margin-us {m}: must be a finite number ≥ 0"))
-        }
-    }
-
     /// The hybrid margin in nanoseconds.
     pub fn spin_margin_ns(&self) -> u64 {
         (self.spin_margin_us * 1e3) as u64
@@ -290,6 +280,52 @@ pub struct LoopArgs {
     /// missing; none: summary on screen only.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+}
+
+/// A flag or setting refused before anything starts (exit 2); each names
+/// the flag and its value.
+#[derive(Debug, thiserror::Error)]
+pub enum ArgError {
+    /// `--budget-us 0: must be positive and at most the period (1000 µs)`.
+    #[error("{flag} {value}: must be {must}")]
+    OutOfRange {
+        flag: &'static str,
+        value: String,
+        must: std::borrow::Cow<'static, str>,
+    },
+    /// The clock cannot keep the rate.
+    #[error("sim.rate = {rate}: must be at most {max_hz} Hz on this machine: CLOCK_MONOTONIC's resolution is {resolution_ns} ns")]
+    Clock {
+        rate: f64,
+        max_hz: f64,
+        resolution_ns: u64,
+    },
+    /// A core this process cannot run on.
+    #[error("{flag} {core}: core {core} does not exist or is not available to this process")]
+    NoCore { flag: &'static str, core: usize },
+    /// A results folder that cannot be created.
+    #[error("{flag} {}: cannot create the folder: {source}", dir.display())]
+    Folder {
+        flag: String,
+        dir: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl ArgError {
+    /// `flag value: must be must`.
+    pub fn out_of_range(
+        flag: &'static str,
+        value: impl std::fmt::Display,
+        must: impl Into<std::borrow::Cow<'static, str>>,
+    ) -> Self {
+        Self::OutOfRange {
+            flag,
+            value: value.to_string(),
+            must: must.into(),
+        }
+    }
 }
 
 /// An error a process ends with, and the exit code it maps to.
@@ -440,7 +476,7 @@ impl Default for WatchdogArgs {
 /// in whole nanoseconds; none: half the period. The same check in
 /// `plant-proc` and `bench pair`, against the same integer period, so that
 /// a budget `bench pair` accepts is one its plant accepts.
-pub fn budget_ns(budget_us: Option<f64>, period_ns: u64) -> Result<u64, String> {
+pub fn budget_ns(budget_us: Option<f64>, period_ns: u64) -> Result<u64, ArgError> {
     let Some(b) = budget_us else {
         return Ok(period_ns / 2);
     };
@@ -448,23 +484,27 @@ pub fn budget_ns(budget_us: Option<f64>, period_ns: u64) -> Result<u64, String> 
     if b.is_finite() && ns >= 1.0 && ns <= period_ns as f64 {
         Ok(ns as u64)
     } else {
-        Err(format!(
-            "--budget-us {b}: must be positive and at most the period ({} µs)",
-            period_ns as f64 / 1e3
+        Err(ArgError::out_of_range(
+            "--budget-us",
+            b,
+            format!(
+                "positive and at most the period ({} µs)",
+                period_ns as f64 / 1e3
+            ),
         ))
     }
 }
 
 /// Refuses a rate whose period is shorter than CLOCK_MONOTONIC's resolution
 /// (see [`crate::config::MAX_RATE_HZ`]).
-pub fn check_clock(cfg: &Config) -> Result<(), String> {
+pub fn check_clock(cfg: &Config) -> Result<(), ArgError> {
     let res = crate::rt::clock_resolution_ns();
     if cfg.sim.period_ns() < res {
-        Err(format!(
-            "sim.rate = {}: must be at most {} Hz on this machine: CLOCK_MONOTONIC's resolution is {res} ns",
-            cfg.sim.rate,
-            1e9 / res as f64
-        ))
+        Err(ArgError::Clock {
+            rate: cfg.sim.rate,
+            max_hz: 1e9 / res as f64,
+            resolution_ns: res,
+        })
     } else {
         Ok(())
     }
@@ -474,7 +514,7 @@ pub fn check_clock(cfg: &Config) -> Result<(), String> {
 /// as every `--out` of this project is, before anything starts. A folder
 /// that cannot be written is found, and reported file by file, when the
 /// results are written.
-pub fn create_out_dir(dir: Option<&std::path::Path>) -> Result<(), String> {
+pub fn create_out_dir(dir: Option<&std::path::Path>) -> Result<(), ArgError> {
     match dir {
         Some(d) => create_folder("--out", d),
         None => Ok(()),
@@ -483,9 +523,12 @@ pub fn create_out_dir(dir: Option<&std::path::Path>) -> Result<(), String> {
 
 /// Creates `dir` and its parents for `flag`; the error names both. The
 /// loop processes' `--out` and `bench pair`'s results folder.
-pub fn create_folder(flag: &str, dir: &std::path::Path) -> Result<(), String> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| format!("{flag} {}: cannot create the folder: {e}", dir.display()))
+pub fn create_folder(flag: &str, dir: &std::path::Path) -> Result<(), ArgError> {
+    std::fs::create_dir_all(dir).map_err(|source| ArgError::Folder {
+        flag: flag.to_string(),
+        dir: dir.to_path_buf(),
+        source,
+    })
 }
 
 /// The folder the workspace's binaries are in: `$FLEXJOINT_BIN_DIR` when
@@ -537,12 +580,25 @@ mod tests {
 
     #[test]
     fn budgets_are_checked_against_the_integer_period() {
-        assert_eq!(budget_ns(None, 333_333), Ok(166_666));
-        assert_eq!(budget_ns(Some(333.333), 333_333), Ok(333_333));
-        assert_eq!(budget_ns(Some(100.0), 333_333), Ok(100_000));
+        assert_eq!(budget_ns(None, 333_333).unwrap(), 166_666);
+        assert_eq!(budget_ns(Some(333.333), 333_333).unwrap(), 333_333);
+        assert_eq!(budget_ns(Some(100.0), 333_333).unwrap(), 100_000);
         for bad in [333.334, 0.0, 0.0004, -1.0, f64::NAN, f64::INFINITY] {
             let e = budget_ns(Some(bad), 333_333).unwrap_err();
-            assert!(e.starts_with(&format!("--budget-us {bad}: must be")), "{e}");
+            assert!(
+                matches!(
+                    e,
+                    ArgError::OutOfRange {
+                        flag: "--budget-us",
+                        ..
+                    }
+                ),
+                "{e:?}"
+            );
+            assert_eq!(
+                e.to_string(),
+                format!("--budget-us {bad}: must be positive and at most the period (333.333 µs)")
+            );
         }
     }
 }

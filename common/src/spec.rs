@@ -142,8 +142,12 @@ pub enum SpecError {
     },
     #[error("--spec {path}: {message}")]
     Parse { path: String, message: String },
-    #[error("{0}")]
-    Invalid(String),
+    /// A flag or setting out of its range.
+    #[error(transparent)]
+    Invalid(#[from] cli::ArgError),
+    /// A prefix that gives no service name.
+    #[error(transparent)]
+    Prefix(#[from] crate::channel::ChannelError),
 }
 
 /// The numbers a checked spec gives the cycle, in whole nanoseconds.
@@ -246,50 +250,45 @@ impl LoopSpec {
     /// keep the rate, the budget fits the period, the prefix is a service
     /// name, the numbers are numbers. Returns the cycle's timing.
     pub fn check(&self) -> Result<Timing, SpecError> {
-        let invalid = SpecError::Invalid;
-        cli::check_clock(&self.scenario).map_err(invalid)?;
+        cli::check_clock(&self.scenario)?;
         let period_ns = self.scenario.sim.period_ns();
-        let budget_ns = cli::budget_ns(self.budget_us, period_ns).map_err(invalid)?;
+        let budget_ns = cli::budget_ns(self.budget_us, period_ns)?;
+        let range = |flag, value: &dyn std::fmt::Display, must: &'static str| {
+            Err(cli::ArgError::out_of_range(flag, value, must).into())
+        };
         let m = self.spin_margin_us;
         if !(m.is_finite() && m >= 0.0) {
-            return Err(invalid(format!(
-                "--spin-margin-us {m}: must be a finite number ≥ 0"
-            )));
+            return range("--spin-margin-us", &m, "a finite number ≥ 0");
         }
         if !(1..=99).contains(&self.priority) {
-            return Err(invalid(format!(
-                "--priority {}: must be from 1 to 99",
-                self.priority
-            )));
+            return range("--priority", &self.priority, "from 1 to 99");
         }
         let d = self.watchdog.safe_damping;
         if !(d.is_finite() && d >= 0.0) {
-            return Err(invalid(format!(
-                "--safe-damping {d}: must be a finite number ≥ 0"
-            )));
+            return range("--safe-damping", &d, "a finite number ≥ 0");
         }
         if self.watchdog.resume_after == 0 {
-            return Err(invalid("--resume-after 0: must be at least 1".into()));
+            return range("--resume-after", &0, "at least 1");
         }
         let c = self.controller_timeout_s;
         if !(c.is_finite() && c > 0.0 && c <= 3600.0) {
-            return Err(invalid(format!(
-                "--controller-timeout {c}: must be a number of seconds > 0 and ≤ 3600"
-            )));
+            return range(
+                "--controller-timeout",
+                &c,
+                "a number of seconds > 0 and ≤ 3600",
+            );
         }
-        for (who, core) in [
+        for (flag, core) in [
             ("--plant-core", self.cores.plant),
             ("--controller-core", self.cores.controller),
         ] {
-            if let Some(n) = core {
-                if !crate::rt::core_exists(n) {
-                    return Err(invalid(format!(
-                        "{who} {n}: core {n} does not exist or is not available to this process"
-                    )));
+            if let Some(core) = core {
+                if !crate::rt::core_exists(core) {
+                    return Err(cli::ArgError::NoCore { flag, core }.into());
                 }
             }
         }
-        ServiceNames::new(&self.prefix).map_err(|e| invalid(e.to_string()))?;
+        ServiceNames::new(&self.prefix)?;
         Ok(Timing {
             period_ns,
             budget_ns,

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use common::channel::ChannelError;
-use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
+use common::cli::{ArgError, CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
 use common::config::ConfigError;
 use common::spec::{Cores, LoopSpec, SpecError, Timing};
 use flexjoint_runtime::{BadTorque, SpoolError, TestTools};
@@ -96,8 +96,8 @@ impl From<BadTorqueArg> for BadTorque {
 pub enum ControllerError {
     #[error(transparent)]
     Spec(#[from] SpecError),
-    #[error("{0}")]
-    Usage(String),
+    #[error(transparent)]
+    Usage(#[from] ArgError),
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error(transparent)]
@@ -166,19 +166,16 @@ impl Args {
             ("--plant-timeout", self.plant_timeout),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ControllerError::Usage(format!(
-                    "{flag} {v}: must be a positive number of seconds"
-                )));
+                return Err(ArgError::out_of_range(flag, v, "a positive number of seconds").into());
             }
         }
         let d = self.inject_delay_us;
         if !(d.is_finite() && d >= 0.0) {
-            return Err(ControllerError::Usage(format!(
-                "--inject-delay-us {d}: must be a finite number ≥ 0"
-            )));
+            return Err(
+                ArgError::out_of_range("--inject-delay-us", d, "a finite number ≥ 0").into(),
+            );
         }
-        common::cli::create_out_dir(self.loop_args.out.as_deref())
-            .map_err(ControllerError::Usage)?;
+        common::cli::create_out_dir(self.loop_args.out.as_deref())?;
         Ok(TestTools {
             delay_ns: (d * 1e3) as u64,
             every: self.inject_every,

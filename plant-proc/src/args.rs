@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use common::channel::ChannelError;
-use common::cli::{CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
+use common::cli::{ArgError, CoreArg, CycleArgs, LoopArgs, ParamArgs, WatchdogArgs};
 use common::spec::{Cores, LoopSpec, SpecError, Timing};
 use flexjoint_runtime::blackbox::{BlackboxError, MAX_DUMPS, MAX_RING_ROWS};
 use flexjoint_runtime::spool::SpoolError;
@@ -100,16 +100,18 @@ impl BlackboxArgs {
             ("--blackbox-after-s", self.after_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(PlantError::Usage(format!(
-                    "{flag} {v}: must be a finite number of seconds ≥ 0"
-                )));
+                return Err(
+                    ArgError::out_of_range(flag, v, "a finite number of seconds ≥ 0").into(),
+                );
             }
         }
         if self.dumps > MAX_DUMPS {
-            return Err(PlantError::Usage(format!(
-                "--blackbox-dumps {}: must be at most {MAX_DUMPS}",
-                self.dumps
-            )));
+            return Err(ArgError::out_of_range(
+                "--blackbox-dumps",
+                self.dumps,
+                format!("at most {MAX_DUMPS}"),
+            )
+            .into());
         }
         Ok(())
     }
@@ -138,8 +140,8 @@ impl BlackboxArgs {
 pub enum PlantError {
     #[error(transparent)]
     Spec(#[from] SpecError),
-    #[error("{0}")]
-    Usage(String),
+    #[error(transparent)]
+    Usage(#[from] ArgError),
     #[error(transparent)]
     Channel(#[from] ChannelError),
     #[error(transparent)]
@@ -196,18 +198,21 @@ impl Args {
     pub fn check(&self) -> Result<(), PlantError> {
         let w = self.wait_for_controller;
         if !(w.is_finite() && w >= 0.0) {
-            return Err(PlantError::Usage(format!(
-                "--wait-for-controller {w}: must be a finite number of seconds ≥ 0"
-            )));
+            return Err(ArgError::out_of_range(
+                "--wait-for-controller",
+                w,
+                "a finite number of seconds ≥ 0",
+            )
+            .into());
         }
         let d = self.inject_late_wake_us;
         if !(d.is_finite() && d >= 0.0) {
-            return Err(PlantError::Usage(format!(
-                "--inject-late-wake-us {d}: must be a finite number ≥ 0"
-            )));
+            return Err(
+                ArgError::out_of_range("--inject-late-wake-us", d, "a finite number ≥ 0").into(),
+            );
         }
         self.blackbox.check()?;
-        common::cli::create_out_dir(self.loop_args.out.as_deref()).map_err(PlantError::Usage)
+        Ok(common::cli::create_out_dir(self.loop_args.out.as_deref())?)
     }
 }
 

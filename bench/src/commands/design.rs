@@ -56,7 +56,8 @@ pub struct DesignJson {
     pub design: Design,
 }
 
-common::report::document!(DesignJson, "bench design --json", 1);
+// 2: `design.bounds.Err` is the two numbers (theta, needed), not a sentence.
+common::report::document!(DesignJson, "bench design --json", 2);
 
 pub fn run(args: &DesignArgs) -> Result<(), Failure> {
     let d = scenario(args)?.design()?;

@@ -54,7 +54,7 @@ pub enum ConfigError {
     #[error(transparent)]
     Design(#[from] DesignError),
     #[error("faults: {0}")]
-    Fault(String),
+    Fault(#[from] crate::fault::FaultError),
 }
 
 /// The true plant.
@@ -584,12 +584,13 @@ impl Config {
         non_negative("bounds.phi", b.phi)?;
         positive("bounds.mu", b.mu)?;
         for f in &self.faults {
-            f.validate().map_err(ConfigError::Fault)?;
+            f.validate()?;
             if f.at >= s.duration {
-                return Err(ConfigError::Fault(format!(
-                    "fault {f} starts at or after the end of the run (sim.duration = {} s)",
-                    s.duration
-                )));
+                return Err(crate::fault::FaultError::AfterTheEnd {
+                    fault: f.to_string(),
+                    duration: s.duration,
+                }
+                .into());
             }
         }
         Ok(())

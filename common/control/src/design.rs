@@ -21,10 +21,19 @@ pub enum DesignError {
     NotHurwitz { b: [f64; 4], roots: String },
     #[error("{key} = {value}: must be a positive finite number")]
     NotPositive { key: &'static str, value: f64 },
-    #[error(
-        "bounds: θ = {theta} must exceed 2 ε ‖Pn‖ + μ = {needed:.4} for the bounds (41), (47), (50) to exist"
-    )]
-    NoBound { theta: f64, needed: f64 },
+    #[error(transparent)]
+    NoBound(#[from] NoBound),
+}
+
+/// θ too small for the paper's bounds to exist. Kept in [`Design::bounds`]
+/// (and so in `design.json`) as its two numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[error(
+    "bounds: θ = {theta} must exceed 2 ε ‖Pn‖ + μ = {needed:.4} for the bounds (41), (47), (50) to exist"
+)]
+pub struct NoBound {
+    pub theta: f64,
+    pub needed: f64,
 }
 
 /// A complex number for printing poles.
@@ -170,7 +179,7 @@ pub struct Design {
     pub lambda_min_p: f64,
     pub pn_norm: f64,
     pub uncertainty: Uncertainty,
-    pub bounds: Result<Bounds, String>,
+    pub bounds: Result<Bounds, NoBound>,
 }
 
 impl Design {
@@ -196,8 +205,7 @@ impl Design {
             .iter()
             .map(|c| Pole { re: c.re, im: c.im })
             .collect();
-        let bounds = paper_bounds(theta, xi, lambda_max_p, lambda_min_p, pn_norm, &unc)
-            .map_err(|e| e.to_string());
+        let bounds = paper_bounds(theta, xi, lambda_max_p, lambda_min_p, pn_norm, &unc);
         Ok(Self {
             b,
             sigma,
@@ -274,11 +282,11 @@ pub fn paper_bounds(
     lambda_min: f64,
     pn_norm: f64,
     u: &Uncertainty,
-) -> Result<Bounds, DesignError> {
+) -> Result<Bounds, NoBound> {
     let (n, rho) = (N as i32, RHO as i32);
     let needed = 2.0 * u.epsilon * pn_norm + u.mu;
     if theta <= needed {
-        return Err(DesignError::NoBound { theta, needed });
+        return Err(NoBound { theta, needed });
     }
     let core = (u.phi * pn_norm + lambda_max * u.alpha * theta.powi(n - rho))
         / ((theta - needed) * theta.powi(n - rho));
@@ -367,7 +375,9 @@ mod tests {
         assert!(large.delta < small.delta);
         assert!(small.eta_min > small.delta);
         let too_small = Design::new(b, 10.0, 0.5, 1.0, 10.0, unc).unwrap().bounds;
-        assert!(too_small.unwrap_err().contains("must exceed"));
+        let e = too_small.unwrap_err();
+        assert!(e.needed > e.theta, "{e:?}");
+        assert!(e.to_string().contains("must exceed"), "{e}");
     }
 
     #[test]

@@ -93,9 +93,31 @@ pub struct FaultSpec {
     pub until: Option<f64>,
 }
 
+/// A fault whose numbers are refused; the message names the fault.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FaultError {
+    #[error("fault {name}: value {value} must be {must}")]
+    Value {
+        name: &'static str,
+        value: f64,
+        must: &'static str,
+    },
+    #[error("fault {name}: start {at} must be a time ≥ 0 (s)")]
+    Start { name: &'static str, at: f64 },
+    #[error("fault {name}: end {until} must come after its start {at}")]
+    End {
+        name: &'static str,
+        at: f64,
+        until: f64,
+    },
+    /// It would never act: the run is over by then.
+    #[error("fault {fault} starts at or after the end of the run (sim.duration = {duration} s)")]
+    AfterTheEnd { fault: String, duration: f64 },
+}
+
 impl FaultSpec {
-    /// Checks the values; the message names the fault.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the values; the error names the fault.
+    pub fn validate(&self) -> Result<(), FaultError> {
         let name = self.kind.name();
         let ok_value = match self.kind {
             FaultKind::LinkMass | FaultKind::Stiffness => {
@@ -116,20 +138,22 @@ impl FaultSpec {
                 FaultKind::TorqueDrop => "a probability in [0, 1]",
                 _ => "a standard deviation ≥ 0 (rad)",
             };
-            return Err(format!("fault {name}: value {} must be {why}", self.value));
+            return Err(FaultError::Value {
+                name,
+                value: self.value,
+                must: why,
+            });
         }
         if !(self.at.is_finite() && self.at >= 0.0) {
-            return Err(format!(
-                "fault {name}: start {} must be a time ≥ 0 (s)",
-                self.at
-            ));
+            return Err(FaultError::Start { name, at: self.at });
         }
-        if let Some(end) = self.until {
-            if !(end.is_finite() && end > self.at) {
-                return Err(format!(
-                    "fault {name}: end {end} must come after its start {}",
-                    self.at
-                ));
+        if let Some(until) = self.until {
+            if !(until.is_finite() && until > self.at) {
+                return Err(FaultError::End {
+                    name,
+                    at: self.at,
+                    until,
+                });
             }
         }
         Ok(())

@@ -8,7 +8,7 @@ use std::path::Path;
 use iceoryx2::node::NodeView as _;
 use iceoryx2::prelude::*;
 
-use crate::channel::{self, ChannelError, Ipc, Publisher, Subscriber};
+use crate::channel::{self, Cause, ChannelError, Ipc, Publisher, Subscriber};
 
 /// One iceoryx2 domain: its config (prefix and root folder).
 #[derive(Clone)]
@@ -17,10 +17,10 @@ pub struct Domain(Config);
 /// A domain config that could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum DomainError {
-    #[error("not a file path ({why})")]
-    NotAPath { why: String },
-    #[error("not an iceoryx2 config ({why})")]
-    NotAConfig { why: String },
+    #[error("not a file path ({0:?})")]
+    NotAPath(#[source] Cause),
+    #[error("not an iceoryx2 config ({0:?})")]
+    NotAConfig(#[source] Cause),
 }
 
 impl Domain {
@@ -32,14 +32,11 @@ impl Domain {
     /// The domain of an iceoryx2 config file.
     pub fn from_file(path: &Path) -> Result<Self, DomainError> {
         let text = path.to_string_lossy();
-        let file = FilePath::new(text.as_bytes()).map_err(|e| DomainError::NotAPath {
-            why: format!("{e:?}"),
-        })?;
+        let file =
+            FilePath::new(text.as_bytes()).map_err(|e| DomainError::NotAPath(Box::new(e)))?;
         Config::from_file(&file)
             .map(Self)
-            .map_err(|e| DomainError::NotAConfig {
-                why: format!("{e:?}"),
-            })
+            .map_err(|e| DomainError::NotAConfig(Box::new(e)))
     }
 
     /// Its `global.prefix`.

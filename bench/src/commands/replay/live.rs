@@ -178,33 +178,44 @@ impl Live {
         }
     }
 
-    /// Spins until `sub` has the sample of `seq`.
+    /// Spins until `sub` has the sample of `seq`, or says why not.
     fn wait_for<T: Payload + Copy>(
         sub: &Subscriber<Ipc, T, ()>,
         child: &mut Child,
         seq: u64,
         seq_of: fn(&T) -> u64,
         deadline: u64,
-    ) -> Result<T, String> {
+    ) -> Result<T, NotAnswered> {
         let mut spins = 0u32;
         loop {
             match sub.receive() {
                 Ok(Some(s)) if seq_of(&s) == seq => return Ok(*s),
                 Ok(_) => {}
-                Err(e) => return Err(format!("receive failed: {e:?}")),
+                Err(e) => return Err(NotAnswered::Receive(Box::new(e))),
             }
             spins = spins.wrapping_add(1);
             if spins.is_multiple_of(1 << 14) {
                 if now_ns() > deadline {
-                    return Err("no answer in time".into());
+                    return Err(NotAnswered::Late);
                 }
                 if let Some(status) = child.try_wait().ok().flatten() {
-                    return Err(format!("controller-proc ended ({status})"));
+                    return Err(NotAnswered::Ended(status));
                 }
             }
             std::hint::spin_loop();
         }
     }
+}
+
+/// Why a replayed sample got no answer.
+#[derive(Debug, thiserror::Error)]
+enum NotAnswered {
+    #[error("receive failed: {0:?}")]
+    Receive(Box<dyn std::error::Error + Send + Sync>),
+    #[error("no answer in time")]
+    Late,
+    #[error("controller-proc ended ({0})")]
+    Ended(std::process::ExitStatus),
 }
 
 impl Replayed for Live {

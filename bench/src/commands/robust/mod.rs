@@ -167,8 +167,7 @@ fn space_of(a: &RobustArgs) -> Result<Space, Failure> {
         .vary
         .iter()
         .map(|s| space::parse_spread(s, a.spread))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(Failure::parsed)?;
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Space::MonteCarlo {
         axes,
         dist: a.dist,

@@ -5,6 +5,8 @@
 use common::config::Config;
 use common::names;
 
+use crate::Failure;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Gain {
@@ -98,36 +100,37 @@ impl Bounded {
     }
 }
 
-/// `NAME` or `NAME=LO..HI`.
-pub fn parse(s: &str) -> Result<Bounded, String> {
+/// `NAME` or `NAME=LO..HI`; refused as `--gains '<s>': <why>`.
+pub fn parse(s: &str) -> Result<Bounded, Failure> {
     let (name, range) = match s.split_once('=') {
         Some((n, r)) => (n, Some(r)),
         None => (s, None),
     };
     let gain = names::find(&Gain::ALL, name).ok_or_else(|| {
-        format!(
-            "--gains: unknown gain '{name}' (one of {})",
-            names::list(&Gain::ALL)
+        Failure::input(
+            "--gains",
+            format!("unknown gain '{name}' (one of {})", names::list(&Gain::ALL)),
         )
     })?;
+    let refused = |why: String| Failure::input(format!("--gains '{s}'"), why);
     let (lo, hi) = match range {
         None => gain.default_bounds(),
         Some(r) => {
             let (a, b) = r
                 .split_once("..")
-                .ok_or_else(|| format!("--gains '{s}': expected NAME=LO..HI, e.g. phi=1..50"))?;
+                .ok_or_else(|| refused("expected NAME=LO..HI, e.g. phi=1..50".into()))?;
             let num = |t: &str| {
                 t.trim()
                     .parse::<f64>()
-                    .map_err(|_| format!("--gains '{s}': '{t}' is not a number"))
+                    .map_err(|_| refused(format!("'{t}' is not a number")))
             };
             (num(a)?, num(b)?)
         }
     };
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi) {
-        return Err(format!(
-            "--gains '{s}': bounds {lo}..{hi} must satisfy 0 < LO < HI (finite)"
-        ));
+        return Err(refused(format!(
+            "bounds {lo}..{hi} must satisfy 0 < LO < HI (finite)"
+        )));
     }
     Ok(Bounded { gain, lo, hi })
 }
@@ -159,7 +162,7 @@ mod tests {
             ("phi=1-50", "expected NAME=LO..HI"),
             ("xi=a..2", "'a' is not a number"),
         ] {
-            let e = parse(bad).unwrap_err();
+            let e = parse(bad).unwrap_err().to_string();
             assert!(e.contains(says), "{bad}: {e}");
         }
     }

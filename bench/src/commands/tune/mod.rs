@@ -244,8 +244,7 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
         .gains
         .iter()
         .map(|s| gains::parse(s))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(Failure::parsed)?;
+        .collect::<Result<Vec<_>, _>>()?;
     for (i, g) in gains.iter().enumerate() {
         if gains[..i].iter().any(|o| o.gain == g.gain) {
             return Err(Failure::input(

@@ -3,81 +3,60 @@
 //! CLOCK_MONOTONIC stamps), so a test feeds rows and gets the same figures
 //! whenever it runs.
 //!
-//! Telemetry for cycle k comes before plant-state for k (the plant
-//! publishes k during k+1, once its miss cause is final); rows are matched
-//! by seq in two small rings, whichever arrives second completes the pair.
+//! A plant-state row is judged as it comes (round trip, miss, cause, SAFE);
+//! the controller's legs and the tracking need its telemetry too, matched
+//! by seq with the reports' [`Joiner`] (logger-proc's): telemetry for cycle
+//! k comes before plant-state for k (the plant publishes k during k+1, once
+//! its miss cause is final), so a pair is complete as its plant-state comes.
 
 use std::collections::{BTreeMap, VecDeque};
 
 use common::msg::{flags, MissCause, PlantState, Telemetry};
-use common::stats::MAX_NS;
-use hdrhistogram::Histogram;
+use common::report::join::Joiner;
+use common::report::Leg;
+use common::stats::LatencyHistogram;
 use serde::{Deserialize, Serialize};
 
 const NS_PER_S: u64 = 1_000_000_000;
 /// Seconds of the latency window (the current one, partly filled, included).
 pub const WINDOW_S: u64 = 5;
-/// Pending rows kept for the seq match: far more than the cycles between
-/// two drains at 10 kHz.
-const JOIN_SLOTS: usize = 4096;
+/// Plant-state rows a row without telemetry holds back the pairs after it
+/// (the controller missed it): telemetry comes first, so a pair is only
+/// ever held back by a missed cycle, for this many cycles.
+const JOIN_WINDOW: u64 = 64;
 /// Points of the live plots: one every `TRACE_DT_S` of loop time, 10 s.
 pub const TRACE_LEN: usize = 1000;
 const TRACE_DT_S: f64 = 0.01;
 /// Name of a miss whose plant-state carries no cause code.
 pub const UNCLASSIFIED: &str = "unclassified";
 
-/// The four legs of a cycle, in the order they happen.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Leg {
-    /// Sample published to torque received, by the plant's clock.
-    RoundTrip,
-    /// Sample published to received by the controller.
-    PlantToController,
-    /// The controller's receive to publish.
-    Compute,
-    /// Torque published to received by the plant.
-    ControllerToPlant,
-}
+/// The four legs of a cycle `bench top` follows, in the order they happen
+/// (the reports' [`Leg`]s; the wake-up jitters are the processes' own).
+pub const LEGS: [Leg; 4] = [
+    Leg::RoundTrip,
+    Leg::PlantToController,
+    Leg::Compute,
+    Leg::ControllerToPlant,
+];
 
-impl Leg {
-    pub const ALL: [Leg; 4] = [
-        Leg::RoundTrip,
-        Leg::PlantToController,
-        Leg::Compute,
-        Leg::ControllerToPlant,
-    ];
-
-    /// Its name on screen.
-    pub fn label(self) -> &'static str {
-        match self {
-            Leg::RoundTrip => "round trip",
-            Leg::PlantToController => "plant→controller",
-            Leg::Compute => "compute",
-            Leg::ControllerToPlant => "controller→plant",
-        }
-    }
+/// A leg's place in [`LEGS`].
+fn slot(leg: Leg) -> usize {
+    LEGS.iter()
+        .position(|l| *l == leg)
+        .expect("top records only its four legs")
 }
 
 /// A leg's histogram, ns, 2 significant digits (1 %: enough to watch, and
 /// 1/8 of the memory of the reports' 3, so that merging and reading them
 /// ten times a second stays cheap).
-#[derive(Clone)]
-struct Hist(Histogram<u64>);
-
-impl Hist {
-    fn new() -> Self {
-        Self(Histogram::new_with_bounds(1, MAX_NS, 2).expect("valid histogram bounds"))
-    }
-
-    fn record(&mut self, ns: u64) {
-        self.0.saturating_record(ns.clamp(1, MAX_NS));
-    }
+fn hist() -> LatencyHistogram {
+    LatencyHistogram::with_digits(2)
 }
 
-type Legs = [Hist; 4];
+type Legs = [LatencyHistogram; 4];
 
 fn legs() -> Legs {
-    std::array::from_fn(|_| Hist::new())
+    std::array::from_fn(|_| hist())
 }
 
 /// One second of the loop's clock (`t_sample_ns / 1 s`).
@@ -113,18 +92,18 @@ pub struct LegFigures {
 }
 
 impl LegFigures {
-    fn of(h: &Hist) -> Self {
-        let h = &h.0;
+    fn of(h: &LatencyHistogram) -> Self {
         if h.is_empty() {
             return Self::default();
         }
+        let s = h.summary();
         Self {
-            count: h.len(),
-            mean: Some(h.mean()),
-            p50: Some(h.value_at_quantile(0.5)),
-            p99: Some(h.value_at_quantile(0.99)),
-            p999: Some(h.value_at_quantile(0.999)),
-            max: Some(h.max()),
+            count: s.count,
+            mean: Some(s.mean),
+            p50: Some(s.p50),
+            p99: Some(s.p99),
+            p999: Some(s.p999),
+            max: Some(s.max),
         }
     }
 }
@@ -148,12 +127,14 @@ impl LegSet {
         }
     }
 
-    pub fn get(&self, leg: Leg) -> &LegFigures {
+    /// One of [`LEGS`]; none for a leg top does not follow.
+    pub fn get(&self, leg: Leg) -> Option<&LegFigures> {
         match leg {
-            Leg::RoundTrip => &self.round_trip,
-            Leg::PlantToController => &self.plant_to_controller,
-            Leg::Compute => &self.compute,
-            Leg::ControllerToPlant => &self.controller_to_plant,
+            Leg::RoundTrip => Some(&self.round_trip),
+            Leg::PlantToController => Some(&self.plant_to_controller),
+            Leg::Compute => Some(&self.compute),
+            Leg::ControllerToPlant => Some(&self.controller_to_plant),
+            _ => None,
         }
     }
 }
@@ -264,8 +245,9 @@ pub struct Stats {
     last_steal_second: Option<u64>,
     safe_entries: u64,
     last_error: Option<(f64, f64)>,
-    pending_tel: Vec<Option<Telemetry>>,
-    pending_state: Vec<Option<PlantState>>,
+    joiner: Joiner,
+    /// The pairs of one drain of the joiner (reused).
+    pairs: Vec<(PlantState, Telemetry)>,
     trace: VecDeque<TracePoint>,
 }
 
@@ -296,8 +278,8 @@ impl Stats {
             last_steal_second: None,
             safe_entries: 0,
             last_error: None,
-            pending_tel: vec![None; JOIN_SLOTS],
-            pending_state: vec![None; JOIN_SLOTS],
+            joiner: Joiner::new(JOIN_WINDOW),
+            pairs: Vec::new(),
             trace: VecDeque::with_capacity(TRACE_LEN),
         }
     }
@@ -327,21 +309,30 @@ impl Stats {
         self.second_of(s);
         self.last = Some(*s);
         self.judge(s, prev_safe);
-        let slot = s.seq as usize % JOIN_SLOTS;
-        match self.pending_tel[slot].take() {
-            Some(t) if t.seq == s.seq => self.matched(s, &t),
-            _ => self.pending_state[slot] = Some(*s),
-        }
+        self.joiner.plant(*s);
+        self.join();
     }
 
     /// One telemetry row.
     pub fn telemetry(&mut self, t: &Telemetry) {
         self.last_tel = Some(*t);
-        let slot = t.seq as usize % JOIN_SLOTS;
-        match self.pending_state[slot].take() {
-            Some(s) if s.seq == t.seq => self.matched(&s, t),
-            _ => self.pending_tel[slot] = Some(*t),
+        self.joiner.telemetry(*t);
+        self.join();
+    }
+
+    /// The pairs the joiner completed (a row without telemetry was judged
+    /// when it came).
+    fn join(&mut self) {
+        let mut pairs = std::mem::take(&mut self.pairs);
+        self.joiner.drain(&mut |p, t| {
+            if let Some(t) = t {
+                pairs.push((*p, *t));
+            }
+        });
+        for (p, t) in pairs.drain(..) {
+            self.matched(&p, &t);
         }
+        self.pairs = pairs;
     }
 
     /// The second of this row, opened if new; the window keeps [`WINDOW_S`].
@@ -360,8 +351,8 @@ impl Stats {
         {
             let mut gone = self.seconds.pop_front().expect("checked above");
             for (w, h) in self.window.iter_mut().zip(&mut gone.legs) {
-                w.0.subtract(&h.0).expect("the window holds its seconds");
-                h.0.reset();
+                w.subtract(h);
+                h.reset();
             }
             reuse = Some(gone.legs);
         }
@@ -382,10 +373,11 @@ impl Stats {
     }
 
     fn record(&mut self, leg: Leg, t_sample_ns: u64, ns: u64) {
-        self.total[leg as usize].record(ns);
+        let i = slot(leg);
+        self.total[i].record(ns);
         if let Some(sec) = self.second_at(t_sample_ns) {
-            sec.legs[leg as usize].record(ns);
-            self.window[leg as usize].record(ns);
+            sec.legs[i].record(ns);
+            self.window[i].record(ns);
         }
     }
 

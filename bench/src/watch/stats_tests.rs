@@ -186,6 +186,32 @@ fn rows_match_by_seq_whichever_comes_first() {
 }
 
 #[test]
+fn a_cycle_without_telemetry_holds_the_pairs_after_it_back_for_the_window_only() {
+    let mut st = Stats::new();
+    let compute = |st: &Stats| {
+        st.snapshot("p", true, 0.1)
+            .latency_ns
+            .since_join
+            .compute
+            .count
+    };
+    for seq in 0..200 {
+        let s = row(seq, 12 * US);
+        if seq != 10 {
+            st.telemetry(&tel(&s));
+        }
+        st.state(&s);
+        if seq == 10 + JOIN_WINDOW - 1 {
+            // Judged at once (round trip), its successors' pairs held back.
+            let snap = st.snapshot("p", true, 0.1);
+            assert_eq!(snap.latency_ns.since_join.round_trip.count, seq + 1);
+            assert_eq!(compute(&st), 10);
+        }
+    }
+    assert_eq!(compute(&st), 199, "every pair but the missed cycle's");
+}
+
+#[test]
 fn warm_up_is_left_out_and_a_new_loop_starts_the_figures_over() {
     let mut st = Stats::new();
     for seq in 0..50 {

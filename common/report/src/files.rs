@@ -51,6 +51,21 @@ impl Leg {
     }
 }
 
+impl Leg {
+    /// Its name on screen (`bench top`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Leg::RoundTrip => "round trip",
+            Leg::RoundTripAllCycles => "round trip (all cycles)",
+            Leg::PlantToController => "plant→controller",
+            Leg::Compute => "compute",
+            Leg::ControllerToPlant => "controller→plant",
+            Leg::PlantWakeJitter => "plant wake-up jitter",
+            Leg::ControllerJitter => "controller jitter",
+        }
+    }
+}
+
 impl std::fmt::Display for Leg {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

@@ -24,9 +24,27 @@ impl Default for LatencyHistogram {
 
 impl LatencyHistogram {
     pub fn new() -> Self {
+        Self::with_digits(3)
+    }
+
+    /// `digits` significant digits (1 to 5): `bench top` watches with 2,
+    /// an eighth of the memory, so that merging ten times a second is cheap.
+    pub fn with_digits(digits: u8) -> Self {
         Self {
-            hist: Histogram::new_with_bounds(1, MAX_NS, 3).expect("valid histogram bounds"),
+            hist: Histogram::new_with_bounds(1, MAX_NS, digits).expect("valid histogram bounds"),
         }
+    }
+
+    /// Takes every value of `other` back out (a window's second leaving it).
+    pub fn subtract(&mut self, other: &LatencyHistogram) {
+        self.hist
+            .subtract(&other.hist)
+            .expect("other's values were added to this one");
+    }
+
+    /// Empties it, keeping its memory.
+    pub fn reset(&mut self) {
+        self.hist.reset();
     }
 
     /// Records one value; never allocates (values are clamped into range).

@@ -10,7 +10,7 @@ use ratatui::widgets::{
 };
 use ratatui::Frame;
 
-use crate::watch::stats::{Leg, Snapshot, TracePoint, WINDOW_S};
+use crate::watch::stats::{Snapshot, TracePoint, LEGS, WINDOW_S};
 use crate::watch::text::{sci, us};
 
 /// What one frame shows.
@@ -70,10 +70,14 @@ fn header(view: &View) -> Line<'static> {
 }
 
 fn latency_table(s: &Snapshot) -> Table<'static> {
-    let rows = Leg::ALL.iter().map(|leg| {
+    let rows = LEGS.iter().map(|leg| {
         let (w, a) = (
-            s.latency_ns.window.get(*leg),
-            s.latency_ns.since_join.get(*leg),
+            s.latency_ns.window.get(*leg).copied().unwrap_or_default(),
+            s.latency_ns
+                .since_join
+                .get(*leg)
+                .copied()
+                .unwrap_or_default(),
         );
         Row::new(vec![
             leg.label().to_string(),

@@ -99,17 +99,6 @@ fn seen(n: NodeState<Ipc>) -> NodeSeen {
     }
 }
 
-/// iceoryx2 could not list its `what` (services, nodes).
-fn list_failed(
-    what: &'static str,
-) -> impl FnOnce(iceoryx2::service::ServiceListError) -> ChannelError {
-    move |e| ChannelError::List {
-        what,
-        root: channel::config().global.root_path().to_string(),
-        source: Box::new(e),
-    }
-}
-
 /// The services whose names start with `<prefix>/`, sorted by name and pattern.
 pub fn services_under(prefix: &str) -> Result<Vec<ServiceSeen>, ChannelError> {
     let want = format!("{prefix}/");
@@ -128,7 +117,7 @@ pub fn services_under(prefix: &str) -> Result<Vec<ServiceSeen>, ChannelError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(list_failed("services"))?;
+    .map_err(channel::list_failed("services"))?;
     found.sort_by(|a, b| (&a.name, &a.pattern).cmp(&(&b.name, &b.pattern)));
     Ok(found)
 }
@@ -142,10 +131,6 @@ pub fn dead_nodes() -> Result<Vec<DeadNode>, ChannelError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| ChannelError::List {
-        what: "nodes",
-        root: channel::config().global.root_path().to_string(),
-        source: Box::new(e),
-    })?;
+    .map_err(channel::list_failed("nodes"))?;
     Ok(dead)
 }

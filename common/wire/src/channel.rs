@@ -84,6 +84,18 @@ pub enum ChannelError {
 /// variant name (`IncompatibleTypes`), which is what a user searches for.
 pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 
+/// iceoryx2 could not list its `what` (services, nodes) under its root.
+pub(crate) fn list_failed<E>(what: &'static str) -> impl FnOnce(E) -> ChannelError
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    move |e| ChannelError::List {
+        what,
+        root: config().global.root_path().to_string(),
+        source: Box::new(e),
+    }
+}
+
 /// `what` failed on `service`: maps iceoryx2's error into [`ChannelError::Service`].
 fn service_error<'a, E>(
     service: &'a ServiceName,

@@ -113,11 +113,7 @@ pub fn node_of_process(pid: u32) -> Result<Option<NodeId>, ChannelError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| ChannelError::List {
-        what: "nodes",
-        root: channel::config().global.root_path().to_string(),
-        source: Box::new(e),
-    })?;
+    .map_err(crate::channel::list_failed("nodes"))?;
     Ok(id)
 }
 

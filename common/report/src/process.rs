@@ -45,7 +45,7 @@ pub struct PlantReport {
     pub lockstep: bool,
     /// Lockstep: the seq no answer came for within the timeout (the run
     /// ended there: the controller is gone).
-    #[serde(deserialize_with = "crate::summary::required")]
+    #[serde(deserialize_with = "required")]
     pub controller_gone: Option<u64>,
     /// Controllers that answered one after the other (by their torque
     /// publisher): 2 when one was replaced during the run, 0 if none answered.
@@ -114,7 +114,7 @@ pub struct BlackboxDump {
     pub first_seq: u64,
     pub last_seq: u64,
     /// Why the file was not written (`cannot write <path>: <OS error>`); no file then.
-    #[serde(deserialize_with = "crate::summary::required")]
+    #[serde(deserialize_with = "required")]
     pub error: Option<String>,
 }
 

@@ -97,7 +97,7 @@ where
 }
 
 /// `what` failed on `service`: maps iceoryx2's error into [`ChannelError::Service`].
-fn service_error<'a, E>(
+pub(crate) fn service_error<'a, E>(
     service: &'a ServiceName,
     what: &'static str,
 ) -> impl FnOnce(E) -> ChannelError + 'a

@@ -8,7 +8,7 @@ use std::path::Path;
 use iceoryx2::node::NodeView as _;
 use iceoryx2::prelude::*;
 
-use crate::channel::{self, Cause, ChannelError, Ipc, Publisher, Subscriber};
+use crate::channel::{self, service_error, Cause, ChannelError, Ipc, Publisher, Subscriber};
 
 /// One iceoryx2 domain: its config (prefix and root folder).
 #[derive(Clone)]
@@ -86,9 +86,12 @@ impl Domain {
     }
 }
 
+/// The probe's service under a prefix: `<prefix>/link-probe`.
+const PROBE: &str = "link-probe";
+
 /// The probe's service name under `prefix`.
 pub fn probe_service(prefix: &str) -> String {
-    format!("{prefix}/link-probe")
+    format!("{prefix}/{PROBE}")
 }
 
 /// `<prefix>/link-probe` (u64): published in this domain, subscribed in
@@ -102,7 +105,7 @@ pub struct Probe {
 impl Probe {
     /// Opens the probe's publisher here and its subscriber there.
     pub fn open(prefix: &str, here: &Domain, there: &Domain) -> Result<Self, ChannelError> {
-        let name = channel::service_name(prefix, "link-probe")?;
+        let name = channel::service_name(prefix, PROBE)?;
         let (node_here, node_there) = (
             here.node("bench-link-ready")?,
             there.node("bench-link-ready")?,
@@ -111,31 +114,20 @@ impl Probe {
             node.service_builder(&name)
                 .publish_subscribe::<u64>()
                 .open_or_create()
-                .map_err(|e| ChannelError::Service {
-                    service: name.to_string(),
-                    what: "cannot open or create the probe's service",
-                    source: Box::new(e),
-                })
+                .map_err(service_error(
+                    &name,
+                    "cannot open or create the probe's service",
+                ))
         };
         let (service_here, service_there) = (open(&node_here)?, open(&node_there)?);
-        let publisher =
-            service_here
-                .publisher_builder()
-                .create()
-                .map_err(|e| ChannelError::Service {
-                    service: name.to_string(),
-                    what: "cannot create the probe's publisher",
-                    source: Box::new(e),
-                })?;
-        let subscriber =
-            service_there
-                .subscriber_builder()
-                .create()
-                .map_err(|e| ChannelError::Service {
-                    service: name.to_string(),
-                    what: "cannot create the probe's subscriber",
-                    source: Box::new(e),
-                })?;
+        let publisher = service_here
+            .publisher_builder()
+            .create()
+            .map_err(service_error(&name, "cannot create the probe's publisher"))?;
+        let subscriber = service_there
+            .subscriber_builder()
+            .create()
+            .map_err(service_error(&name, "cannot create the probe's subscriber"))?;
         Ok(Self {
             publisher,
             subscriber,

@@ -66,6 +66,10 @@ pub enum Failure {
     /// A recording refused as what it is (not one, another version, cut).
     #[error(transparent)]
     RecordingRefused(flexjoint_recording::RecordingError),
+    /// A recording that could not be exported, or an output that could not
+    /// be written.
+    #[error(transparent)]
+    Export(#[from] flexjoint_export::ExportError),
     /// A JSON document of another kind or version, or unreadable.
     #[error(transparent)]
     Document(#[from] DocumentError),
@@ -154,6 +158,7 @@ impl Failure {
                 ChannelError::BadPrefix { .. },
             )) => 2,
             Failure::Launch(e) => e.exit_code(),
+            Failure::Export(e) if e.is_refusal() => 2,
             Failure::Stopped { .. } => 130,
             _ => 1,
         }

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    clean, design, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep, top, transports,
-    tune,
+    clean, design, export, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep, top,
+    transports, tune,
 };
 use bench::Failure;
 
@@ -28,6 +28,8 @@ enum Command {
     Pair(pair::PairArgs),
     /// Feeds a recording (bench pair --record, logger-proc --record) to a real controller-proc in lockstep and compares every answer bit for bit.
     Replay(replay::ReplayArgs),
+    /// Writes a recording as MCAP (Foxglove) and as a Perfetto timeline of both processes.
+    Export(export::ExportArgs),
     /// Closed loop offline, in one process, with the controller's own step().
     Sim(sim::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
@@ -63,6 +65,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Pair(args) => pair::run(&args),
         Command::Replay(args) => replay::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Design(args) => design::run(&args),
         Command::Config(args) => sim::print_config(&args),

@@ -48,13 +48,18 @@ impl Services {
     }
 }
 
-/// Starts logger-proc on `prefix`, recording to `<out>/logger.csv`, and
-/// returns once it is subscribed to every service. Before the loop, so
-/// polling every 5 ms disturbs nothing.
-pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, LaunchError> {
+/// Starts logger-proc on `prefix`, recording to `<out>/logger.csv` (and
+/// whatever `extra` asks for), and returns once it is subscribed to every
+/// service. Before the loop, so polling every 5 ms disturbs nothing.
+pub fn start_logger(
+    bin: &Path,
+    prefix: &str,
+    out: &Path,
+    extra: &[String],
+) -> Result<Peer, LaunchError> {
     // Opened before the logger starts: the two never race to create them.
     let services = Services::open(prefix)?;
-    let args = [
+    let mut args = vec![
         "--prefix".to_string(),
         prefix.to_string(),
         "--out".into(),
@@ -62,6 +67,7 @@ pub fn start_logger(bin: &Path, prefix: &str, out: &Path) -> Result<Peer, Launch
         "--wait-for-loop".into(),
         "30".into(),
     ];
+    args.extend_from_slice(extra);
     let mut logger = spawn("logger-proc", bin, &args, out, report::LOGGER_LOG)?;
     let started = Instant::now();
     loop {

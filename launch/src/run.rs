@@ -45,6 +45,7 @@ pub struct Launch {
     label: String,
     logger: bool,
     record: bool,
+    mcap: Option<PathBuf>,
     rss_every: Duration,
     pingpong: u64,
     plant_flags: Vec<String>,
@@ -62,6 +63,7 @@ impl Launch {
             label: "launch".into(),
             logger: false,
             record: false,
+            mcap: None,
             rss_every: Duration::from_secs(5),
             pingpong: 0,
             plant_flags: Vec::new(),
@@ -96,6 +98,17 @@ impl Launch {
     /// Record every cycle into `<out>/recording.fjr` for `bench replay`.
     pub fn record(mut self, on: bool) -> Self {
         self.record = on;
+        self
+    }
+
+    /// Also write the loop as MCAP into `path` while it runs (logger-proc
+    /// `--mcap`, so a logger is started): Foxglove opens it, and a reader
+    /// sees it grow (docs/viewers.md).
+    pub fn mcap(mut self, path: impl Into<PathBuf>) -> Self {
+        let path = path.into();
+        // The logger runs in the results folder: a relative path is the caller's.
+        self.mcap = Some(std::path::absolute(&path).unwrap_or(path));
+        self.logger = true;
         self
     }
 
@@ -163,7 +176,19 @@ impl Launch {
         let started = Instant::now();
         let mut peers = Vec::new();
         if let (true, Some(bin)) = (self.logger, &bins.logger) {
-            peers.push(logger::start_logger(bin, &self.spec.prefix, &out)?);
+            let mcap: Vec<String> = self
+                .mcap
+                .iter()
+                .flat_map(|p| {
+                    [
+                        "--mcap".to_string(),
+                        p.display().to_string(),
+                        "--config".into(),
+                        out.join(common::report::CONFIG).display().to_string(),
+                    ]
+                })
+                .collect();
+            peers.push(logger::start_logger(bin, &self.spec.prefix, &out, &mcap)?);
         }
         let recording = self.record.then(|| record::meta(&self.label, &self.spec));
         peers.extend(peers::start_loop(

@@ -67,9 +67,16 @@ pub struct Args {
     /// are marked. Start it before the loop: a recording must start at seq 0.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
-    /// With --record: the controller's scenario (TOML, as `bench config`
-    /// prints it), kept in the recording so that replay can rebuild it.
-    #[arg(long, value_name = "FILE", requires = "record")]
+    /// Also write the loop as MCAP into FILE while it runs, for Foxglove:
+    /// sensor, torque, plant-state, telemetry and incidents, one channel
+    /// each (docs/viewers.md). The file grows a chunk a second; if this
+    /// logger is killed it reads up to its last whole chunk.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// With --record or --mcap: the controller's scenario (TOML, as `bench
+    /// config` prints it), kept in the recording so that replay can
+    /// rebuild it (and the MCAP's yr computed).
+    #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
 }
 
@@ -88,6 +95,9 @@ impl Args {
             if !(value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0))) {
                 return Err(ArgsError::NotPositive { flag, value });
             }
+        }
+        if self.config.is_some() && self.record.is_none() && self.mcap.is_none() {
+            return Err(ArgsError::ConfigAlone);
         }
         let names = ServiceNames::new(&self.prefix)?;
         for (flag, file) in [("--out", Some(&self.out)), ("--json", self.json.as_ref())] {

@@ -13,6 +13,8 @@ pub enum ArgsError {
     NotPositive { flag: &'static str, value: f64 },
     #[error(transparent)]
     Prefix(#[from] ChannelError),
+    #[error("--config is kept in a recording: give it with --record or --mcap")]
+    ConfigAlone,
     #[error("{flag} {}: cannot create the folder {}: {source}", file.display(), dir.display())]
     NoFolder {
         flag: &'static str,

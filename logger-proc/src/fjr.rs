@@ -19,10 +19,12 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use common::channel::{LOOP_MAX_BUFFER, OBSERVER_BUFFER};
 use common::config::Config;
 use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
+use flexjoint_export::{ExportError, Facts, McapCounts, McapOut};
 use flexjoint_recording::{parts, Meta, RecordingError, Row, Trailer, Writer};
 
 /// A row may wait this many periods of the sensor stream for its telemetry.
@@ -85,13 +87,72 @@ impl Track {
     }
 }
 
-/// The recording being written.
-pub struct FjrOut {
+/// `--mcap`: the rows as MCAP, live.
+struct LiveMcap {
     path: PathBuf,
+    /// Created at the start, the header with the first row, as the recording's.
+    file: Option<File>,
+    out: Option<McapOut>,
+    flushed: Instant,
+    error: Option<ExportError>,
+}
+
+/// A reader of the growing file sees what is at most this old.
+const MCAP_FLUSH_EVERY: Duration = Duration::from_secs(1);
+
+impl LiveMcap {
+    fn push(&mut self, meta: &Meta, row: &Row) {
+        if self.error.is_some() {
+            return;
+        }
+        if self.out.is_none() {
+            let file = self.file.take().expect("the file until the header");
+            match McapOut::on_file(file, &self.path, meta, Facts::of(meta, None)) {
+                Ok(o) => self.out = Some(o),
+                Err(e) => {
+                    self.error = Some(e);
+                    return;
+                }
+            }
+        }
+        let out = self.out.as_mut().expect("opened");
+        let mut done = out.push(row);
+        if done.is_ok() && self.flushed.elapsed() > MCAP_FLUSH_EVERY {
+            done = out.flush();
+            self.flushed = Instant::now();
+        }
+        self.error = done.err();
+    }
+
+    fn finish(self, meta: &Meta) -> Result<(PathBuf, McapCounts), ExportError> {
+        if let Some(e) = self.error {
+            return Err(e);
+        }
+        let out = match (self.out, self.file) {
+            (Some(o), _) => o,
+            // No row at all: an MCAP of its header, whole.
+            (None, Some(file)) => McapOut::on_file(file, &self.path, meta, Facts::of(meta, None))?,
+            (None, None) => unreachable!("the file is taken only by the writer"),
+        };
+        Ok((self.path, out.finish()?))
+    }
+}
+
+/// What the recorders wrote, or why they failed.
+pub struct Written {
+    pub fjr: Option<Result<(PathBuf, Trailer), RecordingError>>,
+    pub mcap: Option<Result<(PathBuf, McapCounts), ExportError>>,
+}
+
+/// The recording being written (`--record`, `--mcap` or both: the same rows).
+pub struct FjrOut {
+    /// `--record`, if asked for.
+    path: Option<PathBuf>,
     /// Created at the start; the header goes in with the first row (the
     /// rate is known then).
     file: Option<File>,
     writer: Option<Writer>,
+    mcap: Option<LiveMcap>,
     meta: Meta,
     /// From `--config`; else measured from the samples.
     rate: Option<f64>,
@@ -123,22 +184,49 @@ pub enum FjrError {
     },
     #[error("--config: {0}")]
     Config(#[from] common::config::ConfigError),
+    #[error("--mcap: {0}")]
+    Mcap(#[from] ExportError),
 }
 
 impl FjrOut {
-    /// Creates `path` (refused before anything is subscribed to).
-    pub fn create(path: &Path, prefix: &str, config: Option<&Path>) -> Result<Self, FjrError> {
+    /// Creates `record` and `mcap` (refused before anything is subscribed to).
+    pub fn create(
+        record: Option<&Path>,
+        mcap: Option<&Path>,
+        prefix: &str,
+        config: Option<&Path>,
+    ) -> Result<Self, FjrError> {
         let cfg = config.map(Config::from_file).transpose()?;
-        let file = File::create(path).map_err(|source| FjrError::Create {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let file = record
+            .map(|path| {
+                File::create(path).map_err(|source| FjrError::Create {
+                    path: path.to_path_buf(),
+                    source,
+                })
+            })
+            .transpose()?;
+        let mcap = mcap
+            .map(|path| {
+                let file = File::create(path).map_err(|source| ExportError::Output {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
+                Ok::<_, ExportError>(LiveMcap {
+                    path: path.to_path_buf(),
+                    file: Some(file),
+                    out: None,
+                    flushed: Instant::now(),
+                    error: None,
+                })
+            })
+            .transpose()?;
         let mut meta = Meta::new("logger-proc", prefix, 0.0);
         meta.scenario_toml = cfg.as_ref().map(Config::to_toml);
         Ok(Self {
-            path: path.to_path_buf(),
-            file: Some(file),
+            path: record.map(Path::to_path_buf),
+            file,
             writer: None,
+            mcap,
             meta,
             rate: cfg.map(|c| c.sim.rate),
             pending: BTreeMap::new(),
@@ -270,13 +358,19 @@ impl FjrOut {
     }
 
     fn write(&mut self, row: &Row) {
+        if self.meta.rate_hz == 0.0 {
+            self.meta.rate_hz = self.rate.or_else(|| self.measured_rate()).unwrap_or(0.0);
+        }
+        if let Some(m) = &mut self.mcap {
+            m.push(&self.meta, row);
+        }
+        let Some(path) = &self.path else { return };
         if self.error.is_some() {
             return;
         }
         if self.writer.is_none() {
-            self.meta.rate_hz = self.rate.or_else(|| self.measured_rate()).unwrap_or(0.0);
             let file = self.file.take().expect("the file until the header");
-            match Writer::on_file(file, &self.path, &self.meta) {
+            match Writer::on_file(file, path, &self.meta) {
                 Ok(w) => self.writer = Some(w),
                 Err(e) => {
                     self.error = Some(e);
@@ -303,20 +397,30 @@ impl FjrOut {
         })
     }
 
-    /// Writes what is left and the trailer; `ended`: the loop sent END.
-    pub fn finish(mut self, ended: bool) -> Result<(PathBuf, Trailer), RecordingError> {
+    /// Writes what is left and the trailers; `ended`: the loop sent END.
+    pub fn finish(mut self, ended: bool) -> Written {
         self.write_settled(Some(ended));
+        if self.meta.rate_hz == 0.0 {
+            self.meta.rate_hz = self.rate.unwrap_or(0.0);
+        }
+        let mcap = self.mcap.take().map(|m| m.finish(&self.meta));
+        Written {
+            fjr: self.path.take().map(|path| self.finish_fjr(path)),
+            mcap,
+        }
+    }
+
+    fn finish_fjr(mut self, path: PathBuf) -> Result<(PathBuf, Trailer), RecordingError> {
         if self.writer.is_none() && self.error.is_none() {
             // No sample at all: an empty recording, whole.
-            self.meta.rate_hz = self.rate.unwrap_or(0.0);
             let file = self.file.take().expect("the file until the header");
-            self.writer = Some(Writer::on_file(file, &self.path, &self.meta)?);
+            self.writer = Some(Writer::on_file(file, &path, &self.meta)?);
         }
         if let Some(e) = self.error {
             return Err(e);
         }
         let trailer = self.writer.expect("opened").finish()?;
-        Ok((self.path, trailer))
+        Ok((path, trailer))
     }
 }
 
@@ -327,7 +431,7 @@ mod tests {
     fn out(name: &str) -> FjrOut {
         let dir = std::env::temp_dir().join(format!("fjr-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        FjrOut::create(&dir.join(name), "p", None).unwrap()
+        FjrOut::create(Some(&dir.join(name)), None, "p", None).unwrap()
     }
 
     fn sample(seq: u64) -> SensorSample {
@@ -372,7 +476,7 @@ mod tests {
             cycle(&mut o, k, k != 4 && k != 5);
             o.end_drain();
         }
-        let (path, t) = o.finish(true).unwrap();
+        let (path, t) = o.finish(true).fjr.unwrap().unwrap();
         assert_eq!((t.rows, t.answered, t.lost), (10, 8, 0));
         let r = rows(&path);
         assert_eq!(r[6].coasted, 2);
@@ -408,7 +512,7 @@ mod tests {
             });
         }
         o.end_drain();
-        let (path, t) = o.finish(true).unwrap();
+        let (path, t) = o.finish(true).fjr.unwrap().unwrap();
         let r = rows(&path);
         assert!(r[0].answered() && !r[0].lost());
         assert!(r[1].lost() && r[99].lost(), "{:?}", r[1]);
@@ -433,7 +537,7 @@ mod tests {
         o.sensor(&sample(2));
         o.end_drain();
         // Stopped by a signal: seq 2's answer may still have been on its way.
-        let (path, _) = o.finish(false).unwrap();
+        let (path, _) = o.finish(false).fjr.unwrap().unwrap();
         let r = rows(&path);
         assert_eq!(
             r.iter().map(Row::lost).collect::<Vec<_>>(),

@@ -50,10 +50,15 @@ fn keep_the_heap() {
 fn run(args: &Args) -> Result<ExitCode, Failure> {
     let names = args.check()?;
     let csv = LoggerCsv::create(&args.out)?;
-    let fjr = args
-        .record
-        .as_deref()
-        .map(|p| fjr::FjrOut::create(p, &args.prefix, args.config.as_deref()))
+    let fjr = (args.record.is_some() || args.mcap.is_some())
+        .then(|| {
+            fjr::FjrOut::create(
+                args.record.as_deref(),
+                args.mcap.as_deref(),
+                &args.prefix,
+                args.config.as_deref(),
+            )
+        })
         .transpose()?;
     keep_the_heap();
     rt::install_stop_handler();

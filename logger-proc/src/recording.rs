@@ -192,7 +192,8 @@ impl Recorder<'_> {
     fn finish(mut self, end: EndReason) -> Recorded {
         self.write_ready(true);
         let (rows_written, csv_error) = self.csv.finish();
-        let fjr = self.fjr.map(|f| f.finish(end == EndReason::End));
+        let written = self.fjr.map(|f| f.finish(end == EndReason::End));
+        let (fjr, mcap) = written.map_or((None, None), |w| (w.fjr, w.mcap));
         self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
         self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
         Recorded {
@@ -201,6 +202,7 @@ impl Recorder<'_> {
             rows_written,
             csv_error,
             fjr,
+            mcap,
         }
     }
 }

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use std::path::PathBuf;
 
+use flexjoint_export::{ExportError, McapCounts};
 use flexjoint_recording::{RecordingError, Trailer};
 
 use crate::args::Args;
@@ -32,6 +33,8 @@ pub struct Recorded {
     pub csv_error: Option<CsvError>,
     /// `--record`: the recording and its counts, or why it failed.
     pub fjr: Option<Result<(PathBuf, Trailer), RecordingError>>,
+    /// `--mcap`: the file and its counts, or why it failed.
+    pub mcap: Option<Result<(PathBuf, McapCounts), ExportError>>,
 }
 
 /// Says what was recorded, writes the JSON; the exit code: 1 when a file
@@ -84,7 +87,27 @@ pub fn finish(args: &Args, run: Recorded) -> ExitCode {
         }
         None => false,
     };
-    if run.csv_error.is_some() || json_error.is_some() || fjr_failed {
+    let mcap_failed = match &run.mcap {
+        Some(Ok((path, c))) => {
+            common::say!(
+                "logger-proc: mcap {}: {} rows as {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents",
+                path.display(),
+                c.rows,
+                c.sensor,
+                c.torque,
+                c.plant_state,
+                c.telemetry,
+                c.incidents
+            );
+            false
+        }
+        Some(Err(e)) => {
+            common::say!("logger-proc: error: mcap: {e}");
+            true
+        }
+        None => false,
+    };
+    if run.csv_error.is_some() || json_error.is_some() || fjr_failed || mcap_failed {
         ExitCode::FAILURE
     } else if run.end == EndReason::Signal {
         ExitCode::from(130)

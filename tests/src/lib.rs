@@ -545,6 +545,75 @@ pub fn python() -> &'static Path {
     })
 }
 
+/// The viewers' readers, pinned: Foxglove's MCAP reader, Perfetto's
+/// generated protos (`perfetto_trace_pb2`, with the protobuf runtime) and
+/// a WebSocket client; lz4 for the MCAP chunks.
+pub const VIEWERS_PY: [&str; 5] = [
+    "mcap==1.6.0",
+    "lz4==4.4.5",
+    "perfetto==0.59.1",
+    "protobuf==7.37.1",
+    "websockets==17.4",
+];
+
+/// A Python with the viewers' readers ([`VIEWERS_PY`]): `$FLEXJOINT_VIEWERS_PYTHON`,
+/// or a virtual environment at `target/py-viewers` made once ([`install_once`]).
+pub fn viewers_python() -> &'static Path {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        if let Some(p) = std::env::var_os("FLEXJOINT_VIEWERS_PYTHON") {
+            return PathBuf::from(p);
+        }
+        let venv = workspace().join("target/py-viewers");
+        let by_hand = format!(
+            "python3 -m venv {0} && {0}/bin/pip install {1}",
+            venv.display(),
+            VIEWERS_PY.join(" ")
+        );
+        install_once(
+            &venv,
+            &format!("{} (independent readers of the MCAP and Perfetto exports, from PyPI, about half a minute)", VIEWERS_PY.join(" ")),
+            |dir| {
+                let run = |cmd: &mut Command| match cmd.status() {
+                    Ok(s) if s.success() => Ok(()),
+                    Ok(s) => Err(format!("{cmd:?}: {s}")),
+                    Err(e) => Err(format!("{cmd:?}: {e}")),
+                };
+                run(Command::new("python3").args(["-m", "venv"]).arg(dir))?;
+                run(Command::new(dir.join("bin/python")).args(["-m", "pip", "install", "-q"]).args(VIEWERS_PY))?;
+                run(Command::new(dir.join("bin/python")).args([
+                    "-c",
+                    "import mcap, websockets; from perfetto.protos.perfetto.trace import perfetto_trace_pb2",
+                ]))
+            },
+        )
+        .unwrap_or_else(|e| {
+            panic!("could not create {} ({e}); needs python3 with venv and PyPI, or run by hand: {by_hand}", venv.display())
+        });
+        venv.join("bin/python")
+    })
+}
+
+/// Runs `tests/viewers/<script>` with `args` under [`viewers_python`];
+/// panics with its words unless it passes; what it printed on stdout.
+pub fn viewers_check(script: &str, args: &[&std::ffi::OsStr]) -> String {
+    let out = Command::new(viewers_python())
+        .arg(workspace().join("tests/viewers").join(script))
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {script}: {e}"));
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert!(
+        out.status.success(),
+        "{script} {args:?}: {}\n{stderr}{stdout}",
+        out.status
+    );
+    stdout
+}
+
 /// Installs what `install` puts into `dir`, once for every test and cargo
 /// run on the machine: under an exclusive flock(2) on `<dir>.lock`, so
 /// that concurrent runs wait for one install instead of racing, and with

@@ -2,6 +2,7 @@
 
 pub mod clean;
 pub mod design;
+pub mod export;
 pub mod jitter;
 pub mod link;
 pub mod pair;

@@ -72,6 +72,11 @@ pub struct Meta {
     /// When recording started (wall clock), Unix ns and as UTC.
     pub started_unix_ns: u64,
     pub started_utc: String,
+    /// CLOCK_MONOTONIC at `started_unix_ns`, read together with it: what
+    /// puts the rows' monotonic stamps on the wall clock (exports' log
+    /// times). None in recordings from before it was kept.
+    #[serde(default)]
+    pub started_monotonic_ns: Option<u64>,
     /// The loop's rate (Hz).
     pub rate_hz: f64,
     /// The scenario the controller ran (`bench config` TOML): what replay
@@ -87,9 +92,7 @@ pub struct Meta {
 impl Meta {
     /// This build, now.
     pub fn new(source: &str, prefix: &str, rate_hz: f64) -> Self {
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap_or_default();
+        let (now, mono) = wall_and_monotonic();
         Self {
             source: source.to_string(),
             version: env!("CARGO_PKG_VERSION").to_string(),
@@ -97,12 +100,25 @@ impl Meta {
             prefix: prefix.to_string(),
             started_unix_ns: now.as_nanos() as u64,
             started_utc: utc(now.as_secs()),
+            started_monotonic_ns: Some(mono),
             rate_hz,
             scenario_toml: None,
             spec_toml: None,
             notes: Vec::new(),
         }
     }
+}
+
+/// The wall clock and CLOCK_MONOTONIC at one instant: the monotonic
+/// reading is the middle of two taken around the wall clock's, so the
+/// pair is off by at most half their gap (tens of ns).
+fn wall_and_monotonic() -> (std::time::Duration, u64) {
+    let before = flexjoint_rt::time::now_ns();
+    let wall = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    let after = flexjoint_rt::time::now_ns();
+    (wall, before + (after - before) / 2)
 }
 
 /// `2026-12-14T09:30:00Z` from Unix seconds (days to civil date: H. Hinnant's algorithm).

@@ -60,6 +60,11 @@ pub struct PairArgs {
     /// process writes its own stream, merged by seq after the run.
     #[arg(long)]
     pub record: bool,
+    /// Also write the loop as MCAP into FILE while it runs, for Foxglove
+    /// (docs/viewers.md): logger-proc writes it, so a logger is started;
+    /// the file grows a chunk a second.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// Sample each process's resident memory this often (s), from outside:
     /// one wake-up of the launcher each time.
     #[arg(long, default_value_t = 5.0, value_name = "S")]
@@ -85,11 +90,15 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         "results folder"
     };
     pictures::clear(&out);
-    let launch = Launch::new(spec.clone())
+    let mut launch = Launch::new(spec.clone())
         .out_as(folder, &out)
         .label("bench pair")
         .logger(args.logger)
-        .record(args.record)
+        .record(args.record);
+    if let Some(file) = &args.mcap {
+        launch = launch.mcap(file);
+    }
+    let launch = launch
         .rss_every(Duration::from_secs_f64(args.rss_every))
         .pingpong(args.pingpong)
         .controller_flags(split(args.controller_extra.as_deref()))

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    clean, design, export, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep, top,
-    transports, tune,
+    clean, design, export, foxglove, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep,
+    top, transports, tune,
 };
 use bench::Failure;
 
@@ -48,6 +48,8 @@ enum Command {
     Clean(clean::CleanArgs),
     /// A live view of a running loop from the wire: rates, latency, misses and their causes, plots.
     Top(top::TopArgs),
+    /// Serves the running loop to Foxglove over its WebSocket protocol, live, from the wire.
+    Foxglove(foxglove::FoxgloveArgs),
     /// One-way delay, loss and throughput of the loop's samples as received here (run on a domain a link bridges the loop to).
     Link(link::LinkArgs),
     /// Waits until the iceoryx2 links to another domain on this machine carry the loop's samples across (start the plant after it).
@@ -76,6 +78,7 @@ fn main() -> ExitCode {
         Command::RtCheck(args) => rtcheck::run(&args),
         Command::Clean(args) => clean::run(&args),
         Command::Top(args) => top::run(&args),
+        Command::Foxglove(args) => foxglove::run(&args),
         Command::Link(args) => link::run(&args),
         Command::LinkReady(args) => link::ready::run(&args),
         Command::Robust(args) => robust::run(&args),

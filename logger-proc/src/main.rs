@@ -13,7 +13,6 @@ mod args;
 mod csv_out;
 mod error;
 mod fjr;
-mod ports;
 mod recording;
 mod report;
 
@@ -25,7 +24,7 @@ use common::rt;
 use crate::args::Args;
 use crate::csv_out::LoggerCsv;
 use crate::error::Failure;
-use crate::ports::Ports;
+use common::observe::LoopTaps;
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -65,7 +64,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
     if let Some(core) = args.core.get() {
         common::say!("logger-proc: {}", rt::pin_to_core(core));
     }
-    let ports = Ports::open(&names)?;
+    let ports = LoopTaps::open(&names, "logger")?;
     // bench pair --logger starts the plant only after this line.
     common::say!(
         "logger-proc: subscribed to {}/{{sensor,torque,plant-state,telemetry}}",

@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use common::channel::ServiceNames;
 use common::msg::{flags, PlantState, Telemetry};
+use common::observe::LoopTaps;
 use common::report::join::Joiner;
 use common::rt;
 
@@ -12,7 +13,6 @@ use crate::args::Args;
 use crate::csv_out::LoggerCsv;
 use crate::error::RunError;
 use crate::fjr::FjrOut;
-use crate::ports::Ports;
 use crate::report::{Counts, EndReason, Recorded};
 
 /// A second of the loop at 1 kHz; at higher rates telemetry trails less.
@@ -22,7 +22,7 @@ const JOIN_WINDOW: u64 = 1000;
 pub fn record(
     args: &Args,
     names: &ServiceNames,
-    ports: &Ports,
+    ports: &LoopTaps,
     csv: LoggerCsv,
     fjr: Option<FjrOut>,
 ) -> Result<Recorded, RunError> {
@@ -43,7 +43,7 @@ pub fn record(
 
 struct Recorder<'a> {
     args: &'a Args,
-    ports: &'a Ports,
+    ports: &'a LoopTaps,
     csv: LoggerCsv,
     /// `--record`.
     fjr: Option<FjrOut>,

@@ -13,11 +13,12 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use bench::commands::export::ExportReport;
+use bench::commands::foxglove::Served;
 use common::msg::MissCause;
 use common::report::Document;
 use flexjoint_export::partial_path;
 use flexjoint_launch::{Finished, Launch, LoopSpec, Role};
-use integration_tests::{bin, viewers_check, workspace};
+use integration_tests::{bin, spawn_until_said, viewers_check, viewers_python, workspace};
 
 static ONE_LOOP: Mutex<()> = Mutex::new(());
 
@@ -241,6 +242,50 @@ fn a_killed_live_mcap_writer_leaves_a_file_read_up_to_the_cut() {
     assert!(v["messages"]["/sensor"].as_u64().unwrap() >= 500, "{read}");
 }
 
+/// A port nothing listens on now, on loopback.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A port in use and a prefix no loop runs on are refused by name.
+#[test]
+fn bench_foxglove_refuses_a_port_in_use_and_a_prefix_without_a_loop() {
+    // The launcher of another test reaps any child: none runs meanwhile.
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let prefix = format!("test-viewers-none-{}", std::process::id());
+    let out = Command::new(bin("bench"))
+        .args([
+            "foxglove", "--prefix", &prefix, "--port", &port, "--wait-s", "0.5",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("cannot serve on 127.0.0.1:{port}")) && stderr.contains("in use"),
+        "{stderr}"
+    );
+    drop(taken);
+    let out = Command::new(bin("bench"))
+        .args([
+            "foxglove", "--prefix", &prefix, "--port", "0", "--wait-s", "0.5",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("--prefix {prefix}: no loop publishes there")),
+        "{stderr}"
+    );
+}
+
 /// `bench export` with `args`, `limit` bytes of file size at most.
 fn export_exit(args: &[&OsStr], limit: Option<u64>) -> (i32, String) {
     let mut cmd = Command::new(bin("bench"));
@@ -311,4 +356,74 @@ fn a_cut_recording_and_an_unwritable_output_are_refused_by_name_and_nothing_is_l
     let (code, stderr) = export_exit(&[os(&rec)], None);
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("nothing to write"), "{stderr}");
+}
+
+/// `bench foxglove` on a running loop: a WebSocket client subscribed to
+/// every channel receives, for more than 1 000 consecutive seqs, exactly
+/// what logger-proc logged of them, while a second client that never
+/// reads is connected the whole time.
+#[test]
+fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
+    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let spec = spec("live", 8.0);
+    let prefix = spec.prefix.clone();
+    let run = Launch::new(spec)
+        .out(dir.path())
+        .logger(true)
+        .start()
+        .unwrap();
+    let port = free_port().to_string();
+    let mut cmd = Command::new(bin("bench"));
+    cmd.args([
+        "foxglove", "--prefix", &prefix, "--port", &port, "--json", "--config",
+    ])
+    .arg(dir.path().join("config.toml"))
+    .stdout(std::process::Stdio::piped());
+    let (server, said) = spawn_until_said(&mut cmd, "serving", Duration::from_secs(20));
+    let url = format!("ws://127.0.0.1:{port}");
+    let client = |args: &[&str]| {
+        let mut c = Command::new(viewers_python());
+        c.arg(workspace().join("tests/viewers/foxglove_client.py"))
+            .arg(&url)
+            .args(args);
+        c
+    };
+    let mut stuck = client(&["--seconds", "5", "--stuck"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let got = dir.path().join("client.json");
+    let reading = client(&["--seconds", "3", "--out", got.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        reading.status.success(),
+        "{}",
+        String::from_utf8_lossy(&reading.stderr)
+    );
+    // It ends once the loop has been gone for 2 s; waited for before the
+    // launcher, which reaps whatever child ends.
+    let out = server.wait_with_output().unwrap();
+    let stderr = said.join().unwrap();
+    assert!(stuck.wait().unwrap().success());
+    let done = run.wait(&mut |_| {});
+    assert!(done.summary.is_ok(), "{:?}", done.summary);
+    assert!(out.status.success(), "{stderr}");
+    let served: Served = common::report::document::from_json(&out.stdout).unwrap();
+    assert!(served.clients_max >= 2, "{served:?}");
+    assert_eq!(served.rows_dropped, 0, "{served:?}");
+    let mut s = String::new();
+    std::io::Read::read_to_string(stuck.stdout.as_mut().unwrap(), &mut s).unwrap();
+    assert!(s.contains("\"stuck\": true"), "{s}");
+    let logged = dir.path().join("logger.csv");
+    viewers_check(
+        "check_live.py",
+        &[
+            os(&got),
+            os(&logged),
+            OsStr::new("--window"),
+            OsStr::new("1000"),
+        ],
+    );
 }

@@ -90,7 +90,12 @@ impl Facts {
         };
         Self {
             reference,
-            period_ns: (1e9 / meta.rate_hz).round() as u64,
+            // 0 when the rate is unknown: a lost sample is then put at the last one.
+            period_ns: if meta.rate_hz > 0.0 {
+                (1e9 / meta.rate_hz).round() as u64
+            } else {
+                0
+            },
             budget_ns,
             wall,
             notes,

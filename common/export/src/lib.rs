@@ -19,6 +19,8 @@
 
 pub mod cycle;
 pub mod facts;
+#[cfg(feature = "websocket")]
+pub mod live;
 pub mod mcap;
 pub mod perfetto;
 pub mod topics;
@@ -29,6 +31,8 @@ use std::path::{Path, PathBuf};
 use flexjoint_recording::{Recording, RecordingError, Row};
 
 pub use facts::{Facts, WallClock};
+#[cfg(feature = "websocket")]
+pub use live::LiveServer;
 pub use mcap::{McapCounts, McapOut};
 pub use perfetto::{TraceCounts, TraceOut};
 
@@ -38,6 +42,13 @@ pub enum ExportError {
     /// The recording was refused (cut, foreign, newer) or could not be read.
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// The live server could not listen (a port in use, an address not here).
+    #[error("cannot serve on {addr}: {source}")]
+    Serve {
+        addr: String,
+        #[source]
+        source: std::io::Error,
+    },
     /// The output could not be created or written (a missing folder, no
     /// permission, a full disk); nothing is left under its name.
     #[error("cannot write {}: {source}", .path.display())]

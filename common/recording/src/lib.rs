@@ -28,6 +28,7 @@
 //! # std::fs::remove_file(&path).unwrap();
 //! ```
 
+pub mod assemble;
 pub mod format;
 pub mod merge;
 pub mod row;

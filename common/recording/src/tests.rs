@@ -20,6 +20,7 @@ fn temp(name: &str) -> PathBuf {
 fn meta() -> Meta {
     let mut m = Meta::new("test", "pfx", 1000.0);
     m.started_unix_ns = 1_797_292_110_289_332_595;
+    m.started_monotonic_ns = Some(3_127_209_088_244);
     m.scenario_toml = Some("[sim]\nrate = 1000.0\n".into());
     m.notes.push("a note".into());
     m

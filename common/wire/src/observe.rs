@@ -166,3 +166,52 @@ pub fn wait_for_ports<T: Payload>(
         std::thread::sleep(Duration::from_millis(5));
     }
 }
+
+/// The loop's four services as one observer taps them (logger-proc,
+/// `bench foxglove`): ordinary subscribers, so the loop never waits for
+/// them. Fields drop in order: the taps, then the node.
+pub struct LoopTaps {
+    pub sensor: Tap<crate::msg::SensorSample>,
+    pub torque: Tap<crate::msg::TorqueSample>,
+    pub state: Tap<crate::msg::PlantState>,
+    pub telemetry: Tap<crate::msg::Telemetry>,
+    _node: Node<Ipc>,
+}
+
+impl LoopTaps {
+    /// Subscribes to the four services of `names` on a node named `node`,
+    /// with the largest buffers the QoS allows.
+    pub fn open(names: &channel::ServiceNames, node: &str) -> Result<Self, ChannelError> {
+        let services = [
+            &names.sensor,
+            &names.torque,
+            &names.plant_state,
+            &names.telemetry,
+        ];
+        let node = channel::node_for(node, &services)?;
+        let (loop_buffer, observer_buffer) = (channel::LOOP_MAX_BUFFER, channel::OBSERVER_BUFFER);
+        // The sensor's last: what the others carry of a seq from the first
+        // sample received on was published after they joined (the row
+        // assembly of flexjoint-recording relies on it).
+        let telemetry = Tap::open(&node, &names.telemetry, Kind::Observation, observer_buffer)?;
+        let state = Tap::open(
+            &node,
+            &names.plant_state,
+            Kind::Observation,
+            observer_buffer,
+        )?;
+        let torque = Tap::open(&node, &names.torque, Kind::Loop, loop_buffer)?;
+        Ok(Self {
+            sensor: Tap::open(&node, &names.sensor, Kind::Loop, loop_buffer)?,
+            torque,
+            state,
+            telemetry,
+            _node: node,
+        })
+    }
+
+    /// Whether a plant publishes the sensor samples.
+    pub fn loop_seen(&self) -> bool {
+        self.sensor.publishers() > 0
+    }
+}

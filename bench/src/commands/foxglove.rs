@@ -5,7 +5,7 @@
 //! subscribers: the loop never waits for it), assembles the rows as
 //! logger-proc does, and hands them to a server thread through a bounded
 //! queue, so neither a slow client nor the JSON it encodes can hold up the
-//! reader; a row the queue has no room for is dropped and counted. Each
+//! reader; a drain's rows the queue has no room for are dropped and counted. Each
 //! client has the SDK's bounded backlog (`--backlog`), whose oldest
 //! message goes when it is full.
 //!
@@ -31,8 +31,10 @@ use flexjoint_recording::{Meta, Row};
 use crate::watch::be_gentle;
 use crate::Failure;
 
-/// Rows between the reader and the server thread: 4 s at 1 kHz.
-const QUEUE_ROWS: usize = 4096;
+/// Drains' worth of rows between the reader and the server thread, one
+/// batch a drain (a wake-up of the server thread per drain, not per row):
+/// 2.5 s at one drain every 10 ms.
+const QUEUE_BATCHES: usize = 256;
 
 #[derive(clap::Args)]
 pub struct FoxgloveArgs {
@@ -52,6 +54,10 @@ pub struct FoxgloveArgs {
     /// Messages each client may have queued before its oldest is dropped.
     #[arg(long, default_value_t = 4096, value_name = "N")]
     pub backlog: usize,
+    /// Serve every Nth cycle (incidents: all): at 1 kHz, 10 keeps Foxglove's
+    /// plots at 100 Hz for a tenth of the cost on the loop's cores.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub every: u64,
     /// Serve this long (s); 0: until Ctrl-C or the loop is gone.
     #[arg(long, default_value_t = 0.0, value_name = "S")]
     pub duration: f64,
@@ -98,6 +104,9 @@ pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
     if args.backlog == 0 {
         return Err(Failure::flag("--backlog", 0, "must be at least 1"));
     }
+    if args.every == 0 {
+        return Err(Failure::flag("--every", 0, "must be at least 1"));
+    }
     let names = ServiceNames::new(&args.prefix)?;
     let cfg = args.config.as_deref().map(Config::from_file).transpose()?;
     let mut meta = Meta::new(
@@ -122,10 +131,11 @@ pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
         "bench foxglove: serving {}/ on {url} (Foxglove: Open connection, Foxglove WebSocket)",
         args.prefix
     );
-    let (tx, rx) = mpsc::sync_channel::<Row>(QUEUE_ROWS);
+    let (tx, rx) = mpsc::sync_channel::<Vec<Row>>(QUEUE_BATCHES);
+    let every = args.every;
     let serving = std::thread::Builder::new()
         .name("foxglove-server".into())
-        .spawn(move || serve(server, rx))
+        .spawn(move || serve(server, rx, every))
         .map_err(|e| Failure::Step {
             step: "start the server thread",
             why: e.to_string(),
@@ -180,13 +190,13 @@ fn read(
     args: &FoxgloveArgs,
     taps: &LoopTaps,
     rows: &mut Assembler,
-    tx: &SyncSender<Row>,
+    tx: &SyncSender<Vec<Row>>,
 ) -> Result<u64, Failure> {
     let started = Instant::now();
     let mut dropped = 0u64;
-    let mut send = |row: &Row| {
-        if let Err(TrySendError::Full(_)) = tx.try_send(*row) {
-            dropped += 1;
+    let mut send = |batch: Vec<Row>| {
+        if let Err(TrySendError::Full(b)) = tx.try_send(batch) {
+            dropped += b.len() as u64;
         }
     };
     let mut last_sample = Instant::now();
@@ -202,7 +212,8 @@ fn read(
         n += taps.torque.drain(|t| rows.torque(t))?;
         n += taps.state.drain(|p| rows.state(p))?;
         n += taps.telemetry.drain(|t| rows.telemetry(t))?;
-        rows.end_drain(&mut send);
+        let mut batch = Vec::new();
+        rows.end_drain(&mut |r| batch.push(*r));
         if n > 0 {
             last_sample = Instant::now();
         }
@@ -211,8 +222,12 @@ fn read(
             || (args.duration > 0.0 && started.elapsed().as_secs_f64() >= args.duration)
             || last_sample.elapsed().as_secs_f64() >= args.loop_timeout;
         if over {
-            rows.finish(ended, &mut send);
+            rows.finish(ended, &mut |r| batch.push(*r));
+            send(batch);
             return Ok(dropped);
+        }
+        if !batch.is_empty() {
+            send(batch);
         }
         // Half the sensor buffer's span at the loop's rate, at most 10 ms.
         let poll = rows.max_poll().map_or(Duration::from_millis(10), |p| {
@@ -224,11 +239,16 @@ fn read(
 
 /// The server thread: each row to the channels; the counts and the most
 /// clients seen at once.
-fn serve(mut server: LiveServer, rx: mpsc::Receiver<Row>) -> (McapCounts, usize) {
-    be_gentle();
+fn serve(mut server: LiveServer, rx: mpsc::Receiver<Vec<Row>>, every: u64) -> (McapCounts, usize) {
     let mut clients_max = 0;
-    while let Ok(row) = rx.recv() {
-        server.row(&row);
+    while let Ok(batch) = rx.recv() {
+        for row in &batch {
+            if row.seq % every == 0 {
+                server.row(row);
+            } else {
+                server.incidents_only(row);
+            }
+        }
         clients_max = clients_max.max(server.clients());
     }
     (server.stop(), clients_max)

@@ -75,6 +75,11 @@ impl LiveServer {
         self.channels.row(row);
     }
 
+    /// Only the incidents of a row (a row not served in full).
+    pub fn incidents_only(&mut self, row: &Row) {
+        self.channels.incidents_of(row);
+    }
+
     /// What was sent so far, by channel.
     pub fn counts(&self) -> McapCounts {
         self.channels.counts

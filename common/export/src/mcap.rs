@@ -124,6 +124,15 @@ impl Channels {
         }
     }
 
+    /// Logs only a row's incidents (a live server serving every Nth row).
+    pub fn incidents_of(&mut self, row: &Row) {
+        let mut incidents = Vec::with_capacity(4);
+        self.walk.row(row, |i, t| incidents.push((i, t)));
+        for (i, t) in incidents {
+            self.incident(row.seq, i, t);
+        }
+    }
+
     fn incident(&mut self, seq: u64, i: crate::cycle::Incident, t: u64) {
         let meta = self.log_time(4, t);
         self.incidents.log_with_meta(

@@ -516,32 +516,13 @@ pub fn python_example(name: &str) -> PathBuf {
 pub fn python() -> &'static Path {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
-        if let Some(p) = std::env::var_os("FLEXJOINT_PYTHON") {
-            return PathBuf::from(p);
-        }
-        let venv = workspace().join("target/py-venv");
-        let by_hand = format!(
-            "python3 -m venv {0} && {0}/bin/pip install {ICEORYX2_PY}",
-            venv.display()
-        );
-        install_once(
-            &venv,
-            &format!("{ICEORYX2_PY} (the official Python bindings, for the Python peers' tests; a wheel from PyPI, about half a minute)"),
-            |dir| {
-                let run = |cmd: &mut Command| match cmd.status() {
-                    Ok(s) if s.success() => Ok(()),
-                    Ok(s) => Err(format!("{cmd:?}: {s}")),
-                    Err(e) => Err(format!("{cmd:?}: {e}")),
-                };
-                run(Command::new("python3").args(["-m", "venv"]).arg(dir))?;
-                run(Command::new(dir.join("bin/python")).args(["-m", "pip", "install", "-q", ICEORYX2_PY]))?;
-                run(Command::new(dir.join("bin/python")).args(["-c", "import iceoryx2"]))
-            },
+        venv_python(
+            "FLEXJOINT_PYTHON",
+            "target/py-venv",
+            &[ICEORYX2_PY],
+            "the official Python bindings, for the Python peers' tests; a wheel from PyPI, about half a minute",
+            "import iceoryx2",
         )
-        .unwrap_or_else(|e| {
-            panic!("could not create {} ({e}); needs python3 with venv and PyPI, or run by hand: {by_hand}", venv.display())
-        });
-        venv.join("bin/python")
     })
 }
 
@@ -561,37 +542,48 @@ pub const VIEWERS_PY: [&str; 5] = [
 pub fn viewers_python() -> &'static Path {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
-        if let Some(p) = std::env::var_os("FLEXJOINT_VIEWERS_PYTHON") {
-            return PathBuf::from(p);
-        }
-        let venv = workspace().join("target/py-viewers");
-        let by_hand = format!(
-            "python3 -m venv {0} && {0}/bin/pip install {1}",
-            venv.display(),
-            VIEWERS_PY.join(" ")
-        );
-        install_once(
-            &venv,
-            &format!("{} (independent readers of the MCAP and Perfetto exports, from PyPI, about half a minute)", VIEWERS_PY.join(" ")),
-            |dir| {
-                let run = |cmd: &mut Command| match cmd.status() {
-                    Ok(s) if s.success() => Ok(()),
-                    Ok(s) => Err(format!("{cmd:?}: {s}")),
-                    Err(e) => Err(format!("{cmd:?}: {e}")),
-                };
-                run(Command::new("python3").args(["-m", "venv"]).arg(dir))?;
-                run(Command::new(dir.join("bin/python")).args(["-m", "pip", "install", "-q"]).args(VIEWERS_PY))?;
-                run(Command::new(dir.join("bin/python")).args([
-                    "-c",
-                    "import mcap, websockets; from perfetto.protos.perfetto.trace import perfetto_trace_pb2",
-                ]))
-            },
+        venv_python(
+            "FLEXJOINT_VIEWERS_PYTHON",
+            "target/py-viewers",
+            &VIEWERS_PY,
+            "independent readers of the MCAP and Perfetto exports, from PyPI, about half a minute",
+            "import mcap, websockets; from perfetto.protos.perfetto.trace import perfetto_trace_pb2",
         )
-        .unwrap_or_else(|e| {
-            panic!("could not create {} ({e}); needs python3 with venv and PyPI, or run by hand: {by_hand}", venv.display())
-        });
-        venv.join("bin/python")
     })
+}
+
+/// `$env`, or the Python of a virtual environment at `<workspace>/dir`
+/// with `packages` installed once, checked by running `check`; panics
+/// naming the command to run by hand if it cannot be made.
+fn venv_python(env: &str, dir: &str, packages: &[&str], why: &str, check: &str) -> PathBuf {
+    if let Some(p) = std::env::var_os(env) {
+        return PathBuf::from(p);
+    }
+    let venv = workspace().join(dir);
+    let by_hand = format!(
+        "python3 -m venv {0} && {0}/bin/pip install {1}",
+        venv.display(),
+        packages.join(" ")
+    );
+    install_once(&venv, &format!("{} ({why})", packages.join(" ")), |dir| {
+        let run = |cmd: &mut Command| match cmd.status() {
+            Ok(s) if s.success() => Ok(()),
+            Ok(s) => Err(format!("{cmd:?}: {s}")),
+            Err(e) => Err(format!("{cmd:?}: {e}")),
+        };
+        run(Command::new("python3").args(["-m", "venv"]).arg(dir))?;
+        run(Command::new(dir.join("bin/python"))
+            .args(["-m", "pip", "install", "-q"])
+            .args(packages))?;
+        run(Command::new(dir.join("bin/python")).args(["-c", check]))
+    })
+    .unwrap_or_else(|e| {
+        panic!(
+            "could not create {} ({e}); needs python3 with venv and PyPI, or run by hand: {by_hand}",
+            venv.display()
+        )
+    });
+    venv.join("bin/python")
 }
 
 /// Runs `tests/viewers/<script>` with `args` under [`viewers_python`];

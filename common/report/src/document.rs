@@ -241,3 +241,27 @@ mod nan {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    /// What a document writes it reads back to the bit: 0.39072847682119205
+    /// (a ratio in a vs-cyclictest.json) read back one ulp off before
+    /// serde_json's float_roundtrip was turned on.
+    #[test]
+    fn an_f64_reads_back_to_the_bit() {
+        for x in [
+            0.390_728_476_821_192_05_f64,
+            1.0 / 3.0,
+            2.0_f64.sqrt() * 1e-7,
+            0.1 + 0.2,
+        ] {
+            let text = serde_json::to_string(&x).unwrap();
+            let back: f64 = serde_json::from_str(&text).unwrap();
+            assert_eq!(
+                back.to_bits(),
+                x.to_bits(),
+                "{x} as {text} read back as {back}"
+            );
+        }
+    }
+}

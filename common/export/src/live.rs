@@ -80,11 +80,6 @@ impl LiveServer {
         self.channels.incidents_of(row);
     }
 
-    /// What was sent so far, by channel.
-    pub fn counts(&self) -> McapCounts {
-        self.channels.counts
-    }
-
     /// Closes every connection and stops listening.
     pub fn stop(mut self) -> McapCounts {
         if let Some(h) = self.handle.take() {

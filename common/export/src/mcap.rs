@@ -24,7 +24,7 @@ use flexjoint_recording::{Meta, Row};
 
 use crate::facts::Facts;
 use crate::topics::{self, IncidentMsg, Messages};
-use crate::walk::{Walk, EPISODE_END};
+use crate::walk::Walk;
 use crate::ExportError;
 
 /// What an MCAP file holds, by channel.
@@ -150,7 +150,7 @@ impl Channels {
     /// The episode's end, after the last row.
     pub fn end(&mut self) {
         if let Some((seq, t)) = self.walk.end() {
-            self.incident(seq, EPISODE_END, t);
+            self.incident(seq, crate::cycle::Incident::EpisodeEnd, t);
         }
     }
 }
@@ -259,11 +259,6 @@ impl McapOut {
             h.flush().map_err(|e| self.failed(e))?;
         }
         self.check()
-    }
-
-    /// What was logged so far.
-    pub fn counts(&self) -> McapCounts {
-        self.channels.counts
     }
 
     /// The episode's end, the summary and the footer: only now is the file whole.

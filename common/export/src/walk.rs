@@ -29,10 +29,13 @@ impl Walk {
 
     /// `row`'s stages and incidents (each with its CLOCK_MONOTONIC time).
     pub fn row(&mut self, row: &Row, mut each: impl FnMut(Incident, u64)) -> Stages {
-        let stages = Stages::of(row).unwrap_or_else(|| self.stand_in(row.seq));
-        if Stages::of(row).is_some() {
-            self.last_sample = Some((row.seq, row.t_sample_ns));
-        }
+        let stages = match Stages::of(row) {
+            Some(s) => {
+                self.last_sample = Some((row.seq, row.t_sample_ns));
+                s
+            }
+            None => self.stand_in(row.seq),
+        };
         let budget = self.facts.budget_ns;
         self.incidents
             .of(row, |i| each(i, incident_time(i, &stages, budget)));
@@ -56,6 +59,3 @@ impl Walk {
         }
     }
 }
-
-/// The episode's end as an incident.
-pub const EPISODE_END: Incident = Incident::EpisodeEnd;

@@ -25,7 +25,7 @@ use flexjoint_recording::{parts, Row};
 
 use crate::cycle::{Incident, Stages};
 use crate::facts::Facts;
-use crate::walk::{Walk, EPISODE_END};
+use crate::walk::Walk;
 use crate::ExportError;
 use proto::{
     CounterDescriptor, DebugAnnotation, ProcessDescriptor, ThreadDescriptor, TracePacket,
@@ -132,7 +132,7 @@ impl TraceOut {
     /// The episode's end, then flushes: only now is the file whole.
     pub fn finish(mut self) -> Result<TraceCounts, ExportError> {
         if let Some((seq, t)) = self.walk.end() {
-            self.incident(seq, EPISODE_END, t)?;
+            self.incident(seq, crate::cycle::Incident::EpisodeEnd, t)?;
         }
         self.out.flush().map_err(|source| ExportError::Output {
             path: self.path.clone(),

@@ -9,6 +9,8 @@
 # side by side (docs/benchmarks.md, "11. What bench foxglove costs the loop").
 set -uo pipefail
 B=${B:-target/release/bench}
+# The bench that serves (FOX=another build: two servers compared on one loop build).
+FOX=${FOX:-$B}
 PY=${PY:-target/py-viewers/bin/python}
 RUNS=${RUNS:-3}
 RATE=${RATE:-1000}
@@ -25,7 +27,7 @@ run() {
   if [ "$1" = with ]; then
     # Joins 1 s in (past the loop's start-up) with a client that reads to the end.
     sleep 1
-    "$B" foxglove --prefix "$prefix" --port "$port" --every "${EVERY:-1}" --config "$dir/config.toml" >/dev/null 2>"$dir.fox.log" &
+    "$FOX" foxglove --prefix "$prefix" --port "$port" --every "${EVERY:-1}" --config "$dir/config.toml" >/dev/null 2>"$dir.fox.log" &
     fox=$!
     sleep 0.5
     # The client at nice 19 too, as anything beside a loop should run.
@@ -39,7 +41,7 @@ import os, sys
 pid = sys.argv[1]
 hz = os.sysconf("SC_CLK_TCK")
 cpu, wake = 0, 0
-for tid in os.listdir(f"/proc/{pid}/task"):  # every thread: reader, server, tokio's
+for tid in os.listdir(f"/proc/{pid}/task"):  # every thread: reader, server, clients'
     st = open(f"/proc/{pid}/task/{tid}/stat").read().rsplit(")", 1)[1].split()
     cpu += int(st[11]) + int(st[12])
     wake += next(int(l.split()[1]) for l in open(f"/proc/{pid}/task/{tid}/status") if l.startswith("voluntary_ctxt_switches"))

@@ -361,7 +361,7 @@ fn a_cut_recording_and_an_unwritable_output_are_refused_by_name_and_nothing_is_l
 /// `bench foxglove` on a running loop: a WebSocket client subscribed to
 /// every channel receives, for more than 1 000 consecutive seqs, exactly
 /// what logger-proc logged of them, while a second client that never
-/// reads is connected the whole time.
+/// reads is connected the whole time: its losses are counted, by client.
 #[test]
 fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
@@ -376,7 +376,15 @@ fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
     let port = free_port().to_string();
     let mut cmd = Command::new(bin("bench"));
     cmd.args([
-        "foxglove", "--prefix", &prefix, "--port", &port, "--json", "--config",
+        "foxglove",
+        "--prefix",
+        &prefix,
+        "--port",
+        &port,
+        "--backlog",
+        "1024",
+        "--json",
+        "--config",
     ])
     .arg(dir.path().join("config.toml"))
     .stdout(std::process::Stdio::piped());
@@ -389,7 +397,7 @@ fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
             .args(args);
         c
     };
-    let mut stuck = client(&["--seconds", "5", "--stuck"])
+    let mut stuck = client(&["--seconds", "6", "--stuck"])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -411,11 +419,11 @@ fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
     assert!(done.summary.is_ok(), "{:?}", done.summary);
     assert!(out.status.success(), "{stderr}");
     let served: Served = common::report::document::from_json(&out.stdout).unwrap();
-    assert!(served.clients_max >= 2, "{served:?}");
+    assert_eq!(served.clients_max, 2, "{served:?}");
     assert_eq!(served.rows_dropped, 0, "{served:?}");
     let mut s = String::new();
     std::io::Read::read_to_string(stuck.stdout.as_mut().unwrap(), &mut s).unwrap();
-    assert!(s.contains("\"stuck\": true"), "{s}");
+    stuck_client_counted(&served, &s);
     let logged = dir.path().join("logger.csv");
     viewers_check(
         "check_live.py",
@@ -425,5 +433,28 @@ fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
             OsStr::new("--window"),
             OsStr::new("1000"),
         ],
+    );
+}
+
+/// Every client's messages accounted for, and the stuck one's (it printed
+/// its address, `said`) lost by the server, counted.
+fn stuck_client_counted(served: &Served, said: &str) {
+    let said: serde_json::Value = serde_json::from_str(said.trim()).expect(said);
+    assert_eq!(said["stuck"], true, "{said}");
+    assert_eq!(served.clients.len(), 2, "{served:?}");
+    for c in &served.clients {
+        assert_eq!(c.offered, c.sent + c.dropped + c.unsent, "{c:?}");
+    }
+    // 6 s of every channel at 1 kHz is some 10 MB: more than a 4 KiB
+    // window, the server's socket and 1 MiB of write buffer hold.
+    let st = served
+        .clients
+        .iter()
+        .find(|c| c.addr == said["addr"])
+        .unwrap_or_else(|| panic!("{said} not among {served:?}"));
+    assert!(st.dropped > 0, "{st:?}");
+    assert!(
+        st.sent > 1024,
+        "{st:?}: its socket took frames before it was full"
     );
 }

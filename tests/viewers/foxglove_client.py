@@ -1,17 +1,20 @@
 """A Foxglove WebSocket client (by the `websockets` package): subscribes
 to every channel the server advertises and records what it receives. It
-offers the protocol by both its names: `foxglove.websocket.v1`, and
-`foxglove.sdk.v1`, the name the Foxglove SDK 0.30 gives the same
-protocol (it accepts no other); the messages are the same.
+offers the protocol by both its names, `foxglove.sdk.v1` (the Foxglove
+SDK 0.30's) first and `foxglove.websocket.v1` (the spec's); a server
+answers with one of them, and the messages are the same.
 
   foxglove_client.py URL --seconds S --out FILE.json   read for S seconds
   foxglove_client.py URL --seconds S --stuck           subscribe, never read
 
 FILE.json holds, by topic, the messages in the order they came, each with
-its log time. A stuck client lets its socket fill: the server must drop
-its messages, not stop the others."""
+its log time. A stuck client, its receive buffer as small as Linux
+allows, lets its socket fill: the server must drop its messages, count
+them, and not stop the others. It prints its own address, which the
+server's count of it names."""
 
 import json
+import socket
 import struct
 import sys
 import time
@@ -28,15 +31,22 @@ def main():
     seconds = float(args[args.index("--seconds") + 1])
     stuck = "--stuck" in args
     out = args[args.index("--out") + 1] if "--out" in args else None
+    sock = None
+    if stuck:
+        host, port = url.removeprefix("ws://").rsplit(":", 1)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        sock.connect((host, int(port)))
     # A stuck client buffers one frame and then leaves the socket unread.
-    with connect(url, subprotocols=SUBPROTOCOLS, max_size=None, max_queue=1 if stuck else 4096) as ws:
+    with connect(url, sock=sock, subprotocols=SUBPROTOCOLS, max_size=None, max_queue=1 if stuck else 4096) as ws:
         assert ws.subprotocol in SUBPROTOCOLS, ws.subprotocol
         channels, subscribed = {}, False
         got, by_sub = {}, {}
         deadline = None
         while True:
             if subscribed and stuck:
-                print(json.dumps({"stuck": True, "channels": sorted(channels.values())}), flush=True)
+                addr = "%s:%d" % ws.socket.getsockname()[:2]
+                print(json.dumps({"stuck": True, "addr": addr, "channels": sorted(channels.values())}), flush=True)
                 time.sleep(seconds)
                 return
             if deadline is not None and time.monotonic() > deadline:

@@ -6,8 +6,9 @@
 //! logger-proc does, and hands them to a server thread through a bounded
 //! queue, so neither a slow client nor the JSON it encodes can hold up the
 //! reader; a drain's rows the queue has no room for are dropped and counted. Each
-//! client has the SDK's bounded backlog (`--backlog`), whose oldest
-//! message goes when it is full.
+//! client has a bounded outbox (`--backlog`) whose oldest message goes,
+//! counted, when it is full; what each client was offered, sent, dropped
+//! and never got is printed at the end (`flexjoint_export::live`).
 //!
 //! It listens on 127.0.0.1 unless `--bind` says otherwise, and ends on
 //! Ctrl-C, after `--duration`, or when the loop has been gone for
@@ -24,7 +25,7 @@ use common::channel::{self, ServiceNames};
 use common::config::Config;
 use common::observe::LoopTaps;
 use common::report::Document;
-use flexjoint_export::{Facts, LiveServer, McapCounts};
+use flexjoint_export::{ClientServed, Facts, LiveServed, LiveServer, McapCounts};
 use flexjoint_recording::assemble::Assembler;
 use flexjoint_recording::{Meta, Row};
 
@@ -51,7 +52,7 @@ pub struct FoxgloveArgs {
     /// in its folder as config.toml): gives `/sensor.yr` and the rate.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Messages each client may have queued before its oldest is dropped.
+    /// Messages each client's outbox holds before its oldest is dropped.
     #[arg(long, default_value_t = 4096, value_name = "N")]
     pub backlog: usize,
     /// Serve every Nth cycle (incidents: all): at 1 kHz, 10 keeps Foxglove's
@@ -84,8 +85,13 @@ pub struct Served {
     pub rows_dropped: u64,
     /// The most clients connected at once.
     pub clients_max: usize,
+    /// Each client, in the order they left: what it was offered, sent,
+    /// dropped (its outbox full) and never got.
+    pub clients: Vec<ClientServed>,
+    /// Connections refused: not a Foxglove client, or one too many.
+    pub refused: u64,
 }
-common::report::document!(Served, "bench foxglove --json", 1);
+common::report::document!(Served, "bench foxglove --json", 2);
 
 pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
     for (flag, v, zero_ok) in [
@@ -143,19 +149,18 @@ pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
     let mut rows = Assembler::new(cfg.map(|c| c.sim.rate));
     let rows_dropped = read(args, &taps, &mut rows, &tx)?;
     drop(tx);
-    let (counts, clients_max) = serving.join().expect("the server thread does not panic");
-    eprintln!(
-        "bench foxglove: served {} rows: {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents; {rows_dropped} rows dropped; at most {clients_max} clients",
-        counts.rows, counts.sensor, counts.torque, counts.plant_state, counts.telemetry, counts.incidents
-    );
+    let live = serving.join().expect("the server thread does not panic");
+    tell(&live, rows_dropped);
     if args.json {
         let served = Served {
             schema_version: Served::SCHEMA_VERSION,
             prefix: args.prefix.clone(),
             url,
-            counts,
+            counts: live.counts,
             rows_dropped,
-            clients_max,
+            clients_max: live.clients_max,
+            clients: live.clients,
+            refused: live.refused,
         };
         let json = serde_json::to_string_pretty(&served).map_err(|source| Failure::Json {
             what: "what was served",
@@ -164,6 +169,21 @@ pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
         println!("{json}");
     }
     Ok(())
+}
+
+/// What was served, on stderr: the channels, then a line a client.
+fn tell(live: &LiveServed, rows_dropped: u64) {
+    let c = &live.counts;
+    eprintln!(
+        "bench foxglove: served {} rows: {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents; {rows_dropped} rows dropped; at most {} clients, {} refused",
+        c.rows, c.sensor, c.torque, c.plant_state, c.telemetry, c.incidents, live.clients_max, live.refused
+    );
+    for c in &live.clients {
+        eprintln!(
+            "  client {} ({}): offered {}, sent {}, dropped {} (its outbox full), unsent {}",
+            c.addr, c.subprotocol, c.offered, c.sent, c.dropped, c.unsent
+        );
+    }
 }
 
 /// Until a plant publishes on the prefix, or refused by name.
@@ -237,10 +257,9 @@ fn read(
     }
 }
 
-/// The server thread: each row to the channels; the counts and the most
-/// clients seen at once.
-fn serve(mut server: LiveServer, rx: mpsc::Receiver<Vec<Row>>, every: u64) -> (McapCounts, usize) {
-    let mut clients_max = 0;
+/// The server thread: each row to the channels, the clients woken once
+/// a batch; at the end, what each was served.
+fn serve(mut server: LiveServer, rx: mpsc::Receiver<Vec<Row>>, every: u64) -> LiveServed {
     while let Ok(batch) = rx.recv() {
         for row in &batch {
             if row.seq % every == 0 {
@@ -249,7 +268,7 @@ fn serve(mut server: LiveServer, rx: mpsc::Receiver<Vec<Row>>, every: u64) -> (M
                 server.incidents_only(row);
             }
         }
-        clients_max = clients_max.max(server.clients());
+        server.end_batch();
     }
-    (server.stop(), clients_max)
+    server.stop()
 }

@@ -32,7 +32,7 @@ use flexjoint_recording::{Recording, RecordingError, Row};
 
 pub use facts::{Facts, WallClock};
 #[cfg(feature = "websocket")]
-pub use live::LiveServer;
+pub use live::{ClientServed, LiveServed, LiveServer};
 pub use mcap::{McapCounts, McapOut};
 pub use perfetto::{TraceCounts, TraceOut};
 

@@ -25,7 +25,7 @@ pub mod cli;
 pub mod spec;
 
 pub use flexjoint_control::{
-    adapt, arm, config, controller, design, fault, guard, integrate, model, names, observer,
+    adapt, arm, config, controller, design, fault, guard, integrate, mjcf, model, names, observer,
     reference, robust, sim, step, switching, transform, watchdog, Vec4,
 };
 pub use flexjoint_report as report;

@@ -502,6 +502,23 @@ pub fn workspace() -> PathBuf {
         .to_path_buf()
 }
 
+/// A Python plant's CSV (examples/python/flexjoint_plant.py `--csv`, of
+/// plant.py and the MuJoCo plant): (seq, q2 = y, u, flags) per cycle.
+pub fn read_py_plant(path: &Path) -> Vec<(u64, f64, f64, u32)> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            (
+                rec[0].parse().unwrap(),
+                rec[4].parse().unwrap(),
+                rec[6].parse().unwrap(),
+                rec[7].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
 /// The official iceoryx2 Python bindings at the Rust crate's version.
 pub const ICEORYX2_PY: &str = "iceoryx2==0.10.0";
 
@@ -548,6 +565,24 @@ pub fn viewers_python() -> &'static Path {
             &VIEWERS_PY,
             "independent readers of the MCAP and Perfetto exports, from PyPI, about half a minute",
             "import mcap, websockets; from perfetto.protos.perfetto.trace import perfetto_trace_pb2",
+        )
+    })
+}
+
+/// A Python with the MuJoCo plant's packages, as pinned in
+/// `examples/mujoco/requirements.txt` (iceoryx2's and MuJoCo's official
+/// bindings): `$FLEXJOINT_MUJOCO_PYTHON`, or a virtual environment at
+/// `target/py-mujoco` made once ([`install_once`]).
+pub fn mujoco_python() -> &'static Path {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        let requirements = workspace().join("examples/mujoco/requirements.txt");
+        venv_python(
+            "FLEXJOINT_MUJOCO_PYTHON",
+            "target/py-mujoco",
+            &["-r", requirements.to_str().expect("a UTF-8 path")],
+            "MuJoCo's and iceoryx2's Python bindings for the MuJoCo plant, from PyPI, about a minute",
+            "import iceoryx2, mujoco",
         )
     })
 }

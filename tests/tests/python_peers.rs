@@ -6,7 +6,7 @@
 //! at `target/py-venv` that the first test creates (`python3 -m venv`, then
 //! `pip install iceoryx2==0.10.0`); `.ci/run` creates it up front.
 
-use integration_tests::{bin, python, python_example as example, workspace};
+use integration_tests::{bin, python, python_example as example, read_py_plant, workspace};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::sync::Mutex;
@@ -25,22 +25,6 @@ fn stderr(o: &Output) -> String {
 
 fn prefix(tag: &str) -> String {
     format!("pytest-{tag}-{}", std::process::id())
-}
-
-/// plant.py's CSV: (seq, q2 = y, u, flags) per cycle.
-fn read_py_plant(path: &Path) -> Vec<(u64, f64, f64, u32)> {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    r.records()
-        .map(|rec| {
-            let rec = rec.unwrap();
-            (
-                rec[0].parse().unwrap(),
-                rec[4].parse().unwrap(),
-                rec[6].parse().unwrap(),
-                rec[7].parse().unwrap(),
-            )
-        })
-        .collect()
 }
 
 #[test]

@@ -62,8 +62,14 @@ def main():
         r = logged.get(m["seq"])
         if r is not None and (m["t_sample_ns"] != int(r["t_sample_ns"]) or not same(m["sim_time"], num(r["t"]))):
             fail(f"/sensor seq {m['seq']}: {m}, logged {r}")
+    sensed = {m["seq"] for _, m in got.get("/sensor", [])}
     for _, m in got.get("/torque", []):
         r = logged.get(m["seq"])
+        if m["t_recv_ns"] is None:
+            # Stamps unknown: only where the server lost the seq's sensor sample.
+            if m["seq"] in sensed or m["t_send_ns"] is not None or m["t_sample_ns"] is not None:
+                fail(f"/torque seq {m['seq']}: stamps unknown though its sample was served: {m}")
+            continue
         if r is not None and int(r["t_recv_ns"]) and (m["t_recv_ns"], m["t_send_ns"]) != (int(r["t_recv_ns"]), int(r["t_send_ns"])):
             fail(f"/torque seq {m['seq']}: {m}, logged {r}")
     # The longest run of consecutive seqs logged whose every message the

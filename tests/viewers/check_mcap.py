@@ -78,10 +78,12 @@ def expected(rows, meta, yr):
                  "warmup": bool(r["sample_flags"] & fjr.WARMUP)}
             )
         if fjr.has(r, fjr.TORQUE):
-            recv = t + r["recv_ns"]
+            # The torque's stamps are kept relative to the sample's: unknown without it.
+            own = fjr.has(r, fjr.SAMPLE)
+            recv = t + r["recv_ns"] if own else None
             out["/torque"].append(
-                {"seq": r["seq"], "u": r["u"], "t_recv_ns": recv, "t_send_ns": recv + r["compute_ns"],
-                 "coasted": r["coasted"]}
+                {"seq": r["seq"], "u": r["u"], "t_recv_ns": recv,
+                 "t_send_ns": recv + r["compute_ns"] if own else None, "coasted": r["coasted"]}
             )
         if fjr.has(r, fjr.STATE):
             f = r["state_flags"]

@@ -75,10 +75,24 @@ pub struct SimArgs {
 pub struct ConfigArgs {
     #[command(flatten)]
     pub params: ParamArgs,
+    /// Print the true plant as a MuJoCo model (MJCF) instead, for
+    /// examples/mujoco/plant.py (docs/mujoco.md); what MJCF cannot say
+    /// (the printed Km, π, faults) is refused by name.
+    #[arg(long)]
+    pub mjcf: bool,
 }
 
 pub fn print_config(args: &ConfigArgs) -> Result<(), Failure> {
-    print!("{}", args.params.resolve()?.to_toml());
+    let cfg = args.params.resolve()?;
+    if args.mjcf {
+        let xml = common::mjcf::arm(&cfg).map_err(|e| Failure::Input {
+            what: "bench config --mjcf".into(),
+            why: e.to_string(),
+        })?;
+        print!("{xml}");
+    } else {
+        print!("{}", cfg.to_toml());
+    }
     Ok(())
 }
 

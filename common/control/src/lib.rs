@@ -37,6 +37,7 @@ pub mod design;
 pub mod fault;
 pub mod guard;
 pub mod integrate;
+pub mod mjcf;
 pub mod model;
 pub mod names;
 pub mod observer;

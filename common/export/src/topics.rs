@@ -53,10 +53,11 @@ pub struct Torque {
     /// The torque sent (N m).
     pub u: f64,
     /// CLOCK_MONOTONIC: the sample's stamp, when the controller received
-    /// it, when it sent this.
-    pub t_sample_ns: u64,
-    pub t_recv_ns: u64,
-    pub t_send_ns: u64,
+    /// it, when it sent this. Null where the observer lost the sensor
+    /// sample of the seq: a row keeps the torque's stamps relative to it.
+    pub t_sample_ns: Option<u64>,
+    pub t_recv_ns: Option<u64>,
+    pub t_send_ns: Option<u64>,
     /// Periods the controller coasted over before this answer.
     pub coasted: u32,
 }
@@ -172,15 +173,17 @@ pub fn messages(row: &Row, stages: &Stages, facts: &Facts) -> Messages {
             )
         }),
         torque: row.has(parts::TORQUE).then(|| {
-            let sent = stages.sent.unwrap_or(stages.sample);
+            // Without its sample the row's torque stamps (kept relative to
+            // the sample's) are unknown, and `stages` is a stand-in.
+            let own = row.has(parts::SAMPLE);
             (
-                sent,
+                stages.sent.unwrap_or(stages.sample),
                 Torque {
                     seq: row.seq,
                     u: row.u,
-                    t_sample_ns: row.t_sample_ns,
-                    t_recv_ns: stages.received.unwrap_or(0),
-                    t_send_ns: sent,
+                    t_sample_ns: own.then_some(row.t_sample_ns),
+                    t_recv_ns: stages.received.filter(|_| own),
+                    t_send_ns: stages.sent.filter(|_| own),
                     coasted: row.coasted,
                 },
             )
@@ -240,5 +243,43 @@ fn plant_state(row: &Row, stages: &Stages) -> PlantState {
         steal: on(flags::STEAL),
         warmup: on(flags::WARMUP),
         latency_us: stages.legs().into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::walk::Walk;
+    use flexjoint_recording::Meta;
+
+    #[test]
+    fn a_torque_whose_sample_was_lost_has_no_stamps_and_keeps_its_u() {
+        let meta = Meta::new("test", "p", 1000.0);
+        let mut walk = Walk::new(Facts::of(&meta, None));
+        let mut whole = Row::new(0);
+        whole.parts = parts::SAMPLE | parts::TORQUE | parts::ANSWERED;
+        whole.t_sample_ns = 5_000_000;
+        whole.recv_ns = 3_000;
+        whole.compute_ns = 1_000;
+        whole.u = 1.5;
+        let stages = walk.row(&whole, |_, _| {});
+        let (_, t) = messages(&whole, &stages, &walk.facts).torque.unwrap();
+        assert_eq!(
+            (t.t_sample_ns, t.t_recv_ns, t.t_send_ns),
+            (Some(5_000_000), Some(5_003_000), Some(5_004_000))
+        );
+        let mut lost = whole;
+        lost.seq = 1;
+        lost.parts = parts::TORQUE | parts::ANSWERED;
+        lost.t_sample_ns = 0;
+        lost.u = 2.5;
+        let stages = walk.row(&lost, |_, _| {});
+        let m = messages(&lost, &stages, &walk.facts);
+        let (_, t) = m.torque.unwrap();
+        assert_eq!(
+            (t.t_sample_ns, t.t_recv_ns, t.t_send_ns, t.u),
+            (None, None, None, 2.5)
+        );
+        assert!(m.sensor.is_none());
     }
 }

@@ -14,6 +14,7 @@ RATE=${RATE:-1000}
 DUR=${DUR:-10}
 MODE=${MODE:-tui}
 out=$(mktemp -d)
+H="$(dirname "$0")/observer_cost.py"  # the figures, shared with the other observer scripts
 prefix="topcost-$$"
 
 # One run; $1 = with|without, $2 = its index.
@@ -40,27 +41,11 @@ run() {
     # bench top's own CPU and wake-ups over its life (under script(1): its child).
     local tp
     tp=$(pgrep -P "$top" -x bench || echo "$top")
-    own=$(python3 - "$tp" <<'PY'
-import os, sys
-pid = sys.argv[1]
-st = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-hz = os.sysconf("SC_CLK_TCK")
-cpu_s = (int(st[11]) + int(st[12])) / hz          # utime + stime
-life_s = float(open("/proc/uptime").read().split()[0]) - int(st[19]) / hz
-wake = next(int(l.split()[1]) for l in open(f"/proc/{pid}/status") if l.startswith("voluntary_ctxt_switches"))
-print(f"{1e3 * cpu_s / life_s:.2f}ms/s,{wake / life_s:.1f}/s")
-PY
-)
+    own=$(python3 "$H" own "$tp")
     kill -INT "$top" 2>/dev/null
     wait "$top" 2>/dev/null
   fi
-  python3 - "$dir/summary.json" "$1" "$2" "$own" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1]))["plant"]
-rt = s["latency_ns"]["round_trip"]
-load = open("/proc/loadavg").read().split()[0]  # other work on the machine, 1-min average
-print(sys.argv[2], sys.argv[3], rt["p50"] / 1e3, rt["p99"] / 1e3, s["deadline_misses"], s["cycles"] - s["warmup_cycles"], load, sys.argv[4])
-PY
+  python3 "$H" row "$dir/summary.json" "$1" "$2" "$own"
 }
 
 for i in $(seq 1 "$RUNS"); do
@@ -68,19 +53,5 @@ for i in $(seq 1 "$RUNS"); do
   for w in $order; do run "$w" "$i"; done
 done | tee "$out/runs.txt"
 
-python3 - "$out/runs.txt" "$RATE" "$DUR" "$MODE" <<'PY'
-import statistics, sys
-rows = [l.split() for l in open(sys.argv[1])]
-print(f"\n{sys.argv[2]} Hz, {sys.argv[3]} s runs, bench top as {sys.argv[4]}: medians of {len(rows) // 2} runs each")
-print(f"{'':22} {'round trip p50 µs':>18} {'p99 µs':>10} {'misses':>8}")
-for w in ("without", "with"):
-    r = [x for x in rows if x[0] == w]
-    p50 = statistics.median(float(x[2]) for x in r)
-    p99 = statistics.median(float(x[3]) for x in r)
-    m = statistics.median(int(x[4]) for x in r)
-    runs = ", ".join(f"{x[4]}" for x in r)
-    print(f"{w + ' bench top':22} {p50:18.2f} {p99:10.2f} {m:8.0f}   (misses per run: {runs})")
-own = [x[7] for x in rows if x[0] == "with"]
-print("bench top's own CPU and voluntary wake-ups per second of its life:", "; ".join(own))
-PY
+python3 "$H" table "$out/runs.txt" "$RATE" "$DUR" "bench top as $MODE"
 echo "runs in $out"

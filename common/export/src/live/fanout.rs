@@ -7,7 +7,7 @@
 //! client wants it: with nobody watching, nothing is encoded.
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError, Weak};
 use std::time::Duration;
 
@@ -117,7 +117,7 @@ pub(crate) struct Fanout {
     watching: Mutex<HashMap<u64, usize>>,
     /// Clients gone, and what each was served.
     left: Mutex<Vec<ClientServed>>,
-    clients_max: Mutex<usize>,
+    clients_max: AtomicUsize,
     refused: AtomicU64,
     pub stopping: AtomicBool,
 }
@@ -132,7 +132,7 @@ impl Fanout {
             clients: Mutex::default(),
             watching: Mutex::default(),
             left: Mutex::default(),
-            clients_max: Mutex::new(0),
+            clients_max: AtomicUsize::new(0),
             refused: AtomicU64::new(0),
             stopping: AtomicBool::new(false),
         });
@@ -161,8 +161,7 @@ impl Fanout {
         });
         let mut clients = lock(&self.clients);
         clients.push(outbox.clone());
-        let mut max = lock(&self.clients_max);
-        *max = (*max).max(clients.len());
+        self.clients_max.fetch_max(clients.len(), Ordering::Relaxed);
         outbox
     }
 
@@ -241,7 +240,7 @@ impl Fanout {
     }
 
     pub fn clients_max(&self) -> usize {
-        *lock(&self.clients_max)
+        self.clients_max.load(Ordering::Relaxed)
     }
 
     /// A connection that was not a Foxglove client (or came past the

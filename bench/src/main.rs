@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    clean, design, export, foxglove, jitter, link, pair, replay, robust, rtcheck, sim, soak, sweep,
-    top, transports, tune,
+    chaos, clean, design, export, foxglove, jitter, link, pair, replay, robust, rtcheck, sim, soak,
+    sweep, top, transports, tune,
 };
 use bench::Failure;
 
@@ -58,6 +58,11 @@ enum Command {
     Robust(robust::RobustArgs),
     /// Chooses gains by measurement: Nelder-Mead over a set of plants, reported on a held-out set.
     Tune(tune::TuneArgs),
+    /// A loop under a seeded storm of overlapping faults and load, every cycle of every process life accounted.
+    Chaos(chaos::ChaosArgs),
+    /// The built-in CPU load of bench chaos (a spinning thread on each core).
+    #[command(hide = true)]
+    ChaosLoad(chaos::load::ChaosLoadArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -83,6 +88,8 @@ fn main() -> ExitCode {
         Command::LinkReady(args) => link::ready::run(&args),
         Command::Robust(args) => robust::run(&args),
         Command::Tune(args) => tune::run(&args),
+        Command::Chaos(args) => chaos::run(&args),
+        Command::ChaosLoad(args) => chaos::load::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -33,7 +33,7 @@ pub use common::report::PairSummary;
 pub use common::spec::LoopSpec;
 pub use error::{FolderProblem, LaunchError, LoggerProblem, Problem, SummaryError, WriteError};
 pub use folder::{fresh_run_dir, own_files};
-pub use peers::{describe, expected_files, Binaries};
+pub use peers::{describe, expected_files, Binaries, Tether};
 pub use run::{attempt, Finished, Launch, ProcessLog, Role, RunningLoop};
 pub use wait::Ended;
 

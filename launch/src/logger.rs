@@ -10,7 +10,7 @@ use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::observe::{self, Node, NodeId};
 use common::report;
 
-use crate::peers::{spawn, Peer};
+use crate::peers::{spawn, Peer, Tether};
 use crate::{LaunchError, LoggerProblem};
 
 /// How long logger-proc has to subscribe.
@@ -56,6 +56,7 @@ pub fn start_logger(
     prefix: &str,
     out: &Path,
     extra: &[String],
+    tether: Tether,
 ) -> Result<Peer, LaunchError> {
     // Opened before the logger starts: the two never race to create them.
     let services = Services::open(prefix)?;
@@ -68,7 +69,7 @@ pub fn start_logger(
         "30".into(),
     ];
     args.extend_from_slice(extra);
-    let mut logger = spawn("logger-proc", bin, &args, out, report::LOGGER_LOG)?;
+    let mut logger = spawn("logger-proc", bin, &args, out, report::LOGGER_LOG, tether)?;
     let started = Instant::now();
     loop {
         if let Some(node) = observe::node_of_process(logger.child.id())? {

@@ -70,9 +70,52 @@ pub struct Peer {
     /// Earlier runs of it in this launch (restarted): how each ended and
     /// what it said.
     pub earlier: Vec<(String, String)>,
+    tether: Tether,
+}
+
+/// Whether a child outlives the launcher. `bench pair` leaves its children
+/// to finish and write their results when it is killed (a crashed launcher
+/// must not cost the run); a supervisor that kills and restarts them on
+/// purpose (`bench chaos`) must leave none behind when it is killed itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Tether {
+    #[default]
+    Free,
+    /// SIGKILL when the launcher's thread that started it ends
+    /// (`PR_SET_PDEATHSIG`): also after a SIGKILL of the launcher.
+    DiesWithLauncher,
+}
+
+impl Tether {
+    /// Applies the tether to a command before it is spawned.
+    pub fn apply(self, cmd: &mut Command) {
+        if self == Tether::DiesWithLauncher {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: prctl and getppid are async-signal-safe; nothing is
+            // allocated between fork and exec.
+            unsafe {
+                let parent = libc::getpid();
+                cmd.pre_exec(move || {
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    // The launcher may have died before the prctl.
+                    if libc::getppid() != parent {
+                        libc::_exit(137);
+                    }
+                    Ok(())
+                });
+            }
+        }
+    }
 }
 
 impl Peer {
+    /// Whether it dies with the launcher (see [`Tether`]).
+    pub fn tether(&self) -> Tether {
+        self.tether
+    }
+
     pub fn stderr(&self) -> String {
         self.stderr
             .lock()
@@ -102,6 +145,7 @@ pub fn start_loop(
     controller_extra: &[String],
     plant_extra: &[String],
     record: Option<[[String; 2]; 2]>,
+    tether: Tether,
 ) -> Result<[Peer; 2], LaunchError> {
     let common = vec![
         "--spec".to_string(),
@@ -121,6 +165,7 @@ pub fn start_loop(
         &controller_args,
         out,
         report::CONTROLLER_LOG,
+        tether,
     )?;
     plant_args.extend_from_slice(plant_extra);
     let plant = spawn(
@@ -129,6 +174,7 @@ pub fn start_loop(
         &plant_args,
         out,
         report::PLANT_LOG,
+        tether,
     )?;
     Ok([controller, plant])
 }
@@ -145,8 +191,9 @@ pub fn spawn(
     args: &[String],
     out: &Path,
     log: &'static str,
+    tether: Tether,
 ) -> Result<Peer, LaunchError> {
-    spawn_logging(name, bin, args, out, log, Log::Create)
+    spawn_logging(name, bin, args, out, log, Log::Create, tether)
 }
 
 /// How a process's log file is opened: anew, or after what an earlier run
@@ -157,17 +204,43 @@ enum Log {
     Append,
 }
 
+/// The flags whose values are files of the run: a restart into a folder of
+/// its own moves them there.
+const OUTPUT_FLAGS: [&str; 3] = ["--out", "--record", "--mcap"];
+
+/// `args` with each output file or folder under `from` moved under `to`.
+pub fn rerooted(args: &[String], from: &Path, to: &Path) -> Vec<String> {
+    let mut moved = args.to_vec();
+    for i in 1..moved.len() {
+        if !OUTPUT_FLAGS.contains(&moved[i - 1].as_str()) {
+            continue;
+        }
+        if let Ok(rest) = Path::new(&moved[i]).strip_prefix(from) {
+            moved[i] = to.join(rest).display().to_string();
+        }
+    }
+    moved
+}
+
 /// Kills `p` if it runs, waits for it, and starts the same binary with the
-/// same flags in its place; its log goes on after a line that says so.
-pub fn restart(p: &mut Peer, out: &Path) -> Result<(), LaunchError> {
+/// same flags in its place (its outputs moved from `out` into `into`, if
+/// given: each restart moves the launch's own flags, not the last
+/// restart's); its log goes on after a line that says so.
+pub fn restart(p: &mut Peer, out: &Path, into: Option<&Path>) -> Result<(), LaunchError> {
     let _ = p.child.kill();
     let status = p.child.wait().map_err(|source| LaunchError::Start {
         what: format!("waiting for {} to restart it", p.name),
         source,
     })?;
     p.join_reader();
-    let fresh = spawn_logging(p.name, &p.bin, &p.args, out, p.log, Log::Append)?;
+    let args = match into {
+        Some(dir) => rerooted(&p.args, out, dir),
+        None => p.args.clone(),
+    };
+    let fresh = spawn_logging(p.name, &p.bin, &args, out, p.log, Log::Append, p.tether)?;
     let earlier = std::mem::replace(p, fresh);
+    // The launch's own flags stay the ones a later restart moves.
+    p.args = earlier.args.clone();
     let said = earlier.stderr();
     p.rss = earlier.rss;
     p.earlier = earlier.earlier;
@@ -182,17 +255,18 @@ fn spawn_logging(
     out: &Path,
     log: &'static str,
     mode: Log,
+    tether: Tether,
 ) -> Result<Peer, LaunchError> {
-    let mut child = Command::new(bin)
-        .args(args)
+    let mut cmd = Command::new(bin);
+    cmd.args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|source| LaunchError::Start {
-            what: bin.display().to_string(),
-            source,
-        })?;
+        .stderr(Stdio::piped());
+    tether.apply(&mut cmd);
+    let mut child = cmd.spawn().map_err(|source| LaunchError::Start {
+        what: bin.display().to_string(),
+        source,
+    })?;
     let pipe = child.stderr.take().expect("stderr is piped");
     let stderr = Arc::new(Mutex::new(String::new()));
     let reader = {
@@ -222,6 +296,7 @@ fn spawn_logging(
         stderr,
         reader: Some(reader),
         earlier: Vec::new(),
+        tether,
     })
 }
 

@@ -13,7 +13,7 @@ use common::stats::Summary;
 use flexjoint_measure::pingpong;
 use flexjoint_recording::Meta;
 
-use crate::peers::{Binaries, Peer};
+use crate::peers::{Binaries, Peer, Tether};
 use crate::wait::Ended;
 use crate::{core_arg, folder, logger, peers, record, summarize, wait};
 use crate::{LaunchError, Problem, SummaryError, WriteError};
@@ -27,7 +27,8 @@ pub enum Role {
 }
 
 impl Role {
-    fn name(self) -> &'static str {
+    /// Its binary's name.
+    pub fn name(self) -> &'static str {
         match self {
             Role::Plant => "plant-proc",
             Role::Controller => "controller-proc",
@@ -50,7 +51,9 @@ pub struct Launch {
     pingpong: u64,
     plant_flags: Vec<String>,
     controller_flags: Vec<String>,
+    logger_flags: Vec<String>,
     binaries: Option<Binaries>,
+    tether: Tether,
 }
 
 impl Launch {
@@ -68,7 +71,9 @@ impl Launch {
             pingpong: 0,
             plant_flags: Vec::new(),
             controller_flags: Vec::new(),
+            logger_flags: Vec::new(),
             binaries: None,
+            tether: Tether::Free,
         }
     }
 
@@ -138,6 +143,19 @@ impl Launch {
         self
     }
 
+    /// Extra flags for logger-proc (`--record <out>/logger.fjr`).
+    pub fn logger_flags<S: Into<String>>(mut self, flags: impl IntoIterator<Item = S>) -> Self {
+        self.logger_flags = flags.into_iter().map(Into::into).collect();
+        self
+    }
+
+    /// Whether the processes outlive the launcher ([`Tether`]: by default
+    /// they do, and finish their run).
+    pub fn tether(mut self, tether: Tether) -> Self {
+        self.tether = tether;
+        self
+    }
+
     /// Other binaries than the workspace's own (a plant of the user's).
     pub fn binaries(mut self, binaries: Binaries) -> Self {
         self.binaries = Some(binaries);
@@ -187,8 +205,15 @@ impl Launch {
                         out.join(common::report::CONFIG).display().to_string(),
                     ]
                 })
+                .chain(self.logger_flags.iter().cloned())
                 .collect();
-            peers.push(logger::start_logger(bin, &self.spec.prefix, &out, &mcap)?);
+            peers.push(logger::start_logger(
+                bin,
+                &self.spec.prefix,
+                &out,
+                &mcap,
+                self.tether,
+            )?);
         }
         let recording = self.record.then(|| record::meta(&self.label, &self.spec));
         peers.extend(peers::start_loop(
@@ -197,6 +222,7 @@ impl Launch {
             &self.controller_flags,
             &self.plant_flags,
             self.record.then(|| record::flags(&out)),
+            self.tether,
         )?);
         Ok(RunningLoop {
             spec: self.spec,
@@ -327,8 +353,82 @@ impl RunningLoop {
             .iter_mut()
             .find(|p| p.name == role.name())
             .ok_or(LaunchError::NotInRun(role.name()))?;
-        peers::restart(p, &self.out)?;
+        peers::restart(p, &self.out, None)?;
         Ok(p.child.id())
+    }
+
+    /// [`RunningLoop::restart`], with the new process's output files in
+    /// `dir` instead of the run's folder (its stderr still goes on in the
+    /// run's log): each life of a process keeps its own record.
+    pub fn restart_in(&mut self, role: Role, dir: &Path) -> Result<u32, LaunchError> {
+        std::fs::create_dir_all(dir).map_err(|source| LaunchError::Start {
+            what: format!("creating {}", dir.display()),
+            source,
+        })?;
+        let out = self.out.clone();
+        let p = self.peer_mut(role)?;
+        peers::restart(p, &out, Some(dir))?;
+        Ok(p.child.id())
+    }
+
+    /// SIGSTOP to `role` (frozen: a hung process, a debugger);
+    /// [`RunningLoop::resume`] undoes it.
+    pub fn pause(&mut self, role: Role) -> Result<(), LaunchError> {
+        self.signal(role, libc::SIGSTOP)
+    }
+
+    /// SIGCONT to `role`.
+    pub fn resume(&mut self, role: Role) -> Result<(), LaunchError> {
+        self.signal(role, libc::SIGCONT)
+    }
+
+    /// Puts a file-size limit on the running `role` (prlimit(2) of
+    /// RLIMIT_FSIZE; none: lifted): past it a write fails with EFBIG, as on
+    /// a full disk (the loop's processes ignore SIGXFSZ).
+    pub fn limit_file_size(&mut self, role: Role, bytes: Option<u64>) -> Result<(), LaunchError> {
+        let pid = self.peer_mut(role)?.child.id();
+        let mut old = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        let fail = |source| LaunchError::Signal {
+            what: role.name(),
+            source,
+        };
+        // SAFETY: prlimit(2) on our own child with valid pointers.
+        if unsafe { libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, std::ptr::null(), &mut old) } != 0
+        {
+            return Err(fail(std::io::Error::last_os_error()));
+        }
+        let new = libc::rlimit {
+            rlim_cur: bytes.map_or(old.rlim_max, |b| b.min(old.rlim_max)),
+            rlim_max: old.rlim_max,
+        };
+        // SAFETY: as above.
+        if unsafe { libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, &new, std::ptr::null_mut()) } != 0
+        {
+            return Err(fail(std::io::Error::last_os_error()));
+        }
+        Ok(())
+    }
+
+    fn signal(&mut self, role: Role, sig: libc::c_int) -> Result<(), LaunchError> {
+        let pid = self.peer_mut(role)?.child.id();
+        // SAFETY: plain kill(2) on our own child (not yet waited for).
+        if unsafe { libc::kill(pid as i32, sig) } != 0 {
+            return Err(LaunchError::Signal {
+                what: role.name(),
+                source: std::io::Error::last_os_error(),
+            });
+        }
+        Ok(())
+    }
+
+    fn peer_mut(&mut self, role: Role) -> Result<&mut Peer, LaunchError> {
+        self.peers
+            .iter_mut()
+            .find(|p| p.name == role.name())
+            .ok_or(LaunchError::NotInRun(role.name()))
     }
 
     /// SIGINT to every process of the run (what Ctrl-C does): the clean

@@ -120,6 +120,7 @@ impl Recorder<'_> {
     fn drain(&mut self) -> Result<bool, RunError> {
         let (c, joiner, ended_at) = (&mut self.counts, &mut self.joiner, &mut self.ended_at);
         let fjr = &mut self.fjr;
+        let csv = &mut self.csv;
         let ports = &self.ports;
         let mut n = ports.sensor.drain(|s| {
             if s.flags & flags::END != 0 {
@@ -141,6 +142,11 @@ impl Recorder<'_> {
             c.plant_state.saw(p.seq);
             if let Some(f) = fjr.as_mut() {
                 f.state(p);
+            }
+            if joiner.new_episode(p.seq) {
+                // The old episode's rows out first, whole.
+                joiner.finish(&mut |p, t| csv.write(p, t));
+                joiner.restart();
             }
             joiner.plant(*p);
         })?;

@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments and the order of its work.
 
+pub mod chaos;
 pub mod clean;
 pub mod design;
 pub mod export;

@@ -55,6 +55,20 @@ impl Joiner {
         self.telemetry.clear();
     }
 
+    /// Whether a plant-state of `seq` begins a new plant episode (a plant
+    /// restarted on the prefix counts from 0 again): it is no newer than
+    /// rows already seen. Then [`Joiner::finish`] and [`Joiner::restart`]
+    /// first, or its rows would be taken for old ones and dropped.
+    pub fn new_episode(&self, seq: u64) -> bool {
+        (self.next > 0 || !self.plant.is_empty()) && seq <= self.newest
+    }
+
+    /// Starts over at seq 0, for a new plant episode (after [`Joiner::finish`]).
+    pub fn restart(&mut self) {
+        self.next = 0;
+        self.newest = 0;
+    }
+
     pub fn plant(&mut self, p: PlantState) {
         if p.seq >= self.next {
             self.newest = self.newest.max(p.seq);
@@ -203,6 +217,29 @@ mod tests {
         );
         assert_eq!(j.rows_without_telemetry, 1);
         assert_eq!(collect(&mut j, true), [(3, None)]);
+    }
+
+    #[test]
+    fn a_new_plant_episode_is_joined_from_its_seq_0_not_dropped_as_old() {
+        let mut j = Joiner::new(10);
+        for k in 0..5 {
+            j.plant(p(k));
+            j.telemetry(t(k));
+        }
+        let first = collect(&mut j, false);
+        assert_eq!(first.len(), 5);
+        assert!(!j.new_episode(5));
+        assert!(j.new_episode(0) && j.new_episode(2));
+        j.finish(&mut |_, _| {});
+        j.restart();
+        for k in 0..3 {
+            j.plant(p(k));
+            j.telemetry(t(k));
+        }
+        assert_eq!(
+            collect(&mut j, true),
+            vec![(0, Some(0)), (1, Some(1)), (2, Some(2))]
+        );
     }
 
     #[test]

@@ -260,12 +260,16 @@ pub struct StreamCount {
 }
 
 impl StreamCount {
-    /// Counts a received seq and the gap before it.
+    /// Counts a received seq and the gap before it. A seq no newer than
+    /// the last is a new plant episode's (a plant restarted on the prefix
+    /// counts from 0): the seqs of it before this one were missed.
     pub fn saw(&mut self, seq: u64) {
         self.received += 1;
         if let Some(last) = self.last_seq {
             if seq > last + 1 {
                 self.missed += seq - last - 1;
+            } else if seq <= last {
+                self.missed += seq;
             }
         } else {
             self.first_seq = Some(seq);

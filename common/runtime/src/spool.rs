@@ -456,6 +456,12 @@ fn write_rows<T: SpoolRow>(
             if closing || ring.is_abandoned() {
                 break;
             }
+            // Handed to the kernel at every drain, not when 1 MiB is
+            // buffered: a process killed now loses at most the rows of
+            // the last poll (seconds of them otherwise: `bench chaos`).
+            if error.is_none() && !file.buffer().is_empty() {
+                error = file.flush().err();
+            }
             std::thread::park_timeout(WRITER_POLL);
             continue;
         }

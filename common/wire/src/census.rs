@@ -60,6 +60,14 @@ impl DeadNode {
         self.0.id().value()
     }
 
+    /// Its process's id, if its details are readable.
+    pub fn pid(&self) -> Option<u32> {
+        self.0
+            .details()
+            .as_ref()
+            .map(|d| d.process_id().value() as u32)
+    }
+
     /// "<id> (pid 1234, plant-proc, node 'plant')", or that its owner is
     /// not readable.
     pub fn who(&self) -> String {

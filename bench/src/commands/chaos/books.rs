@@ -1,0 +1,1143 @@
+//! The books of a chaos run: every life's records read back, and the
+//! invariants checked over them. Pure over what was read: the checks take
+//! the episodes and the faults as values, so a test can break one on
+//! purpose and see it named.
+//!
+//! Rows of different plant episodes share seqs; a row is known by its seq
+//! and its `t_sample_ns` (CLOCK_MONOTONIC, never the same twice).
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use common::msg::{flags, MissCause};
+use common::report::{ControllerReport, LoggerReport, PlantReport, PortFailures};
+use flexjoint_runtime::spool::SpoolReader;
+use flexjoint_runtime::{ControllerCycle, PlantCycle};
+use serde::{Deserialize, Serialize};
+
+/// One plant cycle as its record keeps it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantRow {
+    pub seq: u64,
+    pub t_sample_ns: u64,
+    pub flags: u32,
+    pub u: f64,
+    pub x: [f64; 4],
+    pub sim_time: f64,
+}
+
+impl PlantRow {
+    pub fn missed(&self) -> bool {
+        self.flags & flags::MISS != 0
+    }
+    pub fn safe(&self) -> bool {
+        self.flags & flags::SAFE != 0
+    }
+}
+
+/// How a life ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum End {
+    /// Stopped at the run's end: its report is there.
+    Stopped,
+    /// SIGKILLed by a fault.
+    Killed,
+}
+
+/// One life of the plant: its stream (`plant.fjs`) and, if it ended
+/// well, its report.
+#[derive(Clone, Debug)]
+pub struct PlantEpisode {
+    pub name: String,
+    pub end: End,
+    pub rows: Vec<PlantRow>,
+    /// Rows its ring dropped before each row (same index), and at its end.
+    pub dropped_before: Vec<u64>,
+    pub dropped_at_end: u64,
+    /// The stream has its trailer (the writer finished).
+    pub whole: bool,
+    pub report: Option<PlantReport>,
+    /// Why the stream could not be read.
+    pub unreadable: Option<String>,
+}
+
+/// One life of the controller: the answers it sent.
+#[derive(Clone, Debug)]
+pub struct ControllerEpisode {
+    pub name: String,
+    /// (seq, t_sample_ns) → u's bits.
+    pub answers: HashMap<(u64, u64), u64>,
+    /// The first and last answered sample's stamp.
+    pub span_ns: Option<(u64, u64)>,
+    /// Its stream has its trailer and dropped nothing.
+    pub complete: bool,
+    pub report: Option<ControllerReport>,
+    pub unreadable: Option<String>,
+}
+
+/// One logged row: what the logger says the plant did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoggedRow {
+    pub seq: u64,
+    pub t_sample_ns: u64,
+    pub y: f64,
+    pub u: f64,
+    pub flags: u32,
+}
+
+/// One life of the logger: its CSV's whole rows and its report.
+#[derive(Clone, Debug)]
+pub struct LoggerEpisode {
+    pub name: String,
+    pub end: End,
+    pub rows: Vec<LoggedRow>,
+    /// The CSV ends in part of a row: what of it there is.
+    pub torn_tail: Option<String>,
+    /// Its disk was made full during its life.
+    pub disk_full: bool,
+    /// When it was killed or stopped (CLOCK_MONOTONIC ns; `u64::MAX`: at
+    /// the run's end).
+    pub ended_ns: u64,
+    pub report: Option<LoggerReport>,
+    pub unreadable: Option<String>,
+}
+
+/// A broken promise, named by its invariant, where it broke and the fault
+/// that was on then.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    pub invariant: String,
+    pub episode: String,
+    pub seq: Option<u64>,
+    /// The injection on (or just over) at that time.
+    pub fault: Option<usize>,
+    pub what: String,
+}
+
+/// When an injection was on, on CLOCK_MONOTONIC.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaultSpan {
+    pub id: usize,
+    pub began_ns: u64,
+    pub ended_ns: u64,
+}
+
+/// Recovery takes up to this long after a fault's end: a miss then is
+/// still that fault's.
+const AFTERMATH_NS: u64 = 3_000_000_000;
+
+/// The fault on at `t_ns`, or whose aftermath it is in (the latest begun).
+pub fn blame(faults: &[FaultSpan], t_ns: u64) -> Option<usize> {
+    faults
+        .iter()
+        .filter(|f| f.began_ns != 0 && f.began_ns <= t_ns)
+        .filter(|f| f.ended_ns == 0 || t_ns <= f.ended_ns + AFTERMATH_NS)
+        .max_by_key(|f| f.began_ns)
+        .map(|f| f.id)
+}
+
+/// Where each seq of the run went: the sums the report shows.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Accounts {
+    /// Plant cycles in the records, over all episodes.
+    pub plant_rows: u64,
+    /// Rows the plant's ring dropped (counted by the plant).
+    pub plant_ring_dropped: u64,
+    /// Cycles run after a killed plant's last written row (seen by the
+    /// logger or the controller, so they happened), named per episode.
+    pub plant_lost_to_kill: u64,
+    pub plant_cut_after: Vec<(String, Option<u64>, u64)>,
+    /// Plant rows in a logger's CSV.
+    pub logged: u64,
+    /// Plant rows a living logger did not log and counted as missed.
+    pub logger_counted_missed: u64,
+    /// Plant rows inside a killed logger's span that it did not log (it
+    /// died before it could count them).
+    pub logger_lost_to_kill: u64,
+    /// Plant rows after a logger's first write error (counted by it as
+    /// not written).
+    pub logger_not_written: u64,
+    /// Plant rows while no logger was subscribed (between its lives).
+    pub no_logger: u64,
+    /// Answered plant rows whose torque was matched to our controller's
+    /// answer, and those whose answer fell in a cut or dropped stretch.
+    pub torques_matched: u64,
+    pub torques_unverified: u64,
+    /// Everything else: must be 0.
+    pub unaccounted: u64,
+}
+
+/// Everything the checks need.
+pub struct Books<'a> {
+    pub plants: &'a [PlantEpisode],
+    pub controllers: &'a [ControllerEpisode],
+    pub loggers: &'a [LoggerEpisode],
+    pub faults: &'a [FaultSpan],
+    pub safe_after: u32,
+    pub resume_after: u32,
+    pub x0: [f64; 4],
+    /// The offline simulation's first torque (the first answer of any new
+    /// plant episode, from the configured initial estimate).
+    pub first_u: f64,
+}
+
+/// The checks' findings.
+#[derive(Default)]
+pub struct Findings {
+    pub violations: Vec<Violation>,
+    pub accounts: Accounts,
+}
+
+impl Findings {
+    fn broke(
+        &mut self,
+        invariant: &str,
+        episode: &str,
+        seq: Option<u64>,
+        fault: Option<usize>,
+        what: String,
+    ) {
+        self.violations.push(Violation {
+            invariant: invariant.into(),
+            episode: episode.into(),
+            seq,
+            fault,
+            what,
+        });
+    }
+}
+
+/// Most violations kept per invariant and episode: one broken rule
+/// repeats on every row after it.
+const KEEP_PER_KIND: usize = 20;
+
+impl Books<'_> {
+    pub fn check(&self) -> Findings {
+        let mut f = Findings::default();
+        self.plant_records(&mut f);
+        self.watchdog(&mut f);
+        self.first_cycles(&mut f);
+        self.torques(&mut f);
+        self.loggers(&mut f);
+        self.port_failures(&mut f);
+        thin(&mut f.violations);
+        f
+    }
+
+    /// Every cycle of every plant episode is in its record from seq 0,
+    /// whole, with the ring's drops counted; a finished episode's record
+    /// holds as many cycles as its report; a killed one's tail is named.
+    fn plant_records(&self, f: &mut Findings) {
+        const WHAT: &str = "every plant cycle accounted";
+        for p in self.plants {
+            if let Some(e) = &p.unreadable {
+                f.broke(
+                    WHAT,
+                    &p.name,
+                    None,
+                    None,
+                    format!("its record is unreadable: {e}"),
+                );
+                continue;
+            }
+            let mut expect = 0;
+            for (r, dropped) in p.rows.iter().zip(&p.dropped_before) {
+                expect += dropped;
+                if r.seq != expect {
+                    f.broke(
+                        WHAT,
+                        &p.name,
+                        Some(r.seq),
+                        blame(self.faults, r.t_sample_ns),
+                        format!("seq {} where seq {expect} was due ({dropped} dropped rows counted before it)", r.seq),
+                    );
+                    expect = r.seq;
+                }
+                expect += 1;
+            }
+            let dropped: u64 = p.dropped_before.iter().sum::<u64>() + p.dropped_at_end;
+            f.accounts.plant_rows += p.rows.len() as u64;
+            f.accounts.plant_ring_dropped += dropped;
+            match (p.end, &p.report) {
+                (End::Stopped, Some(rep)) => {
+                    if !p.whole || rep.cycles != p.rows.len() as u64 + dropped {
+                        f.broke(
+                            WHAT,
+                            &p.name,
+                            None,
+                            None,
+                            format!(
+                                "its report says {} cycles, its record holds {} rows and {dropped} counted drops{}",
+                                rep.cycles,
+                                p.rows.len(),
+                                if p.whole { "" } else { ", without its trailer" }
+                            ),
+                        );
+                    }
+                }
+                (End::Stopped, None) => f.broke(
+                    WHAT,
+                    &p.name,
+                    None,
+                    None,
+                    "it was stopped at the end but wrote no report".into(),
+                ),
+                (End::Killed, _) => {
+                    let last = p.rows.last().map(|r| (r.seq, r.t_sample_ns));
+                    let lost = self.seen_after_cut(p);
+                    f.accounts.plant_lost_to_kill += lost;
+                    f.accounts
+                        .plant_cut_after
+                        .push((p.name.clone(), last.map(|l| l.0), lost));
+                }
+            }
+        }
+    }
+
+    /// Cycles of killed episode `p` after its last written row that the
+    /// logger logged or the controller answered: they ran, and the record
+    /// lost them with the kill.
+    fn seen_after_cut(&self, p: &PlantEpisode) -> u64 {
+        let Some(last) = p.rows.last() else { return 0 };
+        // The next episode's first stamp bounds this one.
+        let next = self
+            .plants
+            .iter()
+            .filter_map(|q| q.rows.first().map(|r| r.t_sample_ns))
+            .filter(|&t| t > last.t_sample_ns)
+            .min()
+            .unwrap_or(u64::MAX);
+        let mut seen = HashSet::new();
+        for l in self.loggers {
+            for r in &l.rows {
+                if r.t_sample_ns > last.t_sample_ns && r.t_sample_ns < next && r.seq > last.seq {
+                    seen.insert(r.seq);
+                }
+            }
+        }
+        for c in self.controllers {
+            for &(seq, t) in c.answers.keys() {
+                if t > last.t_sample_ns && t < next && seq > last.seq {
+                    seen.insert(seq);
+                }
+            }
+        }
+        seen.into_iter().max().map_or(0, |m| m - last.seq)
+    }
+
+    /// After a controller is lost the plant is safe by the `safe_after`-th
+    /// miss in a row; once it is back, the safe state ends at exactly the
+    /// `resume_after`-th valid answer in a row. Not checked across rows the
+    /// ring dropped (the run of misses is unknown there).
+    fn watchdog(&self, f: &mut Findings) {
+        const WHAT: &str = "safe state on time";
+        for p in self.plants {
+            let (mut misses, mut answers, mut safe) = (0u32, 0u32, false);
+            for (r, &dropped) in p.rows.iter().zip(&p.dropped_before) {
+                if dropped > 0 {
+                    // Unknown across the gap: take the record's word.
+                    (misses, answers, safe) = (0, 0, r.safe());
+                    continue;
+                }
+                if r.missed() {
+                    misses += 1;
+                    answers = 0;
+                    if !safe && self.safe_after > 0 && misses >= self.safe_after {
+                        safe = true;
+                    }
+                } else {
+                    misses = 0;
+                    if safe {
+                        answers += 1;
+                        if answers >= self.resume_after {
+                            safe = false;
+                        }
+                    }
+                }
+                if r.safe() != safe {
+                    let what = if safe {
+                        format!(
+                            "not safe after {misses} misses in a row (safe after {})",
+                            self.safe_after
+                        )
+                    } else if r.missed() {
+                        format!(
+                            "safe after only {misses} misses in a row (safe after {})",
+                            self.safe_after
+                        )
+                    } else {
+                        format!(
+                            "still safe after {answers} valid answers in a row (resume after {})",
+                            self.resume_after
+                        )
+                    };
+                    f.broke(
+                        WHAT,
+                        &p.name,
+                        Some(r.seq),
+                        blame(self.faults, r.t_sample_ns),
+                        what,
+                    );
+                    safe = r.safe();
+                }
+            }
+        }
+    }
+
+    /// A plant episode starts at the configured state, and its first answer
+    /// (if seq 0 was answered) is the offline simulation's: the controller
+    /// began again from the configured initial estimate.
+    fn first_cycles(&self, f: &mut Findings) {
+        const WHAT: &str = "a new plant episode starts from the configured state and estimate";
+        for p in self.plants {
+            let Some(first) = p.rows.first() else {
+                continue;
+            };
+            if first.seq != 0 {
+                continue;
+            }
+            if first.x != self.x0 {
+                f.broke(
+                    WHAT,
+                    &p.name,
+                    Some(0),
+                    blame(self.faults, first.t_sample_ns),
+                    format!("state {:?}, configured {:?}", first.x, self.x0),
+                );
+            }
+            let answer = self
+                .controllers
+                .iter()
+                .find_map(|c| c.answers.get(&(0, first.t_sample_ns)));
+            if let Some(&bits) = answer {
+                if bits != self.first_u.to_bits() {
+                    f.broke(
+                        WHAT,
+                        &p.name,
+                        Some(0),
+                        blame(self.faults, first.t_sample_ns),
+                        format!(
+                            "first torque {}, the offline run's {} (the controller kept an old estimate)",
+                            f64::from_bits(bits),
+                            self.first_u
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
+    /// Every torque the plant applied is one our controller sent for that
+    /// cycle; an answer missing from a controller's whole, undropped record
+    /// that covers the cycle came from someone else.
+    fn torques(&self, f: &mut Findings) {
+        const WHAT: &str = "no torque from a refused peer";
+        for p in self.plants {
+            for r in p.rows.iter().filter(|r| !r.missed() && !r.safe()) {
+                let key = (r.seq, r.t_sample_ns);
+                match self.controllers.iter().find_map(|c| c.answers.get(&key)) {
+                    Some(&bits) if bits == r.u.to_bits() => f.accounts.torques_matched += 1,
+                    Some(&bits) => f.broke(
+                        WHAT,
+                        &p.name,
+                        Some(r.seq),
+                        blame(self.faults, r.t_sample_ns),
+                        format!(
+                            "applied {}, our controller sent {}",
+                            r.u,
+                            f64::from_bits(bits)
+                        ),
+                    ),
+                    None => {
+                        let covered = self.controllers.iter().any(|c| {
+                            c.complete
+                                && c.span_ns
+                                    .is_some_and(|(a, b)| a <= r.t_sample_ns && r.t_sample_ns <= b)
+                        });
+                        if covered {
+                            f.broke(
+                                WHAT,
+                                &p.name,
+                                Some(r.seq),
+                                blame(self.faults, r.t_sample_ns),
+                                format!("applied {}, which no controller of ours sent", r.u),
+                            );
+                        } else {
+                            f.accounts.torques_unverified += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Every row a logger wrote is the plant's (not misread), whole but
+    /// for a cut tail; every plant row a logger did not log is one it
+    /// counted, or one of a stretch it could not count (killed, out of
+    /// disk) or when none ran.
+    fn loggers(&self, f: &mut Findings) {
+        const WHAT: &str = "every logged row is the plant's, every other one counted";
+        let mut plant_rows: HashMap<(u64, u64), &PlantRow> = HashMap::new();
+        for p in self.plants {
+            for r in &p.rows {
+                plant_rows.insert((r.seq, r.t_sample_ns), r);
+            }
+        }
+        let mut logged: HashSet<(u64, u64)> = HashSet::new();
+        for l in self.loggers {
+            if let Some(e) = &l.unreadable {
+                if l.end == End::Stopped {
+                    f.broke(
+                        WHAT,
+                        &l.name,
+                        None,
+                        None,
+                        format!("its CSV is unreadable: {e}"),
+                    );
+                }
+                continue;
+            }
+            if let (Some(tail), false) = (&l.torn_tail, l.end == End::Killed || l.disk_full) {
+                f.broke(
+                    WHAT,
+                    &l.name,
+                    None,
+                    None,
+                    format!("its CSV ends in a torn row '{tail}' though nothing cut it"),
+                );
+            }
+            for r in &l.rows {
+                let key = (r.seq, r.t_sample_ns);
+                match plant_rows.get(&key) {
+                    Some(p) if p.x[2].to_bits() == r.y.to_bits() && p.u.to_bits() == r.u.to_bits() && p.flags == r.flags => {}
+                    Some(p) => f.broke(
+                        WHAT,
+                        &l.name,
+                        Some(r.seq),
+                        blame(self.faults, r.t_sample_ns),
+                        format!("logged y {} u {} flags {:#x}, the plant's record y {} u {} flags {:#x}", r.y, r.u, r.flags, p.x[2], p.u, p.flags),
+                    ),
+                    // A row the plant's record lost with its kill.
+                    None if self.after_a_cut(r) => {}
+                    None => f.broke(
+                        WHAT,
+                        &l.name,
+                        Some(r.seq),
+                        blame(self.faults, r.t_sample_ns),
+                        "logged a cycle no plant episode ran".into(),
+                    ),
+                }
+                logged.insert(key);
+            }
+            f.accounts.logged += l.rows.len() as u64;
+        }
+        self.unlogged(&logged, f);
+    }
+
+    /// Each plant row nobody logged: whose was it to count?
+    fn unlogged(&self, logged: &HashSet<(u64, u64)>, f: &mut Findings) {
+        const WHAT: &str = "every logged row is the plant's, every other one counted";
+        // Each plant row nobody logged: whose was it to count?
+        let mut owed: HashMap<usize, u64> = HashMap::new();
+        for p in self.plants {
+            for r in &p.rows {
+                if logged.contains(&(r.seq, r.t_sample_ns)) {
+                    continue;
+                }
+                // A life's span: from its first logged row (it subscribed)
+                // to its kill or the run's end.
+                let life = self.loggers.iter().enumerate().find(|(_, l)| {
+                    l.rows
+                        .first()
+                        .is_some_and(|a| a.t_sample_ns <= r.t_sample_ns)
+                        && r.t_sample_ns < l.ended_ns
+                });
+                let after_last = |l: &LoggerEpisode| {
+                    l.rows.last().is_some_and(|b| b.t_sample_ns < r.t_sample_ns)
+                };
+                match life {
+                    // Its disk was full: nothing after its last row was written.
+                    Some((_, l)) if l.disk_full && after_last(l) => {
+                        f.accounts.logger_not_written += 1;
+                    }
+                    // Killed, it could not count what it missed.
+                    Some((_, l)) if l.end == End::Killed => f.accounts.logger_lost_to_kill += 1,
+                    Some((i, _)) => *owed.entry(i).or_default() += 1,
+                    None => f.accounts.no_logger += 1,
+                }
+            }
+        }
+        for (i, n) in owed {
+            let l = &self.loggers[i];
+            let counted = l.report.as_ref().map_or(0, |r| r.plant_state.missed);
+            f.accounts.logger_counted_missed += n.min(counted);
+            if n > counted {
+                f.accounts.unaccounted += n - counted;
+                f.broke(
+                    WHAT,
+                    &l.name,
+                    None,
+                    None,
+                    format!("{n} plant cycles inside its span are not in its CSV, it counted {counted} missed"),
+                );
+            }
+        }
+    }
+
+    /// A row after a killed plant episode's last written one.
+    fn after_a_cut(&self, r: &LoggedRow) -> bool {
+        self.plants.iter().any(|p| {
+            p.end == End::Killed
+                && p.rows
+                    .last()
+                    .is_some_and(|l| r.seq > l.seq && r.t_sample_ns > l.t_sample_ns)
+        })
+    }
+
+    /// No publisher failed or blocked: each finished life's port counts are 0.
+    fn port_failures(&self, f: &mut Findings) {
+        const WHAT: &str = "no publisher failed";
+        let none = PortFailures::default();
+        let reports = self
+            .plants
+            .iter()
+            .filter_map(|p| p.report.as_ref().map(|r| (&p.name, r.port_failures)))
+            .chain(
+                self.controllers
+                    .iter()
+                    .filter_map(|c| c.report.as_ref().map(|r| (&c.name, r.port_failures))),
+            );
+        for (name, pf) in reports {
+            if pf != none {
+                f.broke(WHAT, name, None, None, format!("{pf:?}"));
+            }
+        }
+    }
+}
+
+/// Keeps the first [`KEEP_PER_KIND`] of each invariant and episode, and a
+/// last one saying how many more there were.
+fn thin(v: &mut Vec<Violation>) {
+    let mut seen: HashMap<(String, String), usize> = HashMap::new();
+    let mut kept = Vec::new();
+    for x in v.drain(..) {
+        let n = seen
+            .entry((x.invariant.clone(), x.episode.clone()))
+            .or_default();
+        *n += 1;
+        if *n <= KEEP_PER_KIND {
+            kept.push(x);
+        }
+    }
+    for ((invariant, episode), n) in seen {
+        if n > KEEP_PER_KIND {
+            kept.push(Violation {
+                invariant,
+                episode,
+                seq: None,
+                fault: None,
+                what: format!("… and {} more like these", n - KEEP_PER_KIND),
+            });
+        }
+    }
+    *v = kept;
+}
+
+/// Misses of one phase of load, by cause.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseMisses {
+    pub cycles: u64,
+    pub misses: u64,
+    pub by_cause: std::collections::BTreeMap<String, u64>,
+}
+
+/// Misses by cause in each phase: `quiet`, `load` (the built-in load on)
+/// and `stress` (stress-ng on); `spans` of load and stress on CLOCK_MONOTONIC.
+pub fn misses_by_phase(
+    plants: &[PlantEpisode],
+    load: &[(u64, u64)],
+    stress: &[(u64, u64)],
+) -> std::collections::BTreeMap<String, PhaseMisses> {
+    let within = |spans: &[(u64, u64)], t: u64| spans.iter().any(|&(a, b)| a <= t && t <= b);
+    let mut phases = std::collections::BTreeMap::new();
+    for r in plants.iter().flat_map(|p| &p.rows) {
+        let phase = if within(stress, r.t_sample_ns) {
+            "stress"
+        } else if within(load, r.t_sample_ns) {
+            "load"
+        } else {
+            "quiet"
+        };
+        let m: &mut PhaseMisses = phases.entry(phase.to_string()).or_default();
+        m.cycles += 1;
+        if r.missed() {
+            m.misses += 1;
+            let cause = MissCause::of_flags(r.flags).map_or("none", MissCause::name);
+            *m.by_cause.entry(cause.to_string()).or_default() += 1;
+        }
+    }
+    phases
+}
+
+// ---- reading the records back ----
+
+/// A plant life's stream and report from `dir`.
+pub fn read_plant(name: &str, dir: &Path, end: End) -> PlantEpisode {
+    let mut ep = PlantEpisode {
+        name: name.into(),
+        end,
+        rows: Vec::new(),
+        dropped_before: Vec::new(),
+        dropped_at_end: 0,
+        whole: false,
+        report: read_json(&dir.join(common::report::PLANT_REPORT)),
+        unreadable: None,
+    };
+    let path = dir.join(flexjoint_recording::PLANT_SPOOL);
+    match SpoolReader::<PlantCycle>::open(&path) {
+        Err(e) => ep.unreadable = Some(e.to_string()),
+        Ok(mut reader) => {
+            for slot in reader.by_ref() {
+                match slot {
+                    Ok(s) => {
+                        let (p, smp) = (s.row.state, s.row.sample);
+                        ep.rows.push(PlantRow {
+                            seq: p.seq,
+                            t_sample_ns: smp.t_sample_ns,
+                            flags: p.flags,
+                            u: p.u,
+                            x: p.x,
+                            sim_time: smp.sim_time,
+                        });
+                        ep.dropped_before.push(s.dropped_before);
+                    }
+                    Err(e) => {
+                        ep.unreadable = Some(e.to_string());
+                        break;
+                    }
+                }
+            }
+            ep.whole = reader.trailer.is_some();
+            ep.dropped_at_end = reader.trailer.map_or(0, |t| t.dropped_at_end);
+        }
+    }
+    ep
+}
+
+/// A controller life's answers and report from `dir`.
+pub fn read_controller(name: &str, dir: &Path) -> ControllerEpisode {
+    let mut ep = ControllerEpisode {
+        name: name.into(),
+        answers: HashMap::new(),
+        span_ns: None,
+        complete: false,
+        report: read_json(&dir.join(common::report::CONTROLLER_REPORT)),
+        unreadable: None,
+    };
+    let path = dir.join(flexjoint_recording::CONTROLLER_SPOOL);
+    match SpoolReader::<ControllerCycle>::open(&path) {
+        Err(e) => ep.unreadable = Some(e.to_string()),
+        Ok(mut reader) => {
+            let mut dropped = 0;
+            for slot in reader.by_ref() {
+                match slot {
+                    Ok(s) => {
+                        let t = s.row.torque;
+                        ep.answers.insert((t.seq, t.t_sample_ns), t.u.to_bits());
+                        let span = ep.span_ns.get_or_insert((t.t_sample_ns, t.t_sample_ns));
+                        span.1 = span.1.max(t.t_sample_ns);
+                        span.0 = span.0.min(t.t_sample_ns);
+                        dropped += s.dropped_before;
+                    }
+                    Err(e) => {
+                        ep.unreadable = Some(e.to_string());
+                        break;
+                    }
+                }
+            }
+            ep.complete = reader.trailer.is_some_and(|t| t.dropped == 0) && dropped == 0;
+        }
+    }
+    ep
+}
+
+/// The logger CSV's columns this reads.
+const FIELDS: usize = 26;
+
+/// A logger life's CSV (whole rows; a torn tail kept apart) and report.
+pub fn read_logger(
+    name: &str,
+    dir: &Path,
+    end: End,
+    disk_full: bool,
+    ended_ns: u64,
+) -> LoggerEpisode {
+    let csv = dir.join(common::report::LOGGER_CSV);
+    let mut ep = LoggerEpisode {
+        name: name.into(),
+        end,
+        rows: Vec::new(),
+        torn_tail: None,
+        disk_full,
+        ended_ns,
+        report: read_json(&dir.join(common::report::LOGGER_REPORT)),
+        unreadable: None,
+    };
+    match std::fs::read_to_string(&csv) {
+        Err(e) => ep.unreadable = Some(format!("{}: {e}", csv.display())),
+        Ok(text) => {
+            let (rows, torn) = parse_logger_csv(&text);
+            match rows {
+                Ok(rows) => ep.rows = rows,
+                Err(e) => ep.unreadable = Some(format!("{}: {e}", csv.display())),
+            }
+            ep.torn_tail = torn;
+        }
+    }
+    ep
+}
+
+/// The whole rows of a logger CSV, and its torn last line (no newline, or
+/// too few fields) if it has one. A malformed row before the last line is
+/// an error: that is no cut, it is a misread.
+pub fn parse_logger_csv(text: &str) -> (Result<Vec<LoggedRow>, String>, Option<String>) {
+    let mut rows = Vec::new();
+    let mut torn = None;
+    let lines: Vec<&str> = text.split_inclusive('\n').collect();
+    for (i, line) in lines.iter().enumerate().skip(1) {
+        let last = i + 1 == lines.len();
+        let whole = line.ends_with('\n');
+        let fields: Vec<&str> = line.trim_end_matches('\n').split(',').collect();
+        let parsed = (fields.len() == FIELDS)
+            .then(|| -> Option<LoggedRow> {
+                Some(LoggedRow {
+                    seq: fields[0].parse().ok()?,
+                    y: fields[2].parse().ok()?,
+                    u: fields[4].parse().ok()?,
+                    flags: fields[19].parse().ok()?,
+                    t_sample_ns: fields[21].parse().ok()?,
+                })
+            })
+            .flatten();
+        match (parsed, whole) {
+            (Some(r), true) => rows.push(r),
+            _ if last => torn = Some(line.chars().take(60).collect()),
+            _ => {
+                return (
+                    Err(format!("line {}: not a row: '{}'", i + 1, line.trim_end())),
+                    None,
+                )
+            }
+        }
+    }
+    (Ok(rows), torn)
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const N: u32 = 3;
+    const M: u32 = 2;
+
+    /// A plant episode of `pattern`: `.` answered, `x` missed, each row's
+    /// safe flag as the watchdog rule gives it; u = seq, stamps 1000 + seq.
+    fn episode(pattern: &str) -> PlantEpisode {
+        let (mut misses, mut answers, mut safe) = (0, 0, false);
+        let rows: Vec<PlantRow> = pattern
+            .chars()
+            .enumerate()
+            .map(|(i, c)| {
+                let missed = c == 'x';
+                if missed {
+                    (misses, answers) = (misses + 1, 0);
+                    safe |= misses >= N;
+                } else {
+                    misses = 0;
+                    if safe {
+                        answers += 1;
+                        safe = answers < M;
+                    }
+                }
+                let flags =
+                    if missed { flags::MISS } else { 0 } | if safe { flags::SAFE } else { 0 };
+                PlantRow {
+                    seq: i as u64,
+                    t_sample_ns: 1000 + i as u64,
+                    flags,
+                    u: i as f64,
+                    x: if i == 0 { [0.0; 4] } else { [1.0; 4] },
+                    sim_time: i as f64 * 1e-3,
+                }
+            })
+            .collect();
+        PlantEpisode {
+            name: "plant-1".into(),
+            end: End::Killed,
+            dropped_before: vec![0; rows.len()],
+            rows,
+            dropped_at_end: 0,
+            whole: false,
+            report: None,
+            unreadable: None,
+        }
+    }
+
+    /// Our controller's answers to every answered row (u = seq), whole.
+    fn controller_of(p: &PlantEpisode) -> ControllerEpisode {
+        let answers = p
+            .rows
+            .iter()
+            .filter(|r| !r.missed())
+            .map(|r| ((r.seq, r.t_sample_ns), r.u.to_bits()))
+            .collect();
+        ControllerEpisode {
+            name: "controller-1".into(),
+            answers,
+            span_ns: Some((p.rows[0].t_sample_ns, p.rows.last().unwrap().t_sample_ns)),
+            complete: true,
+            report: None,
+            unreadable: None,
+        }
+    }
+
+    fn logger_of(p: &PlantEpisode) -> LoggerEpisode {
+        LoggerEpisode {
+            name: "logger-1".into(),
+            end: End::Killed,
+            rows: p
+                .rows
+                .iter()
+                .map(|r| LoggedRow {
+                    seq: r.seq,
+                    t_sample_ns: r.t_sample_ns,
+                    y: r.x[2],
+                    u: r.u,
+                    flags: r.flags,
+                })
+                .collect(),
+            torn_tail: None,
+            disk_full: false,
+            ended_ns: u64::MAX,
+            report: None,
+            unreadable: None,
+        }
+    }
+
+    fn check(p: &PlantEpisode, c: &ControllerEpisode, l: &LoggerEpisode) -> Findings {
+        let faults = [FaultSpan {
+            id: 4,
+            began_ns: 1000,
+            ended_ns: 1005,
+        }];
+        Books {
+            plants: std::slice::from_ref(p),
+            controllers: std::slice::from_ref(c),
+            loggers: std::slice::from_ref(l),
+            faults: &faults,
+            safe_after: N,
+            resume_after: M,
+            x0: [0.0; 4],
+            first_u: 0.0,
+        }
+        .check()
+    }
+
+    const STORM: &str = "..xx.xxxx..x..xxx.x...";
+
+    #[test]
+    fn a_run_that_keeps_every_promise_has_no_violation_and_every_cycle_accounted() {
+        let p = episode(STORM);
+        let f = check(&p, &controller_of(&p), &logger_of(&p));
+        assert_eq!(f.violations, vec![]);
+        assert_eq!(f.accounts.plant_rows, STORM.len() as u64);
+        assert_eq!(f.accounts.logged, STORM.len() as u64);
+        // Answered and not safe: seqs 0, 1, 4, 10, 12, 13, 20, 21.
+        assert_eq!(f.accounts.torques_matched, 8);
+        assert_eq!(f.accounts.unaccounted, 0);
+    }
+
+    #[test]
+    fn a_safe_state_one_cycle_late_or_left_one_answer_early_is_named_with_its_seq_and_fault() {
+        let mut p = episode(STORM);
+        // Seq 7 is the third miss in a row of 5..=8: safe from there.
+        assert!(p.rows[7].safe() && !p.rows[6].safe());
+        p.rows[7].flags &= !flags::SAFE;
+        let f = check(&p, &controller_of(&p), &logger_of(&p));
+        let v: Vec<_> = f
+            .violations
+            .iter()
+            .filter(|v| v.invariant == "safe state on time")
+            .collect();
+        assert_eq!(v.len(), 1, "{v:?}");
+        assert_eq!((v[0].seq, v[0].fault), (Some(7), Some(4)));
+        assert!(
+            v[0].what.contains("not safe after 3 misses in a row"),
+            "{}",
+            v[0].what
+        );
+
+        let mut p = episode(STORM);
+        // Seq 9 is the first answer after the run: still safe (M = 2).
+        assert!(p.rows[9].safe() && !p.rows[10].safe());
+        p.rows[9].flags &= !flags::SAFE;
+        let f = check(&p, &controller_of(&p), &logger_of(&p));
+        let v: Vec<_> = f
+            .violations
+            .iter()
+            .filter(|v| v.invariant == "safe state on time")
+            .collect();
+        assert_eq!(v.len(), 1, "{v:?}");
+        assert_eq!(v[0].seq, Some(9));
+    }
+
+    #[test]
+    fn a_torque_no_controller_of_ours_sent_is_named() {
+        let p = episode(STORM);
+        let mut c = controller_of(&p);
+        c.answers.insert((10, 1010), 99.5f64.to_bits());
+        c.answers.remove(&(12, 1012));
+        let f = check(&p, &c, &logger_of(&p));
+        let v: Vec<_> = f
+            .violations
+            .iter()
+            .filter(|v| v.invariant == "no torque from a refused peer")
+            .collect();
+        assert_eq!(v.len(), 2, "{v:?}");
+        assert_eq!(v[0].seq, Some(10));
+        assert!(
+            v[0].what.contains("our controller sent 99.5"),
+            "{}",
+            v[0].what
+        );
+        assert_eq!(v[1].seq, Some(12));
+        // A stretch the controller's record lacks is counted, not judged.
+        c.complete = false;
+        let f = check(&p, &c, &logger_of(&p));
+        assert_eq!(f.accounts.torques_unverified, 1);
+    }
+
+    #[test]
+    fn a_misread_logged_row_and_an_uncounted_gap_are_named() {
+        let p = episode(STORM);
+        let c = controller_of(&p);
+        let mut l = logger_of(&p);
+        l.rows[3].u = 7.0;
+        let f = check(&p, &c, &l);
+        assert!(
+            f.violations
+                .iter()
+                .any(|v| v.seq == Some(3) && v.what.contains("logged y")),
+            "{:?}",
+            f.violations
+        );
+        // A living logger that skipped two rows and counted one.
+        let mut l = logger_of(&p);
+        l.end = End::Stopped;
+        l.rows.remove(5);
+        l.rows.remove(5);
+        let count = common::report::StreamCount::default();
+        l.report = Some(LoggerReport {
+            schema_version: 1,
+            prefix: "p".into(),
+            csv: "logger.csv".into(),
+            sensor: count,
+            torque: count,
+            plant_state: common::report::StreamCount { missed: 1, ..count },
+            telemetry: count,
+            rows_written: 20,
+            rows_without_telemetry: 0,
+            telemetry_unmatched: 0,
+            end_reason: common::report::LoggerEnd::Signal,
+            write_error: None,
+        });
+        let f = check(&p, &c, &l);
+        assert_eq!(f.accounts.unaccounted, 1);
+        assert!(
+            f.violations.iter().any(|v| v.what.contains(
+                "2 plant cycles inside its span are not in its CSV, it counted 1 missed"
+            )),
+            "{:?}",
+            f.violations
+        );
+        // Killed, it could not count them: lost with it.
+        l.end = End::Killed;
+        l.report = None;
+        let f = check(&p, &c, &l);
+        assert_eq!(
+            (f.accounts.unaccounted, f.accounts.logger_lost_to_kill),
+            (0, 2)
+        );
+    }
+
+    #[test]
+    fn a_gap_in_the_plant_record_and_a_new_episode_off_its_initial_state_are_named() {
+        let mut p = episode(STORM);
+        p.rows.remove(4);
+        p.dropped_before.remove(4);
+        let f = check(&p, &controller_of(&p), &logger_of(&p));
+        assert!(
+            f.violations
+                .iter()
+                .any(|v| v.invariant == "every plant cycle accounted" && v.seq == Some(5)),
+            "{:?}",
+            f.violations
+        );
+        // Counted as dropped by the ring: accounted.
+        p.dropped_before[4] = 1;
+        let f = check(&p, &controller_of(&p), &logger_of(&p));
+        assert!(
+            !f.violations
+                .iter()
+                .any(|v| v.invariant == "every plant cycle accounted"),
+            "{:?}",
+            f.violations
+        );
+        assert_eq!(f.accounts.plant_ring_dropped, 1);
+        let mut p = episode(STORM);
+        p.rows[0].x = [0.1, 0.0, 0.0, 0.0];
+        let f = check(&p, &controller_of(&p), &logger_of(&p));
+        assert!(
+            f.violations
+                .iter()
+                .any(|v| v.seq == Some(0) && v.what.contains("configured")),
+            "{:?}",
+            f.violations
+        );
+    }
+
+    #[test]
+    fn a_torn_last_row_is_a_cut_and_a_torn_middle_row_a_misread() {
+        let head = "seq,t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1,z_hat2,z_hat3,z_hat4,theta1,theta2,theta3,theta4,eta,s,flags,miss_run,t_sample_ns,t_recv_ns,t_send_ns,t_torque_ns,compute_ns\n";
+        let row = |seq: u64| {
+            format!(
+                "{seq},0,0.5,0,1.5,0,0,0,0,0,0,0,0,0,0,0,0,0,0,4,1,{},0,0,0,0\n",
+                1000 + seq
+            )
+        };
+        let text = format!("{head}{}{}{}", row(0), row(1), &row(2)[..9]);
+        let (rows, torn) = parse_logger_csv(&text);
+        let rows = rows.unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!(
+            rows[1],
+            LoggedRow {
+                seq: 1,
+                t_sample_ns: 1001,
+                y: 0.5,
+                u: 1.5,
+                flags: 4
+            }
+        );
+        assert_eq!(torn.as_deref(), Some("2,0,0.5,0"));
+        let text = format!("{head}{}{}{}", row(0), &row(1)[..9], "\n");
+        let (rows, _) = parse_logger_csv(&format!("{text}{}", row(2)));
+        assert!(rows.unwrap_err().contains("line 3: not a row"));
+    }
+}

@@ -1,0 +1,259 @@
+//! Each process's resources over its own life, sampled from /proc once a
+//! second from outside: private resident memory, open descriptors,
+//! threads. A life is judged from its first sample after it settled (set
+//! up and pre-faulted, [`SETTLE`]) to its last: memory within the soak's
+//! slack, descriptors and threads not one more.
+//!
+//! Private memory (RssAnon), not all of VmRSS: under chaos a plant meets
+//! new controllers, and each maps its peer's shared-memory segment and
+//! touches its pages, which VmRSS counts (hundreds of kB a peer, measured
+//! here); a leak is in the heap, and RssAnon is the heap and the stacks.
+//! VmRSS's most is kept beside it.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use flexjoint_launch::{Role, RunningLoop};
+use serde::{Deserialize, Serialize};
+
+/// A process is set up this long after its start.
+pub const SETTLE: Duration = Duration::from_secs(3);
+const ROLES: [Role; 3] = [Role::Plant, Role::Controller, Role::Logger];
+
+/// One reading of /proc/<pid>.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Reading {
+    /// RssAnon: private resident memory (kB).
+    pub rss_kb: u64,
+    /// VmRSS: all resident memory, shared segments included (kB).
+    pub vm_rss_kb: u64,
+    pub fds: u64,
+    pub threads: u64,
+}
+
+/// One life of one process.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Life {
+    pub process: String,
+    pub pid: u32,
+    /// 1 for the first life, 2 after the first restart, …
+    pub episode: usize,
+    /// The first reading after it settled, and the last.
+    pub settled: Option<Reading>,
+    pub last: Option<Reading>,
+    /// The most private memory in the first and in the second half of
+    /// its settled life (kB), and the most of all its memory.
+    pub first_half_rss_kb: u64,
+    pub second_half_rss_kb: u64,
+    pub most_vm_rss_kb: u64,
+    pub samples: u64,
+    #[serde(skip)]
+    started: Option<Instant>,
+    #[serde(skip)]
+    readings: Vec<Reading>,
+}
+
+impl Life {
+    /// Growth of private memory from the first half of its settled life
+    /// to the second (kB), and of descriptors and threads from settled to
+    /// last. A leak grows on; a high-water mark (a peer's connection, freed
+    /// but kept by the allocator) does not, so the halves tell them apart.
+    pub fn growth(&self) -> Option<(i64, i64, i64)> {
+        let (s, l) = (self.settled?, self.last?);
+        Some((
+            self.second_half_rss_kb as i64 - self.first_half_rss_kb as i64,
+            l.fds as i64 - s.fds as i64,
+            l.threads as i64 - s.threads as i64,
+        ))
+    }
+
+    /// Flat within `slack_kb`; none if it never settled (a short life).
+    pub fn flat(&self, slack_kb: u64) -> Option<bool> {
+        self.growth()
+            .map(|(kb, fds, th)| kb <= slack_kb as i64 && fds <= 0 && th <= 0)
+    }
+
+    fn add(&mut self, r: Reading) {
+        self.readings.push(r);
+        self.settled.get_or_insert(r);
+        self.last = Some(r);
+        self.most_vm_rss_kb = self.most_vm_rss_kb.max(r.vm_rss_kb);
+        let half = self.readings.len().div_ceil(2);
+        let most = |v: &[Reading]| v.iter().map(|r| r.rss_kb).max().unwrap_or(0);
+        self.first_half_rss_kb = most(&self.readings[..half]);
+        // One reading: both halves are it.
+        self.second_half_rss_kb = match &self.readings[half..] {
+            [] => self.first_half_rss_kb,
+            rest => most(rest),
+        };
+    }
+}
+
+/// Every life of the run's processes.
+#[derive(Default)]
+pub struct Census {
+    pub lives: Vec<Life>,
+    /// The life each role is in now (index into `lives`).
+    now: BTreeMap<&'static str, usize>,
+    slack_kb: u64,
+}
+
+impl Census {
+    pub fn new(run: &RunningLoop) -> Self {
+        let mut c = Self::default();
+        for r in ROLES {
+            c.started(run, r);
+        }
+        c
+    }
+
+    pub fn slack_kb(mut self, kb: u64) -> Self {
+        self.slack_kb = kb;
+        self
+    }
+
+    /// `role` began a new life.
+    pub fn started(&mut self, run: &RunningLoop, role: Role) {
+        let Some(pid) = run.pid(role) else { return };
+        let episode = self
+            .lives
+            .iter()
+            .filter(|l| l.process == role.name())
+            .count()
+            + 1;
+        self.lives.push(Life {
+            process: role.name().into(),
+            pid,
+            episode,
+            settled: None,
+            last: None,
+            first_half_rss_kb: 0,
+            second_half_rss_kb: 0,
+            most_vm_rss_kb: 0,
+            samples: 0,
+            started: Some(Instant::now()),
+            readings: Vec::new(),
+        });
+        self.now.insert(role.name(), self.lives.len() - 1);
+    }
+
+    /// Reads each live process once; a line for each life that just grew
+    /// past its bounds (said once per life).
+    pub fn sample(&mut self, run: &RunningLoop) -> Vec<String> {
+        let mut lines = Vec::new();
+        for role in ROLES {
+            let (Some(&i), Some(pid)) = (self.now.get(role.name()), run.pid(role)) else {
+                continue;
+            };
+            let life = &mut self.lives[i];
+            if life.pid != pid {
+                continue;
+            }
+            let Some(r) = read(pid) else { continue };
+            let old = life.flat(self.slack_kb);
+            life.samples += 1;
+            if life.started.is_some_and(|t| t.elapsed() < SETTLE) {
+                continue;
+            }
+            life.add(r);
+            if old == Some(true) && life.flat(self.slack_kb) == Some(false) {
+                let (kb, fds, th) = life.growth().unwrap_or_default();
+                lines.push(format!(
+                    "note: {} (pid {pid}, life {}) grows for now (judged at its end): {kb:+} kB private resident from the first half of its life to the second, {fds:+} descriptors, {th:+} threads since it settled",
+                    life.process, life.episode
+                ));
+            }
+        }
+        lines
+    }
+}
+
+/// /proc/<pid>'s resident memory, descriptors and threads; none for a
+/// process gone or a zombie.
+fn read(pid: u32) -> Option<Reading> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let field = |name: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse::<u64>().ok())
+    };
+    let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?.count() as u64;
+    Some(Reading {
+        rss_kb: field("RssAnon:")?,
+        vm_rss_kb: field("VmRSS:")?,
+        fds,
+        threads: field("Threads:")?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn r(rss_kb: u64, fds: u64, threads: u64) -> Reading {
+        Reading {
+            rss_kb,
+            vm_rss_kb: rss_kb + 1000,
+            fds,
+            threads,
+        }
+    }
+
+    fn life(readings: &[Reading]) -> Life {
+        let mut l = Life {
+            process: "plant-proc".into(),
+            pid: 1,
+            episode: 1,
+            settled: None,
+            last: None,
+            first_half_rss_kb: 0,
+            second_half_rss_kb: 0,
+            most_vm_rss_kb: 0,
+            samples: 0,
+            started: None,
+            readings: Vec::new(),
+        };
+        for x in readings {
+            l.add(*x);
+        }
+        l
+    }
+
+    #[test]
+    fn a_high_water_mark_is_flat_and_a_leak_is_not() {
+        // A peer's connection early on, freed but kept: flat.
+        let mark = [
+            r(1000, 10, 3),
+            r(1300, 12, 3),
+            r(1300, 10, 3),
+            r(1300, 10, 3),
+        ];
+        assert_eq!(life(&mark).flat(64), Some(true));
+        // 100 kB more every reading: a leak.
+        let leak: Vec<_> = (0..8).map(|i| r(1000 + 100 * i, 10, 3)).collect();
+        assert_eq!(life(&leak).growth().unwrap().0, 400);
+        assert_eq!(life(&leak).flat(64), Some(false));
+        // Within the slack: flat.
+        let slow: Vec<_> = (0..8).map(|i| r(1000 + 10 * i, 10, 3)).collect();
+        assert_eq!(life(&slow).flat(64), Some(true));
+        // One descriptor or thread more at the end than when it settled.
+        assert_eq!(
+            life(&[r(1000, 10, 3), r(1000, 11, 3)]).flat(64),
+            Some(false)
+        );
+        assert_eq!(
+            life(&[r(1000, 10, 3), r(1000, 10, 4)]).flat(64),
+            Some(false)
+        );
+        assert_eq!(life(&[]).flat(64), None);
+    }
+
+    #[test]
+    fn this_process_reads_as_alive_with_its_threads() {
+        let me = read(std::process::id()).expect("/proc/self");
+        assert!(me.rss_kb > 0 && me.fds >= 3 && me.threads >= 1, "{me:?}");
+        assert_eq!(read(u32::MAX), None);
+    }
+}

@@ -189,7 +189,11 @@ pub fn run(args: &ChaosArgs) -> Result<(), Failure> {
     let mut findings = books.check();
     report::check_rogues(&schedule, &done, &mut findings);
     report::check_lives(&lives, args.rss_slack_kb, &mut findings);
-    let pids: Vec<u32> = lives.iter().map(|l| l.pid).collect();
+    let pids: Vec<u32> = lives
+        .iter()
+        .map(|l| l.pid)
+        .chain(done.iter().filter_map(|d| d.pid))
+        .collect();
     report::check_iceoryx2(&prefix, &pids, &mut findings);
     let doc = Chaos::build(
         &schedule, &done, &books, findings, &lives, &finished, stopped, start_ns,

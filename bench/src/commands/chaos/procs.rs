@@ -73,10 +73,14 @@ impl Life {
             .map(|(kb, fds, th)| kb <= slack_kb as i64 && fds <= 0 && th <= 0)
     }
 
-    fn add(&mut self, r: Reading) {
+    /// A reading; `quiet`: no peer was dead, being replaced or a rogue,
+    /// so its descriptors and threads are the life's own.
+    fn add(&mut self, r: Reading, quiet: bool) {
         self.readings.push(r);
-        self.settled.get_or_insert(r);
-        self.last = Some(r);
+        if quiet {
+            self.settled.get_or_insert(r);
+            self.last = Some(r);
+        }
         self.most_vm_rss_kb = self.most_vm_rss_kb.max(r.vm_rss_kb);
         let half = self.readings.len().div_ceil(2);
         let most = |v: &[Reading]| v.iter().map(|r| r.rss_kb).max().unwrap_or(0);
@@ -137,9 +141,9 @@ impl Census {
         self.now.insert(role.name(), self.lives.len() - 1);
     }
 
-    /// Reads each live process once; a line for each life that just grew
-    /// past its bounds (said once per life).
-    pub fn sample(&mut self, run: &RunningLoop) -> Vec<String> {
+    /// Reads each live process once (`quiet`: see [`Life::add`]); a line
+    /// for each life that just grew past its bounds.
+    pub fn sample(&mut self, run: &RunningLoop, quiet: bool) -> Vec<String> {
         let mut lines = Vec::new();
         for role in ROLES {
             let (Some(&i), Some(pid)) = (self.now.get(role.name()), run.pid(role)) else {
@@ -155,7 +159,7 @@ impl Census {
             if life.started.is_some_and(|t| t.elapsed() < SETTLE) {
                 continue;
             }
-            life.add(r);
+            life.add(r, quiet);
             if old == Some(true) && life.flat(self.slack_kb) == Some(false) {
                 let (kb, fds, th) = life.growth().unwrap_or_default();
                 lines.push(format!(
@@ -216,7 +220,7 @@ mod tests {
             readings: Vec::new(),
         };
         for x in readings {
-            l.add(*x);
+            l.add(*x, true);
         }
         l
     }
@@ -248,6 +252,10 @@ mod tests {
             Some(false)
         );
         assert_eq!(life(&[]).flat(64), None);
+        // A reading while a peer was dead does not count for descriptors.
+        let mut l = life(&[r(1000, 10, 3)]);
+        l.add(r(1000, 12, 3), false);
+        assert_eq!(l.flat(64), Some(true));
     }
 
     #[test]

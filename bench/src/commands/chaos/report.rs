@@ -456,7 +456,7 @@ fn marks_strip(
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..duration_s, 0.0..3.0)?;
     m.configure_mesh()
-        .y_labels(3)
+        .y_labels(4)
         .y_label_formatter(&|v: &f64| match v.round() as i64 {
             1 => "safe".into(),
             2 => "miss".into(),

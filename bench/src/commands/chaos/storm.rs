@@ -29,6 +29,8 @@ pub struct Done {
     /// A rogue peer: how it ended and the line that named its refusal.
     pub rogue_exit: Option<String>,
     pub rogue_said: Option<String>,
+    /// A helper process's id (load, a rogue peer).
+    pub pid: Option<u32>,
 }
 
 /// A process of the storm's own (load, a rogue peer) while it runs.
@@ -115,7 +117,8 @@ impl<'a> Storm<'a> {
             }
             let now = start.elapsed();
             if now >= next_sample {
-                for v in self.census.sample(&self.run) {
+                let quiet = self.no_peer_in_flux();
+                for v in self.census.sample(&self.run, quiet) {
                     on_line(&v);
                 }
                 next_sample = now + Duration::from_secs(1);
@@ -135,6 +138,29 @@ impl<'a> Storm<'a> {
             let wake = next_edge.min(next_sample).min(end).max(now);
             std::thread::sleep((wake - now).min(Duration::from_millis(100)));
         }
+    }
+
+    /// No process of the loop is dead or being replaced and no rogue is
+    /// about, nor was in the last second: a peer's connections are then
+    /// what they settle to (a dead peer's stay until the next process's
+    /// start removes its node).
+    fn no_peer_in_flux(&self) -> bool {
+        use FaultKind::*;
+        let now = common::rt::now_ns();
+        !self.done.iter().any(|d| {
+            let kind = self.schedule.injections[d.id].kind;
+            let flux = matches!(
+                kind,
+                ControllerKill
+                    | PlantKill
+                    | LoggerKill
+                    | LoggerDiskFull
+                    | RogueController
+                    | RoguePlant
+                    | RogueSubscriber
+            );
+            flux && d.began_ns != 0 && (d.ended_ns == 0 || now < d.ended_ns + 1_000_000_000)
+        })
     }
 
     /// Ends every fault still on (a stop by a signal): frozen processes
@@ -273,6 +299,7 @@ impl<'a> Storm<'a> {
         let child = cmd
             .spawn()
             .map_err(|e| format!("cannot start {:?}: {e}", cmd.get_program()))?;
+        self.done[inj.id].pid = Some(child.id());
         self.helpers[inj.id] = Some(Helper { child, freeze_at });
         Ok(())
     }
@@ -294,17 +321,22 @@ impl<'a> Storm<'a> {
         let Some(mut h) = self.helpers[id].take() else {
             return;
         };
+        // Ended, not killed: a SIGKILLed subscriber would leave its dead
+        // node and its connections in the loop's publishers until the next
+        // process's start cleaned them up (stress-ng also ends its workers
+        // on SIGTERM). A rogue is refused at its start, so it is waited for.
         if kill {
-            let _ = h.child.kill();
-            // SAFETY: as above; a stopped child must run to die.
-            unsafe { libc::kill(h.child.id() as i32, libc::SIGCONT) };
-        } else {
-            let until = Instant::now() + Duration::from_secs(15);
-            while matches!(h.child.try_wait(), Ok(None)) && Instant::now() < until {
-                std::thread::sleep(Duration::from_millis(20));
+            // SAFETY: kill(2) on our own child; a stopped child must run to end.
+            unsafe {
+                libc::kill(h.child.id() as i32, libc::SIGTERM);
+                libc::kill(h.child.id() as i32, libc::SIGCONT);
             }
-            let _ = h.child.kill();
         }
+        let until = Instant::now() + Duration::from_secs(if kill { 5 } else { 3 });
+        while matches!(h.child.try_wait(), Ok(None)) && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = h.child.kill();
         let out = h.child.wait_with_output();
         if let Ok(out) = out {
             let said = String::from_utf8_lossy(&out.stderr);

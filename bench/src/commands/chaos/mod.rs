@@ -209,6 +209,11 @@ pub fn run(args: &ChaosArgs) -> Result<(), Failure> {
     } else {
         report::print(&doc, &out);
     }
+    verdict(&doc, stopped, path)
+}
+
+/// Stopped by a signal (exit 130), its books kept (0), or not (1).
+fn verdict(doc: &Chaos, stopped: bool, path: PathBuf) -> Result<(), Failure> {
     if stopped {
         return Err(Failure::Stopped {
             then: Some(format!(": the report is in {}", path.display())),

@@ -10,7 +10,9 @@ use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 use common::msg::{flags, MissCause};
-use common::report::{ControllerReport, LoggerReport, PlantReport, PortFailures};
+use common::report::{
+    ControllerReport, EndReason, LoggerEnd, LoggerReport, PlantReport, PortFailures,
+};
 use flexjoint_runtime::spool::SpoolReader;
 use flexjoint_runtime::{ControllerCycle, PlantCycle};
 use serde::{Deserialize, Serialize};
@@ -155,6 +157,9 @@ pub struct Accounts {
     /// Plant rows inside a killed logger's span that it did not log (it
     /// died before it could count them).
     pub logger_lost_to_kill: u64,
+    /// A killed plant's last rows that a living logger, behind the loop,
+    /// never received (it went on with the new plant's rows).
+    pub logger_lost_across_restart: u64,
     /// Plant rows after a logger's first write error (counted by it as
     /// not written).
     pub logger_not_written: u64,
@@ -215,6 +220,8 @@ const KEEP_PER_KIND: usize = 20;
 impl Books<'_> {
     pub fn check(&self) -> Findings {
         let mut f = Findings::default();
+        self.ends(&mut f);
+        self.cycles_allocate_nothing(&mut f);
         self.plant_records(&mut f);
         self.watchdog(&mut f);
         self.first_cycles(&mut f);
@@ -223,6 +230,84 @@ impl Books<'_> {
         self.port_failures(&mut f);
         thin(&mut f.violations);
         f
+    }
+
+    /// The cycle is sacred under chaos too: no life that finished counted a
+    /// system allocation in its cycle (a killed one left no count).
+    fn cycles_allocate_nothing(&self, f: &mut Findings) {
+        const WHAT: &str = "no system allocation in the cycle";
+        let counts = self
+            .plants
+            .iter()
+            .filter_map(|p| {
+                p.report
+                    .as_ref()
+                    .map(|r| (&p.name, r.allocations_in_cycle, r.cycles))
+            })
+            .chain(self.controllers.iter().filter_map(|c| {
+                c.report
+                    .as_ref()
+                    .map(|r| (&c.name, r.allocations_in_cycle, r.answered))
+            }));
+        for (name, n, cycles) in counts {
+            if n > 0 {
+                f.broke(
+                    WHAT,
+                    name,
+                    None,
+                    None,
+                    format!("{n} system allocations in {cycles} cycles"),
+                );
+            }
+        }
+    }
+
+    /// No process of the loop gave up on its own while the storm ran:
+    /// each report that is there says it was stopped by the signal at the
+    /// end (a life killed by a fault has none).
+    fn ends(&self, f: &mut Findings) {
+        const WHAT: &str = "no process gives up while the loop runs";
+        for l in self.loggers {
+            if let Some(r) = l
+                .report
+                .as_ref()
+                .filter(|r| r.end_reason != LoggerEnd::Signal)
+            {
+                f.broke(
+                    WHAT,
+                    &l.name,
+                    None,
+                    None,
+                    format!("logger-proc ended by itself: {:?}", r.end_reason),
+                );
+            }
+        }
+        for c in self.controllers {
+            if let Some(r) = c
+                .report
+                .as_ref()
+                .filter(|r| r.end_reason != EndReason::Signal)
+            {
+                f.broke(
+                    WHAT,
+                    &c.name,
+                    None,
+                    None,
+                    format!("controller-proc ended by itself: {:?}", r.end_reason),
+                );
+            }
+        }
+        for p in self.plants {
+            if let Some(r) = p.report.as_ref().filter(|r| !r.stopped_by_signal) {
+                f.broke(
+                    WHAT,
+                    &p.name,
+                    None,
+                    None,
+                    format!("plant-proc ended by itself after {} cycles", r.cycles),
+                );
+            }
+        }
     }
 
     /// Every cycle of every plant episode is in its record from seq 0,
@@ -540,7 +625,8 @@ impl Books<'_> {
         const WHAT: &str = "every logged row is the plant's, every other one counted";
         // Each plant row nobody logged: whose was it to count?
         let mut owed: HashMap<usize, u64> = HashMap::new();
-        for p in self.plants {
+        let last_of = self.last_logged_of_each_episode();
+        for (pi, p) in self.plants.iter().enumerate() {
             for r in &p.rows {
                 if logged.contains(&(r.seq, r.t_sample_ns)) {
                     continue;
@@ -563,6 +649,16 @@ impl Books<'_> {
                     }
                     // Killed, it could not count what it missed.
                     Some((_, l)) if l.end == End::Killed => f.accounts.logger_lost_to_kill += 1,
+                    // A killed plant's last cycles that a logger behind the
+                    // loop never received: its next sample was the new
+                    // plant's seq 0 ..., and a gap across two plants has
+                    // no length it could count.
+                    Some((i, _))
+                        if p.end == End::Killed
+                            && last_of.get(&(i, pi)).is_some_and(|&t| t < r.t_sample_ns) =>
+                    {
+                        f.accounts.logger_lost_across_restart += 1;
+                    }
                     Some((i, _)) => *owed.entry(i).or_default() += 1,
                     None => f.accounts.no_logger += 1,
                 }
@@ -583,6 +679,27 @@ impl Books<'_> {
                 );
             }
         }
+    }
+
+    /// (logger, plant episode) → the stamp of the last row of that episode
+    /// the logger logged.
+    fn last_logged_of_each_episode(&self) -> HashMap<(usize, usize), u64> {
+        let mut episode_of = HashMap::new();
+        for (pi, p) in self.plants.iter().enumerate() {
+            for r in &p.rows {
+                episode_of.insert((r.seq, r.t_sample_ns), pi);
+            }
+        }
+        let mut last = HashMap::new();
+        for (li, l) in self.loggers.iter().enumerate() {
+            for r in &l.rows {
+                if let Some(&pi) = episode_of.get(&(r.seq, r.t_sample_ns)) {
+                    let t: &mut u64 = last.entry((li, pi)).or_default();
+                    *t = (*t).max(r.t_sample_ns);
+                }
+            }
+        }
+        last
     }
 
     /// A row after a killed plant episode's last written one.
@@ -930,6 +1047,73 @@ mod tests {
         }
     }
 
+    fn logger_report(missed: u64, end_reason: LoggerEnd) -> LoggerReport {
+        let count = common::report::StreamCount::default();
+        LoggerReport {
+            schema_version: 1,
+            prefix: "p".into(),
+            csv: "logger.csv".into(),
+            sensor: count,
+            torque: count,
+            plant_state: common::report::StreamCount { missed, ..count },
+            telemetry: count,
+            rows_written: 20,
+            rows_without_telemetry: 0,
+            telemetry_unmatched: 0,
+            end_reason,
+            write_error: None,
+        }
+    }
+
+    #[test]
+    fn a_killed_plants_tail_a_logger_never_got_is_named_and_a_logger_that_gave_up_is_a_violation() {
+        let p1 = episode(STORM);
+        let mut p2 = episode("....");
+        p2.name = "plant-2".into();
+        for r in &mut p2.rows {
+            r.t_sample_ns += 100;
+        }
+        let mut l = logger_of(&p1);
+        l.rows.truncate(p1.rows.len() - 3);
+        l.rows.extend(logger_of(&p2).rows);
+        l.end = End::Stopped;
+        l.report = Some(logger_report(0, LoggerEnd::Signal));
+        let (c1, mut c2) = (controller_of(&p1), controller_of(&p2));
+        c2.name = "controller-2".into();
+        let books = |l: &LoggerEpisode| {
+            Books {
+                plants: &[p1.clone(), p2.clone()],
+                controllers: &[c1.clone(), c2.clone()],
+                loggers: std::slice::from_ref(l),
+                faults: &[],
+                safe_after: N,
+                resume_after: M,
+                x0: [0.0; 4],
+                first_u: 0.0,
+            }
+            .check()
+        };
+        let f = books(&l);
+        assert_eq!(f.violations, vec![]);
+        assert_eq!(
+            (
+                f.accounts.logger_lost_across_restart,
+                f.accounts.unaccounted
+            ),
+            (3, 0)
+        );
+        l.report = Some(logger_report(0, LoggerEnd::LoopGone));
+        let f = books(&l);
+        assert!(
+            f.violations
+                .iter()
+                .any(|v| v.invariant == "no process gives up while the loop runs"
+                    && v.what.contains("LoopGone")),
+            "{:?}",
+            f.violations
+        );
+    }
+
     fn check(p: &PlantEpisode, c: &ControllerEpisode, l: &LoggerEpisode) -> Findings {
         let faults = [FaultSpan {
             id: 4,
@@ -1042,21 +1226,7 @@ mod tests {
         l.end = End::Stopped;
         l.rows.remove(5);
         l.rows.remove(5);
-        let count = common::report::StreamCount::default();
-        l.report = Some(LoggerReport {
-            schema_version: 1,
-            prefix: "p".into(),
-            csv: "logger.csv".into(),
-            sensor: count,
-            torque: count,
-            plant_state: common::report::StreamCount { missed: 1, ..count },
-            telemetry: count,
-            rows_written: 20,
-            rows_without_telemetry: 0,
-            telemetry_unmatched: 0,
-            end_reason: common::report::LoggerEnd::Signal,
-            write_error: None,
-        });
+        l.report = Some(logger_report(1, LoggerEnd::Signal));
         let f = check(&p, &c, &l);
         assert_eq!(f.accounts.unaccounted, 1);
         assert!(

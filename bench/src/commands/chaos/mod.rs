@@ -249,7 +249,14 @@ fn launch(args: &ChaosArgs, out: &Path, prefix: &str) -> (Launch, common::spec::
         .logger(true)
         .tether(Tether::DiesWithLauncher)
         .plant_flags(record(flexjoint_recording::PLANT_SPOOL))
-        .controller_flags(controller_flags);
+        .controller_flags(controller_flags)
+        // The logger waits for a silent loop as long as the controller
+        // does, and then some: with its own 2 s it gave up on a plant
+        // frozen for 2.5 s, and no logger ran until the next restart.
+        .logger_flags([
+            "--loop-timeout".to_string(),
+            (args.plant_timeout + 5.0).to_string(),
+        ]);
     (launch, spec)
 }
 

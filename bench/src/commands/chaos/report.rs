@@ -408,8 +408,13 @@ fn print_books(doc: &Chaos) {
         a.plant_rows, a.plant_ring_dropped, a.plant_lost_to_kill
     );
     println!(
-        "  logger: {} logged, {} counted missed, {} lost with a killed logger, {} not written (disk full), {} with no logger running",
-        a.logged, a.logger_counted_missed, a.logger_lost_to_kill, a.logger_not_written, a.no_logger
+        "  logger: {} logged, {} counted missed, {} lost with a killed logger, {} of a killed plant's tail never received, {} not written (disk full), {} with no logger running",
+        a.logged,
+        a.logger_counted_missed,
+        a.logger_lost_to_kill,
+        a.logger_lost_across_restart,
+        a.logger_not_written,
+        a.no_logger
     );
     println!(
         "  torques: {} matched to our controller's answers, {} in a stretch its record lacks; unaccounted cycles: {}",

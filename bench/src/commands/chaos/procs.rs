@@ -54,6 +54,22 @@ pub struct Life {
 }
 
 impl Life {
+    fn new(process: &str, pid: u32, episode: usize) -> Self {
+        Self {
+            process: process.into(),
+            pid,
+            episode,
+            settled: None,
+            last: None,
+            first_half_rss_kb: 0,
+            second_half_rss_kb: 0,
+            most_vm_rss_kb: 0,
+            samples: 0,
+            started: None,
+            readings: Vec::new(),
+        }
+    }
+
     /// Growth of private memory from the first half of its settled life
     /// to the second (kB), and of descriptors and threads from settled to
     /// last. A leak grows on; a high-water mark (a peer's connection, freed
@@ -116,28 +132,20 @@ impl Census {
         self
     }
 
-    /// `role` began a new life.
-    pub fn started(&mut self, run: &RunningLoop, role: Role) {
-        let Some(pid) = run.pid(role) else { return };
-        let episode = self
-            .lives
+    /// Lives of `role` so far.
+    pub fn lives_of(&self, role: Role) -> usize {
+        self.lives
             .iter()
             .filter(|l| l.process == role.name())
             .count()
-            + 1;
-        self.lives.push(Life {
-            process: role.name().into(),
-            pid,
-            episode,
-            settled: None,
-            last: None,
-            first_half_rss_kb: 0,
-            second_half_rss_kb: 0,
-            most_vm_rss_kb: 0,
-            samples: 0,
-            started: Some(Instant::now()),
-            readings: Vec::new(),
-        });
+    }
+
+    /// `role` began a new life.
+    pub fn started(&mut self, run: &RunningLoop, role: Role) {
+        let Some(pid) = run.pid(role) else { return };
+        let mut life = Life::new(role.name(), pid, self.lives_of(role) + 1);
+        life.started = Some(Instant::now());
+        self.lives.push(life);
         self.now.insert(role.name(), self.lives.len() - 1);
     }
 
@@ -206,19 +214,7 @@ mod tests {
     }
 
     fn life(readings: &[Reading]) -> Life {
-        let mut l = Life {
-            process: "plant-proc".into(),
-            pid: 1,
-            episode: 1,
-            settled: None,
-            last: None,
-            first_half_rss_kb: 0,
-            second_half_rss_kb: 0,
-            most_vm_rss_kb: 0,
-            samples: 0,
-            started: None,
-            readings: Vec::new(),
-        };
+        let mut l = Life::new("plant-proc", 1, 1);
         for x in readings {
             l.add(*x, true);
         }

@@ -50,8 +50,6 @@ pub struct Storm<'a> {
     plant_bin: PathBuf,
     pub done: Vec<Done>,
     helpers: Vec<Option<Helper>>,
-    /// Episodes started so far, per role (the first is the run's folder).
-    episodes: [usize; 3],
     pub census: Census,
 }
 
@@ -60,14 +58,6 @@ pub struct Storm<'a> {
 enum Edge {
     Begin,
     End,
-}
-
-fn role_index(role: Role) -> usize {
-    match role {
-        Role::Plant => 0,
-        Role::Controller => 1,
-        Role::Logger => 2,
-    }
 }
 
 impl<'a> Storm<'a> {
@@ -89,7 +79,6 @@ impl<'a> Storm<'a> {
                 })
                 .collect(),
             helpers: (0..n).map(|_| None).collect(),
-            episodes: [1; 3],
             census,
         }
     }
@@ -277,12 +266,11 @@ impl<'a> Storm<'a> {
 
     /// Restarts `role` into its next episode folder.
     fn restart(&mut self, id: usize, role: Role) -> Result<(), String> {
-        let n = &mut self.episodes[role_index(role)];
-        *n += 1;
-        let dir = self.run.out().join(episode_dir(role, *n));
+        let n = self.census.lives_of(role) + 1;
+        let dir = self.run.out().join(episode_dir(role, n));
         self.run.restart_in(role, &dir).map_err(|e| e.to_string())?;
         self.census.started(&self.run, role);
-        self.done[id].restarted_in = Some(episode_dir(role, *n));
+        self.done[id].restarted_in = Some(episode_dir(role, n));
         Ok(())
     }
 

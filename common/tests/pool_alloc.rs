@@ -16,7 +16,10 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
         "unarmed: small blocks go to the system"
     );
 
-    assert_eq!(alloc_count::arm_pool(), alloc_count::BLOCKS);
+    assert_eq!(
+        alloc_count::arm_pool(),
+        alloc_count::BLOCKS + alloc_count::LARGE_BLOCKS
+    );
     assert_eq!(alloc_count::arm_pool(), 0, "the pool is handed out once");
 
     let (sys, pool) = (system_allocations(), pool_allocations());
@@ -49,6 +52,37 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
     drop(std::hint::black_box(vec![0xffu8; 48]));
     let z = std::hint::black_box(vec![0u8; 48]);
     assert!(z.iter().all(|&b| b == 0));
+
+    // A port joining the loop: iceoryx2 0.10 allocates seven blocks of 73
+    // to 182 bytes per publisher (peer_churn.rs). They come from the large
+    // blocks, are given back when the port leaves, and so a hundred joins
+    // and leaves cost the system allocator nothing.
+    let sys = system_allocations();
+    for join in 0..100usize {
+        let connection: Vec<Box<[u8]>> = [132usize, 73, 73, 73, 73, 73, 182]
+            .iter()
+            .map(|&n| vec![join as u8; n].into_boxed_slice())
+            .collect::<Vec<_>>();
+        assert!(connection
+            .iter()
+            .all(|b| b.iter().all(|&x| x == join as u8)));
+        drop(std::hint::black_box(connection));
+    }
+    assert_eq!(
+        system_allocations() - sys,
+        0,
+        "joins reached the system allocator"
+    );
+    // The large blocks run out after LARGE_BLOCKS held at once; past
+    // 256 bytes it is the system's.
+    let sys = system_allocations();
+    let held: Vec<Box<[u8; 200]>> = (0..alloc_count::LARGE_BLOCKS + 3)
+        .map(|_| Box::new([1u8; 200]))
+        .collect();
+    let big = std::hint::black_box(vec![0u8; 257]);
+    // the Vec of boxes itself (system), three boxes past the pool, the 257 bytes
+    assert_eq!(system_allocations() - sys, 1 + 3 + 1);
+    drop((held, big));
 
     // The loop thread's count leaves out the process's other threads (a
     // writer, a sampler) and keeps its own.

@@ -34,20 +34,19 @@ fn main() -> ExitCode {
     })
 }
 
-/// Memory freed after a stall stays with the process (glibc would hand the
-/// top of the heap back and take it again): the resident size stays flat
-/// once the joiner's window was prefaulted.
-fn keep_the_heap() {
-    #[cfg(target_env = "gnu")]
-    // SAFETY: mallopt only sets glibc's trim threshold.
-    unsafe {
-        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
-    }
-}
+/// The heap kept resident from the start: more than the logger ever held
+/// at once after a stall (its high-water mark rose by 390 kB after stops of
+/// 0.5 to 3 s without it, `bench chaos`), so its resident size stays flat.
+const HEAP_RESERVE: usize = 8 << 20;
 
 /// Check, create the CSV, subscribe, record, report.
 fn run(args: &Args) -> Result<ExitCode, Failure> {
     let names = args.check()?;
+    // Before the first buffer: the CSV's and the recordings' too.
+    let heap = rt::reserve_heap(HEAP_RESERVE);
+    if !heap.ok {
+        common::say!("logger-proc: {heap}");
+    }
     let csv = LoggerCsv::create(&args.out)?;
     let fjr = (args.record.is_some() || args.mcap.is_some())
         .then(|| {
@@ -59,7 +58,6 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             )
         })
         .transpose()?;
-    keep_the_heap();
     rt::install_stop_handler();
     if let Some(core) = args.core.get() {
         common::say!("logger-proc: {}", rt::pin_to_core(core));

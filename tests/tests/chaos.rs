@@ -7,18 +7,15 @@ use std::process::Command;
 
 use integration_tests::bin;
 
-/// The two findings of `bench chaos` still open (docs/reliability.md 11),
-/// both from iceoryx2 setting up a connection when a peer joins: a system
-/// allocation in the cycle (tests/tests/peer_churn.rs reproduces it, ignored
-/// until fixed), and a life's private memory growing with the churn (by
-/// 72 to 384 kB in 34 of 198 lives of the hour). A violation of either must
-/// be that and only that; descriptors and threads must stay flat.
+/// The finding of `bench chaos` still open (docs/reliability.md 11): a
+/// life's private memory growing with the churn (by 72 to 384 kB in 34 of
+/// 198 lives of the hour). A violation must be that and only that;
+/// descriptors and threads must stay flat.
 fn known_open(v: &serde_json::Value) -> bool {
     let what = v["what"].as_str().unwrap_or("");
     let invariant = v["invariant"].as_str().unwrap_or("");
-    invariant == "no system allocation in the cycle" && what.contains("system allocations in")
-        || invariant.starts_with("resources flat over a life")
-            && what.contains("+0 descriptors, +0 threads")
+    invariant.starts_with("resources flat over a life")
+        && what.contains("+0 descriptors, +0 threads")
 }
 
 /// Each storm's loop takes both cores: one at a time.

@@ -1,9 +1,9 @@
 //! A subscriber that joins and leaves a running loop, as a logger restarted
 //! by a supervisor does: the loop's cycles must still allocate nothing.
-//! `bench chaos` found that they do (iceoryx2 0.10 sets up a new
-//! connection inside the publisher's send, in the cycle); this test
-//! reproduces it and stays ignored until the connection is set up off the
-//! cycle.
+//! `bench chaos` found that they did: iceoryx2 0.10 sets up a new
+//! connection inside the publisher's send, in the cycle, with seven system
+//! allocations of up to 182 bytes per publisher (42 for these three joins).
+//! The loop allocator's large blocks serve them now (`alloc_count`).
 
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -12,7 +12,6 @@ use common::report::{self, ControllerReport, PlantReport};
 use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
 
 #[test]
-#[ignore = "fails: a subscriber joining the running loop makes its cycles allocate (bench chaos, issue 26)"]
 fn loggers_joining_and_leaving_a_running_loop_cost_its_cycles_no_allocation() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-churn-{}", std::process::id());

@@ -2,9 +2,14 @@
 //! serves small blocks from a pre-faulted pool once a thread has armed it.
 //!
 //! Why a pool: iceoryx2 0.10 heap-allocates a small shared state per loaned
-//! sample (`tests/ipc_alloc.rs`), so every publish allocates. Once the loop
-//! thread has armed the pool, such blocks come from a thread-local free list
-//! of memory touched up front: O(1), no lock, no syscall, no page fault.
+//! sample (`tests/ipc_alloc.rs`), so every publish allocates, and seven
+//! blocks of up to 182 bytes per publisher whenever a port joins the loop
+//! (a logger restarted, an observer attached: `Publisher::send` sets up the
+//! new connection in the cycle). Once the loop thread has armed the pool,
+//! such blocks come from thread-local free lists of memory touched up
+//! front, 64-byte and 256-byte blocks: O(1), no lock, no syscall, no page
+//! fault. The join's shared-memory syscalls (open, map) stay in that one
+//! cycle: iceoryx2 has no way to connect a port off the sending thread.
 //!
 //! ```text
 //! #[global_allocator]
@@ -17,20 +22,35 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::{Cell, UnsafeCell};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-/// Largest size and alignment the pool serves.
+/// Largest size and alignment the small blocks serve.
 pub const BLOCK: usize = 64;
-/// Blocks in the pool (256 KiB).
+/// Small blocks in the pool (256 KiB).
 pub const BLOCKS: usize = 4096;
+/// Largest size and alignment the large blocks serve: what iceoryx2 0.10
+/// allocates when a port joins the loop (`Sender::create` sets up a
+/// connection inside `send`, seven blocks of 73 to 182 bytes each;
+/// `tests/tests/peer_churn.rs`).
+pub const LARGE_BLOCK: usize = 256;
+/// Large blocks in the pool (256 KiB): about 140 joins held at once.
+pub const LARGE_BLOCKS: usize = 1024;
 
 #[repr(C, align(64))]
 struct Block(UnsafeCell<[u8; BLOCK]>);
 
+#[repr(C, align(256))]
+struct LargeBlock(UnsafeCell<[u8; LARGE_BLOCK]>);
+
 struct Pool([Block; BLOCKS]);
+struct LargePool([LargeBlock; LARGE_BLOCKS]);
 
 // SAFETY: each block is owned by exactly one free list or one caller at a time.
 unsafe impl Sync for Pool {}
+// SAFETY: as for Pool.
+unsafe impl Sync for LargePool {}
 
 static POOL: Pool = Pool([const { Block(UnsafeCell::new([0; BLOCK])) }; BLOCKS]);
+static LARGE_POOL: LargePool =
+    LargePool([const { LargeBlock(UnsafeCell::new([0; LARGE_BLOCK])) }; LARGE_BLOCKS]);
 static POOL_ARMED: AtomicBool = AtomicBool::new(false);
 static SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static POOL_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
@@ -38,8 +58,9 @@ static POOL_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static LOOP_SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 
 thread_local! {
-    /// Head of this thread's free list; each free block holds the next pointer.
-    static FREE: Cell<*mut u8> = const { Cell::new(std::ptr::null_mut()) };
+    /// Heads of this thread's free lists, small and large; each free block
+    /// holds the next pointer.
+    static FREE: [Cell<*mut u8>; 2] = const { [Cell::new(std::ptr::null_mut()), Cell::new(std::ptr::null_mut())] };
     /// This thread runs the cycle (it armed the pool): its allocations are
     /// counted apart from those of the process's non-real-time threads
     /// (the flight recorder's writer, the steal sampler).
@@ -54,18 +75,35 @@ fn count_system() {
     }
 }
 
-fn in_pool(ptr: *mut u8) -> bool {
-    let start = POOL.0.as_ptr() as usize;
+/// The size class a pool block belongs to (0 small, 1 large), if it is one.
+fn class_of(ptr: *mut u8) -> Option<usize> {
     let p = ptr as usize;
-    p >= start && p < start + BLOCKS * BLOCK
+    let small = POOL.0.as_ptr() as usize;
+    let large = LARGE_POOL.0.as_ptr() as usize;
+    if p >= small && p < small + BLOCKS * BLOCK {
+        Some(0)
+    } else if p >= large && p < large + LARGE_BLOCKS * LARGE_BLOCK {
+        Some(1)
+    } else {
+        None
+    }
 }
 
-fn fits(layout: &Layout) -> bool {
-    layout.size() <= BLOCK && layout.align() <= BLOCK
+/// The smallest size class that serves `layout`, if one does.
+fn class_for(layout: &Layout) -> Option<usize> {
+    let need = layout.size().max(layout.align());
+    if need <= BLOCK {
+        Some(0)
+    } else if need <= LARGE_BLOCK {
+        Some(1)
+    } else {
+        None
+    }
 }
 
-fn pop() -> Option<*mut u8> {
-    FREE.try_with(|head| {
+fn pop(class: usize) -> Option<*mut u8> {
+    FREE.try_with(|heads| {
+        let head = &heads[class];
         let p = head.get();
         if p.is_null() {
             return None;
@@ -78,38 +116,42 @@ fn pop() -> Option<*mut u8> {
     .flatten()
 }
 
-fn push(p: *mut u8) {
+fn push(class: usize, p: *mut u8) {
     // A block freed after this thread's locals are gone is leaked: harmless.
-    let _ = FREE.try_with(|head| {
+    let _ = FREE.try_with(|heads| {
+        let head = &heads[class];
         // SAFETY: p is a pool block no one else holds.
         unsafe { *(p as *mut *mut u8) = head.get() };
         head.set(p);
     });
 }
 
-/// A pool block for `layout`, counted, if it fits and one is free.
+/// A pool block for `layout`, counted, if one fits and is free. A large
+/// request never takes a small block, and a small one falls back to a
+/// large block only when the small ones run out.
 #[inline]
 fn pool_block(layout: &Layout) -> Option<*mut u8> {
-    if !fits(layout) {
-        return None;
-    }
-    let p = pop()?;
+    let class = class_for(layout)?;
+    let p = pop(class).or_else(|| if class == 0 { pop(1) } else { None })?;
     POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
     Some(p)
 }
 
 /// Hands the whole pool to the calling thread, touching every block now so
-/// that the cycle never faults a page in. Returns the blocks handed over
-/// (0 if some thread armed it already).
+/// that the cycle never faults a page in. Returns the blocks handed over,
+/// small and large (0 if some thread armed it already).
 pub fn arm_pool() -> usize {
     let _ = LOOP_THREAD.try_with(|l| l.set(true));
     if POOL_ARMED.swap(true, Ordering::AcqRel) {
         return 0;
     }
     for block in POOL.0.iter() {
-        push(block.0.get() as *mut u8);
+        push(0, block.0.get() as *mut u8);
     }
-    BLOCKS
+    for block in LARGE_POOL.0.iter() {
+        push(1, block.0.get() as *mut u8);
+    }
+    BLOCKS + LARGE_BLOCKS
 }
 
 /// The system allocator, plus a counter, plus the small-block pool.
@@ -134,12 +176,12 @@ unsafe impl GlobalAlloc for CountingAllocator {
         System.alloc_zeroed(layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if in_pool(ptr) {
+        if let Some(class) = class_of(ptr) {
             let new_layout = Layout::from_size_align_unchecked(new_size, layout.align());
             let new = self.alloc(new_layout);
             if !new.is_null() {
                 std::ptr::copy_nonoverlapping(ptr, new, layout.size().min(new_size));
-                push(ptr);
+                push(class, ptr);
             }
             return new;
         }
@@ -147,8 +189,8 @@ unsafe impl GlobalAlloc for CountingAllocator {
         System.realloc(ptr, layout, new_size)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        if in_pool(ptr) {
-            push(ptr);
+        if let Some(class) = class_of(ptr) {
+            push(class, ptr);
         } else {
             System.dealloc(ptr, layout)
         }

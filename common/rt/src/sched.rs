@@ -140,6 +140,45 @@ pub fn prefault_stack(bytes: usize) {
     touch(bytes);
 }
 
+/// Keeps the heap resident and grows it now: glibc told to hand nothing
+/// back (no trim) and to serve large blocks from the heap too (no mmap of
+/// their own, which would be faulted in page by page as they fill), then
+/// `bytes` allocated, written and freed. Whatever the process later holds at
+/// once, up to `bytes`, reuses pages already resident, so its resident size
+/// is flat from the first minute, however a stall or a burst moves its
+/// high-water mark. The recipe of the Linux Foundation real-time wiki
+/// ("Memory for Real-time Applications").
+pub fn reserve_heap(bytes: usize) -> RtStep {
+    #[cfg(target_env = "gnu")]
+    {
+        // SAFETY: mallopt only sets glibc's allocator parameters; -1 as the
+        // trim threshold is "never" (it is read as unsigned).
+        let set = unsafe {
+            libc::mallopt(libc::M_TRIM_THRESHOLD, -1) == 1
+                && libc::mallopt(libc::M_MMAP_MAX, 0) == 1
+        };
+        if !set {
+            return RtStep::failed(
+                "heap reserve",
+                "glibc refused M_TRIM_THRESHOLD or M_MMAP_MAX",
+            );
+        }
+        // Not zeros: calloc may leave fresh pages untouched.
+        drop(std::hint::black_box(vec![0x5au8; bytes]));
+        RtStep::done(
+            "heap reserve",
+            format!("{} kB resident, kept", bytes / 1024),
+        )
+    }
+    #[cfg(not(target_env = "gnu"))]
+    {
+        RtStep::failed(
+            "heap reserve",
+            format!("{bytes} bytes: needs glibc's mallopt"),
+        )
+    }
+}
+
 /// The whole real-time setup of a loop process, as one report.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct RtReport {

@@ -18,7 +18,7 @@
 //! filled).
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -294,7 +294,7 @@ pub struct Spool<T: SpoolRow> {
     producer: rtrb::Producer<Slot<T>>,
     /// Until the writer starts (tests start it late).
     consumer: Option<rtrb::Consumer<Slot<T>>>,
-    file: Option<BufWriter<File>>,
+    file: Option<Batch>,
     /// Rows refused since the last one that fitted.
     pending_drops: u64,
     /// Rows refused in all.
@@ -322,12 +322,13 @@ impl<T: SpoolRow> Spool<T> {
             path: path.to_path_buf(),
             source,
         };
-        let mut file = BufWriter::with_capacity(1 << 20, File::create(path).map_err(create)?);
+        let mut file = File::create(path).map_err(create)?;
         let mut header = [0u8; HEADER_LEN as usize];
         let mut le = Le::new(&mut header);
         le.bytes(&SPOOL_MAGIC);
         le.u32s(&[SPOOL_VERSION, T::KIND as u32, slot_size::<T>() as u32, 0]);
         file.write_all(&header).map_err(create)?;
+        let file = Batch::new(file);
         let (mut producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(2));
         // Write every slot once: no page of the ring is first touched in the cycle.
         while producer.push(Slot::default()).is_ok() {}
@@ -439,10 +440,48 @@ impl<T: SpoolRow> Drop for Spool<T> {
     }
 }
 
+/// The writer's buffer: what one drain encoded, handed to the kernel in one
+/// write. Touched when the spool is made, so the writer's resident memory
+/// is the same in the first minute and the tenth hour; a `BufWriter`'s
+/// buffer is touched only as far as the longest drain so far reached (its
+/// high-water mark rose by 240 kB after one plant stop in `bench chaos`).
+struct Batch {
+    file: File,
+    bytes: Vec<u8>,
+}
+
+/// Bytes of a [`Batch`] (3 500 plant slots).
+const BATCH_BYTES: usize = 1 << 20;
+
+impl Batch {
+    fn new(file: File) -> Self {
+        let mut bytes = vec![0xa5u8; BATCH_BYTES]; // not zero: the pages are written now
+        bytes.clear();
+        Self { file, bytes }
+    }
+
+    fn write_all(&mut self, b: &[u8]) -> std::io::Result<()> {
+        if self.bytes.len() + b.len() > self.bytes.capacity() {
+            self.flush()?;
+        }
+        if b.len() > self.bytes.capacity() {
+            return self.file.write_all(b);
+        }
+        self.bytes.extend_from_slice(b);
+        Ok(())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let done = self.file.write_all(&self.bytes);
+        self.bytes.clear();
+        done
+    }
+}
+
 /// The writer thread: rows from the ring to the file until closed, then the trailer.
 fn write_rows<T: SpoolRow>(
     mut ring: rtrb::Consumer<Slot<T>>,
-    mut file: BufWriter<File>,
+    mut file: Batch,
     shared: &Shared,
 ) -> WriterEnd {
     let mut rows = 0;
@@ -459,7 +498,7 @@ fn write_rows<T: SpoolRow>(
             // Handed to the kernel at every drain, not when 1 MiB is
             // buffered: a process killed now loses at most the rows of
             // the last poll (seconds of them otherwise: `bench chaos`).
-            if error.is_none() && !file.buffer().is_empty() {
+            if error.is_none() && !file.bytes.is_empty() {
                 error = file.flush().err();
             }
             std::thread::park_timeout(WRITER_POLL);

@@ -368,6 +368,13 @@ impl Books<'_> {
                     None,
                     "it was stopped at the end but wrote no report".into(),
                 ),
+                (End::Killed, _) if p.whole => f.broke(
+                    WHAT,
+                    &p.name,
+                    None,
+                    None,
+                    "its record has a trailer though its writer was killed: a cut file read as whole".into(),
+                ),
                 (End::Killed, _) => {
                     let last = p.rows.last().map(|r| (r.seq, r.t_sample_ns));
                     let lost = self.seen_after_cut(p);
@@ -1109,6 +1116,31 @@ mod tests {
                 .iter()
                 .any(|v| v.invariant == "no process gives up while the loop runs"
                     && v.what.contains("LoopGone")),
+            "{:?}",
+            f.violations
+        );
+    }
+
+    #[test]
+    fn a_killed_plants_record_is_read_as_cut_and_a_whole_one_is_a_misread() {
+        let p = episode(STORM);
+        let (c, l) = (controller_of(&p), logger_of(&p));
+        let f = check(&p, &c, &l);
+        assert_eq!(f.violations, vec![]);
+        let last = p.rows.last().unwrap().seq;
+        assert_eq!(
+            f.accounts.plant_cut_after,
+            vec![("plant-1".to_string(), Some(last), 0)],
+            "the cut is named at its last whole row"
+        );
+        let mut whole = p.clone();
+        whole.whole = true;
+        let f = check(&whole, &c, &l);
+        assert!(
+            f.violations
+                .iter()
+                .any(|v| v.invariant == "every plant cycle accounted"
+                    && v.what.contains("trailer though its writer was killed")),
             "{:?}",
             f.violations
         );

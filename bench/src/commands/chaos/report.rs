@@ -428,11 +428,12 @@ fn buckets(
     plants: &[PlantEpisode],
     scenario: &Config,
     bucket: f64,
-) -> (Vec<f64>, Vec<bool>, Vec<bool>) {
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let t = |ns: u64| (ns as f64 - doc.start_ns as f64) * 1e-9;
-    // Per bucket: the largest |e|, any miss, any safe cycle.
+    // Per bucket: the largest |e|, and the share of its cycles missed and safe.
     let n = (doc.duration_s / bucket).ceil() as usize + 1;
-    let (mut err, mut miss, mut safe) = (vec![f64::NAN; n], vec![false; n], vec![false; n]);
+    let mut err = vec![f64::NAN; n];
+    let (mut cycles, mut miss, mut safe) = (vec![0u32; n], vec![0u32; n], vec![0u32; n]);
     for r in plants.iter().flat_map(|p| &p.rows) {
         let x = t(r.t_sample_ns);
         if !(0.0..=doc.duration_s).contains(&x) {
@@ -441,52 +442,63 @@ fn buckets(
         let i = (x / bucket) as usize;
         let e = (r.x[2] - scenario.reference.sample(r.sim_time).r).abs();
         err[i] = if err[i].is_nan() { e } else { err[i].max(e) };
-        miss[i] |= r.missed();
-        safe[i] |= r.safe();
+        cycles[i] += 1;
+        miss[i] += u32::from(r.missed());
+        safe[i] += u32::from(r.safe());
     }
-    (err, miss, safe)
+    let share = |k: &[u32]| -> Vec<f64> {
+        k.iter()
+            .zip(&cycles)
+            .map(|(&k, &n)| {
+                if n == 0 {
+                    0.0
+                } else {
+                    100.0 * f64::from(k) / f64::from(n)
+                }
+            })
+            .collect()
+    };
+    (err, share(&miss), share(&safe))
 }
 
-/// The strip under the timeline: misses and the safe state as marks.
+/// The strip under the timeline: the share of each bucket's cycles that
+/// missed their deadline and that the plant spent in its safe state. At an
+/// hour's scale every bucket holds some miss, so marks alone would be one
+/// solid line; the share tells a storm from a quiet stretch.
 fn marks_strip(
     bottom: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
     duration_s: f64,
     bucket: f64,
-    miss: &[bool],
-    safe: &[bool],
+    miss: &[f64],
+    safe: &[f64],
 ) -> Result<(), Box<dyn std::error::Error>> {
     let mut m = ChartBuilder::on(bottom)
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..duration_s, 0.0..3.0)?;
+        .build_cartesian_2d(0.0..duration_s, 0.0..100.0)?;
     m.configure_mesh()
-        .y_labels(4)
-        .y_label_formatter(&|v: &f64| match v.round() as i64 {
-            1 => "safe".into(),
-            2 => "miss".into(),
-            _ => String::new(),
-        })
+        .y_labels(5)
+        .y_desc("% of cycles")
         .x_desc("t (s)")
         .draw()?;
-    let marks = |flags: &[bool], y: f64| {
-        flags
-            .iter()
+    let at = |v: &[f64]| {
+        v.iter()
             .enumerate()
-            .filter(|(_, on)| **on)
-            .map(move |(i, _)| (i as f64 * bucket, y))
+            .map(|(i, &p)| (i as f64 * bucket, p))
             .collect::<Vec<_>>()
     };
-    m.draw_series(
-        marks(miss, 2.0)
-            .into_iter()
-            .map(|p| Circle::new(p, 2, RED.filled())),
-    )?;
-    m.draw_series(
-        marks(safe, 1.0)
-            .into_iter()
-            .map(|p| Circle::new(p, 2, RGBColor(255, 127, 14).filled())),
-    )?;
+    m.draw_series(AreaSeries::new(at(miss), 0.0, RED.mix(0.35)).border_style(RED))?
+        .label("missed")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], RED.filled()));
+    let orange = RGBColor(255, 127, 14);
+    m.draw_series(LineSeries::new(at(safe), orange.stroke_width(2)))?
+        .label("in the safe state")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 12, y)], orange.stroke_width(2)));
+    m.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     Ok(())
 }
 

@@ -65,6 +65,8 @@ pub struct Args {
     /// Also record the loop into FILE, a binary recording `bench replay`
     /// feeds to a controller (docs/replay.md); the seqs this logger lost
     /// are marked. Start it before the loop: a recording must start at seq 0.
+    /// A restarted plant's episode goes to FILE with `.episode<n>` before
+    /// its extension (as does --mcap's).
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
     /// Also write the loop as MCAP into FILE while it runs, for Foxglove:

@@ -65,10 +65,26 @@ impl LiveMcap {
     }
 }
 
-/// What the recorders wrote, or why they failed.
+/// What the recorders wrote, a file per plant episode, or why they failed.
+#[derive(Default)]
 pub struct Written {
-    pub fjr: Option<Result<(PathBuf, Trailer), RecordingError>>,
-    pub mcap: Option<Result<(PathBuf, McapCounts), ExportError>>,
+    pub fjr: Vec<Result<(PathBuf, Trailer), RecordingError>>,
+    pub mcap: Vec<Result<(PathBuf, McapCounts), ExportError>>,
+}
+
+/// The n-th episode's file beside `first` (the first episode's).
+pub fn episode_path(first: &Path, episode: u32) -> PathBuf {
+    if episode <= 1 {
+        return first.to_path_buf();
+    }
+    let stem = first
+        .file_stem()
+        .map_or("recording".into(), |s| s.to_string_lossy());
+    let name = match first.extension() {
+        Some(ext) => format!("{stem}.episode{episode}.{}", ext.to_string_lossy()),
+        None => format!("{stem}.episode{episode}"),
+    };
+    first.with_file_name(name)
 }
 
 /// Why `--record` cannot start.
@@ -85,10 +101,22 @@ pub enum FjrError {
     Mcap(#[from] ExportError),
 }
 
-/// The recording being written (`--record`, `--mcap` or both: the same rows).
+/// The recording being written (`--record`, `--mcap` or both: the same
+/// rows), a file (or two) per plant episode: a recording holds one
+/// episode, whose header says where it starts, and a restarted plant
+/// counts from seq 0 again. The first episode goes to the paths given,
+/// the n-th to `<stem>.episode<n>.<ext>` beside them.
 pub struct FjrOut {
     rows: Assembler,
     sinks: Sinks,
+    /// What a new episode's files need.
+    record: Option<PathBuf>,
+    mcap: Option<PathBuf>,
+    prefix: String,
+    cfg: Option<Config>,
+    episode: u32,
+    /// The files of the episodes before this one, finished.
+    earlier: Written,
 }
 
 /// Where the settled rows go.
@@ -113,42 +141,47 @@ impl FjrOut {
         config: Option<&Path>,
     ) -> Result<Self, FjrError> {
         let cfg = config.map(Config::from_file).transpose()?;
-        let file = record
-            .map(|path| {
-                File::create(path).map_err(|source| FjrError::Create {
-                    path: path.to_path_buf(),
-                    source,
-                })
-            })
-            .transpose()?;
-        let mcap = mcap
-            .map(|path| {
-                let file = File::create(path).map_err(|source| ExportError::Output {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
-                Ok::<_, ExportError>(LiveMcap {
-                    path: path.to_path_buf(),
-                    file: Some(file),
-                    out: None,
-                    flushed: Instant::now(),
-                    error: None,
-                })
-            })
-            .transpose()?;
-        let mut meta = Meta::new("logger-proc", prefix, 0.0);
-        meta.scenario_toml = cfg.as_ref().map(Config::to_toml);
+        let sinks = Sinks::create(record, mcap, prefix, cfg.as_ref())?;
         Ok(Self {
-            rows: Assembler::new(cfg.map(|c| c.sim.rate)),
-            sinks: Sinks {
-                path: record.map(Path::to_path_buf),
-                file,
-                writer: None,
-                mcap,
-                meta,
-                error: None,
-            },
+            rows: Assembler::new(cfg.as_ref().map(|c| c.sim.rate)),
+            sinks,
+            record: record.map(Path::to_path_buf),
+            mcap: mcap.map(Path::to_path_buf),
+            prefix: prefix.to_string(),
+            cfg,
+            episode: 1,
+            earlier: Written::default(),
         })
+    }
+
+    /// The plant episode being recorded, from 1.
+    pub fn episode(&self) -> u32 {
+        self.episode
+    }
+
+    /// Ends this episode's files at a plant restart (`s`, at or below the
+    /// newest seq, is the new episode's first sample) and opens the next
+    /// episode's. Its tail is unknown, as after a signal: the rows the
+    /// buffers still held when the plant went are marked lost.
+    /// A file that cannot be made fails that episode's recording, and is
+    /// reported with it at the end.
+    fn next_episode(&mut self, s: &SensorSample) {
+        let n = self.episode + 1;
+        let record = self.record.as_deref().map(|p| episode_path(p, n));
+        let mcap = self.mcap.as_deref().map(|p| episode_path(p, n));
+        let sinks = Sinks::for_episode(
+            record.as_deref(),
+            mcap.as_deref(),
+            &self.prefix,
+            self.cfg.as_ref(),
+        );
+        let rows = self.rows.next_episode(s);
+        let old_rows = std::mem::replace(&mut self.rows, rows);
+        let old_sinks = std::mem::replace(&mut self.sinks, sinks);
+        let done = Self::finish_episode(old_rows, old_sinks, false);
+        self.earlier.fjr.extend(done.fjr);
+        self.earlier.mcap.extend(done.mcap);
+        self.episode = n;
     }
 
     /// The longest sleep between drains that keeps the sensor buffer from
@@ -157,7 +190,19 @@ impl FjrOut {
         self.rows.max_poll()
     }
 
+    /// A sensor sample; at or below the newest seq it begins a new plant
+    /// episode, and so the next episode's files.
     pub fn sensor(&mut self, s: &SensorSample) {
+        if self.rows.begins_episode(s) {
+            self.next_episode(s);
+            common::say!(
+                "logger-proc: the plant restarted (seq {} after {}): plant episode {} is recorded to {}",
+                s.seq,
+                self.rows_before(),
+                self.episode(),
+                self.paths_now()
+            );
+        }
         self.rows.sensor(s);
     }
 
@@ -180,16 +225,111 @@ impl FjrOut {
         self.rows.end_drain(&mut |row| sinks.write(rate, row));
     }
 
-    /// Writes what is left and the trailers; `ended`: the loop sent END.
-    pub fn finish(mut self, ended: bool) -> Written {
-        let rate = self.rows.rate();
-        let sinks = &mut self.sinks;
-        self.rows.finish(ended, &mut |row| sinks.write(rate, row));
-        self.sinks.finish(rate)
+    /// Writes what is left and the trailers, every episode's files in
+    /// order; `ended`: the loop sent END.
+    pub fn finish(self, ended: bool) -> Written {
+        let mut all = self.earlier;
+        let last = Self::finish_episode(self.rows, self.sinks, ended);
+        all.fjr.extend(last.fjr);
+        all.mcap.extend(last.mcap);
+        all
+    }
+
+    fn finish_episode(mut rows: Assembler, mut sinks: Sinks, ended: bool) -> Written {
+        let rate = rows.rate();
+        rows.finish(ended, &mut |row| sinks.write(rate, row));
+        sinks.finish(rate)
+    }
+
+    /// The last sensor seq of the episode before (for what is said at a restart).
+    fn rows_before(&self) -> String {
+        self.earlier
+            .fjr
+            .last()
+            .and_then(|r| r.as_ref().ok())
+            .and_then(|(_, t)| t.last_seq())
+            .map_or("an episode".into(), |s| format!("seq {s}"))
+    }
+
+    fn paths_now(&self) -> String {
+        let n = self.episode;
+        [self.record.as_deref(), self.mcap.as_deref()]
+            .into_iter()
+            .flatten()
+            .map(|p| episode_path(p, n).display().to_string())
+            .collect::<Vec<_>>()
+            .join(" and ")
     }
 }
 
 impl Sinks {
+    /// The first episode's sinks: a file that cannot be created refuses the run.
+    fn create(
+        record: Option<&Path>,
+        mcap: Option<&Path>,
+        prefix: &str,
+        cfg: Option<&Config>,
+    ) -> Result<Self, FjrError> {
+        let mut sinks = Self::for_episode(record, mcap, prefix, cfg);
+        if let Some(RecordingError::Write { path, source }) = sinks.error.take() {
+            return Err(FjrError::Create { path, source });
+        }
+        if let Some(e) = sinks.mcap.as_mut().and_then(|m| m.error.take()) {
+            return Err(FjrError::Mcap(e));
+        }
+        Ok(sinks)
+    }
+
+    /// A later episode's sinks: a file that cannot be created is this
+    /// episode's error, said with the others at the end.
+    fn for_episode(
+        record: Option<&Path>,
+        mcap: Option<&Path>,
+        prefix: &str,
+        cfg: Option<&Config>,
+    ) -> Self {
+        let mut meta = Meta::new("logger-proc", prefix, 0.0);
+        meta.scenario_toml = cfg.map(Config::to_toml);
+        let (file, error) = match record.map(File::create) {
+            None => (None, None),
+            Some(Ok(f)) => (Some(f), None),
+            Some(Err(source)) => (
+                None,
+                Some(RecordingError::Write {
+                    path: record.unwrap().to_path_buf(),
+                    source,
+                }),
+            ),
+        };
+        let mcap = mcap.map(|path| {
+            let (file, error) = match File::create(path) {
+                Ok(f) => (Some(f), None),
+                Err(source) => (
+                    None,
+                    Some(ExportError::Output {
+                        path: path.to_path_buf(),
+                        source,
+                    }),
+                ),
+            };
+            LiveMcap {
+                path: path.to_path_buf(),
+                file,
+                out: None,
+                flushed: Instant::now(),
+                error,
+            }
+        });
+        Self {
+            path: record.map(Path::to_path_buf),
+            file,
+            writer: None,
+            mcap,
+            meta,
+            error,
+        }
+    }
+
     fn write(&mut self, rate: Option<f64>, row: &Row) {
         if self.meta.rate_hz == 0.0 {
             self.meta.rate_hz = rate.unwrap_or(0.0);
@@ -222,8 +362,13 @@ impl Sinks {
         }
         let mcap = self.mcap.take().map(|m| m.finish(&self.meta));
         Written {
-            fjr: self.path.take().map(|path| self.finish_fjr(path)),
-            mcap,
+            fjr: self
+                .path
+                .take()
+                .map(|path| self.finish_fjr(path))
+                .into_iter()
+                .collect(),
+            mcap: mcap.into_iter().collect(),
         }
     }
 
@@ -294,7 +439,7 @@ mod tests {
             cycle(&mut o, k, k != 4 && k != 5);
             o.end_drain();
         }
-        let (path, t) = o.finish(true).fjr.unwrap().unwrap();
+        let (path, t) = o.finish(true).fjr.remove(0).unwrap();
         assert_eq!((t.rows, t.answered, t.lost), (10, 8, 0));
         let r = rows(&path);
         assert_eq!(r[6].coasted, 2);
@@ -330,7 +475,7 @@ mod tests {
             });
         }
         o.end_drain();
-        let (path, t) = o.finish(true).fjr.unwrap().unwrap();
+        let (path, t) = o.finish(true).fjr.remove(0).unwrap();
         let r = rows(&path);
         assert!(r[0].answered() && !r[0].lost());
         assert!(r[1].lost() && r[99].lost(), "{:?}", r[1]);
@@ -355,11 +500,112 @@ mod tests {
         o.sensor(&sample(2));
         o.end_drain();
         // Stopped by a signal: seq 2's answer may still have been on its way.
-        let (path, _) = o.finish(false).fjr.unwrap().unwrap();
+        let (path, _) = o.finish(false).fjr.remove(0).unwrap();
         let r = rows(&path);
         assert_eq!(
             r.iter().map(Row::lost).collect::<Vec<_>>(),
             [false, true, true]
+        );
+    }
+
+    /// The sensor sample of `seq` in a plant episode whose clock starts at `t0` (ns).
+    fn sense(o: &mut FjrOut, seq: u64, t0: u64) {
+        o.sensor(&SensorSample {
+            seq,
+            t_sample_ns: t0 + seq * 1_000_000,
+            sim_time: seq as f64 * 1e-3,
+            ..Default::default()
+        });
+    }
+
+    /// The rest of that cycle: the answer (u = `u0` + seq, so that rows
+    /// tell the episodes apart), its telemetry, the plant's state.
+    fn answer(o: &mut FjrOut, seq: u64, t0: u64, u0: f64) {
+        let t = t0 + seq * 1_000_000;
+        o.torque(&TorqueSample {
+            seq,
+            t_sample_ns: t,
+            u: u0 + seq as f64,
+            ..Default::default()
+        });
+        o.telemetry(&Telemetry {
+            seq,
+            t_recv_ns: t + 10,
+            u: u0 + seq as f64,
+            ..Default::default()
+        });
+        o.state(&PlantState {
+            seq,
+            t_sample_ns: t,
+            ..Default::default()
+        });
+    }
+
+    #[test]
+    fn a_restarted_plant_is_recorded_to_a_file_of_its_own_without_the_old_episodes_rows() {
+        let mut o = out("restart.fjr");
+        let (t1, t2) = (1_000_000_000, 5_000_000_000);
+        for k in 0..50 {
+            sense(&mut o, k, t1);
+            answer(&mut o, k, t1, 0.0);
+            o.end_drain();
+        }
+        // The plant restarts at seq 0; the drain that brings its first
+        // sample still brings an old answer and its telemetry (seq 5, in
+        // the observer's deeper buffers), and the new controller never
+        // answers seq 5: the old answer must not pass for it.
+        sense(&mut o, 0, t2);
+        assert_eq!(o.episode(), 2);
+        o.torque(&TorqueSample {
+            seq: 5,
+            t_sample_ns: t1 + 5_000_000,
+            u: 5.0,
+            ..Default::default()
+        });
+        o.telemetry(&Telemetry {
+            seq: 5,
+            t_recv_ns: t1 + 5_000_010,
+            u: 5.0,
+            ..Default::default()
+        });
+        answer(&mut o, 0, t2, 1000.0);
+        o.end_drain();
+        for k in 1..30 {
+            sense(&mut o, k, t2);
+            if k == 5 {
+                o.state(&PlantState {
+                    seq: k,
+                    t_sample_ns: t2 + k * 1_000_000,
+                    ..Default::default()
+                });
+            } else {
+                answer(&mut o, k, t2, 1000.0);
+            }
+            o.end_drain();
+        }
+        let w = o.finish(true);
+        assert_eq!(w.fjr.len(), 2, "a recording per plant episode");
+        let (first, e1) = w.fjr[0].as_ref().unwrap();
+        let (second, e2) = w.fjr[1].as_ref().unwrap();
+        assert_eq!(second.file_name().unwrap(), "restart.episode2.fjr");
+        assert_eq!((e1.first_seq, e1.last_seq()), (0, Some(49)));
+        assert_eq!(
+            (e2.first_seq, e2.last_seq(), e2.answered, e2.lost),
+            (0, Some(29), 29, 0)
+        );
+        let old = rows(first);
+        assert!(old.iter().all(|r| r.answered() && r.u < 50.0));
+        let new = rows(second);
+        assert_eq!(new.len(), 30);
+        assert!(
+            !new[5].answered(),
+            "seq 5 of the new episode went unanswered"
+        );
+        assert!(
+            new.iter()
+                .enumerate()
+                .all(|(k, r)| r.seq == k as u64 && (k == 5 || r.u == 1000.0 + k as f64)),
+            "the new episode's rows hold only its own answers"
         );
     }
 }

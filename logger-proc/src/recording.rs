@@ -199,7 +199,7 @@ impl Recorder<'_> {
         self.write_ready(true);
         let (rows_written, csv_error) = self.csv.finish();
         let written = self.fjr.map(|f| f.finish(end == EndReason::End));
-        let (fjr, mcap) = written.map_or((None, None), |w| (w.fjr, w.mcap));
+        let (fjr, mcap) = written.map_or((Vec::new(), Vec::new()), |w| (w.fjr, w.mcap));
         self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
         self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
         Recorded {

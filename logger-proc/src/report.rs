@@ -31,10 +31,10 @@ pub struct Recorded {
     pub end: EndReason,
     pub rows_written: u64,
     pub csv_error: Option<CsvError>,
-    /// `--record`: the recording and its counts, or why it failed.
-    pub fjr: Option<Result<(PathBuf, Trailer), RecordingError>>,
-    /// `--mcap`: the file and its counts, or why it failed.
-    pub mcap: Option<Result<(PathBuf, McapCounts), ExportError>>,
+    /// `--record`: each plant episode's recording and its counts, or why it failed.
+    pub fjr: Vec<Result<(PathBuf, Trailer), RecordingError>>,
+    /// `--mcap`: each plant episode's file and its counts, or why it failed.
+    pub mcap: Vec<Result<(PathBuf, McapCounts), ExportError>>,
 }
 
 /// Says what was recorded, writes the JSON; the exit code: 1 when a file
@@ -69,8 +69,8 @@ pub fn finish(args: &Args, run: Recorded) -> ExitCode {
     if let Some(e) = &json_error {
         common::say!("logger-proc: error: {e}");
     }
-    let fjr_failed = match &run.fjr {
-        Some(Ok((path, t))) => {
+    let fjr_failed = run.fjr.iter().fold(false, |failed, r| match r {
+        Ok((path, t)) => {
             common::say!(
                 "logger-proc: recording {}: seq {}..{}, {} answered, {} lost",
                 path.display(),
@@ -79,16 +79,15 @@ pub fn finish(args: &Args, run: Recorded) -> ExitCode {
                 t.answered,
                 t.lost
             );
-            false
+            failed
         }
-        Some(Err(e)) => {
+        Err(e) => {
             common::say!("logger-proc: error: recording: {e}");
             true
         }
-        None => false,
-    };
-    let mcap_failed = match &run.mcap {
-        Some(Ok((path, c))) => {
+    });
+    let mcap_failed = run.mcap.iter().fold(false, |failed, r| match r {
+        Ok((path, c)) => {
             common::say!(
                 "logger-proc: mcap {}: {} rows as {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents",
                 path.display(),
@@ -99,14 +98,13 @@ pub fn finish(args: &Args, run: Recorded) -> ExitCode {
                 c.telemetry,
                 c.incidents
             );
-            false
+            failed
         }
-        Some(Err(e)) => {
+        Err(e) => {
             common::say!("logger-proc: error: mcap: {e}");
             true
         }
-        None => false,
-    };
+    });
     if run.csv_error.is_some() || json_error.is_some() || fjr_failed || mcap_failed {
         ExitCode::FAILURE
     } else if run.end == EndReason::Signal {

@@ -222,17 +222,22 @@ fn read(
     let mut last_sample = Instant::now();
     let mut ended = false;
     loop {
+        let mut batch = Vec::new();
         let mut n = taps.sensor.drain(|s| {
             if s.flags & common::msg::flags::END != 0 {
                 ended = true;
             } else {
+                if rows.begins_episode(s) {
+                    // A restarted plant: the old episode's rows out, its tail unknown.
+                    rows.finish(false, &mut |r| batch.push(*r));
+                    *rows = rows.next_episode(s);
+                }
                 rows.sensor(s);
             }
         })?;
         n += taps.torque.drain(|t| rows.torque(t))?;
         n += taps.state.drain(|p| rows.state(p))?;
         n += taps.telemetry.drain(|t| rows.telemetry(t))?;
-        let mut batch = Vec::new();
         rows.end_drain(&mut |r| batch.push(*r));
         if n > 0 {
             last_sample = Instant::now();

@@ -104,6 +104,9 @@ pub struct Assembler {
     last_answered: Option<u64>,
     /// Two samples to measure the rate from: (seq, sim_time).
     rate_from: Option<((u64, f64), (u64, f64))>,
+    /// Samples stamped before this (CLOCK_MONOTONIC ns) are an earlier
+    /// plant episode's ([`Assembler::next_episode`]).
+    since_ns: u64,
 }
 
 impl Assembler {
@@ -122,7 +125,25 @@ impl Assembler {
             next: None,
             last_answered: None,
             rate_from: None,
+            since_ns: 0,
         }
+    }
+
+    /// Whether `s` begins a new plant episode: a restarted plant counts
+    /// from seq 0 again, and seqs only grow within one episode.
+    pub fn begins_episode(&self, s: &SensorSample) -> bool {
+        self.tracks[SENSOR].last.is_some_and(|last| s.seq <= last)
+    }
+
+    /// The rows of the episode `s` begins (after [`Assembler::finish`] of
+    /// this one), at the rate given to this one. A sample stamped before
+    /// `s` (sensor, torque and plant-state by `t_sample_ns`, telemetry by
+    /// when its sample came) belongs to an episode before, still in a
+    /// buffer, and is left out: seqs alone would mix the two.
+    pub fn next_episode(&self, s: &SensorSample) -> Self {
+        let mut next = Self::new(self.rate);
+        next.since_ns = s.t_sample_ns;
+        next
     }
 
     /// The longest sleep between drains that keeps the 64-sample sensor
@@ -146,6 +167,9 @@ impl Assembler {
     }
 
     pub fn sensor(&mut self, s: &SensorSample) {
+        if s.t_sample_ns < self.since_ns {
+            return;
+        }
         self.tracks[SENSOR].saw(s.seq);
         if self.first.is_none() {
             self.first = Some(s.seq);
@@ -160,6 +184,9 @@ impl Assembler {
     }
 
     pub fn torque(&mut self, t: &TorqueSample) {
+        if t.t_sample_ns < self.since_ns {
+            return;
+        }
         self.tracks[TORQUE].saw(t.seq);
         if let Some(r) = self.row(t.seq) {
             // The telemetry may have set u already: the torque's is the one sent.
@@ -168,6 +195,9 @@ impl Assembler {
     }
 
     pub fn state(&mut self, p: &PlantState) {
+        if p.t_sample_ns < self.since_ns {
+            return;
+        }
         self.tracks[STATE].saw(p.seq);
         if let Some(r) = self.row(p.seq) {
             r.set_state(p);
@@ -175,6 +205,9 @@ impl Assembler {
     }
 
     pub fn telemetry(&mut self, t: &Telemetry) {
+        if t.t_recv_ns < self.since_ns {
+            return;
+        }
         self.tracks[TELEMETRY].saw(t.seq);
         if let Some(r) = self.row(t.seq) {
             r.set_telemetry(t);

@@ -1,6 +1,6 @@
 //! Real-time practice as small functions that report what they could do:
 //! the injected loop clock ([`clock`]); scheduling, pinning, `mlockall` and
-//! the stack prefault ([`sched`]); the CPU wake-up latency request
+//! the stack prefault and the heap reserve ([`sched`]); the CPU wake-up latency request
 //! ([`pm_qos`]); the monotonic clock and absolute-time
 //! waits ([`time`]); the stop flag of SIGINT/SIGTERM ([`signals`]); what
 //! the machine offers ([`probe`]) and what the loop cost it ([`cpu`]); the

@@ -1111,14 +1111,7 @@ mod tests {
         );
         l.report = Some(logger_report(0, LoggerEnd::LoopGone));
         let f = books(&l);
-        assert!(
-            f.violations
-                .iter()
-                .any(|v| v.invariant == "no process gives up while the loop runs"
-                    && v.what.contains("LoopGone")),
-            "{:?}",
-            f.violations
-        );
+        assert_broke(&f, "no process gives up while the loop runs", "LoopGone");
     }
 
     #[test]
@@ -1136,12 +1129,20 @@ mod tests {
         let mut whole = p.clone();
         whole.whole = true;
         let f = check(&whole, &c, &l);
+        assert_broke(
+            &f,
+            "every plant cycle accounted",
+            "trailer though its writer was killed",
+        );
+    }
+
+    /// `f` holds a violation of `invariant` whose text holds `needle`.
+    fn assert_broke(f: &Findings, invariant: &str, needle: &str) {
         assert!(
             f.violations
                 .iter()
-                .any(|v| v.invariant == "every plant cycle accounted"
-                    && v.what.contains("trailer though its writer was killed")),
-            "{:?}",
+                .any(|v| v.invariant == invariant && v.what.contains(needle)),
+            "no '{invariant}' naming '{needle}' in {:?}",
             f.violations
         );
     }

@@ -51,7 +51,16 @@ pub struct Life {
     started: Option<Instant>,
     #[serde(skip)]
     readings: Vec<Reading>,
+    /// The last [`HELD`] quiet readings.
+    #[serde(skip)]
+    recent: std::collections::VecDeque<Reading>,
 }
+
+/// A descriptor or thread more counts once it is held this many quiet
+/// readings (seconds) in a row at the end of a life: a leak stays, while
+/// a file the process opens for a moment (the flight recorder's dump,
+/// 0.3 s here) is no leak, and a reading may fall inside it.
+pub const HELD: usize = 3;
 
 impl Life {
     fn new(process: &str, pid: u32, episode: usize) -> Self {
@@ -67,19 +76,22 @@ impl Life {
             samples: 0,
             started: None,
             readings: Vec::new(),
+            recent: std::collections::VecDeque::with_capacity(HELD + 1),
         }
     }
 
     /// Growth of private memory from the first half of its settled life
     /// to the second (kB), and of descriptors and threads from settled to
-    /// last. A leak grows on; a high-water mark (a peer's connection, freed
-    /// but kept by the allocator) does not, so the halves tell them apart.
+    /// the least of its last [`HELD`] quiet readings. A leak grows on; a
+    /// high-water mark (a peer's connection, freed but kept by the
+    /// allocator) does not, so the halves tell them apart.
     pub fn growth(&self) -> Option<(i64, i64, i64)> {
         let (s, l) = (self.settled?, self.last?);
+        let least = |f: fn(&Reading) -> u64| self.recent.iter().map(f).min().unwrap_or(f(&l));
         Some((
             self.second_half_rss_kb as i64 - self.first_half_rss_kb as i64,
-            l.fds as i64 - s.fds as i64,
-            l.threads as i64 - s.threads as i64,
+            least(|r| r.fds) as i64 - s.fds as i64,
+            least(|r| r.threads) as i64 - s.threads as i64,
         ))
     }
 
@@ -96,6 +108,10 @@ impl Life {
         if quiet {
             self.settled.get_or_insert(r);
             self.last = Some(r);
+            self.recent.push_back(r);
+            if self.recent.len() > HELD {
+                self.recent.pop_front();
+            }
         }
         self.most_vm_rss_kb = self.most_vm_rss_kb.max(r.vm_rss_kb);
         let half = self.readings.len().div_ceil(2);
@@ -238,14 +254,20 @@ mod tests {
         // Within the slack: flat.
         let slow: Vec<_> = (0..8).map(|i| r(1000 + 10 * i, 10, 3)).collect();
         assert_eq!(life(&slow).flat(64), Some(true));
-        // One descriptor or thread more at the end than when it settled.
+        // One descriptor or thread more than when it settled, held over
+        // the last HELD readings: not flat.
+        let held = |fds: u64, threads: u64| {
+            let mut v = vec![r(1000, 10, 3)];
+            v.extend(std::iter::repeat_n(r(1000, fds, threads), HELD));
+            life(&v).flat(64)
+        };
+        assert_eq!(held(11, 3), Some(false));
+        assert_eq!(held(10, 4), Some(false));
+        assert_eq!(held(10, 3), Some(true));
+        // Open for a moment in the last reading (a flight-recorder dump): flat.
         assert_eq!(
-            life(&[r(1000, 10, 3), r(1000, 11, 3)]).flat(64),
-            Some(false)
-        );
-        assert_eq!(
-            life(&[r(1000, 10, 3), r(1000, 10, 4)]).flat(64),
-            Some(false)
+            life(&[r(1000, 10, 3), r(1000, 10, 3), r(1000, 11, 3)]).flat(64),
+            Some(true)
         );
         assert_eq!(life(&[]).flat(64), None);
         // A reading while a peer was dead does not count for descriptors.

@@ -7,17 +7,6 @@ use std::process::Command;
 
 use integration_tests::bin;
 
-/// The finding of `bench chaos` still open (docs/reliability.md 11): a
-/// life's private memory growing with the churn (by 72 to 384 kB in 34 of
-/// 198 lives of the hour). A violation must be that and only that;
-/// descriptors and threads must stay flat.
-fn known_open(v: &serde_json::Value) -> bool {
-    let what = v["what"].as_str().unwrap_or("");
-    let invariant = v["invariant"].as_str().unwrap_or("");
-    invariant.starts_with("resources flat over a life")
-        && what.contains("+0 descriptors, +0 threads")
-}
-
 /// Each storm's loop takes both cores: one at a time.
 static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
@@ -56,8 +45,6 @@ fn a_seeded_minute_of_chaos_keeps_every_invariant_and_accounts_every_cycle() {
         .unwrap();
     let err = String::from_utf8_lossy(&run.stderr);
     let out = String::from_utf8_lossy(&run.stdout);
-    // Exit 1 while the known open violation shows (below), else 0.
-    assert!(matches!(run.status.code(), Some(0 | 1)), "{out}\n{err}");
     // The schedule printed before the run is the seeded one.
     assert_eq!(schedule_lines(&err), planned);
     let doc: serde_json::Value =
@@ -68,16 +55,9 @@ fn a_seeded_minute_of_chaos_keeps_every_invariant_and_accounts_every_cycle() {
         doc["schedule"]["injections"].as_array().unwrap().len(),
         planned.len()
     );
-    // Every invariant holds but the two open and named findings.
-    let broken: Vec<&serde_json::Value> = doc["violations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|v| !known_open(v))
-        .collect();
-    assert!(broken.is_empty(), "{broken:?}\n{out}");
-    let clean = doc["violations"].as_array().unwrap().is_empty();
-    assert_eq!(run.status.code(), Some(if clean { 0 } else { 1 }), "{out}");
+    // Every invariant holds.
+    assert_eq!(doc["violations"], serde_json::json!([]), "{out}");
+    assert_eq!(run.status.code(), Some(0), "{out}\n{err}");
     assert_eq!(doc["accounts"]["unaccounted"], 0, "{out}");
     for k in doc["kinds"].as_array().unwrap() {
         assert!(k["injected"].as_u64().unwrap() >= 1, "{k}");

@@ -82,6 +82,47 @@ fn running(prefix: &str, past: u64) {
     );
 }
 
+fn recording_logger(prefix: &str, dir: &Path) -> Reaped {
+    Reaped(Some(
+        Command::new(bin("logger-proc"))
+            .args(["--prefix", prefix, "--out"])
+            .arg(dir.join("logger.csv"))
+            .arg("--record")
+            .arg(dir.join("loop.fjr"))
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ))
+}
+
+/// The logger ended on the new plant's END, its recording in two files:
+/// the first episode's ended at the restart, the second holds only the
+/// new episode's rows, each what the offline run has.
+fn assert_recorded_per_episode(logger: Reaped, dir: &Path, sim: &common::sim::SimRun) {
+    let (code, err) = finished(logger);
+    assert_eq!(code, Some(0), "logger-proc: {err}");
+    assert!(
+        err.contains("plant episode 2 is recorded to") && err.contains("loop.episode2.fjr"),
+        "{err}"
+    );
+    let first = flexjoint_recording::Recording::open(&dir.join("loop.fjr")).unwrap();
+    assert!(
+        first.trailer.last_seq().is_some_and(|s| s >= 300),
+        "{:?}",
+        first.trailer
+    );
+    let second = flexjoint_recording::Recording::open(&dir.join("loop.episode2.fjr")).unwrap();
+    assert_eq!(second.trailer.first_seq, 0);
+    let rows: Vec<_> = second.rows().unwrap().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 1000, "{:?}", second.trailer);
+    let mut answered = 0;
+    for (k, r) in rows.iter().enumerate().filter(|(_, r)| r.answered()) {
+        assert_eq!((r.seq, r.u), (k as u64, sim.rows[k].u), "recorded row {k}");
+        answered += 1;
+    }
+    assert!(answered > 0, "{:?}", second.trailer);
+}
+
 #[test]
 fn a_plant_restarted_within_the_timeout_is_a_new_episode_served_from_the_start() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
@@ -90,16 +131,7 @@ fn a_plant_restarted_within_the_timeout_is_a_new_episode_served_from_the_start()
     // Lockstep: both episodes are then exact on any machine.
     let c = controller(&prefix, "20", c_dir.path());
     // A logger recording across the restart: a file per plant episode.
-    let logger = Reaped(Some(
-        Command::new(bin("logger-proc"))
-            .args(["--prefix", &prefix, "--out"])
-            .arg(c_dir.path().join("logger.csv"))
-            .arg("--record")
-            .arg(c_dir.path().join("loop.fjr"))
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    ));
+    let logger = recording_logger(&prefix, c_dir.path());
     let mut first = plant(&prefix, &["--lockstep", "--duration", "600"], p1_dir.path());
     running(&prefix, 300);
     let mut dead = first.take();
@@ -153,32 +185,7 @@ fn a_plant_restarted_within_the_timeout_is_a_new_episode_served_from_the_start()
     assert!(tel.len() > 1300, "the first episode was answered past 300");
     assert_eq!(rep.answered, tel.len() as u64);
 
-    // The logger ended on the new plant's END, its recording in two files:
-    // the first episode's ended at the restart, the second holds only the
-    // new episode's rows, each what the offline run has.
-    let (code, err) = finished(logger);
-    assert_eq!(code, Some(0), "logger-proc: {err}");
-    assert!(
-        err.contains("plant episode 2 is recorded to") && err.contains("loop.episode2.fjr"),
-        "{err}"
-    );
-    let first = flexjoint_recording::Recording::open(&c_dir.path().join("loop.fjr")).unwrap();
-    assert!(
-        first.trailer.last_seq().is_some_and(|s| s >= 300),
-        "{:?}",
-        first.trailer
-    );
-    let second =
-        flexjoint_recording::Recording::open(&c_dir.path().join("loop.episode2.fjr")).unwrap();
-    assert_eq!(second.trailer.first_seq, 0);
-    let rows: Vec<_> = second.rows().unwrap().map(Result::unwrap).collect();
-    assert_eq!(rows.len(), 1000, "{:?}", second.trailer);
-    let mut answered = 0;
-    for (k, r) in rows.iter().enumerate().filter(|(_, r)| r.answered()) {
-        assert_eq!((r.seq, r.u), (k as u64, sim.rows[k].u), "recorded row {k}");
-        answered += 1;
-    }
-    assert!(answered > 0, "{:?}", second.trailer);
+    assert_recorded_per_episode(logger, c_dir.path(), &sim);
 }
 
 #[test]

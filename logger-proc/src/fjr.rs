@@ -72,6 +72,14 @@ pub struct Written {
     pub mcap: Vec<Result<(PathBuf, McapCounts), ExportError>>,
 }
 
+impl Written {
+    /// `later`'s files after these.
+    fn extend(&mut self, later: Written) {
+        self.fjr.extend(later.fjr);
+        self.mcap.extend(later.mcap);
+    }
+}
+
 /// The n-th episode's file beside `first` (the first episode's).
 pub fn episode_path(first: &Path, episode: u32) -> PathBuf {
     if episode <= 1 {
@@ -178,9 +186,8 @@ impl FjrOut {
         let rows = self.rows.next_episode(s);
         let old_rows = std::mem::replace(&mut self.rows, rows);
         let old_sinks = std::mem::replace(&mut self.sinks, sinks);
-        let done = Self::finish_episode(old_rows, old_sinks, false);
-        self.earlier.fjr.extend(done.fjr);
-        self.earlier.mcap.extend(done.mcap);
+        self.earlier
+            .extend(Self::finish_episode(old_rows, old_sinks, false));
         self.episode = n;
     }
 
@@ -229,9 +236,7 @@ impl FjrOut {
     /// order; `ended`: the loop sent END.
     pub fn finish(self, ended: bool) -> Written {
         let mut all = self.earlier;
-        let last = Self::finish_episode(self.rows, self.sinks, ended);
-        all.fjr.extend(last.fjr);
-        all.mcap.extend(last.mcap);
+        all.extend(Self::finish_episode(self.rows, self.sinks, ended));
         all
     }
 
@@ -290,13 +295,13 @@ impl Sinks {
     ) -> Self {
         let mut meta = Meta::new("logger-proc", prefix, 0.0);
         meta.scenario_toml = cfg.map(Config::to_toml);
-        let (file, error) = match record.map(File::create) {
+        let (file, error) = match record.map(|path| (path, File::create(path))) {
             None => (None, None),
-            Some(Ok(f)) => (Some(f), None),
-            Some(Err(source)) => (
+            Some((_, Ok(f))) => (Some(f), None),
+            Some((path, Err(source))) => (
                 None,
                 Some(RecordingError::Write {
-                    path: record.unwrap().to_path_buf(),
+                    path: path.to_path_buf(),
                     source,
                 }),
             ),

@@ -2,7 +2,8 @@
 //! a seed whatever the thread count, a grid corner known to diverge
 //! reported as diverged, each worst case re-run by the command it prints,
 //! the tuner improving its cost with a TOML that loads back to the same
-//! cost, and bad input refused by name.
+//! cost, a result that does not dominate its start refused, and bad input
+//! refused by name.
 
 use std::path::Path;
 use std::process::Command;
@@ -144,6 +145,10 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
         "fig1",
         "--gains",
         "phi,kc=0.05..5",
+        "--spread",
+        "0.2",
+        "--box",
+        "none",
         "--plants",
         "2",
         "--held-out",
@@ -152,6 +157,7 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
         "12",
         "--duration",
         "4",
+        "--accept-worse",
     ];
     bench(&args, &out);
     let doc = json(&out.join("tune.json"));
@@ -163,25 +169,22 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    let by = |name: &str| {
-        doc["compare"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|c| c["gains"] == name)
-            .unwrap()
-            .clone()
-    };
     assert_eq!(typed.history, history);
-    let (tuned, start) = (by("tuned"), by("fig1"));
-    let (t, s) = (
-        tuned["training"]["cost"].as_f64().unwrap(),
-        start["training"]["cost"].as_f64().unwrap(),
-    );
+    let by = |name: &str| {
+        typed
+            .compare
+            .iter()
+            .find(|c| c.gains == name)
+            .unwrap()
+            .training
+            .cost
+    };
+    let (t, s) = (by("tuned"), by("start"));
     assert!(t < s, "tuned {t} not below the start's {s}");
     // The cost of the TOML read back is the optimiser's best, exactly.
     assert_eq!(t, *history.last().unwrap(), "{history:?}");
     let tuned_toml = out.join("tuned.toml");
+    assert_eq!(Path::new(&typed.toml), tuned_toml);
     let cfg = std::fs::read_to_string(&tuned_toml).unwrap();
     let phi = doc["gains"][0]["tuned"].as_f64().unwrap();
     assert!(cfg.contains(&format!("phi = {phi}")), "{cfg}");
@@ -201,6 +204,73 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
     );
 }
 
+/// φ held within [0.1, 0.11], a hundredth of the paper's 10: whatever the
+/// search does, it tracks worse than the start on the held-out plants.
+const CRIPPLED: [&str; 15] = [
+    "tune",
+    "--scenario",
+    "fig1",
+    "--gains",
+    "phi=0.1..0.11",
+    "--box",
+    "none",
+    "--plants",
+    "2",
+    "--held-out",
+    "8",
+    "--iters",
+    "3",
+    "--duration",
+    "4",
+];
+
+#[test]
+fn a_dominated_result_fails_and_is_not_written_as_tuned_toml_unless_accepted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tune");
+    // A tuned.toml of an earlier run in the folder must not survive beside
+    // a dominated result.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("tuned.toml"), "stale").unwrap();
+    let o = Command::new(bin("bench"))
+        .args(CRIPPLED)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(stderr.contains("do NOT dominate"), "{stderr}");
+    assert!(stderr.contains("--accept-worse"), "{stderr}");
+    assert!(
+        stdout.contains("do NOT dominate"),
+        "the table says it too: {stdout}"
+    );
+    assert!(!out.join("tuned.toml").exists(), "a dominated tuned.toml");
+    assert!(!out.join("candidate.toml").exists());
+    let doc: bench::commands::tune::Tuned =
+        common::report::document::read(&out.join("tune.json")).unwrap();
+    assert!(!doc.dominance.dominates);
+    assert!(
+        doc.dominance.lost.iter().any(|l| l.starts_with("tracked ")),
+        "{:?}",
+        doc.dominance.lost
+    );
+    assert_eq!(Path::new(&doc.toml), out.join("dominated.toml"));
+    let kept = std::fs::read_to_string(out.join("dominated.toml")).unwrap();
+    assert!(kept.contains("phi = 0.1"), "{kept}");
+
+    // Accepted: written as tuned.toml, exit 0, the verdict still said.
+    let text = bench(&[&CRIPPLED[..], &["--accept-worse"]].concat(), &out);
+    assert!(text.contains("do NOT dominate"), "{text}");
+    assert!(out.join("tuned.toml").exists());
+    assert!(
+        !out.join("dominated.toml").exists(),
+        "the earlier verdict's file is gone"
+    );
+}
+
 #[test]
 fn bad_gains_axes_and_bounds_are_refused_by_name() {
     let exe = bin("bench");
@@ -211,6 +281,12 @@ fn bad_gains_axes_and_bounds_are_refused_by_name() {
             (&["tune", "--gains", "phi=5..1"][..], "0 < LO < HI"),
             (&["tune", "--gains", "phi,phi"][..], "phi given twice"),
             (&["tune", "--spread", "1.5"][..], "--spread 1.5"),
+            (&["tune", "--cvar", "0"][..], "--cvar 0: must be in (0, 1]"),
+            (&["tune", "--held-out", "0"][..], "--held-out 0"),
+            (
+                &["tune", "--vary", "stiffness=2"][..],
+                "spread 2 must be in [0, 1)",
+            ),
             (
                 &["robust", "--vary", "stifness"][..],
                 "unknown axis 'stifness'",

@@ -352,7 +352,14 @@ impl std::str::FromStr for Scenario {
 }
 
 impl Scenario {
+    /// The figure's gains, all of those `bench tune` may move: so that
+    /// `--config tuned.toml --scenario fig1` (a plant of a tuned run's
+    /// worst case, say) runs the paper's gains, not a mix of the two.
     pub fn apply(self, cfg: &mut Config) {
+        let paper = Config::default();
+        cfg.controller.xi = paper.controller.xi;
+        cfg.controller.phi = paper.controller.phi;
+        cfg.observer.sigma = paper.observer.sigma;
         let (ko, kc) = match self {
             Scenario::Fig1 => (0.5, 0.25),
             Scenario::Fig2 => (50.0, 50.0),
@@ -700,6 +707,22 @@ mod tests {
         cfg.validate().unwrap();
         let back = Config::from_toml_str(&cfg.to_toml()).unwrap();
         assert_eq!(back, cfg);
+    }
+
+    #[test]
+    fn a_scenario_sets_every_gain_on_a_tuned_configuration_and_leaves_the_plant() {
+        let mut tuned = Config::default();
+        tuned.controller.phi = 23.9;
+        tuned.controller.xi = 16.2;
+        tuned.observer.sigma = 20.0;
+        tuned.controller.lambda = 10.0;
+        tuned.plant.stiffness = 100.0;
+        let mut fig1 = Config::default();
+        Scenario::Fig1.apply(&mut fig1);
+        Scenario::Fig1.apply(&mut tuned);
+        assert_eq!(tuned.controller, fig1.controller);
+        assert_eq!(tuned.observer, fig1.observer);
+        assert_eq!(tuned.plant.stiffness, 100.0);
     }
 
     #[test]

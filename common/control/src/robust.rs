@@ -267,7 +267,8 @@ pub fn evaluate(cfg: &Config, th: &Thresholds) -> Outcome {
 }
 
 impl Outcome {
-    fn diverged() -> Self {
+    /// What a run that diverged (or could not be made) is judged as.
+    pub fn diverged() -> Self {
         Self {
             verdict: Verdict::Diverged,
             track_rms: f64::INFINITY,

@@ -86,14 +86,19 @@ pub fn figures(o: &Outcome) -> [f64; 7] {
     ]
 }
 
+/// The nearest-rank `q` quantile of sorted, non-empty values.
+pub fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
+    sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
+}
+
 /// Nearest-rank quantiles of the finite values.
-fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
+pub fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
     v.retain(|x| x.is_finite());
     if v.is_empty() {
         return None;
     }
     v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    let at = |q: f64| nearest_rank(&v, q);
     Some(Quantiles {
         p5: at(0.05),
         p50: at(0.5),

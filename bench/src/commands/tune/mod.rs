@@ -1,19 +1,32 @@
-//! `bench tune`: gains chosen by measurement. Nelder-Mead (argmin) on the
-//! logarithms of the chosen gains, within their bounds, minimising the mean
-//! [`Cost`] over a set of plants (the nominal one and `--plants` Monte
-//! Carlo samples at ±`--spread` of the physical constants, `--seed`), so
-//! that the gains are robust rather than tuned to one plant; reported on a
-//! held-out Monte Carlo set of another seed beside the paper's Fig. 1 and
-//! Fig. 2 gains. Deterministic for a seed: the optimiser is, and every set
-//! is evaluated in index order whatever the thread count.
+//! `bench tune`: gains chosen by measurement, and kept only when they never
+//! lose where the gains they started from hold. Nelder-Mead (argmin) on the
+//! logarithms of the chosen gains, within their bounds, minimising a risk
+//! measure ([`objective::Objective`]: mean and CVaR of the per-plant cost,
+//! the chattering tail, a hard penalty per diverged or saturated-bound
+//! plant) over a training set that covers the box of plausible plants
+//! ([`plants::training`]: the corners and edge midpoints of ±`--spread`
+//! on each `--vary` axis, the nominal plant, `--plants` Monte Carlo
+//! points). Judged on a held-out Monte Carlo of another seed beside the
+//! starting gains ([`verdict::Dominance`]): a result that does not dominate
+//! is kept as `dominated.toml` and the command fails, unless
+//! `--accept-worse`. Deterministic for a seed: the optimiser is, and every
+//! set is evaluated in index order whatever the thread count.
 //!
 //! Writes into `--out`: `tuned.toml` (the whole configuration, for
-//! `--config`), `tune.json`, `cost.png` (the best cost per iteration).
+//! `--config`; `dominated.toml` instead when it does not dominate),
+//! `tune.json`, `cost.png` (the best cost per iteration).
 
 pub mod gains;
+pub mod objective;
+pub mod plants;
 mod plot;
+mod report;
+pub mod screen;
+pub mod verdict;
 
 use std::borrow::Cow;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -21,10 +34,9 @@ use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State, KV};
 use argmin::solver::neldermead::NelderMead;
 use common::cli::ParamArgs;
-use common::config::{Config, Scenario};
+use common::config::Config;
 use common::report::Document;
-use common::robust::{evaluate, Axis, Cost, Outcome, Point, Thresholds, Verdict};
-use rayon::prelude::*;
+use common::robust::{Cost, Point};
 use serde::{Deserialize, Serialize};
 
 use crate::render::progress;
@@ -32,30 +44,44 @@ use crate::space::{self, Dist, Spread};
 use crate::workers::Workers;
 use crate::Failure;
 use gains::Bounded;
+use objective::{Objective, Roles, SetFigures};
+use plants::BoxPoints;
+use verdict::Dominance;
 
 const DEFAULT_GAINS: &str = "phi,xi,ko,kc,lambda-o,vartheta-o,lambda-c,vartheta-c";
 
+/// [`common::robust::Axis::VARIED_BY_DEFAULT`], as the flag's default.
+const DEFAULT_VARY: &str = "mass,com-length,stiffness,link-inertia,motor-inertia,motor-friction";
+
 #[derive(clap::Args)]
 pub struct TuneArgs {
-    /// The base scenario (the start of the search, and what is not tuned).
+    /// The base scenario (the start of the search, the baseline the result
+    /// must dominate, and what is not tuned).
     #[command(flatten)]
     pub params: ParamArgs,
     /// The gains to tune, comma-separated: NAME or NAME=LO..HI (phi, xi, ko,
     /// kc, lambda-o, vartheta-o, lambda-c, vartheta-c, sigma).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_GAINS)]
     pub gains: Vec<String>,
-    /// Monte Carlo plants beside the nominal one in the training set.
-    #[arg(long, default_value_t = 32)]
-    pub plants: u64,
-    /// ± share of each physical constant in the Monte Carlo sets.
-    #[arg(long, default_value_t = 0.2)]
+    /// The plant axes of the box and the Monte Carlo sets, comma-separated:
+    /// AXIS (±--spread) or AXIS=SPREAD; factors of the base's constants.
+    #[arg(long, value_delimiter = ',', default_value = DEFAULT_VARY)]
+    pub vary: Vec<String>,
+    /// ± share of a bare --vary axis (0.5: factors in [0.5, 1.5]).
+    #[arg(long, default_value_t = 0.5)]
     pub spread: f64,
+    /// The points of the box in the training set.
+    #[arg(long = "box", value_enum, default_value_t = BoxPoints::CornersEdges)]
+    pub box_points: BoxPoints,
+    /// Monte Carlo plants in the training set, beside the box and the nominal one.
+    #[arg(long, default_value_t = 64)]
+    pub plants: u64,
     #[arg(long, value_enum, default_value_t = Dist::Uniform)]
     pub dist: Dist,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Monte Carlo plants of the held-out set.
-    #[arg(long, default_value_t = 32)]
+    /// Monte Carlo plants of the held-out set, which the verdict is on.
+    #[arg(long, default_value_t = 400)]
     pub held_out: u64,
     /// The held-out set's seed (default: --seed + 1).
     #[arg(long)]
@@ -63,14 +89,42 @@ pub struct TuneArgs {
     /// Nelder-Mead iterations at most.
     #[arg(long, default_value_t = 200)]
     pub iters: u64,
-    /// Cost: weight of the steady TV of u (rad per N·m/s).
+    /// Random points screened for the best start of Nelder-Mead (0: start
+    /// from the base's gains).
+    #[arg(long, default_value_t = 64)]
+    pub screen: u64,
+    /// How far the screened points lie from the base's gains: log units on
+    /// each gain (2: a factor of e² ≈ 7.4 either way).
+    #[arg(long, default_value_t = 2.0)]
+    pub screen_radius: f64,
+    /// Per plant: weight of the steady TV of u (rad per N·m/s).
     #[arg(long, default_value_t = Cost::default().w)]
     pub w: f64,
-    /// Cost: weight of the share of periods at u_max beyond --saturation-allowed.
+    /// Per plant: weight of the share of periods at u_max beyond --saturation-allowed.
     #[arg(long, default_value_t = Cost::default().saturation_weight)]
     pub saturation_weight: f64,
     #[arg(long, default_value_t = Cost::default().saturation_allowed)]
     pub saturation_allowed: f64,
+    /// The share of the worst plants whose mean cost is the CVaR.
+    #[arg(long, default_value_t = Objective::default().cvar_share)]
+    pub cvar: f64,
+    #[arg(long, default_value_t = Objective::default().cvar_weight)]
+    pub cvar_weight: f64,
+    /// The quantile of the steady TV that is the chattering tail.
+    #[arg(long, default_value_t = Objective::default().tail_quantile)]
+    pub tail_quantile: f64,
+    /// Weight of the chattering tail (rad per N·m/s).
+    #[arg(long, default_value_t = Objective::default().tail_weight)]
+    pub tail_weight: f64,
+    /// Cost of each diverged or saturated-bound plant that the start holds.
+    #[arg(long, default_value_t = Objective::default().failure_penalty)]
+    pub failure_penalty: f64,
+    /// Cost of each diverged or saturated-bound plant that the start fails on too.
+    #[arg(long, default_value_t = Objective::default().shared_failure_penalty)]
+    pub shared_failure_penalty: f64,
+    /// Write tuned.toml and exit 0 even when the tuned gains do not dominate the start.
+    #[arg(long)]
+    pub accept_worse: bool,
     #[command(flatten)]
     pub workers: Workers,
     /// Print tune.json instead of the table.
@@ -78,79 +132,22 @@ pub struct TuneArgs {
     pub json: bool,
 }
 
-/// The plants a cost is the mean over: the base's (an empty point) and
-/// Monte Carlo points.
-pub fn plant_set(
-    n: u64,
-    spread: f64,
-    dist: Dist,
-    seed: u64,
-    base_rate: f64,
-    nominal: bool,
-) -> Vec<Point> {
-    let axes: Vec<Spread> = Axis::VARIED_BY_DEFAULT
-        .iter()
-        .map(|&axis| Spread { axis, spread })
-        .collect();
-    let mc = (0..n).map(|i| space::monte_carlo_point(&axes, dist, seed, i, base_rate));
-    nominal
-        .then(|| Point::new(Vec::new()))
-        .into_iter()
-        .chain(mc)
-        .collect()
-}
-
-/// A set's figures under one configuration.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SetFigures {
-    pub cost: f64,
-    pub track_rms_mean: f64,
-    pub track_rms_worst: f64,
-    pub tv_steady_mean: f64,
-    pub diverged: u64,
-    pub plants: u64,
-}
-
-/// `cfg` on every plant of `set`, in parallel, reduced in index order.
-pub fn set_figures(cfg: &Config, set: &[Point], cost: &Cost) -> SetFigures {
-    let th = Thresholds::default();
-    let outcomes: Vec<Option<Outcome>> = set
-        .par_iter()
-        .map(|p| Some(evaluate(&p.apply(cfg).ok()?, &th)))
-        .collect();
-    let mut f = SetFigures {
-        cost: 0.0,
-        track_rms_mean: 0.0,
-        track_rms_worst: 0.0,
-        tv_steady_mean: 0.0,
-        diverged: 0,
-        plants: set.len() as u64,
-    };
-    let mut tracked = 0u64;
-    for o in &outcomes {
-        match o {
-            Some(o) if o.verdict != Verdict::Diverged => {
-                f.cost += cost.of(o);
-                f.track_rms_mean += o.track_rms;
-                f.track_rms_worst = f.track_rms_worst.max(o.track_rms);
-                f.tv_steady_mean += o.tv_steady;
-                tracked += 1;
-            }
-            _ => {
-                f.cost += Cost::DIVERGED;
-                f.diverged += 1;
-            }
+impl TuneArgs {
+    fn objective(&self) -> Objective {
+        Objective {
+            plant: Cost {
+                w: self.w,
+                saturation_weight: self.saturation_weight,
+                saturation_allowed: self.saturation_allowed,
+            },
+            cvar_share: self.cvar,
+            cvar_weight: self.cvar_weight,
+            tail_quantile: self.tail_quantile,
+            tail_weight: self.tail_weight,
+            failure_penalty: self.failure_penalty,
+            shared_failure_penalty: self.shared_failure_penalty,
         }
     }
-    let n = set.len().max(1) as f64;
-    f.cost /= n;
-    let t = tracked.max(1) as f64;
-    f.track_rms_mean /= t;
-    f.tv_steady_mean /= t;
-    if f.diverged > 0 {
-        f.track_rms_worst = f64::INFINITY;
-    }
-    f
 }
 
 /// The base with the search point's gains.
@@ -166,7 +163,10 @@ struct Problem {
     base: Config,
     gains: Vec<Bounded>,
     set: Vec<Point>,
-    cost: Cost,
+    roles: Roles,
+    objective: Objective,
+    /// Plant runs so far, for the runs per second.
+    runs: Arc<AtomicU64>,
 }
 
 impl CostFunction for Problem {
@@ -176,11 +176,15 @@ impl CostFunction for Problem {
     fn cost(&self, x: &Vec<f64>) -> Result<f64, ArgminError> {
         let cfg = with_gains(&self.base, &self.gains, x);
         // A design the configuration refuses (an observer that is not
-        // Hurwitz) is as bad as a diverged run.
+        // Hurwitz) is worse than every plant failing.
         if cfg.validate().is_err() {
-            return Ok(Cost::DIVERGED);
+            let all = self.set.len().max(1) as f64;
+            return Ok(self.objective.failure_penalty * (all + 1.0));
         }
-        Ok(set_figures(&cfg, &self.set, &self.cost).cost)
+        let outcomes = objective::run_set(&cfg, &self.set, true);
+        self.runs
+            .fetch_add(outcomes.len() as u64, Ordering::Relaxed);
+        Ok(self.objective.of(&outcomes, &self.roles))
     }
 }
 
@@ -206,26 +210,46 @@ impl<I: State<Float = f64>> Observe<I> for History {
 pub struct Tuned {
     pub schema_version: u32,
     pub gains: Vec<TunedGain>,
-    pub cost: Cost,
+    pub objective: Objective,
+    pub axes: Vec<Spread>,
+    #[serde(rename = "box")]
+    pub box_points: BoxPoints,
     pub seed: u64,
     pub held_out_seed: u64,
-    pub spread: f64,
+    /// Plants in the training set (box, nominal, Monte Carlo) and held out.
+    pub training_plants: u64,
+    pub held_out_plants: u64,
+    /// Random starts screened, within how many log units of the base's
+    /// gains, and the cost of the one Nelder-Mead began from.
+    pub screened: u64,
+    pub screen_radius: f64,
+    pub searched_from_cost: f64,
     pub iterations: u64,
-    pub evaluations_s: f64,
+    /// Offline plant runs of the search (early rejection skips some), and
+    /// its wall time.
+    pub runs: u64,
+    pub search_s: f64,
     /// Best training cost after each iteration.
     pub history: Vec<f64>,
-    /// The tuned, Fig. 1 and Fig. 2 gains on the nominal plant, the
-    /// training set and the held-out set.
+    /// The starting and the tuned gains on the nominal plant, the training
+    /// set and the held-out set.
     pub compare: Vec<Compared>,
+    pub dominance: Dominance,
+    /// Where the tuned configuration was written: `tuned.toml`, or
+    /// `dominated.toml` when it does not dominate and --accept-worse was
+    /// not given.
     pub toml: String,
 }
 
-common::report::document!(Tuned, "bench tune's tune.json", 1);
+common::report::document!(Tuned, "bench tune's tune.json", 2);
 
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunedGain {
     pub name: Cow<'static, str>,
+    /// The base's value (clamped into the bounds): the baseline.
     pub start: f64,
+    /// The screened point Nelder-Mead began from.
+    pub searched_from: f64,
     pub tuned: f64,
     pub lo: f64,
     pub hi: f64,
@@ -239,7 +263,12 @@ pub struct Compared {
     pub held_out: SetFigures,
 }
 
-fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
+impl Compared {
+    pub const START: &'static str = "start";
+    pub const TUNED: &'static str = "tuned";
+}
+
+fn validate(a: &TuneArgs) -> Result<(Vec<Bounded>, Vec<Spread>), Failure> {
     let gains = a
         .gains
         .iter()
@@ -259,6 +288,11 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
     if !(a.spread.is_finite() && (0.0..1.0).contains(&a.spread)) {
         return Err(Failure::flag("--spread", a.spread, "must be in [0, 1)"));
     }
+    let axes = a
+        .vary
+        .iter()
+        .map(|s| space::parse_spread(s, a.spread))
+        .collect::<Result<Vec<_>, _>>()?;
     if !(1..=100_000).contains(&a.iters) || a.plants > 100_000 || a.held_out > 100_000 {
         return Err(Failure::input(
             format!(
@@ -268,17 +302,23 @@ fn validate(a: &TuneArgs) -> Result<Vec<Bounded>, Failure> {
             "--iters must be in [1, 100000], --plants and --held-out at most 100000",
         ));
     }
-    let weights = [
-        ("--w", a.w),
-        ("--saturation-weight", a.saturation_weight),
-        ("--saturation-allowed", a.saturation_allowed),
-    ];
-    for (flag, v) in weights {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(Failure::flag(flag, v, "must be ≥ 0"));
-        }
+    if !(a.screen_radius.is_finite() && a.screen_radius >= 0.0) || a.screen > 100_000 {
+        return Err(Failure::input(
+            format!("--screen {} --screen-radius {}", a.screen, a.screen_radius),
+            "--screen must be at most 100000 and --screen-radius finite and ≥ 0",
+        ));
     }
-    Ok(gains)
+    if a.held_out == 0 {
+        return Err(Failure::flag(
+            "--held-out",
+            0,
+            "the verdict needs at least one held-out plant",
+        ));
+    }
+    a.objective()
+        .check()
+        .map_err(|(flag, v, must)| Failure::flag(flag, v, must))?;
+    Ok((gains, axes))
 }
 
 /// The first simplex: the start, and one vertex half a unit of log along
@@ -293,36 +333,40 @@ fn simplex(gains: &[Bounded], x0: &[f64]) -> Vec<Vec<f64>> {
     s
 }
 
-pub fn run(a: &TuneArgs) -> Result<(), Failure> {
-    let gains = validate(a)?;
-    let base = a.params.resolve()?;
-    let pool = a.workers.pool()?;
-    let out = a.workers.out_dir("tune")?;
-    let cost = Cost {
-        w: a.w,
-        saturation_weight: a.saturation_weight,
-        saturation_allowed: a.saturation_allowed,
-    };
-    let held_out_seed = a.held_out_seed.unwrap_or(a.seed.wrapping_add(1));
-    let rate = base.sim.rate;
-    let training = plant_set(a.plants, a.spread, a.dist, a.seed, rate, true);
-    let held_out = plant_set(a.held_out, a.spread, a.dist, held_out_seed, rate, false);
-    let x0: Vec<f64> = gains
-        .iter()
-        .map(|g| g.gain.get(&base).clamp(g.lo, g.hi).ln())
-        .collect();
+/// What the search ran on and found.
+struct Search {
+    /// The screened start Nelder-Mead began from, and its cost.
+    from: Vec<f64>,
+    from_cost: f64,
+    best: Vec<f64>,
+    iterations: u64,
+    history: Vec<f64>,
+    runs: u64,
+    search_s: f64,
+}
+
+fn search(
+    a: &TuneArgs,
+    problem: Problem,
+    x0: &[f64],
+    pool: &rayon::ThreadPool,
+) -> Result<Search, Failure> {
     let started = Instant::now();
+    let runs = Arc::clone(&problem.runs);
+    let candidates = screen::candidates(&problem.gains, x0, a.screen, a.screen_radius, a.seed);
+    let bar = progress::bar(candidates.len() as u64, "bench tune: screening starts");
+    let mut costs = Vec::with_capacity(candidates.len());
+    for x in &candidates {
+        costs.push(problem.cost(x).map_err(nelder_mead)?);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let from = candidates[screen::best(&costs)].clone();
     let history = History {
         best: Arc::new(Mutex::new(Vec::new())),
         bar: progress::bar(a.iters, "bench tune"),
     };
-    let problem = Problem {
-        base: base.clone(),
-        gains: gains.clone(),
-        set: training.clone(),
-        cost,
-    };
-    let solver = NelderMead::new(simplex(&gains, &x0))
+    let solver = NelderMead::new(simplex(&problem.gains, &from))
         .with_sd_tolerance(1e-5)
         .map_err(nelder_mead)?;
     let result = pool.install(|| {
@@ -341,28 +385,118 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
             step: "Nelder-Mead",
             why: "it ended without a best point".into(),
         })?;
-    let iterations = result.state().get_iter();
-    let tuned = with_gains(&base, &gains, &best);
-    let toml_path = out.join("tuned.toml");
-    std::fs::write(&toml_path, tuned.to_toml()).map_err(|e| Failure::io("write", &toml_path, e))?;
-    // What --config reads back is what was tuned: the same cost.
-    let reloaded = Config::from_file(&toml_path)?;
-    let compare = pool.install(|| compare(&base, &reloaded, &training, &held_out, &cost));
     let history = history.best.lock().expect("not poisoned").clone();
+    Ok(Search {
+        from_cost: costs[screen::best(&costs)],
+        from,
+        best,
+        iterations: result.state().get_iter(),
+        history,
+        runs: runs.load(Ordering::Relaxed),
+        search_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+pub fn run(a: &TuneArgs) -> Result<(), Failure> {
+    let (gains, axes) = validate(a)?;
+    let base = a.params.resolve()?;
+    let pool = a.workers.pool()?;
+    let out = a.workers.out_dir("tune")?;
+    let objective = a.objective();
+    let held_out_seed = a.held_out_seed.unwrap_or(a.seed.wrapping_add(1));
+    let rate = base.sim.rate;
+    let training = plants::training(&axes, a.box_points, a.plants, a.dist, a.seed, rate)?;
+    let box_len = plants::box_points(&axes, a.box_points, rate)?.len();
+    // Where the start fails already, failing is no loss against it.
+    let start_on = |set: &[Point]| pool.install(|| objective::run_set(&base, set, false));
+    let held_out = plants::monte_carlo(&axes, a.held_out, a.dist, held_out_seed, rate);
+    let roles = Roles::new(box_len, &start_on(&training));
+    let held_out_roles = Roles::new(0, &start_on(&held_out));
+    let x0: Vec<f64> = gains
+        .iter()
+        .map(|g| g.gain.get(&base).clamp(g.lo, g.hi).ln())
+        .collect();
+    let problem = Problem {
+        base: base.clone(),
+        gains: gains.clone(),
+        set: training.clone(),
+        roles: roles.clone(),
+        objective,
+        runs: Arc::new(AtomicU64::new(0)),
+    };
+    let found = search(a, problem, &x0, &pool)?;
+    let tuned = with_gains(&base, &gains, &found.best);
+    // What --config reads back is what is judged: the file, not the memory.
+    let candidate = out.join("candidate.toml");
+    std::fs::write(&candidate, tuned.to_toml()).map_err(|e| Failure::io("write", &candidate, e))?;
+    let reloaded = Config::from_file(&candidate)?;
+    let sets = Sets {
+        training: (&training, &roles),
+        held_out: (&held_out, &held_out_roles),
+        objective: &objective,
+    };
+    let compare = pool.install(|| {
+        vec![
+            sets.figures(Compared::START, &base),
+            sets.figures(Compared::TUNED, &reloaded),
+        ]
+    });
+    let dominance = Dominance::of(&compare[1].held_out, &compare[0].held_out);
+    let toml = keep(&out, &candidate, dominance.dominates || a.accept_worse)?;
     let doc = Tuned {
         schema_version: Tuned::SCHEMA_VERSION,
-        gains: tuned_gains(&gains, &x0, &reloaded),
-        cost,
+        gains: tuned_gains(&gains, &x0, &found.from, &reloaded),
+        screened: a.screen,
+        screen_radius: a.screen_radius,
+        searched_from_cost: found.from_cost,
+        objective,
+        axes,
+        box_points: a.box_points,
         seed: a.seed,
         held_out_seed,
-        spread: a.spread,
-        iterations,
-        evaluations_s: started.elapsed().as_secs_f64(),
-        history,
+        training_plants: training.len() as u64,
+        held_out_plants: held_out.len() as u64,
+        iterations: found.iterations,
+        runs: found.runs,
+        search_s: found.search_s,
+        history: found.history,
         compare,
-        toml: toml_path.display().to_string(),
+        dominance,
+        toml: toml.display().to_string(),
     };
-    show(a, &doc, &out)
+    show(a, &doc, &out)?;
+    if doc.dominance.dominates || a.accept_worse {
+        return Ok(());
+    }
+    Err(Failure::Checks {
+        failed: format!(
+            "{}; the gains are in {}, not tuned.toml (--accept-worse writes it)",
+            doc.dominance.line(),
+            doc.toml
+        ),
+        report: out.join("tune.json"),
+    })
+}
+
+/// The candidate becomes `tuned.toml` when it may be used, else
+/// `dominated.toml`; the other name is removed, so a folder never holds a
+/// `tuned.toml` of an earlier run beside a dominated result.
+fn keep(out: &Path, candidate: &Path, usable: bool) -> Result<std::path::PathBuf, Failure> {
+    let (name, other) = if usable {
+        ("tuned.toml", "dominated.toml")
+    } else {
+        ("dominated.toml", "tuned.toml")
+    };
+    let stale = out.join(other);
+    match std::fs::remove_file(&stale) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(Failure::io("remove", &stale, e))
+        }
+        _ => {}
+    }
+    let path = out.join(name);
+    std::fs::rename(candidate, &path).map_err(|e| Failure::io("write", &path, e))?;
+    Ok(path)
 }
 
 /// The optimiser's failure, in its words.
@@ -374,13 +508,14 @@ fn nelder_mead(e: ArgminError) -> Failure {
 }
 
 /// Each gain where it started (`x0`, log scale) and where `tuned` has it.
-fn tuned_gains(gains: &[Bounded], x0: &[f64], tuned: &Config) -> Vec<TunedGain> {
+fn tuned_gains(gains: &[Bounded], x0: &[f64], from: &[f64], tuned: &Config) -> Vec<TunedGain> {
     gains
         .iter()
-        .zip(x0)
-        .map(|(g, x)| TunedGain {
+        .zip(x0.iter().zip(from))
+        .map(|(g, (x, f))| TunedGain {
             name: Cow::Borrowed(g.gain.name()),
             start: x.exp(),
+            searched_from: g.value(*f),
             tuned: g.gain.get(tuned),
             lo: g.lo,
             hi: g.hi,
@@ -389,88 +524,35 @@ fn tuned_gains(gains: &[Bounded], x0: &[f64], tuned: &Config) -> Vec<TunedGain> 
 }
 
 /// tune.json and cost.png, then the table (or the JSON).
-fn show(a: &TuneArgs, doc: &Tuned, out: &std::path::Path) -> Result<(), Failure> {
+fn show(a: &TuneArgs, doc: &Tuned, out: &Path) -> Result<(), Failure> {
     crate::render::output::write_json(&out.join("tune.json"), doc)?;
     plot::cost_history(&out.join("cost.png"), &doc.history)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(doc).expect("serialises"));
     } else {
-        print(doc, out);
+        report::print(doc, out);
     }
     Ok(())
 }
 
-/// The tuned gains beside the paper's two figures' on the three sets.
-fn compare(
-    base: &Config,
-    tuned: &Config,
-    training: &[Point],
-    held_out: &[Point],
-    cost: &Cost,
-) -> Vec<Compared> {
-    let scenario = |s: Scenario| {
-        let mut c = base.clone();
-        s.apply(&mut c);
-        c
-    };
-    [
-        ("tuned", tuned.clone()),
-        ("fig1", scenario(Scenario::Fig1)),
-        ("fig2", scenario(Scenario::Fig2)),
-    ]
-    .into_iter()
-    .map(|(name, cfg)| Compared {
-        gains: Cow::Borrowed(name),
-        nominal: set_figures(&cfg, &[Point::new(Vec::new())], cost),
-        training: set_figures(&cfg, training, cost),
-        held_out: set_figures(&cfg, held_out, cost),
-    })
-    .collect()
+/// The sets a gain set is judged on, in full (no early rejection).
+struct Sets<'a> {
+    training: (&'a [Point], &'a Roles),
+    held_out: (&'a [Point], &'a Roles),
+    objective: &'a Objective,
 }
 
-fn print(doc: &Tuned, out: &std::path::Path) {
-    println!(
-        "bench tune: {} Nelder-Mead iterations in {:.1} s; cost = RMS(y − yr) after settle + {} · steady TV(u) + {} · max(0, share at u_max − {})",
-        doc.iterations, doc.evaluations_s, doc.cost.w, doc.cost.saturation_weight, doc.cost.saturation_allowed
-    );
-    println!("  {:<12} {:>12} {:>12}   bounds", "gain", "start", "tuned");
-    for g in &doc.gains {
-        println!(
-            "  {:<12} {:>12.5} {:>12.5}   [{}, {}]",
-            g.name, g.start, g.tuned, g.lo, g.hi
-        );
+impl Sets<'_> {
+    fn figures(&self, name: &'static str, cfg: &Config) -> Compared {
+        let on = |(set, roles): (&[Point], &Roles)| {
+            SetFigures::of(&objective::run_set(cfg, set, false), roles, self.objective)
+        };
+        let nominal = [Point::new(Vec::new())];
+        Compared {
+            gains: Cow::Borrowed(name),
+            nominal: on((&nominal, &Roles::default())),
+            training: on(self.training),
+            held_out: on(self.held_out),
+        }
     }
-    println!(
-        "  {:<6} | {:>9} {:>9} {:>8} | {:>9} {:>9} | {:>9} {:>9} {:>9} {:>4}",
-        "gains",
-        "nom cost",
-        "nom rms",
-        "nom tv",
-        "train",
-        "train rms",
-        "held-out",
-        "rms mean",
-        "rms worst",
-        "div"
-    );
-    for c in &doc.compare {
-        println!(
-            "  {:<6} | {:>9.4} {:>9.4} {:>8.2} | {:>9.4} {:>9.4} | {:>9.4} {:>9.4} {:>9.4} {:>4}",
-            c.gains,
-            c.nominal.cost,
-            c.nominal.track_rms_mean,
-            c.nominal.tv_steady_mean,
-            c.training.cost,
-            c.training.track_rms_mean,
-            c.held_out.cost,
-            c.held_out.track_rms_mean,
-            c.held_out.track_rms_worst,
-            c.held_out.diverged
-        );
-    }
-    println!(
-        "  files: {}/{{tuned.toml,tune.json,cost.png}}; run it: bench pair --config {}",
-        out.display(),
-        doc.toml
-    );
 }

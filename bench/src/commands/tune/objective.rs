@@ -1,0 +1,385 @@
+//! What `bench tune` minimises over a set of plants, and a set's figures.
+//!
+//! The per-plant [`Cost`] (tracking RMS + w · steady TV + saturation) is
+//! the one of `common::robust`; over the set it becomes a risk measure
+//! that refuses to trade safety for the mean:
+//!
+//! ```text
+//! J = mean(c) + β · CVaR_α(c) + w_tail · Q_q(steady TV) + P · (diverged + saturated-bound)
+//! ```
+//!
+//! the mean and the CVaR (the mean of the worst α share) of the cost of
+//! the sampled plants (the nominal one and the Monte Carlo) that neither
+//! diverged nor sat at the torque limit, the q-th quantile of their steady
+//! TV (the chattering tail, which a mean hides), and a penalty P per
+//! failed plant of the whole set, the box's corners and edges included,
+//! larger than any J of a set without one. So an iterate with one failed plant is worse than every iterate
+//! with none, and among failing iterates fewer failures are better.
+//!
+//! An iterate is run on the set a chunk at a time, the box's corners
+//! first; once a chunk holds a failed plant the rest is not run (early
+//! rejection): its J is the same formula over the plants run, still above
+//! P. Chunks are fixed in size and reduced in index order, so the result
+//! does not depend on the thread count.
+
+use common::config::Config;
+use common::robust::{evaluate, Cost, Outcome, Point, Thresholds, Verdict};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::commands::robust::report::{nearest_rank, quantiles, Quantiles};
+
+/// Plants run before an iterate may be rejected: a multiple of the
+/// threads of any machine this runs on, and the corners of a 6-axis box.
+pub const CHUNK: usize = 64;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Objective {
+    /// The per-plant cost.
+    pub plant: Cost,
+    /// α: the share of the worst plants the CVaR is the mean of.
+    pub cvar_share: f64,
+    /// β.
+    pub cvar_weight: f64,
+    /// q: the quantile of the steady TV that is the chattering tail.
+    pub tail_quantile: f64,
+    /// w_tail, rad per N·m/s.
+    pub tail_weight: f64,
+    /// P, per diverged or saturated-bound plant that the start holds.
+    pub failure_penalty: f64,
+    /// Per plant that the start fails on too: a failure, but no loss
+    /// against the start (the paper's gains diverge on 28 of the ±50 %
+    /// box's 256 corners and edges); of the order of an untracked plant's
+    /// cost, so that the search still avoids it.
+    pub shared_failure_penalty: f64,
+}
+
+/// What J needs to know of a set besides its outcomes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Roles {
+    /// The first plants (the box) count only as failures or not.
+    pub constraint_only: usize,
+    /// The plants the starting gains fail on, by index.
+    pub start_fails: Vec<bool>,
+}
+
+impl Roles {
+    /// The roles of `outcomes`' set with the start's outcomes on it.
+    pub fn new(constraint_only: usize, start: &[Outcome]) -> Self {
+        Self {
+            constraint_only,
+            start_fails: start.iter().map(failed).collect(),
+        }
+    }
+}
+
+impl Default for Objective {
+    fn default() -> Self {
+        Self {
+            plant: Cost::default(),
+            cvar_share: 0.1,
+            cvar_weight: 1.0,
+            tail_quantile: 0.95,
+            tail_weight: 1e-3,
+            failure_penalty: 100.0,
+            shared_failure_penalty: 1.0,
+        }
+    }
+}
+
+/// Whether a plant counts as failed: the hard constraint.
+pub fn failed(o: &Outcome) -> bool {
+    matches!(o.verdict, Verdict::Diverged | Verdict::SaturatedBound)
+}
+
+impl Objective {
+    /// J over the outcomes run (all of a set, or its first chunks), of
+    /// which the first `constraint_only` (the box) count only as failures
+    /// or not: the mean, the CVaR and the tail are over the rest, a sample
+    /// of the plants to expect. (Over the box they would be over corners,
+    /// where every constant is off by the whole spread at once; a mean
+    /// there rewards gains for the corners, not for the plants a user
+    /// has.) An iterate rejected inside the box has them over the box's
+    /// plants run, so that among rejected iterates the better still wins.
+    pub fn of(&self, outcomes: &[Outcome], roles: &Roles) -> f64 {
+        let penalty: f64 = outcomes
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| failed(o))
+            .map(|(i, _)| {
+                if roles.start_fails.get(i) == Some(&true) {
+                    self.shared_failure_penalty
+                } else {
+                    self.failure_penalty
+                }
+            })
+            .sum();
+        let sample = outcomes
+            .get(roles.constraint_only..)
+            .filter(|s| !s.is_empty());
+        let ok: Vec<&Outcome> = sample
+            .unwrap_or(outcomes)
+            .iter()
+            .filter(|o| !failed(o))
+            .collect();
+        if ok.is_empty() {
+            // Nothing held: worse than any set where something did.
+            return penalty + self.failure_penalty;
+        }
+        let mut costs: Vec<f64> = ok.iter().map(|o| self.plant.of(o)).collect();
+        let mean = costs.iter().sum::<f64>() / costs.len() as f64;
+        costs.sort_by(|a, b| b.total_cmp(a));
+        let worst = ((self.cvar_share * costs.len() as f64).ceil() as usize).clamp(1, costs.len());
+        let cvar = costs[..worst].iter().sum::<f64>() / worst as f64;
+        let tail = quantile(ok.iter().map(|o| o.tv_steady).collect(), self.tail_quantile);
+        mean + self.cvar_weight * cvar + self.tail_weight * tail + penalty
+    }
+
+    /// Every weight finite and ≥ 0, the shares in (0, 1]; the flag named.
+    pub fn check(&self) -> Result<(), (&'static str, f64, &'static str)> {
+        let weights = [
+            ("--w", self.plant.w),
+            ("--saturation-weight", self.plant.saturation_weight),
+            ("--saturation-allowed", self.plant.saturation_allowed),
+            ("--cvar-weight", self.cvar_weight),
+            ("--tail-weight", self.tail_weight),
+            ("--failure-penalty", self.failure_penalty),
+            ("--shared-failure-penalty", self.shared_failure_penalty),
+        ];
+        for (flag, v) in weights {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((flag, v, "must be ≥ 0"));
+            }
+        }
+        for (flag, v) in [
+            ("--cvar", self.cvar_share),
+            ("--tail-quantile", self.tail_quantile),
+        ] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err((flag, v, "must be in (0, 1]"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The `q` quantile (0 of an empty list: no plant, no chattering).
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    nearest_rank(&v, q)
+}
+
+/// `cfg` on the plants of `set` in index order, in parallel a chunk at a
+/// time; with `reject`, stops after the first chunk with a failed plant.
+pub fn run_set(cfg: &Config, set: &[Point], reject: bool) -> Vec<Outcome> {
+    let th = Thresholds::default();
+    let mut out = Vec::with_capacity(set.len());
+    for chunk in set.chunks(CHUNK) {
+        let ran: Vec<Outcome> = chunk
+            .par_iter()
+            .map(|p| match p.apply(cfg) {
+                Ok(c) => evaluate(&c, &th),
+                // A plant the configuration refuses holds nothing.
+                Err(_) => Outcome::diverged(),
+            })
+            .collect();
+        let stop = reject && ran.iter().any(failed);
+        out.extend(ran);
+        if stop {
+            break;
+        }
+    }
+    out
+}
+
+/// A set's figures under one configuration: what the verdict compares.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SetFigures {
+    /// J over the whole set.
+    pub cost: f64,
+    pub plants: u64,
+    pub tracked: u64,
+    pub untracked: u64,
+    pub saturated_bound: u64,
+    pub diverged: u64,
+    /// RMS of y − yr after settle (rad), over the plants not diverged.
+    pub track_rms: Option<Quantiles>,
+    /// Steady TV of u (N·m/s), over the plants not diverged.
+    pub tv_steady: Option<Quantiles>,
+}
+
+impl SetFigures {
+    pub fn of(outcomes: &[Outcome], roles: &Roles, objective: &Objective) -> Self {
+        let count = |v: Verdict| outcomes.iter().filter(|o| o.verdict == v).count() as u64;
+        let held = || outcomes.iter().filter(|o| o.verdict != Verdict::Diverged);
+        Self {
+            cost: objective.of(outcomes, roles),
+            plants: outcomes.len() as u64,
+            tracked: count(Verdict::Tracked),
+            untracked: count(Verdict::Untracked),
+            saturated_bound: count(Verdict::SaturatedBound),
+            diverged: count(Verdict::Diverged),
+            track_rms: quantiles(held().map(|o| o.track_rms).collect()),
+            tv_steady: quantiles(held().map(|o| o.tv_steady).collect()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn outcome(verdict: Verdict, rms: f64, tv: f64) -> Outcome {
+        Outcome {
+            verdict,
+            track_rms: rms,
+            track_max: rms * 2.0,
+            tv_transient: 100.0,
+            tv_steady: tv,
+            saturated_steady: 0.0,
+            saturated: 0.0,
+            observer_link_max: 0.01,
+        }
+    }
+
+    fn plain() -> Objective {
+        Objective {
+            plant: Cost {
+                w: 0.0,
+                saturation_weight: 0.0,
+                saturation_allowed: 0.0,
+            },
+            cvar_weight: 0.0,
+            tail_weight: 0.0,
+            ..Objective::default()
+        }
+    }
+
+    #[test]
+    fn the_cvar_is_the_mean_of_the_worst_share_and_the_tail_a_quantile() {
+        let set: Vec<Outcome> = (1..=20)
+            .map(|i| outcome(Verdict::Tracked, f64::from(i) / 100.0, f64::from(i)))
+            .collect();
+        let mean = 0.105;
+        assert!((plain().of(&set, &Roles::default()) - mean).abs() < 1e-12);
+        // The worst 10 % of 20 plants: RMS 0.20 and 0.19.
+        let cvar = Objective {
+            cvar_weight: 1.0,
+            ..plain()
+        };
+        assert!((cvar.of(&set, &Roles::default()) - (mean + 0.195)).abs() < 1e-12);
+        // The 95th percentile of TV 1..20 is the 19th.
+        let tail = Objective {
+            tail_weight: 1e-3,
+            ..plain()
+        };
+        assert!((tail.of(&set, &Roles::default()) - (mean + 0.019)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn one_failed_plant_costs_more_than_any_set_without_one() {
+        let o = Objective::default();
+        let awful: Vec<Outcome> = (0..10)
+            .map(|_| outcome(Verdict::Untracked, 2.5, 500.0))
+            .collect();
+        let mut one_failed = vec![outcome(Verdict::Tracked, 0.01, 5.0); 9];
+        one_failed.push(outcome(Verdict::SaturatedBound, 0.01, 5.0));
+        assert!(
+            o.of(&one_failed, &Roles::default()) > o.of(&awful, &Roles::default()),
+            "saturated-bound is a failure"
+        );
+        let mut two = one_failed.clone();
+        two[0] = Outcome::diverged();
+        assert!(
+            o.of(&two, &Roles::default()) > o.of(&one_failed, &Roles::default()),
+            "fewer failures are better"
+        );
+        assert!(
+            o.of(&[Outcome::diverged()], &Roles::default()) > o.of(&two[..2], &Roles::default())
+        );
+        assert!(o.of(&awful, &Roles::default()).is_finite());
+    }
+
+    #[test]
+    fn the_box_counts_only_by_its_failures_unless_nothing_past_it_was_run() {
+        let o = plain();
+        let corners = vec![outcome(Verdict::Untracked, 2.0, 400.0); 4];
+        let sample = vec![outcome(Verdict::Tracked, 0.1, 10.0); 4];
+        let set = [corners.clone(), sample].concat();
+        let boxed = Roles {
+            constraint_only: 4,
+            start_fails: Vec::new(),
+        };
+        assert!(
+            (o.of(&set, &boxed) - 0.1).abs() < 1e-12,
+            "the corners' RMS left out"
+        );
+        assert!((o.of(&set, &Roles::default()) - 1.05).abs() < 1e-12);
+        let mut failing = set.clone();
+        failing[1] = Outcome::diverged();
+        assert!((o.of(&failing, &boxed) - (0.1 + o.failure_penalty)).abs() < 1e-9);
+        // Rejected inside the box: the box's plants run are the terms.
+        assert!((o.of(&corners, &boxed) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_failure_the_start_shares_costs_the_shared_penalty_only() {
+        let o = Objective::default();
+        let mut set = vec![outcome(Verdict::Tracked, 0.1, 10.0); 4];
+        set[0] = Outcome::diverged();
+        let start = [
+            Outcome::diverged(),
+            set[1].clone(),
+            set[2].clone(),
+            set[3].clone(),
+        ];
+        let shared = Roles::new(0, &start);
+        let new = Roles::new(0, &set[1..]);
+        let held = o.of(&set[1..], &Roles::default());
+        assert!((o.of(&set, &shared) - (held + o.shared_failure_penalty)).abs() < 1e-9);
+        assert!((o.of(&set, &new) - (held + o.failure_penalty)).abs() < 1e-9);
+        // A new failure is worse than many shared ones.
+        let mut many = vec![Outcome::diverged(); 30];
+        many.push(outcome(Verdict::Tracked, 0.1, 10.0));
+        let all_shared = Roles::new(0, &many);
+        assert!(o.of(&set, &new) > o.of(&many, &all_shared));
+    }
+
+    #[test]
+    fn the_figures_count_each_verdict_and_leave_the_diverged_out_of_the_quantiles() {
+        let set = [
+            outcome(Verdict::Tracked, 0.1, 10.0),
+            outcome(Verdict::Untracked, 0.5, 30.0),
+            outcome(Verdict::SaturatedBound, 0.3, 20.0),
+            Outcome::diverged(),
+        ];
+        let f = SetFigures::of(&set, &Roles::default(), &Objective::default());
+        assert_eq!(
+            (
+                f.tracked,
+                f.untracked,
+                f.saturated_bound,
+                f.diverged,
+                f.plants
+            ),
+            (1, 1, 1, 1, 4)
+        );
+        assert_eq!(f.track_rms.unwrap().max, 0.5);
+        assert_eq!(f.tv_steady.unwrap().p50, 20.0);
+    }
+
+    #[test]
+    fn an_early_rejected_set_stops_after_the_chunk_with_the_failure() {
+        let mut cfg = Config::default();
+        cfg.sim.duration = 2.0;
+        // A torque limit far below gravity's load: saturated-bound everywhere.
+        cfg.controller.u_max = 0.5;
+        let set = vec![Point::new(Vec::new()); CHUNK + 3];
+        assert_eq!(run_set(&cfg, &set, true).len(), CHUNK);
+        assert_eq!(run_set(&cfg, &set, false).len(), CHUNK + 3);
+    }
+}

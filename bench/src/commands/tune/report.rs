@@ -1,0 +1,104 @@
+//! `bench tune`'s table: the search, the gains, the start beside the tuned
+//! gains on each set, and the verdict in one line.
+
+use std::path::Path;
+
+use super::objective::SetFigures;
+use super::Tuned;
+use crate::commands::robust::report::Quantiles;
+
+pub fn print(doc: &Tuned, out: &Path) {
+    let o = &doc.objective;
+    println!(
+        "bench tune: {} Nelder-Mead iterations, {} plant runs in {:.1} s ({:.0} runs/s); training {} plants (box {:?}, nominal, Monte Carlo seed {}), held out {} (seed {})",
+        doc.iterations,
+        doc.runs,
+        doc.search_s,
+        doc.runs as f64 / doc.search_s.max(1e-9),
+        doc.training_plants,
+        doc.box_points,
+        doc.seed,
+        doc.held_out_plants,
+        doc.held_out_seed,
+    );
+    println!(
+        "  cost = mean(c) + {} · CVaR{}(c) + {} · p{}(steady TV) + {} per diverged or saturated-bound plant; c = RMS(y − yr) + {} · steady TV + {} · max(0, share at u_max − {})",
+        o.cvar_weight,
+        o.cvar_share,
+        o.tail_weight,
+        o.tail_quantile * 100.0,
+        o.failure_penalty,
+        o.plant.w,
+        o.plant.saturation_weight,
+        o.plant.saturation_allowed
+    );
+    println!(
+        "  Nelder-Mead began from the best of the start and {} random points within {} log units (cost {:.4})",
+        doc.screened, doc.screen_radius, doc.searched_from_cost
+    );
+    println!(
+        "  {:<12} {:>12} {:>12} {:>12}   bounds",
+        "gain", "start", "searched from", "tuned"
+    );
+    for g in &doc.gains {
+        println!(
+            "  {:<12} {:>12.5} {:>12.5} {:>12.5}   [{}, {}]",
+            g.name, g.start, g.searched_from, g.tuned, g.lo, g.hi
+        );
+    }
+    println!(
+        "  {:<6} {:<9} {:>9} | {:>7} {:>9} {:>5} {:>5} | {:>7} {:>7} {:>7} | {:>7} {:>7} {:>7}",
+        "gains",
+        "set",
+        "cost",
+        "tracked",
+        "untracked",
+        "sat",
+        "div",
+        "rms p50",
+        "p95",
+        "max",
+        "tv p50",
+        "p95",
+        "max"
+    );
+    for c in &doc.compare {
+        for (set, f) in [
+            ("nominal", &c.nominal),
+            ("training", &c.training),
+            ("held-out", &c.held_out),
+        ] {
+            println!("  {:<6} {set:<9} {}", c.gains, row(f));
+        }
+    }
+    println!("  {}", doc.dominance.line());
+    println!(
+        "  files: {}/{{tune.json,cost.png}}, {}; run it: bench pair --config {}",
+        out.display(),
+        doc.toml,
+        doc.toml
+    );
+}
+
+fn row(f: &SetFigures) -> String {
+    let q = |q: Option<Quantiles>| {
+        q.map_or_else(
+            || format!("{:>7} {:>7} {:>7}", "-", "-", "-"),
+            |q| format!("{:>7.3} {:>7.3} {:>7.3}", q.p50, q.p95, q.max),
+        )
+    };
+    let tv = f.tv_steady.map_or_else(
+        || format!("{:>7} {:>7} {:>7}", "-", "-", "-"),
+        |q| format!("{:>7.1} {:>7.1} {:>7.1}", q.p50, q.p95, q.max),
+    );
+    format!(
+        "{:>9.4} | {:>7} {:>9} {:>5} {:>5} | {} | {}",
+        f.cost,
+        f.tracked,
+        f.untracked,
+        f.saturated_bound,
+        f.diverged,
+        q(f.track_rms),
+        tv
+    )
+}

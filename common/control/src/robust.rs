@@ -318,6 +318,36 @@ fn judge(m: &Metrics, saturated_steady: f64, th: &Thresholds) -> Outcome {
     }
 }
 
+/// p5, p50, p95 and max of a figure over a set of runs.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quantiles {
+    pub p5: f64,
+    pub p50: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+/// The nearest-rank `q` quantile of sorted, non-empty values.
+pub fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
+    sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
+}
+
+/// Nearest-rank quantiles of the finite values.
+pub fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| nearest_rank(&v, q);
+    Some(Quantiles {
+        p5: at(0.05),
+        p50: at(0.5),
+        p95: at(0.95),
+        max: v[v.len() - 1],
+    })
+}
+
 /// What `bench tune` minimises over a set of plants: per run
 /// `track_rms + w · tv_steady + saturation_weight · max(0, saturated −
 /// saturation_allowed)`, a diverged run costing [`Cost::DIVERGED`]; the

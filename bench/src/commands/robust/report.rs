@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use common::config::Config;
 use common::report::Document;
-use common::robust::{Axis, Outcome, Thresholds, Verdict};
+use common::robust::{quantiles, Axis, Outcome, Quantiles, Thresholds, Verdict};
 use serde::{Deserialize, Serialize};
 
 use super::{point, Space};
@@ -45,14 +45,6 @@ common::report::document!(Robust, "bench robust's robust.json", 1);
 /// when read back.
 pub type Name = Cow<'static, str>;
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Quantiles {
-    pub p5: f64,
-    pub p50: f64,
-    pub p95: f64,
-    pub max: f64,
-}
-
 /// One of the worst runs, and how to see it again.
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Worst {
@@ -84,27 +76,6 @@ pub fn figures(o: &Outcome) -> [f64; 7] {
         o.saturated_steady,
         o.observer_link_max,
     ]
-}
-
-/// The nearest-rank `q` quantile of sorted, non-empty values.
-pub fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
-    sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
-}
-
-/// Nearest-rank quantiles of the finite values.
-pub fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| nearest_rank(&v, q);
-    Some(Quantiles {
-        p5: at(0.05),
-        p50: at(0.5),
-        p95: at(0.95),
-        max: v[v.len() - 1],
-    })
 }
 
 /// Worst first: by verdict, then the larger tracking RMS.

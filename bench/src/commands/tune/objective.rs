@@ -23,11 +23,11 @@
 //! does not depend on the thread count.
 
 use common::config::Config;
-use common::robust::{evaluate, Cost, Outcome, Point, Thresholds, Verdict};
+use common::robust::{
+    evaluate, nearest_rank, quantiles, Cost, Outcome, Point, Quantiles, Thresholds, Verdict,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-
-use crate::commands::robust::report::{nearest_rank, quantiles, Quantiles};
 
 /// Plants run before an iterate may be rejected: a multiple of the
 /// threads of any machine this runs on, and the corners of a 6-axis box.

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use super::objective::SetFigures;
 use super::Tuned;
-use crate::commands::robust::report::Quantiles;
+use common::robust::Quantiles;
 
 pub fn print(doc: &Tuned, out: &Path) {
     let o = &doc.objective;

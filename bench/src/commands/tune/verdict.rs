@@ -74,7 +74,7 @@ impl Dominance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::robust::report::Quantiles;
+    use common::robust::Quantiles;
 
     fn q(p50: f64, p95: f64) -> Option<Quantiles> {
         Some(Quantiles {

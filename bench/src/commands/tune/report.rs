@@ -4,30 +4,36 @@
 use std::path::Path;
 
 use super::objective::SetFigures;
+use super::plants::BoxPoints;
 use super::Tuned;
 use common::robust::Quantiles;
 
 pub fn print(doc: &Tuned, out: &Path) {
     let o = &doc.objective;
     println!(
-        "bench tune: {} Nelder-Mead iterations, {} plant runs in {:.1} s ({:.0} runs/s); training {} plants (box {:?}, nominal, Monte Carlo seed {}), held out {} (seed {})",
+        "bench tune: {} Nelder-Mead iterations, {} plant runs in {:.1} s ({:.0} runs/s); training {} plants (box: {}, nominal, Monte Carlo seed {}), held out {} (seed {})",
         doc.iterations,
         doc.runs,
         doc.search_s,
         doc.runs as f64 / doc.search_s.max(1e-9),
         doc.training_plants,
-        doc.box_points,
+        match doc.box_points {
+            BoxPoints::None => "none",
+            BoxPoints::Corners => "corners",
+            BoxPoints::CornersEdges => "corners and edge midpoints",
+        },
         doc.seed,
         doc.held_out_plants,
         doc.held_out_seed,
     );
     println!(
-        "  cost = mean(c) + {} · CVaR{}(c) + {} · p{}(steady TV) + {} per diverged or saturated-bound plant; c = RMS(y − yr) + {} · steady TV + {} · max(0, share at u_max − {})",
+        "  cost = mean(c) + {} · CVaR{}(c) + {} · p{}(steady TV) + {} per diverged or saturated-bound plant ({} where the start fails too); mean, CVaR and tail over the sampled plants; c = RMS(y − yr) + {} · steady TV + {} · max(0, share at u_max − {})",
         o.cvar_weight,
         o.cvar_share,
         o.tail_weight,
         o.tail_quantile * 100.0,
         o.failure_penalty,
+        o.shared_failure_penalty,
         o.plant.w,
         o.plant.saturation_weight,
         o.plant.saturation_allowed

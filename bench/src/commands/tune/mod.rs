@@ -36,7 +36,7 @@ use argmin::solver::neldermead::NelderMead;
 use common::cli::ParamArgs;
 use common::config::Config;
 use common::report::Document;
-use common::robust::{Cost, Point};
+use common::robust::{Cost, Outcome, Point};
 use serde::{Deserialize, Serialize};
 
 use crate::render::progress;
@@ -361,7 +361,8 @@ fn search(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let from = candidates[screen::best(&costs)].clone();
+    let first = screen::best(&costs);
+    let from = candidates[first].clone();
     let history = History {
         best: Arc::new(Mutex::new(Vec::new())),
         bar: progress::bar(a.iters, "bench tune"),
@@ -387,7 +388,7 @@ fn search(
         })?;
     let history = history.best.lock().expect("not poisoned").clone();
     Ok(Search {
-        from_cost: costs[screen::best(&costs)],
+        from_cost: costs[first],
         from,
         best,
         iterations: result.state().get_iter(),
@@ -407,11 +408,13 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     let rate = base.sim.rate;
     let training = plants::training(&axes, a.box_points, a.plants, a.dist, a.seed, rate)?;
     let box_len = plants::box_points(&axes, a.box_points, rate)?.len();
-    // Where the start fails already, failing is no loss against it.
-    let start_on = |set: &[Point]| pool.install(|| objective::run_set(&base, set, false));
     let held_out = plants::monte_carlo(&axes, a.held_out, a.dist, held_out_seed, rate);
-    let roles = Roles::new(box_len, &start_on(&training));
-    let held_out_roles = Roles::new(0, &start_on(&held_out));
+    // The start's runs, once: where it fails already, failing is no loss
+    // against it, and they are its column of the side-by-side.
+    let start_on = |set: &[Point]| pool.install(|| objective::run_set(&base, set, false));
+    let start_runs = [start_on(&NOMINAL), start_on(&training), start_on(&held_out)];
+    let roles = Roles::new(box_len, &start_runs[1]);
+    let held_out_roles = Roles::new(0, &start_runs[2]);
     let x0: Vec<f64> = gains
         .iter()
         .map(|g| g.gain.get(&base).clamp(g.lo, g.hi).ln())
@@ -431,16 +434,17 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     std::fs::write(&candidate, tuned.to_toml()).map_err(|e| Failure::io("write", &candidate, e))?;
     let reloaded = Config::from_file(&candidate)?;
     let sets = Sets {
-        training: (&training, &roles),
-        held_out: (&held_out, &held_out_roles),
+        training: &roles,
+        held_out: &held_out_roles,
         objective: &objective,
     };
-    let compare = pool.install(|| {
-        vec![
-            sets.figures(Compared::START, &base),
-            sets.figures(Compared::TUNED, &reloaded),
-        ]
+    let tuned_runs = pool.install(|| {
+        [&NOMINAL[..], &training, &held_out].map(|set| objective::run_set(&reloaded, set, false))
     });
+    let compare = vec![
+        sets.compared(Compared::START, &start_runs),
+        sets.compared(Compared::TUNED, &tuned_runs),
+    ];
     let dominance = Dominance::of(&compare[1].held_out, &compare[0].held_out);
     let toml = keep(&out, &candidate, dominance.dominates || a.accept_worse)?;
     let doc = Tuned {
@@ -535,24 +539,27 @@ fn show(a: &TuneArgs, doc: &Tuned, out: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-/// The sets a gain set is judged on, in full (no early rejection).
+/// The nominal plant alone.
+const NOMINAL: [Point; 1] = [Point(Vec::new())];
+
+/// The roles of the sets a gain set is judged on, in full (no early
+/// rejection).
 struct Sets<'a> {
-    training: (&'a [Point], &'a Roles),
-    held_out: (&'a [Point], &'a Roles),
+    training: &'a Roles,
+    held_out: &'a Roles,
     objective: &'a Objective,
 }
 
 impl Sets<'_> {
-    fn figures(&self, name: &'static str, cfg: &Config) -> Compared {
-        let on = |(set, roles): (&[Point], &Roles)| {
-            SetFigures::of(&objective::run_set(cfg, set, false), roles, self.objective)
-        };
-        let nominal = [Point::new(Vec::new())];
+    /// A gain set's figures from its runs on the nominal plant, the
+    /// training set and the held-out set.
+    fn compared(&self, name: &'static str, runs: &[Vec<Outcome>; 3]) -> Compared {
+        let on = |o: &[Outcome], roles| SetFigures::of(o, roles, self.objective);
         Compared {
             gains: Cow::Borrowed(name),
-            nominal: on((&nominal, &Roles::default())),
-            training: on(self.training),
-            held_out: on(self.held_out),
+            nominal: on(&runs[0], &Roles::default()),
+            training: on(&runs[1], self.training),
+            held_out: on(&runs[2], self.held_out),
         }
     }
 }

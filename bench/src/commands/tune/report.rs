@@ -87,16 +87,17 @@ pub fn print(doc: &Tuned, out: &Path) {
 }
 
 fn row(f: &SetFigures) -> String {
-    let q = |q: Option<Quantiles>| {
+    let q = |q: Option<Quantiles>, digits: usize| {
         q.map_or_else(
             || format!("{:>7} {:>7} {:>7}", "-", "-", "-"),
-            |q| format!("{:>7.3} {:>7.3} {:>7.3}", q.p50, q.p95, q.max),
+            |q| {
+                format!(
+                    "{:>7.digits$} {:>7.digits$} {:>7.digits$}",
+                    q.p50, q.p95, q.max
+                )
+            },
         )
     };
-    let tv = f.tv_steady.map_or_else(
-        || format!("{:>7} {:>7} {:>7}", "-", "-", "-"),
-        |q| format!("{:>7.1} {:>7.1} {:>7.1}", q.p50, q.p95, q.max),
-    );
     format!(
         "{:>9.4} | {:>7} {:>9} {:>5} {:>5} | {} | {}",
         f.cost,
@@ -104,7 +105,7 @@ fn row(f: &SetFigures) -> String {
         f.untracked,
         f.saturated_bound,
         f.diverged,
-        q(f.track_rms),
-        tv
+        q(f.track_rms, 3),
+        q(f.tv_steady, 1)
     )
 }

@@ -284,6 +284,10 @@ fn bad_gains_axes_and_bounds_are_refused_by_name() {
             (&["tune", "--cvar", "0"][..], "--cvar 0: must be in (0, 1]"),
             (&["tune", "--held-out", "0"][..], "--held-out 0"),
             (
+                &["tune", "--screen-radius", "wide"][..],
+                "'wide' is neither 'bounds' nor",
+            ),
+            (
                 &["tune", "--vary", "stiffness=2"][..],
                 "spread 2 must be in [0, 1)",
             ),

@@ -360,6 +360,7 @@ impl Scenario {
         cfg.controller.xi = paper.controller.xi;
         cfg.controller.phi = paper.controller.phi;
         cfg.observer.sigma = paper.observer.sigma;
+        cfg.observer.b = paper.observer.b;
         let (ko, kc) = match self {
             Scenario::Fig1 => (0.5, 0.25),
             Scenario::Fig2 => (50.0, 50.0),
@@ -715,6 +716,7 @@ mod tests {
         tuned.controller.phi = 23.9;
         tuned.controller.xi = 16.2;
         tuned.observer.sigma = 20.0;
+        tuned.observer.b = [1.0, 600.0, 120_000.0, 8e6];
         tuned.controller.lambda = 10.0;
         tuned.plant.stiffness = 100.0;
         let mut fig1 = Config::default();

@@ -24,10 +24,14 @@ pub enum Gain {
     VarthetaC,
     /// σ, the observer's pole placement (eq. 20).
     Sigma,
+    /// β, the triple root of the observer's Hurwitz polynomial b(s) =
+    /// (s + β)³ (eq. 7): with σ, the poles of its linear error dynamics,
+    /// l(s) = (s + σ)(s + β)³. The paper's b = [1, 3, 3, 1] is β = 1.
+    BRoot,
 }
 
 impl Gain {
-    pub const ALL: [(&'static str, Gain); 9] = [
+    pub const ALL: [(&'static str, Gain); 10] = [
         ("phi", Gain::Phi),
         ("xi", Gain::Xi),
         ("ko", Gain::Ko),
@@ -37,6 +41,7 @@ impl Gain {
         ("lambda-c", Gain::LambdaC),
         ("vartheta-c", Gain::VarthetaC),
         ("sigma", Gain::Sigma),
+        ("b-root", Gain::BRoot),
     ];
 
     pub fn name(self) -> &'static str {
@@ -51,12 +56,16 @@ impl Gain {
             Gain::Ko | Gain::Kc => (0.01, 100.0),
             Gain::LambdaO | Gain::LambdaC => (1e-4, 10.0),
             Gain::VarthetaO | Gain::VarthetaC => (1e-3, 100.0),
-            Gain::Sigma => (1.0, 100.0),
+            // Up to where a 1 kHz loop's observer is far past stable.
+            Gain::Sigma | Gain::BRoot => (0.1, 1000.0),
         }
     }
 
+    /// The gain's value in `c`; for β, the root b's second coefficient
+    /// gives (see [`Gain::check`] for whether b is a cube at all).
     pub fn get(self, c: &Config) -> f64 {
         match self {
+            Gain::BRoot => c.observer.b[1] / 3.0,
             Gain::Phi => c.controller.phi,
             Gain::Xi => c.controller.xi,
             Gain::Ko => c.observer.k,
@@ -71,6 +80,10 @@ impl Gain {
 
     pub fn set(self, c: &mut Config, v: f64) {
         let slot = match self {
+            Gain::BRoot => {
+                c.observer.b = cube(v);
+                return;
+            }
             Gain::Phi => &mut c.controller.phi,
             Gain::Xi => &mut c.controller.xi,
             Gain::Ko => &mut c.observer.k,
@@ -82,6 +95,33 @@ impl Gain {
             Gain::Sigma => &mut c.observer.sigma,
         };
         *slot = v;
+    }
+}
+
+/// b(s) = (s + β)³ as `[1, 3β, 3β², β³]`.
+fn cube(beta: f64) -> [f64; 4] {
+    [1.0, 3.0 * beta, 3.0 * beta * beta, beta.powi(3)]
+}
+
+impl Gain {
+    /// Whether the search can start from `c`: β is only read back from a b
+    /// that is a cube, refused otherwise rather than silently replaced.
+    pub fn check(self, c: &Config) -> Result<(), Failure> {
+        let b = c.observer.b;
+        let is_cube = cube(self.get(c))
+            .iter()
+            .zip(b)
+            .all(|(want, have)| (want - have).abs() <= 1e-9 * want.abs().max(1.0));
+        if self == Gain::BRoot && !is_cube {
+            return Err(Failure::input(
+                "--gains b-root",
+                format!(
+                    "observer.b = {b:?} is not (s + β)³ = [1, 3β, 3β², β³]: \
+                     give such a b in --config, or leave b-root out"
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -149,6 +189,24 @@ mod tests {
                 assert_eq!(other.get(&c), other.get(&Config::default()), "{}", g.name());
             }
         }
+    }
+
+    #[test]
+    fn b_root_is_the_triple_root_of_b_and_a_b_of_another_form_is_refused() {
+        let mut c = Config::default();
+        assert_eq!(Gain::BRoot.get(&c), 1.0);
+        Gain::BRoot.check(&c).unwrap();
+        Gain::BRoot.set(&mut c, 5.0);
+        assert_eq!(c.observer.b, [1.0, 15.0, 75.0, 125.0]);
+        assert_eq!(Gain::BRoot.get(&c), 5.0);
+        Gain::BRoot.check(&c).unwrap();
+        c.observer.b = [1.0, 6.0, 11.0, 6.0]; // (s + 1)(s + 2)(s + 3)
+        let e = Gain::BRoot.check(&c).unwrap_err().to_string();
+        assert!(
+            e.contains("--gains b-root") && e.contains("not (s + β)³"),
+            "{e}"
+        );
+        Gain::Sigma.check(&c).unwrap();
     }
 
     #[test]

@@ -46,9 +46,12 @@ use crate::Failure;
 use gains::Bounded;
 use objective::{Objective, Roles, SetFigures};
 use plants::BoxPoints;
+use screen::Reach;
 use verdict::Dominance;
 
-const DEFAULT_GAINS: &str = "phi,xi,ko,kc,lambda-o,vartheta-o,lambda-c,vartheta-c";
+/// Every gain: the observer's poles (σ, β) decide more than any other
+/// (docs/reproduction.md §6).
+const DEFAULT_GAINS: &str = "phi,xi,ko,kc,lambda-o,vartheta-o,lambda-c,vartheta-c,sigma,b-root";
 
 /// [`common::robust::Axis::VARIED_BY_DEFAULT`], as the flag's default.
 const DEFAULT_VARY: &str = "mass,com-length,stiffness,link-inertia,motor-inertia,motor-friction";
@@ -60,7 +63,7 @@ pub struct TuneArgs {
     #[command(flatten)]
     pub params: ParamArgs,
     /// The gains to tune, comma-separated: NAME or NAME=LO..HI (phi, xi, ko,
-    /// kc, lambda-o, vartheta-o, lambda-c, vartheta-c, sigma).
+    /// kc, lambda-o, vartheta-o, lambda-c, vartheta-c, sigma, b-root).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_GAINS)]
     pub gains: Vec<String>,
     /// The plant axes of the box and the Monte Carlo sets, comma-separated:
@@ -93,10 +96,11 @@ pub struct TuneArgs {
     /// from the base's gains).
     #[arg(long, default_value_t = 64)]
     pub screen: u64,
-    /// How far the screened points lie from the base's gains: log units on
-    /// each gain (2: a factor of e² ≈ 7.4 either way).
-    #[arg(long, default_value_t = 2.0)]
-    pub screen_radius: f64,
+    /// Where the screened points lie: `bounds` (log-uniformly over each
+    /// gain's bounds) or log units around the base's gains on each gain
+    /// (2: within a factor of e² ≈ 7.4 either way).
+    #[arg(long, default_value = "bounds")]
+    pub screen_radius: Reach,
     /// Per plant: weight of the steady TV of u (rad per N·m/s).
     #[arg(long, default_value_t = Cost::default().w)]
     pub w: f64,
@@ -122,6 +126,10 @@ pub struct TuneArgs {
     /// Cost of each diverged or saturated-bound plant that the start fails on too.
     #[arg(long, default_value_t = Objective::default().shared_failure_penalty)]
     pub shared_failure_penalty: f64,
+    /// Cost per unit of the chattering tail's excess over the start's on
+    /// the same plants (0: the tail is only weighted).
+    #[arg(long, default_value_t = Objective::default().tail_excess_penalty)]
+    pub tail_excess_penalty: f64,
     /// Write tuned.toml and exit 0 even when the tuned gains do not dominate the start.
     #[arg(long)]
     pub accept_worse: bool,
@@ -146,6 +154,7 @@ impl TuneArgs {
             tail_weight: self.tail_weight,
             failure_penalty: self.failure_penalty,
             shared_failure_penalty: self.shared_failure_penalty,
+            tail_excess_penalty: self.tail_excess_penalty,
         }
     }
 }
@@ -219,10 +228,10 @@ pub struct Tuned {
     /// Plants in the training set (box, nominal, Monte Carlo) and held out.
     pub training_plants: u64,
     pub held_out_plants: u64,
-    /// Random starts screened, within how many log units of the base's
-    /// gains, and the cost of the one Nelder-Mead began from.
+    /// Random starts screened, where they were drawn, and the cost of the
+    /// one Nelder-Mead began from.
     pub screened: u64,
-    pub screen_radius: f64,
+    pub screen_reach: Reach,
     pub searched_from_cost: f64,
     pub iterations: u64,
     /// Offline plant runs of the search (early rejection skips some), and
@@ -241,7 +250,7 @@ pub struct Tuned {
     pub toml: String,
 }
 
-common::report::document!(Tuned, "bench tune's tune.json", 2);
+common::report::document!(Tuned, "bench tune's tune.json", 3);
 
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunedGain {
@@ -302,10 +311,11 @@ fn validate(a: &TuneArgs) -> Result<(Vec<Bounded>, Vec<Spread>), Failure> {
             "--iters must be in [1, 100000], --plants and --held-out at most 100000",
         ));
     }
-    if !(a.screen_radius.is_finite() && a.screen_radius >= 0.0) || a.screen > 100_000 {
-        return Err(Failure::input(
-            format!("--screen {} --screen-radius {}", a.screen, a.screen_radius),
-            "--screen must be at most 100000 and --screen-radius finite and ≥ 0",
+    if a.screen > 100_000 {
+        return Err(Failure::flag(
+            "--screen",
+            a.screen,
+            "must be at most 100000",
         ));
     }
     if a.held_out == 0 {
@@ -398,9 +408,22 @@ fn search(
     })
 }
 
+/// The base's gains as the search's point (logarithms, clamped into the
+/// bounds), refused before any run when one cannot be read from it.
+fn start_point(gains: &[Bounded], base: &Config) -> Result<Vec<f64>, Failure> {
+    gains
+        .iter()
+        .map(|g| {
+            g.gain.check(base)?;
+            Ok(g.gain.get(base).clamp(g.lo, g.hi).ln())
+        })
+        .collect()
+}
+
 pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     let (gains, axes) = validate(a)?;
     let base = a.params.resolve()?;
+    let x0 = start_point(&gains, &base)?;
     let pool = a.workers.pool()?;
     let out = a.workers.out_dir("tune")?;
     let objective = a.objective();
@@ -413,12 +436,8 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
     // against it, and they are its column of the side-by-side.
     let start_on = |set: &[Point]| pool.install(|| objective::run_set(&base, set, false));
     let start_runs = [start_on(&NOMINAL), start_on(&training), start_on(&held_out)];
-    let roles = Roles::new(box_len, &start_runs[1]);
-    let held_out_roles = Roles::new(0, &start_runs[2]);
-    let x0: Vec<f64> = gains
-        .iter()
-        .map(|g| g.gain.get(&base).clamp(g.lo, g.hi).ln())
-        .collect();
+    let roles = objective.roles(box_len, &start_runs[1]);
+    let held_out_roles = objective.roles(0, &start_runs[2]);
     let problem = Problem {
         base: base.clone(),
         gains: gains.clone(),
@@ -451,7 +470,7 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
         schema_version: Tuned::SCHEMA_VERSION,
         gains: tuned_gains(&gains, &x0, &found.from, &reloaded),
         screened: a.screen,
-        screen_radius: a.screen_radius,
+        screen_reach: a.screen_radius,
         searched_from_cost: found.from_cost,
         objective,
         axes,

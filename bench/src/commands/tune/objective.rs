@@ -6,6 +6,7 @@
 //!
 //! ```text
 //! J = mean(c) + β · CVaR_α(c) + w_tail · Q_q(steady TV) + P · (diverged + saturated-bound)
+//!     + P_tail · max(0, Q_q(steady TV) / Q_q,start − 1)
 //! ```
 //!
 //! the mean and the CVaR (the mean of the worst α share) of the cost of
@@ -15,6 +16,10 @@
 //! failed plant of the whole set, the box's corners and edges included,
 //! larger than any J of a set without one. So an iterate with one failed plant is worse than every iterate
 //! with none, and among failing iterates fewer failures are better.
+//! The last term holds the tail to the start's on the same plants, as
+//! the verdict does: a weight alone let the search buy tracking with
+//! chattering (an observer 400× faster tracked 397 of 400 held-out
+//! plants with a TV p95 of 426 N·m/s against the paper's 272).
 //!
 //! An iterate is run on the set a chunk at a time, the box's corners
 //! first; once a chunk holds a failed plant the rest is not run (early
@@ -53,23 +58,28 @@ pub struct Objective {
     /// box's 256 corners and edges); of the order of an untracked plant's
     /// cost, so that the search still avoids it.
     pub shared_failure_penalty: f64,
+    /// P_tail, per unit of the chattering tail's excess over the start's
+    /// (100: 1 % over costs about one untracked plant).
+    pub tail_excess_penalty: f64,
 }
 
 /// What J needs to know of a set besides its outcomes.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Roles {
     /// The first plants (the box) count only as failures or not.
     pub constraint_only: usize,
     /// The plants the starting gains fail on, by index.
     pub start_fails: Vec<bool>,
+    /// The start's chattering tail on the set (∞: none to keep to).
+    pub start_tail: f64,
 }
 
-impl Roles {
-    /// The roles of `outcomes`' set with the start's outcomes on it.
-    pub fn new(constraint_only: usize, start: &[Outcome]) -> Self {
+impl Default for Roles {
+    fn default() -> Self {
         Self {
-            constraint_only,
-            start_fails: start.iter().map(failed).collect(),
+            constraint_only: 0,
+            start_fails: Vec::new(),
+            start_tail: f64::INFINITY,
         }
     }
 }
@@ -84,6 +94,7 @@ impl Default for Objective {
             tail_weight: 1e-3,
             failure_penalty: 100.0,
             shared_failure_penalty: 1.0,
+            tail_excess_penalty: 100.0,
         }
     }
 }
@@ -93,7 +104,47 @@ pub fn failed(o: &Outcome) -> bool {
     matches!(o.verdict, Verdict::Diverged | Verdict::SaturatedBound)
 }
 
+/// The terms of J over the plants that held.
+struct Terms {
+    mean: f64,
+    cvar: f64,
+    tail: f64,
+}
+
 impl Objective {
+    /// The roles of a set whose first `constraint_only` plants are the box,
+    /// from the start's outcomes on it.
+    pub fn roles(&self, constraint_only: usize, start: &[Outcome]) -> Roles {
+        Roles {
+            constraint_only,
+            start_fails: start.iter().map(failed).collect(),
+            start_tail: self
+                .terms(start, constraint_only)
+                .map_or(f64::INFINITY, |t| t.tail),
+        }
+    }
+
+    /// The mean, CVaR and tail over the plants past the box (over the box's
+    /// when none past it was run) that did not fail; `None` if all failed.
+    fn terms(&self, outcomes: &[Outcome], constraint_only: usize) -> Option<Terms> {
+        let sample = outcomes.get(constraint_only..).filter(|s| !s.is_empty());
+        let ok: Vec<&Outcome> = sample
+            .unwrap_or(outcomes)
+            .iter()
+            .filter(|o| !failed(o))
+            .collect();
+        if ok.is_empty() {
+            return None;
+        }
+        let mut costs: Vec<f64> = ok.iter().map(|o| self.plant.of(o)).collect();
+        let mean = costs.iter().sum::<f64>() / costs.len() as f64;
+        costs.sort_by(|a, b| b.total_cmp(a));
+        let worst = ((self.cvar_share * costs.len() as f64).ceil() as usize).clamp(1, costs.len());
+        let cvar = costs[..worst].iter().sum::<f64>() / worst as f64;
+        let tail = quantile(ok.iter().map(|o| o.tv_steady).collect(), self.tail_quantile);
+        Some(Terms { mean, cvar, tail })
+    }
+
     /// J over the outcomes run (all of a set, or its first chunks), of
     /// which the first `constraint_only` (the box) count only as failures
     /// or not: the mean, the CVaR and the tail are over the rest, a sample
@@ -115,25 +166,20 @@ impl Objective {
                 }
             })
             .sum();
-        let sample = outcomes
-            .get(roles.constraint_only..)
-            .filter(|s| !s.is_empty());
-        let ok: Vec<&Outcome> = sample
-            .unwrap_or(outcomes)
-            .iter()
-            .filter(|o| !failed(o))
-            .collect();
-        if ok.is_empty() {
-            // Nothing held: worse than any set where something did.
+        // Nothing held: worse than any set where something did.
+        let Some(t) = self.terms(outcomes, roles.constraint_only) else {
             return penalty + self.failure_penalty;
-        }
-        let mut costs: Vec<f64> = ok.iter().map(|o| self.plant.of(o)).collect();
-        let mean = costs.iter().sum::<f64>() / costs.len() as f64;
-        costs.sort_by(|a, b| b.total_cmp(a));
-        let worst = ((self.cvar_share * costs.len() as f64).ceil() as usize).clamp(1, costs.len());
-        let cvar = costs[..worst].iter().sum::<f64>() / worst as f64;
-        let tail = quantile(ok.iter().map(|o| o.tv_steady).collect(), self.tail_quantile);
-        mean + self.cvar_weight * cvar + self.tail_weight * tail + penalty
+        };
+        let excess = if roles.start_tail > 0.0 {
+            (t.tail / roles.start_tail - 1.0).max(0.0)
+        } else {
+            0.0
+        };
+        t.mean
+            + self.cvar_weight * t.cvar
+            + self.tail_weight * t.tail
+            + self.tail_excess_penalty * excess
+            + penalty
     }
 
     /// Every weight finite and ≥ 0, the shares in (0, 1]; the flag named.
@@ -146,6 +192,7 @@ impl Objective {
             ("--tail-weight", self.tail_weight),
             ("--failure-penalty", self.failure_penalty),
             ("--shared-failure-penalty", self.shared_failure_penalty),
+            ("--tail-excess-penalty", self.tail_excess_penalty),
         ];
         for (flag, v) in weights {
             if !(v.is_finite() && v >= 0.0) {
@@ -312,7 +359,7 @@ mod tests {
         let set = [corners.clone(), sample].concat();
         let boxed = Roles {
             constraint_only: 4,
-            start_fails: Vec::new(),
+            ..Roles::default()
         };
         assert!(
             (o.of(&set, &boxed) - 0.1).abs() < 1e-12,
@@ -337,16 +384,44 @@ mod tests {
             set[2].clone(),
             set[3].clone(),
         ];
-        let shared = Roles::new(0, &start);
-        let new = Roles::new(0, &set[1..]);
+        let shared = o.roles(0, &start);
+        let new = o.roles(0, &set[1..]);
         let held = o.of(&set[1..], &Roles::default());
         assert!((o.of(&set, &shared) - (held + o.shared_failure_penalty)).abs() < 1e-9);
         assert!((o.of(&set, &new) - (held + o.failure_penalty)).abs() < 1e-9);
         // A new failure is worse than many shared ones.
         let mut many = vec![Outcome::diverged(); 30];
         many.push(outcome(Verdict::Tracked, 0.1, 10.0));
-        let all_shared = Roles::new(0, &many);
+        let all_shared = o.roles(0, &many);
         assert!(o.of(&set, &new) > o.of(&many, &all_shared));
+    }
+
+    #[test]
+    fn a_chattering_tail_above_the_start_s_costs_its_excess_and_below_it_nothing() {
+        let o = plain();
+        let start: Vec<Outcome> = (1..=20)
+            .map(|i| outcome(Verdict::Tracked, 0.1, f64::from(i) * 10.0))
+            .collect();
+        // The start's p95 TV past the box (2 plants): the 18th of 30..200.
+        let roles = o.roles(2, &start);
+        assert_eq!(roles.start_tail, 200.0);
+        let calmer: Vec<Outcome> = start
+            .iter()
+            .map(|s| outcome(Verdict::Tracked, 0.1, s.tv_steady / 2.0))
+            .collect();
+        assert!((o.of(&calmer, &roles) - 0.1).abs() < 1e-12);
+        // 10 % above the start's tail costs P_tail · 0.1.
+        let louder: Vec<Outcome> = start
+            .iter()
+            .map(|s| outcome(Verdict::Tracked, 0.1, s.tv_steady * 1.1))
+            .collect();
+        let want = 0.1 + o.tail_excess_penalty * 0.1;
+        assert!((o.of(&louder, &roles) - want).abs() < 1e-9);
+        // The box's chattering is not the tail's.
+        let mut loud_box = calmer.clone();
+        loud_box[0] = outcome(Verdict::Tracked, 0.1, 1e4);
+        assert!((o.of(&loud_box, &roles) - 0.1).abs() < 1e-12);
+        assert_eq!(Roles::default().start_tail, f64::INFINITY);
     }
 
     #[test]

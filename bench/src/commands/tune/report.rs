@@ -27,20 +27,21 @@ pub fn print(doc: &Tuned, out: &Path) {
         doc.held_out_seed,
     );
     println!(
-        "  cost = mean(c) + {} · CVaR{}(c) + {} · p{}(steady TV) + {} per diverged or saturated-bound plant ({} where the start fails too); mean, CVaR and tail over the sampled plants; c = RMS(y − yr) + {} · steady TV + {} · max(0, share at u_max − {})",
+        "  cost = mean(c) + {} · CVaR{}(c) + {} · p{}(steady TV) + {} per diverged or saturated-bound plant ({} where the start fails too) + {} · that tail's excess over the start's; mean, CVaR and tail over the sampled plants; c = RMS(y − yr) + {} · steady TV + {} · max(0, share at u_max − {})",
         o.cvar_weight,
         o.cvar_share,
         o.tail_weight,
         o.tail_quantile * 100.0,
         o.failure_penalty,
         o.shared_failure_penalty,
+        o.tail_excess_penalty,
         o.plant.w,
         o.plant.saturation_weight,
         o.plant.saturation_allowed
     );
     println!(
-        "  Nelder-Mead began from the best of the start and {} random points within {} log units (cost {:.4})",
-        doc.screened, doc.screen_radius, doc.searched_from_cost
+        "  Nelder-Mead began from the best of the start and {} random points {} (cost {:.4})",
+        doc.screened, doc.screen_reach, doc.searched_from_cost
     );
     println!(
         "  {:<12} {:>12} {:>12} {:>12}   bounds",

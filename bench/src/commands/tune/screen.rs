@@ -2,8 +2,8 @@
 //! in the basin it starts in: from Fig. 1 on the ±50 % box it converged
 //! in 109 iterations to gains a little off the paper's, tracking fewer
 //! held-out plants than they (70 against 83 of 400), while gains 8 log
-//! units away in λo track 2.5× more, and an observer whose poles are 200×
-//! the paper's (β and σ, 5.3 log units away) tracks all 400. So the search
+//! units away in λo track 2.5× more, and an observer whose triple pole is
+//! 200× the paper's (β, 5.3 log units away) tracks all 400. So the search
 //! first screens random points (`--screen` of them), each scored by the
 //! very cost of the search, early rejection included, and starts from the
 //! best of them and the start. By default they are drawn log-uniformly

@@ -86,12 +86,15 @@ def rows(f):
         return {int(r["seq"]): r for r in csv.DictReader(fh)}
 a, b = rows(sys.argv[1]), rows(sys.argv[2])
 rep, rep_a = json.load(open(sys.argv[3])), json.load(open(sys.argv[4]))
-# Rows without telemetry that B has beyond A's (unanswered cycles have none on either).
-lost_tel = rep["rows_without_telemetry"] - rep_a["rows_without_telemetry"]
 ps = rep["plant_state"]
 differ = [k for k in b if k in a and any(v != "" and v != a[k][c] for c, v in b[k].items())]
 only_b = sorted(b.keys() - a.keys())
 lacks = sorted(a.keys() - b.keys())
+# Rows without telemetry that B has beyond A's on the same seqs (unanswered
+# cycles have none on either; a row without telemetry has its times 0). A
+# row B lacks entirely is in A's count and not in B's: out of the baseline.
+no_tel_lacked = sum(1 for k in lacks if a[k]["t_send_ns"] == "0")
+lost_tel = rep["rows_without_telemetry"] - (rep_a["rows_without_telemetry"] - no_tel_lacked)
 first, last = ps["first_seq"], ps["last_seq"]
 outside = [k for k in lacks if first is None or k < first or k > last]
 partial = sum(1 for k in b if k in a and b[k] != a[k] and k not in differ)

@@ -96,33 +96,34 @@ impl Gain {
         };
         *slot = v;
     }
-}
 
-/// b(s) = (s + β)³ as `[1, 3β, 3β², β³]`.
-fn cube(beta: f64) -> [f64; 4] {
-    [1.0, 3.0 * beta, 3.0 * beta * beta, beta.powi(3)]
-}
-
-impl Gain {
     /// Whether the search can start from `c`: β is only read back from a b
     /// that is a cube, refused otherwise rather than silently replaced.
     pub fn check(self, c: &Config) -> Result<(), Failure> {
+        if self != Gain::BRoot {
+            return Ok(());
+        }
         let b = c.observer.b;
         let is_cube = cube(self.get(c))
             .iter()
             .zip(b)
             .all(|(want, have)| (want - have).abs() <= 1e-9 * want.abs().max(1.0));
-        if self == Gain::BRoot && !is_cube {
-            return Err(Failure::input(
-                "--gains b-root",
-                format!(
-                    "observer.b = {b:?} is not (s + β)³ = [1, 3β, 3β², β³]: \
-                     give such a b in --config, or leave b-root out"
-                ),
-            ));
+        if is_cube {
+            return Ok(());
         }
-        Ok(())
+        Err(Failure::input(
+            "--gains b-root",
+            format!(
+                "observer.b = {b:?} is not (s + β)³ = [1, 3β, 3β², β³]: \
+                 give such a b in --config, or leave b-root out"
+            ),
+        ))
     }
+}
+
+/// b(s) = (s + β)³ as `[1, 3β, 3β², β³]`.
+fn cube(beta: f64) -> [f64; 4] {
+    [1.0, 3.0 * beta, 3.0 * beta * beta, beta.powi(3)]
 }
 
 /// One gain searched within `[lo, hi]`.

@@ -99,8 +99,8 @@ pub struct TuneArgs {
     /// Where the screened points lie: `bounds` (log-uniformly over each
     /// gain's bounds) or log units around the base's gains on each gain
     /// (2: within a factor of e² ≈ 7.4 either way).
-    #[arg(long, default_value = "bounds")]
-    pub screen_radius: Reach,
+    #[arg(long = "screen-radius", default_value = "bounds")]
+    pub screen_reach: Reach,
     /// Per plant: weight of the steady TV of u (rad per N·m/s).
     #[arg(long, default_value_t = Cost::default().w)]
     pub w: f64,
@@ -363,7 +363,7 @@ fn search(
 ) -> Result<Search, Failure> {
     let started = Instant::now();
     let runs = Arc::clone(&problem.runs);
-    let candidates = screen::candidates(&problem.gains, x0, a.screen, a.screen_radius, a.seed);
+    let candidates = screen::candidates(&problem.gains, x0, a.screen, a.screen_reach, a.seed);
     let bar = progress::bar(candidates.len() as u64, "bench tune: screening starts");
     let mut costs = Vec::with_capacity(candidates.len());
     for x in &candidates {
@@ -470,7 +470,7 @@ pub fn run(a: &TuneArgs) -> Result<(), Failure> {
         schema_version: Tuned::SCHEMA_VERSION,
         gains: tuned_gains(&gains, &x0, &found.from, &reloaded),
         screened: a.screen,
-        screen_reach: a.screen_radius,
+        screen_reach: a.screen_reach,
         searched_from_cost: found.from_cost,
         objective,
         axes,

@@ -75,36 +75,6 @@ if cmp -s "$work/local.csv" "$work/remote.csv"; then
   echo "demo: the two CSVs are identical: $(($(wc -l <"$work/local.csv") - 1)) rows ($work/local.csv, $work/remote.csv)"
   exit 0
 fi
-# Not identical: what the design guarantees on any machine, however loaded.
-# B never logs a value A did not (a cell B has equals A's), every row B
-# lacks is a plant-state its logger counted lost, and every row B has
-# without its telemetry is one its logger counted so. Exit 0 when all hold.
-python3 - "$work/local.csv" "$work/remote.csv" "$work/remote.csv.json" "$work/local.csv.json" <<'PY'
-import csv, json, sys
-def rows(f):
-    with open(f) as fh:
-        return {int(r["seq"]): r for r in csv.DictReader(fh)}
-a, b = rows(sys.argv[1]), rows(sys.argv[2])
-rep, rep_a = json.load(open(sys.argv[3])), json.load(open(sys.argv[4]))
-ps = rep["plant_state"]
-differ = [k for k in b if k in a and any(v != "" and v != a[k][c] for c, v in b[k].items())]
-only_b = sorted(b.keys() - a.keys())
-lacks = sorted(a.keys() - b.keys())
-# Rows without telemetry that B has beyond A's on the same seqs (unanswered
-# cycles have none on either; a row without telemetry has its times 0). A
-# row B lacks entirely is in A's count and not in B's: out of the baseline.
-no_tel_lacked = sum(1 for k in lacks if a[k]["t_send_ns"] == "0")
-lost_tel = rep["rows_without_telemetry"] - (rep_a["rows_without_telemetry"] - no_tel_lacked)
-first, last = ps["first_seq"], ps["last_seq"]
-outside = [k for k in lacks if first is None or k < first or k > last]
-partial = sum(1 for k in b if k in a and b[k] != a[k] and k not in differ)
-print(f"demo: the CSVs differ: {len(a)} rows on A, {len(b)} on B; B lacks {len(lacks)} "
-      f"(its logger counted {ps['missed']} plant-states lost, {len(outside)} outside its first..last seq), "
-      f"{partial} rows on B without the telemetry A has (its logger counted {lost_tel} more rows without telemetry than A's), "
-      f"{len(differ)} rows with a value other than A's, {len(only_b)} only on B")
-held = (not differ and not only_b and not outside and len(lacks) == ps["missed"]
-        and partial == lost_tel)
-print("demo: " + ("every value B logged is A's, and every row it lacks or has in part is one its logger counted lost"
-                  if held else "the guarantee does not hold"))
-sys.exit(0 if held else 1)
-PY
+# Not identical: what the design guarantees on any machine, however loaded
+# (same_rows.py says what): exit 0 when it holds.
+python3 "$ex/same_rows.py" "$work/local.csv" "$work/remote.csv"

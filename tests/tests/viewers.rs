@@ -206,23 +206,23 @@ fn a_killed_live_mcap_writer_leaves_a_file_read_up_to_the_cut() {
         .mcap(&live)
         .start()
         .unwrap();
-    let size = || std::fs::metadata(&live).map_or(0, |m| m.len());
-    let grown = |above: u64, within: Duration| {
-        let t = Instant::now();
-        while size() <= above {
-            assert!(
-                t.elapsed() < within,
-                "{} stayed at {} bytes",
-                live.display(),
-                size()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        size()
-    };
-    let first = grown(0, Duration::from_secs(10));
-    grown(first, Duration::from_secs(5));
+    // Killed once the file holds a whole chunk. A size that grew twice is
+    // not one: the first growth is the header alone (1282 bytes), and a
+    // stat can see the first chunk's write (about 480 kB) in progress, a
+    // kill then cutting it short. Waiting for growth, the fresh clone's
+    // run in issue 27 read no /sensor message at all.
+    let t = Instant::now();
+    while whole_chunks(&live) == 0 {
+        assert!(
+            t.elapsed() < Duration::from_secs(15),
+            "{} holds no whole chunk after 15 s ({} bytes)",
+            live.display(),
+            std::fs::metadata(&live).map_or(0, |m| m.len())
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     run.kill(Role::Logger).unwrap();
+    let size = || std::fs::metadata(&live).map_or(0, |m| m.len());
     let cut_at = size();
     let done = run.wait(&mut |_| {});
     assert!(done.summary.is_ok(), "{:?}", done.summary);
@@ -239,7 +239,30 @@ fn a_killed_live_mcap_writer_leaves_a_file_read_up_to_the_cut() {
     );
     let v: serde_json::Value = serde_json::from_str(&read).unwrap();
     assert_eq!(v["footer"], false, "{read}");
-    assert!(v["messages"]["/sensor"].as_u64().unwrap() >= 500, "{read}");
+    let sensor = v["messages"]["/sensor"].as_u64().unwrap_or(0);
+    assert!(
+        sensor >= 500,
+        "{sensor} /sensor messages read of the {cut_at} bytes at the kill: {read}"
+    );
+}
+
+/// The whole Chunk records in an MCAP file being written, by its record
+/// framing (the spec's opcode 0x06, a u64 length, the body), up to the
+/// first record the file does not hold whole yet.
+fn whole_chunks(path: &Path) -> usize {
+    const MAGIC: usize = 8;
+    const CHUNK: u8 = 0x06;
+    let b = std::fs::read(path).unwrap_or_default();
+    let (mut at, mut chunks) = (MAGIC, 0);
+    while let Some(head) = b.get(at..at + 9) {
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap()) as usize;
+        if b.len() - at - 9 < len {
+            break;
+        }
+        chunks += usize::from(head[0] == CHUNK);
+        at += 9 + len;
+    }
+    chunks
 }
 
 /// A port nothing listens on now, on loopback.

@@ -42,8 +42,9 @@ def reference(meta):
 
 
 def read_stream(path, cut):
-    """(channels by id, messages, footer seen, metadata by name): records in file order."""
-    channels, messages, footer, metadata = {}, [], False, {}
+    """(channels by id, messages, footer seen, metadata by name, where a cut
+    file stopped): records in file order."""
+    channels, messages, footer, metadata, stopped = {}, [], False, {}, None
     with open(path, "rb") as f:
         try:
             for rec in StreamReader(f, skip_magic=False).records:
@@ -58,7 +59,8 @@ def read_stream(path, cut):
         except (McapError, EOFError, Exception) as e:  # the cut: a record or chunk stops short
             if not cut:
                 fail(f"{path}: unreadable: {e!r}")
-    return channels, messages, footer, metadata
+            stopped = repr(e)
+    return channels, messages, footer, metadata, stopped
 
 
 def expected(rows, meta, yr):
@@ -170,7 +172,7 @@ def main():
     layout = args[args.index("--layout") + 1] if "--layout" in args else None
     rec_path, mcap_path = args[0], args[1]
     meta, rows = fjr.read(rec_path)
-    channels, messages, footer, metadata = read_stream(mcap_path, cut)
+    channels, messages, footer, metadata, stopped = read_stream(mcap_path, cut)
     if not cut and not footer:
         fail(f"{mcap_path}: no footer: the file is not whole")
     by_topic, last_time, fields = {}, {}, {}
@@ -215,7 +217,7 @@ def main():
     else:
         fail(f"{mcap_path}: no recording metadata with the clocks' anchor")
     named = check_layout(layout, fields) if layout else 0
-    print(json.dumps({"rows": len(rows), "footer": footer, "layout_names": named,
+    print(json.dumps({"rows": len(rows), "footer": footer, "layout_names": named, "stopped": stopped,
                       "messages": {t: len(v) for t, v in by_topic.items()}}))
 
 

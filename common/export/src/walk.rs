@@ -14,7 +14,8 @@ pub struct Walk {
     incidents: Incidents,
     /// The last row with a sample: (seq, t_sample_ns).
     last_sample: Option<(u64, u64)>,
-    last: Option<(u64, Stages)>,
+    /// The last row: (seq, the latest of its sample and its incidents).
+    last: Option<(u64, u64)>,
 }
 
 impl Walk {
@@ -37,15 +38,21 @@ impl Walk {
             None => self.stand_in(row.seq),
         };
         let budget = self.facts.budget_ns;
-        self.incidents
-            .of(row, |i| each(i, incident_time(i, &stages, budget)));
-        self.last = Some((row.seq, stages));
+        let mut latest = stages.sample;
+        self.incidents.of(row, |i| {
+            let t = incident_time(i, &stages, budget);
+            latest = latest.max(t);
+            each(i, t)
+        });
+        self.last = Some((row.seq, latest));
         stages
     }
 
-    /// After the last row: the episode's end, at that row's sample.
+    /// After the last row: the episode's end, at that row's sample or, if
+    /// it missed, at its miss (its deadline): never before an incident of
+    /// its own, so the incidents' times stay monotonic to the end.
     pub fn end(&self) -> Option<(u64, u64)> {
-        self.last.map(|(seq, s)| (seq, s.sample))
+        self.last
     }
 
     /// A lost sample's time: on the schedule from the last one seen.
@@ -57,5 +64,54 @@ impl Walk {
             sample,
             ..Stages::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use common::msg::{flags, MissCause};
+    use flexjoint_recording::parts;
+
+    use super::*;
+    use crate::facts::WallClock;
+
+    fn facts() -> Facts {
+        Facts {
+            reference: None,
+            period_ns: 1_000_000,
+            budget_ns: Some(500_000),
+            wall: WallClock::new(0, 0),
+            notes: Vec::new(),
+        }
+    }
+
+    fn row(seq: u64) -> Row {
+        let mut r = Row::new(seq);
+        r.parts = parts::SAMPLE | parts::STATE | parts::PLANT_WAKE;
+        r.t_sample_ns = 1_000_000 * (seq + 1) + 20_000;
+        r.wake_ns = 20_000;
+        r
+    }
+
+    /// Issue 27's CI: a last cycle unanswered (as an END sample often is
+    /// on a loaded machine) put the episode's end at its sample, 480 µs
+    /// before the miss at its deadline; the MCAP export held it back.
+    #[test]
+    fn the_episode_ends_at_its_last_rows_miss_not_before_it() {
+        let mut walk = Walk::new(facts());
+        let mut times = Vec::new();
+        let mut unanswered = row(1);
+        unanswered.state_flags = flags::MISS | MissCause::NoAnswer.bits();
+        for r in [row(0), unanswered] {
+            walk.row(&r, |i, t| times.push((r.seq, i, t)));
+        }
+        let miss = times.last().unwrap().2;
+        assert_eq!(miss, 2_000_000 + 500_000, "the deadline: {times:?}");
+        assert_eq!(walk.end(), Some((1, miss)));
+        // Without a miss, the end is the last row's sample.
+        let mut walk = Walk::new(facts());
+        walk.row(&row(0), |_, _| {});
+        assert_eq!(walk.end(), Some((0, row(0).t_sample_ns)));
+        assert_eq!(Walk::new(facts()).end(), None);
     }
 }

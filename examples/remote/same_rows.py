@@ -20,7 +20,6 @@ import sys
 # are the logger's fill, not values; the plant-state cells must still be A's.
 TEL = {"yr", "z_hat1", "z_hat2", "z_hat3", "z_hat4", "theta1", "theta2", "theta3",
        "theta4", "eta", "s", "t_recv_ns", "t_send_ns", "compute_ns"}
-NS = {"t_recv_ns", "t_send_ns", "compute_ns"}
 
 
 def rows(f):
@@ -33,7 +32,7 @@ def without_tel(r):
 
 
 def fill(c, v):
-    return v == ("0" if c in NS else "NaN")
+    return v == ("0" if c.endswith("_ns") else "NaN")
 
 
 def main(a_csv, b_csv):
@@ -44,12 +43,13 @@ def main(a_csv, b_csv):
         rep_a = json.load(f)
     ps = rep["plant_state"]
 
-    def wrong(k):
-        if without_tel(b[k]) and not without_tel(a[k]):
-            return any(v != a[k][c] if c not in TEL else not fill(c, v) for c, v in b[k].items())
-        return b[k] != a[k]
+    def filled(k):
+        """Row k is A's but for the fill of the telemetry B lost."""
+        return (without_tel(b[k]) and not without_tel(a[k])
+                and all(fill(c, v) if c in TEL else v == a[k][c] for c, v in b[k].items()))
 
-    differ = [k for k in b if k in a and wrong(k)]
+    changed = [k for k in b if k in a and b[k] != a[k]]
+    differ = [k for k in changed if not filled(k)]
     only_b = sorted(b.keys() - a.keys())
     lacks = sorted(a.keys() - b.keys())
     # Rows without telemetry that B has beyond A's on the same seqs
@@ -59,7 +59,7 @@ def main(a_csv, b_csv):
     lost_tel = rep["rows_without_telemetry"] - (rep_a["rows_without_telemetry"] - no_tel_lacked)
     first, last = ps["first_seq"], ps["last_seq"]
     outside = [k for k in lacks if first is None or k < first or k > last]
-    partial = sum(1 for k in b if k in a and b[k] != a[k] and k not in differ)
+    partial = len(changed) - len(differ)
     print(f"demo: the CSVs differ: {len(a)} rows on A, {len(b)} on B; B lacks {len(lacks)} "
           f"(its logger counted {ps['missed']} plant-states lost, {len(outside)} outside its first..last seq), "
           f"{partial} rows on B without the telemetry A has (its logger counted {lost_tel} more rows without telemetry than A's), "

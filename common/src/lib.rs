@@ -44,7 +44,7 @@ pub mod rt {
         set_timer_slack, RtReport, RtStep,
     };
     pub use flexjoint_rt::signals::{install_stop_handler, stop_requested};
-    pub use flexjoint_rt::steal;
     pub use flexjoint_rt::time::{clock_resolution_ns, now_ns, sleep_until_ns, spin_until_ns};
+    pub use flexjoint_rt::{steal, syscall_audit};
 }
 pub use flexjoint_wire::{census, channel, link, msg, observe, port, wait};

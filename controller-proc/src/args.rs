@@ -69,6 +69,14 @@ pub struct Args {
     /// (nan, inf, huge = 1e6 N·m, wrong-seq = seq + 1000), to check the plant's guard.
     #[arg(long, value_enum, hide = true)]
     pub inject_torque: Option<BadTorqueArg>,
+    /// Test tool: take the sensor sample SEQ and drop it, counted nowhere
+    /// but as received (the books must find it unaccounted).
+    #[arg(long, value_name = "SEQ", hide = true)]
+    pub inject_discard: Option<u64>,
+    /// Count every syscall of the cycle thread from the end of warm-up, by
+    /// cycle, into controller.json's `syscalls` (as plant-proc's).
+    #[arg(long)]
+    pub audit_syscalls: bool,
 }
 
 /// `--inject-torque`.
@@ -104,6 +112,8 @@ pub enum ControllerError {
     Channel(#[from] ChannelError),
     #[error("--record: {0}")]
     Record(#[from] SpoolError),
+    #[error("--audit-syscalls: {0}")]
+    Audit(#[from] common::rt::syscall_audit::AuditError),
     #[error("no plant published on '{service}' within {waited_s} s (start plant-proc --prefix {prefix})")]
     NoPlant {
         service: String,
@@ -180,6 +190,7 @@ impl Args {
             delay_ns: (d * 1e3) as u64,
             every: self.inject_every,
             bad_torque: self.inject_torque.map(BadTorque::from),
+            discard: self.inject_discard,
         })
     }
 }

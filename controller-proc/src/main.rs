@@ -63,6 +63,10 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         record_rows: spec.cycles().min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,
         tools,
     };
+    if args.audit_syscalls {
+        rt::syscall_audit::install()?;
+        common::say!("controller-proc: syscall audit: every call of the cycle thread from the end of warm-up is counted");
+    }
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run = Runner::new(rt::Monotonic)

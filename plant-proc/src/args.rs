@@ -55,6 +55,16 @@ pub struct Args {
     pub inject_late_wake_us: f64,
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub inject_late_wake_every: u64,
+    /// Test tool: do not publish the sensor sample of cycle SEQ, but count
+    /// it as published (the books must find it unaccounted).
+    #[arg(long, value_name = "SEQ", hide = true)]
+    pub inject_skip_publish: Option<u64>,
+    /// Count every syscall of the cycle thread from the end of warm-up, by
+    /// cycle, into plant.json's `syscalls` (Linux x86-64: syscall user
+    /// dispatch; each call then costs a signal, so the loop's timing is not
+    /// its own). Nothing of it runs without this flag (docs/loop.md).
+    #[arg(long)]
+    pub audit_syscalls: bool,
     #[command(flatten)]
     pub blackbox: BlackboxArgs,
 }
@@ -148,6 +158,8 @@ pub enum PlantError {
     Blackbox(#[from] BlackboxError),
     #[error("--record: {0}")]
     Record(#[from] SpoolError),
+    #[error("--audit-syscalls: {0}")]
+    Audit(#[from] common::rt::syscall_audit::AuditError),
     #[error("no controller on prefix '{prefix}' after {waited_s} s (start controller-proc --prefix {prefix})")]
     NoController { prefix: String, waited_s: f64 },
     #[error("no controller on this machine holds '{owner}' after {waited_s} s, but '{torque}' has a publisher and '{sensor}' a subscriber that are no local controller's: an iceoryx2 link's relays, so a controller would answer from another host and the loop close over the network; refused without --allow-remote-controller (docs/remote.md)")]
@@ -169,6 +181,7 @@ impl common::cli::Exit for PlantError {
             | PlantError::NoController { .. }
             | PlantError::RemoteController { .. }
             | PlantError::Blackbox(_)
+            | PlantError::Audit(_)
             | PlantError::Record(_) => 1,
         }
     }

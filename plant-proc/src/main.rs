@@ -45,6 +45,9 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     }
     // Before the real-time set-up: its writer thread stays an ordinary one.
     let mut sinks = (Sinks(flight_recorder(&args, &spec)?), spool);
+    // So does the steal sampler: started after the pinning and SCHED_FIFO,
+    // it ran on the loop's core at its priority (issue 37).
+    let sampler = rt::steal::start_sampler();
     let rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
     // Released when the process ends, whichever way.
@@ -55,7 +58,7 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     for f in &spec.scenario.faults {
         common::say!("plant-proc: fault {f} scheduled");
     }
-    common::say!("plant-proc: {}", rt::steal::start_sampler());
+    common::say!("plant-proc: {sampler}");
     let w = spec.watchdog;
     let mut task = PlantTask::new(&spec.scenario, w.safe_torque, w.safe_damping);
     let schedule = PlantSchedule {
@@ -63,8 +66,13 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
             every: args.inject_late_wake_every.max(1),
             delay_ns: (args.inject_late_wake_us * 1e3) as u64,
         }),
+        skip_publish: args.inject_skip_publish,
         ..schedule(&spec, &timing)
     };
+    if args.audit_syscalls {
+        rt::syscall_audit::install()?;
+        common::say!("plant-proc: syscall audit: every call of the cycle thread from the end of warm-up is counted");
+    }
     // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
     common::alloc_count::arm_pool();
     let run =
@@ -162,6 +170,7 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
             .lockstep
             .then_some((spec.controller_timeout_s * 1e9) as u64),
         late_wake: None,
+        skip_publish: None,
     }
 }
 

@@ -8,6 +8,7 @@ use flexjoint_control::{guard, watchdog};
 use flexjoint_rt::cpu::CpuReport;
 use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
+use flexjoint_rt::syscall_audit::SyscallTally;
 
 use flexjoint_wire::channel::SendFailure;
 use flexjoint_wire::msg::MissCause;
@@ -25,6 +26,9 @@ pub struct PlantReport {
     pub rate_hz: f64,
     /// Cycles run, warm-up included.
     pub cycles: u64,
+    /// Sensor samples published, END excluded, each counted as its send
+    /// went through (`cycles` less the sends that failed).
+    pub sensor_published: u64,
     pub warmup_cycles: u64,
     pub budget_ns: u64,
     pub wait: WaitStrategy,
@@ -81,6 +85,10 @@ pub struct PlantReport {
     pub latency_ns: BTreeMap<Leg, Summary>,
     /// The flight recorder's dumps (with `--out`).
     pub blackbox: BlackboxReport,
+    /// Every syscall of the cycle thread from the end of warm-up, by cycle
+    /// (`--audit-syscalls`; none without it).
+    #[serde(deserialize_with = "required")]
+    pub syscalls: Option<SyscallTally>,
 }
 
 /// What the plant's flight recorder kept: the cycles around each incident
@@ -123,6 +131,12 @@ pub struct BlackboxDump {
 pub struct ControllerReport {
     /// [`crate::Document::SCHEMA_VERSION`] of the writer (set by the run's `fill`).
     pub schema_version: u32,
+    /// Sensor samples the inbox handed over, END included, each counted as
+    /// it came: answered, refused as stale, an END, or the one that showed
+    /// another rate ([`ControllerReport::unaccounted_samples`]).
+    pub received: u64,
+    /// END samples among them.
+    pub end_samples: u64,
     /// Sensor samples answered.
     pub answered: u64,
     /// Plants served one after the other: a plant restarted on the same
@@ -153,6 +167,21 @@ pub struct ControllerReport {
     /// CPU used from the first sample after warm-up to the end of the loop.
     pub cpu: CpuReport,
     pub latency_ns: BTreeMap<Leg, Summary>,
+    /// As the plant's: the cycle thread's syscalls (`--audit-syscalls`).
+    #[serde(deserialize_with = "required")]
+    pub syscalls: Option<SyscallTally>,
+}
+
+impl ControllerReport {
+    /// Received samples neither answered, nor refused (stale), nor an END,
+    /// nor the sample at another rate that ended the run: must be 0. Each
+    /// term is counted on its own, so a sample dropped without a word shows
+    /// here (negative: more fates than samples, as wrong).
+    pub fn unaccounted_samples(&self) -> i64 {
+        let mismatch = u64::from(self.end_reason == EndReason::RateMismatch);
+        self.received as i64
+            - (self.answered + self.sensor_rejections.stale + self.end_samples + mismatch) as i64
+    }
 }
 
 /// Why the controller's run ended.
@@ -308,11 +337,11 @@ impl std::fmt::Display for LoggerEnd {
     }
 }
 
-crate::document!(PlantReport, "plant-proc's plant.json", 1);
+crate::document!(PlantReport, "plant-proc's plant.json", 2);
 
 crate::document!(LoggerReport, "logger-proc's report", 1);
 
-crate::document!(ControllerReport, "controller-proc's controller.json", 1);
+crate::document!(ControllerReport, "controller-proc's controller.json", 2);
 
 #[cfg(test)]
 mod tests {

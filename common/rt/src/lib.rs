@@ -5,7 +5,8 @@
 //! waits ([`time`]); the stop flag of SIGINT/SIGTERM ([`signals`]); what
 //! the machine offers ([`probe`]) and what the loop cost it ([`cpu`]); the
 //! counting allocator that proves the cycle allocates nothing
-//! ([`alloc_count`]); latency histograms ([`stats`]).
+//! ([`alloc_count`]); every syscall of the cycle thread counted
+//! ([`syscall_audit`]); latency histograms ([`stats`]).
 
 pub mod alloc_count;
 pub mod clock;
@@ -16,6 +17,7 @@ pub mod sched;
 pub mod signals;
 pub mod stats;
 pub mod steal;
+pub mod syscall_audit;
 pub mod time;
 
 /// `eprintln!` that never panics: a loop process whose stderr is gone (its

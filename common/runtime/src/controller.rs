@@ -48,6 +48,9 @@ pub struct TestTools {
     pub delay_ns: u64,
     pub every: u64,
     pub bad_torque: Option<BadTorque>,
+    /// Drop the sample of this seq once received, counted nowhere else:
+    /// the books must find it unaccounted.
+    pub discard: Option<u64>,
 }
 
 /// Most periods the observer coasts over in one cycle; a longer gap (a
@@ -178,6 +181,11 @@ pub struct NoPlant;
 /// What a controller run measured.
 #[derive(Debug)]
 pub struct ControllerRun {
+    /// Samples the inbox handed over, END included, counted as they came
+    /// (not derived from seqs): each is answered, refused or an END.
+    pub received: u64,
+    /// END samples received (one per plant episode that ended well).
+    pub end_samples: u64,
     pub answered: u64,
     /// Plants served one after the other (a restarted plant is a new one).
     pub plant_episodes: u64,
@@ -200,6 +208,8 @@ impl ControllerRun {
     /// Fills the measured part of the controller's report.
     pub fn fill(&self, rep: &mut ControllerReport) {
         rep.schema_version = <ControllerReport as flexjoint_report::Document>::SCHEMA_VERSION;
+        rep.received = self.received;
+        rep.end_samples = self.end_samples;
         rep.answered = self.answered;
         rep.plant_episodes = self.plant_episodes;
         rep.gaps = self.gaps;
@@ -267,6 +277,8 @@ impl<C: Clock> Runner<C> {
         M: Outbox<Telemetry>,
     {
         let mut run = ControllerRun {
+            received: 0,
+            end_samples: 0,
             answered: 0,
             plant_episodes: 0,
             gaps: 0,
@@ -286,6 +298,8 @@ impl<C: Clock> Runner<C> {
             last_recv: 0,
             last_sample_ns: 0,
         };
+        // Without warm-up, the counts start with the wait for the first sample.
+        self.meter.start();
         let first_deadline = self.clock.now_ns() + schedule.first_sample_ns;
         loop {
             let (deadline, expected) = match at.next_seq {
@@ -315,6 +329,10 @@ impl<C: Clock> Runner<C> {
                     break;
                 }
             };
+            run.received += 1;
+            if schedule.tools.discard == Some(s.seq) {
+                continue;
+            }
             if !at.follows(&s, ports.sensor.publishers_seen(), task) {
                 continue;
             }
@@ -329,6 +347,11 @@ impl<C: Clock> Runner<C> {
         run.resyncs = task.resyncs;
         run.resynced_periods = task.resynced_periods;
         run.measured = self.meter.finish();
+        let rows = run.record.rows();
+        run.measured.tally_syscalls(
+            rows.iter().map(|t| (t.seq, t.t_recv_ns)),
+            rows.iter().map(|t| (t.seq, t.t_recv_ns, t.t_send_ns)),
+        );
         run.port_failures = self.meter.port_failures;
         Ok(run)
     }
@@ -364,6 +387,7 @@ impl<C: Clock> Runner<C> {
             _ => {}
         }
         if end {
+            run.end_samples += 1;
             return Some(EndReason::End);
         }
         let Some(sim_time) = task.sim_time(&s) else {
@@ -371,9 +395,6 @@ impl<C: Clock> Runner<C> {
             return Some(EndReason::RateMismatch);
         };
         let warm = s.flags & flags::WARMUP != 0;
-        if !warm && !self.meter.started() {
-            self.meter.start();
-        }
         let coasted = at.next_seq.map_or(0, |expect| s.seq - expect);
         task.coast(coasted);
         run.gaps += coasted;
@@ -425,6 +446,13 @@ impl<C: Clock> Runner<C> {
             }
         }
         run.record.push(tel);
+        // After the answer, outside the timed legs: the counts start
+        // again after each warm-up answer, for good at the first other.
+        if warm {
+            self.meter.start();
+        } else {
+            self.meter.first_measured_cycle();
+        }
         run.answered += 1;
         at.last_recv = t_recv;
         at.last_sample_ns = s.t_sample_ns;

@@ -25,6 +25,7 @@ macro_rules! fill_counts {
         $rep.pool_allocations_in_cycle = $run.measured.pool_allocations;
         $rep.transport_loans_in_cycle = $run.measured.loans;
         $rep.cpu = $run.measured.cpu;
+        $rep.syscalls = $run.measured.syscalls.clone();
         $rep.port_failures = $run.port_failures;
         $rep.rows_dropped = $run.record.dropped;
         for (leg, h) in $legs.iter().zip(&$run.histograms) {

@@ -1,9 +1,11 @@
-//! What the runner measures about itself: allocations and CPU from the end
-//! of warm-up, samples loaned, and publishing that failed.
+//! What the runner measures about itself: allocations, CPU and (with
+//! `--audit-syscalls`) every syscall from the end of warm-up, samples
+//! loaned, and publishing that failed.
 
 use flexjoint_report::PortFailures;
 use flexjoint_rt::alloc_count::AllocCount;
 use flexjoint_rt::cpu::{CpuReport, CpuUsage};
+use flexjoint_rt::syscall_audit::{self, SyscallTally};
 use flexjoint_wire::channel::SendFailure;
 
 /// Counts kept across the run; [`Meter::start`] marks the end of warm-up.
@@ -11,6 +13,8 @@ use flexjoint_wire::channel::SendFailure;
 pub struct Meter {
     allocs_at_start: Option<AllocCount>,
     cpu_at_start: Option<CpuUsage>,
+    /// The first measured cycle began: [`Meter::start`] is final.
+    measuring: bool,
     /// Samples loaned for publishing since the start of measurement.
     pub loans: u64,
     /// Publishing that failed, by step, over the whole run.
@@ -18,7 +22,7 @@ pub struct Meter {
 }
 
 /// The meter's figures at the end of the run.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Measured {
     /// Calls into the system allocator while measuring (must be 0).
     pub allocations: u64,
@@ -26,20 +30,32 @@ pub struct Measured {
     pub pool_allocations: u64,
     pub loans: u64,
     pub cpu: CpuReport,
+    /// Every syscall of the cycle thread by cycle (`--audit-syscalls`).
+    pub syscalls: Option<SyscallTally>,
 }
 
 impl Meter {
-    /// The end of warm-up: counts from here on. One getrusage, once, outside
-    /// the timed part of the cycle.
+    /// The end of warm-up: counts from here on, until the first measured
+    /// cycle begins ([`Meter::first_measured_cycle`]); a later call starts
+    /// them again (the controller calls it after each warm-up answer, as
+    /// it cannot know which is the last). One getrusage, outside the timed
+    /// legs of the cycle (the syscall audit, armed first, sees it there).
     #[inline]
     pub fn start(&mut self) {
+        if self.measuring {
+            return;
+        }
+        syscall_audit::arm();
         self.allocs_at_start = Some(AllocCount::now());
         self.cpu_at_start = Some(CpuUsage::now());
         self.loans = 0;
     }
 
-    pub fn started(&self) -> bool {
-        self.allocs_at_start.is_some()
+    /// The first cycle after warm-up began: the counts run from the last
+    /// [`Meter::start`] to [`Meter::finish`].
+    #[inline(always)]
+    pub fn first_measured_cycle(&mut self) {
+        self.measuring = true;
     }
 
     /// Counts one publish: a loan was made unless the loan itself failed.
@@ -52,14 +68,36 @@ impl Meter {
         self.port_failures.count(r)
     }
 
-    /// Everything since [`Meter::start`] (zeros if it never started).
+    /// Everything since [`Meter::start`] (zeros if it never started); the
+    /// syscall audit is disarmed first, and tallied by [`Measured::tally_syscalls`].
     pub fn finish(&self) -> Measured {
+        syscall_audit::disarm();
         let allocated = self.allocs_at_start.map(|a| a.since()).unwrap_or_default();
         Measured {
             allocations: allocated.loop_thread,
             pool_allocations: allocated.pool,
             loans: self.loans,
             cpu: self.cpu_at_start.map(|c| c.since()).unwrap_or_default(),
+            syscalls: None,
         }
+    }
+}
+
+impl Measured {
+    /// The audit's calls by cycle, if it ran: `stamps` are each cycle's
+    /// `(seq, t_ns)` (those before the arming are warm-up's and left out),
+    /// `legs` the `(seq, from, to)` spans that must make no call.
+    pub fn tally_syscalls(
+        &mut self,
+        stamps: impl Iterator<Item = (u64, u64)>,
+        legs: impl Iterator<Item = (u64, u64, u64)>,
+    ) {
+        let Some(log) = syscall_audit::log() else {
+            return;
+        };
+        let from = log.armed_at_ns;
+        let stamps: Vec<_> = stamps.filter(|s| s.1 >= from).collect();
+        let legs: Vec<_> = legs.filter(|l| l.1 >= from).collect();
+        self.syscalls = Some(syscall_audit::tally(&log, &stamps, &legs));
     }
 }

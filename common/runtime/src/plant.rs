@@ -147,6 +147,9 @@ pub struct PlantSchedule {
     pub lockstep: Option<u64>,
     /// Test tool: a late wake-up on purpose.
     pub late_wake: Option<LateWake>,
+    /// Test tool: the sensor sample of this cycle is not published but
+    /// counted as published (the books must find it unaccounted).
+    pub skip_publish: Option<u64>,
 }
 
 /// Test tool: every `every`-th cycle, the plant busy-waits `delay_ns` after
@@ -211,6 +214,9 @@ pub fn classify(t_k: u64, budget_ns: u64, t_sample: u64, late: Option<&TorqueSam
 pub struct PlantRun {
     /// Cycles run, warm-up included.
     pub cycles: u64,
+    /// Sensor samples published (the send went through), END excluded:
+    /// counted as sent, one by one.
+    pub sensor_published: u64,
     pub stopped_by_signal: bool,
     /// Lockstep: no answer came within the timeout (the seq it waited for).
     pub controller_gone: Option<u64>,
@@ -238,6 +244,7 @@ impl PlantRun {
     pub fn fill(&self, rep: &mut PlantReport) {
         rep.schema_version = <PlantReport as flexjoint_report::Document>::SCHEMA_VERSION;
         rep.cycles = self.cycles;
+        rep.sensor_published = self.sensor_published;
         rep.stopped_by_signal = self.stopped_by_signal;
         rep.controller_gone = self.controller_gone;
         rep.controller_episodes = self.controller_episodes;
@@ -329,6 +336,7 @@ impl<C: Clock> Runner<C> {
             telemetry: [Telemetry::default(); TELEMETRY_SLOTS],
             run: PlantRun {
                 cycles: 0,
+                sensor_published: 0,
                 stopped_by_signal: false,
                 controller_gone: None,
                 controller_episodes: 0,
@@ -371,6 +379,10 @@ impl<C: Clock> Runner<C> {
         c.run.cycles = k;
         c.run.controller_episodes = ports.torque.publishers_seen();
         c.run.measured = self.meter.finish();
+        c.run.measured.tally_syscalls(
+            c.run.record.rows().iter().map(|s| (s.seq, s.t_sample_ns)),
+            std::iter::empty(),
+        );
         c.run.port_failures = self.meter.port_failures;
         c.run.watchdog = c.watchdog.report;
         // After the count: the cycle is over. The controller may be gone
@@ -402,6 +414,7 @@ impl<C: Clock> Runner<C> {
         let warm = k < schedule.warmup_cycles;
         if k == schedule.warmup_cycles {
             self.meter.start();
+            self.meter.first_measured_cycle();
         }
         let t_k = match schedule.lockstep {
             Some(_) => self.clock.now_ns(),
@@ -418,7 +431,9 @@ impl<C: Clock> Runner<C> {
         let woke = self.clock.now_ns();
         let t_sample = self.clock.now_ns();
         let sample = task.sample(k, t_sample, warm);
-        self.meter.sent(ports.sensor.send(sample));
+        if schedule.skip_publish == Some(k) || self.meter.sent(ports.sensor.send(sample)) {
+            c.run.sensor_published += 1;
+        }
         let mut row = PlantCycle {
             t_scheduled_ns: t_k,
             sample,

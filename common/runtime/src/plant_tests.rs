@@ -48,6 +48,7 @@ fn schedule(cycles: u64, warmup: u64) -> PlantSchedule {
         record_rows: 1000,
         lockstep: None,
         late_wake: None,
+        skip_publish: None,
     }
 }
 

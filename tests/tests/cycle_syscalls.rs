@@ -1,0 +1,268 @@
+//! Every syscall of both cycle threads, counted by the processes' own
+//! audit (`--audit-syscalls`: syscall user dispatch, common/rt's
+//! syscall_audit.rs) while a real loop runs, and held to what each wait
+//! strategy was measured to make per cycle (docs/loop.md, "Syscalls in
+//! the cycle"). Any other call, in any cycle, fails naming it and the
+//! cycle: a print (write), a file's metadata (statx), a lock (futex).
+//! No timing is asserted.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use common::report::{self, ControllerReport, PlantReport};
+use common::rt::syscall_audit::SyscallTally;
+use integration_tests::{bin, pair, spawn_pair, wait_for_plant_state, Run};
+
+const AUDIT: [&str; 4] = [
+    "--plant-extra",
+    "--audit-syscalls",
+    "--controller-extra",
+    "--audit-syscalls",
+];
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Role {
+    Plant,
+    Controller,
+}
+
+/// What one cycle of `role` may call with `wait`, as measured: its wait's
+/// calls and nothing else; with `churn`, peers' connections set up and
+/// torn down too.
+///
+/// - spin: nothing.
+/// - hybrid: one `clock_nanosleep` at most (the plant's wake-up; the
+///   controller's sleep until shortly before its sample).
+/// - event: the plant's wake-up `clock_nanosleep` as in hybrid; one
+///   `sendto`, the notification after its one notifying send (sensor,
+///   torque); per blocking wait of iceoryx2's unix-socket listener, one
+///   `setsockopt` (the timeout), four `fcntl` (blocking, then not) and two
+///   `recvfrom` (the wake-up and the drain that ends it), and one more
+///   `recvfrom` per notification it drains.
+/// - a peer joining (iceoryx2 0.10 connects a new subscriber inside the
+///   publisher's send): per connection one `openat`, two `newfstatat`,
+///   one `fcntl` and one `mmap` of the peer's shared memory; a peer gone,
+///   found by the next send: per connection one `munmap`, `close`,
+///   `fchmod` and `unlink` (the publisher removes the connection's file).
+fn check_cycle(
+    role: Role,
+    wait: &str,
+    churn: bool,
+    calls: &BTreeMap<String, u64>,
+) -> Result<(), String> {
+    let n = |name: &str| calls.get(name).copied().unwrap_or(0);
+    let mut allowed: Vec<&str> = Vec::new();
+    let sleeps = match (wait, role) {
+        ("hybrid", _) | ("event", Role::Plant) => 1,
+        _ => 0,
+    };
+    if sleeps > 0 {
+        allowed.push("clock_nanosleep");
+    }
+    if n("clock_nanosleep") > sleeps {
+        return Err(format!(
+            "{} clock_nanosleep (at most {sleeps})",
+            n("clock_nanosleep")
+        ));
+    }
+    let connections = if churn { n("openat") } else { 0 };
+    if churn {
+        allowed.extend([
+            "openat",
+            "newfstatat",
+            "mmap",
+            "munmap",
+            "close",
+            "fchmod",
+            "unlink",
+        ]);
+        if n("newfstatat") != 2 * connections || n("mmap") != connections {
+            return Err(format!(
+                "{connections} openat with {} newfstatat and {} mmap (2 and 1 a connection)",
+                n("newfstatat"),
+                n("mmap")
+            ));
+        }
+        let gone = n("munmap");
+        if [n("close"), n("fchmod"), n("unlink")] != [gone; 3] {
+            return Err(format!(
+                "{gone} munmap with {} close, {} fchmod and {} unlink (1 each a connection gone)",
+                n("close"),
+                n("fchmod"),
+                n("unlink")
+            ));
+        }
+    }
+    if wait == "event" {
+        allowed.extend(["sendto", "setsockopt", "fcntl", "recvfrom"]);
+        let waits = n("setsockopt");
+        if n("sendto") > 1 {
+            return Err(format!("{} sendto (one notification a cycle)", n("sendto")));
+        }
+        if n("fcntl") != 4 * waits + connections || n("recvfrom") < 2 * waits {
+            return Err(format!(
+                "{waits} blocking waits with {} fcntl and {} recvfrom (4 and at least 2 a wait, 1 fcntl a connection)",
+                n("fcntl"),
+                n("recvfrom")
+            ));
+        }
+    } else if churn {
+        allowed.push("fcntl");
+        if n("fcntl") != connections {
+            return Err(format!(
+                "{} fcntl for {connections} connections",
+                n("fcntl")
+            ));
+        }
+    }
+    match calls.keys().find(|k| !allowed.contains(&k.as_str())) {
+        Some(other) => Err(format!(
+            "{} {other}, which no wait of {wait} makes",
+            n(other)
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Holds one process's tally to the rule, every shape of cycle it made.
+fn check_tally(role: Role, wait: &str, churn: bool, t: &SyscallTally, measured: u64) {
+    let who = format!("{role:?} with --wait {wait}");
+    assert_eq!(t.gave_up, None, "{who}: the audit stopped early");
+    assert_eq!(t.dropped, 0, "{who}: calls past the log");
+    assert!(t.cycles > 0, "{who}: no cycle audited");
+    assert!(
+        t.cycles <= measured,
+        "{who}: {} cycles audited of {measured}",
+        t.cycles
+    );
+    assert_eq!(
+        t.shapes.iter().map(|s| s.cycles).sum::<u64>(),
+        t.cycles,
+        "{who}: every audited cycle has its shape"
+    );
+    for shape in &t.shapes {
+        if let Err(why) = check_cycle(role, wait, churn, &shape.calls) {
+            panic!(
+                "{who}: cycle {} (and {} more like it) made {why}: {:?}",
+                shape.first_seq,
+                shape.cycles - 1,
+                shape.calls
+            );
+        }
+    }
+    // The lead-in is the wait for the first measured cycle, after the
+    // meter's one getrusage.
+    let mut lead_in = t.lead_in.clone();
+    assert!(
+        lead_in.remove("getrusage").unwrap_or(0) <= 1,
+        "{who}: {:?}",
+        t.lead_in
+    );
+    if let Err(why) = check_cycle(role, wait, churn, &lead_in) {
+        panic!(
+            "{who}: before the first measured cycle: {why}: {:?}",
+            t.lead_in
+        );
+    }
+    assert_eq!(
+        (t.in_legs_total, &t.in_legs),
+        (0, &Vec::new()),
+        "{who}: calls inside the compute leg"
+    );
+}
+
+fn reports(dir: &Path) -> (PlantReport, ControllerReport) {
+    (
+        report::document::read(&dir.join(report::PLANT_REPORT)).unwrap(),
+        report::document::read(&dir.join(report::CONTROLLER_REPORT)).unwrap(),
+    )
+}
+
+fn check_run(wait: &str, churn: bool, dir: &Path) -> (SyscallTally, SyscallTally) {
+    let (plant, controller) = reports(dir);
+    let measured = plant.cycles - plant.warmup_cycles;
+    let p = plant.syscalls.expect("plant.json has the audit");
+    let c = controller.syscalls.expect("controller.json has the audit");
+    assert_eq!(p.cycles, measured, "the plant audits every measured cycle");
+    check_tally(Role::Plant, wait, churn, &p, measured);
+    check_tally(Role::Controller, wait, churn, &c, measured);
+    (p, c)
+}
+
+#[test]
+fn each_wait_makes_its_own_syscalls_in_every_cycle_and_nothing_else() {
+    for wait in ["spin", "hybrid", "event"] {
+        let mut args = vec!["--duration", "1", "--wait", wait];
+        args.extend(AUDIT);
+        let run: Run = pair(&format!("syscalls-{wait}"), &args);
+        assert!(run.ok, "{wait}: {}", run.stderr);
+        let (p, c) = check_run(wait, false, run.path());
+        // Without a joining peer, no shared memory is opened in the cycle.
+        assert!(!p.per_cycle.contains_key("openat") && !c.per_cycle.contains_key("openat"));
+        if wait == "spin" {
+            assert!(
+                p.per_cycle.is_empty() && c.per_cycle.is_empty(),
+                "{p:?} {c:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_audit_is_off_without_its_flag() {
+    let run = pair("syscalls-off", &["--duration", "0.3"]);
+    assert!(run.ok, "{}", run.stderr);
+    let (plant, controller) = reports(run.path());
+    assert_eq!((plant.syscalls, controller.syscalls), (None, None));
+}
+
+#[test]
+fn peers_joining_and_leaving_cost_their_cycles_their_connections_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-syscalls-join-{}", std::process::id());
+    let mut args = vec!["--prefix", &prefix, "--duration", "3"];
+    args.extend(AUDIT);
+    let pair = spawn_pair(dir.path(), &args);
+    // A logger joins once the loop is past warm-up: its subscribers are
+    // connected by the plant's and the controller's next sends. The
+    // barrier's own subscriber leaves then, found by the plant's next send.
+    wait_for_plant_state(
+        &prefix,
+        "the loop past warm-up",
+        Duration::from_secs(30),
+        |p| p.seq >= 800,
+    );
+    let csv = dir.path().join("joined.csv");
+    let logger = Command::new(bin("logger-proc"))
+        .args(["--prefix", &prefix, "--out"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        logger.status.success(),
+        "{}",
+        String::from_utf8_lossy(&logger.stderr)
+    );
+    let out = pair.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (p, c) = check_run("hybrid", true, dir.path());
+    // The joins were seen, in the cycles they happened in, and the
+    // barrier's leaving in the plant's.
+    let calls = |t: &SyscallTally, name: &str| t.per_cycle.get(name).map_or(0, |o| o.calls);
+    for (who, t) in [("plant", &p), ("controller", &c)] {
+        assert!(
+            calls(t, "openat") >= 1,
+            "{who}: no connection set up in the cycle: {t:?}"
+        );
+    }
+    assert!(
+        calls(&p, "unlink") >= 1,
+        "plant: no connection torn down: {p:?}"
+    );
+}

@@ -40,8 +40,8 @@ pub mod rt {
     };
     pub use flexjoint_rt::probe::{cores_online, rss_kb, steal_ms_by_core, Environment};
     pub use flexjoint_rt::sched::{
-        core_exists, lock_memory, pin_to_core, prefault_stack, reserve_heap, set_fifo,
-        set_timer_slack, RtReport, RtStep,
+        allowed_cpus, core_exists, keep_helpers_off, lock_memory, pin_to_core, prefault_stack,
+        reserve_heap, set_fifo, set_timer_slack, RtReport, RtStep,
     };
     pub use flexjoint_rt::signals::{install_stop_handler, stop_requested};
     pub use flexjoint_rt::time::{clock_resolution_ns, now_ns, sleep_until_ns, spin_until_ns};

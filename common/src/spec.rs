@@ -59,6 +59,13 @@ pub struct Cores {
     pub controller: Option<usize>,
 }
 
+impl Cores {
+    /// The cores the loop's two cycle threads are pinned to.
+    pub fn loop_cores(&self) -> Vec<usize> {
+        self.plant.into_iter().chain(self.controller).collect()
+    }
+}
+
 impl Default for Cores {
     fn default() -> Self {
         Self {

@@ -30,6 +30,9 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<ExitCode, ControllerError> {
     let (spec, timing) = args.spec()?;
+    // Before any helper thread: they inherit this mask, off the loop's cores
+    // where the machine has others.
+    let helpers = rt::keep_helpers_off(&spec.cores.loop_cores());
     let tools = args.check()?;
     rt::install_stop_handler();
     // Before pinning and SCHED_FIFO, which its writer thread must not inherit.
@@ -39,8 +42,9 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         .map(|p| Spool::<ControllerCycle>::create(p, spool::ring_rows(timing.period_ns)))
         .transpose()?;
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
-    let rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority)
+    let mut rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
+    rt_report.steps.insert(0, helpers);
     // Released when the process ends, whichever way.
     let _cpu_latency = rt_report.cpu_latency.clone();
     for step in &rt_report.steps {

@@ -32,6 +32,9 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<ExitCode, PlantError> {
     let (spec, timing) = args.spec()?;
+    // Before any helper thread: they inherit this mask, off the loop's cores
+    // where the machine has others.
+    let helpers = rt::keep_helpers_off(&spec.cores.loop_cores());
     args.check()?;
     rt::install_stop_handler();
     let spool = record::open(args.record.as_deref(), timing.period_ns)?;
@@ -48,8 +51,9 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     // So does the steal sampler: started after the pinning and SCHED_FIFO,
     // it ran on the loop's core at its priority (issue 37).
     let sampler = rt::steal::start_sampler();
-    let rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority)
+    let mut rt_report = RtReport::apply(spec.cores.plant, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
+    rt_report.steps.insert(0, helpers);
     // Released when the process ends, whichever way.
     let _cpu_latency = rt_report.cpu_latency.clone();
     for step in &rt_report.steps {

@@ -62,6 +62,60 @@ pub fn pin_to_core(core: usize) -> RtStep {
     }
 }
 
+/// The CPUs the calling thread may run on (sched_getaffinity), ascending.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: set is a valid cpu_set_t for the call's size.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+/// Where a loop process's helper threads (the recording writers, the
+/// flight recorder's writer, the steal sampler) run: the CPUs it may use
+/// less the loop's cores, or all it may use when the loop holds every one
+/// of them (a 2-core machine). Call it on the main thread before any
+/// helper is spawned: they inherit the mask, at normal priority, and the
+/// cycle thread pins itself afterwards ([`RtReport::apply`]).
+pub fn keep_helpers_off(loop_cores: &[usize]) -> RtStep {
+    let allowed = allowed_cpus();
+    let off: Vec<usize> = allowed
+        .iter()
+        .copied()
+        .filter(|c| !loop_cores.contains(c))
+        .collect();
+    if off.is_empty() {
+        return RtStep::done(
+            "helpers",
+            format!("on cores {allowed:?} with the loop's: no core is free of it"),
+        );
+    }
+    // SAFETY: set is a valid cpu_set_t with CPUs this process may use.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in &off {
+            libc::CPU_SET(c, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc == 0 {
+        RtStep::done(
+            "helpers",
+            format!("on cores {off:?}, off the loop's {loop_cores:?}"),
+        )
+    } else {
+        RtStep::failed(
+            "helpers",
+            format!("sched_setaffinity to {off:?}: {}", errno()),
+        )
+    }
+}
+
 /// Whether `core` exists and may be used by this process.
 pub fn core_exists(core: usize) -> bool {
     core_affinity::get_core_ids()
@@ -226,6 +280,25 @@ impl RtReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn helpers_keep_every_cpu_when_the_loop_holds_them_all() {
+        // On a thread of its own: the test harness's threads keep theirs.
+        std::thread::spawn(|| {
+            let all = allowed_cpus();
+            assert!(!all.is_empty());
+            let step = keep_helpers_off(&all);
+            assert!(step.ok, "{step}");
+            assert_eq!(allowed_cpus(), all, "{step}");
+            if all.len() > 1 {
+                let step = keep_helpers_off(&all[..1]);
+                assert!(step.ok, "{step}");
+                assert_eq!(allowed_cpus(), all[1..].to_vec(), "{step}");
+            }
+        })
+        .join()
+        .unwrap();
+    }
 
     #[test]
     fn a_core_that_does_not_exist_is_reported_not_fatal() {

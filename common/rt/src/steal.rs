@@ -56,8 +56,11 @@ impl std::fmt::Display for StealSampler {
     }
 }
 
-/// Starts the once-a-second sampler (a detached thread, unpinned, at
-/// normal priority: it must run where the loop does not).
+/// Starts the once-a-second sampler (a detached thread). It must run where
+/// the loop does not: start it before the cycle thread pins itself and
+/// takes SCHED_FIFO ([`crate::sched::keep_helpers_off`], then
+/// [`crate::sched::RtReport::apply`]), which a thread inherits from the one
+/// that spawns it (tests/tests/threads.rs reads where it runs).
 pub fn start_sampler() -> StealSampler {
     let Some(mut last) = read_steal() else {
         return StealSampler::Unavailable;

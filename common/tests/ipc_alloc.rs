@@ -8,6 +8,7 @@ use common::msg::SensorSample;
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
+/// Calls into the allocator (allocations and frees) inside `f`.
 fn count(f: impl FnOnce()) -> u64 {
     let a = allocations();
     f();
@@ -52,16 +53,27 @@ fn transport_allocates_only_iceoryx2s_one_shared_state_per_loan() {
         report.push((loan, send, recv, empty, notify, wait));
     }
     // iceoryx2 0.10 heap-allocates one small shared state (an Rc) per loan
-    // (ChunkMutSharedState::new); everything else is allocation-free. The
-    // loop processes serve that block from their pre-faulted pool
-    // (`common::alloc_count`). If upstream removes the allocation this test
-    // fails, and the pool can go.
+    // (ChunkMutSharedState::new) and frees it when the sample is sent or
+    // dropped: a loan dropped unsent is two calls into the allocator, a
+    // send one (the free); everything else is allocation-free. The loop
+    // processes serve that block from their pre-faulted pool
+    // (`common::alloc_count`), frees included. If upstream removes the
+    // allocation this test fails, and the pool can go.
     for (i, r) in report.iter().enumerate() {
-        assert_eq!(r.0, 1, "iteration {i}: loan allocated {} times", r.0);
         assert_eq!(
-            (r.1, r.2, r.3, r.4, r.5),
-            (0, 0, 0, 0, 0),
-            "iteration {i}: (send, receive, receive-empty, notify, try_wait) = {r:?}"
+            r.0, 2,
+            "iteration {i}: a loan and its drop made {} calls",
+            r.0
+        );
+        assert_eq!(
+            r.1, 1,
+            "iteration {i}: a send made {} calls (its free)",
+            r.1
+        );
+        assert_eq!(
+            (r.2, r.3, r.4, r.5),
+            (0, 0, 0, 0),
+            "iteration {i}: (receive, receive-empty, notify, try_wait) = {r:?}"
         );
     }
 }

@@ -17,6 +17,13 @@ fn the_counter_sees_an_allocation() {
 }
 
 #[test]
+fn the_counter_sees_a_free() {
+    // A free in the cycle is a call into the system allocator as well.
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert_eq!(count_in(|| drop(v)), 1);
+}
+
+#[test]
 fn step_and_plant_allocate_nothing() {
     let refs = [
         Reference::default(),

@@ -15,6 +15,15 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
         system_allocations() > before_arm,
         "unarmed: small blocks go to the system"
     );
+    // A free of the system's block is a call into it too.
+    let big = std::hint::black_box(vec![1u8; 4096]);
+    let before_free = system_allocations();
+    drop(big);
+    assert_eq!(
+        system_allocations() - before_free,
+        1,
+        "a system free is counted"
+    );
 
     assert_eq!(
         alloc_count::arm_pool(),
@@ -98,7 +107,7 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
             after_thread - mine,
             alloc_count::loop_system_allocations() - mine
         ),
-        (0, 1),
-        "only the loop thread's own allocation is the loop's"
+        (0, 2),
+        "only the loop thread's own allocation and free are the loop's"
     );
 }

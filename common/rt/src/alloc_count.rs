@@ -192,17 +192,22 @@ unsafe impl GlobalAlloc for CountingAllocator {
         if let Some(class) = class_of(ptr) {
             push(class, ptr);
         } else {
+            // A free is a call into the system allocator too: glibc's free
+            // takes arena locks and may trim the heap (a syscall).
+            count_system();
             System.dealloc(ptr, layout)
         }
     }
 }
 
-/// Allocations so far in this process, all threads, pool and system.
+/// Calls into the allocator so far in this process, all threads: the
+/// system's (frees included) and the pool's blocks served.
 pub fn allocations() -> u64 {
     system_allocations() + pool_allocations()
 }
 
-/// Calls into the system allocator so far.
+/// Calls into the system allocator so far (allocations, reallocations
+/// and frees alike).
 pub fn system_allocations() -> u64 {
     SYSTEM_ALLOCATIONS.load(Ordering::Relaxed)
 }
@@ -249,8 +254,9 @@ impl AllocCount {
     }
 }
 
-/// The proofs' allocator: counts the allocations of the threads that armed
-/// it, and only while they do ([`count_in`]); everything else goes to the
+/// The proofs' allocator: counts the calls into the allocator
+/// (allocations, reallocations and frees) of the threads that armed it,
+/// and only while they do ([`count_in`]); everything else goes to the
 /// system allocator untouched. Per thread, so that tests running in
 /// parallel threads never count each other's allocations. The loop
 /// processes use [`CountingAllocator`] instead (process-wide, with the pool).
@@ -285,6 +291,7 @@ unsafe impl GlobalAlloc for ThreadCounting {
         System.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        count_armed();
         System.dealloc(ptr, layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
@@ -293,8 +300,8 @@ unsafe impl GlobalAlloc for ThreadCounting {
     }
 }
 
-/// The allocations (and reallocations) this thread made inside `f`, as
-/// [`ThreadCounting`] counts them: 0 unless it is the global allocator.
+/// The allocations, reallocations and frees this thread made inside `f`,
+/// as [`ThreadCounting`] counts them: 0 unless it is the global allocator.
 pub fn count_in(f: impl FnOnce()) -> usize {
     let before = ARMED_ALLOCATIONS.with(Cell::get);
     ARMED.with(|a| a.set(true));

@@ -1,5 +1,6 @@
 //! Closed-loop behaviour of the control core, from the equations.
 
+use common::compare::Difference;
 use common::config::{Config, Scenario};
 use common::model::Preset;
 use common::sim::{Row, Simulation};
@@ -91,12 +92,9 @@ fn simulations_converge_as_the_rate_rises() {
     };
     let (y1, y10, y100) = (at(1e3), at(1e4), at(1e5));
     assert_eq!(y1.len(), y100.len());
-    let dist = |a: &[f64], b: &[f64]| {
-        a.iter()
-            .zip(b)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max)
-    };
+    // NaN (and so no bound below holds) if either run has a NaN.
+    let dist =
+        |a: &[f64], b: &[f64]| Difference::of(a.iter().copied(), b.iter().copied()).max_abs_diff;
     let (d1, d10) = (dist(&y1, &y100), dist(&y10, &y100));
     assert!(
         d10 < 0.5 * d1,

@@ -11,6 +11,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+use common::compare::nan_max;
 use common::msg::{flags, MissCause, PlantState, Telemetry};
 use common::report::join::Joiner;
 use common::report::Leg;
@@ -445,7 +446,7 @@ impl Stats {
         }
         if let Some(sec) = self.second_at(s.t_sample_ns) {
             sec.err_sq += e * e;
-            sec.err_max = sec.err_max.max(e.abs());
+            sec.err_max = nan_max(sec.err_max, e.abs());
             sec.err_n += 1;
         }
         let due = self
@@ -525,7 +526,7 @@ impl Stats {
 
     fn tracking(&self) -> Tracking {
         let (sq, max, n) = self.seconds.iter().fold((0.0, 0.0f64, 0u64), |a, s| {
-            (a.0 + s.err_sq, a.1.max(s.err_max), a.2 + s.err_n)
+            (a.0 + s.err_sq, nan_max(a.1, s.err_max), a.2 + s.err_n)
         });
         Tracking {
             error: self.last_error.map(|(y, yr)| y - yr),

@@ -10,8 +10,9 @@
 //! simulation and the real-time controller call, the offline closed loop
 //! ([`sim`]), the fault model ([`fault`]), the plant's judgement of an answer
 //! ([`guard`]) and its watchdog ([`watchdog`]), one run's verdict over a
-//! space of true plants ([`robust`]), the TOML configuration ([`config`])
-//! and the name tables of its enums ([`names`]).
+//! space of true plants ([`robust`]), comparisons of runs in which a NaN
+//! or a missing row is a difference ([`compare`]), the TOML configuration
+//! ([`config`]) and the name tables of its enums ([`names`]).
 //!
 //! Nothing here reaches iceoryx2, clap or libc (a test reads `cargo
 //! metadata` to keep it so): the crate builds for an embedded target or a
@@ -31,6 +32,7 @@
 
 pub mod adapt;
 pub mod arm;
+pub mod compare;
 pub mod config;
 pub mod controller;
 pub mod design;

@@ -11,6 +11,7 @@ pub use response::{
 use serde::{Deserialize, Serialize};
 
 use crate::arm::Arm;
+use crate::compare::nan_max;
 use crate::config::{Config, ConfigError};
 use crate::model::FlexJointCoeffs;
 use crate::step::ObserverController;
@@ -63,7 +64,7 @@ pub struct Metrics {
     pub finite: bool,
 }
 
-/// `|y - yr|` on `[settle, end]`.
+/// `|y - yr|` on `[settle, end]`; a NaN row makes both NaN.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {
     pub rms: f64,
@@ -71,7 +72,7 @@ pub struct Tracking {
     pub settle: f64,
 }
 
-/// `|z_i - ẑ_i|` per state.
+/// `|z_i - ẑ_i|` per state; each maximum NaN if a row of it is.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObserverError {
     /// Max on `[settle, end]`.
@@ -159,11 +160,12 @@ pub fn steady(rows: &[Row], settle: f64) -> impl Iterator<Item = &Row> {
 /// The summary figures of a trajectory sampled every `period`.
 pub fn metrics(rows: &[Row], period: f64, settle: f64, model: &FlexJointCoeffs) -> Metrics {
     let steady: Vec<&Row> = steady(rows, settle).collect();
+    // Maxima that a NaN row cannot fall out of (compare::nan_max).
     let (mut sq, mut max) = (0.0, 0.0f64);
     for r in &steady {
         let e = r.y - r.yr;
         sq += e * e;
-        max = max.max(e.abs());
+        max = nan_max(max, e.abs());
     }
     let rms = if steady.is_empty() {
         f64::NAN
@@ -172,13 +174,13 @@ pub fn metrics(rows: &[Row], period: f64, settle: f64, model: &FlexJointCoeffs) 
     };
     let max_err = |rs: &mut dyn Iterator<Item = &Row>| {
         rs.fold([0.0f64; 4], |m, r| {
-            std::array::from_fn(|i| m[i].max(r.z_err[i].abs()))
+            std::array::from_fn(|i| nan_max(m[i], r.z_err[i].abs()))
         })
     };
     let link_angle_max = steady
         .iter()
         .map(|r| (r.q[0] - transform::link_angle(model, r.z_hat.into())).abs())
-        .fold(0.0, f64::max);
+        .fold(0.0, nan_max);
     let tv = |from: f64, to: f64| {
         let span: Vec<&Row> = rows
             .iter()
@@ -209,5 +211,60 @@ pub fn metrics(rows: &[Row], period: f64, settle: f64, model: &FlexJointCoeffs) 
         finite: rows
             .iter()
             .all(|r| r.csv_values().iter().all(|v| v.is_finite())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fault::FaultSpec;
+
+    fn one_second() -> (Config, Vec<Row>) {
+        let mut cfg = Config::default();
+        cfg.sim.duration = 1.0;
+        cfg.sim.settle = Some(0.5);
+        let rows = Simulation::new(&cfg).unwrap().run().rows;
+        (cfg, rows)
+    }
+
+    #[test]
+    fn a_nan_row_makes_each_maximum_nan_not_the_largest_of_the_others() {
+        let (cfg, mut rows) = one_second();
+        let of = |rows: &[Row]| metrics(rows, cfg.sim.period(), 0.5, &cfg.model.coeffs());
+        let m = of(&rows);
+        assert!(m.finite && m.tracking.max.is_finite(), "{m:?}");
+        assert!(m.observer_error.link_angle_max.is_finite(), "{m:?}");
+        // One row of the steady window broken: y, one state's error, the link angle.
+        let k = rows.len() - 10;
+        rows[k].y = f64::NAN;
+        rows[k].z_err[1] = f64::NAN;
+        rows[k].q[0] = f64::NAN;
+        let m = of(&rows);
+        assert!(!m.finite);
+        assert!(m.tracking.rms.is_nan() && m.tracking.max.is_nan(), "{m:?}");
+        let e = &m.observer_error;
+        assert!(e.max[1].is_nan() && e.max_overall[1].is_nan(), "{e:?}");
+        assert!(e.link_angle_max.is_nan(), "{e:?}");
+        assert!(
+            e.max[0].is_finite(),
+            "the other states keep their figures: {e:?}"
+        );
+    }
+
+    #[test]
+    fn a_nan_row_in_a_fault_s_window_makes_its_maxima_nan() {
+        let (_, without) = one_second();
+        let mut with = without.clone();
+        let k = with.len() / 2 + 10;
+        with[k].z_err[0] = f64::NAN;
+        with[k].eta = f64::NAN;
+        with[k].theta[2] = f64::NAN;
+        let fault: FaultSpec = "stiffness=0.5@0.5".parse().unwrap();
+        let r = &responses(&with, &without, &[fault], 0.2)[0].first;
+        assert!(r.motor_angle_error_max.with_fault.is_nan(), "{r:?}");
+        assert!(r.eta_max.with_fault.is_nan(), "{r:?}");
+        assert!(r.theta_max.with_fault[2].is_nan(), "{r:?}");
+        assert!(r.theta_max.with_fault[0].is_finite(), "{r:?}");
+        assert!(r.motor_angle_error_max.without.is_finite(), "{r:?}");
     }
 }

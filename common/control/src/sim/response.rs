@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Row, Simulation};
+use crate::compare::nan_max;
 use crate::config::{Config, ConfigError};
 use crate::fault::FaultSpec;
 
@@ -71,17 +72,26 @@ fn window(rows: &[Row], from: f64, to: f64) -> impl Iterator<Item = &Row> {
     rows.iter().filter(move |r| r.t >= from && r.t < to)
 }
 
+/// RMS of y − yr, max |z1 − ẑ1|, max θ and max η over the window: each
+/// maximum NaN when one of its rows is ([`nan_max`]), θ and η NaN for an
+/// empty window.
 fn figures(rows: &[Row], from: f64, to: f64) -> (f64, f64, [f64; 4], f64) {
-    let (mut sq, mut n, mut e1, mut eta) = (0.0, 0usize, 0.0f64, f64::NAN);
-    let mut theta = [f64::NAN; 4];
+    let (mut sq, mut n, mut e1) = (0.0, 0usize, 0.0f64);
+    let (mut eta, mut theta) = (f64::NEG_INFINITY, [f64::NEG_INFINITY; 4]);
     for r in window(rows, from, to) {
         sq += (r.y - r.yr).powi(2);
         n += 1;
-        e1 = e1.max(r.z_err[0].abs());
-        eta = eta.max(r.eta);
-        theta = std::array::from_fn(|i| theta[i].max(r.theta[i]));
+        e1 = nan_max(e1, r.z_err[0].abs());
+        eta = nan_max(eta, r.eta);
+        theta = std::array::from_fn(|i| nan_max(theta[i], r.theta[i]));
     }
-    ((sq / n.max(1) as f64).sqrt(), e1, theta, eta)
+    let none_if_empty = |v: f64| if n == 0 { f64::NAN } else { v };
+    (
+        (sq / n.max(1) as f64).sqrt(),
+        e1,
+        theta.map(none_if_empty),
+        none_if_empty(eta),
+    )
 }
 
 /// The response to each of `faults` in the trajectory `with`, against the

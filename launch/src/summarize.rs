@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use common::compare::Difference;
 use common::config::Config;
 use common::report::summary::{self, PingPongSummary, PinnedCores};
 use common::report::{self, document, ControllerReport, LoggerReport, PairSummary, PlantReport};
@@ -62,8 +63,9 @@ fn read(label: &str, cfg: &Config, out: &Path, logger: bool) -> Result<Recorded,
 
 /// The loop against the offline run of the same scenario.
 struct AgainstOffline {
-    /// The largest |y_loop − y_sim| (0 without misses).
-    max_abs_diff: f64,
+    /// The loop's y against the offline run's, every row of each: a run
+    /// that stopped early or went NaN differs, whatever its other rows.
+    difference: Difference,
     /// The loop's own metrics.
     metrics: Metrics,
     /// The offline run's tracking.
@@ -72,11 +74,7 @@ struct AgainstOffline {
 
 fn against_offline(cfg: &Config, rows: &[Row]) -> Result<AgainstOffline, SummaryError> {
     let offline = Simulation::new(cfg)?.run();
-    let diff = rows
-        .iter()
-        .zip(&offline.rows)
-        .map(|(a, b)| (a.y - b.y).abs())
-        .fold(0.0, f64::max);
+    let difference = Difference::of(rows.iter().map(|r| r.y), offline.rows.iter().map(|r| r.y));
     let m = sim::metrics(
         rows,
         cfg.sim.period(),
@@ -84,7 +82,7 @@ fn against_offline(cfg: &Config, rows: &[Row]) -> Result<AgainstOffline, Summary
         &cfg.model.coeffs(),
     );
     Ok(AgainstOffline {
-        max_abs_diff: diff,
+        difference,
         metrics: m,
         offline: offline.metrics.tracking,
     })
@@ -124,7 +122,7 @@ pub fn summarize(
         tracking: offline.map(|o| (&o.metrics.tracking).into()),
         offline_tracking: offline.map(|o| (&o.offline).into()),
         observer_error: offline.map(|o| (&o.metrics.observer_error).into()),
-        offline_max_abs_diff: offline.map(|o| o.max_abs_diff),
+        offline_difference: offline.map(|o| o.difference),
         faults,
         pingpong,
         processes: ended.statuses.clone(),
@@ -138,4 +136,46 @@ pub fn summarize(
         rss_kb: ended.rss.clone(),
     };
     Ok((s, r.rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 300 cycles of the default scenario, and its offline rows.
+    fn scenario() -> (Config, Vec<Row>) {
+        let mut cfg = Config::default();
+        cfg.sim.duration = 0.3;
+        let rows = Simulation::new(&cfg).unwrap().run().rows;
+        (cfg, rows)
+    }
+
+    #[test]
+    fn the_offline_run_s_own_rows_are_the_same_trajectory() {
+        let (cfg, rows) = scenario();
+        let d = against_offline(&cfg, &rows).unwrap().difference;
+        assert!(d.is_same(), "{d:?}");
+        assert_eq!((d.rows, d.against_rows), (300, 300));
+    }
+
+    #[test]
+    fn a_run_that_stopped_early_differs_though_its_rows_are_the_offline_ones() {
+        let (cfg, rows) = scenario();
+        let d = against_offline(&cfg, &rows[..200]).unwrap().difference;
+        assert!(
+            !d.is_same(),
+            "200 of 300 rows taken for the whole run: {d:?}"
+        );
+        assert_eq!((d.rows, d.against_rows, d.max_abs_diff), (200, 300, 0.0));
+    }
+
+    #[test]
+    fn a_nan_y_differs_and_is_found_at_its_cycle() {
+        let (cfg, mut rows) = scenario();
+        rows[150].y = f64::NAN;
+        let d = against_offline(&cfg, &rows).unwrap().difference;
+        assert!(d.max_abs_diff.is_nan(), "max |Δy| {}", d.max_abs_diff);
+        assert_eq!((d.first_nan, d.against_first_nan), (Some(150), None));
+        assert!(!d.is_same());
+    }
 }

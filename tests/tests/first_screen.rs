@@ -1,13 +1,16 @@
 //! What a newcomer sees first: `bench pair`'s verdict leads its screen and
-//! is computed from the run (its figures are the summary's), and every
-//! `--out` creates a folder that is not there.
+//! is computed from the run (its figures are the summary's), a run that
+//! stopped early is never "bit for bit", and every `--out` creates a
+//! folder that is not there.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
+use std::time::Duration;
 
 use common::msg::MissCause;
 use common::report::{self, PairSummary, Verdict};
-use integration_tests::bin;
+use flexjoint_launch::{Launch, Role};
+use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
 
 /// `bench pair ARGS… --out <dir>` as a user runs it (the table, not
 /// `--json`): its stdout, and the summary.json it left.
@@ -59,7 +62,7 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
         )),
         "{screen}"
     );
-    assert_eq!(s.offline_max_abs_diff, Some(0.0));
+    assert!(s.same_as_offline(), "{:?}", s.offline_difference);
     let (t, o) = (s.tracking.unwrap(), s.offline_tracking.unwrap());
     assert_eq!(t.rms, o.rms, "lockstep is the offline loop");
     assert!(v[1].starts_with("tracking: "), "{screen}");
@@ -69,6 +72,42 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
     // The tables come after it.
     let table = screen.find("  leg ").expect("the latency table");
     assert!(screen.find("verdict: ").unwrap() < table, "{screen}");
+}
+
+/// A loop that stopped early is not the offline loop bit for bit, though
+/// every row it has is the offline run's: the screen says how many of the
+/// offline loop's cycles it ran.
+#[test]
+fn a_lockstep_run_whose_controller_is_killed_stopped_after_n_of_m_cycles_not_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-screen-short-{}", std::process::id());
+    let mut spec = flexjoint_launch::default_spec(prefix.clone(), 1000.0, 5.0);
+    spec.lockstep = true;
+    spec.controller_timeout_s = 0.5;
+    let mut run = Launch::new(spec).out(dir.path()).start().unwrap();
+    wait_for_plant_state(
+        &prefix,
+        "answered cycle past 100",
+        Duration::from_secs(30),
+        answered_at_or_after(100),
+    );
+    run.kill(Role::Controller).unwrap();
+    let done = run.wait(&mut |_| {});
+    let s = done
+        .summary
+        .as_ref()
+        .expect("plant.json and its trajectory");
+    let ran = s.plant.cycles;
+    assert!((100..5000).contains(&ran), "{ran} cycles");
+    assert_eq!(done.rows.len() as u64, ran, "every cycle run recorded");
+    let d = s.offline_difference.expect("the trajectory was written");
+    assert_eq!((d.rows, d.against_rows, d.max_abs_diff), (ran, 5000, 0.0));
+    let tracking = Verdict::of(s).tracking;
+    assert!(!tracking.contains("bit for bit"), "{tracking}");
+    assert!(
+        tracking.contains(&format!("stopped after {ran} of 5000 cycles")),
+        "{tracking}"
+    );
 }
 
 #[test]

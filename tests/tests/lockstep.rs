@@ -38,7 +38,7 @@ fn a_lockstep_loop_equals_the_offline_simulation_bit_for_bit() {
             (0, 0),
             "{wait}"
         );
-        assert_eq!(s.offline_max_abs_diff, Some(0.0), "{wait}");
+        assert!(s.same_as_offline(), "{wait}: {:?}", s.offline_difference);
         let plant = report::read_plant_csv(&run.path().join(report::PLANT_TRAJECTORY)).unwrap();
         let tel =
             report::read_telemetry_csv(&run.path().join(report::CONTROLLER_TELEMETRY)).unwrap();

@@ -267,7 +267,7 @@ fn two_lockstep_loops_at_once_on_two_prefixes_are_each_their_own_offline_run() {
             (0, 0),
             "{tag}"
         );
-        assert_eq!(s.offline_max_abs_diff, Some(0.0), "{tag}");
+        assert!(s.same_as_offline(), "{tag}: {:?}", s.offline_difference);
         let cfg = Config::from_file(&dir.path().join(report::CONFIG)).unwrap();
         let plant = assert_offline_exact(
             tag,

@@ -66,7 +66,7 @@ fn check_exact_and_protocol(run: &Run) {
     if s.plant.lockstep {
         assert_eq!(misses, 0, "lockstep never misses");
         assert_eq!(exact_until, plant.len());
-        assert_eq!(s.offline_max_abs_diff, Some(0.0));
+        assert!(s.same_as_offline(), "{:?}", s.offline_difference);
         assert_eq!(tel.len() as u64, cycles, "every sample answered");
         assert!(tel.iter().enumerate().all(|(i, t)| t.seq == i as u64));
     } else {
@@ -122,6 +122,16 @@ fn check_exact_and_protocol(run: &Run) {
     assert!(header.starts_with("t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1"));
 }
 
+/// `json[within]` has each of `keys`.
+fn has_keys(json: &serde_json::Value, within: &str, keys: &[&str]) {
+    for key in keys {
+        assert!(
+            json[within].get(key).is_some(),
+            "summary.json's {within} has no {key}"
+        );
+    }
+}
+
 /// summary.json's keys, as users and scripts read them: every one is there,
 /// under its name (the JSON on purpose, not the struct).
 fn check_keys(json: &serde_json::Value) {
@@ -134,7 +144,7 @@ fn check_keys(json: &serde_json::Value) {
         "tracking",
         "offline_tracking",
         "observer_error",
-        "offline_max_abs_diff",
+        "offline_difference",
         "faults",
         "pingpong",
         "processes",
@@ -146,39 +156,48 @@ fn check_keys(json: &serde_json::Value) {
     ] {
         assert!(json.get(key).is_some(), "summary.json has no {key}");
     }
-    for key in [
-        "rate_hz",
-        "cycles",
-        "warmup_cycles",
-        "budget_ns",
-        "wait",
-        "deadline_misses",
-        "misses_by_cause",
-        "watchdog",
-        "latency_ns",
-        "allocations_in_cycle",
-        "cpu",
-        "rt",
-        "blackbox",
-    ] {
-        assert!(
-            json["plant"].get(key).is_some(),
-            "summary.json's plant has no {key}"
-        );
-    }
-    for key in [
-        "answered",
-        "gaps",
-        "sensor_rejections",
-        "end_reason",
-        "latency_ns",
-    ] {
-        assert!(
-            json["controller"].get(key).is_some(),
-            "summary.json's controller has no {key}"
-        );
-    }
-    assert_eq!(json["schema_version"], 2);
+    has_keys(
+        json,
+        "offline_difference",
+        &[
+            "rows",
+            "against_rows",
+            "max_abs_diff",
+            "first_nan",
+            "against_first_nan",
+        ],
+    );
+    has_keys(
+        json,
+        "plant",
+        &[
+            "rate_hz",
+            "cycles",
+            "warmup_cycles",
+            "budget_ns",
+            "wait",
+            "deadline_misses",
+            "misses_by_cause",
+            "watchdog",
+            "latency_ns",
+            "allocations_in_cycle",
+            "cpu",
+            "rt",
+            "blackbox",
+        ],
+    );
+    has_keys(
+        json,
+        "controller",
+        &[
+            "answered",
+            "gaps",
+            "sensor_rejections",
+            "end_reason",
+            "latency_ns",
+        ],
+    );
+    assert_eq!(json["schema_version"], 3);
     for leg in [
         "round_trip",
         "round_trip_all_cycles",
@@ -289,7 +308,7 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
     );
     // late answers arrive afterwards and are discarded, not applied
     assert!(s.plant.stale_torques > 0);
-    assert!(s.offline_max_abs_diff.unwrap() > 0.0);
+    assert!(s.offline_difference.unwrap().max_abs_diff > 0.0);
 }
 
 #[test]
@@ -329,7 +348,7 @@ fn a_run_s_spec_file_runs_the_same_loop_again_and_bad_ones_are_refused() {
         "the spec the processes read is the one given"
     );
     if s.plant.deadline_misses + s.plant.warmup_misses == 0 {
-        assert_eq!(s.offline_max_abs_diff, Some(0.0));
+        assert!(s.same_as_offline(), "{:?}", s.offline_difference);
     }
 
     let bad = again.path().join("bad.toml");

@@ -13,6 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::document::DocumentError;
 
+use flexjoint_control::compare::Difference;
 use flexjoint_control::sim;
 use flexjoint_control::sim::FaultResponse;
 use flexjoint_rt::cpu::CpuReport;
@@ -24,8 +25,11 @@ use crate::process::{ControllerReport, LoggerReport, PlantReport, PortFailures};
 
 /// Bumped when a key of `summary.json` changes meaning or goes away (new
 /// keys do not bump it). 2: the processes' reports nested whole under
-/// `plant`, `controller` and `logger` instead of copied key by key.
-pub const SCHEMA_VERSION: u32 = 2;
+/// `plant`, `controller` and `logger` instead of copied key by key. 3:
+/// `offline_max_abs_diff` (the largest |Δy| over the rows both runs had,
+/// NaN skipped) replaced by `offline_difference`, which counts the rows of
+/// each run and where each is first NaN.
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// An `Option` whose key must be there (`null` for none): serde would
 /// otherwise take a missing key for `None`.
@@ -65,9 +69,12 @@ pub struct PairSummary {
     pub offline_tracking: Option<TrackingSummary>,
     #[serde(deserialize_with = "required")]
     pub observer_error: Option<ObserverErrorSummary>,
-    /// Largest |y_loop − y_sim| against the offline run (0 without misses).
+    /// The loop's y against the offline run's ([`Difference`]: the rows
+    /// of each, where each is first NaN, the largest |y_loop − y_sim|);
+    /// [`Difference::is_same`] in lockstep and without misses. None
+    /// without the trajectory.
     #[serde(deserialize_with = "required")]
-    pub offline_max_abs_diff: Option<f64>,
+    pub offline_difference: Option<Difference>,
     pub faults: Vec<FaultResponse>,
     #[serde(deserialize_with = "required")]
     pub pingpong: Option<PingPongSummary>,
@@ -229,6 +236,12 @@ impl PairSummary {
         crate::verdict::Verdict::of(self)
     }
 
+    /// The loop's trajectory is the offline run's bit for bit: every row of
+    /// both there and equal ([`Difference::is_same`]); false without it.
+    pub fn same_as_offline(&self) -> bool {
+        self.offline_difference.is_some_and(|d| d.is_same())
+    }
+
     /// Cycles after warm-up: the ones the statistics count.
     pub fn measured_cycles(&self) -> u64 {
         self.plant.cycles.saturating_sub(self.plant.warmup_cycles)
@@ -359,7 +372,7 @@ pub(crate) mod tests {
             }),
             offline_tracking: None,
             observer_error: None,
-            offline_max_abs_diff: Some(0.0),
+            offline_difference: Some(Difference::of([0.5; 10], [0.5; 10])),
             faults: Vec::new(),
             pingpong: None,
             processes: [("plant-proc".to_string(), "exit status 0".to_string())].into(),
@@ -385,6 +398,19 @@ pub(crate) mod tests {
         let mut back = back;
         back.tracking.as_mut().unwrap().max = 0.0;
         assert_eq!(back, finite);
+        // A y that went NaN: null in the file, NaN and its row read back.
+        let mut nan = s.clone();
+        nan.offline_difference = Some(Difference::of([0.5, f64::NAN], [0.5, 0.5]));
+        let text = serde_json::to_vec(&nan).unwrap();
+        let d = PairSummary::from_json(&text)
+            .unwrap()
+            .offline_difference
+            .unwrap();
+        assert!(d.max_abs_diff.is_nan() && !d.is_same(), "{d:?}");
+        assert_eq!((d.rows, d.against_rows, d.first_nan), (2, 2, Some(1)));
+        assert!(s.same_as_offline() && !nan.same_as_offline());
+        nan.offline_difference = None;
+        assert!(!nan.same_as_offline(), "not known is not the same");
         let v: serde_json::Value = serde_json::from_slice(&text).unwrap();
         assert_eq!(v["plant"]["wait"], "hybrid");
         assert_eq!(v["controller"]["end_reason"], "plant-gone");
@@ -399,13 +425,26 @@ pub(crate) mod tests {
     #[test]
     fn a_missing_key_is_an_error_not_a_zero_or_a_none() {
         let v = serde_json::to_value(sample()).unwrap();
-        for key in ["plant", "controller", "logger", "tracking"] {
+        for key in [
+            "plant",
+            "controller",
+            "logger",
+            "tracking",
+            "offline_difference",
+        ] {
             let mut w = v.clone();
             w.as_object_mut().unwrap().remove(key);
             let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
             let e = e.to_string();
             assert!(e.contains(&format!("missing field `{key}`")), "{key}: {e}");
         }
+        let mut w = v.clone();
+        w["offline_difference"]
+            .as_object_mut()
+            .unwrap()
+            .remove("first_nan");
+        let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
+        assert!(e.to_string().contains("missing field `first_nan`"), "{e}");
         let mut w = v.clone();
         w.as_object_mut().unwrap().remove("schema_version");
         let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
@@ -424,11 +463,11 @@ pub(crate) mod tests {
             "{e}"
         );
         let mut w = v;
-        w["schema_version"] = 1.into();
+        w["schema_version"] = 2.into();
         let e = PairSummary::from_json(&serde_json::to_vec(&w).unwrap()).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "bench pair's summary.json: schema_version 1, this reader knows 2"
+            "bench pair's summary.json: schema_version 2, this reader knows 3"
         );
     }
 

@@ -4,6 +4,7 @@
 //! next. Every word is computed from the [`PairSummary`]; nothing here is
 //! fixed text about a machine.
 
+use flexjoint_control::compare::{nan_max, Difference};
 use flexjoint_wire::msg::MissCause;
 
 use crate::files::Leg;
@@ -141,7 +142,7 @@ fn causes_line(s: &PairSummary, causes: &[(MissCause, u64)]) -> String {
 }
 
 fn tracking_line(s: &PairSummary) -> String {
-    let (Some(t), Some(diff)) = (&s.tracking, s.offline_max_abs_diff) else {
+    let (Some(t), Some(diff)) = (&s.tracking, &s.offline_difference) else {
         return format!(
             "tracking: not known ({} was not written)",
             crate::files::PLANT_TRAJECTORY
@@ -154,15 +155,52 @@ fn tracking_line(s: &PairSummary) -> String {
             t.rms / o.rms
         )
     });
-    let path = if diff == 0.0 {
-        "the same trajectory as the offline loop, bit for bit".to_string()
-    } else {
-        format!("y left the offline trajectory by at most {diff:.2e} rad")
-    };
     format!(
-        "tracking: rms |y - yr| after {} s {:.3e} rad{offline}; {path}",
-        t.settle, t.rms
+        "tracking: rms |y - yr| after {} s {:.3e} rad{offline}; {}",
+        t.settle,
+        t.rms,
+        against_offline(diff)
     )
+}
+
+/// The loop's y against the offline loop's, in words. "Bit for bit" only
+/// when every cycle of both is there and equal; otherwise each way they
+/// part: cycles missing on either side, the first NaN on either side, how
+/// far y left the offline trajectory on the cycles both ran.
+fn against_offline(d: &Difference) -> String {
+    if d.is_same() {
+        return "the same trajectory as the offline loop, bit for bit".to_string();
+    }
+    let mut parts = Vec::new();
+    if d.rows < d.against_rows {
+        parts.push(format!(
+            "stopped after {} of {} cycles",
+            d.rows, d.against_rows
+        ));
+    } else if d.rows > d.against_rows {
+        parts.push(format!(
+            "ran {} cycles, the offline loop {}",
+            d.rows, d.against_rows
+        ));
+    }
+    if let Some(k) = d.first_nan {
+        parts.push(format!("y is first NaN at cycle {k}"));
+    }
+    if let Some(k) = d.against_first_nan {
+        parts.push(format!("the offline loop's y is first NaN at cycle {k}"));
+    }
+    let both = d.rows.min(d.against_rows);
+    if d.max_abs_diff == 0.0 && both > 0 {
+        parts.push(format!(
+            "y equals the offline loop's on the {both} cycles both ran"
+        ));
+    } else if d.max_abs_diff > 0.0 {
+        parts.push(format!(
+            "y left the offline trajectory by at most {:.2e} rad",
+            d.max_abs_diff
+        ));
+    }
+    parts.join("; ")
 }
 
 /// The one thing most worth trying next, for the leading cause.
@@ -217,7 +255,9 @@ fn wake_up_advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
         let kind = e.preemption.trim_end_matches(" (not RT)");
         facts.push(format!("the kernel is {kind}, not PREEMPT_RT"));
     }
-    let steal = s.steal_ms_per_s.values().copied().fold(0.0, f64::max);
+    // NaN when a core's steal is not known: then no figure is named, rather
+    // than the largest of the other cores'.
+    let steal = s.steal_ms_per_s.values().copied().fold(0.0, nan_max);
     if steal >= STEAL_NOTICED_MS_PER_S {
         facts.push(format!(
             "the hypervisor took up to {steal:.1} ms/s of a core"
@@ -309,6 +349,54 @@ mod tests {
         );
         assert!(v.tracking.ends_with("bit for bit"), "{v:?}");
         assert_eq!(v.lines().count(), 2);
+    }
+
+    #[test]
+    fn bit_for_bit_is_said_only_of_every_cycle_of_both_there_and_equal() {
+        let mut s = with_misses(&[]);
+        let offline: Vec<f64> = (0..5000).map(|k| f64::from(k) * 1e-3).collect();
+        let mut said = |y: &[f64]| {
+            s.offline_difference = Some(Difference::of(y.iter().copied(), offline.iter().copied()));
+            let t = s.verdict().tracking;
+            assert!(t.starts_with("tracking: rms |y - yr| after 5 s "), "{t}");
+            t.split_once("; ")
+                .map(|(_, path)| path.to_string())
+                .unwrap()
+        };
+        assert_eq!(
+            said(&offline),
+            "the same trajectory as the offline loop, bit for bit"
+        );
+        // A run that stopped early, every cycle it ran the offline one's.
+        assert_eq!(
+            said(&offline[..4880]),
+            "stopped after 4880 of 5000 cycles; y equals the offline loop's on the 4880 cycles both ran"
+        );
+        let mut nan = offline.clone();
+        nan[1200..].fill(f64::NAN);
+        assert_eq!(said(&nan), "y is first NaN at cycle 1200");
+        assert_eq!(
+            said(&nan[..3000]),
+            "stopped after 3000 of 5000 cycles; y is first NaN at cycle 1200"
+        );
+        let mut off = offline.clone();
+        off[10] += 0.25;
+        assert_eq!(
+            said(&off),
+            "y left the offline trajectory by at most 2.50e-1 rad"
+        );
+        let longer = [&offline[..], &[5.0]].concat();
+        assert_eq!(
+            said(&longer),
+            "ran 5001 cycles, the offline loop 5000; y equals the offline loop's on the 5000 cycles both ran"
+        );
+        assert_eq!(said(&[]), "stopped after 0 of 5000 cycles");
+        s.offline_difference = Some(Difference::of(offline.clone(), nan));
+        let t = s.verdict().tracking;
+        assert!(
+            t.ends_with("; the offline loop's y is first NaN at cycle 1200"),
+            "{t}"
+        );
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! the paper's arm as `bench config --mjcf` writes it, in lockstep with
 //! controller-proc, is `bench sim`'s loop cycle for cycle; so is the same
 //! arm under other names and a gear, and a softer spring is the stiffness
-//! fault of the same factor; a real-time run's counts add up; bad models
-//! and what MJCF cannot say are refused by name.
+//! fault of the same factor; a real-time run's counts add up; a y of NaN
+//! is outside any bound; bad models and what MJCF cannot say are refused
+//! by name.
 //!
 //! The Python comes from `$FLEXJOINT_MUJOCO_PYTHON`, or from a virtual
 //! environment at `target/py-mujoco` that the first test creates from
@@ -13,6 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::Mutex;
 
+use common::compare::Difference;
 use common::config::Config;
 use common::msg::{flags, MissCause};
 use common::sim::Simulation;
@@ -101,19 +103,17 @@ fn closed_loop(
 }
 
 /// The largest |y − y_sim| over the run, against `bench sim`'s loop of
-/// `cfg` (the same step() the controller process calls).
+/// `cfg` (the same step() the controller process calls): NaN if y is NaN
+/// on any cycle, so that no bound holds it.
 fn worst_against_sim(rows: &[(u64, f64, f64, u32)], cfg: &Config) -> f64 {
     let offline = Simulation::new(cfg).unwrap().run();
-    assert_eq!(rows.len(), offline.rows.len());
-    rows.iter()
-        .zip(&offline.rows)
-        .enumerate()
-        .map(|(k, (r, o))| {
-            assert_eq!(r.0, k as u64);
-            assert_eq!(r.3 & flags::MISS, 0, "lockstep misses nothing: cycle {k}");
-            (r.1 - o.y).abs()
-        })
-        .fold(0.0, f64::max)
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.0, k as u64);
+        assert_eq!(r.3 & flags::MISS, 0, "lockstep misses nothing: cycle {k}");
+    }
+    let d = Difference::of(rows.iter().map(|r| r.1), offline.rows.iter().map(|r| r.y));
+    assert_eq!(d.rows, d.against_rows, "cycles run");
+    d.max_abs_diff
 }
 
 fn config(rate: f64, seconds: f64) -> Config {
@@ -138,6 +138,27 @@ fn the_mujoco_arm_in_lockstep_is_bench_sims_loop_cycle_for_cycle() {
     let worst = worst_against_sim(&rows, &config(1000.0, 10.0));
     eprintln!("MuJoCo against bench sim, 10 s at 1 kHz in lockstep: worst |Δy| = {worst:e} rad");
     assert!(worst <= LOCKSTEP_TOLERANCE_RAD, "worst |Δy| = {worst} rad");
+}
+
+/// The bound cannot pass by accident: a plant that writes `nan` for y (a
+/// MuJoCo step gone unstable, say) on one cycle is not within 1e-6 rad of
+/// `bench sim`, whatever its other cycles are.
+#[test]
+fn a_plant_that_writes_nan_is_not_within_the_lockstep_bound() {
+    let cfg = config(1000.0, 0.2);
+    let offline = Simulation::new(&cfg).unwrap().run();
+    let mut rows: Vec<(u64, f64, f64, u32)> = (0..)
+        .zip(&offline.rows)
+        .map(|(k, r)| (k, r.y, r.u, 0))
+        .collect();
+    assert_eq!(worst_against_sim(&rows, &cfg), 0.0, "bench sim's own rows");
+    rows[120].1 = "nan".parse().unwrap();
+    let worst = worst_against_sim(&rows, &cfg);
+    // NaN, so that `worst <= LOCKSTEP_TOLERANCE_RAD` fails as it should.
+    assert!(
+        worst.is_nan(),
+        "a y of NaN passed as {worst} rad from bench sim"
+    );
 }
 
 /// A user's model: the same arm with its hinges and actuator named

@@ -1,6 +1,7 @@
 //! `bench robust` and `bench tune` from the command line: deterministic for
 //! a seed whatever the thread count, a grid corner known to diverge
 //! reported as diverged, each worst case re-run by the command it prints,
+//! the committed tuned gains dominating the paper's on the held-out set,
 //! the tuner improving its cost with a TOML that loads back to the same
 //! cost, a result that does not dominate its start refused, and bad input
 //! refused by name.
@@ -8,6 +9,7 @@
 use std::path::Path;
 use std::process::Command;
 
+use bench::commands::robust::report::Robust;
 use integration_tests::{assert_refused, bin};
 use serde_json::Value;
 
@@ -77,8 +79,7 @@ fn a_grid_corner_of_a_soft_joint_diverges_and_is_reported_so() {
     let doc = json(&out.join("robust.json"));
     assert_eq!(doc["runs"], 4);
     assert_eq!(doc["verdicts"]["diverged"], 2, "{text}");
-    let typed: bench::commands::robust::report::Robust =
-        common::report::document::read(&out.join("robust.json")).unwrap();
+    let typed: Robust = common::report::document::read(&out.join("robust.json")).unwrap();
     assert_eq!((typed.runs, typed.verdicts["diverged"]), (4, 2));
     let mut r = csv::Reader::from_path(out.join("runs.csv")).unwrap();
     for rec in r.records() {
@@ -202,6 +203,51 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
         std::fs::read_to_string(again.join("tuned.toml")).unwrap(),
         cfg
     );
+}
+
+/// docs/tuned-fig1.toml's headline (docs/reproduction.md §6): on the 400
+/// plants of seed 5 at ±50 %, which no search used, the committed tuned
+/// gains track at least 3× as many as the paper's Fig. 1 gains, none
+/// diverges, no more are saturated-bound, and their steady-TV p95 is no
+/// higher. The two commands are the ones reproduction.md gives.
+#[test]
+fn the_committed_tuned_gains_dominate_fig1_s_on_400_plants_at_50_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = [
+        "robust",
+        "--spread",
+        "0.5",
+        "--samples",
+        "400",
+        "--seed",
+        "5",
+    ];
+    let tuned_toml = integration_tests::workspace().join("docs/tuned-fig1.toml");
+    let run = |name: &str, gains: &[&str]| -> Robust {
+        let out = dir.path().join(name);
+        bench(&[&set[..], gains].concat(), &out);
+        common::report::document::read(&out.join("robust.json")).unwrap()
+    };
+    let tuned = run("tuned", &["--config", tuned_toml.to_str().unwrap()]);
+    let paper = run("fig1", &["--scenario", "fig1"]);
+    let figures = |d: &Robust| {
+        let n = |v: &str| d.verdicts[v];
+        (
+            n("tracked"),
+            n("diverged"),
+            n("saturated-bound"),
+            d.quantiles["tv_steady"].p95,
+        )
+    };
+    let (t, p) = (figures(&tuned), figures(&paper));
+    eprintln!("tracked / diverged / saturated-bound / steady-TV p95: tuned {t:?}, Fig. 1 {p:?}");
+    for d in [&tuned, &paper] {
+        assert_eq!((d.runs, d.stopped), (400, false));
+    }
+    assert!(t.0 >= 3 * p.0, "tracked {} < 3 × Fig. 1's {}", t.0, p.0);
+    assert_eq!(t.1, 0, "diverged");
+    assert!(t.2 <= p.2, "saturated-bound {} > Fig. 1's {}", t.2, p.2);
+    assert!(t.3 <= p.3, "steady-TV p95 {} > Fig. 1's {}", t.3, p.3);
 }
 
 /// φ held within [0.1, 0.11], a hundredth of the paper's 10: whatever the

@@ -1,13 +1,15 @@
 //! What a newcomer sees first: `bench pair`'s verdict leads its screen and
 //! is computed from the run (its figures are the summary's), a run that
-//! stopped early is never "bit for bit", and every `--out` creates a
-//! folder that is not there.
+//! stopped early is never "bit for bit", the README's `--pingpong` rows and
+//! ratio line are the summary's, and every `--out` creates a folder that is
+//! not there.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::msg::MissCause;
+use common::report::summary::PingPongSummary;
 use common::report::{self, PairSummary, Verdict};
 use flexjoint_launch::{Launch, Role};
 use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
@@ -168,6 +170,125 @@ fn an_injected_compute_delay_is_counted_as_compute_long_and_the_screen_says_the_
     );
     assert!(v[2].starts_with("tracking: "), "{screen}");
     assert!(v[3].starts_with("next: "), "{screen}");
+}
+
+/// A row of the latency table: its label and its seven values as printed.
+fn table_row<'a>(screen: &'a str, label: &str) -> Vec<&'a str> {
+    let line = screen
+        .lines()
+        .map(str::trim)
+        .find(|l| l.starts_with(label))
+        .unwrap_or_else(|| panic!("no row {label:?}\n{screen}"));
+    let values: Vec<&str> = line[label.len()..].split_whitespace().collect();
+    assert_eq!(values.len(), 7, "min to max: {line}");
+    values
+}
+
+/// A latency as the table prints it: µs with two decimals.
+fn row_of(l: &common::stats::Summary) -> Vec<String> {
+    [l.min, l.p50, l.p90, l.p99, l.p999, l.p9999, l.max]
+        .map(|ns| format!("{:.2}", ns as f64 / 1e3))
+        .to_vec()
+}
+
+/// The ratio line under the table: the loop's p50 over each ping-pong's,
+/// as the summary holds them and as their p50s give them (to its rounding).
+fn check_ratio_line(screen: &str, pp: &PingPongSummary, rt: &common::stats::Summary) {
+    let line = screen
+        .lines()
+        .map(str::trim)
+        .find(|l| l.starts_with("loop round trip p50 / bare iceoryx2 ping-pong p50 = "))
+        .unwrap_or_else(|| panic!("no ratio line\n{screen}"));
+    let ratios: Vec<f64> = line
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(ratios.len(), 2, "{line}");
+    for (printed, kept, over, what) in [
+        (
+            ratios[0],
+            pp.loop_p50_over_pingpong_p50,
+            &pp.round_trip,
+            "at the loop's pace",
+        ),
+        (
+            ratios[1],
+            pp.loop_p50_over_back_to_back_p50,
+            &pp.back_to_back,
+            "back to back",
+        ),
+    ] {
+        assert!(line.contains(&format!("{printed:.2} {what}")), "{line}");
+        assert_eq!(
+            format!("{kept:.2}"),
+            format!("{printed:.2}"),
+            "{what}: {line}"
+        );
+        let figured = rt.p50 as f64 / over.p50 as f64;
+        assert!(
+            (figured - printed).abs() <= 0.005 + 1e-9 * figured,
+            "{what}: printed {printed}, loop p50 {} / ping-pong p50 {} = {figured}",
+            rt.p50,
+            over.p50
+        );
+    }
+}
+
+/// The README's main command, short: `bench pair --pingpong` prints the
+/// two bare ping-pongs under the loop's legs and the loop against them,
+/// each figure the one summary.json holds. No latency is judged: on a
+/// shared VM any of them can be anything; what is checked is that the
+/// rows and the ratios say what was measured.
+#[test]
+fn the_readme_s_pingpong_rows_and_ratio_line_are_the_summary_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-screen-pingpong-{}", std::process::id());
+    let (screen, s) = pair_screen(
+        dir.path(),
+        &["--prefix", &prefix, "--duration", "1", "--pingpong", "500"],
+    );
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join(report::PAIR_SUMMARY)).unwrap(),
+    )
+    .unwrap();
+    for key in [
+        "round_trip",
+        "back_to_back",
+        "loop_p50_over_pingpong_p50",
+        "loop_p50_over_back_to_back_p50",
+    ] {
+        assert!(
+            json["pingpong"].get(key).is_some(),
+            "summary.json's pingpong has no {key}: {}",
+            json["pingpong"]
+        );
+    }
+    let pp = s.pingpong.as_ref().expect("--pingpong: a pingpong summary");
+    let rt = s.round_trip().expect("the loop's round trip");
+    for (label, l) in [
+        ("round_trip ", rt),
+        ("ping-pong, loop's pace", &pp.round_trip),
+        ("ping-pong, back to back", &pp.back_to_back),
+    ] {
+        assert!(0 < l.count && l.count <= 5000, "{label}: {l:?}");
+        assert!(
+            l.min <= l.p50
+                && l.p50 <= l.p90
+                && l.p90 <= l.p99
+                && l.p99 <= l.p999
+                && l.p999 <= l.p9999
+                && l.p9999 <= l.max,
+            "{label}: {l:?}"
+        );
+        assert_eq!(table_row(&screen, label), row_of(l), "{label}\n{screen}");
+    }
+    for l in [&pp.round_trip, &pp.back_to_back] {
+        assert!(l.count <= 500, "500 rounds asked: {l:?}");
+    }
+    check_ratio_line(&screen, pp, rt);
+    for f in ["pingpong_round_trip.hgrm", "pingpong_back_to_back.hgrm"] {
+        assert!(dir.path().join(f).is_file(), "{f} missing");
+    }
 }
 
 #[test]

@@ -122,24 +122,30 @@ impl Recorder<'_> {
         let fjr = &mut self.fjr;
         let csv = &mut self.csv;
         let ports = &self.ports;
-        let mut n = ports.sensor.drain(|s| {
+        // Each stream's drain tells its gaps overwritten from never sent.
+        let mut n = 0;
+        let taken = ports.sensor.drain_marked(|s, new_publisher| {
             if s.flags & flags::END != 0 {
                 ended_at.get_or_insert(Instant::now());
             } else {
-                c.sensor.saw(s.seq);
+                c.sensor.saw_from(s.seq, new_publisher);
                 if let Some(f) = fjr.as_mut() {
                     f.sensor(s);
                 }
             }
         })?;
-        n += ports.torque.drain(|t| {
+        c.sensor.drained(taken, ports.sensor.buffer() as u64);
+        n += taken;
+        let taken = ports.torque.drain(|t| {
             c.torque.saw(t.seq);
             if let Some(f) = fjr.as_mut() {
                 f.torque(t);
             }
         })?;
-        n += ports.state.drain(|p| {
-            c.plant_state.saw(p.seq);
+        c.torque.drained(taken, ports.torque.buffer() as u64);
+        n += taken;
+        let taken = ports.state.drain_marked(|p, new_publisher| {
+            c.plant_state.saw_from(p.seq, new_publisher);
             if let Some(f) = fjr.as_mut() {
                 f.state(p);
             }
@@ -150,13 +156,17 @@ impl Recorder<'_> {
             }
             joiner.plant(*p);
         })?;
-        n += ports.telemetry.drain(|t| {
+        c.plant_state.drained(taken, ports.state.buffer() as u64);
+        n += taken;
+        let taken = ports.telemetry.drain(|t| {
             c.telemetry.saw(t.seq);
             if let Some(f) = fjr.as_mut() {
                 f.telemetry(t);
             }
             joiner.telemetry(*t);
         })?;
+        c.telemetry.drained(taken, ports.telemetry.buffer() as u64);
+        n += taken;
         let any = n > 0;
         if let Some(f) = fjr {
             f.end_drain();

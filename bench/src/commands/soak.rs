@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use common::msg::flags;
+use common::report::accounting::SensorBooks;
 use common::report::summary::Allocations;
 use common::report::{self, Document, PairSummary};
 use serde::{Deserialize, Serialize};
@@ -71,11 +72,10 @@ pub struct SoakPoint {
     /// Cycles flagged MISS in the plant's record (must equal the two above).
     pub misses_in_record: u64,
     pub safe_entries: u64,
-    /// Sensor samples the controller answered, and those overwritten before
-    /// it saw them (latest wins); the rest are unaccounted (must be 0).
-    pub answered: Option<u64>,
-    pub sensor_overwritten: Option<u64>,
-    pub sensor_unaccounted: Option<i64>,
+    /// Every sensor sample: published by the plant, received and answered
+    /// by the controller, received by the logger, each counted on its own;
+    /// none when the controller did not serve the run to its END.
+    pub sensor: Option<SensorBooks>,
     /// Answers that came after their deadline (discarded by the plant).
     pub late_answers: u64,
     /// The logger's rows (must equal cycles) and its losses per stream.
@@ -108,7 +108,7 @@ pub struct Soak {
     pub rss_slack_kb: u64,
 }
 
-common::report::document!(Soak, "bench soak's soak.json", 1);
+common::report::document!(Soak, "bench soak's soak.json", 2);
 
 pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     if !(args.rss_every.is_finite() && args.rss_every >= 0.1) {
@@ -194,14 +194,12 @@ fn book(
     let rows = report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))?;
     let cycles = s.plant.cycles;
     let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
-    let (answered, overwritten) = (
-        s.controller.as_ref().map(|c| c.answered),
-        s.controller.as_ref().map(|c| c.gaps),
-    );
-    let unaccounted = answered
-        .zip(overwritten)
-        .map(|(a, o)| cycles as i64 - a as i64 - o as i64);
     let lg = s.logger.as_ref();
+    let sensor = s
+        .controller
+        .as_ref()
+        .filter(|c| c.end_reason == common::report::EndReason::End)
+        .map(|c| SensorBooks::of(&s.plant, c, lg));
     let logger_rows = lg.map(|l| l.rows_written);
     let missed_plant_state = lg.map(|l| l.plant_state.missed);
     let a = &s.allocations();
@@ -229,8 +227,8 @@ fn book(
             misses_in_record == s.plant.deadline_misses + s.plant.warmup_misses,
         ),
         (
-            "every sensor sample answered or counted as overwritten".into(),
-            unaccounted == Some(0),
+            "every sensor sample accounted: the plant's, the controller's and the logger's counts agree".into(),
+            sensor.as_ref().is_some_and(|b| b.unaccounted == 0 && b.logger.is_some()),
         ),
         (
             "the logger wrote a row per cycle".into(),
@@ -250,9 +248,7 @@ fn book(
         longest_miss_run: s.plant.longest_miss_run,
         misses_in_record,
         safe_entries: s.plant.watchdog.safe_entries,
-        answered,
-        sensor_overwritten: overwritten,
-        sensor_unaccounted: unaccounted,
+        sensor,
         late_answers: s.plant.stale_torques,
         logger_rows,
         logger_missed_plant_state: missed_plant_state,
@@ -261,6 +257,27 @@ fn book(
         rss_kb,
         checks,
     })
+}
+
+/// The sensor samples' books in two lines, and what did not add up.
+fn print_sensor(p: &SoakPoint) {
+    let Some(b) = &p.sensor else {
+        println!("  sensor: not accounted (the controller did not serve the run to its END)");
+        return;
+    };
+    println!(
+        "  sensor: {} published; the controller received {} ({} answered, {} refused), {} overwritten before it saw them; {} unaccounted; {} late answers discarded",
+        b.published, b.received, b.answered, b.refused, b.overwritten, b.unaccounted, p.late_answers
+    );
+    if let Some(l) = &b.logger {
+        println!(
+            "  sensor at the logger: {} received, {} lost to its full buffer, {} never published",
+            l.received, l.lost_to_full_buffer, l.never_published
+        );
+    }
+    for f in &b.findings {
+        println!("  sensor: {f}");
+    }
 }
 
 /// A count, or "-" for one not reported.
@@ -280,13 +297,7 @@ fn print_table(points: &[SoakPoint], out: &Path) {
             p.longest_miss_run,
             p.safe_entries
         );
-        println!(
-            "  sensor: {} answered, {} overwritten before the controller saw them, {} unaccounted; {} late answers discarded",
-            count(p.answered),
-            count(p.sensor_overwritten),
-            count(p.sensor_unaccounted),
-            p.late_answers
-        );
+        print_sensor(p);
         println!(
             "  logger: {} rows; missed plant-state {}, telemetry {} (cycles the controller did not answer)",
             count(p.logger_rows),

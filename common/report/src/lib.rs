@@ -2,6 +2,7 @@
 //! files ([`files`]), their per-cycle records ([`records`]) and how they are
 //! written ([`writer`]). `bench pair` reads them back with the same types.
 
+pub mod accounting;
 pub mod document;
 mod file;
 pub mod files;

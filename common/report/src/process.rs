@@ -282,10 +282,22 @@ pub struct StreamCount {
     /// Sequence numbers skipped between two received samples: lost to a
     /// full buffer (or never sent, e.g. torques for missed cycles).
     pub missed: u64,
+    /// Of `missed`: the seqs before a new plant episode's first sample
+    /// this logger got (a restarted plant's first samples, sent before its
+    /// publisher connected to this subscriber).
+    pub missed_at_start: u64,
+    /// Of `missed`: gaps found in a drain that came back full (as many
+    /// samples as the buffer holds), which latest-wins may have overwritten.
+    /// A gap in a drain with room cannot have been: that sample was never
+    /// published ([`StreamCount::never_published`]).
+    pub missed_while_full: u64,
     #[serde(deserialize_with = "required")]
     pub first_seq: Option<u64>,
     #[serde(deserialize_with = "required")]
     pub last_seq: Option<u64>,
+    /// Gaps of the drain under way (not yet known to be a full one's).
+    #[serde(skip)]
+    drain_gaps: u64,
 }
 
 impl StreamCount {
@@ -293,17 +305,44 @@ impl StreamCount {
     /// the last is a new plant episode's (a plant restarted on the prefix
     /// counts from 0): the seqs of it before this one were missed.
     pub fn saw(&mut self, seq: u64) {
+        self.saw_from(seq, false);
+    }
+
+    /// As [`StreamCount::saw`]; `new_publisher`: the first sample of a
+    /// publisher other than the last one's, a new episode whatever its seq.
+    pub fn saw_from(&mut self, seq: u64, new_publisher: bool) {
         self.received += 1;
-        if let Some(last) = self.last_seq {
+        if let (Some(_), true) = (self.last_seq, new_publisher) {
+            self.missed += seq;
+            self.missed_at_start += seq;
+        } else if let Some(last) = self.last_seq {
             if seq > last + 1 {
                 self.missed += seq - last - 1;
+                self.drain_gaps += seq - last - 1;
             } else if seq <= last {
                 self.missed += seq;
+                self.missed_at_start += seq;
             }
         } else {
             self.first_seq = Some(seq);
         }
         self.last_seq = Some(seq);
+    }
+
+    /// A drain took `taken` samples from a buffer of `buffer`: its gaps
+    /// were overwritten in it if it was full, else never published.
+    pub fn drained(&mut self, taken: u64, buffer: u64) {
+        if taken >= buffer {
+            self.missed_while_full += self.drain_gaps;
+        }
+        self.drain_gaps = 0;
+    }
+
+    /// Seqs missed mid-episode in drains with room: samples that never
+    /// reached the service (a publisher that skipped them, or failed to
+    /// send), counted by this subscriber on its own.
+    pub fn never_published(&self) -> u64 {
+        self.missed - self.missed_at_start - self.missed_while_full
     }
 }
 
@@ -339,7 +378,7 @@ impl std::fmt::Display for LoggerEnd {
 
 crate::document!(PlantReport, "plant-proc's plant.json", 2);
 
-crate::document!(LoggerReport, "logger-proc's report", 1);
+crate::document!(LoggerReport, "logger-proc's report", 2);
 
 crate::document!(ControllerReport, "controller-proc's controller.json", 2);
 

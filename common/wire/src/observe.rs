@@ -36,6 +36,9 @@ impl<T: std::fmt::Debug + ZeroCopySend + 'static> Payload for T {}
 pub struct Tap<T: Payload> {
     subscriber: Subscriber<Ipc, T, ()>,
     service: PubSubFactory<Ipc, T, ()>,
+    buffer: usize,
+    /// The publisher of the last sample drained (its iceoryx2 id).
+    last_publisher: std::cell::Cell<Option<u128>>,
 }
 
 impl<T: Payload> Tap<T> {
@@ -51,18 +54,36 @@ impl<T: Payload> Tap<T> {
         Ok(Self {
             subscriber: channel::subscriber(&service, buffer)?,
             service,
+            buffer,
+            last_publisher: std::cell::Cell::new(None),
         })
+    }
+
+    /// The samples its buffer holds: a drain that takes as many may have
+    /// found it full, its oldest samples overwritten (latest wins).
+    pub fn buffer(&self) -> usize {
+        self.buffer
     }
 
     /// Hands every waiting sample to `each`, oldest first; how many.
     pub fn drain(&self, mut each: impl FnMut(&T)) -> Result<u64, ChannelError> {
+        self.drain_marked(|s, _| each(s))
+    }
+
+    /// As [`Tap::drain`], telling `each` whether a sample is the first from
+    /// a publisher other than the last sample's (a restarted peer: its
+    /// seqs start over, and its first ones may have gone out before this
+    /// subscriber was connected to it).
+    pub fn drain_marked(&self, mut each: impl FnMut(&T, bool)) -> Result<u64, ChannelError> {
         let mut n = 0;
         while let Some(s) = self
             .subscriber
             .receive()
             .map_err(channel::receive_failed(self.service.name()))?
         {
-            each(&s);
+            let publisher = s.header().publisher_id().value();
+            let new = self.last_publisher.replace(Some(publisher)) != Some(publisher);
+            each(&s, new);
             n += 1;
         }
         Ok(n)

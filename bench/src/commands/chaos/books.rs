@@ -227,6 +227,7 @@ impl Books<'_> {
         self.first_cycles(&mut f);
         self.torques(&mut f);
         self.loggers(&mut f);
+        self.sensor_samples(&mut f);
         self.port_failures(&mut f);
         thin(&mut f.violations);
         f
@@ -720,6 +721,42 @@ impl Books<'_> {
     }
 
     /// No publisher failed or blocked: each finished life's port counts are 0.
+    /// Sensor samples, each count on its own (common/report's accounting):
+    /// every sample a finished controller life received was answered,
+    /// refused or an END; every seq a finished logger life missed where
+    /// its buffer had room is one the plants said they did not send.
+    fn sensor_samples(&self, f: &mut Findings) {
+        const WHAT: &str =
+            "every sensor sample received answered, every one missed with room unsent";
+        for c in self.controllers {
+            let Some(n) = c.report.as_ref().map(ControllerReport::unaccounted_samples) else {
+                continue;
+            };
+            if n != 0 {
+                let what =
+                    format!("{n} sensor samples received neither answered, refused nor an END");
+                f.broke(WHAT, &c.name, None, None, what);
+            }
+        }
+        let unsent: u64 = self
+            .plants
+            .iter()
+            .filter_map(|p| p.report.as_ref())
+            .map(|r| r.cycles - r.sensor_published)
+            .sum();
+        for l in self.loggers {
+            let Some(n) = l.report.as_ref().map(|r| r.sensor.never_published()) else {
+                continue;
+            };
+            if n > unsent {
+                let what = format!(
+                    "{n} sensor seqs missed where its buffer had room: never published, yet the plants left only {unsent} unsent"
+                );
+                f.broke(WHAT, &l.name, None, None, what);
+            }
+        }
+    }
+
     fn port_failures(&self, f: &mut Findings) {
         const WHAT: &str = "no publisher failed";
         let none = PortFailures::default();
@@ -1056,13 +1093,15 @@ mod tests {
 
     fn logger_report(missed: u64, end_reason: LoggerEnd) -> LoggerReport {
         let count = common::report::StreamCount::default();
+        let mut plant_state = count;
+        plant_state.missed = missed;
         LoggerReport {
-            schema_version: 1,
+            schema_version: 2,
             prefix: "p".into(),
             csv: "logger.csv".into(),
             sensor: count,
             torque: count,
-            plant_state: common::report::StreamCount { missed, ..count },
+            plant_state,
             telemetry: count,
             rows_written: 20,
             rows_without_telemetry: 0,
@@ -1070,6 +1109,44 @@ mod tests {
             end_reason,
             write_error: None,
         }
+    }
+
+    #[test]
+    fn a_received_sample_left_unanswered_and_a_logger_gap_with_room_are_named() {
+        const WHAT: &str =
+            "every sensor sample received answered, every one missed with room unsent";
+        let p = episode(".....");
+        let mut c = controller_of(&p);
+        // Five answered, the END, and one received that went nowhere.
+        c.report = Some(ControllerReport {
+            received: 7,
+            end_samples: 1,
+            answered: 5,
+            ..Default::default()
+        });
+        let mut l = logger_of(&p);
+        let mut r = logger_report(0, LoggerEnd::End);
+        for seq in [0, 1, 3, 4] {
+            r.sensor.saw(seq);
+            r.sensor.drained(1, 64);
+        }
+        l.report = Some(r);
+        let f = check(&p, &c, &l);
+        assert_broke(&f, WHAT, "1 sensor samples received neither answered");
+        assert_broke(&f, WHAT, "1 sensor seqs missed where its buffer had room");
+        // Balanced, and the gap in a full drain: no such violation.
+        c.report.as_mut().unwrap().received = 6;
+        let r = l.report.as_mut().unwrap();
+        r.sensor = common::report::StreamCount::default();
+        r.sensor.saw(0);
+        r.sensor.saw(2);
+        r.sensor.drained(64, 64);
+        let f = check(&p, &c, &l);
+        assert!(
+            !f.violations.iter().any(|v| v.invariant == WHAT),
+            "{:?}",
+            f.violations
+        );
     }
 
     #[test]

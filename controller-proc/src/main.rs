@@ -41,6 +41,13 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         .as_deref()
         .map(|p| Spool::<ControllerCycle>::create(p, spool::ring_rows(timing.period_ns)))
         .transpose()?;
+    // From here on, small blocks come from the pre-faulted pool: iceoryx2's
+    // per-loan state, and its connections to the peers it meets, those
+    // made as the ports open and while waiting for the first peer too. A
+    // connection made from the system allocator was freed in the cycle
+    // when its peer left (a system free: `bench chaos`, a controller
+    // restarted beside a running plant that was killed later).
+    common::alloc_count::arm_pool();
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
     let mut rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
@@ -71,8 +78,6 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         rt::syscall_audit::install()?;
         common::say!("controller-proc: syscall audit: every call of the cycle thread from the end of warm-up is counted");
     }
-    // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
-    common::alloc_count::arm_pool();
     let run = Runner::new(rt::Monotonic)
         .run_controller(&mut task, &mut ports.cycle, &schedule, &mut spool)
         .map_err(|_| ControllerError::NoPlant {

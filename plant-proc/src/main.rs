@@ -38,6 +38,13 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     args.check()?;
     rt::install_stop_handler();
     let spool = record::open(args.record.as_deref(), timing.period_ns)?;
+    // From here on, small blocks come from the pre-faulted pool: iceoryx2's
+    // per-loan state, and its connections to the peers it meets, those
+    // made as the ports open and while waiting for the first peer too. A
+    // connection made from the system allocator was freed in the cycle
+    // when its peer left (a system free: `bench chaos`, a controller
+    // restarted beside a running plant that was killed later).
+    common::alloc_count::arm_pool();
     let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
     if !ports.wait_for_controller(
         &spec.prefix,
@@ -77,8 +84,6 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
         rt::syscall_audit::install()?;
         common::say!("plant-proc: syscall audit: every call of the cycle thread from the end of warm-up is counted");
     }
-    // From here on, small blocks (iceoryx2's per-loan state) come from the pre-faulted pool.
-    common::alloc_count::arm_pool();
     let run =
         Runner::new(rt::Monotonic).run_plant(&mut task, &mut ports.cycle, &schedule, &mut sinks);
     let (mut rep, mut failed) = (report(&spec, &timing, rt_report, &run), Vec::new());

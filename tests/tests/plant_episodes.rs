@@ -158,6 +158,11 @@ fn a_plant_restarted_within_the_timeout_is_a_new_episode_served_from_the_start()
         rep.sensor_rejections.stale, 0,
         "seq 0 again is a new plant, not stale"
     );
+    // The killed plant's connection is torn down in the controller's
+    // cycle: its blocks came from the pool, so freeing them calls no
+    // system allocator (they came from the system when the pool was armed
+    // after the wait for the first plant, and `bench chaos` saw the free).
+    assert_eq!(rep.allocations_in_cycle, 0, "{rep:?}");
     let p2: PlantReport = read(&p2_dir.path().join(report::PLANT_REPORT));
     assert_eq!((p2.cycles, p2.deadline_misses), (1000, 0));
     assert_eq!(p2.controller_episodes, 1, "one controller answered it");

@@ -14,7 +14,9 @@
 //! ```text
 //! #[global_allocator]
 //! static ALLOC: common::alloc_count::CountingAllocator = common::alloc_count::CountingAllocator;
-//! // ... set up, then, on the loop thread, just before the first cycle:
+//! // on the loop thread, before it opens its ports (iceoryx2 connects to
+//! // the peers already there as they open, and frees that connection in
+//! // the cycle if the peer leaves):
 //! common::alloc_count::arm_pool();
 //! ```
 

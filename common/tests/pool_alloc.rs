@@ -6,6 +6,18 @@ use common::alloc_count::{self, pool_allocations, system_allocations, CountingAl
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
+/// A free of the system's block is a call into it too.
+fn a_system_free_is_counted() {
+    let big = std::hint::black_box(vec![1u8; 4096]);
+    let before_free = system_allocations();
+    drop(big);
+    assert_eq!(
+        system_allocations() - before_free,
+        1,
+        "a system free is counted"
+    );
+}
+
 #[test]
 fn armed_pool_serves_small_blocks_without_the_system_allocator() {
     // One test in this binary: the counters are process-wide.
@@ -15,15 +27,7 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
         system_allocations() > before_arm,
         "unarmed: small blocks go to the system"
     );
-    // A free of the system's block is a call into it too.
-    let big = std::hint::black_box(vec![1u8; 4096]);
-    let before_free = system_allocations();
-    drop(big);
-    assert_eq!(
-        system_allocations() - before_free,
-        1,
-        "a system free is counted"
-    );
+    a_system_free_is_counted();
 
     assert_eq!(
         alloc_count::arm_pool(),

@@ -1,13 +1,13 @@
 //! Comparisons of runs that cannot pass by accident.
 //!
-//! `f64::max` returns the other operand when one is NaN, so
-//! `fold(0.0, f64::max)` over a series with a NaN in it gives the largest
+//! `f64::max` returns the other operand when one is NaN, so a fold of
+//! `f64::max` over a series with a NaN in it gives the largest
 //! of the numbers around the NaN, and a zip of two series of different
 //! lengths compares only the shorter's rows. Either makes a broken run look
 //! like a good one. Here a NaN is a difference and so are lengths:
 //!
 //! - [`nan_max`], the fold of a maximum that is NaN as soon as one value is
-//!   (`fold(0.0, nan_max)` where `fold(0.0, f64::max)` would skip it);
+//!   (`fold(0.0, nan_max)` where folding `f64::max` would skip it);
 //! - [`Difference`], one series against another it should equal row for
 //!   row: how many rows each has, where each first holds a NaN, and the
 //!   largest |a − b| over the rows both have. [`Difference::is_same`] is
@@ -113,7 +113,7 @@ mod tests {
             v[at] = f64::NAN;
             assert!(v.into_iter().fold(0.0, nan_max).is_nan(), "NaN at {at}");
             // What it replaces: f64::max steps over the NaN.
-            assert!(!v.into_iter().fold(0.0, f64::max).is_nan(), "NaN at {at}");
+            assert!(!v.into_iter().fold(0.0_f64, f64::max).is_nan(), "NaN at {at}");
         }
         assert_eq!([0.5, 2.0, 1.0].into_iter().fold(0.0, nan_max), 2.0);
         assert_eq!([].into_iter().fold(0.0, nan_max), 0.0);

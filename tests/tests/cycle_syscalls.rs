@@ -37,10 +37,13 @@ enum Role {
 ///   controller's sleep until shortly before its sample).
 /// - event: the plant's wake-up `clock_nanosleep` as in hybrid; one
 ///   `sendto`, the notification after its one notifying send (sensor,
-///   torque); per blocking wait of iceoryx2's unix-socket listener, one
-///   `setsockopt` (the timeout), four `fcntl` (blocking, then not) and two
-///   `recvfrom` (the wake-up and the drain that ends it), and one more
-///   `recvfrom` per notification it drains.
+///   torque); iceoryx2 0.10's unix-socket listener: per blocking wait one
+///   `setsockopt` (the timeout) and the `recvfrom` it blocks in, per switch
+///   of the socket between blocking and not an `fcntl` pair (`F_GETFL`,
+///   `F_SETFL`), per drain one `recvfrom` per notification and one more
+///   (a listener already notified drains without waiting). Most cycles
+///   make 1 `setsockopt`, 4 `fcntl` and 2 `recvfrom`; a wait that timed
+///   out leaves the socket blocking, so the next one switches it once.
 /// - a peer joining (iceoryx2 0.10 connects a new subscriber inside the
 ///   publisher's send): per connection one `openat`, two `newfstatat`,
 ///   one `fcntl` and one `mmap` of the peer's shared memory; a peer gone,
@@ -101,9 +104,10 @@ fn check_cycle(
         if n("sendto") > 1 {
             return Err(format!("{} sendto (one notification a cycle)", n("sendto")));
         }
-        if n("fcntl") != 4 * waits + connections || n("recvfrom") < 2 * waits {
+        let switches = n("fcntl") - connections.min(n("fcntl"));
+        if switches % 2 != 0 || n("recvfrom") < waits || (switches > 0 && n("recvfrom") == 0) {
             return Err(format!(
-                "{waits} blocking waits with {} fcntl and {} recvfrom (4 and at least 2 a wait, 1 fcntl a connection)",
+                "{waits} blocking waits with {} fcntl and {} recvfrom (an fcntl pair a switch, 1 fcntl a connection, a recvfrom a wait and a drain)",
                 n("fcntl"),
                 n("recvfrom")
             ));

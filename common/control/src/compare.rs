@@ -113,7 +113,10 @@ mod tests {
             v[at] = f64::NAN;
             assert!(v.into_iter().fold(0.0, nan_max).is_nan(), "NaN at {at}");
             // What it replaces: f64::max steps over the NaN.
-            assert!(!v.into_iter().fold(0.0_f64, f64::max).is_nan(), "NaN at {at}");
+            assert!(
+                !v.into_iter().fold(0.0_f64, f64::max).is_nan(),
+                "NaN at {at}"
+            );
         }
         assert_eq!([0.5, 2.0, 1.0].into_iter().fold(0.0, nan_max), 2.0);
         assert_eq!([].into_iter().fold(0.0, nan_max), 0.0);

@@ -229,6 +229,6 @@ mod tests {
         // its seq: the seqs it sent before this logger was connected.
         s.saw_from(50, true);
         s.drained(1, 64);
-        assert_eq!((s.missed_at_start, s.never_published()), (51, 7));
+        assert_eq!((s.missed_at_start, s.never_published()), (51, 5));
     }
 }

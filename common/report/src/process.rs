@@ -164,7 +164,8 @@ pub struct ControllerReport {
     pub port_failures: PortFailures,
     pub rows_dropped: u64,
     pub rt: Vec<RtStep>,
-    /// CPU used from the first sample after warm-up to the end of the loop.
+    /// CPU used from the last warm-up answer (without warm-up: the wait for
+    /// the first sample) to the end of the loop.
     pub cpu: CpuReport,
     pub latency_ns: BTreeMap<Leg, Summary>,
     /// As the plant's: the cycle thread's syscalls (`--audit-syscalls`).

@@ -58,6 +58,7 @@ static SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static POOL_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 
 static LOOP_SYSTEM_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static LOOP_POOL_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 
 thread_local! {
     /// Heads of this thread's free lists, small and large; each free block
@@ -70,9 +71,14 @@ thread_local! {
 }
 
 #[inline(always)]
+fn on_loop_thread() -> bool {
+    LOOP_THREAD.try_with(Cell::get).unwrap_or(false)
+}
+
+#[inline(always)]
 fn count_system() {
     SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-    if LOOP_THREAD.try_with(Cell::get).unwrap_or(false) {
+    if on_loop_thread() {
         LOOP_SYSTEM_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
     }
 }
@@ -136,6 +142,12 @@ fn pool_block(layout: &Layout) -> Option<*mut u8> {
     let class = class_for(layout)?;
     let p = pop(class).or_else(|| if class == 0 { pop(1) } else { None })?;
     POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    // Another thread is served too once it frees a block the loop thread
+    // handed it (a block goes to the free list of the thread that frees
+    // it): std's new thread cloning its name, say. Not the cycle's.
+    if on_loop_thread() {
+        LOOP_POOL_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
     Some(p)
 }
 
@@ -220,9 +232,14 @@ pub fn loop_system_allocations() -> u64 {
     LOOP_SYSTEM_ALLOCATIONS.load(Ordering::Relaxed)
 }
 
-/// Blocks served from the pre-faulted pool so far.
+/// Blocks served from the pre-faulted pool so far, all threads.
 pub fn pool_allocations() -> u64 {
     POOL_ALLOCATIONS.load(Ordering::Relaxed)
+}
+
+/// Of those, the blocks served to the thread(s) that armed the pool.
+pub fn loop_pool_allocations() -> u64 {
+    LOOP_POOL_ALLOCATIONS.load(Ordering::Relaxed)
 }
 
 /// Both counters at one instant.
@@ -232,8 +249,10 @@ pub struct AllocCount {
     pub system: u64,
     /// Of those, the calls from the loop thread (the one that armed the pool).
     pub loop_thread: u64,
-    /// Blocks served by the pool.
+    /// Blocks served by the pool, all threads.
     pub pool: u64,
+    /// Of those, the blocks served to the loop thread.
+    pub loop_pool: u64,
 }
 
 impl AllocCount {
@@ -242,6 +261,7 @@ impl AllocCount {
             system: system_allocations(),
             loop_thread: loop_system_allocations(),
             pool: pool_allocations(),
+            loop_pool: loop_pool_allocations(),
         }
     }
 
@@ -252,6 +272,7 @@ impl AllocCount {
             system: now.system - self.system,
             loop_thread: now.loop_thread - self.loop_thread,
             pool: now.pool - self.pool,
+            loop_pool: now.loop_pool - self.loop_pool,
         }
     }
 }

@@ -26,7 +26,7 @@ pub struct Meter {
 pub struct Measured {
     /// Calls into the system allocator while measuring (must be 0).
     pub allocations: u64,
-    /// Blocks served by the pre-faulted pool while measuring.
+    /// Blocks the pre-faulted pool served the cycle thread while measuring.
     pub pool_allocations: u64,
     pub loans: u64,
     pub cpu: CpuReport,
@@ -75,7 +75,7 @@ impl Meter {
         let allocated = self.allocs_at_start.map(|a| a.since()).unwrap_or_default();
         Measured {
             allocations: allocated.loop_thread,
-            pool_allocations: allocated.pool,
+            pool_allocations: allocated.loop_pool,
             loans: self.loans,
             cpu: self.cpu_at_start.map(|c| c.since()).unwrap_or_default(),
             syscalls: None,

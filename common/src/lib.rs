@@ -26,7 +26,7 @@ pub mod spec;
 
 pub use flexjoint_control::{
     adapt, arm, compare, config, controller, design, fault, guard, integrate, mjcf, model, names,
-    observer, reference, robust, sim, step, switching, transform, watchdog, Vec4,
+    observer, quantile, reference, robust, sim, step, switching, transform, watchdog, Vec4,
 };
 pub use flexjoint_report as report;
 pub use flexjoint_rt::{alloc_count, clock, say, stats};

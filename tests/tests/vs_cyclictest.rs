@@ -30,12 +30,13 @@ fn both_tools_run_alternately_and_the_ratios_are_those_of_the_rounds() {
         assert_eq!(r.cyclictest.count, 300, "{r:?}");
         assert_eq!(r.bench.count, 300, "{r:?}");
     }
-    // The median of two is their mean; the ratio is bench's over cyclictest's.
-    let mean = |f: fn(&bench::commands::jitter::vs_cyclictest::Round) -> f64| {
-        doc.rounds.iter().map(f).sum::<f64>() / 2.0
+    // The median of two is the lower one (nearest rank, common::quantile);
+    // the ratio is bench's over cyclictest's.
+    let lower = |f: fn(&bench::commands::jitter::vs_cyclictest::Round) -> f64| {
+        doc.rounds.iter().map(f).fold(f64::INFINITY, f64::min)
     };
-    assert_eq!(doc.median.cyclictest.p50_us, mean(|r| r.cyclictest.p50_us));
-    assert_eq!(doc.median.bench.p99_us, mean(|r| r.bench.p99_us));
+    assert_eq!(doc.median.cyclictest.p50_us, lower(|r| r.cyclictest.p50_us));
+    assert_eq!(doc.median.bench.p99_us, lower(|r| r.bench.p99_us));
     assert_eq!(
         doc.ratio.p50,
         doc.median.bench.p50_us / doc.median.cyclictest.p50_us.max(1.0)

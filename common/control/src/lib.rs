@@ -11,7 +11,8 @@
 //! ([`sim`]), the fault model ([`fault`]), the plant's judgement of an answer
 //! ([`guard`]) and its watchdog ([`watchdog`]), one run's verdict over a
 //! space of true plants ([`robust`]), comparisons of runs in which a NaN
-//! or a missing row is a difference ([`compare`]), the TOML configuration
+//! or a missing row is a difference ([`compare`]), the one quantile of a
+//! set of runs ([`quantile`]), the TOML configuration
 //! ([`config`]) and the name tables of its enums ([`names`]).
 //!
 //! Nothing here reaches iceoryx2, clap or libc (a test reads `cargo
@@ -43,6 +44,7 @@ pub mod mjcf;
 pub mod model;
 pub mod names;
 pub mod observer;
+pub mod quantile;
 pub mod reference;
 pub mod robust;
 pub mod sim;

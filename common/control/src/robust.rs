@@ -327,20 +327,13 @@ pub struct Quantiles {
     pub max: f64,
 }
 
-/// The nearest-rank `q` quantile of sorted, non-empty values.
-pub fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
-    sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
-}
+pub use crate::quantile::nearest_rank;
 
-/// Nearest-rank quantiles of the finite values.
-pub fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
+/// Nearest-rank quantiles of the finite values ([`crate::quantile`]).
+pub fn quantiles(v: Vec<f64>) -> Option<Quantiles> {
+    let v = crate::quantile::sorted_finite(v);
     let at = |q: f64| nearest_rank(&v, q);
-    Some(Quantiles {
+    (!v.is_empty()).then(|| Quantiles {
         p5: at(0.05),
         p50: at(0.5),
         p95: at(0.95),

@@ -28,12 +28,13 @@ pub struct Quantiles {
 }
 
 impl Quantiles {
-    fn of(mut v: Vec<f64>) -> Option<Self> {
+    /// Nearest rank ([`common::quantile`]), as every set's quantile.
+    fn of(v: Vec<f64>) -> Option<Self> {
+        let v = common::quantile::sorted_finite(v);
         if v.is_empty() {
             return None;
         }
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+        let q = |p: f64| common::quantile::nearest_rank(&v, p);
         Some(Self {
             n: v.len(),
             p50: q(0.5),

@@ -132,18 +132,10 @@ fn bench_round(args: &JitterArgs, dir: &Path) -> Result<Distribution, Failure> {
         .map_err(|source| Failure::CyclictestOutput { path, source })
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
-
 fn report(args: &JitterArgs, s: &Settings, rounds: &[Round], out: &Path) -> Result<(), Failure> {
-    let med = |f: fn(&Round) -> f64| median(rounds.iter().map(f).collect());
+    // Nearest rank: with an even count of rounds, the lower middle one.
+    let med =
+        |f: fn(&Round) -> f64| common::quantile::median(rounds.iter().map(f)).unwrap_or(f64::NAN);
     let (c50, c99) = (med(|r| r.cyclictest.p50_us), med(|r| r.cyclictest.p99_us));
     let (b50, b99) = (med(|r| r.bench.p50_us), med(|r| r.bench.p99_us));
     let (r50, r99) = (b50 / c50.max(1.0), b99 / c99.max(1.0));

@@ -28,9 +28,7 @@
 //! does not depend on the thread count.
 
 use common::config::Config;
-use common::robust::{
-    evaluate, nearest_rank, quantiles, Cost, Outcome, Point, Quantiles, Thresholds, Verdict,
-};
+use common::robust::{evaluate, quantiles, Cost, Outcome, Point, Quantiles, Thresholds, Verdict};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -141,7 +139,9 @@ impl Objective {
         costs.sort_by(|a, b| b.total_cmp(a));
         let worst = ((self.cvar_share * costs.len() as f64).ceil() as usize).clamp(1, costs.len());
         let cvar = costs[..worst].iter().sum::<f64>() / worst as f64;
-        let tail = quantile(ok.iter().map(|o| o.tv_steady).collect(), self.tail_quantile);
+        // 0 of an empty set: no plant held, no chattering.
+        let tail =
+            common::quantile::of(ok.iter().map(|o| o.tv_steady), self.tail_quantile).unwrap_or(0.0);
         Some(Terms { mean, cvar, tail })
     }
 
@@ -209,15 +209,6 @@ impl Objective {
         }
         Ok(())
     }
-}
-
-/// The `q` quantile (0 of an empty list: no plant, no chattering).
-fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    nearest_rank(&v, q)
 }
 
 /// `cfg` on the plants of `set` in index order, in parallel a chunk at a

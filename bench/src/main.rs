@@ -69,6 +69,8 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Every command may draw: the shipped font, before any picture.
+    bench::render::canvas::register_fonts();
     let result = match cli.command {
         Command::Pair(args) => pair::run(&args),
         Command::Replay(args) => replay::run(&args),

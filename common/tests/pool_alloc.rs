@@ -18,6 +18,30 @@ fn a_system_free_is_counted() {
     );
 }
 
+/// A block the loop thread handed to another thread goes to that
+/// thread's free list when freed there, and serves its next small
+/// allocation: a pool block, but not the loop's (std's new thread clones
+/// its name so; pair.rs saw it as one block more than loans).
+fn a_block_freed_by_another_thread_serves_that_thread() {
+    let (pool, mine) = (pool_allocations(), alloc_count::loop_pool_allocations());
+    let handed = Box::new([3u8; 13]);
+    let served = std::thread::spawn(move || {
+        drop(std::hint::black_box(handed));
+        let own = std::hint::black_box(Box::new([4u8; 13]));
+        own[0]
+    })
+    .join()
+    .unwrap();
+    assert_eq!(served, 4);
+    // The loop thread's count has `handed` and the spawn's own blocks.
+    let loop_served = alloc_count::loop_pool_allocations() - mine;
+    assert_eq!(
+        pool_allocations() - pool - loop_served,
+        1,
+        "the other thread's pool block is not the loop's ({loop_served} were)"
+    );
+}
+
 #[test]
 fn armed_pool_serves_small_blocks_without_the_system_allocator() {
     // One test in this binary: the counters are process-wide.
@@ -114,26 +138,5 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
         (0, 2),
         "only the loop thread's own allocation and free are the loop's"
     );
-
-    // A block the loop thread handed to another thread goes to that
-    // thread's free list when freed there, and serves its next small
-    // allocation: a pool block, but not the loop's (std's new thread
-    // clones its name so; pair.rs saw it as one block more than loans).
-    let (pool, mine) = (pool_allocations(), alloc_count::loop_pool_allocations());
-    let handed = Box::new([3u8; 13]);
-    let served = std::thread::spawn(move || {
-        drop(std::hint::black_box(handed));
-        let own = std::hint::black_box(Box::new([4u8; 13]));
-        own[0]
-    })
-    .join()
-    .unwrap();
-    assert_eq!(served, 4);
-    // The loop thread's count has `handed` and the spawn's own blocks.
-    let loop_served = alloc_count::loop_pool_allocations() - mine;
-    assert_eq!(
-        pool_allocations() - pool - loop_served,
-        1,
-        "the other thread's pool block is not the loop's ({loop_served} were)"
-    );
+    a_block_freed_by_another_thread_serves_that_thread();
 }

@@ -14,7 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         summary.plant.deadline_misses,
         summary.measured_cycles()
     );
-    for line in summary.verdict().lines() {
+    for line in flexjoint_launch::Verdict::of(summary).lines() {
         println!("{line}");
     }
     Ok(run.outcome()?)

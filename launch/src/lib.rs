@@ -29,7 +29,7 @@ mod run;
 mod summarize;
 mod wait;
 
-pub use common::report::PairSummary;
+pub use common::report::{PairSummary, Verdict};
 pub use common::spec::LoopSpec;
 pub use error::{FolderProblem, LaunchError, LoggerProblem, Problem, SummaryError, WriteError};
 pub use folder::{fresh_run_dir, own_files};

@@ -1,5 +1,6 @@
 //! What a user sees: pictures, tables, progress bars, JSON and CSV files.
 
+pub mod canvas;
 pub mod output;
 pub mod pictures;
 pub mod plot;

@@ -133,7 +133,7 @@ pub fn response(path: &Path, rows: &[Row], title: &str) -> Result<(), Failure> {
 }
 
 fn draw_response(path: &Path, rows: &[Row], title: &str) -> Result<(), Box<dyn std::error::Error>> {
-    let root = BitMapBackend::new(path, (1400, 1500)).into_drawing_area();
+    let root = super::canvas::canvas(path, (1400, 1500));
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(36);
     head.titled(title, ("sans-serif", 22))?;
@@ -239,7 +239,7 @@ fn draw_percentiles(
     if y_min > y_max {
         return Err("no histogram has data".into());
     }
-    let root = BitMapBackend::new(path, (1100, 700)).into_drawing_area();
+    let root = super::canvas::canvas(path, (1100, 700));
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -347,7 +347,7 @@ fn draw_sweep(
     p99_us: &[SweepSeries],
     cpu: &[SweepSeries],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
+    let root = super::canvas::canvas(path, (1500, 520));
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 3));
     let (x0, x1) = sweep_rates(misses_pct.iter().chain(p99_us).chain(cpu))?;
@@ -436,7 +436,7 @@ fn draw_wakeup_histogram(
         .rposition(|n| *n > 0)
         .ok_or("no wake-up recorded")?;
     let top = bins.iter().copied().max().unwrap_or(1) as f64;
-    let root = BitMapBackend::new(path, (1100, 500)).into_drawing_area();
+    let root = super::canvas::canvas(path, (1100, 500));
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 20))

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use common::report::summary::ByProcess;
-use common::report::{Leg, PairSummary, PortFailures};
+use common::report::{Leg, PairSummary, PortFailures, Verdict};
 use common::sim::FaultResponse;
 use common::stats::Summary;
 
@@ -74,7 +74,7 @@ fn print_latencies(s: &PairSummary) {
 /// The answer first: two to four lines computed from the run
 /// ([`common::report::Verdict`]), before any table.
 fn print_verdict(s: &PairSummary) {
-    for line in s.verdict().lines() {
+    for line in Verdict::of(s).lines() {
         println!("  {line}");
     }
 }

@@ -57,7 +57,7 @@ pub struct SensorBooks {
     /// The periods the controller's seqs skip: must equal `overwritten`.
     pub controller_gaps: u64,
     /// The logger's own count, when one ran from the first cycle to END.
-    #[serde(deserialize_with = "crate::summary::required")]
+    #[serde(deserialize_with = "crate::document::required")]
     pub logger: Option<LoggerSensor>,
     /// Samples that no count explains (0: every one accounted).
     pub unaccounted: u64,

@@ -25,7 +25,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// A JSON document of a known kind and version.
 pub trait Document: Serialize + DeserializeOwned {
@@ -240,6 +240,15 @@ mod nan {
             seed.deserialize(NullAsNan(value))
         }
     }
+}
+
+/// An `Option` whose key must be there (`null` for none): serde would
+/// otherwise take a missing key for `None`. For
+/// `#[serde(deserialize_with = "required")]` on a document's fields.
+pub fn required<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Option<T>, D::Error> {
+    Option::<T>::deserialize(d)
 }
 
 #[cfg(test)]

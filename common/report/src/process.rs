@@ -14,7 +14,7 @@ use flexjoint_wire::channel::SendFailure;
 use flexjoint_wire::msg::MissCause;
 use flexjoint_wire::wait::WaitStrategy;
 
-use crate::summary::required;
+use crate::document::required;
 
 use crate::files::Leg;
 

@@ -9,9 +9,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::{Deserialize, Serialize};
 
-use crate::document::DocumentError;
+use crate::document::{required, DocumentError};
 
 use flexjoint_control::compare::Difference;
 use flexjoint_control::sim;
@@ -30,14 +30,6 @@ use crate::process::{ControllerReport, LoggerReport, PlantReport, PortFailures};
 /// NaN skipped) replaced by `offline_difference`, which counts the rows of
 /// each run and where each is first NaN.
 pub const SCHEMA_VERSION: u32 = 3;
-
-/// An `Option` whose key must be there (`null` for none): serde would
-/// otherwise take a missing key for `None`.
-pub(crate) fn required<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
-    d: D,
-) -> Result<Option<T>, D::Error> {
-    Option::<T>::deserialize(d)
-}
 
 /// `summary.json`. Field names are its keys.
 ///
@@ -229,11 +221,6 @@ impl PairSummary {
     /// Reads `summary.json`; the error names the file.
     pub fn read(path: &Path) -> Result<Self, DocumentError> {
         crate::document::read(path)
-    }
-
-    /// The run's answer in words: budget, causes, tracking, what next.
-    pub fn verdict(&self) -> crate::verdict::Verdict {
-        crate::verdict::Verdict::of(self)
     }
 
     /// The loop's trajectory is the offline run's bit for bit: every row of

@@ -334,7 +334,7 @@ mod tests {
             max: 0.5,
             settle: 5.0,
         });
-        let v = s.verdict();
+        let v = Verdict::of(&s);
         assert!(
             v.budget
                 .contains(" MET: 0 of 10000 measured cycles late (0.000 %)"),
@@ -357,7 +357,7 @@ mod tests {
         let offline: Vec<f64> = (0..5000).map(|k| f64::from(k) * 1e-3).collect();
         let mut said = |y: &[f64]| {
             s.offline_difference = Some(Difference::of(y.iter().copied(), offline.iter().copied()));
-            let t = s.verdict().tracking;
+            let t = Verdict::of(&s).tracking;
             assert!(t.starts_with("tracking: rms |y - yr| after 5 s "), "{t}");
             t.split_once("; ")
                 .map(|(_, path)| path.to_string())
@@ -392,7 +392,7 @@ mod tests {
         );
         assert_eq!(said(&[]), "stopped after 0 of 5000 cycles");
         s.offline_difference = Some(Difference::of(offline.clone(), nan));
-        let t = s.verdict().tracking;
+        let t = Verdict::of(&s).tracking;
         assert!(
             t.ends_with("; the offline loop's y is first NaN at cycle 1200"),
             "{t}"
@@ -402,7 +402,7 @@ mod tests {
     #[test]
     fn late_wake_ups_on_a_kernel_without_rt_name_rt_and_an_isolated_core() {
         let s = with_misses(&[(MissCause::PlantWokeLate, 30), (MissCause::NoAnswer, 5)]);
-        let v = s.verdict();
+        let v = Verdict::of(&s);
         assert!(v.budget.contains("MISSED: 35 of 10000"), "{v:?}");
         let causes = v.causes.as_deref().unwrap();
         assert!(
@@ -429,11 +429,11 @@ mod tests {
         s.environment.preemption = "PREEMPT_RT".into();
         s.environment.isolated_cores = Some("0-1".into());
         s.environment.sched_rt_runtime_us = Some("950000".into());
-        let next = s.verdict().next.unwrap();
+        let next = Verdict::of(&s).next.unwrap();
         assert!(next.contains("; RT throttling off (echo -1 > /proc/sys/kernel/sched_rt_runtime_us) is the next step"), "{next}");
         s.environment.sched_rt_runtime_us = Some("-1".into());
         s.steal_ms_per_s.clear();
-        let v = s.verdict();
+        let v = Verdict::of(&s);
         // A tie goes to the wire's order: plant_woke_late first.
         let next = v.next.as_deref().unwrap();
         assert!(
@@ -460,14 +460,14 @@ mod tests {
                 ..Default::default()
             },
         );
-        let next = s.verdict().next.unwrap();
+        let next = Verdict::of(&s).next.unwrap();
         assert!(next.starts_with("next: the step took p50 1.2 µs, max 901 µs against the 500 µs budget: compute_long is the controller's own time"), "{next}");
     }
 
     #[test]
     fn no_answer_points_at_the_controller_s_end_and_log() {
         let s = with_misses(&[(MissCause::NoAnswer, 3)]);
-        let next = s.verdict().next.unwrap();
+        let next = Verdict::of(&s).next.unwrap();
         assert!(next.contains("it ended: plant-gone"), "{next}");
         assert!(next.contains(crate::files::CONTROLLER_LOG), "{next}");
     }
@@ -477,13 +477,11 @@ mod tests {
         let mut s = with_misses(&[]);
         s.plant.lockstep = true;
         s.plant.cycles = 10;
-        assert!(s
-            .verdict()
+        assert!(Verdict::of(&s)
             .budget
             .contains("MET: 10 of 10 samples answered"));
         s.plant.deadline_misses = 1;
-        assert!(s
-            .verdict()
+        assert!(Verdict::of(&s)
             .budget
             .contains("MISSED: 9 of 10 samples answered"));
     }

@@ -1,5 +1,5 @@
 //! How far the true plant may drift from the model: one run of the
-//! offline loop per point of a parameter space, judged by one verdict.
+//! offline loop per point of a parameter space, each run given one class.
 //!
 //! A [`Point`] sets some [`Axis`] values on a base configuration
 //! ([`Point::apply`]): the physical constants of the true plant as factors
@@ -9,11 +9,13 @@
 //! torque delay, dropped torques, an encoder, sensor noise: faults of
 //! [`crate::fault`] switched on at 0 s). [`evaluate`] runs the very
 //! [`Simulation`] of `bench sim` and gives an [`Outcome`]; [`Cost`] turns
-//! its metrics into the one number `bench tune` minimises.
+//! its metrics into the one number `bench tune` minimises. A run's class
+//! ([`RunClass`]: tracked, untracked, saturated-bound, diverged) is not the
+//! first screen's verdict of a live loop (`flexjoint_report::Verdict`).
 //!
 //! ```
 //! use flexjoint_control::config::Config;
-//! use flexjoint_control::robust::{evaluate, Axis, Point, Thresholds, Verdict};
+//! use flexjoint_control::robust::{evaluate, Axis, Point, RunClass, Thresholds};
 //!
 //! let mut base = Config::default();
 //! base.sim.duration = 2.0;
@@ -21,7 +23,7 @@
 //! let cfg = stiff.apply(&base).unwrap();
 //! assert_eq!(cfg.plant.stiffness, 1.1 * base.plant.stiffness);
 //! let out = evaluate(&cfg, &Thresholds::default());
-//! assert_ne!(out.verdict, Verdict::Diverged);
+//! assert_ne!(out.class, RunClass::Diverged);
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -202,10 +204,11 @@ impl Default for Thresholds {
     }
 }
 
-/// A run's verdict, worst first.
+/// The class of one run, worst first (written as its `verdict` in
+/// `robust.json` and `runs.csv`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Verdict {
+pub enum RunClass {
     Diverged,
     SaturatedBound,
     /// Finite and mostly unsaturated, but outside the tracking threshold.
@@ -213,28 +216,29 @@ pub enum Verdict {
     Tracked,
 }
 
-impl Verdict {
-    pub const ALL: [Verdict; 4] = [
-        Verdict::Diverged,
-        Verdict::SaturatedBound,
-        Verdict::Untracked,
-        Verdict::Tracked,
+impl RunClass {
+    pub const ALL: [RunClass; 4] = [
+        RunClass::Diverged,
+        RunClass::SaturatedBound,
+        RunClass::Untracked,
+        RunClass::Tracked,
     ];
 
     pub fn name(self) -> &'static str {
         match self {
-            Verdict::Diverged => "diverged",
-            Verdict::SaturatedBound => "saturated-bound",
-            Verdict::Untracked => "untracked",
-            Verdict::Tracked => "tracked",
+            RunClass::Diverged => "diverged",
+            RunClass::SaturatedBound => "saturated-bound",
+            RunClass::Untracked => "untracked",
+            RunClass::Tracked => "tracked",
         }
     }
 }
 
-/// One run's figures and verdict.
+/// One run's figures and class.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
-    pub verdict: Verdict,
+    #[serde(rename = "verdict")]
+    pub class: RunClass,
     /// RMS and max of `|y − yr|` after settle (rad).
     pub track_rms: f64,
     pub track_max: f64,
@@ -270,7 +274,7 @@ impl Outcome {
     /// What a run that diverged (or could not be made) is judged as.
     pub fn diverged() -> Self {
         Self {
-            verdict: Verdict::Diverged,
+            class: RunClass::Diverged,
             track_rms: f64::INFINITY,
             track_max: f64::INFINITY,
             tv_transient: f64::INFINITY,
@@ -299,15 +303,15 @@ fn judge(m: &Metrics, saturated_steady: f64, th: &Thresholds) -> Outcome {
             ..Outcome::diverged()
         };
     }
-    let verdict = if saturated_steady > th.saturated {
-        Verdict::SaturatedBound
+    let class = if saturated_steady > th.saturated {
+        RunClass::SaturatedBound
     } else if m.tracking.rms <= th.track_rms {
-        Verdict::Tracked
+        RunClass::Tracked
     } else {
-        Verdict::Untracked
+        RunClass::Untracked
     };
     Outcome {
-        verdict,
+        class,
         track_rms: m.tracking.rms,
         track_max: m.tracking.max,
         tv_transient: m.chattering.transient,
@@ -372,7 +376,7 @@ impl Cost {
     pub const DIVERGED: f64 = 100.0;
 
     pub fn of(&self, o: &Outcome) -> f64 {
-        if o.verdict == Verdict::Diverged {
+        if o.class == RunClass::Diverged {
             return Self::DIVERGED;
         }
         o.track_rms
@@ -436,7 +440,7 @@ mod tests {
     }
 
     #[test]
-    fn the_verdicts_follow_the_thresholds() {
+    fn the_classes_follow_the_thresholds() {
         let base = short();
         let nominal = evaluate(&base, &Thresholds::default());
         assert!(nominal.track_rms.is_finite());
@@ -444,25 +448,25 @@ mod tests {
             track_rms: nominal.track_rms / 2.0,
             ..Thresholds::default()
         };
-        assert_eq!(evaluate(&base, &strict).verdict, Verdict::Untracked);
+        assert_eq!(evaluate(&base, &strict).class, RunClass::Untracked);
         let loose = Thresholds {
             track_rms: nominal.track_rms * 2.0,
             ..Thresholds::default()
         };
-        assert_eq!(evaluate(&base, &loose).verdict, Verdict::Tracked);
+        assert_eq!(evaluate(&base, &loose).class, RunClass::Tracked);
         // A torque limit far below gravity's load holds the limit throughout.
         let mut weak = base.clone();
         weak.controller.u_max = 0.5;
         assert_eq!(
-            evaluate(&weak, &Thresholds::default()).verdict,
-            Verdict::SaturatedBound
+            evaluate(&weak, &Thresholds::default()).class,
+            RunClass::SaturatedBound
         );
     }
 
     #[test]
     fn the_cost_adds_chattering_and_saturation_and_caps_divergence() {
         let o = Outcome {
-            verdict: Verdict::Tracked,
+            class: RunClass::Tracked,
             track_rms: 0.1,
             track_max: 0.2,
             tv_transient: 300.0,

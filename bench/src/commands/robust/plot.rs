@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use common::config::Config;
-use common::robust::{Axis, Outcome, Thresholds, Verdict};
+use common::robust::{Axis, Outcome, RunClass, Thresholds};
 use plotters::prelude::*;
 
 use super::report::{figures, FIGURES};
@@ -65,7 +65,7 @@ fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
     let finite: Vec<f64> = outcomes
         .iter()
         .flatten()
-        .filter(|o| o.verdict != Verdict::Diverged)
+        .filter(|o| o.class != RunClass::Diverged)
         .map(|o| o.track_rms.max(1e-9).log10())
         .collect();
     let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
@@ -94,16 +94,16 @@ fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
         .y_desc(label(gy.axis))
         .draw()?;
     for ((x, o), (y, _)) in runs.done(0).zip(runs.done(1)) {
-        let color = match o.verdict {
-            Verdict::Diverged => BLACK,
-            Verdict::SaturatedBound => RGBColor(150, 150, 150),
+        let color = match o.class {
+            RunClass::Diverged => BLACK,
+            RunClass::SaturatedBound => RGBColor(150, 150, 150),
             _ => ramp((o.track_rms.max(1e-9).log10() - lo) / span),
         };
         chart.draw_series(std::iter::once(Rectangle::new(
             [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
             color.filled(),
         )))?;
-        if o.verdict == Verdict::Untracked {
+        if o.class == RunClass::Untracked {
             chart.draw_series(std::iter::once(Cross::new(
                 (x, y),
                 4,
@@ -141,7 +141,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
         });
     let ys: Vec<f64> = pts
         .iter()
-        .filter(|(_, o)| o.verdict != Verdict::Diverged)
+        .filter(|(_, o)| o.class != RunClass::Diverged)
         .map(|(_, o)| o.track_rms.max(1e-9))
         .collect();
     let y0 = ys.iter().copied().fold(th.track_rms, f64::min) / 2.0;
@@ -169,7 +169,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
         .draw()?;
     chart.draw_series(LineSeries::new(
         pts.iter()
-            .filter(|(_, o)| o.verdict != Verdict::Diverged)
+            .filter(|(_, o)| o.class != RunClass::Diverged)
             .map(|(x, o)| (*x, o.track_rms.max(1e-9))),
         BLUE.stroke_width(2),
     ))?;
@@ -181,7 +181,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
     ))?;
     chart.draw_series(
         pts.iter()
-            .filter(|(_, o)| o.verdict == Verdict::Diverged)
+            .filter(|(_, o)| o.class == RunClass::Diverged)
             .map(|(x, _)| Cross::new((*x, y1 / 1.5), 6, RED.stroke_width(2))),
     )?;
     root.present()?;
@@ -193,7 +193,7 @@ fn histograms(path: &Path, outcomes: &[Option<Outcome>], samples: u64) -> Plot {
     let done: Vec<&Outcome> = outcomes.iter().flatten().collect();
     let diverged = done
         .iter()
-        .filter(|o| o.verdict == Verdict::Diverged)
+        .filter(|o| o.class == RunClass::Diverged)
         .count();
     let root = BitMapBackend::new(path, (1100, 800)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -215,7 +215,7 @@ fn histograms(path: &Path, outcomes: &[Option<Outcome>], samples: u64) -> Plot {
         debug_assert!(FIGURES.len() > k);
         let v: Vec<f64> = done
             .iter()
-            .filter(|o| o.verdict != Verdict::Diverged)
+            .filter(|o| o.class != RunClass::Diverged)
             .map(|o| figures(o)[k])
             .filter(|x| x.is_finite())
             .collect();

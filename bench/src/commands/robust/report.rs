@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use common::config::Config;
 use common::report::Document;
-use common::robust::{quantiles, Axis, Outcome, Quantiles, Thresholds, Verdict};
+use common::robust::{quantiles, Axis, Outcome, Quantiles, RunClass, Thresholds};
 use serde::{Deserialize, Serialize};
 
 use super::{point, Space};
@@ -89,8 +89,8 @@ fn worst_order(outcomes: &[Option<Outcome>]) -> Vec<u64> {
             outcomes[*a as usize].as_ref().expect("filtered"),
             outcomes[*b as usize].as_ref().expect("filtered"),
         );
-        oa.verdict
-            .cmp(&ob.verdict)
+        oa.class
+            .cmp(&ob.class)
             .then(ob.track_rms.total_cmp(&oa.track_rms))
     });
     idx
@@ -110,15 +110,15 @@ impl Robust {
         let (wall, threads, out) = run;
         let done: Vec<&Outcome> = outcomes.iter().flatten().collect();
         let mut verdicts: BTreeMap<Name, u64> =
-            Verdict::ALL.iter().map(|v| (v.name().into(), 0)).collect();
+            RunClass::ALL.iter().map(|v| (v.name().into(), 0)).collect();
         for o in &done {
-            *verdicts.entry(o.verdict.name().into()).or_default() += 1;
+            *verdicts.entry(o.class.name().into()).or_default() += 1;
         }
         let mut q = BTreeMap::new();
         for (k, name) in FIGURES.iter().enumerate() {
             let values = done
                 .iter()
-                .filter(|o| o.verdict != Verdict::Diverged)
+                .filter(|o| o.class != RunClass::Diverged)
                 .map(|o| figures(o)[k])
                 .collect();
             if let Some(qs) = quantiles(values) {
@@ -192,7 +192,7 @@ pub fn write(
         let p = point(space, fixed, base, i as u64);
         let mut row = vec![i.to_string()];
         row.extend(p.0.iter().take(axes.len()).map(|(_, v)| v.to_string()));
-        row.push(o.verdict.name().to_string());
+        row.push(o.class.name().to_string());
         row.extend(figures(o).map(|v| v.to_string()));
         w.write_record(&row).map_err(fail)?;
     }
@@ -226,7 +226,7 @@ pub fn print(doc: &Robust, out: &Path) {
         th.diverged_max,
         th.saturated * 100.0
     );
-    let line: Vec<String> = Verdict::ALL
+    let line: Vec<String> = RunClass::ALL
         .iter()
         .rev()
         .map(|v| format!("{} {}", v.name(), doc.verdicts[v.name()]))
@@ -254,7 +254,7 @@ pub fn print(doc: &Robust, out: &Path) {
         println!(
             "    #{:<6} {:<15} rms {:.3e}  {}\n            {}",
             w.index,
-            w.outcome.verdict.name(),
+            w.outcome.class.name(),
             w.outcome.track_rms,
             values.join(" "),
             w.command
@@ -272,7 +272,7 @@ mod tests {
 
     fn dummy() -> Outcome {
         Outcome {
-            verdict: Verdict::Tracked,
+            class: RunClass::Tracked,
             track_rms: 0.0,
             track_max: 0.0,
             tv_transient: 0.0,
@@ -293,19 +293,19 @@ mod tests {
 
     #[test]
     fn the_worst_come_first_by_verdict_then_rms() {
-        let o = |verdict, track_rms| {
+        let o = |class, track_rms| {
             Some(Outcome {
-                verdict,
+                class,
                 track_rms,
                 ..dummy()
             })
         };
         let outcomes = [
-            o(Verdict::Tracked, 0.1),
-            o(Verdict::Untracked, 0.3),
+            o(RunClass::Tracked, 0.1),
+            o(RunClass::Untracked, 0.3),
             None,
-            o(Verdict::Diverged, f64::INFINITY),
-            o(Verdict::Untracked, 0.5),
+            o(RunClass::Diverged, f64::INFINITY),
+            o(RunClass::Untracked, 0.5),
         ];
         assert_eq!(worst_order(&outcomes), [3, 4, 1, 0]);
     }

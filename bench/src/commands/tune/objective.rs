@@ -28,7 +28,7 @@
 //! does not depend on the thread count.
 
 use common::config::Config;
-use common::robust::{evaluate, quantiles, Cost, Outcome, Point, Quantiles, Thresholds, Verdict};
+use common::robust::{evaluate, quantiles, Cost, Outcome, Point, Quantiles, RunClass, Thresholds};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -99,7 +99,7 @@ impl Default for Objective {
 
 /// Whether a plant counts as failed: the hard constraint.
 pub fn failed(o: &Outcome) -> bool {
-    matches!(o.verdict, Verdict::Diverged | Verdict::SaturatedBound)
+    matches!(o.class, RunClass::Diverged | RunClass::SaturatedBound)
 }
 
 /// The terms of J over the plants that held.
@@ -252,15 +252,15 @@ pub struct SetFigures {
 
 impl SetFigures {
     pub fn of(outcomes: &[Outcome], roles: &Roles, objective: &Objective) -> Self {
-        let count = |v: Verdict| outcomes.iter().filter(|o| o.verdict == v).count() as u64;
-        let held = || outcomes.iter().filter(|o| o.verdict != Verdict::Diverged);
+        let count = |v: RunClass| outcomes.iter().filter(|o| o.class == v).count() as u64;
+        let held = || outcomes.iter().filter(|o| o.class != RunClass::Diverged);
         Self {
             cost: objective.of(outcomes, roles),
             plants: outcomes.len() as u64,
-            tracked: count(Verdict::Tracked),
-            untracked: count(Verdict::Untracked),
-            saturated_bound: count(Verdict::SaturatedBound),
-            diverged: count(Verdict::Diverged),
+            tracked: count(RunClass::Tracked),
+            untracked: count(RunClass::Untracked),
+            saturated_bound: count(RunClass::SaturatedBound),
+            diverged: count(RunClass::Diverged),
             track_rms: quantiles(held().map(|o| o.track_rms).collect()),
             tv_steady: quantiles(held().map(|o| o.tv_steady).collect()),
         }
@@ -271,9 +271,9 @@ impl SetFigures {
 mod tests {
     use super::*;
 
-    pub(crate) fn outcome(verdict: Verdict, rms: f64, tv: f64) -> Outcome {
+    pub(crate) fn outcome(class: RunClass, rms: f64, tv: f64) -> Outcome {
         Outcome {
-            verdict,
+            class,
             track_rms: rms,
             track_max: rms * 2.0,
             tv_transient: 100.0,
@@ -300,7 +300,7 @@ mod tests {
     #[test]
     fn the_cvar_is_the_mean_of_the_worst_share_and_the_tail_a_quantile() {
         let set: Vec<Outcome> = (1..=20)
-            .map(|i| outcome(Verdict::Tracked, f64::from(i) / 100.0, f64::from(i)))
+            .map(|i| outcome(RunClass::Tracked, f64::from(i) / 100.0, f64::from(i)))
             .collect();
         let mean = 0.105;
         assert!((plain().of(&set, &Roles::default()) - mean).abs() < 1e-12);
@@ -322,10 +322,10 @@ mod tests {
     fn one_failed_plant_costs_more_than_any_set_without_one() {
         let o = Objective::default();
         let awful: Vec<Outcome> = (0..10)
-            .map(|_| outcome(Verdict::Untracked, 2.5, 500.0))
+            .map(|_| outcome(RunClass::Untracked, 2.5, 500.0))
             .collect();
-        let mut one_failed = vec![outcome(Verdict::Tracked, 0.01, 5.0); 9];
-        one_failed.push(outcome(Verdict::SaturatedBound, 0.01, 5.0));
+        let mut one_failed = vec![outcome(RunClass::Tracked, 0.01, 5.0); 9];
+        one_failed.push(outcome(RunClass::SaturatedBound, 0.01, 5.0));
         assert!(
             o.of(&one_failed, &Roles::default()) > o.of(&awful, &Roles::default()),
             "saturated-bound is a failure"
@@ -345,8 +345,8 @@ mod tests {
     #[test]
     fn the_box_counts_only_by_its_failures_unless_nothing_past_it_was_run() {
         let o = plain();
-        let corners = vec![outcome(Verdict::Untracked, 2.0, 400.0); 4];
-        let sample = vec![outcome(Verdict::Tracked, 0.1, 10.0); 4];
+        let corners = vec![outcome(RunClass::Untracked, 2.0, 400.0); 4];
+        let sample = vec![outcome(RunClass::Tracked, 0.1, 10.0); 4];
         let set = [corners.clone(), sample].concat();
         let boxed = Roles {
             constraint_only: 4,
@@ -367,7 +367,7 @@ mod tests {
     #[test]
     fn a_failure_the_start_shares_costs_the_shared_penalty_only() {
         let o = Objective::default();
-        let mut set = vec![outcome(Verdict::Tracked, 0.1, 10.0); 4];
+        let mut set = vec![outcome(RunClass::Tracked, 0.1, 10.0); 4];
         set[0] = Outcome::diverged();
         let start = [
             Outcome::diverged(),
@@ -382,7 +382,7 @@ mod tests {
         assert!((o.of(&set, &new) - (held + o.failure_penalty)).abs() < 1e-9);
         // A new failure is worse than many shared ones.
         let mut many = vec![Outcome::diverged(); 30];
-        many.push(outcome(Verdict::Tracked, 0.1, 10.0));
+        many.push(outcome(RunClass::Tracked, 0.1, 10.0));
         let all_shared = o.roles(0, &many);
         assert!(o.of(&set, &new) > o.of(&many, &all_shared));
     }
@@ -391,26 +391,26 @@ mod tests {
     fn a_chattering_tail_above_the_start_s_costs_its_excess_and_below_it_nothing() {
         let o = plain();
         let start: Vec<Outcome> = (1..=20)
-            .map(|i| outcome(Verdict::Tracked, 0.1, f64::from(i) * 10.0))
+            .map(|i| outcome(RunClass::Tracked, 0.1, f64::from(i) * 10.0))
             .collect();
         // The start's p95 TV past the box (2 plants): the 18th of 30..200.
         let roles = o.roles(2, &start);
         assert_eq!(roles.start_tail, 200.0);
         let calmer: Vec<Outcome> = start
             .iter()
-            .map(|s| outcome(Verdict::Tracked, 0.1, s.tv_steady / 2.0))
+            .map(|s| outcome(RunClass::Tracked, 0.1, s.tv_steady / 2.0))
             .collect();
         assert!((o.of(&calmer, &roles) - 0.1).abs() < 1e-12);
         // 10 % above the start's tail costs P_tail · 0.1.
         let louder: Vec<Outcome> = start
             .iter()
-            .map(|s| outcome(Verdict::Tracked, 0.1, s.tv_steady * 1.1))
+            .map(|s| outcome(RunClass::Tracked, 0.1, s.tv_steady * 1.1))
             .collect();
         let want = 0.1 + o.tail_excess_penalty * 0.1;
         assert!((o.of(&louder, &roles) - want).abs() < 1e-9);
         // The box's chattering is not the tail's.
         let mut loud_box = calmer.clone();
-        loud_box[0] = outcome(Verdict::Tracked, 0.1, 1e4);
+        loud_box[0] = outcome(RunClass::Tracked, 0.1, 1e4);
         assert!((o.of(&loud_box, &roles) - 0.1).abs() < 1e-12);
         assert_eq!(Roles::default().start_tail, f64::INFINITY);
     }
@@ -418,9 +418,9 @@ mod tests {
     #[test]
     fn the_figures_count_each_verdict_and_leave_the_diverged_out_of_the_quantiles() {
         let set = [
-            outcome(Verdict::Tracked, 0.1, 10.0),
-            outcome(Verdict::Untracked, 0.5, 30.0),
-            outcome(Verdict::SaturatedBound, 0.3, 20.0),
+            outcome(RunClass::Tracked, 0.1, 10.0),
+            outcome(RunClass::Untracked, 0.5, 30.0),
+            outcome(RunClass::SaturatedBound, 0.3, 20.0),
             Outcome::diverged(),
         ];
         let f = SetFigures::of(&set, &Roles::default(), &Objective::default());

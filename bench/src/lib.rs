@@ -7,7 +7,6 @@ pub mod commands;
 pub mod failure;
 pub mod point;
 pub mod render;
-pub mod space;
 pub mod watch;
 pub mod workers;
 

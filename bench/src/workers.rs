@@ -17,20 +17,6 @@ pub struct Workers {
 }
 
 impl Workers {
-    /// The pool of `--threads` workers (refused: 0).
-    pub fn pool(&self) -> Result<rayon::ThreadPool, Failure> {
-        if self.threads == Some(0) {
-            return Err(Failure::flag("--threads", 0, "give at least 1"));
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(self.threads.unwrap_or(0))
-            .build()
-            .map_err(|e| Failure::Step {
-                step: "cannot start the worker threads",
-                why: e.to_string(),
-            })
-    }
-
     /// `--out`, or a fresh folder `runs/<kind>-…`; created.
     pub fn out_dir(&self, kind: &str) -> Result<PathBuf, Failure> {
         let out = self

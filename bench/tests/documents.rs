@@ -5,12 +5,13 @@
 
 use bench::commands::{
     design::DesignJson, jitter::vs_cyclictest::VsCyclictest, jitter::JitterReport, link,
-    replay::report::ReplayJson, robust::report::Robust, rtcheck::RtCheck, sim::SimSummary,
-    soak::Soak, sweep::Sweep, transports::TransportsReport, tune::Tuned,
+    replay::report::ReplayJson, rtcheck::RtCheck, sim::SimSummary, soak::Soak, sweep::Sweep,
+    transports::TransportsReport,
 };
 use bench::watch::stats::Snapshot;
 use common::report::document::{self, Document};
 use common::report::{ControllerReport, PairSummary, PlantReport};
+use flexjoint_study::{robust::Robust, tune::Tuned};
 
 fn refused_by_name<D: Document>() -> &'static str {
     for found in [0, D::SCHEMA_VERSION + 1] {

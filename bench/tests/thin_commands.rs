@@ -1,8 +1,8 @@
 //! The commands are thin: no module under `bench/src/commands/` reaches
 //! into another command (`crate::commands::x`, or a `super::` that climbs
 //! out of its own command). What two commands share lives in a library
-//! (`flexjoint-launch`, `flexjoint-measure`, `common`) or in one of
-//! bench's own shared modules (`render`, `watch`, `point`, `space`,
+//! (`flexjoint-launch`, `flexjoint-measure`, `flexjoint-study`, `common`)
+//! or in one of bench's own shared modules (`render`, `watch`, `point`,
 //! `workers`). Read from the sources, as `common/tests/layers.rs` reads
 //! the crates from cargo.
 

@@ -76,7 +76,18 @@ fn the_control_crate_reaches_no_ipc_cli_or_os_crate() {
         reached.contains("nalgebra"),
         "the graph was read: {reached:?}"
     );
-    for banned in ["iceoryx2", "clap", "libc", "core_affinity", "hdrhistogram"] {
+    // Pure, and one run at a time: the populations (threads, sampling,
+    // the optimiser) are flexjoint-study's.
+    for banned in [
+        "iceoryx2",
+        "clap",
+        "libc",
+        "core_affinity",
+        "hdrhistogram",
+        "rayon",
+        "argmin",
+        "rand",
+    ] {
         assert!(
             !reached.contains(banned),
             "flexjoint-control reaches {banned}: {reached:?}"
@@ -93,6 +104,7 @@ fn the_layer_arrows_point_down() {
         "flexjoint-wire",
         "flexjoint-report",
         "flexjoint-runtime",
+        "flexjoint-study",
         "common",
     ];
     let direct = |p: &str| -> BTreeSet<&str> {
@@ -118,11 +130,30 @@ fn the_layer_arrows_point_down() {
             "flexjoint-wire"
         ])
     );
+    // The populations of offline runs: above the pure core and the
+    // documents, beside the loop's runtime, knowing nothing of its IPC.
+    assert_eq!(
+        direct("flexjoint-study"),
+        BTreeSet::from(["flexjoint-control", "flexjoint-report"])
+    );
     // rt and wire know nothing of control: the IPC code is control-free too.
     for p in ["flexjoint-rt", "flexjoint-wire"] {
         assert!(
             !reach(&g, p).contains("flexjoint-control"),
             "{p} reaches control"
         );
+    }
+}
+
+#[test]
+fn the_study_s_threads_sampling_and_optimiser_are_not_bench_s() {
+    let g = graph();
+    assert!(g["bench"].contains("flexjoint-study"), "{:?}", g["bench"]);
+    for only_the_study in ["rayon", "argmin", "argmin-math", "rand_distr"] {
+        assert!(
+            !g["bench"].contains(only_the_study),
+            "bench depends on {only_the_study} itself"
+        );
+        assert!(g["flexjoint-study"].contains(only_the_study));
     }
 }

@@ -9,7 +9,8 @@
 use std::path::Path;
 use std::process::Command;
 
-use bench::commands::robust::report::Robust;
+use flexjoint_study::robust::Robust;
+use flexjoint_study::tune::Tuned;
 use integration_tests::{assert_refused, bin};
 use serde_json::Value;
 
@@ -162,8 +163,7 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
     ];
     bench(&args, &out);
     let doc = json(&out.join("tune.json"));
-    let typed: bench::commands::tune::Tuned =
-        common::report::document::read(&out.join("tune.json")).unwrap();
+    let typed: Tuned = common::report::document::read(&out.join("tune.json")).unwrap();
     let history: Vec<f64> = doc["history"]
         .as_array()
         .unwrap()
@@ -295,8 +295,7 @@ fn a_dominated_result_fails_and_is_not_written_as_tuned_toml_unless_accepted() {
     );
     assert!(!out.join("tuned.toml").exists(), "a dominated tuned.toml");
     assert!(!out.join("candidate.toml").exists());
-    let doc: bench::commands::tune::Tuned =
-        common::report::document::read(&out.join("tune.json")).unwrap();
+    let doc: Tuned = common::report::document::read(&out.join("tune.json")).unwrap();
     assert!(!doc.dominance.dominates);
     assert!(
         doc.dominance.lost.iter().any(|l| l.starts_with("tracked ")),

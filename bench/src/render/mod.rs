@@ -4,4 +4,5 @@ pub mod output;
 pub mod pictures;
 pub mod plot;
 pub mod progress;
+pub mod robustness;
 pub mod table;

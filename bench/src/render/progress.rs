@@ -37,3 +37,79 @@ pub fn timed(duration: Duration, what: &str) -> ProgressBar {
     pb.set_prefix(what.to_string());
     pb
 }
+
+/// A study's progress ([`flexjoint_study::Progress`]) as one bar at a time
+/// (the runs, the screened starts, the iterations), and bench's stop flag
+/// (SIGINT/SIGTERM, [`common::rt::stop_requested`]) as its stop.
+pub struct StudyBars {
+    what: &'static str,
+    bar: std::sync::Mutex<Option<(Phase, ProgressBar)>>,
+}
+
+/// What a study's bar counts.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Runs,
+    Screening,
+    Search,
+}
+
+impl StudyBars {
+    /// Bars prefixed `what` (`bench robust`).
+    pub fn new(what: &'static str) -> Self {
+        Self {
+            what,
+            bar: std::sync::Mutex::new(None),
+        }
+    }
+
+    /// Clears the bar, before the table is printed.
+    pub fn finish(self) {
+        let bar = self.bar.into_inner().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, b)) = bar {
+            b.finish_and_clear();
+        }
+    }
+
+    /// The bar of `phase` over `len`: the one shown, or a new one in its place.
+    fn with(&self, phase: Phase, len: u64, f: impl FnOnce(&ProgressBar)) {
+        let mut shown = self.bar.lock().unwrap_or_else(|e| e.into_inner());
+        if !matches!(shown.as_ref(), Some((p, _)) if *p == phase) {
+            if let Some((_, old)) = shown.take() {
+                old.finish_and_clear();
+            }
+            let what = match phase {
+                Phase::Screening => format!("{}: screening starts", self.what),
+                Phase::Runs | Phase::Search => self.what.to_string(),
+            };
+            *shown = Some((phase, bar(len, &what)));
+        }
+        if let Some((_, b)) = shown.as_ref() {
+            f(b);
+        }
+    }
+}
+
+impl flexjoint_study::Watch for StudyBars {
+    fn progress(&self, progress: flexjoint_study::Progress) {
+        use flexjoint_study::Progress;
+        match progress {
+            Progress::Ran { of } => self.with(Phase::Runs, of, |b| b.inc(1)),
+            Progress::Screened { done, of } => {
+                self.with(Phase::Screening, of, |b| b.set_position(done));
+            }
+            Progress::Iteration {
+                iter,
+                of,
+                best_cost,
+            } => self.with(Phase::Search, of, |b| {
+                b.set_position(iter);
+                b.set_message(format!("best cost {best_cost:.4}"));
+            }),
+        }
+    }
+
+    fn stop(&self) -> bool {
+        common::rt::stop_requested()
+    }
+}

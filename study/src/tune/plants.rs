@@ -1,4 +1,4 @@
-//! The plants `bench tune` trains on and is judged on. Divergence lives at
+//! The plants a tuner trains on and is judged on. Divergence lives at
 //! the edges of the box of plausible plants (a soft joint with a heavy
 //! motor, a stiff joint on a light link), where a Monte Carlo of a few
 //! dozen plants rarely lands; so the training set is the box's corners
@@ -6,15 +6,14 @@
 //! Carlo. The held-out set is a Monte Carlo of another seed, so a gain set
 //! is judged on plants it was never tuned on.
 
-use common::robust::{Axis, Point};
+use flexjoint_control::robust::{Axis, Point};
 
 use crate::space::{self, Dist, Spread};
-use crate::Failure;
+use crate::StudyError;
 
 /// Which points of the box `[1 − s, 1 + s]^d` join the training set.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum BoxPoints {
     /// Monte Carlo only.
@@ -38,7 +37,7 @@ pub fn training(
     dist: Dist,
     seed: u64,
     base_rate: f64,
-) -> Result<Vec<Point>, Failure> {
+) -> Result<Vec<Point>, StudyError> {
     let mut set = box_points(axes, which, base_rate)?;
     set.push(Point::new(Vec::new()));
     set.extend(monte_carlo(axes, mc, dist, seed, base_rate));
@@ -59,13 +58,13 @@ pub fn box_points(
     axes: &[Spread],
     which: BoxPoints,
     base_rate: f64,
-) -> Result<Vec<Point>, Failure> {
+) -> Result<Vec<Point>, StudyError> {
     if which == BoxPoints::None {
         return Ok(Vec::new());
     }
     let d = axes.len();
     if d > MOST_BOX_AXES {
-        return Err(Failure::input(
+        return Err(StudyError::input(
             "--box with --vary",
             format!("{d} axes make a box of 2^{d} corners; vary at most {MOST_BOX_AXES}, or give --box none"),
         ));
@@ -138,7 +137,7 @@ mod tests {
             assert_eq!(p.iter().filter(|l| **l == 0).count(), 1, "{p:?}");
         }
         // Every point is a plant.
-        let base = common::config::Config::default();
+        let base = flexjoint_control::config::Config::default();
         assert!(pts.iter().all(|p| p.apply(&base).is_ok()));
         assert_eq!(box_points(&a, BoxPoints::Corners, 1000.0).unwrap().len(), 8);
         assert!(box_points(&a, BoxPoints::None, 1000.0).unwrap().is_empty());

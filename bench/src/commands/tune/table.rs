@@ -3,10 +3,8 @@
 
 use std::path::Path;
 
-use super::objective::SetFigures;
-use super::plants::BoxPoints;
-use super::Tuned;
 use common::robust::Quantiles;
+use flexjoint_study::tune::{BoxPoints, SetFigures, Tuned};
 
 pub fn print(doc: &Tuned, out: &Path) {
     let o = &doc.objective;

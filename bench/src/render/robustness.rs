@@ -1,16 +1,14 @@
-//! `robust.png`: a heat map of the tracking RMS over a 2-D grid, the RMS
-//! against the axis for a 1-D grid, histograms of four figures for Monte
-//! Carlo.
+//! `bench robust`'s `robust.png`: a heat map of the tracking RMS over a
+//! 2-D grid, the RMS against the axis for a 1-D grid, histograms of four
+//! figures for Monte Carlo.
 
 use std::path::Path;
 
-use common::config::Config;
-use common::robust::{Axis, Outcome, RunClass, Thresholds};
+use common::robust::{Axis, Outcome, RunClass};
+use flexjoint_study::robust::{figures, RobustOptions, FIGURES};
+use flexjoint_study::{GridAxis, Space};
 use plotters::prelude::*;
 
-use super::report::{figures, FIGURES};
-use super::{point, Space};
-use crate::space::GridAxis;
 use crate::Failure;
 
 type Plot = Result<(), Box<dyn std::error::Error>>;
@@ -20,25 +18,22 @@ const RED: RGBColor = RGBColor(214, 39, 40);
 
 /// A finished sweep: its points and what each gave.
 pub struct Runs<'a> {
-    pub space: &'a Space,
-    pub fixed: &'a [(Axis, f64)],
-    pub base: &'a Config,
+    pub opts: &'a RobustOptions,
     pub outcomes: &'a [Option<Outcome>],
-    pub th: &'a Thresholds,
 }
 
 impl Runs<'_> {
     /// The value on the point's `k`-th axis of each run done, with its outcome.
     fn done(&self, k: usize) -> impl Iterator<Item = (f64, &Outcome)> {
         self.outcomes.iter().enumerate().filter_map(move |(i, o)| {
-            let v = point(self.space, self.fixed, self.base, i as u64).0[k].1;
+            let v = self.opts.point(i as u64).0[k].1;
             Some((v, o.as_ref()?))
         })
     }
 }
 
 pub fn draw(path: &Path, runs: &Runs) -> Result<(), Failure> {
-    let drawn = match runs.space {
+    let drawn = match &runs.opts.space {
         Space::Grid { axes } if axes.len() == 2 => heat_map(path, runs, axes),
         Space::Grid { axes } => curve(path, runs, axes[0].axis),
         Space::MonteCarlo { samples, .. } => histograms(path, runs.outcomes, *samples),
@@ -60,7 +55,7 @@ fn ramp(f: f64) -> RGBColor {
 }
 
 fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
-    let (outcomes, th) = (runs.outcomes, runs.th);
+    let (outcomes, th) = (runs.outcomes, &runs.opts.thresholds);
     let (gx, gy) = (grid[0], grid[1]);
     let finite: Vec<f64> = outcomes
         .iter()
@@ -132,7 +127,7 @@ fn label(axis: Axis) -> String {
 }
 
 fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
-    let th = runs.th;
+    let th = &runs.opts.thresholds;
     let pts: Vec<(f64, &Outcome)> = runs.done(0).collect();
     let (x0, x1) = pts
         .iter()

@@ -1,7 +1,7 @@
-//! What `bench tune` minimises over a set of plants, and a set's figures.
+//! What a tuner minimises over a set of plants, and a set's figures.
 //!
 //! The per-plant [`Cost`] (tracking RMS + w · steady TV + saturation) is
-//! the one of `common::robust`; over the set it becomes a risk measure
+//! the one of `flexjoint_control::robust`; over the set it becomes a risk measure
 //! that refuses to trade safety for the mean:
 //!
 //! ```text
@@ -23,18 +23,14 @@
 //!
 //! An iterate is run on the set a chunk at a time, the box's corners
 //! first; once a chunk holds a failed plant the rest is not run (early
-//! rejection): its J is the same formula over the plants run, still above
-//! P. Chunks are fixed in size and reduced in index order, so the result
-//! does not depend on the thread count.
+//! rejection, [`crate::population`]): its J is the same formula over the
+//! plants run, still above P. Chunks are fixed in size and reduced in
+//! index order, so the result does not depend on the thread count.
 
-use common::config::Config;
-use common::robust::{evaluate, quantiles, Cost, Outcome, Point, Quantiles, RunClass, Thresholds};
-use rayon::prelude::*;
+use flexjoint_control::robust::{quantiles, Cost, Outcome, Quantiles, RunClass};
 use serde::{Deserialize, Serialize};
 
-/// Plants run before an iterate may be rejected: a multiple of the
-/// threads of any machine this runs on, and the corners of a 6-axis box.
-pub const CHUNK: usize = 64;
+use crate::population::failed;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -97,11 +93,6 @@ impl Default for Objective {
     }
 }
 
-/// Whether a plant counts as failed: the hard constraint.
-pub fn failed(o: &Outcome) -> bool {
-    matches!(o.class, RunClass::Diverged | RunClass::SaturatedBound)
-}
-
 /// The terms of J over the plants that held.
 struct Terms {
     mean: f64,
@@ -141,7 +132,8 @@ impl Objective {
         let cvar = costs[..worst].iter().sum::<f64>() / worst as f64;
         // 0 of an empty set: no plant held, no chattering.
         let tail =
-            common::quantile::of(ok.iter().map(|o| o.tv_steady), self.tail_quantile).unwrap_or(0.0);
+            flexjoint_control::quantile::of(ok.iter().map(|o| o.tv_steady), self.tail_quantile)
+                .unwrap_or(0.0);
         Some(Terms { mean, cvar, tail })
     }
 
@@ -209,29 +201,6 @@ impl Objective {
         }
         Ok(())
     }
-}
-
-/// `cfg` on the plants of `set` in index order, in parallel a chunk at a
-/// time; with `reject`, stops after the first chunk with a failed plant.
-pub fn run_set(cfg: &Config, set: &[Point], reject: bool) -> Vec<Outcome> {
-    let th = Thresholds::default();
-    let mut out = Vec::with_capacity(set.len());
-    for chunk in set.chunks(CHUNK) {
-        let ran: Vec<Outcome> = chunk
-            .par_iter()
-            .map(|p| match p.apply(cfg) {
-                Ok(c) => evaluate(&c, &th),
-                // A plant the configuration refuses holds nothing.
-                Err(_) => Outcome::diverged(),
-            })
-            .collect();
-        let stop = reject && ran.iter().any(failed);
-        out.extend(ran);
-        if stop {
-            break;
-        }
-    }
-    out
 }
 
 /// A set's figures under one configuration: what the verdict compares.
@@ -436,16 +405,5 @@ mod tests {
         );
         assert_eq!(f.track_rms.unwrap().max, 0.5);
         assert_eq!(f.tv_steady.unwrap().p50, 20.0);
-    }
-
-    #[test]
-    fn an_early_rejected_set_stops_after_the_chunk_with_the_failure() {
-        let mut cfg = Config::default();
-        cfg.sim.duration = 2.0;
-        // A torque limit far below gravity's load: saturated-bound everywhere.
-        cfg.controller.u_max = 0.5;
-        let set = vec![Point::new(Vec::new()); CHUNK + 3];
-        assert_eq!(run_set(&cfg, &set, true).len(), CHUNK);
-        assert_eq!(run_set(&cfg, &set, false).len(), CHUNK + 3);
     }
 }

@@ -1,11 +1,11 @@
-//! The gains `bench tune` may move, their names on the command line, their
+//! The gains a tuner may move, their names on the command line, their
 //! default bounds and where each lives in the configuration. All are
 //! positive: the search runs on their logarithms, within the bounds.
 
-use common::config::Config;
-use common::names;
+use flexjoint_control::config::Config;
+use flexjoint_control::names;
 
-use crate::Failure;
+use crate::StudyError;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -99,7 +99,7 @@ impl Gain {
 
     /// Whether the search can start from `c`: β is only read back from a b
     /// that is a cube, refused otherwise rather than silently replaced.
-    pub fn check(self, c: &Config) -> Result<(), Failure> {
+    pub fn check(self, c: &Config) -> Result<(), StudyError> {
         if self != Gain::BRoot {
             return Ok(());
         }
@@ -111,7 +111,7 @@ impl Gain {
         if is_cube {
             return Ok(());
         }
-        Err(Failure::input(
+        Err(StudyError::input(
             "--gains b-root",
             format!(
                 "observer.b = {b:?} is not (s + β)³ = [1, 3β, 3β², β³]: \
@@ -142,18 +142,18 @@ impl Bounded {
 }
 
 /// `NAME` or `NAME=LO..HI`; refused as `--gains '<s>': <why>`.
-pub fn parse(s: &str) -> Result<Bounded, Failure> {
+pub fn parse(s: &str) -> Result<Bounded, StudyError> {
     let (name, range) = match s.split_once('=') {
         Some((n, r)) => (n, Some(r)),
         None => (s, None),
     };
     let gain = names::find(&Gain::ALL, name).ok_or_else(|| {
-        Failure::input(
+        StudyError::input(
             "--gains",
             format!("unknown gain '{name}' (one of {})", names::list(&Gain::ALL)),
         )
     })?;
-    let refused = |why: String| Failure::input(format!("--gains '{s}'"), why);
+    let refused = |why: String| StudyError::input(format!("--gains '{s}'"), why);
     let (lo, hi) = match range {
         None => gain.default_bounds(),
         Some(r) => {

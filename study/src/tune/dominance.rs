@@ -74,7 +74,7 @@ impl Dominance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::robust::Quantiles;
+    use flexjoint_control::robust::Quantiles;
 
     fn q(p50: f64, p95: f64) -> Option<Quantiles> {
         Some(Quantiles {

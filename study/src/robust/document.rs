@@ -1,5 +1,5 @@
-//! What `bench robust` found: counts by verdict, quantiles of each figure,
-//! the worst cases with the command that re-runs each; `robust.json`,
+//! What a sweep found: counts by class, quantiles of each figure, the
+//! worst cases with the command that re-runs each; `robust.json`,
 //! `runs.csv` and `worst-<k>.toml`.
 
 use std::borrow::Cow;
@@ -7,14 +7,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
-use common::config::Config;
-use common::report::Document;
-use common::robust::{quantiles, Axis, Outcome, Quantiles, RunClass, Thresholds};
+use flexjoint_control::robust::{quantiles, Axis, Outcome, Quantiles, RunClass, Thresholds};
+use flexjoint_report::Document;
 use serde::{Deserialize, Serialize};
 
-use super::{point, Space};
-use crate::render::output;
-use crate::Failure;
+use super::RobustOptions;
+use crate::{Space, StudyError};
 
 /// `robust.json`.
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
@@ -27,6 +25,7 @@ pub struct Robust {
     /// Runs done (all of them unless stopped).
     pub runs: u64,
     pub stopped: bool,
+    /// Runs by class ([`RunClass::name`]).
     pub verdicts: BTreeMap<Name, u64>,
     /// p5, p50, p95 and max of each figure over the runs that did not diverge.
     pub quantiles: BTreeMap<Name, Quantiles>,
@@ -39,9 +38,9 @@ pub struct Robust {
     pub rate_hz: Option<f64>,
 }
 
-common::report::document!(Robust, "bench robust's robust.json", 1);
+flexjoint_report::document!(Robust, "bench robust's robust.json", 1);
 
-/// An axis', a verdict's or a figure's name: borrowed when written, owned
+/// An axis', a class's or a figure's name: borrowed when written, owned
 /// when read back.
 pub type Name = Cow<'static, str>;
 
@@ -78,7 +77,7 @@ pub fn figures(o: &Outcome) -> [f64; 7] {
     ]
 }
 
-/// Worst first: by verdict, then the larger tracking RMS.
+/// Worst first: by class, then the larger tracking RMS.
 fn worst_order(outcomes: &[Option<Outcome>]) -> Vec<u64> {
     let mut idx: Vec<u64> = (0..outcomes.len() as u64)
         .filter(|i| outcomes[*i as usize].is_some())
@@ -99,15 +98,12 @@ fn worst_order(outcomes: &[Option<Outcome>]) -> Vec<u64> {
 impl Robust {
     /// `run`: the wall time, the threads and the results folder.
     pub fn new(
-        base: &Config,
-        space: &Space,
-        fixed: &[(Axis, f64)],
-        th: &Thresholds,
+        opts: &RobustOptions,
         outcomes: &[Option<Outcome>],
-        worst: usize,
         run: (Duration, usize, &Path),
     ) -> Self {
         let (wall, threads, out) = run;
+        let (base, space) = (&opts.base, &opts.space);
         let done: Vec<&Outcome> = outcomes.iter().flatten().collect();
         let mut verdicts: BTreeMap<Name, u64> =
             RunClass::ALL.iter().map(|v| (v.name().into(), 0)).collect();
@@ -127,10 +123,10 @@ impl Robust {
         }
         let worst = worst_order(outcomes)
             .into_iter()
-            .take(worst)
+            .take(opts.worst)
             .enumerate()
             .map(|(rank, i)| {
-                let p = point(space, fixed, base, i);
+                let p = opts.point(i);
                 let file = out.join(format!("worst-{}.toml", rank + 1));
                 let png = out.join(format!("worst-{}.png", rank + 1));
                 Worst {
@@ -149,8 +145,12 @@ impl Robust {
         Self {
             schema_version: Self::SCHEMA_VERSION,
             space: space.clone(),
-            fixed: fixed.iter().map(|(a, v)| (a.name().into(), *v)).collect(),
-            thresholds: *th,
+            fixed: opts
+                .fixed
+                .iter()
+                .map(|(a, v)| (a.name().into(), *v))
+                .collect(),
+            thresholds: opts.thresholds,
             runs: done.len() as u64,
             stopped: done.len() < outcomes.len(),
             verdicts,
@@ -166,22 +166,21 @@ impl Robust {
 }
 
 /// `robust.json`, `runs.csv` and the worst cases' TOML into `out`.
-pub fn write(
+pub(super) fn write(
     out: &Path,
-    base: &Config,
-    space: &Space,
-    fixed: &[(Axis, f64)],
+    opts: &RobustOptions,
     outcomes: &[Option<Outcome>],
     doc: &Robust,
-) -> Result<(), Failure> {
-    output::write_json(&out.join("robust.json"), doc)?;
+) -> Result<(), StudyError> {
+    let json = out.join("robust.json");
+    flexjoint_report::write_json(&json, doc).map_err(StudyError::io("write", &json))?;
     let path = out.join("runs.csv");
-    let fail = |source: csv::Error| Failure::Csv {
+    let fail = |source: csv::Error| StudyError::Csv {
         path: path.clone(),
         source,
     };
     let mut w = csv::Writer::from_path(&path).map_err(fail)?;
-    let axes = space.axes();
+    let axes = opts.space.axes();
     let mut header: Vec<&str> = vec!["index"];
     header.extend(axes.iter().map(|a| a.name()));
     header.push("verdict");
@@ -189,81 +188,26 @@ pub fn write(
     w.write_record(&header).map_err(fail)?;
     for (i, o) in outcomes.iter().enumerate() {
         let Some(o) = o else { continue };
-        let p = point(space, fixed, base, i as u64);
+        let p = opts.point(i as u64);
         let mut row = vec![i.to_string()];
         row.extend(p.0.iter().take(axes.len()).map(|(_, v)| v.to_string()));
         row.push(o.class.name().to_string());
         row.extend(figures(o).map(|v| v.to_string()));
         w.write_record(&row).map_err(fail)?;
     }
-    w.flush().map_err(|e| Failure::io("write", &path, e))?;
+    w.flush().map_err(StudyError::io("write", &path))?;
     for wc in &doc.worst {
-        let cfg = point(space, fixed, base, wc.index)
-            .apply(base)
-            .map_err(|e| Failure::Step {
-                step: "a worst case's configuration",
-                why: format!("point {}: {e}", wc.index),
-            })?;
+        let cfg =
+            opts.point(wc.index)
+                .apply(&opts.base)
+                .map_err(|source| StudyError::WorstCase {
+                    index: wc.index,
+                    source,
+                })?;
         let path = Path::new(&wc.config);
-        std::fs::write(path, cfg.to_toml()).map_err(|e| Failure::io("write", path, e))?;
+        std::fs::write(path, cfg.to_toml()).map_err(StudyError::io("write", path))?;
     }
     Ok(())
-}
-
-/// The table on stdout.
-pub fn print(doc: &Robust, out: &Path) {
-    let rate = doc
-        .rate_hz
-        .map_or("the points' rates".to_string(), |r| format!("{r} Hz"));
-    println!(
-        "bench robust: {} runs of {} s at {rate} in {:.1} s on {} threads ({:.0} runs/s)",
-        doc.runs, doc.duration_s, doc.wall_s, doc.threads, doc.runs_per_s
-    );
-    let th = &doc.thresholds;
-    println!(
-        "  verdicts (tracked: RMS ≤ {} rad; diverged: |y − yr| > {} rad; saturated-bound: > {:.0} % of steady periods at u_max):",
-        th.track_rms,
-        th.diverged_max,
-        th.saturated * 100.0
-    );
-    let line: Vec<String> = RunClass::ALL
-        .iter()
-        .rev()
-        .map(|v| format!("{} {}", v.name(), doc.verdicts[v.name()]))
-        .collect();
-    println!("    {}", line.join(", "));
-    println!(
-        "  {:<20} {:>11} {:>11} {:>11} {:>11}",
-        "figure (not diverged)", "p5", "p50", "p95", "max"
-    );
-    for (name, q) in &doc.quantiles {
-        println!(
-            "  {name:<20} {:>11.4e} {:>11.4e} {:>11.4e} {:>11.4e}",
-            q.p5, q.p50, q.p95, q.max
-        );
-    }
-    if !doc.worst.is_empty() {
-        println!("  worst cases (re-run from {}):", out.display());
-    }
-    for w in &doc.worst {
-        let values: Vec<String> = w
-            .values
-            .iter()
-            .map(|(k, v)| format!("{k}={v:.4}"))
-            .collect();
-        println!(
-            "    #{:<6} {:<15} rms {:.3e}  {}\n            {}",
-            w.index,
-            w.outcome.class.name(),
-            w.outcome.track_rms,
-            values.join(" "),
-            w.command
-        );
-    }
-    println!(
-        "  files: {}/{{robust.json,runs.csv,robust.png,worst-*.toml}}",
-        out.display()
-    );
 }
 
 #[cfg(test)]
@@ -292,7 +236,7 @@ mod tests {
     }
 
     #[test]
-    fn the_worst_come_first_by_verdict_then_rms() {
+    fn the_worst_come_first_by_class_then_rms() {
         let o = |class, track_rms| {
             Some(Outcome {
                 class,

@@ -1,16 +1,14 @@
-//! `robust.png`: a heat map of the tracking RMS over a 2-D grid, the RMS
-//! against the axis for a 1-D grid, histograms of four figures for Monte
-//! Carlo.
+//! `bench robust`'s `robust.png`: a heat map of the tracking RMS over a
+//! 2-D grid, the RMS against the axis for a 1-D grid, histograms of four
+//! figures for Monte Carlo.
 
 use std::path::Path;
 
-use common::config::Config;
-use common::robust::{Axis, Outcome, Thresholds, Verdict};
+use common::robust::{Axis, Outcome, RunClass};
+use flexjoint_study::robust::{figures, RobustOptions, FIGURES};
+use flexjoint_study::{GridAxis, Space};
 use plotters::prelude::*;
 
-use super::report::{figures, FIGURES};
-use super::{point, Space};
-use crate::space::GridAxis;
 use crate::Failure;
 
 type Plot = Result<(), Box<dyn std::error::Error>>;
@@ -20,25 +18,22 @@ const RED: RGBColor = RGBColor(214, 39, 40);
 
 /// A finished sweep: its points and what each gave.
 pub struct Runs<'a> {
-    pub space: &'a Space,
-    pub fixed: &'a [(Axis, f64)],
-    pub base: &'a Config,
+    pub opts: &'a RobustOptions,
     pub outcomes: &'a [Option<Outcome>],
-    pub th: &'a Thresholds,
 }
 
 impl Runs<'_> {
     /// The value on the point's `k`-th axis of each run done, with its outcome.
     fn done(&self, k: usize) -> impl Iterator<Item = (f64, &Outcome)> {
         self.outcomes.iter().enumerate().filter_map(move |(i, o)| {
-            let v = point(self.space, self.fixed, self.base, i as u64).0[k].1;
+            let v = self.opts.point(i as u64).0[k].1;
             Some((v, o.as_ref()?))
         })
     }
 }
 
 pub fn draw(path: &Path, runs: &Runs) -> Result<(), Failure> {
-    let drawn = match runs.space {
+    let drawn = match &runs.opts.space {
         Space::Grid { axes } if axes.len() == 2 => heat_map(path, runs, axes),
         Space::Grid { axes } => curve(path, runs, axes[0].axis),
         Space::MonteCarlo { samples, .. } => histograms(path, runs.outcomes, *samples),
@@ -60,12 +55,12 @@ fn ramp(f: f64) -> RGBColor {
 }
 
 fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
-    let (outcomes, th) = (runs.outcomes, runs.th);
+    let (outcomes, th) = (runs.outcomes, &runs.opts.thresholds);
     let (gx, gy) = (grid[0], grid[1]);
     let finite: Vec<f64> = outcomes
         .iter()
         .flatten()
-        .filter(|o| o.verdict != Verdict::Diverged)
+        .filter(|o| o.class != RunClass::Diverged)
         .map(|o| o.track_rms.max(1e-9).log10())
         .collect();
     let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
@@ -94,16 +89,16 @@ fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
         .y_desc(label(gy.axis))
         .draw()?;
     for ((x, o), (y, _)) in runs.done(0).zip(runs.done(1)) {
-        let color = match o.verdict {
-            Verdict::Diverged => BLACK,
-            Verdict::SaturatedBound => RGBColor(150, 150, 150),
+        let color = match o.class {
+            RunClass::Diverged => BLACK,
+            RunClass::SaturatedBound => RGBColor(150, 150, 150),
             _ => ramp((o.track_rms.max(1e-9).log10() - lo) / span),
         };
         chart.draw_series(std::iter::once(Rectangle::new(
             [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
             color.filled(),
         )))?;
-        if o.verdict == Verdict::Untracked {
+        if o.class == RunClass::Untracked {
             chart.draw_series(std::iter::once(Cross::new(
                 (x, y),
                 4,
@@ -132,7 +127,7 @@ fn label(axis: Axis) -> String {
 }
 
 fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
-    let th = runs.th;
+    let th = &runs.opts.thresholds;
     let pts: Vec<(f64, &Outcome)> = runs.done(0).collect();
     let (x0, x1) = pts
         .iter()
@@ -141,7 +136,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
         });
     let ys: Vec<f64> = pts
         .iter()
-        .filter(|(_, o)| o.verdict != Verdict::Diverged)
+        .filter(|(_, o)| o.class != RunClass::Diverged)
         .map(|(_, o)| o.track_rms.max(1e-9))
         .collect();
     let y0 = ys.iter().copied().fold(th.track_rms, f64::min) / 2.0;
@@ -169,7 +164,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
         .draw()?;
     chart.draw_series(LineSeries::new(
         pts.iter()
-            .filter(|(_, o)| o.verdict != Verdict::Diverged)
+            .filter(|(_, o)| o.class != RunClass::Diverged)
             .map(|(x, o)| (*x, o.track_rms.max(1e-9))),
         BLUE.stroke_width(2),
     ))?;
@@ -181,7 +176,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
     ))?;
     chart.draw_series(
         pts.iter()
-            .filter(|(_, o)| o.verdict == Verdict::Diverged)
+            .filter(|(_, o)| o.class == RunClass::Diverged)
             .map(|(x, _)| Cross::new((*x, y1 / 1.5), 6, RED.stroke_width(2))),
     )?;
     root.present()?;
@@ -193,7 +188,7 @@ fn histograms(path: &Path, outcomes: &[Option<Outcome>], samples: u64) -> Plot {
     let done: Vec<&Outcome> = outcomes.iter().flatten().collect();
     let diverged = done
         .iter()
-        .filter(|o| o.verdict == Verdict::Diverged)
+        .filter(|o| o.class == RunClass::Diverged)
         .count();
     let root = BitMapBackend::new(path, (1100, 800)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -215,7 +210,7 @@ fn histograms(path: &Path, outcomes: &[Option<Outcome>], samples: u64) -> Plot {
         debug_assert!(FIGURES.len() > k);
         let v: Vec<f64> = done
             .iter()
-            .filter(|o| o.verdict != Verdict::Diverged)
+            .filter(|o| o.class != RunClass::Diverged)
             .map(|o| figures(o)[k])
             .filter(|x| x.is_finite())
             .collect();

@@ -66,7 +66,7 @@ fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
     let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let span = (hi - lo).max(1e-9);
-    let root = BitMapBackend::new(path, (900, 760)).into_drawing_area();
+    let root = crate::render::canvas::canvas(path, (900, 760));
     root.fill(&WHITE)?;
     let (dx, dy) = (step(gx.lo, gx.hi, gx.n), step(gy.lo, gy.hi, gy.n));
     let caption = format!(
@@ -141,7 +141,7 @@ fn curve(path: &Path, runs: &Runs, axis: Axis) -> Plot {
         .collect();
     let y0 = ys.iter().copied().fold(th.track_rms, f64::min) / 2.0;
     let y1 = ys.iter().copied().fold(th.track_rms, f64::max) * 2.0;
-    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    let root = crate::render::canvas::canvas(path, (900, 500));
     root.fill(&WHITE)?;
     let x_pad = ((x1 - x0) * 0.02).max(1e-9);
     let mut chart = ChartBuilder::on(&root)
@@ -190,7 +190,7 @@ fn histograms(path: &Path, outcomes: &[Option<Outcome>], samples: u64) -> Plot {
         .iter()
         .filter(|o| o.class == RunClass::Diverged)
         .count();
-    let root = BitMapBackend::new(path, (1100, 800)).into_drawing_area();
+    let root = crate::render::canvas::canvas(path, (1100, 800));
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(

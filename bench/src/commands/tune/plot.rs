@@ -17,7 +17,7 @@ fn draw(path: &Path, best: &[f64]) -> Result<(), Box<dyn std::error::Error>> {
         .filter(|(_, c)| c.is_finite() && **c > 0.0)
         .map(|(i, c)| ((i + 1) as f64, *c))
         .collect();
-    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    let root = crate::render::canvas::canvas(path, (900, 500));
     root.fill(&WHITE)?;
     if finite.is_empty() {
         root.present()?;

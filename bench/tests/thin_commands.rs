@@ -134,3 +134,89 @@ fn the_check_finds_each_way_of_reaching_out() {
     // Shared modules are not commands.
     assert!(flagged("sweep.rs", "use crate::render::table;\nuse crate::point;\n").is_empty());
 }
+
+/// Most non-test lines a command may have: parse, one library call,
+/// render. What is longer holds a domain that belongs in a library crate.
+const MOST_LINES: usize = 400;
+
+/// The lines of `source` that are not tests: a `*_tests.rs` file counts
+/// nothing, and a `#[cfg(test)]` item (a `mod tests { … }` block, to its
+/// closing brace at the same indentation, or one line) is left out.
+fn non_test_lines(rel: &Path, source: &str) -> usize {
+    if rel.to_string_lossy().ends_with("_tests.rs") {
+        return 0;
+    }
+    let mut count = 0;
+    let mut lines = source.lines();
+    while let Some(line) = lines.next() {
+        if line.trim() != "#[cfg(test)]" {
+            count += 1;
+            continue;
+        }
+        let indent = line.len() - line.trim_start().len();
+        let Some(item) = lines.next() else { break };
+        if item.trim_end().ends_with('{') {
+            let close = format!("{}}}", " ".repeat(indent));
+            for l in lines.by_ref() {
+                if l.trim_end() == close {
+                    break;
+                }
+            }
+        }
+    }
+    count
+}
+
+/// Each command's non-test lines: a folder's files summed, or one file.
+fn command_sizes(root: &Path) -> Vec<(String, usize)> {
+    let mut sizes = Vec::new();
+    for entry in std::fs::read_dir(root).expect("commands/ is readable") {
+        let path = entry.expect("an entry").path();
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        if name == "mod" {
+            continue;
+        }
+        let mut files = Vec::new();
+        if path.is_dir() {
+            sources(&path, &mut files);
+        } else {
+            files.push(path.clone());
+        }
+        let lines = files
+            .iter()
+            .map(|f| {
+                let text = std::fs::read_to_string(f).unwrap();
+                non_test_lines(f.strip_prefix(root).unwrap(), &text)
+            })
+            .sum();
+        sizes.push((name, lines));
+    }
+    sizes.sort();
+    sizes
+}
+
+#[test]
+fn every_command_is_at_most_400_lines_besides_its_tests() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/commands");
+    let sizes = command_sizes(&root);
+    assert!(sizes.len() > 15, "the commands were read: {sizes:?}");
+    let long: Vec<_> = sizes.iter().filter(|(_, n)| *n > MOST_LINES).collect();
+    assert!(
+        long.is_empty(),
+        "commands over {MOST_LINES} non-test lines (move the domain into a library crate): {long:?}"
+    );
+}
+
+#[test]
+fn the_line_count_leaves_out_tests_only() {
+    let count = |rel: &str, src: &str| non_test_lines(Path::new(rel), src);
+    assert_eq!(count("a.rs", "fn a() {}\nfn b() {}\n"), 2);
+    let with_tests =
+        "fn a() {}\n#[cfg(test)]\nmod tests {\n    #[test]\n    fn t() {}\n}\nfn b() {}\n";
+    assert_eq!(count("a.rs", with_tests), 2, "the block to its brace");
+    assert_eq!(count("a.rs", "#[cfg(test)]\nuse x::y;\nfn a() {}\n"), 1);
+    assert_eq!(count("link/stats_tests.rs", "fn a() {}\n"), 0);
+    // An inner block's closing brace does not end the test module.
+    let nested = "#[cfg(test)]\nmod tests {\n    fn t() {\n    }\n}\nfn a() {}\n";
+    assert_eq!(count("a.rs", nested), 1);
+}

@@ -4,11 +4,10 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use common::msg::{PlantState, Telemetry};
+use common::report::logger_csv::HEADER;
 use common::report::RecordWriter;
 
 use crate::error::CsvError;
-
-pub const HEADER: &str = "seq,t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1,z_hat2,z_hat3,z_hat4,theta1,theta2,theta3,theta4,eta,s,flags,miss_run,t_sample_ns,t_recv_ns,t_send_ns,t_torque_ns,compute_ns";
 
 /// After its first write error it writes nothing more and keeps the error:
 /// the counts are still written, and say so.
@@ -152,5 +151,35 @@ mod tests {
             assert!(cell(1, name).is_nan(), "{name}");
         }
         assert_eq!((cell(1, "seq"), cell(1, "t_send_ns")), (8.0, 0.0));
+
+        // The report crate's definition reads every line back as written.
+        use common::report::logger_csv::{LoggerRow, COLUMNS};
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], COLUMNS.join(","));
+        let row = LoggerRow::parse(lines[1]).unwrap();
+        let want = LoggerRow {
+            seq: 7,
+            t: p.sim_time,
+            y: p.x[2],
+            yr: t.yr,
+            u: p.u,
+            x: p.x,
+            z_hat: t.z_hat,
+            theta: t.theta,
+            eta: t.eta,
+            s: t.s,
+            flags: p.flags,
+            miss_run: p.miss_run,
+            t_sample_ns: p.t_sample_ns,
+            t_recv_ns: t.t_recv_ns,
+            t_send_ns: t.t_send_ns,
+            t_torque_ns: p.t_torque_ns,
+            compute_ns: t.compute_ns,
+        };
+        assert_eq!(row, want);
+        let untold = LoggerRow::parse(lines[2]).unwrap();
+        assert_eq!((untold.seq, untold.t_recv_ns), (8, 0));
+        assert!(untold.z_hat.iter().all(|z| z.is_nan()));
     }
 }

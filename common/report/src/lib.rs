@@ -8,6 +8,7 @@ mod file;
 pub mod files;
 pub mod join;
 pub mod lines;
+pub mod logger_csv;
 pub mod process;
 pub mod records;
 pub mod summary;

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    chaos, clean, design, export, foxglove, jitter, link, pair, replay, robust, rtcheck, sim, soak,
-    sweep, top, transports, tune,
+    chaos, chaos_load, clean, design, export, foxglove, jitter, link, pair, replay, robust,
+    rtcheck, sim, soak, sweep, top, transports, tune,
 };
 use bench::Failure;
 
@@ -62,7 +62,7 @@ enum Command {
     Chaos(chaos::ChaosArgs),
     /// The built-in CPU load of bench chaos (a spinning thread on each core).
     #[command(hide = true)]
-    ChaosLoad(chaos::load::ChaosLoadArgs),
+    ChaosLoad(chaos_load::ChaosLoadArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -89,7 +89,7 @@ fn main() -> ExitCode {
         Command::Robust(args) => robust::run(&args),
         Command::Tune(args) => tune::run(&args),
         Command::Chaos(args) => chaos::run(&args),
-        Command::ChaosLoad(args) => chaos::load::run(&args),
+        Command::ChaosLoad(args) => chaos_load::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,15 +7,14 @@
 //! and its `t_sample_ns` (CLOCK_MONOTONIC, never the same twice).
 
 use std::collections::{HashMap, HashSet};
-use std::path::Path;
 
 use common::msg::{flags, MissCause};
 use common::report::{
     ControllerReport, EndReason, LoggerEnd, LoggerReport, PlantReport, PortFailures,
 };
-use flexjoint_runtime::spool::SpoolReader;
-use flexjoint_runtime::{ControllerCycle, PlantCycle};
 use serde::{Deserialize, Serialize};
+
+use crate::Invariant;
 
 /// One plant cycle as its record keeps it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -109,7 +108,7 @@ pub struct LoggerEpisode {
 /// that was on then.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Violation {
-    pub invariant: String,
+    pub invariant: Invariant,
     pub episode: String,
     pub seq: Option<u64>,
     /// The injection on (or just over) at that time.
@@ -123,6 +122,17 @@ pub struct FaultSpan {
     pub id: usize,
     pub began_ns: u64,
     pub ended_ns: u64,
+}
+
+impl FaultSpan {
+    /// When a fault that was acted out was on.
+    pub fn of(d: &crate::storm::Done) -> Self {
+        Self {
+            id: d.id,
+            began_ns: d.began_ns,
+            ended_ns: d.ended_ns,
+        }
+    }
 }
 
 /// Recovery takes up to this long after a fault's end: a miss then is
@@ -197,14 +207,14 @@ pub struct Findings {
 impl Findings {
     fn broke(
         &mut self,
-        invariant: &str,
+        invariant: Invariant,
         episode: &str,
         seq: Option<u64>,
         fault: Option<usize>,
         what: String,
     ) {
         self.violations.push(Violation {
-            invariant: invariant.into(),
+            invariant,
             episode: episode.into(),
             seq,
             fault,
@@ -236,7 +246,6 @@ impl Books<'_> {
     /// The cycle is sacred under chaos too: no life that finished counted a
     /// system allocation in its cycle (a killed one left no count).
     fn cycles_allocate_nothing(&self, f: &mut Findings) {
-        const WHAT: &str = "no system allocation in the cycle";
         let counts = self
             .plants
             .iter()
@@ -253,7 +262,7 @@ impl Books<'_> {
         for (name, n, cycles) in counts {
             if n > 0 {
                 f.broke(
-                    WHAT,
+                    Invariant::NoAllocationInTheCycle,
                     name,
                     None,
                     None,
@@ -267,7 +276,6 @@ impl Books<'_> {
     /// each report that is there says it was stopped by the signal at the
     /// end (a life killed by a fault has none).
     fn ends(&self, f: &mut Findings) {
-        const WHAT: &str = "no process gives up while the loop runs";
         for l in self.loggers {
             if let Some(r) = l
                 .report
@@ -275,7 +283,7 @@ impl Books<'_> {
                 .filter(|r| r.end_reason != LoggerEnd::Signal)
             {
                 f.broke(
-                    WHAT,
+                    Invariant::NoProcessGivesUp,
                     &l.name,
                     None,
                     None,
@@ -290,7 +298,7 @@ impl Books<'_> {
                 .filter(|r| r.end_reason != EndReason::Signal)
             {
                 f.broke(
-                    WHAT,
+                    Invariant::NoProcessGivesUp,
                     &c.name,
                     None,
                     None,
@@ -301,7 +309,7 @@ impl Books<'_> {
         for p in self.plants {
             if let Some(r) = p.report.as_ref().filter(|r| !r.stopped_by_signal) {
                 f.broke(
-                    WHAT,
+                    Invariant::NoProcessGivesUp,
                     &p.name,
                     None,
                     None,
@@ -315,11 +323,10 @@ impl Books<'_> {
     /// whole, with the ring's drops counted; a finished episode's record
     /// holds as many cycles as its report; a killed one's tail is named.
     fn plant_records(&self, f: &mut Findings) {
-        const WHAT: &str = "every plant cycle accounted";
         for p in self.plants {
             if let Some(e) = &p.unreadable {
                 f.broke(
-                    WHAT,
+                    Invariant::EveryPlantCycleAccounted,
                     &p.name,
                     None,
                     None,
@@ -332,7 +339,7 @@ impl Books<'_> {
                 expect += dropped;
                 if r.seq != expect {
                     f.broke(
-                        WHAT,
+                        Invariant::EveryPlantCycleAccounted,
                         &p.name,
                         Some(r.seq),
                         blame(self.faults, r.t_sample_ns),
@@ -349,7 +356,7 @@ impl Books<'_> {
                 (End::Stopped, Some(rep)) => {
                     if !p.whole || rep.cycles != p.rows.len() as u64 + dropped {
                         f.broke(
-                            WHAT,
+                            Invariant::EveryPlantCycleAccounted,
                             &p.name,
                             None,
                             None,
@@ -363,14 +370,14 @@ impl Books<'_> {
                     }
                 }
                 (End::Stopped, None) => f.broke(
-                    WHAT,
+                    Invariant::EveryPlantCycleAccounted,
                     &p.name,
                     None,
                     None,
                     "it was stopped at the end but wrote no report".into(),
                 ),
                 (End::Killed, _) if p.whole => f.broke(
-                    WHAT,
+                    Invariant::EveryPlantCycleAccounted,
                     &p.name,
                     None,
                     None,
@@ -424,7 +431,6 @@ impl Books<'_> {
     /// `resume_after`-th valid answer in a row. Not checked across rows the
     /// ring dropped (the run of misses is unknown there).
     fn watchdog(&self, f: &mut Findings) {
-        const WHAT: &str = "safe state on time";
         for p in self.plants {
             let (mut misses, mut answers, mut safe) = (0u32, 0u32, false);
             for (r, &dropped) in p.rows.iter().zip(&p.dropped_before) {
@@ -466,7 +472,7 @@ impl Books<'_> {
                         )
                     };
                     f.broke(
-                        WHAT,
+                        Invariant::SafeStateOnTime,
                         &p.name,
                         Some(r.seq),
                         blame(self.faults, r.t_sample_ns),
@@ -482,7 +488,6 @@ impl Books<'_> {
     /// (if seq 0 was answered) is the offline simulation's: the controller
     /// began again from the configured initial estimate.
     fn first_cycles(&self, f: &mut Findings) {
-        const WHAT: &str = "a new plant episode starts from the configured state and estimate";
         for p in self.plants {
             let Some(first) = p.rows.first() else {
                 continue;
@@ -492,7 +497,7 @@ impl Books<'_> {
             }
             if first.x != self.x0 {
                 f.broke(
-                    WHAT,
+                    Invariant::NewPlantStartsFresh,
                     &p.name,
                     Some(0),
                     blame(self.faults, first.t_sample_ns),
@@ -506,7 +511,7 @@ impl Books<'_> {
             if let Some(&bits) = answer {
                 if bits != self.first_u.to_bits() {
                     f.broke(
-                        WHAT,
+                        Invariant::NewPlantStartsFresh,
                         &p.name,
                         Some(0),
                         blame(self.faults, first.t_sample_ns),
@@ -525,14 +530,13 @@ impl Books<'_> {
     /// cycle; an answer missing from a controller's whole, undropped record
     /// that covers the cycle came from someone else.
     fn torques(&self, f: &mut Findings) {
-        const WHAT: &str = "no torque from a refused peer";
         for p in self.plants {
             for r in p.rows.iter().filter(|r| !r.missed() && !r.safe()) {
                 let key = (r.seq, r.t_sample_ns);
                 match self.controllers.iter().find_map(|c| c.answers.get(&key)) {
                     Some(&bits) if bits == r.u.to_bits() => f.accounts.torques_matched += 1,
                     Some(&bits) => f.broke(
-                        WHAT,
+                        Invariant::NoTorqueFromARefusedPeer,
                         &p.name,
                         Some(r.seq),
                         blame(self.faults, r.t_sample_ns),
@@ -550,7 +554,7 @@ impl Books<'_> {
                         });
                         if covered {
                             f.broke(
-                                WHAT,
+                                Invariant::NoTorqueFromARefusedPeer,
                                 &p.name,
                                 Some(r.seq),
                                 blame(self.faults, r.t_sample_ns),
@@ -570,7 +574,6 @@ impl Books<'_> {
     /// counted, or one of a stretch it could not count (killed, out of
     /// disk) or when none ran.
     fn loggers(&self, f: &mut Findings) {
-        const WHAT: &str = "every logged row is the plant's, every other one counted";
         let mut plant_rows: HashMap<(u64, u64), &PlantRow> = HashMap::new();
         for p in self.plants {
             for r in &p.rows {
@@ -582,7 +585,7 @@ impl Books<'_> {
             if let Some(e) = &l.unreadable {
                 if l.end == End::Stopped {
                     f.broke(
-                        WHAT,
+                        Invariant::EveryLoggedRowThePlants,
                         &l.name,
                         None,
                         None,
@@ -593,7 +596,7 @@ impl Books<'_> {
             }
             if let (Some(tail), false) = (&l.torn_tail, l.end == End::Killed || l.disk_full) {
                 f.broke(
-                    WHAT,
+                    Invariant::EveryLoggedRowThePlants,
                     &l.name,
                     None,
                     None,
@@ -605,7 +608,7 @@ impl Books<'_> {
                 match plant_rows.get(&key) {
                     Some(p) if p.x[2].to_bits() == r.y.to_bits() && p.u.to_bits() == r.u.to_bits() && p.flags == r.flags => {}
                     Some(p) => f.broke(
-                        WHAT,
+                        Invariant::EveryLoggedRowThePlants,
                         &l.name,
                         Some(r.seq),
                         blame(self.faults, r.t_sample_ns),
@@ -614,7 +617,7 @@ impl Books<'_> {
                     // A row the plant's record lost with its kill.
                     None if self.after_a_cut(r) => {}
                     None => f.broke(
-                        WHAT,
+                        Invariant::EveryLoggedRowThePlants,
                         &l.name,
                         Some(r.seq),
                         blame(self.faults, r.t_sample_ns),
@@ -630,7 +633,6 @@ impl Books<'_> {
 
     /// Each plant row nobody logged: whose was it to count?
     fn unlogged(&self, logged: &HashSet<(u64, u64)>, f: &mut Findings) {
-        const WHAT: &str = "every logged row is the plant's, every other one counted";
         // Each plant row nobody logged: whose was it to count?
         let mut owed: HashMap<usize, u64> = HashMap::new();
         let last_of = self.last_logged_of_each_episode();
@@ -679,7 +681,7 @@ impl Books<'_> {
             if n > counted {
                 f.accounts.unaccounted += n - counted;
                 f.broke(
-                    WHAT,
+                    Invariant::EveryLoggedRowThePlants,
                     &l.name,
                     None,
                     None,
@@ -726,8 +728,6 @@ impl Books<'_> {
     /// refused or an END; every seq a finished logger life missed where
     /// its buffer had room is one the plants said they did not send.
     fn sensor_samples(&self, f: &mut Findings) {
-        const WHAT: &str =
-            "every sensor sample received answered, every one missed with room unsent";
         for c in self.controllers {
             let Some(n) = c.report.as_ref().map(ControllerReport::unaccounted_samples) else {
                 continue;
@@ -735,7 +735,13 @@ impl Books<'_> {
             if n != 0 {
                 let what =
                     format!("{n} sensor samples received neither answered, refused nor an END");
-                f.broke(WHAT, &c.name, None, None, what);
+                f.broke(
+                    Invariant::EverySensorSampleAccounted,
+                    &c.name,
+                    None,
+                    None,
+                    what,
+                );
             }
         }
         let unsent: u64 = self
@@ -752,13 +758,18 @@ impl Books<'_> {
                 let what = format!(
                     "{n} sensor seqs missed where its buffer had room: never published, yet the plants left only {unsent} unsent"
                 );
-                f.broke(WHAT, &l.name, None, None, what);
+                f.broke(
+                    Invariant::EverySensorSampleAccounted,
+                    &l.name,
+                    None,
+                    None,
+                    what,
+                );
             }
         }
     }
 
     fn port_failures(&self, f: &mut Findings) {
-        const WHAT: &str = "no publisher failed";
         let none = PortFailures::default();
         let reports = self
             .plants
@@ -771,7 +782,13 @@ impl Books<'_> {
             );
         for (name, pf) in reports {
             if pf != none {
-                f.broke(WHAT, name, None, None, format!("{pf:?}"));
+                f.broke(
+                    Invariant::NoPublisherFailed,
+                    name,
+                    None,
+                    None,
+                    format!("{pf:?}"),
+                );
             }
         }
     }
@@ -780,12 +797,10 @@ impl Books<'_> {
 /// Keeps the first [`KEEP_PER_KIND`] of each invariant and episode, and a
 /// last one saying how many more there were.
 fn thin(v: &mut Vec<Violation>) {
-    let mut seen: HashMap<(String, String), usize> = HashMap::new();
+    let mut seen: HashMap<(Invariant, String), usize> = HashMap::new();
     let mut kept = Vec::new();
     for x in v.drain(..) {
-        let n = seen
-            .entry((x.invariant.clone(), x.episode.clone()))
-            .or_default();
+        let n = seen.entry((x.invariant, x.episode.clone())).or_default();
         *n += 1;
         if *n <= KEEP_PER_KIND {
             kept.push(x);
@@ -839,165 +854,6 @@ pub fn misses_by_phase(
         }
     }
     phases
-}
-
-// ---- reading the records back ----
-
-/// A plant life's stream and report from `dir`.
-pub fn read_plant(name: &str, dir: &Path, end: End) -> PlantEpisode {
-    let mut ep = PlantEpisode {
-        name: name.into(),
-        end,
-        rows: Vec::new(),
-        dropped_before: Vec::new(),
-        dropped_at_end: 0,
-        whole: false,
-        report: read_json(&dir.join(common::report::PLANT_REPORT)),
-        unreadable: None,
-    };
-    let path = dir.join(flexjoint_recording::PLANT_SPOOL);
-    match SpoolReader::<PlantCycle>::open(&path) {
-        Err(e) => ep.unreadable = Some(e.to_string()),
-        Ok(mut reader) => {
-            for slot in reader.by_ref() {
-                match slot {
-                    Ok(s) => {
-                        let (p, smp) = (s.row.state, s.row.sample);
-                        ep.rows.push(PlantRow {
-                            seq: p.seq,
-                            t_sample_ns: smp.t_sample_ns,
-                            flags: p.flags,
-                            u: p.u,
-                            x: p.x,
-                            sim_time: smp.sim_time,
-                        });
-                        ep.dropped_before.push(s.dropped_before);
-                    }
-                    Err(e) => {
-                        ep.unreadable = Some(e.to_string());
-                        break;
-                    }
-                }
-            }
-            ep.whole = reader.trailer.is_some();
-            ep.dropped_at_end = reader.trailer.map_or(0, |t| t.dropped_at_end);
-        }
-    }
-    ep
-}
-
-/// A controller life's answers and report from `dir`.
-pub fn read_controller(name: &str, dir: &Path) -> ControllerEpisode {
-    let mut ep = ControllerEpisode {
-        name: name.into(),
-        answers: HashMap::new(),
-        span_ns: None,
-        complete: false,
-        report: read_json(&dir.join(common::report::CONTROLLER_REPORT)),
-        unreadable: None,
-    };
-    let path = dir.join(flexjoint_recording::CONTROLLER_SPOOL);
-    match SpoolReader::<ControllerCycle>::open(&path) {
-        Err(e) => ep.unreadable = Some(e.to_string()),
-        Ok(mut reader) => {
-            let mut dropped = 0;
-            for slot in reader.by_ref() {
-                match slot {
-                    Ok(s) => {
-                        let t = s.row.torque;
-                        ep.answers.insert((t.seq, t.t_sample_ns), t.u.to_bits());
-                        let span = ep.span_ns.get_or_insert((t.t_sample_ns, t.t_sample_ns));
-                        span.1 = span.1.max(t.t_sample_ns);
-                        span.0 = span.0.min(t.t_sample_ns);
-                        dropped += s.dropped_before;
-                    }
-                    Err(e) => {
-                        ep.unreadable = Some(e.to_string());
-                        break;
-                    }
-                }
-            }
-            ep.complete = reader.trailer.is_some_and(|t| t.dropped == 0) && dropped == 0;
-        }
-    }
-    ep
-}
-
-/// The logger CSV's columns this reads.
-const FIELDS: usize = 26;
-
-/// A logger life's CSV (whole rows; a torn tail kept apart) and report.
-pub fn read_logger(
-    name: &str,
-    dir: &Path,
-    end: End,
-    disk_full: bool,
-    ended_ns: u64,
-) -> LoggerEpisode {
-    let csv = dir.join(common::report::LOGGER_CSV);
-    let mut ep = LoggerEpisode {
-        name: name.into(),
-        end,
-        rows: Vec::new(),
-        torn_tail: None,
-        disk_full,
-        ended_ns,
-        report: read_json(&dir.join(common::report::LOGGER_REPORT)),
-        unreadable: None,
-    };
-    match std::fs::read_to_string(&csv) {
-        Err(e) => ep.unreadable = Some(format!("{}: {e}", csv.display())),
-        Ok(text) => {
-            let (rows, torn) = parse_logger_csv(&text);
-            match rows {
-                Ok(rows) => ep.rows = rows,
-                Err(e) => ep.unreadable = Some(format!("{}: {e}", csv.display())),
-            }
-            ep.torn_tail = torn;
-        }
-    }
-    ep
-}
-
-/// The whole rows of a logger CSV, and its torn last line (no newline, or
-/// too few fields) if it has one. A malformed row before the last line is
-/// an error: that is no cut, it is a misread.
-pub fn parse_logger_csv(text: &str) -> (Result<Vec<LoggedRow>, String>, Option<String>) {
-    let mut rows = Vec::new();
-    let mut torn = None;
-    let lines: Vec<&str> = text.split_inclusive('\n').collect();
-    for (i, line) in lines.iter().enumerate().skip(1) {
-        let last = i + 1 == lines.len();
-        let whole = line.ends_with('\n');
-        let fields: Vec<&str> = line.trim_end_matches('\n').split(',').collect();
-        let parsed = (fields.len() == FIELDS)
-            .then(|| -> Option<LoggedRow> {
-                Some(LoggedRow {
-                    seq: fields[0].parse().ok()?,
-                    y: fields[2].parse().ok()?,
-                    u: fields[4].parse().ok()?,
-                    flags: fields[19].parse().ok()?,
-                    t_sample_ns: fields[21].parse().ok()?,
-                })
-            })
-            .flatten();
-        match (parsed, whole) {
-            (Some(r), true) => rows.push(r),
-            _ if last => torn = Some(line.chars().take(60).collect()),
-            _ => {
-                return (
-                    Err(format!("line {}: not a row: '{}'", i + 1, line.trim_end())),
-                    None,
-                )
-            }
-        }
-    }
-    (Ok(rows), torn)
-}
-
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
-    let text = std::fs::read_to_string(path).ok()?;
-    serde_json::from_str(&text).ok()
 }
 
 #[cfg(test)]
@@ -1113,8 +969,6 @@ mod tests {
 
     #[test]
     fn a_received_sample_left_unanswered_and_a_logger_gap_with_room_are_named() {
-        const WHAT: &str =
-            "every sensor sample received answered, every one missed with room unsent";
         let p = episode(".....");
         let mut c = controller_of(&p);
         // Five answered, the END, and one received that went nowhere.
@@ -1132,8 +986,16 @@ mod tests {
         }
         l.report = Some(r);
         let f = check(&p, &c, &l);
-        assert_broke(&f, WHAT, "1 sensor samples received neither answered");
-        assert_broke(&f, WHAT, "1 sensor seqs missed where its buffer had room");
+        assert_broke(
+            &f,
+            Invariant::EverySensorSampleAccounted,
+            "1 sensor samples received neither answered",
+        );
+        assert_broke(
+            &f,
+            Invariant::EverySensorSampleAccounted,
+            "1 sensor seqs missed where its buffer had room",
+        );
         // Balanced, and the gap in a full drain: no such violation.
         c.report.as_mut().unwrap().received = 6;
         let r = l.report.as_mut().unwrap();
@@ -1143,7 +1005,9 @@ mod tests {
         r.sensor.drained(64, 64);
         let f = check(&p, &c, &l);
         assert!(
-            !f.violations.iter().any(|v| v.invariant == WHAT),
+            !f.violations
+                .iter()
+                .any(|v| v.invariant == Invariant::EverySensorSampleAccounted),
             "{:?}",
             f.violations
         );
@@ -1188,7 +1052,7 @@ mod tests {
         );
         l.report = Some(logger_report(0, LoggerEnd::LoopGone));
         let f = books(&l);
-        assert_broke(&f, "no process gives up while the loop runs", "LoopGone");
+        assert_broke(&f, Invariant::NoProcessGivesUp, "LoopGone");
     }
 
     #[test]
@@ -1208,13 +1072,13 @@ mod tests {
         let f = check(&whole, &c, &l);
         assert_broke(
             &f,
-            "every plant cycle accounted",
+            Invariant::EveryPlantCycleAccounted,
             "trailer though its writer was killed",
         );
     }
 
     /// `f` holds a violation of `invariant` whose text holds `needle`.
-    fn assert_broke(f: &Findings, invariant: &str, needle: &str) {
+    fn assert_broke(f: &Findings, invariant: Invariant, needle: &str) {
         assert!(
             f.violations
                 .iter()
@@ -1267,7 +1131,7 @@ mod tests {
         let v: Vec<_> = f
             .violations
             .iter()
-            .filter(|v| v.invariant == "safe state on time")
+            .filter(|v| v.invariant == Invariant::SafeStateOnTime)
             .collect();
         assert_eq!(v.len(), 1, "{v:?}");
         assert_eq!((v[0].seq, v[0].fault), (Some(7), Some(4)));
@@ -1285,7 +1149,7 @@ mod tests {
         let v: Vec<_> = f
             .violations
             .iter()
-            .filter(|v| v.invariant == "safe state on time")
+            .filter(|v| v.invariant == Invariant::SafeStateOnTime)
             .collect();
         assert_eq!(v.len(), 1, "{v:?}");
         assert_eq!(v[0].seq, Some(9));
@@ -1301,7 +1165,7 @@ mod tests {
         let v: Vec<_> = f
             .violations
             .iter()
-            .filter(|v| v.invariant == "no torque from a refused peer")
+            .filter(|v| v.invariant == Invariant::NoTorqueFromARefusedPeer)
             .collect();
         assert_eq!(v.len(), 2, "{v:?}");
         assert_eq!(v[0].seq, Some(10));
@@ -1365,7 +1229,7 @@ mod tests {
         assert!(
             f.violations
                 .iter()
-                .any(|v| v.invariant == "every plant cycle accounted" && v.seq == Some(5)),
+                .any(|v| v.invariant == Invariant::EveryPlantCycleAccounted && v.seq == Some(5)),
             "{:?}",
             f.violations
         );
@@ -1375,7 +1239,7 @@ mod tests {
         assert!(
             !f.violations
                 .iter()
-                .any(|v| v.invariant == "every plant cycle accounted"),
+                .any(|v| v.invariant == Invariant::EveryPlantCycleAccounted),
             "{:?}",
             f.violations
         );
@@ -1390,34 +1254,5 @@ mod tests {
             "{:?}",
             f.violations
         );
-    }
-
-    #[test]
-    fn a_torn_last_row_is_a_cut_and_a_torn_middle_row_a_misread() {
-        let head = "seq,t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1,z_hat2,z_hat3,z_hat4,theta1,theta2,theta3,theta4,eta,s,flags,miss_run,t_sample_ns,t_recv_ns,t_send_ns,t_torque_ns,compute_ns\n";
-        let row = |seq: u64| {
-            format!(
-                "{seq},0,0.5,0,1.5,0,0,0,0,0,0,0,0,0,0,0,0,0,0,4,1,{},0,0,0,0\n",
-                1000 + seq
-            )
-        };
-        let text = format!("{head}{}{}{}", row(0), row(1), &row(2)[..9]);
-        let (rows, torn) = parse_logger_csv(&text);
-        let rows = rows.unwrap();
-        assert_eq!(rows.len(), 2);
-        assert_eq!(
-            rows[1],
-            LoggedRow {
-                seq: 1,
-                t_sample_ns: 1001,
-                y: 0.5,
-                u: 1.5,
-                flags: 4
-            }
-        );
-        assert_eq!(torn.as_deref(), Some("2,0,0.5,0"));
-        let text = format!("{head}{}{}{}", row(0), &row(1)[..9], "\n");
-        let (rows, _) = parse_logger_csv(&format!("{text}{}", row(2)));
-        assert!(rows.unwrap_err().contains("line 3: not a row"));
     }
 }

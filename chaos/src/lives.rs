@@ -4,32 +4,20 @@
 //! up and pre-faulted, [`SETTLE`]) to its last: memory within the soak's
 //! slack, descriptors and threads not one more.
 //!
-//! Private memory (RssAnon), not all of VmRSS: under chaos a plant meets
-//! new controllers, and each maps its peer's shared-memory segment and
-//! touches its pages, which VmRSS counts (hundreds of kB a peer, measured
-//! here); a leak is in the heap, and RssAnon is the heap and the stacks.
-//! VmRSS's most is kept beside it.
+//! Private memory (RssAnon, [`Resources`]), not all of VmRSS: under chaos
+//! a plant meets new controllers, each a shared-memory segment mapped; a
+//! leak is in the heap. VmRSS's most is kept beside it.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+use common::rt::Resources;
 use flexjoint_launch::{Role, RunningLoop};
 use serde::{Deserialize, Serialize};
 
 /// A process is set up this long after its start.
 pub const SETTLE: Duration = Duration::from_secs(3);
 const ROLES: [Role; 3] = [Role::Plant, Role::Controller, Role::Logger];
-
-/// One reading of /proc/<pid>.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Reading {
-    /// RssAnon: private resident memory (kB).
-    pub rss_kb: u64,
-    /// VmRSS: all resident memory, shared segments included (kB).
-    pub vm_rss_kb: u64,
-    pub fds: u64,
-    pub threads: u64,
-}
 
 /// One life of one process.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -39,8 +27,8 @@ pub struct Life {
     /// 1 for the first life, 2 after the first restart, …
     pub episode: usize,
     /// The first reading after it settled, and the last.
-    pub settled: Option<Reading>,
-    pub last: Option<Reading>,
+    pub settled: Option<Resources>,
+    pub last: Option<Resources>,
     /// The most private memory in the first and in the second half of
     /// its settled life (kB), and the most of all its memory.
     pub first_half_rss_kb: u64,
@@ -50,10 +38,10 @@ pub struct Life {
     #[serde(skip)]
     started: Option<Instant>,
     #[serde(skip)]
-    readings: Vec<Reading>,
+    readings: Vec<Resources>,
     /// The last [`HELD`] quiet readings.
     #[serde(skip)]
-    recent: std::collections::VecDeque<Reading>,
+    recent: std::collections::VecDeque<Resources>,
 }
 
 /// A descriptor or thread more counts once it is held this many quiet
@@ -87,7 +75,7 @@ impl Life {
     /// allocator) does not, so the halves tell them apart.
     pub fn growth(&self) -> Option<(i64, i64, i64)> {
         let (s, l) = (self.settled?, self.last?);
-        let least = |f: fn(&Reading) -> u64| self.recent.iter().map(f).min().unwrap_or(f(&l));
+        let least = |f: fn(&Resources) -> u64| self.recent.iter().map(f).min().unwrap_or(f(&l));
         Some((
             self.second_half_rss_kb as i64 - self.first_half_rss_kb as i64,
             least(|r| r.fds) as i64 - s.fds as i64,
@@ -103,7 +91,7 @@ impl Life {
 
     /// A reading; `quiet`: no peer was dead, being replaced or a rogue,
     /// so its descriptors and threads are the life's own.
-    fn add(&mut self, r: Reading, quiet: bool) {
+    fn add(&mut self, r: Resources, quiet: bool) {
         self.readings.push(r);
         if quiet {
             self.settled.get_or_insert(r);
@@ -115,7 +103,7 @@ impl Life {
         }
         self.most_vm_rss_kb = self.most_vm_rss_kb.max(r.vm_rss_kb);
         let half = self.readings.len().div_ceil(2);
-        let most = |v: &[Reading]| v.iter().map(|r| r.rss_kb).max().unwrap_or(0);
+        let most = |v: &[Resources]| v.iter().map(|r| r.rss_anon_kb).max().unwrap_or(0);
         self.first_half_rss_kb = most(&self.readings[..half]);
         // One reading: both halves are it.
         self.second_half_rss_kb = match &self.readings[half..] {
@@ -125,16 +113,17 @@ impl Life {
     }
 }
 
-/// Every life of the run's processes.
+/// Every life of the run's processes, each one's resources sampled from
+/// outside as it lives.
 #[derive(Default)]
-pub struct Census {
+pub struct ResourceWatch {
     pub lives: Vec<Life>,
     /// The life each role is in now (index into `lives`).
     now: BTreeMap<&'static str, usize>,
     slack_kb: u64,
 }
 
-impl Census {
+impl ResourceWatch {
     pub fn new(run: &RunningLoop) -> Self {
         let mut c = Self::default();
         for r in ROLES {
@@ -177,7 +166,9 @@ impl Census {
             if life.pid != pid {
                 continue;
             }
-            let Some(r) = read(pid) else { continue };
+            let Some(r) = Resources::of(pid) else {
+                continue;
+            };
             let old = life.flat(self.slack_kb);
             life.samples += 1;
             if life.started.is_some_and(|t| t.elapsed() < SETTLE) {
@@ -196,40 +187,20 @@ impl Census {
     }
 }
 
-/// /proc/<pid>'s resident memory, descriptors and threads; none for a
-/// process gone or a zombie.
-fn read(pid: u32) -> Option<Reading> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let field = |name: &str| {
-        status
-            .lines()
-            .find_map(|l| l.strip_prefix(name))
-            .and_then(|v| v.split_whitespace().next())
-            .and_then(|v| v.parse::<u64>().ok())
-    };
-    let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?.count() as u64;
-    Some(Reading {
-        rss_kb: field("RssAnon:")?,
-        vm_rss_kb: field("VmRSS:")?,
-        fds,
-        threads: field("Threads:")?,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn r(rss_kb: u64, fds: u64, threads: u64) -> Reading {
-        Reading {
-            rss_kb,
+    fn r(rss_kb: u64, fds: u64, threads: u64) -> Resources {
+        Resources {
+            rss_anon_kb: rss_kb,
             vm_rss_kb: rss_kb + 1000,
             fds,
             threads,
         }
     }
 
-    fn life(readings: &[Reading]) -> Life {
+    fn life(readings: &[Resources]) -> Life {
         let mut l = Life::new("plant-proc", 1, 1);
         for x in readings {
             l.add(*x, true);
@@ -274,12 +245,5 @@ mod tests {
         let mut l = life(&[r(1000, 10, 3)]);
         l.add(r(1000, 12, 3), false);
         assert_eq!(l.flat(64), Some(true));
-    }
-
-    #[test]
-    fn this_process_reads_as_alive_with_its_threads() {
-        let me = read(std::process::id()).expect("/proc/self");
-        assert!(me.rss_kb > 0 && me.fds >= 3 && me.threads >= 1, "{me:?}");
-        assert_eq!(read(u32::MAX), None);
     }
 }

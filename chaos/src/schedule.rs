@@ -15,10 +15,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// What a fault does, and to whom.
+/// A disruption of the loop's processes: what a fault does, and to whom
+/// (not a plant fault of `flexjoint_control::fault`, which the plant's
+/// model suffers; these are done to the processes from outside). Its
+/// kebab-case name is the one `--faults` takes and chaos.json holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum FaultKind {
+pub enum Disruption {
     /// SIGKILL, restarted after the hold (a new controller episode).
     ControllerKill,
     /// SIGSTOP for fewer periods than the watchdog's `--safe-after`.
@@ -57,51 +60,51 @@ pub enum Target {
     Outside,
 }
 
-impl FaultKind {
-    pub const ALL: [FaultKind; 13] = [
-        FaultKind::ControllerKill,
-        FaultKind::ControllerStopShort,
-        FaultKind::ControllerStopLong,
-        FaultKind::PlantKill,
-        FaultKind::PlantStop,
-        FaultKind::LoggerStop,
-        FaultKind::LoggerKill,
-        FaultKind::LoggerDiskFull,
-        FaultKind::Load,
-        FaultKind::Stress,
-        FaultKind::RogueController,
-        FaultKind::RoguePlant,
-        FaultKind::RogueSubscriber,
+impl Disruption {
+    pub const ALL: [Disruption; 13] = [
+        Disruption::ControllerKill,
+        Disruption::ControllerStopShort,
+        Disruption::ControllerStopLong,
+        Disruption::PlantKill,
+        Disruption::PlantStop,
+        Disruption::LoggerStop,
+        Disruption::LoggerKill,
+        Disruption::LoggerDiskFull,
+        Disruption::Load,
+        Disruption::Stress,
+        Disruption::RogueController,
+        Disruption::RoguePlant,
+        Disruption::RogueSubscriber,
     ];
 
     /// The default set: everything this project brings (not stress-ng).
-    pub fn defaults() -> Vec<FaultKind> {
+    pub fn defaults() -> Vec<Disruption> {
         Self::ALL
             .into_iter()
-            .filter(|k| *k != FaultKind::Stress)
+            .filter(|k| *k != Disruption::Stress)
             .collect()
     }
 
     pub fn name(self) -> &'static str {
         match self {
-            FaultKind::ControllerKill => "controller-kill",
-            FaultKind::ControllerStopShort => "controller-stop-short",
-            FaultKind::ControllerStopLong => "controller-stop-long",
-            FaultKind::PlantKill => "plant-kill",
-            FaultKind::PlantStop => "plant-stop",
-            FaultKind::LoggerStop => "logger-stop",
-            FaultKind::LoggerKill => "logger-kill",
-            FaultKind::LoggerDiskFull => "logger-disk-full",
-            FaultKind::Load => "load",
-            FaultKind::Stress => "stress",
-            FaultKind::RogueController => "rogue-controller",
-            FaultKind::RoguePlant => "rogue-plant",
-            FaultKind::RogueSubscriber => "rogue-subscriber",
+            Disruption::ControllerKill => "controller-kill",
+            Disruption::ControllerStopShort => "controller-stop-short",
+            Disruption::ControllerStopLong => "controller-stop-long",
+            Disruption::PlantKill => "plant-kill",
+            Disruption::PlantStop => "plant-stop",
+            Disruption::LoggerStop => "logger-stop",
+            Disruption::LoggerKill => "logger-kill",
+            Disruption::LoggerDiskFull => "logger-disk-full",
+            Disruption::Load => "load",
+            Disruption::Stress => "stress",
+            Disruption::RogueController => "rogue-controller",
+            Disruption::RoguePlant => "rogue-plant",
+            Disruption::RogueSubscriber => "rogue-subscriber",
         }
     }
 
     pub fn target(self) -> Target {
-        use FaultKind::*;
+        use Disruption::*;
         match self {
             ControllerKill | ControllerStopShort | ControllerStopLong => Target::Controller,
             PlantKill | PlantStop => Target::Plant,
@@ -114,8 +117,8 @@ impl FaultKind {
     /// second one is no rogue but its replacement, so the two never pair.
     fn stands_in(self) -> Target {
         match self {
-            FaultKind::RogueController => Target::Controller,
-            FaultKind::RoguePlant => Target::Plant,
+            Disruption::RogueController => Target::Controller,
+            Disruption::RoguePlant => Target::Plant,
             _ => Target::Outside,
         }
     }
@@ -124,7 +127,7 @@ impl FaultKind {
     /// trips after `safe_after` misses and whose controller gives a plant
     /// up after `plant_timeout` s.
     fn hold_range(self, t: &Timing) -> (f64, f64) {
-        use FaultKind::*;
+        use Disruption::*;
         let trip = f64::from(t.safe_after) * t.period_s;
         match self {
             // Shorter than the watchdog needs, and a signal's latency on a
@@ -148,20 +151,29 @@ impl FaultKind {
     }
 }
 
-impl std::str::FromStr for FaultKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+/// A name that is no [`Disruption`]'s.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown fault '{name}' (known: {})", known_names())]
+pub struct UnknownDisruption {
+    pub name: String,
+}
+
+fn known_names() -> String {
+    let names: Vec<_> = Disruption::ALL.iter().map(|k| k.name()).collect();
+    names.join(", ")
+}
+
+impl std::str::FromStr for Disruption {
+    type Err = UnknownDisruption;
+    fn from_str(s: &str) -> Result<Self, UnknownDisruption> {
         Self::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
-                format!("unknown fault '{s}' (known: {})", names.join(", "))
-            })
+            .ok_or_else(|| UnknownDisruption { name: s.into() })
     }
 }
 
-impl std::fmt::Display for FaultKind {
+impl std::fmt::Display for Disruption {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
@@ -180,7 +192,7 @@ pub struct Timing {
 pub struct Injection {
     /// Its number in the schedule, in time order (the report names it).
     pub id: usize,
-    pub kind: FaultKind,
+    pub kind: Disruption,
     pub at_s: f64,
     pub hold_s: f64,
     /// The injection it overlaps on purpose (it began during that one's hold).
@@ -204,7 +216,7 @@ pub const MIN_SLOT_S: f64 = 3.0;
 const PAIR_EVERY: usize = 3;
 
 /// Why no schedule can be drawn.
-#[derive(Debug, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScheduleError {
     #[error("too short for one fault of each of the {kinds} kinds asked for: it needs at least {needed} s ({LEAD_S} s before the first, {MIN_SLOT_S} s a fault, {TAIL_S} s after the last)")]
     TooShort {
@@ -222,7 +234,7 @@ pub struct Schedule {
     pub seed: u64,
     pub duration_s: f64,
     pub faults_per_minute: f64,
-    pub kinds: Vec<FaultKind>,
+    pub kinds: Vec<Disruption>,
     pub timing: Timing,
     pub injections: Vec<Injection>,
 }
@@ -239,7 +251,7 @@ impl Schedule {
         seed: u64,
         duration_s: f64,
         per_minute: f64,
-        kinds: &[FaultKind],
+        kinds: &[Disruption],
         timing: Timing,
     ) -> Result<Self, ScheduleError> {
         if kinds.is_empty() {
@@ -260,7 +272,7 @@ impl Schedule {
         let slot = span / slots as f64;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         // Every kind once, the rest drawn evenly; then shuffled.
-        let mut order: Vec<FaultKind> = kinds.to_vec();
+        let mut order: Vec<Disruption> = kinds.to_vec();
         while order.len() < slots {
             order.push(kinds[rng.random_range(0..kinds.len())]);
         }
@@ -333,8 +345,39 @@ impl Schedule {
 
     /// How many of each kind.
     #[cfg(test)]
-    pub fn count(&self, kind: FaultKind) -> usize {
+    pub fn count(&self, kind: Disruption) -> usize {
         self.injections.iter().filter(|i| i.kind == kind).count()
+    }
+}
+
+/// One line per injection: when, what, how long, what it overlaps, under
+/// a line of the figures it was drawn for (what `bench chaos --dry-run`
+/// prints).
+impl std::fmt::Display for Schedule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "bench chaos: seed {}, {} s at {} Hz, {} faults ({} overlapping pairs):",
+            self.seed,
+            self.duration_s,
+            1.0 / self.timing.period_s,
+            self.injections.len(),
+            self.overlapping_pairs()
+        )?;
+        for i in &self.injections {
+            let during = i
+                .overlaps
+                .map_or(String::new(), |o| format!("  (during #{o})"));
+            writeln!(
+                f,
+                "  #{:<4} {:>8.3} s  {:<22} for {:>6.3} s{during}",
+                i.id,
+                i.at_s,
+                i.kind.name(),
+                i.hold_s,
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -342,7 +385,7 @@ impl Schedule {
 /// 80 % of the slot.
 fn place(
     rng: &mut ChaCha8Rng,
-    kind: FaultKind,
+    kind: Disruption,
     start: f64,
     slot: f64,
     timing: &Timing,
@@ -369,13 +412,13 @@ fn place(
 /// pair: one of them is on the loop's own processes).
 fn partner_of(
     rng: &mut ChaCha8Rng,
-    kind: FaultKind,
-    kinds: &[FaultKind],
+    kind: Disruption,
+    kinds: &[Disruption],
     room: f64,
     timing: &Timing,
-) -> Option<FaultKind> {
-    let outside = |k: FaultKind| k.target() == Target::Outside;
-    let others: Vec<FaultKind> = kinds
+) -> Option<Disruption> {
+    let outside = |k: Disruption| k.target() == Target::Outside;
+    let others: Vec<Disruption> = kinds
         .iter()
         .copied()
         .filter(|&k| k.target() != kind.target() && !(outside(k) && outside(kind)))
@@ -396,14 +439,14 @@ mod tests {
     };
 
     fn hour() -> Schedule {
-        Schedule::draw(7, 3600.0, 8.0, &FaultKind::defaults(), T).unwrap()
+        Schedule::draw(7, 3600.0, 8.0, &Disruption::defaults(), T).unwrap()
     }
 
     #[test]
     fn the_same_seed_gives_the_same_schedule_and_another_seed_another() {
-        let a = Schedule::draw(11, 120.0, 8.0, &FaultKind::defaults(), T).unwrap();
-        let b = Schedule::draw(11, 120.0, 8.0, &FaultKind::defaults(), T).unwrap();
-        let c = Schedule::draw(12, 120.0, 8.0, &FaultKind::defaults(), T).unwrap();
+        let a = Schedule::draw(11, 120.0, 8.0, &Disruption::defaults(), T).unwrap();
+        let b = Schedule::draw(11, 120.0, 8.0, &Disruption::defaults(), T).unwrap();
+        let c = Schedule::draw(12, 120.0, 8.0, &Disruption::defaults(), T).unwrap();
         assert_eq!(a, b);
         assert_ne!(a.injections, c.injections);
     }
@@ -411,10 +454,10 @@ mod tests {
     #[test]
     fn an_hour_holds_twenty_of_each_kind_and_ten_overlapping_pairs() {
         let s = hour();
-        for k in FaultKind::defaults() {
+        for k in Disruption::defaults() {
             assert!(s.count(k) >= 20, "{k}: {}", s.count(k));
         }
-        assert_eq!(s.count(FaultKind::Stress), 0);
+        assert_eq!(s.count(Disruption::Stress), 0);
         assert!(s.overlapping_pairs() >= 10, "{}", s.overlapping_pairs());
         assert!(s.injections.iter().filter(|i| i.overlaps.is_some()).count() >= 10);
     }
@@ -442,17 +485,17 @@ mod tests {
 
     #[test]
     fn a_short_stop_is_shorter_than_the_watchdog_needs_and_a_long_one_longer() {
-        let (_, short) = FaultKind::ControllerStopShort.hold_range(&T);
-        let (long, _) = FaultKind::ControllerStopLong.hold_range(&T);
+        let (_, short) = Disruption::ControllerStopShort.hold_range(&T);
+        let (long, _) = Disruption::ControllerStopLong.hold_range(&T);
         let trip = 20.0 * 1e-3;
         assert!(short < trip && long > trip);
-        let (_, plant) = FaultKind::PlantStop.hold_range(&T);
+        let (_, plant) = Disruption::PlantStop.hold_range(&T);
         assert!(plant < T.plant_timeout_s);
     }
 
     #[test]
     fn a_run_too_short_for_one_of_each_is_refused_by_the_figures() {
-        let kinds = FaultKind::defaults();
+        let kinds = Disruption::defaults();
         let needed = min_duration(kinds.len());
         let err = Schedule::draw(1, needed - 1.0, 8.0, &kinds, T).unwrap_err();
         assert_eq!(
@@ -468,7 +511,7 @@ mod tests {
             assert!(s.count(k) >= 1, "{k}");
         }
         assert_eq!(
-            "disk-full".parse::<FaultKind>().unwrap_err(),
+            "disk-full".parse::<Disruption>().unwrap_err().to_string(),
             "unknown fault 'disk-full' (known: controller-kill, controller-stop-short, controller-stop-long, plant-kill, plant-stop, logger-stop, logger-kill, logger-disk-full, load, stress, rogue-controller, rogue-plant, rogue-subscriber)"
         );
     }

@@ -9,28 +9,128 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use flexjoint_launch::{Role, RunningLoop, Tether};
+use flexjoint_launch::{LaunchError, Role, RunningLoop, Tether};
 use serde::{Deserialize, Serialize};
 
-use super::procs::Census;
-use super::schedule::{FaultKind, Injection, Schedule};
+use crate::lives::ResourceWatch;
+use crate::schedule::{Disruption, Injection, Schedule};
 
-/// One injection as it was acted out.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+/// One injection as it was acted out: its kind and, after a restart, the
+/// life it began, carried to the books and the report as they are.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Done {
     pub id: usize,
+    pub kind: Disruption,
     /// CLOCK_MONOTONIC (ns) when it began and ended (0: never).
     pub began_ns: u64,
     pub ended_ns: u64,
-    /// The new process's episode folder after a restart.
-    pub restarted_in: Option<String>,
+    /// The life a restart began (its folder's name in chaos.json).
+    pub restarted_in: Option<Episode>,
     /// What went wrong doing it (the fault could not be injected).
     pub error: Option<String>,
     /// A rogue peer: how it ended and the line that named its refusal.
     pub rogue_exit: Option<String>,
     pub rogue_said: Option<String>,
+    /// A rogue peer's end, judged where it was seen.
+    #[serde(default)]
+    pub rogue_end: Option<RogueEnd>,
     /// A helper process's id (load, a rogue peer).
     pub pid: Option<u32>,
+}
+
+impl Done {
+    fn new(inj: &Injection) -> Self {
+        Self {
+            id: inj.id,
+            kind: inj.kind,
+            began_ns: 0,
+            ended_ns: 0,
+            restarted_in: None,
+            error: None,
+            rogue_exit: None,
+            rogue_said: None,
+            rogue_end: None,
+            pid: None,
+        }
+    }
+
+    /// It began (an injection past the run's end, or after a stop, never did).
+    pub fn began(&self) -> bool {
+        self.began_ns != 0
+    }
+}
+
+/// The n-th life of one of the loop's processes (1: the first). Written
+/// as its folder's name (`plant-2`, `logger-3`), which is where it wrote.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub struct Episode {
+    pub role: Role,
+    pub n: usize,
+}
+
+impl Episode {
+    pub fn new(role: Role, n: usize) -> Self {
+        Self { role, n }
+    }
+
+    /// Its folder's name: the process's name without `-proc`, and `n`.
+    pub fn dir_name(self) -> String {
+        let name = self.role.name().trim_end_matches("-proc");
+        format!("{name}-{}", self.n)
+    }
+}
+
+impl std::fmt::Display for Episode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.dir_name())
+    }
+}
+
+impl From<Episode> for String {
+    fn from(e: Episode) -> String {
+        e.dir_name()
+    }
+}
+
+impl TryFrom<String> for Episode {
+    type Error = String;
+    /// Only to read chaos.json back: a run knows its episodes as values.
+    fn try_from(s: String) -> Result<Self, String> {
+        let (name, n) = s
+            .rsplit_once('-')
+            .ok_or_else(|| format!("'{s}': no episode"))?;
+        let role = [Role::Plant, Role::Controller, Role::Logger]
+            .into_iter()
+            .find(|r| r.name().trim_end_matches("-proc") == name)
+            .ok_or_else(|| format!("'{s}': no process of the loop"))?;
+        let n = n.parse().map_err(|_| format!("'{s}': no life number"))?;
+        Ok(Self { role, n })
+    }
+}
+
+/// How a rogue controller or plant ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RogueEnd {
+    /// It exited with an error, saying its role was held on the prefix
+    /// ([`common::channel::Role::refused_on`]): what must happen.
+    Refused,
+    /// It ran, or ended for another reason than the refusal.
+    NotRefused,
+}
+
+/// Why a fault could not be injected (or lifted).
+#[derive(Debug, thiserror::Error)]
+pub enum InjectError {
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    #[error("cannot start {program}: {source}")]
+    Spawn {
+        program: String,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// A process of the storm's own (load, a rogue peer) while it runs.
@@ -50,7 +150,7 @@ pub struct Storm<'a> {
     plant_bin: PathBuf,
     pub done: Vec<Done>,
     helpers: Vec<Option<Helper>>,
-    pub census: Census,
+    pub watch: ResourceWatch,
 }
 
 /// Which action of an injection.
@@ -64,7 +164,7 @@ impl<'a> Storm<'a> {
     pub fn new(run: RunningLoop, schedule: &'a Schedule, bench: PathBuf, slack_kb: u64) -> Self {
         let dir = bench.parent().map(Path::to_path_buf).unwrap_or_default();
         let n = schedule.injections.len();
-        let census = Census::new(&run).slack_kb(slack_kb);
+        let watch = ResourceWatch::new(&run).slack_kb(slack_kb);
         Self {
             run,
             schedule,
@@ -72,14 +172,9 @@ impl<'a> Storm<'a> {
             controller_bin: dir.join("controller-proc"),
             plant_bin: dir.join("plant-proc"),
             bench,
-            done: (0..n)
-                .map(|id| Done {
-                    id,
-                    ..Done::default()
-                })
-                .collect(),
+            done: schedule.injections.iter().map(Done::new).collect(),
             helpers: (0..n).map(|_| None).collect(),
-            census,
+            watch,
         }
     }
 
@@ -107,7 +202,7 @@ impl<'a> Storm<'a> {
             let now = start.elapsed();
             if now >= next_sample {
                 let quiet = self.no_peer_in_flux();
-                for v in self.census.sample(&self.run, quiet) {
+                for v in self.watch.sample(&self.run, quiet) {
                     on_line(&v);
                 }
                 next_sample = now + Duration::from_secs(1);
@@ -134,12 +229,11 @@ impl<'a> Storm<'a> {
     /// what they settle to (a dead peer's stay until the next process's
     /// start removes its node).
     fn no_peer_in_flux(&self) -> bool {
-        use FaultKind::*;
+        use Disruption::*;
         let now = common::rt::now_ns();
         !self.done.iter().any(|d| {
-            let kind = self.schedule.injections[d.id].kind;
             let flux = matches!(
-                kind,
+                d.kind,
                 ControllerKill
                     | PlantKill
                     | LoggerKill
@@ -168,8 +262,8 @@ impl<'a> Storm<'a> {
     }
 
     /// The loop, what was done, and each life's resources.
-    pub fn finish(self) -> (RunningLoop, Vec<Done>, Census) {
-        (self.run, self.done, self.census)
+    pub fn finish(self) -> (RunningLoop, Vec<Done>, ResourceWatch) {
+        (self.run, self.done, self.watch)
     }
 
     fn injection(&self, id: usize) -> Injection {
@@ -193,23 +287,22 @@ impl<'a> Storm<'a> {
             Ok(()) => None,
             Err(e) => {
                 let line = format!("fault #{id} {}: {e}", inj.kind);
-                d.error.get_or_insert(e);
+                d.error.get_or_insert(e.to_string());
                 Some(line)
             }
         }
     }
 
-    fn begin(&mut self, inj: &Injection) -> Result<(), String> {
-        use FaultKind::*;
-        let s = |e: flexjoint_launch::LaunchError| e.to_string();
+    fn begin(&mut self, inj: &Injection) -> Result<(), InjectError> {
+        use Disruption::*;
         match inj.kind {
-            ControllerKill => self.run.kill(Role::Controller).map_err(s),
-            ControllerStopShort | ControllerStopLong => self.run.pause(Role::Controller).map_err(s),
-            PlantKill => self.run.kill(Role::Plant).map_err(s),
-            PlantStop => self.run.pause(Role::Plant).map_err(s),
-            LoggerStop => self.run.pause(Role::Logger).map_err(s),
-            LoggerKill => self.run.kill(Role::Logger).map_err(s),
-            LoggerDiskFull => self.run.limit_file_size(Role::Logger, Some(0)).map_err(s),
+            ControllerKill => Ok(self.run.kill(Role::Controller)?),
+            ControllerStopShort | ControllerStopLong => Ok(self.run.pause(Role::Controller)?),
+            PlantKill => Ok(self.run.kill(Role::Plant)?),
+            PlantStop => Ok(self.run.pause(Role::Plant)?),
+            LoggerStop => Ok(self.run.pause(Role::Logger)?),
+            LoggerKill => Ok(self.run.kill(Role::Logger)?),
+            LoggerDiskFull => Ok(self.run.limit_file_size(Role::Logger, Some(0))?),
             Load => self.helper(inj, load_command(&self.bench, inj.hold_s), None),
             Stress => self.helper(inj, stress_command(inj.hold_s), None),
             RogueController => {
@@ -236,41 +329,42 @@ impl<'a> Storm<'a> {
         }
     }
 
-    fn end(&mut self, inj: &Injection) -> Result<(), String> {
-        use FaultKind::*;
-        let s = |e: flexjoint_launch::LaunchError| e.to_string();
+    fn end(&mut self, inj: &Injection) -> Result<(), InjectError> {
+        use Disruption::*;
         match inj.kind {
             ControllerKill => self.restart(inj.id, Role::Controller),
-            ControllerStopShort | ControllerStopLong => {
-                self.run.resume(Role::Controller).map_err(s)
-            }
+            ControllerStopShort | ControllerStopLong => Ok(self.run.resume(Role::Controller)?),
             PlantKill => self.restart(inj.id, Role::Plant),
-            PlantStop => self.run.resume(Role::Plant).map_err(s),
-            LoggerStop => self.run.resume(Role::Logger).map_err(s),
+            PlantStop => Ok(self.run.resume(Role::Plant)?),
+            LoggerStop => Ok(self.run.resume(Role::Logger)?),
             LoggerKill => self.restart(inj.id, Role::Logger),
             LoggerDiskFull => {
-                self.run.limit_file_size(Role::Logger, None).map_err(s)?;
+                self.run.limit_file_size(Role::Logger, None)?;
                 self.restart(inj.id, Role::Logger)
             }
             Load | Stress | RogueSubscriber => {
-                self.end_helper(inj.id, true);
+                self.end_helper(inj.id, None);
                 Ok(())
             }
-            RogueController | RoguePlant => {
+            RogueController => {
                 // A rogue is refused at its start: wait for its verdict.
-                self.end_helper(inj.id, false);
+                self.end_helper(inj.id, Some(common::channel::Role::Controller));
+                Ok(())
+            }
+            RoguePlant => {
+                self.end_helper(inj.id, Some(common::channel::Role::Plant));
                 Ok(())
             }
         }
     }
 
     /// Restarts `role` into its next episode folder.
-    fn restart(&mut self, id: usize, role: Role) -> Result<(), String> {
-        let n = self.census.lives_of(role) + 1;
-        let dir = self.run.out().join(episode_dir(role, n));
-        self.run.restart_in(role, &dir).map_err(|e| e.to_string())?;
-        self.census.started(&self.run, role);
-        self.done[id].restarted_in = Some(episode_dir(role, n));
+    fn restart(&mut self, id: usize, role: Role) -> Result<(), InjectError> {
+        let next = Episode::new(role, self.watch.lives_of(role) + 1);
+        let dir = self.run.out().join(next.dir_name());
+        self.run.restart_in(role, &dir)?;
+        self.watch.started(&self.run, role);
+        self.done[id].restarted_in = Some(next);
         Ok(())
     }
 
@@ -279,14 +373,15 @@ impl<'a> Storm<'a> {
         inj: &Injection,
         mut cmd: Command,
         freeze_at: Option<Instant>,
-    ) -> Result<(), String> {
+    ) -> Result<(), InjectError> {
         cmd.stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::piped());
         Tether::DiesWithLauncher.apply(&mut cmd);
-        let child = cmd
-            .spawn()
-            .map_err(|e| format!("cannot start {:?}: {e}", cmd.get_program()))?;
+        let child = cmd.spawn().map_err(|source| InjectError::Spawn {
+            program: format!("{:?}", cmd.get_program()),
+            source,
+        })?;
         self.done[inj.id].pid = Some(child.id());
         self.helpers[inj.id] = Some(Helper { child, freeze_at });
         Ok(())
@@ -303,9 +398,11 @@ impl<'a> Storm<'a> {
         }
     }
 
-    /// Ends a helper (killed if `kill`, else waited for up to 15 s) and
-    /// keeps a rogue's exit and the line that said why.
-    fn end_helper(&mut self, id: usize, kill: bool) {
+    /// Ends a helper (a load or subscriber is ended; a rogue peer of
+    /// `rogue`'s role is waited for up to 3 s) and keeps a rogue's exit, the
+    /// line that said why, and whether that was the refusal.
+    fn end_helper(&mut self, id: usize, rogue: Option<common::channel::Role>) {
+        let kill = rogue.is_none();
         let Some(mut h) = self.helpers[id].take() else {
             return;
         };
@@ -328,22 +425,23 @@ impl<'a> Storm<'a> {
         let out = h.child.wait_with_output();
         if let Ok(out) = out {
             let said = String::from_utf8_lossy(&out.stderr);
+            let refusal = rogue.map(|r| r.refused_on(&self.run.spec().prefix));
+            let refused_line = refusal
+                .as_deref()
+                .and_then(|refusal| said.lines().find(|l| l.contains(refusal)));
             let d = &mut self.done[id];
             d.rogue_exit = Some(flexjoint_launch::describe(&out.status));
-            d.rogue_said = said
-                .lines()
-                .find(|l| l.contains("error") || l.contains("another"))
+            d.rogue_said = refused_line
+                .or_else(|| said.lines().find(|l| l.contains("error")))
                 .or_else(|| said.lines().last())
                 .map(str::to_string);
+            let failed = out.status.code().is_some_and(|c| c != 0);
+            d.rogue_end = rogue.map(|_| match (failed, refused_line) {
+                (true, Some(_)) => RogueEnd::Refused,
+                _ => RogueEnd::NotRefused,
+            });
         }
     }
-}
-
-/// `<out>/plant-2`, `<out>/controller-3`: where the n-th life of a process
-/// writes (the first writes into the run's folder).
-pub fn episode_dir(role: Role, n: usize) -> String {
-    let name = role.name().trim_end_matches("-proc");
-    format!("{name}-{n}")
 }
 
 /// The built-in load: `bench chaos-load --seconds S`, a spinning thread on

@@ -38,7 +38,7 @@ pub mod rt {
     pub use flexjoint_rt::pm_qos::{
         cpu_latency_in_force, hold_cpu_latency, probe_idle, CpuLatency, IdleReport,
     };
-    pub use flexjoint_rt::probe::{cores_online, rss_kb, steal_ms_by_core, Environment};
+    pub use flexjoint_rt::probe::{cores_online, rss_kb, steal_ms_by_core, Environment, Resources};
     pub use flexjoint_rt::sched::{
         allowed_cpus, core_exists, keep_helpers_off, lock_memory, pin_to_core, prefault_stack,
         reserve_heap, set_fifo, set_timer_slack, RtReport, RtStep,

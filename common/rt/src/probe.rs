@@ -15,14 +15,58 @@ pub fn cores_online() -> usize {
     }
 }
 
-/// Resident memory of process `pid` (kB), from /proc/<pid>/statm; read from
-/// outside the loop (the launcher samples its children).
+/// Resident memory of process `pid` (kB, VmRSS: shared segments
+/// included); read from outside the loop (the launcher samples its
+/// children). The same reading as [`Resources::of`]'s `vm_rss_kb`.
 pub fn rss_kb(pid: u32) -> Option<u64> {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/statm")).ok()?;
-    let pages: u64 = text.split_whitespace().nth(1)?.parse().ok()?;
-    // SAFETY: sysconf has no preconditions.
-    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as u64;
-    Some(pages * page / 1024)
+    status_kb(&read_status(pid)?, "VmRSS:")
+}
+
+/// One reading of /proc/<pid>: its resident memory, open descriptors and
+/// threads. Read from outside, once a second or so (a directory listing
+/// and a file read: never from a loop's cycle).
+///
+/// Private memory (RssAnon) beside all of it (VmRSS): a process that maps
+/// a new peer's shared-memory segment and touches its pages grows in
+/// VmRSS by hundreds of kB a peer, which is no leak; a leak is in the
+/// heap, and RssAnon is the heap and the stacks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Resources {
+    /// RssAnon: private resident memory (kB).
+    #[serde(rename = "rss_kb")]
+    pub rss_anon_kb: u64,
+    /// VmRSS: all resident memory, shared segments included (kB).
+    pub vm_rss_kb: u64,
+    pub fds: u64,
+    pub threads: u64,
+}
+
+impl Resources {
+    /// Process `pid`'s reading; none for a process gone or a zombie.
+    pub fn of(pid: u32) -> Option<Self> {
+        let status = read_status(pid)?;
+        let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?.count() as u64;
+        Some(Self {
+            rss_anon_kb: status_kb(&status, "RssAnon:")?,
+            vm_rss_kb: status_kb(&status, "VmRSS:")?,
+            fds,
+            threads: status_kb(&status, "Threads:")?,
+        })
+    }
+}
+
+fn read_status(pid: u32) -> Option<String> {
+    std::fs::read_to_string(format!("/proc/{pid}/status")).ok()
+}
+
+/// The number after `name` in a /proc status text (kB for memory, a count
+/// for threads).
+fn status_kb(status: &str, name: &str) -> Option<u64> {
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix(name))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
 }
 
 /// Time the hypervisor ran something else while each core had work
@@ -162,6 +206,18 @@ mod tests {
         let env = Environment::probe();
         assert!(!env.kernel.is_empty());
         assert!(env.cores_online >= 1);
+    }
+
+    #[test]
+    fn this_process_reads_as_alive_with_its_threads_and_a_gone_one_as_none() {
+        let me = Resources::of(std::process::id()).expect("/proc/self");
+        assert!(
+            me.rss_anon_kb > 0 && me.vm_rss_kb >= me.rss_anon_kb && me.fds >= 3 && me.threads >= 1,
+            "{me:?}"
+        );
+        assert_eq!(rss_kb(std::process::id()).map(|kb| kb > 0), Some(true));
+        assert_eq!(Resources::of(u32::MAX), None);
+        assert_eq!(rss_kb(u32::MAX), None);
     }
 
     #[test]

@@ -55,7 +55,7 @@ pub enum ChannelError {
     #[error("cannot open {services}: {reason}")]
     Join { services: String, reason: String },
     /// Another process holds this role on the prefix.
-    #[error("another {role} already runs on prefix '{prefix}': service '{service}' admits one publisher and it has one ({source:?})")]
+    #[error("{}: service '{service}' admits one publisher and it has one ({source:?})", role.refused_on(prefix))]
     Claimed {
         role: Role,
         prefix: String,
@@ -303,6 +303,13 @@ impl Role {
             Role::Plant => "plant",
             Role::Controller => "controller",
         }
+    }
+
+    /// What a second process of this role on `prefix` is refused with:
+    /// the start of [`ChannelError::Claimed`]'s message, which a
+    /// supervisor reading the refused one's stderr can look for.
+    pub fn refused_on(self, prefix: &str) -> String {
+        format!("another {self} already runs on prefix '{prefix}'")
     }
 
     /// The other end of the loop.

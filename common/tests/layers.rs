@@ -126,3 +126,30 @@ fn the_layer_arrows_point_down() {
         );
     }
 }
+
+#[test]
+fn the_chaos_crate_stands_on_the_launcher_and_nothing_below_stands_on_it() {
+    let g = graph();
+    let chaos = &g["flexjoint-chaos"];
+    for below in ["flexjoint-launch", "common"] {
+        assert!(
+            chaos.contains(below),
+            "flexjoint-chaos on {below}: {chaos:?}"
+        );
+    }
+    assert!(!chaos.contains("bench"), "flexjoint-chaos on bench");
+    for lower in [
+        "flexjoint-control",
+        "flexjoint-rt",
+        "flexjoint-wire",
+        "flexjoint-report",
+        "flexjoint-runtime",
+        "common",
+        "flexjoint-launch",
+    ] {
+        assert!(
+            !reach(&g, lower).contains("flexjoint-chaos"),
+            "{lower} reaches flexjoint-chaos"
+        );
+    }
+}

@@ -93,10 +93,8 @@ impl LoggerCsv {
 mod tests {
     use super::*;
 
-    #[test]
-    fn rows_read_back_exactly_and_nan_without_telemetry() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("l.csv");
+    /// A cycle's plant state and its telemetry, every field its own value.
+    fn cycle() -> (PlantState, Telemetry) {
         let p = PlantState {
             seq: 7,
             sim_time: 0.007,
@@ -119,6 +117,14 @@ mod tests {
             compute_ns: 23,
             ..Default::default()
         };
+        (p, t)
+    }
+
+    #[test]
+    fn rows_read_back_exactly_and_nan_without_telemetry() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("l.csv");
+        let (p, t) = cycle();
         let mut csv = LoggerCsv::create(&path).unwrap();
         csv.write(&p, Some(&t));
         csv.write(&PlantState { seq: 8, ..p }, None);
@@ -151,6 +157,17 @@ mod tests {
             assert!(cell(1, name).is_nan(), "{name}");
         }
         assert_eq!((cell(1, "seq"), cell(1, "t_send_ns")), (8.0, 0.0));
+    }
+
+    #[test]
+    fn every_line_reads_back_through_the_report_crates_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("l.csv");
+        let (p, t) = cycle();
+        let mut csv = LoggerCsv::create(&path).unwrap();
+        csv.write(&p, Some(&t));
+        csv.write(&PlantState { seq: 8, ..p }, None);
+        assert!(csv.finish().1.is_none());
 
         // The report crate's definition reads every line back as written.
         use common::report::logger_csv::{LoggerRow, COLUMNS};

@@ -695,6 +695,23 @@ pub fn install_once(
     std::fs::write(&done, what).map_err(|e| format!("{}: {e}", done.display()))
 }
 
+/// A logger CSV's rows, read through the report crate's definition
+/// ([`common::report::logger_csv`]): its header is that one, and every
+/// line after it is a whole row (a bad cell panics naming its column).
+pub fn read_logger_rows(path: &Path) -> Vec<common::report::logger_csv::LoggerRow> {
+    use common::report::logger_csv::{LoggerRow, HEADER};
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(HEADER), "{}", path.display());
+    lines
+        .enumerate()
+        .map(|(i, l)| {
+            LoggerRow::parse(l).unwrap_or_else(|e| panic!("{} line {}: {e}", path.display(), i + 2))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::install_once;

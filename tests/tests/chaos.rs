@@ -55,6 +55,20 @@ fn a_seeded_minute_of_chaos_keeps_every_invariant_and_accounts_every_cycle() {
         doc["schedule"]["injections"].as_array().unwrap().len(),
         planned.len()
     );
+    // chaos.json reads as the library's report, and its schedule is the
+    // one the same options draw.
+    let typed: flexjoint_chaos::ChaosReport =
+        common::report::document::read(&dir.path().join(flexjoint_chaos::CHAOS_REPORT)).unwrap();
+    let options = flexjoint_chaos::ChaosOptions {
+        duration_s: 50.0,
+        seed: 3,
+        ..Default::default()
+    };
+    assert_eq!(typed.schedule, options.schedule().unwrap());
+    assert!(typed
+        .done
+        .iter()
+        .all(|d| d.kind == typed.schedule.injections[d.id].kind));
     // Every invariant holds.
     assert_eq!(doc["violations"], serde_json::json!([]), "{out}");
     assert_eq!(run.status.code(), Some(0), "{out}\n{err}");

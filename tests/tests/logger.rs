@@ -2,8 +2,7 @@
 //! the controller recorded, row for row; it can join and leave a running
 //! loop; a signal ends it with everything flushed.
 
-use integration_tests::bin;
-use std::path::Path;
+use integration_tests::{bin, read_logger_rows};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -11,28 +10,6 @@ use std::time::Duration;
 use common::report::{self, PairSummary};
 
 static ONE_LOOP: Mutex<()> = Mutex::new(());
-
-/// The logger's CSV as (header, rows of cells).
-fn read_logger(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let header = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r
-        .records()
-        .map(|rec| rec.unwrap().iter().map(String::from).collect())
-        .collect();
-    (header, rows)
-}
-
-fn col(header: &[String], name: &str) -> usize {
-    header
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name}"))
-}
-
-fn f(cell: &str) -> f64 {
-    cell.parse().unwrap()
-}
 
 #[test]
 fn logger_output_matches_the_plant_state_stream_row_for_row() {
@@ -61,47 +38,37 @@ fn logger_output_matches_the_plant_state_stream_row_for_row() {
 
     let plant = report::read_plant_csv(&dir.path().join("plant-trajectory.csv")).unwrap();
     let tel = report::read_telemetry_csv(&dir.path().join("controller-telemetry.csv")).unwrap();
-    let (h, rows) = read_logger(&dir.path().join("logger.csv"));
+    let rows = read_logger_rows(&dir.path().join("logger.csv"));
     assert_eq!(lg.rows_written, rows.len() as u64);
     // Started before the plant, with buffers far larger than a drain
     // interval: it lost nothing of plant-state, so every row is there.
     assert_eq!(lg.plant_state.missed, 0, "{lg:?}");
     assert_eq!(lg.plant_state.first_seq, Some(0), "{lg:?}");
     assert_eq!(rows.len(), plant.len());
-    let c = |n: &str| col(&h, n);
     for (row, p) in rows.iter().zip(&plant) {
-        let seq: u64 = row[c("seq")].parse().unwrap();
+        let seq = row.seq;
         assert_eq!(seq, p.seq);
-        assert_eq!(f(&row[c("t")]), p.sim_time, "t at {seq}");
-        assert_eq!(f(&row[c("u")]), p.u, "u at {seq}");
-        for (i, name) in ["q1", "q1_dot", "q2", "q2_dot"].iter().enumerate() {
-            assert_eq!(f(&row[c(name)]), p.x[i], "{name} at {seq}");
-        }
-        assert_eq!(
-            row[c("flags")].parse::<u32>().unwrap(),
-            p.flags,
-            "flags at {seq}"
-        );
-        assert_eq!(row[c("t_sample_ns")].parse::<u64>().unwrap(), p.t_sample_ns);
-        assert_eq!(row[c("t_torque_ns")].parse::<u64>().unwrap(), p.t_torque_ns);
+        assert_eq!(row.t, p.sim_time, "t at {seq}");
+        assert_eq!(row.u, p.u, "u at {seq}");
+        assert_eq!(row.x, p.x, "q1, q1_dot, q2, q2_dot at {seq}");
+        assert_eq!(row.flags, p.flags, "flags at {seq}");
+        assert_eq!(row.t_sample_ns, p.t_sample_ns);
+        assert_eq!(row.t_torque_ns, p.t_torque_ns);
     }
     // Telemetry joined by sequence number, equal to the controller's record.
     let by_seq: std::collections::BTreeMap<u64, &common::msg::Telemetry> =
         tel.iter().map(|t| (t.seq, t)).collect();
     let mut joined = 0;
     for row in &rows {
-        let seq: u64 = row[c("seq")].parse().unwrap();
+        let seq = row.seq;
         match by_seq.get(&seq) {
             Some(t) => {
-                assert_eq!(f(&row[c("eta")]), t.eta, "eta at {seq}");
-                assert_eq!(f(&row[c("z_hat3")]), t.z_hat[2], "z_hat3 at {seq}");
-                assert_eq!(row[c("t_send_ns")].parse::<u64>().unwrap(), t.t_send_ns);
+                assert_eq!(row.eta, t.eta, "eta at {seq}");
+                assert_eq!(row.z_hat[2], t.z_hat[2], "z_hat3 at {seq}");
+                assert_eq!(row.t_send_ns, t.t_send_ns);
                 joined += 1;
             }
-            None => assert!(
-                f(&row[c("eta")]).is_nan(),
-                "row {seq} has telemetry nobody sent"
-            ),
+            None => assert!(row.eta.is_nan(), "row {seq} has telemetry nobody sent"),
         }
     }
     // Whatever telemetry the logger lacks, it accounts for: samples before
@@ -177,17 +144,14 @@ fn logger_joins_and_leaves_a_running_loop_and_flushes_on_sigint() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("late.csv.json")).unwrap())
             .unwrap();
     assert_eq!(report["end_reason"], "signal");
-    let (h, rows) = read_logger(&csv_path);
+    let rows = read_logger_rows(&csv_path);
     assert!(
         rows.len() > 200,
         "only {} rows in a second at 1 kHz",
         rows.len()
     );
     assert_eq!(report["rows_written"].as_u64().unwrap(), rows.len() as u64);
-    let seqs: Vec<u64> = rows
-        .iter()
-        .map(|r| r[col(&h, "seq")].parse().unwrap())
-        .collect();
+    let seqs: Vec<u64> = rows.iter().map(|r| r.seq).collect();
     // It joined late and left early: a contiguous stretch of the middle.
     let plant = report::read_plant_csv(&dir.path().join("pair/plant-trajectory.csv")).unwrap();
     assert!(
@@ -200,6 +164,6 @@ fn logger_joins_and_leaves_a_running_loop_and_flushes_on_sigint() {
         "gaps in what it recorded"
     );
     for (row, seq) in rows.iter().zip(&seqs) {
-        assert_eq!(f(&row[col(&h, "q2")]), plant[*seq as usize].x[2]);
+        assert_eq!(row.x[2], plant[*seq as usize].x[2]);
     }
 }

@@ -83,13 +83,6 @@ impl Drop for Resume<'_> {
     }
 }
 
-/// The logger's CSV: the header and each row's cells.
-fn read_logger_csv(path: &Path) -> (Vec<String>, Vec<csv::StringRecord>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let header = r.headers().unwrap().iter().map(String::from).collect();
-    (header, r.records().map(Result::unwrap).collect())
-}
-
 #[test]
 fn a_stalled_logger_loses_only_its_own_samples_and_the_lockstep_loop_stays_exact() {
     let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
@@ -195,12 +188,8 @@ fn assert_logged_rows_are_the_plant_s(csv_path: &Path, counts: &Value, plant: &[
     let states = &counts["plant_state"];
     let missed = count(states, "missed");
     assert!(missed > 0, "the stall lost nothing: {counts}");
-    let (h, rows) = read_logger_csv(csv_path);
-    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
-    let seqs: Vec<u64> = rows
-        .iter()
-        .map(|r| r[col("seq")].parse().unwrap())
-        .collect();
+    let rows = integration_tests::read_logger_rows(csv_path);
+    let seqs: Vec<u64> = rows.iter().map(|r| r.seq).collect();
     assert_eq!(seqs.first(), Some(&0), "{counts}");
     assert_eq!(seqs.last(), Some(&(plant.len() as u64 - 1)), "{counts}");
     assert!(seqs.windows(2).all(|w| w[1] > w[0]), "seqs not increasing");
@@ -209,20 +198,16 @@ fn assert_logged_rows_are_the_plant_s(csv_path: &Path, counts: &Value, plant: &[
     assert_eq!(seqs.len() as u64 + missed, plant.len() as u64);
     assert_eq!(count(counts, "rows_written"), seqs.len() as u64);
     assert_eq!(count(states, "received"), seqs.len() as u64);
-    let f = |r: &csv::StringRecord, name: &str| -> f64 { r[col(name)].parse().unwrap() };
-    let n = |r: &csv::StringRecord, name: &str| -> u64 { r[col(name)].parse().unwrap() };
     for (r, &seq) in rows.iter().zip(&seqs) {
         let p = &plant[seq as usize];
-        assert_eq!(f(r, "t"), p.sim_time, "t at {seq}");
-        assert_eq!(f(r, "y"), p.x[2], "y at {seq}");
-        assert_eq!(f(r, "u"), p.u, "u at {seq}");
-        for (i, name) in ["q1", "q1_dot", "q2", "q2_dot"].iter().enumerate() {
-            assert_eq!(f(r, name), p.x[i], "{name} at {seq}");
-        }
-        assert_eq!(n(r, "flags"), u64::from(p.flags), "flags at {seq}");
-        assert_eq!(n(r, "miss_run"), u64::from(p.miss_run), "miss_run at {seq}");
-        assert_eq!(n(r, "t_sample_ns"), p.t_sample_ns, "t_sample_ns at {seq}");
-        assert_eq!(n(r, "t_torque_ns"), p.t_torque_ns, "t_torque_ns at {seq}");
+        assert_eq!(r.t, p.sim_time, "t at {seq}");
+        assert_eq!(r.y, p.x[2], "y at {seq}");
+        assert_eq!(r.u, p.u, "u at {seq}");
+        assert_eq!(r.x, p.x, "q1, q1_dot, q2, q2_dot at {seq}");
+        assert_eq!(r.flags, p.flags, "flags at {seq}");
+        assert_eq!(r.miss_run, p.miss_run, "miss_run at {seq}");
+        assert_eq!(r.t_sample_ns, p.t_sample_ns, "t_sample_ns at {seq}");
+        assert_eq!(r.t_torque_ns, p.t_torque_ns, "t_torque_ns at {seq}");
     }
 }
 

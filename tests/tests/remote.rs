@@ -279,12 +279,12 @@ fn python_logged_what_a_logged(
 ) {
     let mut r = csv::Reader::from_path(py_csv).unwrap();
     let py_header = r.headers().unwrap().clone();
-    let rust_header: Vec<&str> = a_header.split(',').collect();
+    assert_eq!(a_header, common::report::logger_csv::HEADER);
     // The columns both write, by name.
     let both: Vec<(usize, usize)> = py_header
         .iter()
         .enumerate()
-        .filter_map(|(i, name)| Some((i, rust_header.iter().position(|h| *h == name)?)))
+        .filter_map(|(i, name)| Some((i, common::report::logger_csv::column(name)?)))
         .collect();
     assert!(both.len() >= 20, "shared columns {both:?}");
     let mut seen = 0;

@@ -9,7 +9,8 @@
 use std::path::Path;
 use std::process::Command;
 
-const HEADER: &str = "seq,t,y,yr,u,q1,q1_dot,q2,q2_dot,z_hat1,z_hat2,z_hat3,z_hat4,theta1,theta2,theta3,theta4,eta,s,flags,miss_run,t_sample_ns,t_recv_ns,t_send_ns,t_torque_ns,compute_ns";
+use common::report::logger_csv::{COLUMNS, HEADER};
+
 /// The columns the telemetry fills (logger-proc's csv_out.rs).
 const TEL: [&str; 14] = [
     "yr",
@@ -227,4 +228,41 @@ fn a_value_or_a_loss_b_did_not_count_fails() {
             "{what}: {said}"
         );
     }
+}
+
+/// The quoted names in `text` after each `open` up to the next `close`.
+fn quoted_after(text: &str, open: &str, close: char) -> Vec<String> {
+    let mut names = Vec::new();
+    let mut rest = text;
+    while let Some(at) = rest.find(open) {
+        let tail = &rest[at + open.len()..];
+        let body = &tail[..tail.find(close).unwrap_or(tail.len())];
+        names.extend(body.split('"').skip(1).step_by(2).map(String::from));
+        rest = tail;
+    }
+    names
+}
+
+#[test]
+fn same_rows_py_names_only_columns_of_the_logger_csv_and_fills_the_telemetry_ones() {
+    let py = std::fs::read_to_string(
+        integration_tests::workspace().join("examples/remote/same_rows.py"),
+    )
+    .unwrap();
+    // The cells it reads of a row (`r["seq"]`), and its set of telemetry
+    // columns (`TEL = {...}`): each a column of the report crate's header.
+    let cells = quoted_after(&py, "r[", ']');
+    let tel = quoted_after(&py, "TEL = {", '}');
+    assert!(cells.contains(&"seq".to_string()), "{cells:?}");
+    for name in cells.iter().chain(&tel) {
+        assert!(
+            COLUMNS.contains(&name.as_str()),
+            "same_rows.py reads '{name}', no column of {HEADER}"
+        );
+    }
+    let mut tel: Vec<&str> = tel.iter().map(String::as_str).collect();
+    let mut ours = TEL.to_vec();
+    tel.sort_unstable();
+    ours.sort_unstable();
+    assert_eq!(tel, ours, "same_rows.py's TEL is this test's");
 }

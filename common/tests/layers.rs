@@ -157,3 +157,30 @@ fn the_study_s_threads_sampling_and_optimiser_are_not_bench_s() {
         assert!(g["flexjoint-study"].contains(only_the_study));
     }
 }
+
+#[test]
+fn the_chaos_crate_stands_on_the_launcher_and_nothing_below_stands_on_it() {
+    let g = graph();
+    let chaos = &g["flexjoint-chaos"];
+    for below in ["flexjoint-launch", "common"] {
+        assert!(
+            chaos.contains(below),
+            "flexjoint-chaos on {below}: {chaos:?}"
+        );
+    }
+    assert!(!chaos.contains("bench"), "flexjoint-chaos on bench");
+    for lower in [
+        "flexjoint-control",
+        "flexjoint-rt",
+        "flexjoint-wire",
+        "flexjoint-report",
+        "flexjoint-runtime",
+        "common",
+        "flexjoint-launch",
+    ] {
+        assert!(
+            !reach(&g, lower).contains("flexjoint-chaos"),
+            "{lower} reaches flexjoint-chaos"
+        );
+    }
+}

@@ -101,6 +101,9 @@ pub enum Failure {
     /// A loop that could not be launched, or that failed.
     #[error(transparent)]
     Launch(#[from] flexjoint_launch::LaunchError),
+    /// A recording that could not be replayed.
+    #[error(transparent)]
+    Replay(#[from] flexjoint_launch::replay::ReplayError),
     /// A loop that ran and left no summary.
     #[error("no summary: {0}")]
     NoSummary(#[from] flexjoint_launch::SummaryError),
@@ -158,6 +161,7 @@ impl Failure {
                 ChannelError::BadPrefix { .. },
             )) => 2,
             Failure::Launch(e) => e.exit_code(),
+            Failure::Replay(e) => e.exit_code(),
             Failure::Export(e) if e.is_refusal() => 2,
             Failure::Stopped { .. } => 130,
             _ => 1,

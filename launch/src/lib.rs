@@ -25,6 +25,7 @@ mod folder;
 mod logger;
 mod peers;
 mod record;
+pub mod replay;
 mod run;
 mod summarize;
 mod wait;

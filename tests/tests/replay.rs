@@ -157,7 +157,7 @@ fn a_changed_phi_diverges_at_the_first_cycle_and_says_so() {
                 "{file} missing: {out}{err}"
             );
         }
-        let doc: bench::commands::replay::report::ReplayJson =
+        let doc: flexjoint_launch::replay::ReplayJson =
             common::report::document::read(&dir.path().join("replay.json")).unwrap();
         assert!(!doc.identical);
         let d = doc.first_divergence.expect("it diverged");

@@ -7,20 +7,18 @@
 //! plant does not answer them: open loop), with a difference table and a
 //! plot. docs/replay.md.
 
-pub mod compare;
-mod drive;
-mod live;
 pub mod report;
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use common::cli::ParamArgs;
 use common::config::Config;
+use flexjoint_launch::replay::{self as library, Controller, Outcome, ReplayOptions};
 use flexjoint_recording::{Recording, RecordingError};
 
 use crate::failure::Difference;
 use crate::Failure;
-use compare::Outcome;
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {
@@ -49,15 +47,17 @@ pub struct ReplayArgs {
 pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
     let rec = Recording::open(&args.recording).map_err(refused)?;
     let (cfg, changes) = scenario(args, &rec)?;
-    if rec.trailer.first_seq > 0 {
-        return Err(Failure::input(
-            args.recording.display().to_string(),
-            format!(
-                "it starts at seq {} (the recorder joined a running loop): the controller's state before it is unknown, nothing can be replayed",
-                rec.trailer.first_seq
-            ),
-        ));
+    let opts = options(args, &changes)?;
+    report::say_recording(&rec, &changes, args.offline);
+    let outcome = library::replay(&rec, &cfg, &opts)?;
+    if let Some(dir) = &opts.out {
+        report::write(dir, &rec, &changes, &outcome)?;
     }
+    verdict(&outcome, &changes)
+}
+
+/// What to replay to, and where a whole replay's files go.
+fn options(args: &ReplayArgs, changes: &[String]) -> Result<ReplayOptions, Failure> {
     if !(args.answer_timeout.is_finite() && args.answer_timeout > 0.0) {
         return Err(Failure::flag(
             "--answer-timeout",
@@ -66,30 +66,23 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
         ));
     }
     let whole = !changes.is_empty() || args.out.is_some();
-    let out = whole.then(|| {
-        args.out
-            .clone()
-            .unwrap_or_else(|| flexjoint_launch::fresh_run_dir("replay"))
-    });
-    if let Some(dir) = &out {
-        std::fs::create_dir_all(dir).map_err(|e| Failure::io("create", dir, e))?;
-    }
-    report::say_recording(&rec, &changes, args.offline);
-    let outcome = if args.offline {
-        drive::replay(&rec, &mut drive::Offline::new(&cfg)?, whole)?
+    let controller = if args.offline {
+        Controller::InProcess
     } else {
-        let mut ctl = live::Live::start(&cfg, &rec, args.answer_timeout, out.as_deref())?;
-        let outcome = drive::replay(&rec, &mut ctl, whole);
-        // Ends controller-proc whatever the replay did.
-        let ended = ctl.finish(rec.trailer.rows);
-        let outcome = outcome?;
-        ended?;
-        outcome
+        Controller::Process {
+            answer_timeout: Duration::from_secs_f64(args.answer_timeout),
+            binary: None,
+        }
     };
-    if let Some(dir) = &out {
-        report::write(dir, &rec, &changes, &outcome)?;
-    }
-    verdict(&outcome, &changes)
+    Ok(ReplayOptions {
+        controller,
+        whole,
+        out: whole.then(|| {
+            args.out
+                .clone()
+                .unwrap_or_else(|| flexjoint_launch::fresh_run_dir("replay"))
+        }),
+    })
 }
 
 /// A recording refused as what it is (exit 2), or one that could not be read (1).
@@ -147,7 +140,7 @@ fn scenario(args: &ReplayArgs, rec: &Recording) -> Result<(Config, Vec<String>),
             format!("the recording runs at {} Hz", rec.meta.rate_hz),
         ));
     }
-    let changes = recorded.map_or_else(Vec::new, |r| compare::changes(&r, &cfg));
+    let changes = recorded.map_or_else(Vec::new, |r| library::changes(&r, &cfg));
     Ok((cfg, changes))
 }
 

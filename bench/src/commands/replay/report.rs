@@ -2,20 +2,15 @@
 //! replay the difference table (`differences.csv`, on screen), the JSON
 //! (`replay.json`) and the plot (`replay.png`: recorded and replayed u and ẑ).
 
-use std::borrow::Cow;
 use std::path::Path;
 
-use common::report::Document;
+use flexjoint_launch::replay::{self as library, Outcome, Point, Stats, SIGNALS};
 use flexjoint_recording::Recording;
 use plotters::prelude::*;
-use serde::{Deserialize, Serialize};
 
-use super::compare::{Divergence, Outcome, SignalStats, Stats, SIGNALS};
-use crate::render::{output, plot};
+use crate::render::plot;
 use crate::Failure;
 
-pub const DIFFERENCES: &str = "differences.csv";
-pub const REPLAY_JSON: &str = "replay.json";
 pub const REPLAY_PLOT: &str = "replay.png";
 
 /// One line about the recording, and what the replay changes, on stderr.
@@ -53,58 +48,13 @@ pub fn say_recording(rec: &Recording, changes: &[String], offline: bool) {
     );
 }
 
-/// replay.json: what was compared, the first divergence, each signal's.
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-pub struct ReplayJson {
-    pub schema_version: u32,
-    pub recording: String,
-    pub changes: Vec<String>,
-    pub identical: bool,
-    pub compared: u64,
-    pub skipped_as_live: u64,
-    pub stopped_at_lost_seq: Option<u64>,
-    pub first_divergence: Option<Divergence>,
-    pub cycles_per_s: f64,
-    pub signals: Vec<(Cow<'static, str>, SignalStats)>,
-}
-
-common::report::document!(ReplayJson, "bench replay's replay.json", 1);
-
-/// The table on screen, then the files.
+/// The files ([`library::write_files`]), then the table on screen and
+/// the plot.
 pub fn write(dir: &Path, rec: &Recording, changes: &[String], o: &Outcome) -> Result<(), Failure> {
-    let Some(stats) = &o.stats else {
+    let Some(stats) = library::write_files(dir, rec, changes, o)? else {
         return Ok(());
     };
     print_table(stats);
-    let csv = dir.join(DIFFERENCES);
-    let mut text = String::from("signal,max_abs,rms,at_seq,differing\n");
-    for (name, s) in SIGNALS.iter().zip(&stats.signals) {
-        text.push_str(&format!(
-            "{name},{:e},{:e},{},{}\n",
-            s.max_abs,
-            s.rms,
-            s.at_seq.map_or(String::new(), |q| q.to_string()),
-            s.differing
-        ));
-    }
-    std::fs::write(&csv, text).map_err(|e| Failure::io("write", &csv, e))?;
-    let json = ReplayJson {
-        schema_version: ReplayJson::SCHEMA_VERSION,
-        recording: rec.path.display().to_string(),
-        changes: changes.to_vec(),
-        identical: o.first.is_none(),
-        compared: o.compared,
-        skipped_as_live: o.skipped,
-        stopped_at_lost_seq: o.stopped_at,
-        first_divergence: o.first.clone(),
-        cycles_per_s: o.cycles_per_s(),
-        signals: SIGNALS
-            .iter()
-            .map(|s| Cow::Borrowed(*s))
-            .zip(stats.signals)
-            .collect(),
-    };
-    output::write_json(&dir.join(REPLAY_JSON), &json)?;
     let plot = dir.join(REPLAY_PLOT);
     draw(&plot, stats, changes).map_err(Failure::draw(&plot))?;
     println!("  table, plot and JSON in {}", dir.display());
@@ -144,7 +94,7 @@ fn draw(path: &Path, stats: &Stats, changes: &[String]) -> Result<(), Box<dyn st
     let areas = std::iter::once(&top).chain(panels.iter());
     let names = ["torque u (N·m)", "ẑ1", "ẑ2", "ẑ3", "ẑ4"];
     for (i, area) in areas.enumerate() {
-        let series = |pick: fn(&super::compare::Point) -> [f64; 5]| {
+        let series = |pick: fn(&Point) -> [f64; 5]| {
             stats
                 .points
                 .iter()

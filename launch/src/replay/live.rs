@@ -2,9 +2,8 @@
 //! plant in lockstep: one recorded sample out, its torque and telemetry
 //! back, the next sample.
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use common::channel::{self, Ipc, Kind, PubSubFactory, ServiceNames};
@@ -19,11 +18,16 @@ use flexjoint_recording::{Recording, Row};
 
 use super::compare::Answer;
 use super::drive::Replayed;
-use crate::failure::ChildProblem;
-use crate::Failure;
+use super::ReplayError;
+use crate::peers::{self, Peer, Tether};
+use crate::Role;
 
 /// How long controller-proc may take to start and join the services.
 const START_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// controller-proc's spec and its stderr, in the replay's folder.
+const SPEC: &str = "replay-spec.toml";
+const LOG: &str = "controller-proc.log";
 
 /// Fields drop in order: ports, services, node.
 struct Ports {
@@ -39,7 +43,7 @@ struct Ports {
 }
 
 impl Ports {
-    fn open(names: &ServiceNames) -> Result<Self, Failure> {
+    fn open(names: &ServiceNames) -> Result<Self, ReplayError> {
         let node = channel::node_for("replay", &[&names.sensor, &names.torque, &names.telemetry])?;
         let sensor_service = channel::pubsub(&node, &names.sensor, Kind::Loop)?;
         let torque_service = channel::pubsub(&node, &names.torque, Kind::Loop)?;
@@ -63,12 +67,12 @@ impl Ports {
     }
 }
 
-/// The controller-proc being replayed to.
+/// The controller-proc being replayed to, a peer of the launcher's.
 pub struct Live {
-    child: Child,
+    peer: Peer,
     ports: Ports,
     timeout_ns: u64,
-    /// Its spec and stderr; removed at the end unless it is `--out`.
+    /// Its spec and log; removed at the end unless it is the caller's.
     dir: PathBuf,
     keep_dir: bool,
     /// The seq after the last one sent.
@@ -76,44 +80,50 @@ pub struct Live {
 }
 
 impl Live {
-    /// Starts controller-proc with `cfg` on a prefix of its own and waits
+    /// Starts `binary` (a controller-proc) with `cfg` on a prefix of its
+    /// own, its spec and log in `out` (or a temporary folder), and waits
     /// until it has joined.
     pub fn start(
         cfg: &Config,
         rec: &Recording,
-        timeout_s: f64,
+        binary: &Path,
+        answer_timeout: Duration,
         out: Option<&Path>,
-    ) -> Result<Self, Failure> {
+    ) -> Result<Self, ReplayError> {
         let stamp = now_ns();
         let prefix = format!("replay-{}-{stamp}", std::process::id());
         let (dir, keep_dir) = match out {
             Some(d) => (d.to_path_buf(), true),
             None => (std::env::temp_dir().join(&prefix), false),
         };
-        std::fs::create_dir_all(&dir).map_err(|e| Failure::io("create", &dir, e))?;
+        std::fs::create_dir_all(&dir).map_err(ReplayError::io("create", &dir))?;
         let spec = spec(cfg, rec, &prefix);
-        let spec_path = dir.join("replay-spec.toml");
-        std::fs::write(&spec_path, spec.to_toml())
-            .map_err(|e| Failure::io("write", &spec_path, e))?;
+        let spec_path = dir.join(SPEC);
+        std::fs::write(&spec_path, spec.to_toml()).map_err(ReplayError::io("write", &spec_path))?;
         let names = ServiceNames::new(&prefix)?;
         // Subscribed before controller-proc starts: its first answer reaches us.
         let ports = Ports::open(&names)?;
-        let log = dir.join("controller-proc.log");
-        let child = Command::new(controller_binary()?)
-            .args(["--spec", &spec_path.display().to_string()])
-            .args(["--wait-for-plant", "30", "--plant-timeout", "60"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(File::create(&log).map_err(|e| Failure::io("create", &log, e))?)
-            .spawn()
-            .map_err(|e| Failure::Child {
-                program: "controller-proc",
-                why: ChildProblem::Start(e),
-            })?;
+        let args = [
+            "--spec",
+            &spec_path.display().to_string(),
+            "--wait-for-plant",
+            "30",
+            "--plant-timeout",
+            "60",
+        ]
+        .map(String::from);
+        let peer = peers::spawn(
+            Role::Controller.name(),
+            binary,
+            &args,
+            &dir,
+            LOG,
+            Tether::Free,
+        )?;
         let mut live = Self {
-            child,
+            peer,
             ports,
-            timeout_ns: (timeout_s * 1e9) as u64,
+            timeout_ns: answer_timeout.as_nanos().try_into().unwrap_or(u64::MAX),
             dir,
             keep_dir,
             next_seq: None,
@@ -122,10 +132,10 @@ impl Live {
         Ok(live)
     }
 
-    fn wait_joined(&mut self) -> Result<(), Failure> {
+    fn wait_joined(&mut self) -> Result<(), ReplayError> {
         let started = Instant::now();
         while !self.ports.joined() {
-            if let Some(status) = self.child.try_wait().ok().flatten() {
+            if let Some(status) = self.peer.child.try_wait().ok().flatten() {
                 return Err(self.failed(format!(
                     "controller-proc ended before the replay ({status})"
                 )));
@@ -138,21 +148,20 @@ impl Live {
         Ok(())
     }
 
-    /// `what`, with what controller-proc said.
-    fn failed(&self, what: impl Into<std::borrow::Cow<'static, str>>) -> Failure {
-        let log = std::fs::read_to_string(self.dir.join("controller-proc.log")).unwrap_or_default();
-        Failure::Child {
-            program: "controller-proc",
-            why: ChildProblem::Said {
-                what: what.into(),
-                stderr: log.trim_end().to_string(),
-            },
+    /// `what`, with what controller-proc said (all of it, if it ended).
+    fn failed(&mut self, what: impl Into<std::borrow::Cow<'static, str>>) -> ReplayError {
+        if self.peer.child.try_wait().ok().flatten().is_some() {
+            self.peer.join_reader();
+        }
+        ReplayError::Controller {
+            what: what.into(),
+            stderr: self.peer.stderr().trim_end().to_string(),
         }
     }
 
     /// Sends END (seq = the number of rows) and waits for controller-proc
     /// to end well.
-    pub fn finish(mut self, rows: u64) -> Result<(), Failure> {
+    pub fn finish(mut self, rows: u64) -> Result<(), ReplayError> {
         let end = SensorSample {
             seq: rows,
             t_sample_ns: now_ns(),
@@ -163,7 +172,7 @@ impl Live {
         let _ = channel::publish(&self.ports.sensor, end);
         let started = Instant::now();
         let status = loop {
-            match self.child.try_wait() {
+            match self.peer.child.try_wait() {
                 Ok(Some(status)) => break Some(status),
                 Ok(None) if started.elapsed() < Duration::from_secs(10) => {
                     std::thread::sleep(Duration::from_millis(2));
@@ -219,19 +228,19 @@ enum NotAnswered {
 }
 
 impl Replayed for Live {
-    fn answer(&mut self, row: &Row) -> Result<Answer, Failure> {
+    fn answer(&mut self, row: &Row) -> Result<Answer, ReplayError> {
         let mut sample = row.sample();
         sample.t_sample_ns = now_ns();
         sample.flags &= !flags::END;
-        channel::publish(&self.ports.sensor, sample).map_err(|e| Failure::Step {
-            step: "cannot publish a sample",
-            why: format!("seq {}: {e:?}", row.seq),
+        channel::publish(&self.ports.sensor, sample).map_err(|e| ReplayError::Publish {
+            seq: row.seq,
+            why: format!("{e:?}"),
         })?;
-        let deadline = now_ns() + self.timeout_ns;
-        let p = &self.ports;
-        let got = Self::wait_for(&p.torque, &mut self.child, row.seq, |t| t.seq, deadline)
-            .and_then(|torque| {
-                Self::wait_for(&p.telemetry, &mut self.child, row.seq, |t| t.seq, deadline)
+        let deadline = now_ns().saturating_add(self.timeout_ns);
+        let (p, child) = (&self.ports, &mut self.peer.child);
+        let got =
+            Self::wait_for(&p.torque, child, row.seq, |t| t.seq, deadline).and_then(|torque| {
+                Self::wait_for(&p.telemetry, child, row.seq, |t| t.seq, deadline)
                     .map(|tel| (torque, tel))
             });
         let (torque, tel) = got.map_err(|why| self.failed(format!("seq {}: {why}", row.seq)))?;
@@ -252,10 +261,12 @@ impl Replayed for Live {
 
 impl Drop for Live {
     fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
+        if self.peer.child.try_wait().ok().flatten().is_none() {
+            let _ = self.peer.child.kill();
+            let _ = self.peer.child.wait();
         }
+        // Its log is whole before its folder goes.
+        self.peer.join_reader();
         if !self.keep_dir {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
@@ -278,9 +289,4 @@ fn spec(cfg: &Config, rec: &Recording, prefix: &str) -> LoopSpec {
         scenario,
         ..LoopSpec::default()
     }
-}
-
-/// controller-proc, where the workspace build puts it.
-fn controller_binary() -> Result<PathBuf, Failure> {
-    Ok(common::cli::sibling_binary("controller-proc")?)
 }

@@ -8,16 +8,21 @@ use flexjoint_recording::{Recording, Row};
 use flexjoint_runtime::ControllerTask;
 
 use super::compare::{first_difference, Answer, Outcome, Stats};
-use crate::Failure;
+use super::ReplayError;
 
-/// A controller that answers one recorded sample at a time.
+/// A controller that answers one recorded sample at a time: [`Offline`],
+/// [`super::Live`], or one of your own.
 pub trait Replayed {
-    fn answer(&mut self, row: &Row) -> Result<Answer, Failure>;
+    fn answer(&mut self, row: &Row) -> Result<Answer, ReplayError>;
 }
 
 /// Feeds `rec` to `ctl`. Stops at the first difference, unless `whole`;
 /// always at the first row the recording lost.
-pub fn replay(rec: &Recording, ctl: &mut impl Replayed, whole: bool) -> Result<Outcome, Failure> {
+pub(crate) fn replay(
+    rec: &Recording,
+    ctl: &mut impl Replayed,
+    whole: bool,
+) -> Result<Outcome, ReplayError> {
     let started = Instant::now();
     let mut o = Outcome {
         compared: 0,
@@ -27,9 +32,9 @@ pub fn replay(rec: &Recording, ctl: &mut impl Replayed, whole: bool) -> Result<O
         stats: whole.then(|| Stats::new(rec.trailer.answered)),
         seconds: 0.0,
     };
-    let rows = rec.rows().map_err(super::refused)?;
+    let rows = rec.rows()?;
     for row in rows {
-        let row = row.map_err(super::refused)?;
+        let row = row?;
         if row.lost() || (row.answered() && !row.complete_answer()) {
             o.stopped_at = Some(row.seq);
             break;
@@ -65,7 +70,8 @@ pub struct Offline {
 }
 
 impl Offline {
-    pub fn new(cfg: &Config) -> Result<Self, Failure> {
+    /// The task of `cfg`'s controller, before its first sample.
+    pub fn new(cfg: &Config) -> Result<Self, ReplayError> {
         Ok(Self {
             task: ControllerTask::new(cfg)?,
             next_seq: None,
@@ -74,16 +80,11 @@ impl Offline {
 }
 
 impl Replayed for Offline {
-    fn answer(&mut self, row: &Row) -> Result<Answer, Failure> {
+    fn answer(&mut self, row: &Row) -> Result<Answer, ReplayError> {
         let sample = row.sample();
-        let t = self.task.sim_time(&sample).ok_or_else(|| {
-            Failure::input(
-                format!("seq {}", row.seq),
-                format!(
-                    "sim_time {} s is not seq × T at the replayed rate",
-                    sample.sim_time
-                ),
-            )
+        let t = self.task.sim_time(&sample).ok_or(ReplayError::SimTime {
+            seq: row.seq,
+            sim_time: sample.sim_time,
         })?;
         // As Runner::run_controller: coast over the gap, the law, then the observer.
         let coasted = self.next_seq.map_or(0, |expect| sample.seq - expect);

@@ -135,8 +135,7 @@ fn clocks(e: &Environment) -> Vec<Item> {
 fn memory(e: &Environment) -> Vec<Item> {
     let mut v = Vec::new();
     let memlock = e.memlock_limit_bytes;
-    // SAFETY: geteuid has no preconditions.
-    let root = unsafe { libc::geteuid() } == 0;
+    let root = common::rt::running_as_root();
     v.push(Item {
         item: Cow::Borrowed("memlock limit"),
         value: memlock.map_or("unlimited".into(), mib),

@@ -15,11 +15,7 @@ pub const DRAIN_EVERY: Duration = Duration::from_millis(100);
 /// Nice 19 for the calling thread (Linux applies `setpriority` to one
 /// thread): whatever it does yields to everything else on its core.
 pub fn be_gentle() {
-    // SAFETY: setpriority on the calling thread; raising nice needs no privilege.
-    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
-        eprintln!(
-            "bench: warning: cannot set nice 19: {}",
-            std::io::Error::last_os_error()
-        );
+    if let Err(e) = common::rt::set_nice(19) {
+        eprintln!("bench: warning: cannot set nice 19: {e}");
     }
 }

@@ -4,6 +4,13 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Whether this process runs as root (effective user 0): then
+/// `mlockall()` is not bound by the memlock limit (CAP_IPC_LOCK).
+pub fn running_as_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
 /// Cores the kernel has online (not only those this thread may run on).
 pub fn cores_online() -> usize {
     // SAFETY: sysconf has no memory effects.

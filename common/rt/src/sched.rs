@@ -116,6 +116,17 @@ pub fn keep_helpers_off(loop_cores: &[usize]) -> RtStep {
     }
 }
 
+/// Sets the calling thread's nice value (Linux applies `setpriority` to
+/// one thread): at 19, whatever it does yields to everything else on its
+/// core. Raising it needs no privilege.
+pub fn set_nice(nice: i32) -> std::io::Result<()> {
+    // SAFETY: setpriority on the calling thread, no pointers.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
 /// Whether `core` exists and may be used by this process.
 pub fn core_exists(core: usize) -> bool {
     core_affinity::get_core_ids()

@@ -31,6 +31,27 @@ pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }
 
+/// Spawns a thread named `name` that no signal is delivered to, so that
+/// SIGALRM, SIGINT and SIGTERM interrupt another thread's blocking call
+/// (a launcher's waitpid), not it. The mask is inherited: it is set around
+/// the spawn and restored after.
+pub fn spawn_deaf<T: Send + 'static>(
+    name: String,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> std::io::Result<std::thread::JoinHandle<T>> {
+    // SAFETY: plain sigset and pthread_sigmask calls on this thread's mask,
+    // restored right after the spawn.
+    unsafe {
+        let mut all: libc::sigset_t = std::mem::zeroed();
+        let mut old: libc::sigset_t = std::mem::zeroed();
+        libc::sigfillset(&mut all);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &all, &mut old);
+        let spawned = std::thread::Builder::new().name(name).spawn(f);
+        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        spawned
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,7 +48,9 @@ impl LiveStatus {
         let (subscribed, ready) = mpsc::channel();
         let (stop_t, bar_t) = (stop.clone(), bar.clone());
         let every = drain_interval(rate_hz);
-        let thread = spawn_deaf(move || {
+        // No signal lands on it: the launcher's SIGALRM ticks and SIGINT/SIGTERM
+        // must interrupt the main thread's waitpid.
+        let thread = common::rt::spawn_deaf("pair-live".into(), move || {
             watch::be_gentle();
             let watch = Watch::open(&names, "bench-pair-live", false);
             let _ = subscribed.send(watch.as_ref().err().map(|e| e.to_string()));
@@ -82,25 +84,6 @@ impl Drop for LiveStatus {
             t.thread().unpark();
             let _ = t.join();
         }
-    }
-}
-
-/// A thread that no signal is delivered to: the launcher's SIGALRM ticks
-/// and SIGINT/SIGTERM must interrupt the main thread's waitpid, not land
-/// here. The mask is inherited, so it is set around the spawn.
-fn spawn_deaf(f: impl FnOnce() + Send + 'static) -> std::io::Result<JoinHandle<()>> {
-    // SAFETY: plain sigset and pthread_sigmask calls on this thread's mask,
-    // restored right after the spawn.
-    unsafe {
-        let mut all: libc::sigset_t = std::mem::zeroed();
-        let mut old: libc::sigset_t = std::mem::zeroed();
-        libc::sigfillset(&mut all);
-        libc::pthread_sigmask(libc::SIG_BLOCK, &all, &mut old);
-        let spawned = std::thread::Builder::new()
-            .name("pair-live".into())
-            .spawn(f);
-        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
-        spawned
     }
 }
 

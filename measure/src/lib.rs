@@ -29,6 +29,7 @@
 pub mod cyclictest;
 mod error;
 pub mod jitter;
+pub mod link;
 pub mod pingpong;
 pub mod transports;
 

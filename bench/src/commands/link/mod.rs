@@ -1,33 +1,24 @@
 //! `bench link`: what a link between two iceoryx2 domains (iceoryx2's
-//! `iox2 link tunnel zenoh`, docs/remote.md) does to the loop's samples.
-//!
-//! Run on the remote domain, it subscribes to `<prefix>/sensor` and
-//! `<prefix>/plant-state` as a logger does, drains them every `--poll-us`,
-//! and for `--duration` s from the first sample (or until the plant's END)
-//! records each sample's one-way delay (arrival − `t_sample_ns`), the
-//! samples received, the seqs lost and the throughput ([`stats`]). Run on
-//! the loop's own domain it gives the same figures without the link: the
-//! baseline. The delay is a difference of two CLOCK_MONOTONIC stamps,
-//! meaningful only when both come from one machine ([`stats::CLOCK_NOTE`]).
+//! `iox2 link tunnel zenoh`, docs/remote.md) does to the loop's samples,
+//! measured by [`flexjoint_measure::link`]: run on the remote domain, it
+//! subscribes to `<prefix>/sensor` and `<prefix>/plant-state` as a logger
+//! does, drains them every `--poll-us`, and for `--duration` s from the
+//! first sample (or until the plant's END) records each sample's one-way
+//! delay, the samples received, the seqs lost and the throughput; run on
+//! the loop's own domain it gives the baseline. The delay is meaningful
+//! only when both clocks are one machine's ([`CLOCK_NOTE`]).
 
-pub mod ports;
 pub mod ready;
-pub mod stats;
 
-use std::borrow::Cow;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::channel::{self, ServiceNames};
-use common::report::Document;
-use serde::{Deserialize, Serialize};
+pub use flexjoint_measure::link::{Ended, Report};
+use flexjoint_measure::link::{
+    Figures, LinkError, LinkOptions, Meter, CLOCK_NOTE, PLANT_STATE_NOTE,
+};
 
 use crate::Failure;
-use ports::Ports;
-use stats::{Figures, Link, CLOCK_NOTE, PLANT_STATE_NOTE};
-
-/// How long to wait after END for the last plant-state (two services need
-/// not keep their order across a link).
-const AFTER_END: Duration = Duration::from_secs(1);
 
 #[derive(clap::Args)]
 pub struct LinkArgs {
@@ -52,36 +43,6 @@ pub struct LinkArgs {
     #[arg(long)]
     pub json: bool,
 }
-
-/// Why the measurement ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ended {
-    Duration,
-    /// The plant's END sample (and its last plant-state, or 1 s after END).
-    End,
-    /// Nothing for --loop-timeout.
-    Silence,
-    Signal,
-}
-
-/// What `--json` prints.
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-pub struct Report {
-    pub schema_version: u32,
-    pub prefix: String,
-    pub clock: Cow<'static, str>,
-    pub poll_us: u64,
-    /// From the first sample to the end (s).
-    pub measured_s: f64,
-    pub ended_by: Ended,
-    pub end_seq: Option<u64>,
-    pub sensor: Figures,
-    pub plant_state: Figures,
-    pub plant_state_note: Cow<'static, str>,
-}
-
-common::report::document!(Report, "bench link --json", 1);
 
 pub fn validate(args: &LinkArgs) -> Result<(), Failure> {
     let checks = [
@@ -113,28 +74,20 @@ pub fn run(args: &LinkArgs) -> Result<(), Failure> {
     validate(args)?;
     let names = ServiceNames::new(&args.prefix)?;
     common::rt::install_stop_handler();
-    let ports = Ports::open(&names)?;
+    let meter = Meter::open(&names)?;
     // A start barrier for whoever starts the loop after this (tests, scripts).
     common::say!(
         "bench link: subscribed to {}/{{sensor,plant-state}}",
         args.prefix
     );
-    let mut link = Link::new();
-    wait_for_loop(args, &ports, &mut link)?;
-    let started = Instant::now();
-    let ended_by = measure(args, &ports, &mut link, started)?;
-    let report = Report {
-        schema_version: Report::SCHEMA_VERSION,
+    let opts = LinkOptions {
         prefix: args.prefix.clone(),
-        clock: Cow::Borrowed(CLOCK_NOTE),
-        poll_us: args.poll_us,
-        measured_s: started.elapsed().as_secs_f64(),
-        ended_by,
-        end_seq: link.end_seq,
-        sensor: link.sensor.figures(),
-        plant_state: link.plant_state.figures(),
-        plant_state_note: Cow::Borrowed(PLANT_STATE_NOTE),
+        duration: Duration::from_secs_f64(args.duration),
+        poll: Duration::from_micros(args.poll_us),
+        wait_for_loop: Duration::from_secs_f64(args.wait_for_loop),
+        loop_timeout: Duration::from_secs_f64(args.loop_timeout),
     };
+    let report = meter.run(&opts).map_err(|e| failure(e, args))?;
     if args.json {
         let json = serde_json::to_string_pretty(&report).map_err(|source| Failure::Json {
             what: "the figures",
@@ -144,78 +97,26 @@ pub fn run(args: &LinkArgs) -> Result<(), Failure> {
     } else {
         print_table(&report);
     }
-    if ended_by == Ended::Signal {
+    if report.ended_by == Ended::Signal {
         return Err(Failure::Stopped { then: None });
     }
     Ok(())
 }
 
-fn pause(args: &LinkArgs) {
-    if args.poll_us > 0 {
-        std::thread::sleep(Duration::from_micros(args.poll_us));
-    }
-}
-
-/// Until the first sample, polling as the measurement will.
-fn wait_for_loop(args: &LinkArgs, ports: &Ports, link: &mut Link) -> Result<(), Failure> {
-    let waiting = Instant::now();
-    while ports.drain(link)? == 0 {
-        if common::rt::stop_requested() {
-            return Err(Failure::Stopped {
-                then: Some(" before any sample".into()),
-            });
-        }
-        if waiting.elapsed().as_secs_f64() >= args.wait_for_loop {
-            let why = if ports.publishers() > 0 {
-                "a publisher is there (the plant, or a link's relay) but sent nothing"
-            } else {
-                "no publisher: no loop on this domain, and no link bridging one (docs/remote.md)"
-            };
-            return Err(Failure::NotWithin {
-                what: format!(
-                    "no sample on '{}/sensor' nor '{}/plant-state'",
-                    args.prefix, args.prefix
-                ),
-                within_s: args.wait_for_loop,
-                why: format!(": {why}").into(),
-            });
-        }
-        pause(args);
-    }
-    Ok(())
-}
-
-/// Drains until --duration, END, silence or a signal.
-fn measure(
-    args: &LinkArgs,
-    ports: &Ports,
-    link: &mut Link,
-    started: Instant,
-) -> Result<Ended, Failure> {
-    let span = Duration::from_secs_f64(args.duration);
-    let silence = Duration::from_secs_f64(args.loop_timeout);
-    let mut last_sample = Instant::now();
-    let mut end_seen: Option<Instant> = None;
-    loop {
-        if link.complete() || end_seen.is_some_and(|t| t.elapsed() >= AFTER_END) {
-            return Ok(Ended::End);
-        }
-        if args.duration > 0.0 && started.elapsed() >= span {
-            return Ok(Ended::Duration);
-        }
-        if common::rt::stop_requested() {
-            return Ok(Ended::Signal);
-        }
-        if last_sample.elapsed() >= silence {
-            return Ok(Ended::Silence);
-        }
-        pause(args);
-        if ports.drain(link)? > 0 {
-            last_sample = Instant::now();
-        }
-        if link.end_seq.is_some() && end_seen.is_none() {
-            end_seen = Some(Instant::now());
-        }
+/// The measurement's failure in the command's words.
+fn failure(e: LinkError, args: &LinkArgs) -> Failure {
+    match e {
+        LinkError::Channel(e) => e.into(),
+        LinkError::Stopped => Failure::Stopped {
+            then: Some(" before any sample".into()),
+        },
+        LinkError::NoSample {
+            prefix, publisher, ..
+        } => Failure::NotWithin {
+            what: format!("no sample on '{prefix}/sensor' nor '{prefix}/plant-state'"),
+            within_s: args.wait_for_loop,
+            why: format!(": {}", flexjoint_measure::link::no_sample_why(publisher)).into(),
+        },
     }
 }
 

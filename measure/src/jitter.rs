@@ -60,6 +60,26 @@ pub struct Wakeups {
     pub gaps: Gaps,
 }
 
+impl Wakeups {
+    /// The histogram in cyclictest's format (`<µs> <count>` for the
+    /// non-empty buckets, then its summary lines), so that what reads
+    /// cyclictest's output reads this tool's too.
+    pub fn cyclictest_text(&self) -> String {
+        let mut text = String::from("# latency (µs)  count\n");
+        for (us, n) in self.bins.iter().enumerate().filter(|(_, n)| **n > 0) {
+            text.push_str(&format!("{us:06} {n}\n"));
+        }
+        text.push_str(&format!("# Min Latencies: {:05}\n", self.min / 1000));
+        text.push_str(&format!(
+            "# Avg Latencies: {:05}\n",
+            (self.avg / 1000.0) as u64
+        ));
+        text.push_str(&format!("# Max Latencies: {:05}\n", self.max / 1000));
+        text.push_str(&format!("# Histogram Overflows: {:05}\n", self.overflow));
+        text
+    }
+}
+
 /// What to time.
 pub struct Plan {
     pub period_ns: u64,
@@ -137,4 +157,36 @@ pub fn measure(plan: &Plan, progress: &(dyn Fn(u64) + Sync)) -> Wakeups {
         w.avg = sum as f64 / w.done as f64;
     }
     w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cyclictest_text_reads_back_as_cyclictest_output() {
+        let mut bins = vec![0u64; 100];
+        (bins[3], bins[7]) = (98, 2);
+        let w = Wakeups {
+            done: 101,
+            bins,
+            overflow: 1,
+            hist: LatencyHistogram::new(),
+            min: 3_200,
+            max: 150_000,
+            avg: 3_900.0,
+            gaps: Gaps {
+                count: 0,
+                total_ns: 0,
+                longest_ns: 0,
+                lengths: LatencyHistogram::new(),
+            },
+        };
+        let text = w.cyclictest_text();
+        assert!(text.contains("000003 98\n000007 2\n"), "{text}");
+        assert!(text.ends_with("# Histogram Overflows: 00001\n"), "{text}");
+        let d = crate::cyclictest::parse(&text, 100).unwrap();
+        assert_eq!((d.count, d.overflow), (101, 1));
+        assert_eq!((d.p50_us, d.p99_us, d.max_us), (3.0, 7.0, 150.0));
+    }
 }

@@ -32,6 +32,7 @@ pub mod jitter;
 pub mod link;
 pub mod pingpong;
 pub mod transports;
+pub mod vs_cyclictest;
 
 pub use error::MeasureError;
 

@@ -3,7 +3,6 @@
 
 pub mod vs_cyclictest;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use common::cli::CoreArg;
@@ -252,7 +251,8 @@ fn write(
     if args.wait == JitterWait::Spin {
         hgrm(files::CPU_GAPS_HISTOGRAM, &gaps.lengths)?;
     }
-    write_cyclictest(&dir.join(files::JITTER_TEXT), w)?;
+    let text = dir.join(files::JITTER_TEXT);
+    std::fs::write(&text, w.cyclictest_text()).map_err(|e| Failure::io("write", &text, e))?;
     plot::wakeup_histogram(
         &dir.join(files::JITTER_PLOT),
         &format!(
@@ -261,20 +261,4 @@ fn write(
         ),
         &w.bins,
     )
-}
-
-/// cyclictest's histogram format: "<µs> <count>", non-empty buckets.
-fn write_cyclictest(path: &Path, w: &Wakeups) -> Result<(), Failure> {
-    let file = std::fs::File::create(path).map_err(|e| Failure::io("create", path, e))?;
-    let mut f = std::io::BufWriter::new(file);
-    let mut line = |text: String| writeln!(f, "{text}").map_err(|e| Failure::io("write", path, e));
-    line("# latency (µs)  count".into())?;
-    for (us, n) in w.bins.iter().enumerate().filter(|(_, n)| **n > 0) {
-        line(format!("{us:06} {n}"))?;
-    }
-    line(format!("# Min Latencies: {:05}", w.min / 1000))?;
-    line(format!("# Avg Latencies: {:05}", (w.avg / 1000.0) as u64))?;
-    line(format!("# Max Latencies: {:05}", w.max / 1000))?;
-    line(format!("# Histogram Overflows: {:05}", w.overflow))?;
-    f.flush().map_err(|e| Failure::io("write", path, e))
 }

@@ -6,63 +6,14 @@
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use common::report::{self as files, Document};
-use common::rt::CpuLatency;
-use serde::{Deserialize, Serialize};
+use common::report as files;
 
 use super::JitterArgs;
 use crate::failure::ChildProblem;
 use crate::render::output;
 use crate::Failure;
 use flexjoint_measure::cyclictest::{self, Distribution, Settings};
-
-/// One round: cyclictest, then bench jitter.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Round {
-    pub cyclictest: Distribution,
-    pub bench: Distribution,
-}
-
-/// vs-cyclictest.json: the settings, every round, the medians and ratios.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct VsCyclictest {
-    pub schema_version: u32,
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    pub core: String,
-    pub fifo_priority: Option<i32>,
-    pub cpu_latency: CpuLatency,
-    pub cyclictest_args: Vec<String>,
-    pub rounds: Vec<Round>,
-    pub median: Medians,
-    pub ratio: Ratio,
-}
-
-/// The medians over the rounds, by tool.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Medians {
-    pub cyclictest: Percentiles,
-    pub bench: Percentiles,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Percentiles {
-    pub p50_us: f64,
-    pub p99_us: f64,
-}
-
-/// bench jitter's median over cyclictest's.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Ratio {
-    pub p50: f64,
-    pub p99: f64,
-}
-
-common::report::document!(
-    VsCyclictest,
-    "bench jitter --vs-cyclictest's vs_cyclictest.json",
-    1
-);
+pub use flexjoint_measure::vs_cyclictest::{Round, VsCyclictest};
 
 pub fn run(args: &JitterArgs) -> Result<(), Failure> {
     super::validate(args)?;
@@ -133,12 +84,8 @@ fn bench_round(args: &JitterArgs, dir: &Path) -> Result<Distribution, Failure> {
 }
 
 fn report(args: &JitterArgs, s: &Settings, rounds: &[Round], out: &Path) -> Result<(), Failure> {
-    // Nearest rank: with an even count of rounds, the lower middle one.
-    let med =
-        |f: fn(&Round) -> f64| common::quantile::median(rounds.iter().map(f)).unwrap_or(f64::NAN);
-    let (c50, c99) = (med(|r| r.cyclictest.p50_us), med(|r| r.cyclictest.p99_us));
-    let (b50, b99) = (med(|r| r.bench.p50_us), med(|r| r.bench.p99_us));
-    let (r50, r99) = (b50 / c50.max(1.0), b99 / c99.max(1.0));
+    let doc = VsCyclictest::compare(s, args.core.to_string(), rounds.to_vec());
+    let (c, b, r) = (&doc.median.cyclictest, &doc.median.bench, &doc.ratio);
     println!(
         "bench jitter vs cyclictest: {} Hz, {} s a run, core {}, {}, PM QoS {}, {} rounds alternated",
         args.rate,
@@ -157,29 +104,9 @@ fn report(args: &JitterArgs, s: &Settings, rounds: &[Round], out: &Path) -> Resu
         println!("  {:<8}{:>22}{:>26}", k + 1, d(&r.cyclictest), d(&r.bench));
     }
     println!(
-        "\n  medians: cyclictest p50 {c50} p99 {c99}; bench jitter p50 {b50} p99 {b99}; ratio bench/cyclictest p50 {r50:.2}, p99 {r99:.2} (goal: within 10 %)"
+        "\n  medians: cyclictest p50 {} p99 {}; bench jitter p50 {} p99 {}; ratio bench/cyclictest p50 {:.2}, p99 {:.2} (goal: within 10 %)",
+        c.p50_us, c.p99_us, b.p50_us, b.p99_us, r.p50, r.p99
     );
-    let doc = VsCyclictest {
-        schema_version: VsCyclictest::SCHEMA_VERSION,
-        rate_hz: args.rate,
-        duration_s: args.duration,
-        core: args.core.to_string(),
-        fifo_priority: s.fifo,
-        cpu_latency: args.cpu_latency,
-        cyclictest_args: cyclictest::args(s),
-        rounds: rounds.to_vec(),
-        median: Medians {
-            cyclictest: Percentiles {
-                p50_us: c50,
-                p99_us: c99,
-            },
-            bench: Percentiles {
-                p50_us: b50,
-                p99_us: b99,
-            },
-        },
-        ratio: Ratio { p50: r50, p99: r99 },
-    };
     let path = out.join(files::VS_CYCLICTEST_REPORT);
     output::write_json(&path, &doc)?;
     println!("  results in {}", out.display());

@@ -1,11 +1,14 @@
 //! Watching a running loop from the wire, as a logger does (the loop never
 //! waits for it): the subscribers ([`ports`]), the pure statistics they are
-//! drained into ([`stats`]) and their one-line texts ([`text`]). `bench
+//! drained into ([`stats`]), their one-line texts ([`text`]), the live
+//! plots' points ([`trace`]) and a snapshot's collection ([`collect`]). `bench
 //! top` draws them; `bench pair` shows a line of them while it waits.
 
+pub mod collect;
 pub mod ports;
 pub mod stats;
 pub mod text;
+pub mod trace;
 
 use std::time::Duration;
 

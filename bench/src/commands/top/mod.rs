@@ -12,11 +12,12 @@
 
 mod ui;
 
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::time::{Duration, Instant};
 
 use common::channel::{self, ServiceNames};
 
+use crate::watch::collect::{collect, follow, Collected};
 use crate::watch::ports::Watch;
 use crate::watch::stats::{Stats, TracePoint};
 use crate::watch::{be_gentle, text, DRAIN_EVERY};
@@ -68,9 +69,12 @@ pub fn run(args: &TopArgs) -> Result<(), Failure> {
 /// `--once`: wait for a loop, collect, print one snapshot.
 fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
     let mut stats = Stats::new();
-    let waiting = Instant::now();
-    while watch.drain(&mut stats)? == 0 {
-        if waiting.elapsed().as_secs_f64() >= args.timeout_s {
+    let within = Duration::from_secs_f64(args.timeout_s);
+    let span = Duration::from_secs_f64(args.for_s);
+    let collected_s = match collect(watch, &mut stats, within, span)? {
+        Collected::For(s) => s,
+        Collected::Stopped => return Err(Failure::Stopped { then: None }),
+        Collected::NoLoop => {
             return Err(Failure::flag(
                 "--prefix",
                 &args.prefix,
@@ -83,23 +87,10 @@ fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
                         " (start one with `bench pair --prefix ...`)"
                     }
                 ),
-            ));
+            ))
         }
-        stopped()?;
-        std::thread::sleep(DRAIN_EVERY);
-    }
-    let collecting = Instant::now();
-    let span = Duration::from_secs_f64(args.for_s);
-    while collecting.elapsed() < span {
-        stopped()?;
-        std::thread::sleep(DRAIN_EVERY.min(span.saturating_sub(collecting.elapsed())));
-        watch.drain(&mut stats)?;
-    }
-    let snap = stats.snapshot(
-        &args.prefix,
-        watch.loop_seen(),
-        collecting.elapsed().as_secs_f64(),
-    );
+    };
+    let snap = stats.snapshot(&args.prefix, watch.loop_seen(), collected_s);
     if args.json {
         let json = serde_json::to_string_pretty(&snap).map_err(|source| Failure::Json {
             what: "the snapshot",
@@ -112,44 +103,9 @@ fn once(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
     Ok(())
 }
 
-fn stopped() -> Result<(), Failure> {
-    if common::rt::stop_requested() {
-        Err(Failure::Stopped { then: None })
-    } else {
-        Ok(())
-    }
-}
-
-/// No terminal: one line a second, as cyclictest; a line that did not
-/// change (no loop, or the loop gone) is said once.
+/// No terminal: one line a second ([`follow`]).
 fn lines(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
-    let mut stats = Stats::new();
-    let started = Instant::now();
-    let mut next = started + Duration::from_secs(1);
-    let mut said = String::new();
-    let mut out = std::io::stdout();
-    while !common::rt::stop_requested() {
-        std::thread::sleep(DRAIN_EVERY);
-        watch.drain(&mut stats)?;
-        if Instant::now() < next {
-            continue;
-        }
-        next += Duration::from_secs(1);
-        let snap = stats.snapshot(
-            &args.prefix,
-            watch.loop_seen(),
-            started.elapsed().as_secs_f64(),
-        );
-        let line = text::line(&snap);
-        if line != said {
-            // A reader that went away ends top, quietly.
-            if writeln!(out, "{line}").and_then(|_| out.flush()).is_err() {
-                return Ok(());
-            }
-            said = line;
-        }
-    }
-    Ok(())
+    Ok(follow(watch, &args.prefix, &mut std::io::stdout())?)
 }
 
 /// Leaves the alternate screen and raw mode however the screen ends.

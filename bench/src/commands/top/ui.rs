@@ -12,6 +12,7 @@ use ratatui::Frame;
 
 use crate::watch::stats::{Snapshot, TracePoint, LEGS, WINDOW_S};
 use crate::watch::text::{sci, us};
+use crate::watch::trace::{self, envelope};
 
 /// What one frame shows.
 pub struct View<'a> {
@@ -208,56 +209,14 @@ fn draw_plots(frame: &mut Frame, area: Rect, trace: &[TracePoint]) {
     );
 }
 
-/// `value` of the trace as the lowest and highest point of each of
-/// `columns` slices, in time order: the plot keeps its spikes with a few
-/// points per column.
-fn envelope(
-    trace: &[TracePoint],
-    columns: usize,
-    value: fn(&TracePoint) -> f64,
-) -> Vec<(f64, f64)> {
-    let per = trace.len().div_ceil(columns.max(1)).max(1);
-    let mut out = Vec::with_capacity(2 * columns);
-    for slice in trace.chunks(per) {
-        let at = |p: &TracePoint| (p.t, value(p));
-        let lo = slice.iter().map(at).min_by(|a, b| a.1.total_cmp(&b.1));
-        let hi = slice.iter().map(at).max_by(|a, b| a.1.total_cmp(&b.1));
-        if let (Some(lo), Some(hi)) = (lo, hi) {
-            let (a, b) = if lo.0 <= hi.0 { (lo, hi) } else { (hi, lo) };
-            out.push(a);
-            if b != a {
-                out.push(b);
-            }
-        }
-    }
-    out
-}
-
 fn chart<'a>(
     sets: Vec<Dataset<'a>>,
     title: &'a str,
     trace: &[TracePoint],
     series: &[&[(f64, f64)]],
 ) -> Chart<'a> {
-    let (t0, t1) = match (trace.first(), trace.last()) {
-        (Some(a), Some(b)) if b.t > a.t => (a.t, b.t),
-        _ => (0.0, 1.0),
-    };
-    let (lo, hi) = series
-        .iter()
-        .flat_map(|s| s.iter().map(|p| p.1))
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    let (lo, hi) = if lo.is_finite() && hi > lo {
-        let pad = (hi - lo) * 0.05;
-        (lo - pad, hi + pad)
-    } else if lo.is_finite() {
-        (lo - 1.0, lo + 1.0)
-    } else {
-        (-1.0, 1.0)
-    };
+    let (t0, t1) = trace::time_span(trace);
+    let (lo, hi) = trace::value_range(series);
     // A legend only where two lines need telling apart.
     let legend = (sets.len() > 1).then_some(LegendPosition::TopLeft);
     Chart::new(sets)
@@ -285,24 +244,6 @@ mod tests {
     use ratatui::Terminal;
 
     use crate::watch::stats::Stats;
-
-    #[test]
-    fn the_plot_envelope_keeps_spikes_with_two_points_a_column() {
-        let trace: Vec<TracePoint> = (0..1000)
-            .map(|i| TracePoint {
-                t: i as f64 * 0.01,
-                y: if i == 537 { 9.0 } else { 0.0 },
-                yr: 0.0,
-                u: -(i as f64),
-            })
-            .collect();
-        let y = envelope(&trace, 50, |p| p.y);
-        assert!(y.len() <= 100, "{}", y.len());
-        assert!(y.contains(&(5.37, 9.0)), "the spike is kept");
-        assert!(y.windows(2).all(|w| w[0].0 <= w[1].0), "in time order");
-        let u = envelope(&trace, 50, |p| p.u);
-        assert_eq!((u[0], *u.last().unwrap()), ((0.0, 0.0), (9.99, -999.0)));
-    }
 
     /// The screen shows every figure it promises, on an 100×30 terminal.
     #[test]

@@ -11,6 +11,8 @@ use plotters::prelude::*;
 use crate::render::plot;
 use crate::Failure;
 
+pub use flexjoint_launch::replay::ReplayJson;
+
 pub const REPLAY_PLOT: &str = "replay.png";
 
 /// One line about the recording, and what the replay changes, on stderr.

@@ -104,6 +104,9 @@ pub enum Failure {
     /// A robustness sweep or a tuner refused, or unfinished.
     #[error(transparent)]
     Study(#[from] flexjoint_study::StudyError),
+    /// A recording that could not be replayed.
+    #[error(transparent)]
+    Replay(#[from] flexjoint_launch::replay::ReplayError),
     /// A loop that ran and left no summary.
     #[error("no summary: {0}")]
     NoSummary(#[from] flexjoint_launch::SummaryError),
@@ -162,6 +165,7 @@ impl Failure {
             )) => 2,
             Failure::Launch(e) => e.exit_code(),
             Failure::Study(e) => e.exit_code(),
+            Failure::Replay(e) => e.exit_code(),
             Failure::Export(e) if e.is_refusal() => 2,
             Failure::Stopped { .. } => 130,
             _ => 1,

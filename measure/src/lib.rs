@@ -29,8 +29,10 @@
 pub mod cyclictest;
 mod error;
 pub mod jitter;
+pub mod link;
 pub mod pingpong;
 pub mod transports;
+pub mod vs_cyclictest;
 
 pub use error::MeasureError;
 

@@ -1,11 +1,14 @@
 //! Watching a running loop from the wire, as a logger does (the loop never
 //! waits for it): the subscribers ([`ports`]), the pure statistics they are
-//! drained into ([`stats`]) and their one-line texts ([`text`]). `bench
+//! drained into ([`stats`]), their one-line texts ([`text`]), the live
+//! plots' points ([`trace`]) and a snapshot's collection ([`collect`]). `bench
 //! top` draws them; `bench pair` shows a line of them while it waits.
 
+pub mod collect;
 pub mod ports;
 pub mod stats;
 pub mod text;
+pub mod trace;
 
 use std::time::Duration;
 
@@ -15,11 +18,7 @@ pub const DRAIN_EVERY: Duration = Duration::from_millis(100);
 /// Nice 19 for the calling thread (Linux applies `setpriority` to one
 /// thread): whatever it does yields to everything else on its core.
 pub fn be_gentle() {
-    // SAFETY: setpriority on the calling thread; raising nice needs no privilege.
-    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
-        eprintln!(
-            "bench: warning: cannot set nice 19: {}",
-            std::io::Error::last_os_error()
-        );
+    if let Err(e) = common::rt::set_nice(19) {
+        eprintln!("bench: warning: cannot set nice 19: {e}");
     }
 }

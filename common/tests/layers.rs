@@ -184,3 +184,32 @@ fn the_chaos_crate_stands_on_the_launcher_and_nothing_below_stands_on_it() {
         );
     }
 }
+
+#[test]
+fn bench_stands_on_libraries_only() {
+    // The command line parses, calls and renders: randomness, optimisers,
+    // threads, the OS, the transport and the histograms are the library
+    // crates' (their own tests above say which).
+    let g = graph();
+    let bench = &g["bench"];
+    assert!(
+        bench.contains("flexjoint-launch"),
+        "the graph was read: {bench:?}"
+    );
+    for only_a_library in [
+        "rand",
+        "rand_chacha",
+        "rand_distr",
+        "argmin",
+        "argmin-math",
+        "rayon",
+        "libc",
+        "iceoryx2",
+        "hdrhistogram",
+    ] {
+        assert!(
+            !bench.contains(only_a_library),
+            "bench depends on {only_a_library} itself: move the code that needs it into a library crate"
+        );
+    }
+}

@@ -169,7 +169,7 @@ pub fn draw_timeline(path: &Path, run: &ChaosRun) -> Result<(), String> {
         safe_pct: safe,
     } = run.timeline(bucket);
     let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(path, (1600, 800)).into_drawing_area();
+        let root = crate::render::canvas::canvas(path, (1600, 800));
         root.fill(&WHITE)?;
         let (top, bottom) = root.split_vertically(600);
         let y_max = err

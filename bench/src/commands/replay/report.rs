@@ -82,7 +82,7 @@ fn print_table(stats: &Stats) {
 
 /// Five panels: u and ẑ1..ẑ4, recorded against replayed.
 fn draw(path: &Path, stats: &Stats, changes: &[String]) -> Result<(), Box<dyn std::error::Error>> {
-    let root = BitMapBackend::new(path, (1400, 1300)).into_drawing_area();
+    let root = crate::render::canvas::canvas(path, (1400, 1300));
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(36);
     let title = if changes.is_empty() {

@@ -57,14 +57,17 @@ fn ramp(f: f64) -> RGBColor {
 fn heat_map(path: &Path, runs: &Runs, grid: &[GridAxis]) -> Plot {
     let (outcomes, th) = (runs.outcomes, &runs.opts.thresholds);
     let (gx, gy) = (grid[0], grid[1]);
-    let finite: Vec<f64> = outcomes
-        .iter()
-        .flatten()
-        .filter(|o| o.class != RunClass::Diverged)
-        .map(|o| o.track_rms.max(1e-9).log10())
-        .collect();
-    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // The colour scale's ends over the runs that held, NaN left out by
+    // name (a fold with f64::max would skip it only by accident).
+    let finite = common::quantile::sorted_finite(
+        outcomes
+            .iter()
+            .flatten()
+            .filter(|o| o.class != RunClass::Diverged)
+            .map(|o| o.track_rms.max(1e-9).log10()),
+    );
+    let lo = finite.first().copied().unwrap_or(f64::INFINITY);
+    let hi = finite.last().copied().unwrap_or(f64::NEG_INFINITY);
     let span = (hi - lo).max(1e-9);
     let root = crate::render::canvas::canvas(path, (900, 760));
     root.fill(&WHITE)?;

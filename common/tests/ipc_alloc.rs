@@ -4,6 +4,7 @@
 use common::alloc_count::{allocations, CountingAllocator};
 use common::channel::{self, Kind, ServiceNames};
 use common::msg::SensorSample;
+use libtest_mimic::{Arguments, Trial};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -15,7 +16,6 @@ fn count(f: impl FnOnce()) -> u64 {
     allocations() - a
 }
 
-#[test]
 fn transport_allocates_only_iceoryx2s_one_shared_state_per_loan() {
     let prefix = format!("alloc-test-{}", std::process::id());
     let names = ServiceNames::new(&prefix).unwrap();
@@ -76,4 +76,22 @@ fn transport_allocates_only_iceoryx2s_one_shared_state_per_loan() {
             "iteration {i}: (receive, receive-empty, notify, try_wait) = {r:?}"
         );
     }
+}
+
+/// The counters are process-wide, so the proof runs on this, the main,
+/// thread with no harness thread beside it (`harness = false`): libtest's
+/// thread books the test it started while the test already runs, 4 calls
+/// into the allocator inside a stretch that makes none (8 of 300 runs of
+/// blackbox_alloc under load on the 2-core VM).
+fn main() -> std::process::ExitCode {
+    let mut args = Arguments::from_args();
+    args.test_threads = Some(1);
+    let proofs = vec![Trial::test(
+        "transport_allocates_only_iceoryx2s_one_shared_state_per_loan",
+        || {
+            transport_allocates_only_iceoryx2s_one_shared_state_per_loan();
+            Ok(())
+        },
+    )];
+    libtest_mimic::run(&args, proofs).exit_code()
 }

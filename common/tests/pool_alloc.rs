@@ -2,6 +2,7 @@
 //! armed, are reused, and never reach the system allocator; large ones do.
 
 use common::alloc_count::{self, pool_allocations, system_allocations, CountingAllocator};
+use libtest_mimic::{Arguments, Trial};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -42,9 +43,7 @@ fn a_block_freed_by_another_thread_serves_that_thread() {
     );
 }
 
-#[test]
 fn armed_pool_serves_small_blocks_without_the_system_allocator() {
-    // One test in this binary: the counters are process-wide.
     let before_arm = system_allocations();
     drop(std::hint::black_box(Box::new([7u8; 32])));
     assert!(
@@ -139,4 +138,22 @@ fn armed_pool_serves_small_blocks_without_the_system_allocator() {
         "only the loop thread's own allocation and free are the loop's"
     );
     a_block_freed_by_another_thread_serves_that_thread();
+}
+
+/// The counters are process-wide, so the proof runs on this, the main,
+/// thread with no harness thread beside it (`harness = false`): libtest's
+/// thread books the test it started while the test already runs, 4 calls
+/// into the allocator inside a stretch that makes none (8 of 300 runs of
+/// blackbox_alloc under load on the 2-core VM).
+fn main() -> std::process::ExitCode {
+    let mut args = Arguments::from_args();
+    args.test_threads = Some(1);
+    let proofs = vec![Trial::test(
+        "armed_pool_serves_small_blocks_without_the_system_allocator",
+        || {
+            armed_pool_serves_small_blocks_without_the_system_allocator();
+            Ok(())
+        },
+    )];
+    libtest_mimic::run(&args, proofs).exit_code()
 }

@@ -369,8 +369,10 @@ fn write_rings(
     let slot = RefCell::new(None);
     let mut dumper = Dumper::new(&slot, dir, before);
     let mut done = Vec::with_capacity(max_dumps + 1);
+    // The sender is kept until the writer returns: dropped here, it would
+    // free the channel whenever the recorder's end was gone first, 2 frees
+    // inside the run (CI counted them).
     let _ = ready.send(());
-    drop(ready);
     loop {
         // Read before draining: what was pushed before the stop is written.
         let stopping = q.stop.load(Ordering::Acquire);

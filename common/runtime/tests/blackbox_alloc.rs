@@ -2,6 +2,7 @@
 //! (rows, incidents, the swap to the spare ring), and not in its writer
 //! thread either (the loop processes' counter counts every thread).
 
+use libtest_mimic::{Arguments, Trial};
 use std::time::Duration;
 
 use flexjoint_rt::alloc_count::{AllocCount, CountingAllocator};
@@ -28,9 +29,7 @@ fn row(seq: u64) -> PlantCycle {
     r
 }
 
-#[test]
 fn rows_incidents_swaps_and_the_writer_allocate_nothing() {
-    // One test in this binary: the counters are process-wide.
     let dir = std::env::temp_dir().join(format!("blackbox-alloc-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut rec = FlightRecorder::new(&dir, 200, 50, 3).unwrap();
@@ -80,4 +79,22 @@ fn rows_incidents_swaps_and_the_writer_allocate_nothing() {
         "allocations while recording"
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The counters are process-wide, so the proof runs on this, the main,
+/// thread with no harness thread beside it (`harness = false`): libtest's
+/// thread books the test it started while the test already runs, 4 calls
+/// into the allocator inside a stretch that makes none (8 of 300 runs of
+/// blackbox_alloc under load on the 2-core VM).
+fn main() -> std::process::ExitCode {
+    let mut args = Arguments::from_args();
+    args.test_threads = Some(1);
+    let proofs = vec![Trial::test(
+        "rows_incidents_swaps_and_the_writer_allocate_nothing",
+        || {
+            rows_incidents_swaps_and_the_writer_allocate_nothing();
+            Ok(())
+        },
+    )];
+    libtest_mimic::run(&args, proofs).exit_code()
 }

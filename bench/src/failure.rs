@@ -210,3 +210,21 @@ impl Failure {
         }
     }
 }
+
+/// A chaos run's failure as bench's; a refused option is the command's
+/// to name by its flag (`bench chaos` does, `bench soak` by its point).
+impl From<flexjoint_chaos::ChaosError> for Failure {
+    fn from(e: flexjoint_chaos::ChaosError) -> Self {
+        use flexjoint_chaos::ChaosError;
+        match e {
+            ChaosError::Options(e) => Failure::Input {
+                what: "chaos options".into(),
+                why: e.to_string(),
+            },
+            ChaosError::Io { what, path, source } => Failure::Io { what, path, source },
+            ChaosError::Launch(e) => Failure::Launch(e),
+            ChaosError::Report(e) => Failure::Document(e),
+            ChaosError::Config(e) => Failure::Config(e),
+        }
+    }
+}

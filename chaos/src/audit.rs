@@ -14,6 +14,8 @@ use common::report::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::schedule::Disruption;
+use crate::storm::{Done, Episode};
 use crate::Invariant;
 
 /// One plant cycle as its record keeps it.
@@ -97,8 +99,8 @@ pub struct LoggerEpisode {
     pub torn_tail: Option<String>,
     /// Its disk was made full during its life.
     pub disk_full: bool,
-    /// When it was killed or stopped (CLOCK_MONOTONIC ns; `u64::MAX`: at
-    /// the run's end).
+    /// When it was killed or signalled to stop (CLOCK_MONOTONIC ns; the
+    /// plant's cycles after it were no logger's to log).
     pub ended_ns: u64,
     pub report: Option<LoggerReport>,
     pub unreadable: Option<String>,
@@ -112,23 +114,43 @@ pub struct Violation {
     pub episode: String,
     pub seq: Option<u64>,
     /// The injection on (or just over) at that time.
-    pub fault: Option<usize>,
+    pub fault: Option<Blame>,
     pub what: String,
+}
+
+/// The fault a violation is laid at: which injection, of what kind, and
+/// the life its restart began, carried from the storm to the report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Blame {
+    pub id: usize,
+    pub kind: Disruption,
+    pub restarted_in: Option<Episode>,
+}
+
+impl Blame {
+    /// The fault a done injection is.
+    pub fn of(d: &Done) -> Self {
+        Self {
+            id: d.id,
+            kind: d.kind,
+            restarted_in: d.restarted_in,
+        }
+    }
 }
 
 /// When an injection was on, on CLOCK_MONOTONIC.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FaultSpan {
-    pub id: usize,
+    pub fault: Blame,
     pub began_ns: u64,
     pub ended_ns: u64,
 }
 
 impl FaultSpan {
     /// When a fault that was acted out was on.
-    pub fn of(d: &crate::storm::Done) -> Self {
+    pub fn of(d: &Done) -> Self {
         Self {
-            id: d.id,
+            fault: Blame::of(d),
             began_ns: d.began_ns,
             ended_ns: d.ended_ns,
         }
@@ -140,13 +162,13 @@ impl FaultSpan {
 const AFTERMATH_NS: u64 = 3_000_000_000;
 
 /// The fault on at `t_ns`, or whose aftermath it is in (the latest begun).
-pub fn blame(faults: &[FaultSpan], t_ns: u64) -> Option<usize> {
+pub fn blame(faults: &[FaultSpan], t_ns: u64) -> Option<Blame> {
     faults
         .iter()
         .filter(|f| f.began_ns != 0 && f.began_ns <= t_ns)
         .filter(|f| f.ended_ns == 0 || t_ns <= f.ended_ns + AFTERMATH_NS)
         .max_by_key(|f| f.began_ns)
-        .map(|f| f.id)
+        .map(|f| f.fault)
 }
 
 /// Where each seq of the run went: the sums the report shows.
@@ -173,7 +195,8 @@ pub struct Accounts {
     /// Plant rows after a logger's first write error (counted by it as
     /// not written).
     pub logger_not_written: u64,
-    /// Plant rows while no logger was subscribed (between its lives).
+    /// Plant rows while no logger was subscribed (between its lives, and
+    /// after the last was signalled to stop).
     pub no_logger: u64,
     /// Answered plant rows whose torque was matched to our controller's
     /// answer, and those whose answer fell in a cut or dropped stretch.
@@ -210,7 +233,7 @@ impl Findings {
         invariant: Invariant,
         episode: &str,
         seq: Option<u64>,
-        fault: Option<usize>,
+        fault: Option<Blame>,
         what: String,
     ) {
         self.violations.push(Violation {
@@ -274,14 +297,23 @@ impl Books<'_> {
 
     /// No process of the loop gave up on its own while the storm ran:
     /// each report that is there says it was stopped by the signal at the
-    /// end (a life killed by a fault has none).
+    /// end (a life killed by a fault has none). The last controller's and
+    /// logger's END is the plant's orderly stop, when the last plant was
+    /// stopped by the signal: the launcher signals all three at once, and
+    /// the plant's END may come first (a quiet 30-second soak saw it).
     fn ends(&self, f: &mut Findings) {
-        for l in self.loggers {
-            if let Some(r) = l
-                .report
-                .as_ref()
-                .filter(|r| r.end_reason != LoggerEnd::Signal)
-            {
+        let stopped_plant = self
+            .plants
+            .last()
+            .and_then(|p| p.report.as_ref())
+            .is_some_and(|r| r.stopped_by_signal);
+        let ended_by_the_stop = |i: usize, n: usize| stopped_plant && i + 1 == n;
+        let n = self.loggers.len();
+        for (i, l) in self.loggers.iter().enumerate() {
+            let Some(r) = &l.report else { continue };
+            let fine = r.end_reason == LoggerEnd::Signal
+                || (r.end_reason == LoggerEnd::End && ended_by_the_stop(i, n));
+            if !fine {
                 f.broke(
                     Invariant::NoProcessGivesUp,
                     &l.name,
@@ -291,12 +323,12 @@ impl Books<'_> {
                 );
             }
         }
-        for c in self.controllers {
-            if let Some(r) = c
-                .report
-                .as_ref()
-                .filter(|r| r.end_reason != EndReason::Signal)
-            {
+        let n = self.controllers.len();
+        for (i, c) in self.controllers.iter().enumerate() {
+            let Some(r) = &c.report else { continue };
+            let fine = r.end_reason == EndReason::Signal
+                || (r.end_reason == EndReason::End && ended_by_the_stop(i, n));
+            if !fine {
                 f.broke(
                     Invariant::NoProcessGivesUp,
                     &c.name,
@@ -321,7 +353,8 @@ impl Books<'_> {
 
     /// Every cycle of every plant episode is in its record from seq 0,
     /// whole, with the ring's drops counted; a finished episode's record
-    /// holds as many cycles as its report; a killed one's tail is named.
+    /// holds as many cycles as its report (and, none dropped, as many MISS
+    /// rows as it counted misses); a killed one's tail is named.
     fn plant_records(&self, f: &mut Findings) {
         for p in self.plants {
             if let Some(e) = &p.unreadable {
@@ -353,22 +386,7 @@ impl Books<'_> {
             f.accounts.plant_rows += p.rows.len() as u64;
             f.accounts.plant_ring_dropped += dropped;
             match (p.end, &p.report) {
-                (End::Stopped, Some(rep)) => {
-                    if !p.whole || rep.cycles != p.rows.len() as u64 + dropped {
-                        f.broke(
-                            Invariant::EveryPlantCycleAccounted,
-                            &p.name,
-                            None,
-                            None,
-                            format!(
-                                "its report says {} cycles, its record holds {} rows and {dropped} counted drops{}",
-                                rep.cycles,
-                                p.rows.len(),
-                                if p.whole { "" } else { ", without its trailer" }
-                            ),
-                        );
-                    }
-                }
+                (End::Stopped, Some(rep)) => Self::finished_record(p, rep, dropped, f),
                 (End::Stopped, None) => f.broke(
                     Invariant::EveryPlantCycleAccounted,
                     &p.name,
@@ -392,6 +410,36 @@ impl Books<'_> {
                         .push((p.name.clone(), last.map(|l| l.0), lost));
                 }
             }
+        }
+    }
+
+    /// A finished episode's record against its report: as many cycles,
+    /// whole, and (none dropped) as many MISS rows as counted misses.
+    fn finished_record(p: &PlantEpisode, rep: &PlantReport, dropped: u64, f: &mut Findings) {
+        if !p.whole || rep.cycles != p.rows.len() as u64 + dropped {
+            f.broke(
+                Invariant::EveryPlantCycleAccounted,
+                &p.name,
+                None,
+                None,
+                format!(
+                    "its report says {} cycles, its record holds {} rows and {dropped} counted drops{}",
+                    rep.cycles,
+                    p.rows.len(),
+                    if p.whole { "" } else { ", without its trailer" }
+                ),
+            );
+        }
+        let flagged = p.rows.iter().filter(|r| r.missed()).count() as u64;
+        let counted = rep.deadline_misses + rep.warmup_misses;
+        if dropped == 0 && flagged != counted {
+            f.broke(
+                Invariant::EveryPlantCycleAccounted,
+                &p.name,
+                None,
+                None,
+                format!("its report counts {counted} misses, its record flags {flagged}"),
+            );
         }
     }
 
@@ -642,7 +690,7 @@ impl Books<'_> {
                     continue;
                 }
                 // A life's span: from its first logged row (it subscribed)
-                // to its kill or the run's end.
+                // to its kill or the run's stop.
                 let life = self.loggers.iter().enumerate().find(|(_, l)| {
                     l.rows
                         .first()
@@ -1077,6 +1125,68 @@ mod tests {
         );
     }
 
+    #[test]
+    fn a_finished_plant_whose_report_counts_other_misses_than_its_record_is_named() {
+        let mut p = episode(STORM);
+        let flagged = p.rows.iter().filter(|r| r.missed()).count() as u64;
+        (p.end, p.whole) = (End::Stopped, true);
+        let report = |deadline_misses, warmup_misses| PlantReport {
+            cycles: p.rows.len() as u64,
+            deadline_misses,
+            warmup_misses,
+            stopped_by_signal: true,
+            ..Default::default()
+        };
+        p.report = Some(report(flagged - 2, 2));
+        let (c, l) = (controller_of(&p), logger_of(&p));
+        assert_eq!(check(&p, &c, &l).violations, vec![]);
+        p.report = Some(report(flagged - 2, 1));
+        assert_broke(
+            &check(&p, &c, &l),
+            Invariant::EveryPlantCycleAccounted,
+            &format!("counts {} misses, its record flags {flagged}", flagged - 1),
+        );
+    }
+
+    #[test]
+    fn the_last_controllers_end_is_the_stopped_plants_and_any_other_end_gives_up() {
+        let mut p = episode(STORM);
+        (p.end, p.whole) = (End::Stopped, true);
+        let flagged = p.rows.iter().filter(|r| r.missed()).count() as u64;
+        p.report = Some(PlantReport {
+            cycles: p.rows.len() as u64,
+            deadline_misses: flagged,
+            stopped_by_signal: true,
+            ..Default::default()
+        });
+        let mut c = controller_of(&p);
+        let ended = |end_reason| ControllerReport {
+            end_reason,
+            answered: c.answers.len() as u64,
+            received: c.answers.len() as u64,
+            ..Default::default()
+        };
+        c.report = Some(ended(EndReason::End));
+        let l = logger_of(&p);
+        let gave_up = |f: &Findings| {
+            f.violations
+                .iter()
+                .filter(|v| v.invariant == Invariant::NoProcessGivesUp)
+                .count()
+        };
+        assert_eq!(gave_up(&check(&p, &c, &l)), 0, "END after the stop");
+        c.report = Some(ended(EndReason::PlantGone));
+        assert_broke(&check(&p, &c, &l), Invariant::NoProcessGivesUp, "PlantGone");
+        // A plant that ended by itself: its END is no stop's.
+        c.report = Some(ended(EndReason::End));
+        p.report.as_mut().unwrap().stopped_by_signal = false;
+        assert_broke(
+            &check(&p, &c, &l),
+            Invariant::NoProcessGivesUp,
+            "controller-proc ended by itself: End",
+        );
+    }
+
     /// `f` holds a violation of `invariant` whose text holds `needle`.
     fn assert_broke(f: &Findings, invariant: Invariant, needle: &str) {
         assert!(
@@ -1088,9 +1198,20 @@ mod tests {
         );
     }
 
+    /// The one fault of [`check`]'s runs: the fifth, a controller kill
+    /// whose restart began the second controller life.
+    const FAULT: Blame = Blame {
+        id: 4,
+        kind: Disruption::ControllerKill,
+        restarted_in: Some(Episode {
+            role: flexjoint_launch::Role::Controller,
+            n: 2,
+        }),
+    };
+
     fn check(p: &PlantEpisode, c: &ControllerEpisode, l: &LoggerEpisode) -> Findings {
         let faults = [FaultSpan {
-            id: 4,
+            fault: FAULT,
             began_ns: 1000,
             ended_ns: 1005,
         }];
@@ -1134,7 +1255,7 @@ mod tests {
             .filter(|v| v.invariant == Invariant::SafeStateOnTime)
             .collect();
         assert_eq!(v.len(), 1, "{v:?}");
-        assert_eq!((v[0].seq, v[0].fault), (Some(7), Some(4)));
+        assert_eq!((v[0].seq, v[0].fault), (Some(7), Some(FAULT)));
         assert!(
             v[0].what.contains("not safe after 3 misses in a row"),
             "{}",

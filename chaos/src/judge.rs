@@ -1,7 +1,7 @@
 //! The judgements that need more than the records: the rogues' ends, each
 //! life's resources, and what iceoryx2 holds after the run.
 
-use crate::audit::{Findings, Violation};
+use crate::audit::{Blame, Findings, Violation};
 use crate::lives::Life;
 use crate::schedule::Disruption;
 use crate::storm::{Done, RogueEnd};
@@ -22,7 +22,7 @@ pub fn check_rogues(done: &[Done], f: &mut Findings) {
                 invariant: Invariant::RogueRefused,
                 episode: d.kind.to_string(),
                 seq: None,
-                fault: Some(d.id),
+                fault: Some(Blame::of(d)),
                 what: format!("{exit}; it said: {said}"),
             });
         }

@@ -32,7 +32,8 @@
 //!
 //! A run is `flexjoint_chaos::run(&options, &mut |progress| …)`, which
 //! needs the workspace's binaries built (`bench chaos` is that call, a
-//! table and a picture).
+//! table and a picture). With `quiet` set it is a soak: no disruption,
+//! the same audit, judged as a [`SoakPoint`] (`bench soak`).
 
 pub mod audit;
 mod invariant;
@@ -43,13 +44,15 @@ pub mod records;
 mod report;
 mod run;
 pub mod schedule;
+pub mod soak;
 pub mod storm;
 
-pub use audit::{Accounts, Books, Findings, Violation};
+pub use audit::{Accounts, Blame, Books, Findings, Violation};
 pub use invariant::{Invariant, UnknownInvariant};
 pub use lives::{Life, ResourceWatch};
 pub use options::{ChaosOptions, OptionsError};
 pub use report::{ChaosReport, KindRow, Quantiles};
 pub use run::{run, ChaosError, ChaosRun, Progress, Timeline, CHAOS_REPORT};
 pub use schedule::{Disruption, Injection, Schedule, ScheduleError, Target, UnknownDisruption};
+pub use soak::{Soak, SoakPoint};
 pub use storm::{Done, Episode, InjectError, RogueEnd};

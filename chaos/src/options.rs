@@ -15,6 +15,9 @@ pub struct ChaosOptions {
     pub seed: u64,
     /// The disruptions to draw from (empty: [`Disruption::defaults`]).
     pub kinds: Vec<Disruption>,
+    /// No disruption at all (`kinds`, the seed and the rate of faults
+    /// unused): the same audit of an undisturbed run, `bench soak`'s.
+    pub quiet: bool,
     /// Faults a minute (at least one of each kind asked for).
     pub faults_per_minute: f64,
     /// The loop's rate (Hz).
@@ -45,6 +48,7 @@ impl Default for ChaosOptions {
             duration_s: 60.0,
             seed: 1,
             kinds: Vec::new(),
+            quiet: false,
             faults_per_minute: 8.0,
             rate_hz: 1000.0,
             plant_timeout_s: 5.0,
@@ -111,15 +115,18 @@ impl ChaosOptions {
         if self.safe_after == 0 || self.resume_after == 0 {
             return Err(OptionsError::Watchdog);
         }
-        let kinds = self.kinds();
-        if kinds.contains(&Disruption::Stress) && !on_path("stress-ng") {
-            return Err(OptionsError::NoStressNg);
-        }
         let timing = Timing {
             period_s: 1.0 / self.rate_hz,
             safe_after: self.safe_after,
             plant_timeout_s: self.plant_timeout_s,
         };
+        if self.quiet {
+            return Ok(Schedule::quiet(self.duration_s, timing)?);
+        }
+        let kinds = self.kinds();
+        if kinds.contains(&Disruption::Stress) && !on_path("stress-ng") {
+            return Err(OptionsError::NoStressNg);
+        }
         Ok(Schedule::draw(
             self.seed,
             self.duration_s,
@@ -165,5 +172,25 @@ mod tests {
             ..ChaosOptions::default()
         };
         assert_eq!(twice.kinds(), vec![Disruption::PlantKill]);
+        // Quiet: no injection, whatever the kinds and however short.
+        let quiet = ChaosOptions {
+            quiet: true,
+            duration_s: 20.0,
+            kinds: vec![Disruption::Stress],
+            ..ChaosOptions::default()
+        };
+        let s = quiet.schedule().unwrap();
+        assert!(s.injections.is_empty() && s.kinds.is_empty(), "{s:?}");
+        assert_eq!(s.duration_s, 20.0);
+        let instant = ChaosOptions {
+            duration_s: 0.5,
+            ..quiet
+        };
+        assert_eq!(
+            instant.schedule(),
+            Err(OptionsError::Schedule(ScheduleError::QuietTooShort {
+                duration: 0.5
+            }))
+        );
     }
 }

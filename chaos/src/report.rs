@@ -1,4 +1,4 @@
-//! What a chaos run reports: chaos.json (schema 1), a line per
+//! What a chaos run reports: chaos.json (schema 2), a line per
 //! disruption with its recovery times, the books' sums and every
 //! violation.
 
@@ -75,7 +75,9 @@ pub struct ChaosReport {
     pub done: Vec<Done>,
 }
 
-common::report::document!(ChaosReport, "bench chaos's chaos.json", 1);
+// 2: a violation's fault is the injection's id, kind and restart's life,
+// not its id alone.
+common::report::document!(ChaosReport, "bench chaos's chaos.json", 2);
 
 impl ChaosReport {
     #[allow(clippy::too_many_arguments)]
@@ -143,7 +145,12 @@ fn kind_row(kind: Disruption, done: &[Done], books: &Books, violations: &[Violat
         .iter()
         .filter(|d| d.kind == kind && d.began())
         .collect();
-    let blamed = |d: &Done| violations.iter().filter(|v| v.fault == Some(d.id)).count();
+    let blamed = |d: &Done| {
+        violations
+            .iter()
+            .filter(|v| v.fault.is_some_and(|b| b.id == d.id))
+            .count()
+    };
     let mut recovery: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     for d in &mine {
         for (name, s) in recovered(kind, d, books) {

@@ -60,6 +60,8 @@ pub struct ChaosRun {
     pub out: PathBuf,
     /// Every plant life's records, in order.
     pub plants: Vec<PlantEpisode>,
+    /// Every controller life's, in order.
+    pub controllers: Vec<ControllerEpisode>,
     /// The scenario the loop ran.
     pub scenario: Config,
 }
@@ -166,10 +168,13 @@ pub fn run(
     let stopped = storm.blow(start, &mut |line| on_progress(Progress::Note(line)));
     storm.calm();
     let (mut running, done, watch) = storm.finish();
+    // The living logger's span ends here: it is signalled with the plant
+    // and may go before the plant's last cycles, which are then no one's.
+    let stop_ns = common::rt::now_ns();
     running.stop();
     let finished = running.wait(&mut |_| {});
     let lives = watch.lives;
-    let (plants, controllers, loggers) = read_lives(&out, &done, &lives)?;
+    let (plants, controllers, loggers) = read_lives(&out, &done, &lives, stop_ns)?;
     let spans: Vec<FaultSpan> = done.iter().map(FaultSpan::of).collect();
     let books = Books {
         plants: &plants,
@@ -203,6 +208,7 @@ pub fn run(
         report,
         out,
         plants,
+        controllers,
         scenario: spec.scenario,
     })
 }
@@ -246,6 +252,7 @@ fn read_lives(
     out: &Path,
     done: &[Done],
     lives: &[Life],
+    stop_ns: u64,
 ) -> Result<Lives, common::report::DocumentError> {
     let episodes = |role: Role| {
         lives
@@ -276,7 +283,8 @@ fn read_lives(
         .map(|e| records::read_controller(&e.dir_name(), &dir_of(e)))
         .collect::<Result<_, _>>()?;
     // A logger life ends at its kill (a disk-full one at its restart):
-    // the fault that began the next life says which, and when.
+    // the fault that began the next life says which, and when; the last
+    // at the stop.
     let ender = |e: Episode| {
         let next = Episode::new(e.role, e.n + 1);
         done.iter().find(|d| d.restarted_in == Some(next))
@@ -285,7 +293,7 @@ fn read_lives(
         .map(|e| {
             let ender = ender(e);
             let full = ender.is_some_and(|d| d.kind == Disruption::LoggerDiskFull);
-            let ended_ns = ender.map_or(u64::MAX, |d| match d.kind {
+            let ended_ns = ender.map_or(stop_ns, |d| match d.kind {
                 Disruption::LoggerDiskFull => d.ended_ns,
                 _ => d.began_ns,
             });

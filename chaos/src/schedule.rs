@@ -226,6 +226,8 @@ pub enum ScheduleError {
     },
     #[error("--faults is empty")]
     NoFaults,
+    #[error("{duration} s: a quiet run lasts at least 1 s")]
+    QuietTooShort { duration: f64 },
 }
 
 /// The schedule: its inputs and its injections in time order.
@@ -245,6 +247,24 @@ pub fn min_duration(kinds: usize) -> f64 {
 }
 
 impl Schedule {
+    /// No disruption at all for `duration_s` seconds: the storm only
+    /// watches, and the audit judges an undisturbed run (`bench soak`).
+    pub fn quiet(duration_s: f64, timing: Timing) -> Result<Self, ScheduleError> {
+        if !(duration_s.is_finite() && duration_s >= 1.0) {
+            return Err(ScheduleError::QuietTooShort {
+                duration: duration_s,
+            });
+        }
+        Ok(Self {
+            seed: 0,
+            duration_s,
+            faults_per_minute: 0.0,
+            kinds: Vec::new(),
+            timing,
+            injections: Vec::new(),
+        })
+    }
+
     /// Draws the schedule of `duration_s` seconds with `per_minute` faults a
     /// minute (at least one of each of `kinds`).
     pub fn draw(

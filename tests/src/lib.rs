@@ -1,5 +1,6 @@
-//! Multi-process and command-line integration tests live in `tests/`; this
-//! library holds what they share.
+//! Multi-process and command-line integration tests live in `tests/`, one
+//! module each of one test binary (`tests/main.rs`: linked once, not once
+//! per file); this library holds what they share.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -86,8 +87,38 @@ pub fn signal(child: &Child, sig: libc::c_int) {
     assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
 }
 
-/// The loop spins on both cores: one pair at a time per test binary.
-static ONE_PAIR: Mutex<()> = Mutex::new(());
+/// A loop pins itself to both cores and spins there: one at a time in
+/// the test binary, whichever module starts it.
+static ONE_LOOP: Mutex<()> = Mutex::new(());
+
+thread_local! {
+    /// This test's thread holds [`ONE_LOOP`] already.
+    static HOLDS_THE_LOOP: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// While held, no other test of the binary runs a loop (or anything that
+/// takes this): every test that starts the loop's processes takes it. A
+/// test's helpers may take it again on the same thread ([`pair`] does).
+pub struct OneLoop(Option<std::sync::MutexGuard<'static, ()>>);
+
+impl Drop for OneLoop {
+    fn drop(&mut self) {
+        if self.0.is_some() {
+            HOLDS_THE_LOOP.with(|h| h.set(false));
+        }
+    }
+}
+
+/// Waits until no other test runs a loop; a panicked holder's turn is over
+/// all the same.
+pub fn one_loop() -> OneLoop {
+    if HOLDS_THE_LOOP.with(std::cell::Cell::get) {
+        return OneLoop(None);
+    }
+    let guard = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    HOLDS_THE_LOOP.with(|h| h.set(true));
+    OneLoop(Some(guard))
+}
 
 /// A finished `bench pair --json` run and its results folder.
 pub struct Run {
@@ -117,7 +148,7 @@ pub fn pair(tag: &str, extra: &[&str]) -> Run {
 /// `bench pair --json --out <a fresh folder>` and `args` as they are;
 /// panics if it printed no JSON summary.
 pub fn pair_with(args: &[&str]) -> Run {
-    let _one = ONE_PAIR.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(bin("bench"))
         .args(["pair", "--json", "--out"])

@@ -164,6 +164,7 @@ fn nobody_can_run_the_loops_peers() -> Intruder {
 #[test]
 #[ignore = "needs root, setpriv and a user nobody (runs a peer as another user); .ci/run runs it"]
 fn another_user_cannot_open_the_loops_services_or_publish_a_torque() {
+    let _one = integration_tests::one_loop();
     let intruder = nobody_can_run_the_loops_peers();
 
     let dir = tempfile::tempdir().unwrap();

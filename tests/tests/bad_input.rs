@@ -748,6 +748,7 @@ fn check(case: &Case, n: usize, dir: &Path) -> Result<(), String> {
 
 #[test]
 fn every_bad_input_is_refused_before_anything_starts_with_exit_code_2_naming_it() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let cases = cases(dir.path());
     let mut failures = Vec::new();
@@ -779,6 +780,7 @@ fn run(prog: Prog, args: &[&str]) -> (Option<i32>, String) {
 /// accepted (the process goes on to look for its peer, and gives up).
 #[test]
 fn values_at_the_limits_are_accepted() {
+    let _one = integration_tests::one_loop();
     let prefix = format!("at-the-limits-{}", std::process::id());
     let longest = format!("{prefix}-{}", "p".repeat(225 - prefix.len() - 1));
     for (args, needle) in [
@@ -841,6 +843,7 @@ fn values_at_the_limits_are_accepted() {
 
 #[test]
 fn zero_gravity_and_friction_are_a_valid_plant() {
+    let _one = integration_tests::one_loop();
     // A horizontal arm, frictionless joints (the paper's link has no
     // friction): physical, so accepted; only negative values are refused.
     let dir = tempfile::tempdir().unwrap();
@@ -870,6 +873,7 @@ fn zero_gravity_and_friction_are_a_valid_plant() {
 /// rounded period. Both now use the same 1 / rate.
 #[test]
 fn a_rate_whose_period_is_not_whole_nanoseconds_runs_to_the_end() {
+    let _one = integration_tests::one_loop();
     let prefix = format!("odd-period-{}", std::process::id());
     let args = [
         "--prefix",

@@ -33,9 +33,6 @@ use common::msg::{flags, PlantState};
 use common::report::{self, Leg};
 use integration_tests::bin;
 
-/// The loops spin on both cores: one at a time.
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 /// What a file may grow to on the "full disk": each report and histogram
 /// (at most 6 KiB) fits, no CSV (≥ 100 bytes a row, 400 rows) or plot does.
 const FILE_LIMIT: u64 = 16 * 1024;
@@ -329,7 +326,7 @@ fn listing(dir: &Path) -> BTreeSet<String> {
 
 #[test]
 fn plant_and_controller_on_full_disks_write_the_small_files_and_name_the_csv() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (pd, cd) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let (pd, cd) = (pd.path(), cd.path());
     let (plant, controller) = direct_pair("full-disk", pd, cd, Trouble::FileLimit(FILE_LIMIT));
@@ -385,7 +382,7 @@ fn plant_and_controller_on_full_disks_write_the_small_files_and_name_the_csv() {
 
 #[test]
 fn plant_and_controller_on_a_read_only_folder_name_every_file_and_exit_1() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let ro = ReadOnly::new();
     let dir = ro.path();
     let (plant, controller) = direct_pair("read-only", dir, dir, Trouble::ReadOnly);
@@ -464,7 +461,7 @@ fn assert_complete(path: &Path) {
 
 #[test]
 fn bench_pair_on_a_full_disk_prints_what_it_has_and_names_what_is_missing() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path();
     let run = bench_pair(out, "pair-full-disk", Trouble::FileLimit(FILE_LIMIT));
@@ -539,7 +536,7 @@ fn bench_pair_on_a_full_disk_prints_what_it_has_and_names_what_is_missing() {
 
 #[test]
 fn bench_pair_keeps_the_children_s_words_when_not_even_their_logs_fit() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     // No file may grow once the loop cycles: config.toml and spec.toml
     // were written before, the logs stop at their start-up lines. Both
     // children run and report: bench pair reads their stderr itself.

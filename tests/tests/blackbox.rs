@@ -17,8 +17,6 @@ use common::msg::flags;
 use common::report::PlantReport;
 use integration_tests::{assert_refused, bin, signal};
 
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 const SAFE_AFTER: u64 = 20;
 /// `--blackbox-s` 2 and `--blackbox-after-s` 0.5 (the defaults) at 200 Hz.
 const BEFORE: u64 = 400;
@@ -203,7 +201,7 @@ fn check_dumps(rep: &PlantReport, dir: &Path) -> Vec<(String, Vec<Row>)> {
 
 #[test]
 fn a_frozen_controller_leaves_a_dump_of_the_cycles_before_the_safe_state() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let mut lp = start(
         "frozen",
         "6",
@@ -250,7 +248,7 @@ fn a_frozen_controller_leaves_a_dump_of_the_cycles_before_the_safe_state() {
 
 #[test]
 fn a_run_without_incidents_writes_no_dump() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     // No safe state (0: never), so only a controller silent for 100 cycles
     // would be an incident.
     let (err, rep, out) = start("quiet", "2", &["--safe-after", "0"]).end();
@@ -266,7 +264,7 @@ fn a_run_without_incidents_writes_no_dump() {
 
 #[test]
 fn with_one_dump_allowed_the_first_of_two_incidents_is_kept() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let mut lp = start(
         "bounded",
         "8",
@@ -315,7 +313,7 @@ fn the_flight_recorder_flags_are_checked() {
 
 #[test]
 fn bench_pair_lists_the_dumps_in_its_summary() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     // Every answer computed for 8 ms at 200 Hz against a 2 ms budget: every
     // cycle misses, so the watchdog enters its safe state at the third
     // cycle, whatever the machine does.

@@ -5,14 +5,7 @@
 
 use std::process::Command;
 
-use integration_tests::bin;
-
-/// Each storm's loop takes both cores: one at a time.
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_loop() -> std::sync::MutexGuard<'static, ()> {
-    ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner())
-}
+use integration_tests::{bin, one_loop};
 
 fn schedule_lines(text: &str) -> Vec<String> {
     text.lines()
@@ -50,7 +43,7 @@ fn a_seeded_minute_of_chaos_keeps_every_invariant_and_accounts_every_cycle() {
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("chaos.json")).unwrap())
             .unwrap();
-    assert_eq!(doc["schema_version"], 1);
+    assert_eq!(doc["schema_version"], 2);
     assert_eq!(
         doc["schedule"]["injections"].as_array().unwrap().len(),
         planned.len()

@@ -10,9 +10,6 @@ use std::time::{Duration, Instant};
 use common::rt::cpu_latency_in_force;
 use integration_tests::{bin, signal};
 
-/// Nothing else in this binary may hold or release a request meanwhile.
-static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 fn in_force() -> i32 {
     cpu_latency_in_force().unwrap_or_else(|e| {
         panic!("this test needs a readable /dev/cpu_dma_latency (PM QoS, root): {e}")
@@ -45,7 +42,7 @@ fn waiting_controller(tag: &str, extra: &[&str]) -> (Child, String) {
 #[test]
 #[ignore = "needs root: reads the request in force from /dev/cpu_dma_latency (.ci/run runs it)"]
 fn the_request_is_held_while_running_and_released_by_sigterm_and_sigkill() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let before = in_force();
     assert_ne!(
         before, 0,
@@ -68,7 +65,7 @@ fn the_request_is_held_while_running_and_released_by_sigterm_and_sigkill() {
 #[test]
 #[ignore = "needs root: reads the request in force from /dev/cpu_dma_latency (.ci/run runs it)"]
 fn a_weaker_request_is_held_as_asked_and_off_holds_none() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let before = in_force();
     let (mut c, step) = waiting_controller("weak", &["--cpu-latency", "7"]);
     assert!(step.contains("holding a 7 µs"), "{step}");
@@ -85,7 +82,7 @@ fn a_weaker_request_is_held_as_asked_and_off_holds_none() {
 #[test]
 #[ignore = "needs root: reads the request in force from /dev/cpu_dma_latency (.ci/run runs it)"]
 fn a_whole_loop_holds_it_and_ends_with_it_released() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let before = in_force();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-pmqos-loop-{}", std::process::id());

@@ -11,8 +11,6 @@ use common::msg::flags;
 use common::report::{self, EndReason, PairSummary};
 use integration_tests::bin;
 
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 /// The pid of the running `name` that writes into `dir` (its `--out`: the
 /// loop processes take the rest from `dir/spec.toml`).
 fn pid_of(name: &str, dir: &Path) -> Option<i32> {
@@ -76,7 +74,7 @@ fn pair_running(tag: &str, seconds: &str, dir: &Path, logger: bool) -> Child {
 
 #[test]
 fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let pair = pair_running("controller", "3", dir.path(), false);
     kill(pid_of("controller-proc", dir.path()).expect("controller-proc runs"));
@@ -111,7 +109,7 @@ fn a_controller_killed_under_bench_pair_is_named_and_the_run_still_summarised() 
 
 #[test]
 fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let pair = pair_running("logger", "3", dir.path(), true);
     // Killed once it has flushed rows (it flushes every second of its own
@@ -154,7 +152,7 @@ fn a_logger_killed_under_bench_pair_does_not_disturb_the_loop() {
 
 #[test]
 fn a_killed_launcher_leaves_its_children_to_finish_and_write_their_results() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let pair = pair_running("launcher", "3", dir.path(), false);
     let plant = pid_of("plant-proc", dir.path()).expect("plant-proc runs");

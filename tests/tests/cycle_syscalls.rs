@@ -197,6 +197,7 @@ fn check_run(wait: &str, churn: bool, dir: &Path) -> (SyscallTally, SyscallTally
 
 #[test]
 fn each_wait_makes_its_own_syscalls_in_every_cycle_and_nothing_else() {
+    let _one = integration_tests::one_loop();
     for wait in ["spin", "hybrid", "event"] {
         let mut args = vec!["--duration", "1", "--wait", wait];
         args.extend(AUDIT);
@@ -216,6 +217,7 @@ fn each_wait_makes_its_own_syscalls_in_every_cycle_and_nothing_else() {
 
 #[test]
 fn the_audit_is_off_without_its_flag() {
+    let _one = integration_tests::one_loop();
     let run = pair("syscalls-off", &["--duration", "0.3"]);
     assert!(run.ok, "{}", run.stderr);
     let (plant, controller) = reports(run.path());
@@ -224,6 +226,7 @@ fn the_audit_is_off_without_its_flag() {
 
 #[test]
 fn peers_joining_and_leaving_cost_their_cycles_their_connections_only() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-syscalls-join-{}", std::process::id());
     let mut args = vec!["--prefix", &prefix, "--duration", "3"];

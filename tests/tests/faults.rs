@@ -10,12 +10,9 @@ use integration_tests::{
     signal, wait_for_plant_state, KilledController,
 };
 
-/// The loops spin on both cores: one at a time.
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 #[test]
 fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-kill-controller-{}", std::process::id());
     let KilledController {
         rows,
@@ -48,7 +45,7 @@ fn a_killed_controller_puts_the_plant_in_its_safe_state_within_n_plus_1_cycles()
 
 #[test]
 fn a_new_controller_on_the_same_prefix_rejoins_after_a_kill() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-rejoin-{}", std::process::id());
     let controller = || {

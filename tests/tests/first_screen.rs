@@ -47,6 +47,7 @@ fn verdict_lines(screen: &str) -> Vec<&str> {
 
 #[test]
 fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-screen-lockstep-{}", std::process::id());
     let (screen, s) = pair_screen(
@@ -81,6 +82,7 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
 /// offline loop's cycles it ran.
 #[test]
 fn a_lockstep_run_whose_controller_is_killed_stopped_after_n_of_m_cycles_not_bit_for_bit() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-screen-short-{}", std::process::id());
     let mut spec = flexjoint_launch::default_spec(prefix.clone(), 1000.0, 5.0);
@@ -115,6 +117,7 @@ fn a_lockstep_run_whose_controller_is_killed_stopped_after_n_of_m_cycles_not_bit
 #[test]
 fn an_injected_compute_delay_is_counted_as_compute_long_and_the_screen_says_the_summary_s_verdict()
 {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-screen-compute-{}", std::process::id());
     // Every other answer computed for 900 µs against a 300 µs budget.
@@ -241,6 +244,7 @@ fn check_ratio_line(screen: &str, pp: &PingPongSummary, rt: &common::stats::Summ
 /// rows and the ratios say what was measured.
 #[test]
 fn the_readme_s_pingpong_rows_and_ratio_line_are_the_summary_s() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-screen-pingpong-{}", std::process::id());
     let (screen, s) = pair_screen(
@@ -293,6 +297,7 @@ fn the_readme_s_pingpong_rows_and_ratio_line_are_the_summary_s() {
 
 #[test]
 fn out_folders_that_do_not_exist_are_created() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-screen-out-{}", std::process::id());
     let at = |p: &str| dir.path().join(p);

@@ -17,6 +17,7 @@ const RESUME_AFTER: usize = 10;
 
 #[test]
 fn a_frozen_controller_resynchronises_and_the_plant_resumes_after_exactly_m_answers() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let (plant_out, controller_out) = (dir.path().join("plant"), dir.path().join("controller"));
     std::fs::create_dir_all(&plant_out).unwrap();

@@ -48,6 +48,7 @@ fn injected(kind: &str) -> Run {
 
 #[test]
 fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
+    let _one = integration_tests::one_loop();
     for kind in ["nan", "inf"] {
         let run = injected(kind);
         assert!(run.ok, "{kind}: {}", run.stderr);
@@ -94,6 +95,7 @@ fn nan_and_infinite_torques_are_refused_counted_and_the_last_torque_held() {
 
 #[test]
 fn a_torque_beyond_u_max_is_saturated_and_counted() {
+    let _one = integration_tests::one_loop();
     let run = injected("huge");
     assert!(run.ok, "{}", run.stderr);
     let cfg = Config::from_file(&run.path().join("config.toml")).unwrap();
@@ -128,6 +130,7 @@ fn a_torque_beyond_u_max_is_saturated_and_counted() {
 
 #[test]
 fn an_answer_naming_another_cycle_is_discarded_and_counted() {
+    let _one = integration_tests::one_loop();
     let run = injected("wrong-seq");
     assert!(run.ok, "{}", run.stderr);
     let rows = plant_rows(&run);
@@ -150,6 +153,7 @@ fn an_answer_naming_another_cycle_is_discarded_and_counted() {
 
 #[test]
 fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
+    let _one = integration_tests::one_loop();
     // 100 ms of NaN at 1 s, then 4 s more: the controller answers from its
     // estimate, holds the last angle, and its state never goes NaN.
     // In lockstep no sample is missed or overwritten: the whole run is
@@ -200,6 +204,7 @@ fn nan_motor_angles_are_refused_by_the_controller_and_the_loop_recovers() {
 
 #[test]
 fn with_a_parameter_fault_the_loop_is_still_the_offline_run_up_to_the_first_miss() {
+    let _one = integration_tests::one_loop();
     // One FaultSchedule for both: plant-proc applies the fault as bench sim does.
     let run = pair(
         "fault-exact",

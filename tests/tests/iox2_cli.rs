@@ -121,6 +121,7 @@ fn details_once_joined(exe: &Path, service: &str) -> Value {
 #[test]
 #[ignore = "needs iceoryx2-cli 0.10.0 (`iox2`): .ci/run installs it; by hand: cargo install iceoryx2-cli --version 0.10.0"]
 fn iox2_lists_details_and_measures_the_running_loop() {
+    let _one = integration_tests::one_loop();
     let exe = iox2();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("iox2cli-{}", std::process::id());

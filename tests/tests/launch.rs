@@ -9,6 +9,7 @@ use integration_tests::{answered_at_or_after, wait_for_plant_state};
 
 #[test]
 fn a_restarted_controller_takes_the_loop_back_and_a_stop_ends_it_cleanly() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-launch-restart-{}", std::process::id());
     let spec = LoopSpec {

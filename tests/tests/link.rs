@@ -17,6 +17,7 @@ fn u(v: &Value) -> u64 {
 
 #[test]
 fn link_accounts_for_every_sample_of_a_local_loop_up_to_end() {
+    let _one = integration_tests::one_loop();
     let tag = "link";
     let prefix = format!("test-{tag}-{}", std::process::id());
     // Subscribed before the plant starts (it says so): it sees seq 0.
@@ -81,6 +82,7 @@ fn link_accounts_for_every_sample_of_a_local_loop_up_to_end() {
 
 #[test]
 fn link_with_no_loop_says_so_and_exits_1() {
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-link-none-{}", std::process::id());
     let (code, err) = outcome(Command::new(bin("bench")).args([
         "link",
@@ -98,6 +100,7 @@ fn link_with_no_loop_says_so_and_exits_1() {
 
 #[test]
 fn link_refuses_bad_flags_by_name() {
+    let _one = integration_tests::one_loop();
     let bench = bin("bench");
     let cases: Vec<(Vec<&'static str>, &str)> = vec![
         (
@@ -116,6 +119,7 @@ fn link_refuses_bad_flags_by_name() {
 
 #[test]
 fn link_ready_refuses_bad_input_and_names_what_never_came() {
+    let _one = integration_tests::one_loop();
     let remote =
         integration_tests::workspace().join("examples/remote/domain-b/config/iceoryx2.toml");
     let own = integration_tests::workspace().join("examples/remote/domain-a/config/iceoryx2.toml");

@@ -4,7 +4,6 @@
 //! no miss to relax them for.
 
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 
 use common::config::Config;
 use common::msg::flags;
@@ -12,11 +11,9 @@ use common::report;
 use common::sim::Simulation;
 use integration_tests::{answered_at_or_after, bin, pair, signal, wait_for_plant_state};
 
-static ONE_LOOP: Mutex<()> = Mutex::new(());
-
 #[test]
 fn a_lockstep_loop_equals_the_offline_simulation_bit_for_bit() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     for wait in ["spin", "hybrid", "event"] {
         let run = pair(
             &format!("lockstep-{wait}"),
@@ -69,7 +66,7 @@ fn a_lockstep_loop_equals_the_offline_simulation_bit_for_bit() {
 
 #[test]
 fn a_lockstep_plant_ends_when_the_controller_stops_answering() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-lockstep-gone-{}", std::process::id());
     let mut controller = Command::new(bin("controller-proc"))

@@ -4,16 +4,13 @@
 
 use integration_tests::{bin, read_logger_rows};
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
 
 use common::report::{self, PairSummary};
 
-static ONE_LOOP: Mutex<()> = Mutex::new(());
-
 #[test]
 fn logger_output_matches_the_plant_state_stream_row_for_row() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-logger-{}", std::process::id());
     let out = Command::new(bin("bench"))
@@ -85,7 +82,7 @@ fn logger_output_matches_the_plant_state_stream_row_for_row() {
 
 #[test]
 fn logger_joins_and_leaves_a_running_loop_and_flushes_on_sigint() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-logger-late-{}", std::process::id());
     let loop_run = Command::new(bin("bench"))

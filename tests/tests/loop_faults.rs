@@ -18,9 +18,6 @@ use integration_tests::{
 };
 use serde_json::Value;
 
-/// The loops spin on both cores: one test at a time.
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{} not written: {e}", path.display()));
@@ -85,7 +82,7 @@ impl Drop for Resume<'_> {
 
 #[test]
 fn a_stalled_logger_loses_only_its_own_samples_and_the_lockstep_loop_stays_exact() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let (plant_dir, controller_dir) = (dir.path().join("plant"), dir.path().join("controller"));
     std::fs::create_dir(&plant_dir).unwrap();
@@ -213,7 +210,7 @@ fn assert_logged_rows_are_the_plant_s(csv_path: &Path, counts: &Value, plant: &[
 
 #[test]
 fn two_lockstep_loops_at_once_on_two_prefixes_are_each_their_own_offline_run() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let pid = std::process::id();
     // Same rate and length, different references: a sample or a torque
     // of the other loop would pass the rate check and show only as a value.
@@ -276,7 +273,7 @@ fn two_lockstep_loops_at_once_on_two_prefixes_are_each_their_own_offline_run() {
 #[test]
 fn with_the_controller_killed_the_damping_safe_state_brakes_the_motor_to_the_end() {
     const D: f64 = 2.0;
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-damping-{}", std::process::id());
     let run = integration_tests::kill_the_controller_mid_run(
         &prefix,

@@ -10,14 +10,11 @@
 
 use std::io::BufReader;
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
 
 use common::msg::{flags, MissCause, PlantState};
 use common::report;
 use integration_tests::{bin, pair, signal, Run};
-
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 fn cause(r: &PlantState) -> Option<MissCause> {
     MissCause::of_flags(r.flags)
@@ -55,7 +52,7 @@ fn plant_rows(run: &Run) -> Vec<PlantState> {
 
 #[test]
 fn an_injected_compute_delay_is_compute_long() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     // Every 25th answer computed for 900 µs against a 300 µs budget: it is
     // sent after the deadline, so it can never be torque_late.
     let run = pair(
@@ -98,7 +95,7 @@ fn an_injected_compute_delay_is_compute_long() {
 
 #[test]
 fn a_late_plant_wake_up_is_the_plants_own_miss() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     // Every 20th cycle the plant samples 700 µs after t_k, past its 500 µs
     // deadline: no answer can be in time, and none can have been sent in
     // time (torque_late) or be missing for want of a sample (no_answer).
@@ -145,7 +142,7 @@ fn a_late_plant_wake_up_is_the_plants_own_miss() {
 
 #[test]
 fn a_frozen_controller_is_no_answer() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-cause-frozen-{}", std::process::id());
     let controller = Command::new(bin("controller-proc"))

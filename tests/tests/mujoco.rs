@@ -12,16 +12,12 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::Mutex;
 
 use common::compare::Difference;
 use common::config::Config;
 use common::msg::{flags, MissCause};
 use common::sim::Simulation;
 use integration_tests::{bin, mujoco_python, read_py_plant, workspace};
-
-/// The loop spins: one closed loop at a time in this binary.
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 /// MuJoCo's RK4 against the project's RK4, both of eq. (52): the bound the
 /// issue asks for. Measured here: about 1e-13 rad over 10 s.
@@ -66,7 +62,7 @@ fn closed_loop(
     plant_args: &[&str],
 ) -> (Vec<(u64, f64, f64, u32)>, serde_json::Value) {
     let py = mujoco_python();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let p = prefix(&format!("{}", dir.file_name().unwrap().to_string_lossy()));
     let (rate, seconds) = (rate.to_string(), seconds.to_string());
     let controller = Command::new(bin("controller-proc"))

@@ -238,21 +238,25 @@ fn exact_run(wait: &str, rate: &str) {
 
 #[test]
 fn spin_loop_equals_the_offline_simulation() {
+    let _one = integration_tests::one_loop();
     exact_run("spin", "1000");
 }
 
 #[test]
 fn event_loop_equals_the_offline_simulation() {
+    let _one = integration_tests::one_loop();
     exact_run("event", "500");
 }
 
 #[test]
 fn hybrid_loop_equals_the_offline_simulation() {
+    let _one = integration_tests::one_loop();
     exact_run("hybrid", "1000");
 }
 
 #[test]
 fn a_scheduled_loop_keeps_its_protocol_and_is_exact_up_to_its_first_miss() {
+    let _one = integration_tests::one_loop();
     let run = pair(
         "scheduled",
         &["--rate", "1000", "--duration", "1.5", "--budget-us", "1000"],
@@ -262,6 +266,7 @@ fn a_scheduled_loop_keeps_its_protocol_and_is_exact_up_to_its_first_miss() {
 
 #[test]
 fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
+    let _one = integration_tests::one_loop();
     // Every 25th answer comes 900 µs late against a 300 µs budget.
     let run = pair(
         "slow",
@@ -313,6 +318,7 @@ fn a_slowed_controller_produces_counted_misses_and_the_fallback() {
 
 #[test]
 fn a_missing_binary_is_explained() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let lonely = dir.path().join("bench");
     std::fs::copy(bin("bench"), &lonely).unwrap();
@@ -330,6 +336,7 @@ fn a_missing_binary_is_explained() {
 
 #[test]
 fn a_run_s_spec_file_runs_the_same_loop_again_and_bad_ones_are_refused() {
+    let _one = integration_tests::one_loop();
     let first = pair(
         "spec",
         &["--rate", "1000", "--duration", "1", "--budget-us", "1000"],

@@ -13,6 +13,7 @@ use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
 
 #[test]
 fn loggers_joining_and_leaving_a_running_loop_cost_its_cycles_no_allocation() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-churn-{}", std::process::id());
     let controller = Command::new(bin("controller-proc"))

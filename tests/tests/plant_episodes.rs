@@ -5,7 +5,6 @@
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
 
 use common::config::Config;
@@ -13,9 +12,6 @@ use common::msg::flags;
 use common::report::{self, ControllerReport, EndReason, PlantReport};
 use common::sim::Simulation;
 use integration_tests::{answered_at_or_after, bin, signal, wait_for_plant_state};
-
-/// The loops take both cores: one at a time.
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 /// Kills what a failed assertion would leave running.
 struct Reaped(Option<Child>);
@@ -125,7 +121,7 @@ fn assert_recorded_per_episode(logger: Reaped, dir: &Path, sim: &common::sim::Si
 
 #[test]
 fn a_plant_restarted_within_the_timeout_is_a_new_episode_served_from_the_start() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (c_dir, p1_dir, p2_dir) = (tempdir(), tempdir(), tempdir());
     let prefix = format!("test-episodes-{}", std::process::id());
     // Lockstep: both episodes are then exact on any machine.
@@ -195,7 +191,7 @@ fn a_plant_restarted_within_the_timeout_is_a_new_episode_served_from_the_start()
 
 #[test]
 fn a_plant_frozen_shorter_than_the_timeout_is_served_again_with_its_counts_adding_up() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (c_dir, p_dir) = (tempdir(), tempdir());
     let prefix = format!("test-plant-frozen-{}", std::process::id());
     let c = controller(&prefix, "10", c_dir.path());
@@ -243,7 +239,7 @@ fn a_plant_frozen_shorter_than_the_timeout_is_served_again_with_its_counts_addin
 
 #[test]
 fn a_plant_frozen_longer_than_the_timeout_ends_the_controller_as_plant_gone() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (c_dir, p_dir) = (tempdir(), tempdir());
     let prefix = format!("test-plant-gone-{}", std::process::id());
     let c = controller(&prefix, "0.5", c_dir.path());

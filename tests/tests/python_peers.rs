@@ -9,15 +9,11 @@
 use integration_tests::{bin, python, python_example as example, read_py_plant, workspace};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::sync::Mutex;
 
 use common::config::Config;
 use common::msg::{flags, MissCause};
 use common::report;
 use common::sim::Simulation;
-
-/// The loop spins: one closed loop at a time in this binary.
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -30,7 +26,7 @@ fn prefix(tag: &str) -> String {
 #[test]
 fn controller_proc_closes_the_loop_with_the_python_plant() {
     let py = python();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let p = prefix("plant");
     let csv_path = dir.path().join("py-plant.csv");
@@ -177,7 +173,7 @@ fn the_python_plant_is_the_offline_simulation_and_tracks_the_reference(
 #[test]
 fn controller_proc_refuses_a_plant_at_another_rate() {
     let py = python();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let p = prefix("rate");
     let dir = tempfile::tempdir().unwrap();
     let csv_path = dir.path().join("py-plant.csv");
@@ -284,7 +280,7 @@ fn the_python_wire_module_has_the_rust_flags_and_miss_causes() {
 #[test]
 fn python_logger_records_a_consistent_subset_of_the_loop() {
     let py = python();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let p = prefix("logger");
     let logger_csv = dir.path().join("logger.csv");
@@ -348,7 +344,7 @@ fn python_snippet(code: &str) -> Output {
 
 #[test]
 fn a_payload_of_another_size_is_refused_on_both_sides_naming_the_service() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let p = prefix("types");
     // A Python peer holds `<p>/sensor` open with a sensor sample that lacks
     // its last field (32 bytes instead of 40) under the right type name.
@@ -405,7 +401,7 @@ fn a_peer_asking_for_incompatible_qos_is_refused_naming_the_service() {
     // The Python first: on a fresh machine its install takes longer than the
     // plant below waits for a controller, and the services would be gone.
     python();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let p = prefix("qos");
     // A plant-proc creates the loop's services with max_publishers = 4 ...
     let plant = Command::new(bin("plant-proc"))

@@ -11,13 +11,9 @@ use std::collections::BTreeMap;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
 
 use integration_tests::bin;
-
-/// Tunnels and loops take the machine: one test at a time.
-static ONE: Mutex<()> = Mutex::new(());
 
 /// The tunnel's binary, on PATH or in cargo's bin folder, at 0.10.0.
 fn tunnel_exe() -> PathBuf {
@@ -135,7 +131,7 @@ fn stderr(o: &Output) -> String {
 #[test]
 #[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn loggers_on_another_domain_record_the_loop_row_for_row() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let py = integration_tests::python();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-remote-log-{}", std::process::id());
@@ -381,7 +377,7 @@ fn split_loop(tag: &str, plant_args: &[&str], controller_args: &[&str]) -> (Outp
 #[test]
 #[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn a_controller_refuses_a_plant_on_another_host_without_allow_remote_plant() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (plant, controller) = split_loop(
         "no-remote-plant",
         &["--allow-remote-controller"],
@@ -400,7 +396,7 @@ fn a_controller_refuses_a_plant_on_another_host_without_allow_remote_plant() {
 #[test]
 #[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn a_plant_refuses_a_controller_on_another_host_without_allow_remote_controller() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (plant, controller) = split_loop(
         "no-remote-controller",
         &[],
@@ -420,7 +416,7 @@ fn a_plant_refuses_a_controller_on_another_host_without_allow_remote_controller(
 #[test]
 #[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn with_both_allowed_the_loop_closes_over_the_link() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (plant, controller) = split_loop(
         "both-allowed",
         &["--allow-remote-controller"],
@@ -447,7 +443,7 @@ fn with_both_allowed_the_loop_closes_over_the_link() {
 #[test]
 #[ignore = "needs iox2 and its zenoh link tunnel 0.10.0: .ci/run installs them; by hand: docs/testing.md"]
 fn the_demo_script_shows_the_same_rows_on_both_domains() {
-    let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let tunnel = tunnel_exe();
     let iox2 = integration_tests::installed_at_0_10("iox2", integration_tests::IOX2_INSTALL);
     // The script calls `iox2 link tunnel zenoh`: both binaries on its PATH.

@@ -8,13 +8,10 @@
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::{Mutex, OnceLock};
+use std::sync::OnceLock;
 
 use flexjoint_recording::{Meta, Recording, Row, Writer};
 use integration_tests::{bin, pair};
-
-/// Two spinning processes at a time: one loop or one live replay.
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 struct Recorded {
     _run: tempfile::TempDir,
@@ -29,7 +26,7 @@ struct Recorded {
 fn recorded() -> &'static Recorded {
     static RUN: OnceLock<Recorded> = OnceLock::new();
     RUN.get_or_init(|| {
-        let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+        let _one = integration_tests::one_loop();
         let run = pair(
             "record",
             &[
@@ -112,7 +109,7 @@ fn the_recording_holds_every_cycle_and_the_controllers_gaps() {
 #[test]
 fn a_run_with_misses_replays_identical_through_a_real_controller() {
     let r = recorded();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (code, out, err) = replay(&[r.path.to_str().unwrap()]);
     assert_eq!(code, Some(0), "{out}{err}");
     let n = answered(&r.rows);
@@ -139,7 +136,7 @@ fn a_changed_phi_diverges_at_the_first_cycle_and_says_so() {
     let r = recorded();
     let first = r.rows.iter().find(|row| row.answered()).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     for offline in [false, true] {
         let mut args = vec![r.path.to_str().unwrap(), "--phi", "20", "--out"];
         args.push(dir.path().to_str().unwrap());
@@ -230,7 +227,7 @@ fn a_truncated_foreign_newer_or_scenarioless_file_is_refused_by_name() {
 
 #[test]
 fn a_logger_recording_of_a_loop_replays_identical_or_stops_at_its_first_loss() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let prefix = format!("test-replay-logger-{}", std::process::id());

@@ -10,9 +10,6 @@ use std::time::Duration;
 use common::report;
 use integration_tests::bin;
 
-/// The loops take both cores: one at a time.
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 /// What these tests check is that the new loop gets in, not its timing: a
 /// slow rate and the event wait (a spinning pair shares its cores with
 /// whatever else the machine runs, and on a loaded 2-core VM misses most
@@ -102,7 +99,7 @@ fn fresh_pair_runs(prefix: &str, seconds: u64) {
 
 #[test]
 fn a_new_loop_runs_on_the_prefix_of_a_killed_plant_without_cleanup() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-restart-plant-{}", std::process::id());
     let c = controller(&prefix, None);
     let mut p = plant(&prefix, "30", None);
@@ -125,7 +122,7 @@ fn a_new_loop_runs_on_the_prefix_of_a_killed_plant_without_cleanup() {
 
 #[test]
 fn a_new_loop_runs_where_a_killed_loop_left_everything_behind() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-restart-both-{}", std::process::id());
     let mut c = controller(&prefix, None);
     let mut p = plant(&prefix, "30", None);
@@ -158,7 +155,7 @@ fn a_new_loop_runs_where_a_killed_loop_left_everything_behind() {
 
 #[test]
 fn bench_clean_removes_a_killed_loops_nodes_and_a_fresh_pair_runs() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-restart-clean-{}", std::process::id());
     let mut c = controller(&prefix, None);
     let mut p = plant(&prefix, "30", None);

@@ -36,6 +36,7 @@ fn json(path: &Path) -> Value {
 
 #[test]
 fn a_monte_carlo_is_the_same_for_a_seed_on_one_thread_or_two_and_another_seed_differs() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, seed: &str, threads: &str| {
         let out = dir.path().join(name);
@@ -62,6 +63,7 @@ fn a_monte_carlo_is_the_same_for_a_seed_on_one_thread_or_two_and_another_seed_di
 
 #[test]
 fn a_grid_corner_of_a_soft_joint_diverges_and_is_reported_so() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("grid");
     // The grid of docs/reproduction.md diverges below 0.4 of the nominal stiffness.
@@ -98,6 +100,7 @@ fn a_grid_corner_of_a_soft_joint_diverges_and_is_reported_so() {
 
 #[test]
 fn the_worst_case_is_rerun_by_the_bench_sim_command_printed() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("mc");
     let text = bench(
@@ -139,6 +142,7 @@ fn the_worst_case_is_rerun_by_the_bench_sim_command_printed() {
 
 #[test]
 fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tune");
     let args = [
@@ -212,6 +216,7 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
 /// higher. The two commands are the ones reproduction.md gives.
 #[test]
 fn the_committed_tuned_gains_dominate_fig1_s_on_400_plants_at_50_percent() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let set = [
         "robust",
@@ -272,6 +277,7 @@ const CRIPPLED: [&str; 15] = [
 
 #[test]
 fn a_dominated_result_fails_and_is_not_written_as_tuned_toml_unless_accepted() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tune");
     // A tuned.toml of an earlier run in the folder must not survive beside
@@ -318,6 +324,7 @@ fn a_dominated_result_fails_and_is_not_written_as_tuned_toml_unless_accepted() {
 
 #[test]
 fn bad_gains_axes_and_bounds_are_refused_by_name() {
+    let _one = integration_tests::one_loop();
     let exe = bin("bench");
     assert_refused(
         exe.to_str().unwrap(),

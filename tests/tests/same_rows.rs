@@ -144,6 +144,7 @@ fn b_loaded() -> Vec<Row> {
 
 #[test]
 fn every_loss_b_counted_passes() {
+    let _one = integration_tests::one_loop();
     assert!(no_telemetry(&a_row(10)) && no_telemetry(&a_row(38)));
     let (code, said) = check(&b_loaded(), HONEST);
     assert_eq!(code, 0, "{said}");
@@ -164,6 +165,7 @@ fn every_loss_b_counted_passes() {
 
 #[test]
 fn a_value_or_a_loss_b_did_not_count_fails() {
+    let _one = integration_tests::one_loop();
     type Tamper = fn(&mut Vec<Row>) -> Counted;
     let cases: [(&str, Tamper, &str); 6] = [
         (
@@ -245,6 +247,7 @@ fn quoted_after(text: &str, open: &str, close: char) -> Vec<String> {
 
 #[test]
 fn same_rows_py_names_only_columns_of_the_logger_csv_and_fills_the_telemetry_ones() {
+    let _one = integration_tests::one_loop();
     let py = std::fs::read_to_string(
         integration_tests::workspace().join("examples/remote/same_rows.py"),
     )

@@ -21,6 +21,7 @@ fn books(tag: &str, extra: &[&str]) -> (SensorBooks, Run) {
 
 #[test]
 fn a_whole_run_accounts_every_sample_by_each_count() {
+    let _one = integration_tests::one_loop();
     let (b, run) = books("accounting", &[]);
     assert!(run.ok, "{}", run.stderr);
     assert_eq!(b.unaccounted, 0, "{:?}", b.findings);
@@ -32,6 +33,7 @@ fn a_whole_run_accounts_every_sample_by_each_count() {
 
 #[test]
 fn a_sample_the_plant_counted_but_never_sent_is_unaccounted() {
+    let _one = integration_tests::one_loop();
     let (b, _) = books(
         "accounting-skip",
         &["--plant-extra", "--inject-skip-publish 500"],
@@ -49,6 +51,7 @@ fn a_sample_the_plant_counted_but_never_sent_is_unaccounted() {
 
 #[test]
 fn a_sample_the_controller_received_and_dropped_is_unaccounted() {
+    let _one = integration_tests::one_loop();
     let (b, run) = books(
         "accounting-discard",
         &["--controller-extra", "--inject-discard 500"],

@@ -12,8 +12,6 @@ use common::msg::flags;
 use common::report::{self, ControllerReport, PlantReport};
 use integration_tests::{bin, signal};
 
-static ONE_LOOP: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 fn read<T: serde::de::DeserializeOwned>(path: &Path) -> T {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{} not written: {e}", path.display()));
@@ -82,7 +80,7 @@ fn sigterm_on(who: &str, seconds: &str) -> Stopped {
 
 #[test]
 fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let run = sigterm_on("plant", "10");
     let (plant, controller, p, c) = (run.plant, run.controller, run.p, run.c);
     let err = String::from_utf8_lossy(&plant.stderr);
@@ -113,7 +111,7 @@ fn sigterm_on_the_plant_ends_both_cleanly_with_everything_written() {
 
 #[test]
 fn sigterm_on_the_controller_writes_its_record_and_the_plant_goes_safe() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let run = sigterm_on("controller", "3");
     let (plant, controller, p, c) = (run.plant, run.controller, run.p, run.c);
     assert_eq!(
@@ -137,7 +135,7 @@ fn sigterm_on_the_controller_writes_its_record_and_the_plant_goes_safe() {
 
 #[test]
 fn sigterm_on_the_logger_flushes_every_row_it_received() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let l = tempfile::tempdir().unwrap();
     let prefix = format!("test-sig-logger-{}", std::process::id());
@@ -170,7 +168,7 @@ fn sigterm_on_the_logger_flushes_every_row_it_received() {
 
 #[test]
 fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-sig-pair-{}", std::process::id());
     let pair = integration_tests::spawn_pair(

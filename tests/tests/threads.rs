@@ -128,6 +128,7 @@ fn misplaced(
 
 #[test]
 fn helper_threads_run_at_normal_priority_off_the_cycle_cores() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-threads-{}", std::process::id());
     // --rt: the cycle threads in SCHED_FIFO where allowed (root), which a

@@ -5,12 +5,9 @@
 
 use integration_tests::{assert_refused, bin, signal, spawn_pair, Tail};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
 
 use serde_json::Value;
-
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 /// A `bench pair --duration 0` (until stopped) loop, stopped with SIGINT
 /// when dropped, so that a failed assertion leaves no loop running.
@@ -82,7 +79,7 @@ fn u(v: &Value) -> u64 {
 
 #[test]
 fn top_joins_a_running_loop_its_snapshot_adds_up_and_it_fails_by_name_once_the_loop_is_gone() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-top-{}", std::process::id());
     let running = Loop::start(&prefix, "500");
     let out = top(&["--once", "--json", "--prefix", &prefix, "--timeout-s", "30"]);
@@ -140,7 +137,7 @@ fn top_joins_a_running_loop_its_snapshot_adds_up_and_it_fails_by_name_once_the_l
 
 #[test]
 fn top_without_a_terminal_prints_a_line_a_second() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-top-lines-{}", std::process::id());
     let running = Loop::start(&prefix, "1000");
     let mut watcher = Command::new(bin("bench"))
@@ -238,7 +235,7 @@ fn top_refuses_bad_flags_by_name() {
 
 #[test]
 fn pair_shows_its_live_status_on_a_terminal_only() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("test-top-pty-{}", std::process::id());
     let pair = format!(

@@ -9,7 +9,6 @@ use std::ffi::OsStr;
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::Command;
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use bench::commands::export::ExportReport;
@@ -19,8 +18,6 @@ use common::report::Document;
 use flexjoint_export::partial_path;
 use flexjoint_launch::{Finished, Launch, LoopSpec, Role};
 use integration_tests::{bin, spawn_until_said, viewers_check, viewers_python, workspace};
-
-static ONE_LOOP: Mutex<()> = Mutex::new(());
 
 fn spec(tag: &str, duration: f64) -> LoopSpec {
     let mut spec = LoopSpec {
@@ -59,7 +56,7 @@ fn misses(done: &Finished, cause: MissCause) -> u64 {
 
 #[test]
 fn a_recorded_run_and_its_live_mcap_pass_foxglove_and_perfettos_readers() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let live = dir.path().join("live.mcap");
     let mut done = Launch::new(spec("pair", 3.0))
@@ -115,7 +112,7 @@ fn a_recorded_run_and_its_live_mcap_pass_foxglove_and_perfettos_readers() {
 /// instant named by it on the plant's track, at its seq.
 #[test]
 fn every_miss_cause_made_on_purpose_is_a_named_instant_of_the_timeline() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     let mut late = spec("causes", 3.0);
@@ -197,7 +194,7 @@ fn every_miss_cause_made_on_purpose_is_a_named_instant_of_the_timeline() {
 /// up to the cut, every value there equal to the recording's.
 #[test]
 fn a_killed_live_mcap_writer_leaves_a_file_read_up_to_the_cut() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let live = dir.path().join("live.mcap");
     let mut run = Launch::new(spec("cut", 5.0))
@@ -278,7 +275,7 @@ fn free_port() -> u16 {
 #[test]
 fn bench_foxglove_refuses_a_port_in_use_and_a_prefix_without_a_loop() {
     // The launcher of another test reaps any child: none runs meanwhile.
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port().to_string();
     let prefix = format!("test-viewers-none-{}", std::process::id());
@@ -338,7 +335,7 @@ fn export_exit(args: &[&OsStr], limit: Option<u64>) -> (i32, String) {
 
 #[test]
 fn a_cut_recording_and_an_unwritable_output_are_refused_by_name_and_nothing_is_left() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let mut done = Launch::new(spec("refused", 1.0))
         .out(dir.path())
@@ -387,7 +384,7 @@ fn a_cut_recording_and_an_unwritable_output_are_refused_by_name_and_nothing_is_l
 /// reads is connected the whole time: its losses are counted, by client.
 #[test]
 fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
-    let _one = ONE_LOOP.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let spec = spec("live", 8.0);
     let prefix = spec.prefix.clone();

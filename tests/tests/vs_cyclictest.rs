@@ -10,6 +10,7 @@ use integration_tests::bin;
 #[test]
 #[ignore = "needs cyclictest (apt-get install rt-tests; .ci/run installs it)"]
 fn both_tools_run_alternately_and_the_ratios_are_those_of_the_rounds() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(bin("bench"))
         .args(["jitter", "--vs-cyclictest", "--rounds", "2"])

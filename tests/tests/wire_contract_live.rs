@@ -416,6 +416,7 @@ fn check_loop_buffers(running: &Loop, doc: &str, problems: &mut Vec<String>) {
 
 #[test]
 fn the_running_services_hold_the_documented_qos_and_types() {
+    let _one = integration_tests::one_loop();
     let doc = doc();
     let running = Loop::start();
     let (_, rows) = table(&doc, "## Services");

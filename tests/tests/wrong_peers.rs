@@ -8,6 +8,7 @@ use std::time::Duration;
 
 #[test]
 fn a_second_plant_on_the_same_prefix_is_refused() {
+    let _one = integration_tests::one_loop();
     let prefix = format!("test-two-plants-{}", std::process::id());
     let first = Command::new(bin("plant-proc"))
         .args([
@@ -58,6 +59,7 @@ fn a_second_plant_on_the_same_prefix_is_refused() {
 
 #[test]
 fn controller_waits_for_a_plant_and_notices_when_it_goes() {
+    let _one = integration_tests::one_loop();
     // No plant at all: a clear error naming the service, after the wait.
     let prefix = format!("test-no-plant-{}", std::process::id());
     let c = Command::new(bin("controller-proc"))
@@ -125,6 +127,7 @@ fn controller_waits_for_a_plant_and_notices_when_it_goes() {
 
 #[test]
 fn a_second_controller_on_a_running_prefix_is_refused_and_the_loop_undisturbed() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let (p_out, c_out) = (dir.path().join("p"), dir.path().join("c"));
     std::fs::create_dir_all(&p_out).unwrap();

@@ -1,22 +1,19 @@
-//! `bench soak`: long closed-loop runs with the logger attached, one
-//! `bench pair --logger` run per point, and the books balanced afterwards:
-//! no system allocation in either cycle, resident memory flat, every
-//! sample on every channel either delivered or counted, every miss in the
-//! record. Figures, not timing assertions: misses on a shared VM are
-//! reported, not judged.
+//! `bench soak`: long closed-loop runs with the logger attached, one per
+//! point, each judged by the chaos audit with no disruption
+//! ([`flexjoint_chaos::soak`]): no system allocation in either cycle,
+//! each process's resources flat, every cycle and sensor sample
+//! accounted, a logged row per cycle. Figures, not timing assertions:
+//! misses on a shared VM are reported, not judged.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::msg::flags;
-use common::report::accounting::SensorBooks;
-use common::report::summary::Allocations;
-use common::report::{self, Document, PairSummary};
-use serde::{Deserialize, Serialize};
+use flexjoint_chaos::{ChaosError, ChaosOptions, Progress};
+use flexjoint_launch::fresh_run_dir;
+
+pub use flexjoint_chaos::{Soak, SoakPoint};
 
 use crate::render::output;
 use crate::Failure;
-use flexjoint_launch::{default_spec, fresh_run_dir, Launch};
 
 #[derive(clap::Args)]
 pub struct SoakArgs {
@@ -24,15 +21,13 @@ pub struct SoakArgs {
     #[arg(long, value_delimiter = ',', default_value = "1000:600,10000:60",
           value_parser = parse_point)]
     pub points: Vec<(f64, f64)>,
-    /// How often the launcher samples each process's resident memory (s).
-    #[arg(long, default_value_t = 5.0, value_name = "S")]
-    pub rss_every: f64,
-    /// Resident memory may grow by at most this much between the first and
-    /// the last sample (kB) for "flat".
+    /// A process's private resident memory may grow by at most this much
+    /// from the first half of its life to the second (kB) for "flat".
     #[arg(long, default_value_t = 64, value_name = "KB")]
     pub rss_slack_kb: u64,
-    /// Results folder (soak.json, one pair-* folder per point), created if
-    /// missing; default under runs/.
+    /// Results folder (soak.json, one folder per point with its chaos.json
+    /// and every process's records), created if missing; default under
+    /// runs/.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print soak.json instead of the table.
@@ -58,97 +53,56 @@ fn parse_point(s: &str) -> Result<(f64, f64), String> {
     Ok((rate, secs))
 }
 
-/// What one point's books say. A figure a process did not report (it
-/// crashed) is none, and the checks on it fail.
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-pub struct SoakPoint {
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    pub cycles: u64,
-    /// Misses after warm-up, and in warm-up.
-    pub deadline_misses: u64,
-    pub warmup_misses: u64,
-    pub longest_miss_run: u64,
-    /// Cycles flagged MISS in the plant's record (must equal the two above).
-    pub misses_in_record: u64,
-    pub safe_entries: u64,
-    /// Every sensor sample: published by the plant, received and answered
-    /// by the controller, received by the logger, each counted on its own;
-    /// none when the controller did not serve the run to its END.
-    pub sensor: Option<SensorBooks>,
-    /// Answers that came after their deadline (discarded by the plant).
-    pub late_answers: u64,
-    /// The logger's rows (must equal cycles) and its losses per stream.
-    pub logger_rows: Option<u64>,
-    pub logger_missed_plant_state: Option<u64>,
-    pub logger_missed_telemetry: Option<u64>,
-    /// System allocations in the cycle (must be 0) and pool blocks = loans.
-    pub allocations: Allocations,
-    /// Resident memory per process (kB): first sample, last sample, growth.
-    pub rss_kb: BTreeMap<String, RssGrowth>,
-    pub checks: Vec<(String, bool)>,
-}
-
-/// One process's resident memory over a point.
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-pub struct RssGrowth {
-    pub first: Option<u64>,
-    pub last: Option<u64>,
-    /// last − first (kB); 0 without two samples.
-    pub growth: i64,
-    pub samples: Option<u64>,
-}
-
-/// soak.json.
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-pub struct Soak {
-    pub schema_version: u32,
-    pub points: Vec<SoakPoint>,
-    pub rss_every_s: f64,
-    pub rss_slack_kb: u64,
-}
-
-common::report::document!(Soak, "bench soak's soak.json", 2);
-
 pub fn run(args: &SoakArgs) -> Result<(), Failure> {
-    if !(args.rss_every.is_finite() && args.rss_every >= 0.1) {
-        return Err(Failure::flag(
-            "--rss-every",
-            args.rss_every,
-            "must be at least 0.1 s",
-        ));
-    }
     let out = args.out.clone().unwrap_or_else(|| fresh_run_dir("soak"));
     std::fs::create_dir_all(&out).map_err(|e| Failure::io("create", &out, e))?;
     let mut points = Vec::new();
     for &(rate, secs) in &args.points {
-        let dir = out.join(format!("pair-{rate}hz-{secs}s"));
         eprintln!("bench soak: {rate} Hz for {secs} s with the logger …");
-        let prefix = format!("soak-{}-{rate}", std::process::id());
-        let launch = Launch::new(default_spec(prefix, rate, secs))
-            .logger(true)
-            .rss_every(std::time::Duration::from_secs_f64(args.rss_every));
-        let summary = crate::point::run("soak", &dir, launch)?;
-        points.push(book(rate, secs, &summary, &dir, args.rss_slack_kb)?);
+        let options = ChaosOptions {
+            quiet: true,
+            duration_s: secs,
+            rate_hz: rate,
+            rss_slack_kb: args.rss_slack_kb,
+            out: Some(out.join(format!("point-{rate}hz-{secs}s"))),
+            prefix: Some(format!("soak-{}-{rate}", std::process::id())),
+            ..ChaosOptions::default()
+        };
+        let run = flexjoint_chaos::run(&options, &mut |p| {
+            if let Progress::Note(line) = p {
+                eprintln!("bench soak: {line}");
+            }
+        })
+        .map_err(|e| match e {
+            ChaosError::Options(why) => Failure::Input {
+                what: format!("point {rate}:{secs}"),
+                why: why.to_string(),
+            },
+            e => Failure::from(e),
+        })?;
+        if run.report.stopped_early {
+            return Err(Failure::Stopped {
+                then: Some(format!(
+                    ": the point's report is in {}",
+                    run.report_path().display()
+                )),
+            });
+        }
+        points.push(SoakPoint::of(&run, args.rss_slack_kb));
     }
     let doc = Soak {
-        schema_version: Soak::SCHEMA_VERSION,
+        schema_version: <Soak as common::report::Document>::SCHEMA_VERSION,
         points,
-        rss_every_s: args.rss_every,
         rss_slack_kb: args.rss_slack_kb,
     };
-    let path = out.join(report::SOAK_REPORT);
+    let path = out.join(common::report::SOAK_REPORT);
     output::write_json(&path, &doc)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
     } else {
         print_table(&doc.points, &out);
     }
-    if doc
-        .points
-        .iter()
-        .all(|p| p.checks.iter().all(|(_, ok)| *ok))
-    {
+    if doc.points.iter().all(SoakPoint::kept) {
         Ok(())
     } else {
         Err(Failure::Checks {
@@ -158,164 +112,70 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     }
 }
 
-/// Each process's resident memory, and whether every one stayed flat.
-fn rss_growth(s: &PairSummary, slack: u64) -> (BTreeMap<String, RssGrowth>, bool) {
-    let mut flat = true;
-    let mut by_name = BTreeMap::new();
-    for name in ["plant-proc", "controller-proc", "logger-proc"] {
-        let r = s.rss_kb.get(name);
-        let (first, last) = (r.and_then(|r| r.first_kb), r.and_then(|r| r.last_kb));
-        let growth = match (first, last) {
-            (Some(f), Some(l)) => l as i64 - f as i64,
-            _ => 0,
-        };
-        flat &= first.is_some() && growth <= slack as i64;
-        let samples = r.map(|r| r.samples);
-        by_name.insert(
-            name.to_string(),
-            RssGrowth {
-                first,
-                last,
-                growth,
-                samples,
-            },
-        );
-    }
-    (by_name, flat)
-}
-
-fn book(
-    rate: f64,
-    secs: f64,
-    s: &PairSummary,
-    dir: &Path,
-    slack: u64,
-) -> Result<SoakPoint, Failure> {
-    let rows = report::read_plant_csv(&dir.join(report::PLANT_TRAJECTORY))?;
-    let cycles = s.plant.cycles;
-    let misses_in_record = rows.iter().filter(|r| r.flags & flags::MISS != 0).count() as u64;
-    let lg = s.logger.as_ref();
-    let sensor = s
-        .controller
-        .as_ref()
-        .filter(|c| c.end_reason == common::report::EndReason::End)
-        .map(|c| SensorBooks::of(&s.plant, c, lg));
-    let logger_rows = lg.map(|l| l.rows_written);
-    let missed_plant_state = lg.map(|l| l.plant_state.missed);
-    let a = &s.allocations();
-    let (rss_kb, rss_flat) = rss_growth(s, slack);
-    let checks = vec![
-        (
-            "no system allocation in either cycle".to_string(),
-            a.plant == 0 && a.controller == Some(0),
-        ),
-        (
-            "pool blocks = transport loans (iceoryx2's per-loan state only)".into(),
-            a.plant_pool == a.plant_transport_loans
-                && a.controller_pool == a.controller_transport_loans,
-        ),
-        (
-            format!("resident memory flat (growth ≤ {slack} kB)"),
-            rss_flat,
-        ),
-        (
-            "every cycle in the plant's record".into(),
-            rows.len() as u64 == cycles,
-        ),
-        (
-            "every miss in the record".into(),
-            misses_in_record == s.plant.deadline_misses + s.plant.warmup_misses,
-        ),
-        (
-            "every sensor sample accounted: the plant's, the controller's and the logger's counts agree".into(),
-            sensor.as_ref().is_some_and(|b| b.unaccounted == 0 && b.logger.is_some()),
-        ),
-        (
-            "the logger wrote a row per cycle".into(),
-            logger_rows == Some(cycles),
-        ),
-        (
-            "the logger lost no plant-state sample".into(),
-            missed_plant_state == Some(0),
-        ),
-    ];
-    Ok(SoakPoint {
-        rate_hz: rate,
-        duration_s: secs,
-        cycles,
-        deadline_misses: s.plant.deadline_misses,
-        warmup_misses: s.plant.warmup_misses,
-        longest_miss_run: s.plant.longest_miss_run,
-        misses_in_record,
-        safe_entries: s.plant.watchdog.safe_entries,
-        sensor,
-        late_answers: s.plant.stale_torques,
-        logger_rows,
-        logger_missed_plant_state: missed_plant_state,
-        logger_missed_telemetry: lg.map(|l| l.telemetry.missed),
-        allocations: a.clone(),
-        rss_kb,
-        checks,
-    })
-}
-
-/// The sensor samples' books in two lines, and what did not add up.
-fn print_sensor(p: &SoakPoint) {
-    let Some(b) = &p.sensor else {
-        println!("  sensor: not accounted (the controller did not serve the run to its END)");
-        return;
-    };
-    println!(
-        "  sensor: {} published; the controller received {} ({} answered, {} refused), {} overwritten before it saw them; {} unaccounted; {} late answers discarded",
-        b.published, b.received, b.answered, b.refused, b.overwritten, b.unaccounted, p.late_answers
-    );
-    if let Some(l) = &b.logger {
-        println!(
-            "  sensor at the logger: {} received, {} lost to its full buffer, {} never published",
-            l.received, l.lost_to_full_buffer, l.never_published
-        );
-    }
-    for f in &b.findings {
-        println!("  sensor: {f}");
-    }
-}
-
 /// A count, or "-" for one not reported.
 fn count<T: std::fmt::Display>(v: Option<T>) -> String {
     v.map_or("-".into(), |v| v.to_string())
 }
 
+/// Where the cycles went, in two lines.
+fn print_accounts(p: &SoakPoint) {
+    let a = &p.accounts;
+    println!(
+        "  cycles: {} in the plant's record, {} dropped by its ring (counted); {} logged, {} the logger counted as missed; {} unaccounted",
+        a.plant_rows, a.plant_ring_dropped, a.logged, a.logger_counted_missed, a.unaccounted
+    );
+    println!(
+        "  torques: {} matched to the controller's answers, {} unverified; {} late answers discarded",
+        a.torques_matched,
+        a.torques_unverified,
+        count(p.late_answers)
+    );
+    println!(
+        "  after the stop, no logger: {} cycles; pool blocks beyond one per loan (plant, controller): {}",
+        a.no_logger,
+        count(p.pool_beyond_loans.map(|(p, c)| format!("{p}, {c}")))
+    );
+}
+
+/// Each process's resources over its life.
+fn print_lives(p: &SoakPoint) {
+    for l in &p.lives {
+        let (kb, fds, threads) = l
+            .growth()
+            .map_or(("-".into(), "-".into(), "-".into()), |g| {
+                (
+                    format!("{:+}", g.0),
+                    format!("{:+}", g.1),
+                    format!("{:+}", g.2),
+                )
+            });
+        println!(
+            "  {:<16} private resident {} kB → {} kB ({kb} kB), descriptors {fds}, threads {threads}; {} samples",
+            l.process, l.first_half_rss_kb, l.second_half_rss_kb, l.samples
+        );
+    }
+}
+
 fn print_table(points: &[SoakPoint], out: &Path) {
     for p in points {
+        let cycles = p.cycles.unwrap_or(0).max(1) as f64;
         println!(
             "bench soak: {} Hz for {} s — {} cycles, {} misses ({:.4} %, longest run {}), {} safe-state entries",
             p.rate_hz,
             p.duration_s,
-            p.cycles,
-            p.deadline_misses,
-            100.0 * p.deadline_misses as f64 / p.cycles.max(1) as f64,
-            p.longest_miss_run,
-            p.safe_entries
+            count(p.cycles),
+            count(p.deadline_misses),
+            100.0 * p.deadline_misses.unwrap_or(0) as f64 / cycles,
+            count(p.longest_miss_run),
+            count(p.safe_entries)
         );
-        print_sensor(p);
-        println!(
-            "  logger: {} rows; missed plant-state {}, telemetry {} (cycles the controller did not answer)",
-            count(p.logger_rows),
-            count(p.logger_missed_plant_state),
-            count(p.logger_missed_telemetry)
-        );
-        for (name, r) in &p.rss_kb {
-            let kb = |v: Option<u64>| serde_json::to_string(&v).unwrap_or_default();
-            println!(
-                "  {name:<16} resident {} kB → {} kB ({:+} kB, {} samples)",
-                kb(r.first),
-                kb(r.last),
-                r.growth,
-                kb(r.samples)
-            );
-        }
+        print_accounts(p);
+        print_lives(p);
         for (what, ok) in &p.checks {
             println!("  [{}] {what}", if *ok { "ok  " } else { "FAIL" });
+        }
+        for v in p.violations.iter().take(10) {
+            println!("  violation: {}: {}: {}", v.invariant, v.episode, v.what);
         }
     }
     println!("  results in {}", out.display());

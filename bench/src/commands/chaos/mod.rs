@@ -76,6 +76,7 @@ fn options(args: &ChaosArgs) -> Result<ChaosOptions, Failure> {
         safe_after: args.safe_after,
         resume_after: args.resume_after,
         rss_slack_kb: args.rss_slack_kb,
+        quiet: false,
         out: args.out.clone(),
         prefix: None,
         load_program: Some(bench),
@@ -102,10 +103,7 @@ fn refused(e: OptionsError, args: &ChaosArgs) -> Failure {
 fn failure(e: ChaosError, args: &ChaosArgs) -> Failure {
     match e {
         ChaosError::Options(e) => refused(e, args),
-        ChaosError::Io { what, path, source } => Failure::Io { what, path, source },
-        ChaosError::Launch(e) => Failure::Launch(e),
-        ChaosError::Report(e) => Failure::Document(e),
-        ChaosError::Config(e) => Failure::Config(e),
+        e => Failure::from(e),
     }
 }
 

@@ -62,10 +62,8 @@ pub fn print(doc: &ChaosReport, out: &Path) {
                 v.invariant,
                 v.episode,
                 v.seq.map_or(String::new(), |s| format!(" seq {s}")),
-                v.fault.map_or(String::new(), |f| format!(
-                    " (fault #{f} {})",
-                    doc.schedule.injections[f].kind
-                )),
+                v.fault
+                    .map_or(String::new(), |f| format!(" (fault #{} {})", f.id, f.kind)),
                 v.what
             );
         }

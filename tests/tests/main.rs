@@ -1,0 +1,44 @@
+//! Every multi-process and command-line integration test of the loop, one
+//! module per file, in one binary: linked once instead of once per file.
+//! A test that starts the loop's processes takes
+//! [`integration_tests::one_loop`], so no two loops share the two cores.
+//! One file's tests: `cargo test --release -p integration-tests --test suite <file>::`.
+
+mod access;
+mod bad_input;
+mod bad_outputs;
+mod blackbox;
+mod chaos;
+mod cpu_latency;
+mod crashes;
+mod cycle_syscalls;
+mod faults;
+mod first_screen;
+mod frozen_controller;
+mod guards;
+mod iox2_cli;
+mod launch;
+mod link;
+mod lockstep;
+mod logger;
+mod loop_faults;
+mod miss_causes;
+mod mujoco;
+mod pair;
+mod peer_churn;
+mod plant_episodes;
+mod python_peers;
+mod remote;
+mod replay;
+mod restart;
+mod robust;
+mod same_rows;
+mod sample_accounting;
+mod signals;
+mod soak;
+mod threads;
+mod top;
+mod viewers;
+mod vs_cyclictest;
+mod wire_contract_live;
+mod wrong_peers;

@@ -59,10 +59,14 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     let mut points = Vec::new();
     for &(rate, secs) in &args.points {
         eprintln!("bench soak: {rate} Hz for {secs} s with the logger …");
+        // The loop as `bench pair` runs it: its watchdog, not the storm's.
+        let watchdog = common::spec::WatchdogSpec::default();
         let options = ChaosOptions {
             quiet: true,
             duration_s: secs,
             rate_hz: rate,
+            safe_after: watchdog.safe_after,
+            resume_after: watchdog.resume_after,
             rss_slack_kb: args.rss_slack_kb,
             out: Some(out.join(format!("point-{rate}hz-{secs}s"))),
             prefix: Some(format!("soak-{}-{rate}", std::process::id())),

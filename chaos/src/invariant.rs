@@ -35,6 +35,13 @@ pub enum Invariant {
 }
 
 impl Invariant {
+    /// Every invariant, the resources' with `slack_kb`.
+    pub fn all(slack_kb: u64) -> impl Iterator<Item = Invariant> {
+        Self::FIXED
+            .into_iter()
+            .chain([Invariant::ResourcesFlat { slack_kb }])
+    }
+
     /// The invariants with no figure in their sentence, for reading one back.
     const FIXED: [Invariant; 11] = [
         Invariant::NoAllocationInTheCycle,
@@ -117,10 +124,7 @@ mod tests {
 
     #[test]
     fn every_invariant_reads_back_from_its_sentence() {
-        let all = Invariant::FIXED
-            .into_iter()
-            .chain([Invariant::ResourcesFlat { slack_kb: 64 }]);
-        for i in all {
+        for i in Invariant::all(64) {
             let json = serde_json::to_string(&i).unwrap();
             assert_eq!(serde_json::from_str::<Invariant>(&json).unwrap(), i);
         }

@@ -21,21 +21,8 @@ use crate::Invariant;
 
 /// The audit's promises that an undisturbed run puts to the test: all
 /// but the rogue's refusal (no rogue comes).
-pub fn quiet_invariants(slack_kb: u64) -> [Invariant; 11] {
-    use Invariant::*;
-    [
-        NoAllocationInTheCycle,
-        NoProcessGivesUp,
-        EveryPlantCycleAccounted,
-        SafeStateOnTime,
-        NewPlantStartsFresh,
-        NoTorqueFromARefusedPeer,
-        EveryLoggedRowThePlants,
-        EverySensorSampleAccounted,
-        NoPublisherFailed,
-        ResourcesFlat { slack_kb },
-        NothingOfIceoryx2Left,
-    ]
+pub fn quiet_invariants(slack_kb: u64) -> impl Iterator<Item = Invariant> {
+    Invariant::all(slack_kb).filter(|i| *i != Invariant::RogueRefused)
 }
 
 /// One point of a soak: its figures, the audit's books and findings, and
@@ -75,7 +62,6 @@ impl SoakPoint {
         let allocations = plant.map(|p| Allocations::of(p, controller));
         let a = &doc.accounts;
         let mut checks: Vec<(String, bool)> = quiet_invariants(slack_kb)
-            .into_iter()
             .map(|i| {
                 (
                     i.to_string(),

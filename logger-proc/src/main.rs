@@ -7,7 +7,9 @@
 //! writes one CSV row per cycle. It may be started and stopped while the
 //! loop runs; it ends on the plant's END sample, on Ctrl-C / SIGTERM, after
 //! `--duration`, or when the plant has been gone for `--loop-timeout`, and
-//! in every case flushes what it has and writes its counts.
+//! in every case flushes what it has and writes its counts. After a signal
+//! it drains on (up to 0.5 s) until the plant's END or 50 ms of silence, so
+//! the last row a plant signalled with it publishes is not lost.
 
 mod args;
 mod csv_out;

@@ -18,6 +18,14 @@ use crate::report::{Counts, EndReason, Recorded};
 /// A second of the loop at 1 kHz; at higher rates telemetry trails less.
 const JOIN_WINDOW: u64 = 1000;
 
+/// After a stop signal, how long the loop must be silent before the
+/// logger goes without the plant's END.
+const STOP_QUIET: Duration = Duration::from_millis(50);
+
+/// After a stop signal, the longest the logger waits for the loop to end
+/// (a logger signalled alone, beside a loop that runs on).
+const STOP_GRACE: Duration = Duration::from_millis(500);
+
 /// Records until the run ends, then writes what the joiner still holds.
 pub fn record(
     args: &Args,
@@ -36,6 +44,7 @@ pub fn record(
         joiner,
         counts: Counts::default(),
         ended_at: None,
+        signalled_at: None,
     };
     let end = r.run(names)?;
     Ok(r.finish(end))
@@ -51,6 +60,8 @@ struct Recorder<'a> {
     counts: Counts,
     /// When the plant's END sample came.
     ended_at: Option<Instant>,
+    /// When the logger first saw a stop request.
+    signalled_at: Option<Instant>,
 }
 
 impl Recorder<'_> {
@@ -108,11 +119,13 @@ impl Recorder<'_> {
             if let Some(end) = self.end(end_at, drained_at.saturating_duration_since(last_sample)) {
                 return Ok(end);
             }
-            std::thread::sleep(if self.counts.plant_state.received > 0 {
-                poll
-            } else {
-                Duration::from_millis(1)
-            });
+            std::thread::sleep(
+                if self.counts.plant_state.received > 0 && self.signalled_at.is_none() {
+                    poll
+                } else {
+                    Duration::from_millis(1)
+                },
+            );
         }
     }
 
@@ -187,9 +200,16 @@ impl Recorder<'_> {
 
     /// Whether the run is over, and why; a signal first.
     /// `quiet`: how long the loop had been silent at the last drain.
-    fn end(&self, end_at: Option<Instant>, quiet: Duration) -> Option<EndReason> {
+    fn end(&mut self, end_at: Option<Instant>, quiet: Duration) -> Option<EndReason> {
         if rt::stop_requested() {
-            Some(EndReason::Signal)
+            // A terminal's Ctrl-C or a launcher's stop signals the plant
+            // with the logger, and the plant publishes its last row after
+            // its loop, then END: going at once lost that row (1 in a few
+            // soak runs). So the logger drains on, every millisecond, until
+            // END, a silent loop, or the grace is over.
+            let since = *self.signalled_at.get_or_insert_with(Instant::now);
+            (self.ended_at.is_some() || quiet >= STOP_QUIET || since.elapsed() >= STOP_GRACE)
+                .then_some(EndReason::Signal)
         } else if self
             .ended_at
             // After END, one more drain for the plant-state and telemetry that trail it.

@@ -122,9 +122,32 @@ fn processes_naming(needle: &str, except: u32) -> Vec<(u32, String)> {
     found
 }
 
-/// `bench chaos` for 50 s, stopped by `sig` once its loop runs and a
-/// fault or two are done.
-fn stopped_by(sig: libc::c_int) -> (std::process::Output, tempfile::TempDir, String) {
+/// The children of `parent` whose command line names `needle`.
+fn children_naming(parent: u32, needle: &str) -> Vec<u32> {
+    processes_naming(needle, 0)
+        .into_iter()
+        .filter(|(pid, _)| {
+            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            // pid (comm) state ppid ...: comm may hold spaces, not ')'.
+            let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+            after.split_whitespace().nth(1) == Some(parent.to_string().as_str())
+        })
+        .map(|(pid, _)| pid)
+        .collect()
+}
+
+/// Whether `pid` still runs (a zombie waiting for its parent does not).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+        after.split_whitespace().next() != Some("Z")
+    })
+}
+
+/// `bench chaos` for 50 s, stopped by `sig` once its loop runs and its
+/// first fault (the load, 5.4 s in) has started its helper: the outputs,
+/// the folder, the prefix and the helper's pid.
+fn stopped_by(sig: libc::c_int) -> (std::process::Output, tempfile::TempDir, String, u32) {
     let dir = tempfile::tempdir().unwrap();
     let child = Command::new(bin("bench"))
         .args(["chaos", "--duration", "50", "--seed", "3", "--out"])
@@ -134,15 +157,17 @@ fn stopped_by(sig: libc::c_int) -> (std::process::Output, tempfile::TempDir, Str
         .spawn()
         .unwrap();
     let prefix = format!("chaos-{}", child.id());
-    // Past the first fault (5.4 s: load) and into the second.
-    let names = common::channel::ServiceNames::new(&prefix).unwrap();
-    integration_tests::wait_for_ports::<common::msg::SensorSample>(
-        &names.sensor,
-        "the chaos loop's plant",
-        std::time::Duration::from_secs(30),
-        |publishers, _| publishers >= 1,
-    );
-    std::thread::sleep(std::time::Duration::from_secs(9));
+    let started = std::time::Instant::now();
+    let helper = loop {
+        if let Some(&pid) = children_naming(child.id(), "chaos-load").first() {
+            break pid;
+        }
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(30),
+            "no load helper 30 s after the start"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
     let folder = dir.path().display().to_string();
     assert!(
         !processes_naming(&folder, child.id()).is_empty(),
@@ -150,29 +175,33 @@ fn stopped_by(sig: libc::c_int) -> (std::process::Output, tempfile::TempDir, Str
     );
     integration_tests::signal(&child, sig);
     let out = child.wait_with_output().unwrap();
-    (out, dir, prefix)
+    (out, dir, prefix, helper)
 }
 
-/// Nothing of the run is left: no process names its folder or prefix
-/// (given a moment for the kernel to deliver the parent-death signals).
-fn nothing_left(folder: &str, prefix: &str) {
+/// Nothing of the run is left: no process names its folder or prefix, and
+/// its load helper is gone (given a moment for the kernel to deliver the
+/// parent-death signals).
+fn nothing_left(folder: &str, prefix: &str, helper: u32) {
     let mut left = Vec::new();
     for _ in 0..50 {
         left = processes_naming(folder, 0);
         left.extend(processes_naming(prefix, 0));
-        if left.is_empty() {
+        if left.is_empty() && !alive(helper) {
             return;
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    panic!("left running: {left:?}");
+    panic!(
+        "left running: {left:?}, the load helper {helper} alive: {}",
+        alive(helper)
+    );
 }
 
 #[test]
 fn sigint_or_sigterm_ends_the_storm_with_its_report_and_no_child_left() {
     let _one = one_loop();
     for sig in [libc::SIGINT, libc::SIGTERM] {
-        let (out, dir, prefix) = stopped_by(sig);
+        let (out, dir, prefix, helper) = stopped_by(sig);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "signal {sig}: {err}");
         assert!(err.contains("stopped by a signal"), "{err}");
@@ -184,14 +213,14 @@ fn sigint_or_sigterm_ends_the_storm_with_its_report_and_no_child_left() {
             doc["accounts"]["plant_rows"].as_u64().unwrap() > 1000,
             "{doc}"
         );
-        nothing_left(&dir.path().display().to_string(), &prefix);
+        nothing_left(&dir.path().display().to_string(), &prefix, helper);
     }
 }
 
 #[test]
 fn a_sigkilled_storm_takes_its_loop_and_helpers_with_it() {
     let _one = one_loop();
-    let (out, dir, prefix) = stopped_by(libc::SIGKILL);
+    let (out, dir, prefix, helper) = stopped_by(libc::SIGKILL);
     assert_eq!(out.status.code(), None);
-    nothing_left(&dir.path().display().to_string(), &prefix);
+    nothing_left(&dir.path().display().to_string(), &prefix, helper);
 }

@@ -167,6 +167,57 @@ fn sigterm_on_the_logger_flushes_every_row_it_received() {
 }
 
 #[test]
+fn a_logger_signalled_just_before_its_plant_still_logs_the_plants_last_row() {
+    // What Ctrl-C on a terminal or a launcher's stop does, with the logger
+    // a little ahead: the plant publishes its last row after its loop, so
+    // a logger that went at once lost the rows after its signal (and, with
+    // both signalled at once, the last row in a few soak runs of 30 s).
+    let _one = integration_tests::one_loop();
+    let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let l = tempfile::tempdir().unwrap();
+    let prefix = format!("test-sig-last-{}", std::process::id());
+    let csv = l.path().join("log.csv");
+    let logger = Command::new(bin("logger-proc"))
+        .args(["--prefix", &prefix, "--out"])
+        .arg(&csv)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (plant, controller) = start_loop("last", "20", p.path(), c.path());
+    running("last");
+    signal(&logger, libc::SIGTERM);
+    std::thread::sleep(Duration::from_millis(20));
+    signal(&plant, libc::SIGTERM);
+    let logger = logger.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&logger.stderr);
+    assert_eq!(code(&logger), Some(130), "{err}");
+    assert_eq!(code(&plant.wait_with_output().unwrap()), Some(130));
+    assert!(controller.wait_with_output().unwrap().status.success());
+    let plant_rows = report::read_plant_csv(&p.path().join("plant-trajectory.csv")).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let logged: Vec<_> = text
+        .lines()
+        .skip(1)
+        .map(|line| report::logger_csv::LoggerRow::parse(line).unwrap())
+        .collect();
+    let last = plant_rows.last().unwrap();
+    assert_eq!(
+        logged.last().map(|r| (r.seq, r.t_sample_ns)),
+        Some((last.seq, last.t_sample_ns)),
+        "the logger's last row is the plant's last cycle ({} rows logged of {}): {err}",
+        logged.len(),
+        plant_rows.len()
+    );
+    // From its first row (its subscription may catch the loop a few
+    // cycles in) to the plant's last, every cycle.
+    let first = plant_rows
+        .iter()
+        .position(|r| r.seq == logged[0].seq)
+        .unwrap();
+    assert_eq!(logged.len(), plant_rows.len() - first, "{err}");
+}
+
+#[test]
 fn sigterm_on_bench_pair_stops_the_loop_and_still_prints_the_summary() {
     let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();

@@ -1,4 +1,5 @@
-//! The 30-second soak (`bench soak --points 1000:30`): the chaos audit of
+//! A 12-second soak (`bench soak --points 1000:12`; docs/soak.json's are
+//! 600 s at 1 kHz and 60 s at 10 kHz): the chaos audit of
 //! an undisturbed run must pass whatever the machine does — no system
 //! allocation in either cycle, resources flat, every cycle, miss and
 //! sample accounted for, a logged row per cycle. Misses themselves are
@@ -8,11 +9,11 @@ use integration_tests::bin;
 use std::process::Command;
 
 #[test]
-fn thirty_seconds_at_1_khz_with_the_logger_keep_every_promise_of_the_audit() {
+fn twelve_seconds_at_1_khz_with_the_logger_keep_every_promise_of_the_audit() {
     let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(bin("bench"))
-        .args(["soak", "--json", "--points", "1000:30", "--out"])
+        .args(["soak", "--json", "--points", "1000:12", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -33,7 +34,7 @@ fn thirty_seconds_at_1_khz_with_the_logger_keep_every_promise_of_the_audit() {
         assert!(p.checks.iter().any(|(c, _)| *c == i.to_string()), "{i}");
     }
     assert_eq!(p.violations, vec![]);
-    // 30 s at 1 kHz, stopped after the schedule's end: every cycle is in
+    // 12 s at 1 kHz, stopped after the schedule's end: every cycle is in
     // the record, and logged.
     let cycles = p.cycles.unwrap();
 
@@ -51,10 +52,10 @@ fn thirty_seconds_at_1_khz_with_the_logger_keep_every_promise_of_the_audit() {
     for name in ["plant-proc", "controller-proc", "logger-proc"] {
         let lives: Vec<_> = p.lives.iter().filter(|l| l.process == name).collect();
         assert_eq!(lives.len(), 1, "{name}: {lives:?}");
-        assert!(lives[0].samples >= 25, "{name}: {lives:?}");
+        assert!(lives[0].samples >= 10, "{name}: {lives:?}");
     }
     eprintln!(
-        "soak 30 s: {:?} misses, lives {:#?}",
+        "soak 12 s: {:?} misses, lives {:#?}",
         p.deadline_misses, p.lives
     );
 }

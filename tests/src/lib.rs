@@ -112,6 +112,7 @@ impl Drop for OneLoop {
 /// Waits until no other test runs a loop; a panicked holder's turn is over
 /// all the same.
 pub fn one_loop() -> OneLoop {
+    make_the_pythons_meanwhile();
     if HOLDS_THE_LOOP.with(std::cell::Cell::get) {
         return OneLoop(None);
     }
@@ -562,7 +563,11 @@ pub fn python_example(name: &str) -> PathBuf {
 /// environment at `target/py-venv` that the first test to need it creates
 /// ([`install_once`]: one install for every test and cargo run at once).
 pub fn python() -> &'static Path {
-    static PY: OnceLock<PathBuf> = OnceLock::new();
+    ready(python_env())
+}
+
+fn python_env() -> &'static Result<PathBuf, String> {
+    static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     PY.get_or_init(|| {
         venv_python(
             "FLEXJOINT_PYTHON",
@@ -572,6 +577,31 @@ pub fn python() -> &'static Path {
             "import iceoryx2",
         )
     })
+}
+
+/// The environment's Python, or the test fails naming why there is none.
+fn ready(env: &'static Result<PathBuf, String>) -> &'static Path {
+    env.as_deref().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// On a fresh clone the three environments take about 25 s to make (pip
+/// from its cache; minutes without it), and the first test to need each
+/// paid for it holding the loop lock, every other loop test waiting. A
+/// run of the whole suite, which needs all three, makes them on a thread
+/// of its own from its first loop test on; a test that needs one before
+/// it is ready waits for it. A run filtered by name makes only what its
+/// tests use, when they use it (started here, an install could outlive
+/// the test binary).
+fn make_the_pythons_meanwhile() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // libtest's arguments are all options when no name filters the run.
+        if std::env::args().skip(1).all(|a| a.starts_with('-')) {
+            std::thread::spawn(|| {
+                let _ = (python_env(), viewers_env(), mujoco_env());
+            });
+        }
+    });
 }
 
 /// The viewers' readers, pinned: Foxglove's MCAP reader, Perfetto's
@@ -588,7 +618,11 @@ pub const VIEWERS_PY: [&str; 5] = [
 /// A Python with the viewers' readers ([`VIEWERS_PY`]): `$FLEXJOINT_VIEWERS_PYTHON`,
 /// or a virtual environment at `target/py-viewers` made once ([`install_once`]).
 pub fn viewers_python() -> &'static Path {
-    static PY: OnceLock<PathBuf> = OnceLock::new();
+    ready(viewers_env())
+}
+
+fn viewers_env() -> &'static Result<PathBuf, String> {
+    static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     PY.get_or_init(|| {
         venv_python(
             "FLEXJOINT_VIEWERS_PYTHON",
@@ -605,7 +639,11 @@ pub fn viewers_python() -> &'static Path {
 /// bindings): `$FLEXJOINT_MUJOCO_PYTHON`, or a virtual environment at
 /// `target/py-mujoco` made once ([`install_once`]).
 pub fn mujoco_python() -> &'static Path {
-    static PY: OnceLock<PathBuf> = OnceLock::new();
+    ready(mujoco_env())
+}
+
+fn mujoco_env() -> &'static Result<PathBuf, String> {
+    static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     PY.get_or_init(|| {
         let requirements = workspace().join("examples/mujoco/requirements.txt");
         venv_python(
@@ -619,11 +657,17 @@ pub fn mujoco_python() -> &'static Path {
 }
 
 /// `$env`, or the Python of a virtual environment at `<workspace>/dir`
-/// with `packages` installed once, checked by running `check`; panics
-/// naming the command to run by hand if it cannot be made.
-fn venv_python(env: &str, dir: &str, packages: &[&str], why: &str, check: &str) -> PathBuf {
+/// with `packages` installed once, checked by running `check`; if it
+/// cannot be made, why, naming the command to run by hand.
+fn venv_python(
+    env: &str,
+    dir: &str,
+    packages: &[&str],
+    why: &str,
+    check: &str,
+) -> Result<PathBuf, String> {
     if let Some(p) = std::env::var_os(env) {
-        return PathBuf::from(p);
+        return Ok(PathBuf::from(p));
     }
     let venv = workspace().join(dir);
     let by_hand = format!(
@@ -643,13 +687,13 @@ fn venv_python(env: &str, dir: &str, packages: &[&str], why: &str, check: &str) 
             .args(packages))?;
         run(Command::new(dir.join("bin/python")).args(["-c", check]))
     })
-    .unwrap_or_else(|e| {
-        panic!(
+    .map_err(|e| {
+        format!(
             "could not create {} ({e}); needs python3 with venv and PyPI, or run by hand: {by_hand}",
             venv.display()
         )
-    });
-    venv.join("bin/python")
+    })?;
+    Ok(venv.join("bin/python"))
 }
 
 /// Runs `tests/viewers/<script>` with `args` under [`viewers_python`];

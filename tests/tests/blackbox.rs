@@ -204,7 +204,8 @@ fn a_frozen_controller_leaves_a_dump_of_the_cycles_before_the_safe_state() {
     let _one = integration_tests::one_loop();
     let mut lp = start(
         "frozen",
-        "6",
+        // 800 cycles: the freeze starts past 400, its dump is whole by 520.
+        "4",
         &["--safe-after", "20", "--blackbox-dumps", "100"],
     );
     lp.running();
@@ -267,7 +268,8 @@ fn with_one_dump_allowed_the_first_of_two_incidents_is_kept() {
     let _one = integration_tests::one_loop();
     let mut lp = start(
         "bounded",
-        "8",
+        // 1200 cycles: the second freeze is over by about 800.
+        "6",
         &["--safe-after", "20", "--blackbox-dumps", "1"],
     );
     lp.running();

@@ -225,8 +225,9 @@ fn two_lockstep_loops_at_once_on_two_prefixes_are_each_their_own_offline_run() {
             "30",
             "--rate",
             "1000",
+            // 1000 cycles each: four spinning processes on two cores.
             "--duration",
-            "2",
+            "1",
             "--reference",
             tag,
         ];

@@ -7,6 +7,8 @@
 mod access;
 mod bad_input;
 mod bad_outputs;
+mod bench_cli;
+mod bench_documents;
 mod blackbox;
 mod chaos;
 mod cpu_latency;
@@ -36,6 +38,7 @@ mod same_rows;
 mod sample_accounting;
 mod signals;
 mod soak;
+mod thin_commands;
 mod threads;
 mod top;
 mod viewers;

@@ -29,7 +29,9 @@ fn loggers_joining_and_leaving_a_running_loop_cost_its_cycles_no_allocation() {
             "--core",
             "0",
             "--duration",
-            "8",
+            // 1 s to warm up, three loggers of 0.8 s and up to 0.5 s to go
+            // each (a logger signalled beside a running loop drains on).
+            "7",
             "--out",
         ])
         .arg(dir.path())

@@ -386,7 +386,7 @@ fn a_cut_recording_and_an_unwritable_output_are_refused_by_name_and_nothing_is_l
 fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
     let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
-    let spec = spec("live", 8.0);
+    let spec = spec("live", 5.0);
     let prefix = spec.prefix.clone();
     let run = Launch::new(spec)
         .out(dir.path())
@@ -417,12 +417,13 @@ fn bench_foxglove_serves_the_loop_and_a_client_that_never_reads_stops_nobody() {
             .args(args);
         c
     };
-    let mut stuck = client(&["--seconds", "6", "--stuck"])
+    // Stuck for 4 s: its 1024-row backlog is full after one.
+    let mut stuck = client(&["--seconds", "4", "--stuck"])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     let got = dir.path().join("client.json");
-    let reading = client(&["--seconds", "3", "--out", got.to_str().unwrap()])
+    let reading = client(&["--seconds", "2", "--out", got.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(

@@ -14,8 +14,9 @@ fn a_second_plant_on_the_same_prefix_is_refused() {
         .args([
             "--prefix",
             &prefix,
+            // Long enough for the second to be refused (at once) meanwhile.
             "--wait-for-controller",
-            "5",
+            "2",
             "--core",
             "none",
         ])

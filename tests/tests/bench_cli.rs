@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 use common::report::document::{self, Document};
 
 fn bench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bench"))
+    Command::new(integration_tests::bin("bench"))
         .args(args)
         .output()
         .expect("bench runs")
@@ -220,6 +220,7 @@ fn rt_check_reports_every_item() {
 
 #[test]
 fn jitter_histogram_is_consistent() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     sleep_mode_histogram_counts_every_wakeup(dir.path());
     spin_mode_counts_consistent_cpu_gaps(dir.path());
@@ -320,6 +321,7 @@ fn jitter_refuses_bad_flags() {
 
 #[test]
 fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let out = bench(&[
         "transports",
@@ -380,6 +382,7 @@ fn transports_table_is_consistent_and_ratios_come_from_the_same_run() {
 
 #[test]
 fn sweep_runs_every_point_and_its_table_is_consistent() {
+    let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
     let v = sweep_prints_what_it_writes(dir.path());
     let points = v["points"].as_array().unwrap();

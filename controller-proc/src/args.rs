@@ -77,6 +77,12 @@ pub struct Args {
     /// cycle, into controller.json's `syscalls` (as plant-proc's).
     #[arg(long)]
     pub audit_syscalls: bool,
+    /// Loan the next outgoing sample on the critical path, not ahead (and,
+    /// for the controller, no law run ahead): the loop as it was before
+    /// the warm path, for measuring what it buys (docs/benchmarks.md, "The
+    /// warm path").
+    #[arg(long)]
+    pub cold_path: bool,
 }
 
 /// `--inject-torque`.

@@ -73,6 +73,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         plant_timeout_ns: (args.plant_timeout * 1e9) as u64,
         record_rows: spec.cycles().min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,
         tools,
+        warm_path: !args.cold_path,
     };
     if args.audit_syscalls {
         rt::syscall_audit::install()?;

@@ -65,6 +65,12 @@ pub struct Args {
     /// its own). Nothing of it runs without this flag (docs/loop.md).
     #[arg(long)]
     pub audit_syscalls: bool,
+    /// Loan the next outgoing sample on the critical path, not ahead (and,
+    /// for the controller, no law run ahead): the loop as it was before
+    /// the warm path, for measuring what it buys (docs/benchmarks.md, "The
+    /// warm path").
+    #[arg(long)]
+    pub cold_path: bool,
     #[command(flatten)]
     pub blackbox: BlackboxArgs,
 }

@@ -78,6 +78,7 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
             delay_ns: (args.inject_late_wake_us * 1e3) as u64,
         }),
         skip_publish: args.inject_skip_publish,
+        warm_path: !args.cold_path,
         ..schedule(&spec, &timing)
     };
     if args.audit_syscalls {
@@ -172,6 +173,7 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
         budget_ns: timing.budget_ns,
         wake: ports::wake(spec.wait, timing.spin_margin_ns),
         lead_ns: 2_000_000,
+        warm_path: true,
         safe_after: spec.watchdog.safe_after,
         resume_after: spec.watchdog.resume_after,
         record_rows: cycles.min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,

@@ -21,6 +21,24 @@ pub trait Clock {
     /// Returns at or after `t_ns` (or earlier on a stop request, when sleeping).
     fn wait_until(&self, t_ns: u64, how: Wake);
     fn stop_requested(&self) -> bool;
+
+    /// [`Self::wait_until`], running `warm` once before it spins or sleeps
+    /// to `t_ns`; a hybrid wait sleeps first, then warms, then spins, so
+    /// that what runs at `t_ns` (the sample's loan) is hot after the sleep.
+    #[inline]
+    fn wait_until_warm(&self, t_ns: u64, how: Wake, warm: impl FnOnce()) {
+        match how {
+            Wake::Hybrid { margin_ns } => {
+                self.wait_until(t_ns.saturating_sub(margin_ns), Wake::Sleep);
+                warm();
+                self.wait_until(t_ns, Wake::Spin);
+            }
+            _ => {
+                warm();
+                self.wait_until(t_ns, how);
+            }
+        }
+    }
 }
 
 /// CLOCK_MONOTONIC and the process's SIGINT/SIGTERM flag.

@@ -13,7 +13,7 @@ use flexjoint_wire::msg::{flags, SensorSample, Telemetry, TorqueSample};
 use flexjoint_wire::port::{Inbox, Outbox};
 use flexjoint_wire::wait::Waited;
 
-use crate::meter::Measured;
+use crate::meter::{Measured, Meter};
 use crate::sink::{ControllerCycle, ControllerSink};
 use crate::{Record, Runner};
 
@@ -154,6 +154,49 @@ impl ControllerTask {
     }
 }
 
+/// The next sample, the answer's path run ahead while it is awaited: the
+/// loan the torque will take and the law at the next sample's time (pure:
+/// it reads the estimate, changes nothing). Every sample is taken: whether
+/// an old seq is a restarted plant or a stale sample depends on its
+/// publisher.
+#[inline]
+fn await_sample<S, T, M>(
+    task: &ControllerTask,
+    ports: &mut ControllerPorts<S, T, M>,
+    schedule: &ControllerSchedule,
+    meter: &mut Meter,
+    at: &Cursor,
+    first_deadline: u64,
+) -> Waited<SensorSample>
+where
+    S: Inbox<SensorSample>,
+    T: Outbox<TorqueSample>,
+{
+    let (deadline, expected) = match at.next_seq {
+        None => (first_deadline, 0),
+        // The next sample is due one period after the last one was sent.
+        Some(_) => (
+            at.last_recv + schedule.plant_timeout_ns,
+            at.last_sample_ns + schedule.period_ns,
+        ),
+    };
+    let law_at = at.next_seq.map(|k| k as f64 * task.period_s);
+    let torque = &mut ports.torque;
+    ports.sensor.wait_warm(
+        deadline,
+        expected,
+        |_| true,
+        || {
+            if schedule.warm_path {
+                meter.loaned_ahead(torque.prepare());
+                if let Some(t) = law_at {
+                    std::hint::black_box(task.law(std::hint::black_box(t)));
+                }
+            }
+        },
+    )
+}
+
 /// The controller's waits, resolved before the first cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerSchedule {
@@ -165,6 +208,9 @@ pub struct ControllerSchedule {
     pub plant_timeout_ns: u64,
     pub record_rows: usize,
     pub tools: TestTools,
+    /// Loan the next torque and run the law ahead while waiting (after the
+    /// hybrid wait's sleep): see [`flexjoint_wire::wait::Receiver::wait_warm`].
+    pub warm_path: bool,
 }
 
 /// The controller's three ends of the wire.
@@ -302,17 +348,8 @@ impl<C: Clock> Runner<C> {
         self.meter.start();
         let first_deadline = self.clock.now_ns() + schedule.first_sample_ns;
         loop {
-            let (deadline, expected) = match at.next_seq {
-                None => (first_deadline, 0),
-                // The next sample is due one period after the last one was sent.
-                Some(_) => (
-                    at.last_recv + schedule.plant_timeout_ns,
-                    at.last_sample_ns + schedule.period_ns,
-                ),
-            };
-            // Every sample is taken: whether an old seq is a restarted
-            // plant or a stale sample depends on its publisher.
-            let s = match ports.sensor.wait(deadline, expected, |_| true) {
+            let s = match await_sample(task, ports, schedule, &mut self.meter, &at, first_deadline)
+            {
                 Waited::Got(s) => s,
                 Waited::Timeout if at.next_seq.is_none() => return Err(NoPlant),
                 Waited::Stopped => {
@@ -418,7 +455,7 @@ impl<C: Clock> Runner<C> {
         if let (Some(bad), true) = (tools.bad_torque, tooled) {
             bad.corrupt(&mut torque);
         }
-        self.meter.sent(ports.torque.send(torque));
+        self.meter.sent_ahead(ports.torque.send(torque));
         task.advance(s.y, &out);
         let tel = Telemetry {
             seq: s.seq,

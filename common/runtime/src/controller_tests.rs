@@ -37,6 +37,8 @@ struct Outcome {
     run: Result<ControllerRun, NoPlant>,
     torques: Vec<TorqueSample>,
     telemetry: Vec<Telemetry>,
+    /// Torques whose sample was loaned while waiting for their sensor sample.
+    torques_loaned_ahead: u64,
 }
 
 /// Feeds `samples`, each arriving 1 µs after its t_sample (in order).
@@ -51,6 +53,15 @@ fn run_with_publishers(
     fail_on_wait: Option<u64>,
     new_publisher_from: &[u64],
 ) -> Outcome {
+    run_with(samples, fail_on_wait, new_publisher_from, true)
+}
+
+fn run_with(
+    samples: &[SensorSample],
+    fail_on_wait: Option<u64>,
+    new_publisher_from: &[u64],
+    warm_path: bool,
+) -> Outcome {
     let clock = FakeClock::at(START);
     let mut sensor = Arrivals::new(&clock);
     sensor.fail_on_wait = fail_on_wait;
@@ -63,6 +74,7 @@ fn run_with_publishers(
     let torque = Published::new();
     let telemetry = Published::new();
     let (torques, tel) = (Rc::clone(&torque.sent), Rc::clone(&telemetry.sent));
+    let loaned_ahead = Rc::clone(&torque.sent_prepared);
     let mut ports = ControllerPorts {
         sensor,
         torque,
@@ -74,6 +86,7 @@ fn run_with_publishers(
         plant_timeout_ns: 50 * T,
         record_rows: 1000,
         tools: TestTools::default(),
+        warm_path,
     };
     let mut task = ControllerTask::new(&Config::default()).unwrap();
     let run = Runner::new(clock).run_controller(&mut task, &mut ports, &schedule, &mut ());
@@ -82,12 +95,26 @@ fn run_with_publishers(
         run,
         torques,
         telemetry,
+        torques_loaned_ahead: loaned_ahead.get(),
     }
 }
 
 /// The plant's true motor angle is irrelevant here: a slow ramp.
 fn y(k: u64) -> f64 {
     0.001 * k as f64
+}
+
+#[test]
+fn each_torque_is_loaned_while_its_sample_is_awaited_unless_the_path_is_cold() {
+    let mut s: Vec<_> = (0..10).map(|k| sample(k, y(k))).collect();
+    s.push(end(10));
+    let warm = run_with(&s, None, &[], true);
+    assert_eq!((warm.torques.len(), warm.torques_loaned_ahead), (10, 10));
+    let cold = run_with(&s, None, &[], false);
+    assert_eq!((cold.torques.len(), cold.torques_loaned_ahead), (10, 0));
+    // The law run ahead is pure: the answers are the same.
+    assert_eq!(warm.torques, cold.torques);
+    assert_eq!(warm.telemetry, cold.telemetry);
 }
 
 #[test]

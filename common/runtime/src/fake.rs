@@ -126,6 +126,9 @@ pub struct Published<T> {
     peer: Box<dyn FnMut(&T)>,
     pub fail: Vec<(u64, SendFailure)>,
     sends: u64,
+    /// Sends whose sample was loaned ahead ([`Outbox::prepare`] before them).
+    pub sent_prepared: Rc<std::cell::Cell<u64>>,
+    prepared: bool,
 }
 
 impl<T> Published<T> {
@@ -138,6 +141,8 @@ impl<T> Published<T> {
             peer: Box::new(peer),
             fail: Vec::new(),
             sends: 0,
+            sent_prepared: Rc::default(),
+            prepared: false,
         }
     }
 }
@@ -145,11 +150,18 @@ impl<T> Published<T> {
 impl<T: Copy> Outbox<T> for Published<T> {
     fn send(&mut self, value: T) -> Result<(), SendFailure> {
         self.sends += 1;
+        if std::mem::take(&mut self.prepared) {
+            self.sent_prepared.set(self.sent_prepared.get() + 1);
+        }
         if let Some((_, f)) = self.fail.iter().find(|(n, _)| *n == self.sends) {
             return Err(*f);
         }
         (self.peer)(&value);
         self.sent.borrow_mut().push(value);
         Ok(())
+    }
+
+    fn prepare(&mut self) -> bool {
+        !std::mem::replace(&mut self.prepared, true)
     }
 }

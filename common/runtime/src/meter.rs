@@ -17,6 +17,8 @@ pub struct Meter {
     measuring: bool,
     /// Samples loaned for publishing since the start of measurement.
     pub loans: u64,
+    /// The outbox loaned ahead holds a loan taken ahead (counted then).
+    held_ahead: bool,
     /// Publishing that failed, by step, over the whole run.
     pub port_failures: PortFailures,
 }
@@ -68,6 +70,29 @@ impl Meter {
         self.port_failures.count(r)
     }
 
+    /// The process's one outbox loaned ahead ([`Outbox::prepare`]):
+    /// `took_now`, a loan was made now (none if one was held already).
+    ///
+    /// [`Outbox::prepare`]: flexjoint_wire::port::Outbox::prepare
+    #[inline(always)]
+    pub fn loaned_ahead(&mut self, took_now: bool) {
+        if took_now {
+            self.loans += 1;
+            self.held_ahead = true;
+        }
+    }
+
+    /// [`Self::sent`] for that outbox: its loan was counted when it was
+    /// taken ahead, if it was.
+    #[inline(always)]
+    pub fn sent_ahead(&mut self, r: Result<(), SendFailure>) -> bool {
+        if std::mem::take(&mut self.held_ahead) {
+            self.port_failures.count(r)
+        } else {
+            self.sent(r)
+        }
+    }
+
     /// Everything since [`Meter::start`] (zeros if it never started); the
     /// syscall audit is disarmed first, and tallied by [`Measured::tally_syscalls`].
     pub fn finish(&self) -> Measured {
@@ -99,5 +124,32 @@ impl Measured {
         let stamps: Vec<_> = stamps.filter(|s| s.1 >= from).collect();
         let legs: Vec<_> = legs.filter(|l| l.1 >= from).collect();
         self.syscalls = Some(syscall_audit::tally(&log, &stamps, &legs));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_loan_taken_ahead_is_counted_once_when_taken_not_again_when_sent() {
+        let mut m = Meter::default();
+        m.loaned_ahead(true);
+        assert!(m.sent_ahead(Ok(())));
+        assert_eq!(m.loans, 1);
+        // Nothing held: the send loaned its own.
+        assert!(m.sent_ahead(Ok(())));
+        assert_eq!(m.loans, 2);
+        // Taken ahead, then held over a cycle that sent nothing: one loan.
+        m.loaned_ahead(true);
+        m.loaned_ahead(false);
+        assert!(!m.sent_ahead(Err(SendFailure::Send)));
+        assert_eq!(m.loans, 3);
+        // A send whose own loan failed made none.
+        assert!(!m.sent_ahead(Err(SendFailure::Loan)));
+        assert_eq!(
+            (m.loans, m.port_failures.loan, m.port_failures.send),
+            (3, 1, 1)
+        );
     }
 }

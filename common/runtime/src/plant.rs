@@ -138,6 +138,8 @@ pub struct PlantSchedule {
     pub wake: Wake,
     /// t_0 is this long after the call (time to settle after set-up).
     pub lead_ns: u64,
+    /// Loan each sensor sample ahead, before spinning to its instant.
+    pub warm_path: bool,
     pub safe_after: u32,
     pub resume_after: u32,
     /// Rows of the record (rows past it are counted as dropped).
@@ -392,6 +394,24 @@ impl<C: Clock> Runner<C> {
         c.run
     }
 
+    /// Waits for `t_k`, the sample's loan taken ahead (after a hybrid
+    /// sleep, before the spin); `t_k`.
+    #[inline]
+    fn wait_for_instant(
+        &mut self,
+        sensor: &mut impl Outbox<SensorSample>,
+        schedule: &PlantSchedule,
+        t_k: u64,
+    ) -> u64 {
+        let meter = &mut self.meter;
+        self.clock.wait_until_warm(t_k, schedule.wake, || {
+            if schedule.warm_path {
+                meter.loaned_ahead(sensor.prepare());
+            }
+        });
+        t_k
+    }
+
     /// One cycle.
     #[inline]
     #[allow(clippy::too_many_arguments)]
@@ -420,8 +440,7 @@ impl<C: Clock> Runner<C> {
             Some(_) => self.clock.now_ns(),
             None => {
                 let t_k = t0 + k * schedule.period_ns;
-                self.clock.wait_until(t_k, schedule.wake);
-                t_k
+                self.wait_for_instant(&mut ports.sensor, schedule, t_k)
             }
         };
         if let Some(w) = schedule.late_wake.filter(|w| k.is_multiple_of(w.every)) {
@@ -431,7 +450,7 @@ impl<C: Clock> Runner<C> {
         let woke = self.clock.now_ns();
         let t_sample = self.clock.now_ns();
         let sample = task.sample(k, t_sample, warm);
-        if schedule.skip_publish == Some(k) || self.meter.sent(ports.sensor.send(sample)) {
+        if schedule.skip_publish == Some(k) || self.meter.sent_ahead(ports.sensor.send(sample)) {
             c.run.sensor_published += 1;
         }
         let mut row = PlantCycle {

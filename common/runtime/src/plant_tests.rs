@@ -43,6 +43,7 @@ fn schedule(cycles: u64, warmup: u64) -> PlantSchedule {
         budget_ns: T / 2,
         wake: Wake::Spin,
         lead_ns: LEAD,
+        warm_path: true,
         safe_after: 3,
         resume_after: 2,
         record_rows: 1000,
@@ -75,6 +76,8 @@ struct Outcome {
     rows: Vec<PlantState>,
     sensor: Vec<SensorSample>,
     sink: Kept,
+    /// Sensor samples loaned before the plant spun to their instant.
+    sensor_loaned_ahead: u64,
 }
 
 /// A sink that keeps everything it is handed.
@@ -166,6 +169,7 @@ fn run_custom(
     });
     sensor.fail = fail_sensor;
     let sent = Rc::clone(&sensor.sent);
+    let loaned_ahead = Rc::clone(&sensor.sent_prepared);
     let state = Published::new();
     let states = Rc::clone(&state.sent);
     let mut ports = PlantPorts {
@@ -189,7 +193,31 @@ fn run_custom(
         rows,
         sensor,
         sink,
+        sensor_loaned_ahead: loaned_ahead.get(),
     }
+}
+
+#[test]
+fn each_sensor_sample_is_loaned_before_its_instant_unless_the_path_is_cold() {
+    // Hybrid: the loan comes after the sleep, before the spin.
+    let hybrid = PlantSchedule {
+        wake: Wake::Hybrid { margin_ns: T / 5 },
+        ..schedule(20, 5)
+    };
+    let warm = run_with(hybrid, answer_all(), vec![]);
+    // Every cycle's sample; END is sent after the loop, not loaned ahead.
+    assert_eq!(warm.sensor.len(), 21);
+    assert_eq!(warm.sensor_loaned_ahead, 20);
+    let cold = run_with(
+        PlantSchedule {
+            warm_path: false,
+            ..hybrid
+        },
+        answer_all(),
+        vec![],
+    );
+    assert_eq!(cold.sensor_loaned_ahead, 0);
+    assert_eq!(warm.rows, cold.rows, "the same loop either way");
 }
 
 #[test]

@@ -639,6 +639,19 @@ pub fn publish<T: std::fmt::Debug + ZeroCopySend + 'static>(
         .map_err(|_| SendFailure::Send)
 }
 
+/// Writes `value` into a sample loaned ahead and publishes it.
+#[inline]
+pub fn publish_loaned<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    sample: iceoryx2::sample_mut_uninit::SampleMutUninit<Ipc, std::mem::MaybeUninit<T>, ()>,
+    value: T,
+) -> Result<(), SendFailure> {
+    sample
+        .write_payload(value)
+        .send()
+        .map(|_| ())
+        .map_err(|_| SendFailure::Send)
+}
+
 /// Wakes the listener of the event strategy, if there is one.
 #[inline]
 pub fn notify(notifier: Option<&Notifier<Ipc>>) -> Result<(), SendFailure> {

@@ -5,6 +5,8 @@
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
+use std::mem::MaybeUninit;
 
 use crate::channel::{self, Ipc, SendFailure};
 use crate::wait::{Receiver, Waited};
@@ -14,6 +16,13 @@ pub trait Outbox<T> {
     /// Publishes `value` (and wakes the reader if the wait strategy needs
     /// it). Never blocks; says which step failed.
     fn send(&mut self, value: T) -> Result<(), SendFailure>;
+
+    /// Loans the next sample's memory ahead, so that [`Self::send`] only
+    /// writes and publishes it (a loan that fails now is tried again
+    /// there); whether it took a loan now (not when one is held already).
+    fn prepare(&mut self) -> bool {
+        false
+    }
 }
 
 /// Where the cycle waits for one kind of sample.
@@ -30,12 +39,27 @@ pub trait Inbox<T> {
     /// Publishers seen one after the other on this inbox so far (0 before
     /// the first sample): each change is a restarted peer.
     fn publishers_seen(&self) -> u64;
+
+    /// [`Self::wait`], calling `warm` once before it spins or blocks (for
+    /// a hybrid wait, after its sleep): see [`Receiver::wait_warm`].
+    fn wait_warm(
+        &mut self,
+        deadline_ns: u64,
+        expected_ns: u64,
+        accept: impl FnMut(&T) -> bool,
+        mut warm: impl FnMut(),
+    ) -> Waited<T> {
+        warm();
+        self.wait(deadline_ns, expected_ns, accept)
+    }
 }
 
 /// A publisher and, for the event strategy, the notifier that wakes its reader.
 pub struct Sender<T: std::fmt::Debug + ZeroCopySend + 'static> {
     pub publisher: Publisher<Ipc, T, ()>,
     pub notifier: Option<Notifier<Ipc>>,
+    /// The next sample's memory, loaned ahead by [`Outbox::prepare`].
+    loaned: Option<SampleMutUninit<Ipc, MaybeUninit<T>, ()>>,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + 'static> Sender<T> {
@@ -49,6 +73,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + 'static> Sender<T> {
         Ok(Self {
             publisher: channel::publisher(service)?,
             notifier: crate::wait::notifier_for(node, event, strategy)?,
+            loaned: None,
         })
     }
 
@@ -59,6 +84,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + 'static> Sender<T> {
         Ok(Self {
             publisher: channel::publisher(service)?,
             notifier: None,
+            loaned: None,
         })
     }
 }
@@ -66,8 +92,20 @@ impl<T: std::fmt::Debug + ZeroCopySend + 'static> Sender<T> {
 impl<T: std::fmt::Debug + ZeroCopySend + 'static> Outbox<T> for Sender<T> {
     #[inline]
     fn send(&mut self, value: T) -> Result<(), SendFailure> {
-        channel::publish(&self.publisher, value)?;
+        match self.loaned.take() {
+            Some(sample) => channel::publish_loaned(sample, value)?,
+            None => channel::publish(&self.publisher, value)?,
+        }
         channel::notify(self.notifier.as_ref())
+    }
+
+    #[inline]
+    fn prepare(&mut self) -> bool {
+        if self.loaned.is_some() {
+            return false;
+        }
+        self.loaned = self.publisher.loan_uninit().ok();
+        self.loaned.is_some()
     }
 }
 
@@ -85,5 +123,16 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> for Receiver<T
     #[inline]
     fn publishers_seen(&self) -> u64 {
         Receiver::publishers_seen(self)
+    }
+
+    #[inline]
+    fn wait_warm(
+        &mut self,
+        deadline_ns: u64,
+        expected_ns: u64,
+        accept: impl FnMut(&T) -> bool,
+        warm: impl FnMut(),
+    ) -> Waited<T> {
+        Receiver::wait_warm(self, deadline_ns, expected_ns, accept, warm)
     }
 }

@@ -120,8 +120,26 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         &mut self,
         deadline_ns: u64,
         expected_ns: u64,
-        mut accept: impl FnMut(&T) -> bool,
+        accept: impl FnMut(&T) -> bool,
     ) -> Waited<T> {
+        self.wait_warm(deadline_ns, expected_ns, accept, || {})
+    }
+
+    /// [`Self::wait`], calling `warm` once when no sample is there yet and
+    /// the wait is about to spin or block: at once for spin and event, and
+    /// after its sleep for hybrid. The caller runs ahead there what the
+    /// sample's answer will run (the next loan, the law): after a sleep it
+    /// is cold, and a loan on the answer's path cost the hybrid loop half
+    /// its round trip here (docs/benchmarks.md, "The warm path").
+    #[inline]
+    pub fn wait_warm(
+        &mut self,
+        deadline_ns: u64,
+        expected_ns: u64,
+        mut accept: impl FnMut(&T) -> bool,
+        mut warm: impl FnMut(),
+    ) -> Waited<T> {
+        let mut warmed = false;
         loop {
             match self.poll(&mut accept) {
                 Ok(Some(v)) => return Waited::Got(v),
@@ -135,6 +153,12 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             if now >= deadline_ns {
                 return Waited::Timeout;
             }
+            let wake = expected_ns.saturating_sub(self.spin_margin_ns);
+            if !warmed && (self.strategy != WaitStrategy::Hybrid || now >= wake) {
+                warm();
+                warmed = true;
+                continue;
+            }
             match (self.strategy, &self.listener) {
                 (WaitStrategy::Event, Some(listener)) => {
                     // Wake at least every 100 ms to see a stop request.
@@ -147,7 +171,6 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                     }
                 }
                 (WaitStrategy::Hybrid, _) => {
-                    let wake = expected_ns.saturating_sub(self.spin_margin_ns);
                     if now < wake {
                         sleep_until_ns(wake.min(deadline_ns).min(now + 100_000_000));
                     } else {

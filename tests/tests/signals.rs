@@ -37,6 +37,17 @@ fn start_loop(tag: &str, seconds: &str, plant_dir: &Path, controller_dir: &Path)
     (plant, controller)
 }
 
+/// logger-proc on start_loop's prefix for `tag`, writing `csv`.
+fn start_logger(tag: &str, csv: &Path) -> Child {
+    let prefix = format!("test-sig-{tag}-{}", std::process::id());
+    Command::new(bin("logger-proc"))
+        .args(["--prefix", &prefix, "--out"])
+        .arg(csv)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// Returns once start_loop's loop for `tag` has answered past cycle 1000
 /// (what the tests' 1.5 s sleep used to hope for).
 fn running(tag: &str) {
@@ -138,15 +149,8 @@ fn sigterm_on_the_logger_flushes_every_row_it_received() {
     let _one = integration_tests::one_loop();
     let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let l = tempfile::tempdir().unwrap();
-    let prefix = format!("test-sig-logger-{}", std::process::id());
     let csv = l.path().join("log.csv");
-    let logger = Command::new(bin("logger-proc"))
-        .args(["--prefix", &prefix, "--out"])
-        .arg(&csv)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // start_loop's prefix for "logger" is the one the logger listens on.
+    let logger = start_logger("logger", &csv);
     let (plant, controller) = start_loop("logger", "3", p.path(), c.path());
     running("logger");
     signal(&logger, libc::SIGTERM);
@@ -175,14 +179,8 @@ fn a_logger_signalled_just_before_its_plant_still_logs_the_plants_last_row() {
     let _one = integration_tests::one_loop();
     let (p, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let l = tempfile::tempdir().unwrap();
-    let prefix = format!("test-sig-last-{}", std::process::id());
     let csv = l.path().join("log.csv");
-    let logger = Command::new(bin("logger-proc"))
-        .args(["--prefix", &prefix, "--out"])
-        .arg(&csv)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let logger = start_logger("last", &csv);
     let (plant, controller) = start_loop("last", "20", p.path(), c.path());
     running("last");
     signal(&logger, libc::SIGTERM);

@@ -20,7 +20,7 @@ pub fn bin(name: &str) -> PathBuf {
     let path = dir.join(name);
     assert!(
         path.is_file(),
-        "{} missing: build with cargo build --workspace",
+        "{} missing: `cargo test --workspace` builds a package's binaries only when that package has an integration test (tests/tests/binaries.rs); or build them with cargo build --workspace",
         path.display()
     );
     path

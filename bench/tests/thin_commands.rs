@@ -92,7 +92,7 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
 
 #[test]
 fn no_command_reaches_into_another() {
-    let root = integration_tests::workspace().join("bench/src/commands");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/commands");
     let mut files = Vec::new();
     sources(&root, &mut files);
     // commands/mod.rs only declares the commands.
@@ -197,7 +197,7 @@ fn command_sizes(root: &Path) -> Vec<(String, usize)> {
 
 #[test]
 fn every_command_is_at_most_400_lines_besides_its_tests() {
-    let root = integration_tests::workspace().join("bench/src/commands");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/commands");
     let sizes = command_sizes(&root);
     assert!(sizes.len() > 15, "the commands were read: {sizes:?}");
     let long: Vec<_> = sizes.iter().filter(|(_, n)| *n > MOST_LINES).collect();

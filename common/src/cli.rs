@@ -234,13 +234,15 @@ impl std::fmt::Display for CoreArg {
 /// same flags and hands them on in a [`crate::spec::LoopSpec`].
 #[derive(clap::Args, Debug, Clone)]
 pub struct SchedArgs {
-    /// How to wait for samples: spin, event or hybrid (the default: as few
-    /// misses as spin at 1 kHz with the CPU latency request held, at a fifth
-    /// of its CPU; docs/loop.md, "Choosing the wait").
-    #[arg(long, default_value = "hybrid", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
+    /// How to wait for samples: auto (the default: measures this machine's
+    /// sleeps at start-up and runs hybrid in naps short enough to wake hot,
+    /// with a learned margin), spin, event or hybrid (docs/loop.md,
+    /// "Choosing the wait").
+    #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<crate::wait::WaitStrategy>())]
     pub wait: crate::wait::WaitStrategy,
     /// Hybrid wait: stop sleeping this long before a sample is expected (µs); must exceed
     /// the machine's timer wake-up latency (event mode's plant_wake_jitter shows it).
+    /// With a learned margin (auto, --learn-margin), its ceiling.
     #[arg(
         long,
         default_value_t = 200.0,
@@ -248,6 +250,20 @@ pub struct SchedArgs {
         allow_hyphen_values = true
     )]
     pub spin_margin_us: f64,
+    /// Hybrid wait: sleep in sleeps of at most this long (µs; 0: one sleep).
+    /// On a VM, a sleep longer than the host's halt polling comes back cold
+    /// (auto measures where that is).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "US",
+        allow_hyphen_values = true
+    )]
+    pub sleep_slice_us: f64,
+    /// Hybrid wait: learn the margin from this process's own wake-ups (twice
+    /// their p99 over the last 256, plus 10 µs, from 20 µs up to --spin-margin-us).
+    #[arg(long)]
+    pub learn_margin: bool,
     /// mlockall and SCHED_FIFO; each step reports what it could do.
     #[arg(long)]
     pub rt: bool,
@@ -359,7 +375,7 @@ pub fn unknown_ids<'a>(
 }
 
 /// The flags a `--spec` file replaces in every loop process (clap ids).
-pub const SPEC_REPLACES: [&str; 28] = [
+pub const SPEC_REPLACES: [&str; 30] = [
     "config",
     "scenario",
     "preset",
@@ -383,6 +399,8 @@ pub const SPEC_REPLACES: [&str; 28] = [
     "fault",
     "wait",
     "spin_margin_us",
+    "sleep_slice_us",
+    "learn_margin",
     "rt",
     "priority",
     "cpu_latency",

@@ -47,6 +47,6 @@ pub mod rt {
     };
     pub use flexjoint_rt::signals::{install_stop_handler, spawn_deaf, stop_requested};
     pub use flexjoint_rt::time::{clock_resolution_ns, now_ns, sleep_until_ns, spin_until_ns};
-    pub use flexjoint_rt::{steal, syscall_audit};
+    pub use flexjoint_rt::{nap, steal, syscall_audit};
 }
 pub use flexjoint_wire::{census, channel, link, msg, observe, port, wait};

@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::channel::ServiceNames;
 use crate::cli::{self, CycleArgs, ParamArgs, SchedArgs, WatchdogArgs};
 use crate::config::{Config, ConfigError};
+use crate::rt::nap::{Hybrid, WakeProfile};
 use crate::wait::WaitStrategy;
 use crate::watchdog::SafeTorque;
 
@@ -82,8 +83,18 @@ pub struct LoopSpec {
     /// Prefix of every service name (`<prefix>/sensor`, ...).
     pub prefix: String,
     pub wait: WaitStrategy,
-    /// Hybrid wait: stop sleeping this long before a sample is due (µs).
+    /// Hybrid wait: stop sleeping this long before a sample is due (µs);
+    /// the ceiling of a learned margin.
     pub spin_margin_us: f64,
+    /// Hybrid wait: the longest single sleep (µs; 0: one sleep).
+    #[serde(default)]
+    pub sleep_slice_us: f64,
+    /// Hybrid wait: the margin learned from each process's wake-ups.
+    #[serde(default)]
+    pub learn_margin: bool,
+    /// What `wait = "auto"` chose and why, once resolved ([`Self::choose_wait`]).
+    #[serde(default)]
+    pub wait_choice: Option<String>,
     /// mlockall and SCHED_FIFO.
     pub rt: bool,
     /// SCHED_FIFO priority with `rt` (1..=99).
@@ -111,6 +122,10 @@ pub struct LoopSpec {
     pub scenario: Config,
 }
 
+/// Sleeps of each length [`LoopSpec::choose_wait`] times on each core:
+/// twice, about a third of a second in all.
+const WAKE_PROFILE_SLEEPS: usize = 60;
+
 fn default_controller_timeout() -> f64 {
     1.0
 }
@@ -121,6 +136,9 @@ impl Default for LoopSpec {
             prefix: crate::channel::DEFAULT_PREFIX.to_string(),
             wait: WaitStrategy::Hybrid,
             spin_margin_us: 200.0,
+            sleep_slice_us: 0.0,
+            learn_margin: false,
+            wait_choice: None,
             rt: false,
             priority: 80,
             cpu_latency: crate::rt::CpuLatency::default(),
@@ -164,8 +182,8 @@ pub struct Timing {
     pub period_ns: u64,
     /// The torque deadline after t_k.
     pub budget_ns: u64,
-    /// Hybrid wait's spin margin.
-    pub spin_margin_ns: u64,
+    /// The hybrid wait's margin, naps and learning.
+    pub hybrid: Hybrid,
 }
 
 impl LoopSpec {
@@ -183,6 +201,9 @@ impl LoopSpec {
             prefix: prefix.to_string(),
             wait: sched.wait,
             spin_margin_us: sched.spin_margin_us,
+            sleep_slice_us: sched.sleep_slice_us,
+            learn_margin: sched.learn_margin,
+            wait_choice: None,
             rt: sched.rt,
             priority: sched.priority,
             cpu_latency: sched.cpu_latency,
@@ -215,11 +236,17 @@ impl LoopSpec {
         file: Option<&Path>,
         flags: impl FnOnce() -> Result<Self, SpecError>,
     ) -> Result<(Self, Timing), SpecError> {
-        let spec = match file {
+        let mut spec = match file {
             Some(path) => Self::from_file(path)?,
             None => flags()?,
         };
         let timing = spec.check()?;
+        // A process started alone with `auto` measures its own core.
+        spec.choose_wait();
+        let timing = Timing {
+            hybrid: spec.hybrid(),
+            ..timing
+        };
         Ok((spec, timing))
     }
 
@@ -267,6 +294,10 @@ impl LoopSpec {
         if !(m.is_finite() && m >= 0.0) {
             return range("--spin-margin-us", &m, "a finite number ≥ 0");
         }
+        let sl = self.sleep_slice_us;
+        if !(sl.is_finite() && sl >= 0.0) {
+            return range("--sleep-slice-us", &sl, "a finite number ≥ 0");
+        }
         if !(1..=99).contains(&self.priority) {
             return range("--priority", &self.priority, "from 1 to 99");
         }
@@ -299,8 +330,100 @@ impl LoopSpec {
         Ok(Timing {
             period_ns,
             budget_ns,
-            spin_margin_ns: (m * 1e3) as u64,
+            hybrid: self.hybrid(),
         })
+    }
+
+    /// The hybrid wait's settings in nanoseconds.
+    pub fn hybrid(&self) -> Hybrid {
+        Hybrid {
+            margin_ns: (self.spin_margin_us * 1e3) as u64,
+            slice_ns: (self.sleep_slice_us * 1e3) as u64,
+            learn: self.learn_margin,
+        }
+    }
+
+    /// Resolves `wait = "auto"` (once, before the processes start): sleeps
+    /// of each length are timed on each loop core at once, and the wait
+    /// becomes hybrid in naps no longer than the longest that woke as fast
+    /// as a short one ([`WakeProfile::slice_ns`]), with a learned margin;
+    /// spin when the period is no longer than the margin's ceiling (a
+    /// hybrid wait would spin throughout), plain hybrid in lockstep (no
+    /// schedule to sleep to). [`Self::wait_choice`] says which and why.
+    /// Any other wait is left as it is.
+    pub fn choose_wait(&mut self) {
+        if self.wait != WaitStrategy::Auto {
+            return;
+        }
+        if self.lockstep {
+            // No schedule: each sample follows the answer before it.
+            self.wait = WaitStrategy::Hybrid;
+            self.wait_choice =
+                Some("auto chose hybrid without timing sleeps: a lockstep loop has no schedule to sleep to".into());
+            return;
+        }
+        let period_ns = self.scenario.sim.period_ns();
+        let ceiling_ns = self.hybrid().margin_ns;
+        if period_ns <= ceiling_ns {
+            // Hybrid would never sleep, and so never learn: say it spins.
+            self.wait = WaitStrategy::Spin;
+            self.wait_choice = Some(format!(
+                "auto chose spin: the period ({} µs) is no longer than the spin margin's ceiling (--spin-margin-us {} µs), so a hybrid wait would spin throughout",
+                period_ns as f64 / 1e3,
+                self.spin_margin_us
+            ));
+            return;
+        }
+        let cores = self.cores.loop_cores();
+        let profiles: Vec<(Option<usize>, WakeProfile)> = if cores.is_empty() {
+            vec![(None, WakeProfile::measure(WAKE_PROFILE_SLEEPS))]
+        } else {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = cores
+                    .iter()
+                    .map(|&c| {
+                        s.spawn(move || {
+                            crate::rt::pin_to_core(c);
+                            crate::rt::set_timer_slack(1);
+                            (Some(c), WakeProfile::measure(WAKE_PROFILE_SLEEPS))
+                        })
+                    })
+                    .collect();
+                handles.into_iter().filter_map(|h| h.join().ok()).collect()
+            })
+        };
+        // The strictest core's: the shortest slice any core needs.
+        let chosen = profiles
+            .iter()
+            .map(|(c, p)| (c, p, p.slice_ns(period_ns)))
+            .filter(|(_, _, s)| *s > 0)
+            .min_by_key(|(_, _, s)| *s);
+        self.wait = WaitStrategy::Hybrid;
+        self.learn_margin = true;
+        self.wait_choice = Some(match chosen {
+            Some((core, p, slice)) => {
+                self.sleep_slice_us = slice as f64 / 1e3;
+                format!(
+                    "auto chose hybrid in naps of at most {} µs with a learned margin: {}",
+                    slice / 1000,
+                    p.why(
+                        period_ns,
+                        core.map_or("this".into(), |c| format!("core {c}"))
+                    )
+                )
+            }
+            None => {
+                self.sleep_slice_us = 0.0;
+                let (core, p) = &profiles[0];
+                format!(
+                    "auto chose hybrid, one sleep a period, with a learned margin: {}",
+                    p.why(
+                        period_ns,
+                        core.map_or("this".into(), |c| format!("core {c}"))
+                    )
+                )
+            }
+        });
     }
 
     /// Cycles the plant runs (`u64::MAX`: until stopped).

@@ -48,7 +48,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
     // when its peer left (a system free: `bench chaos`, a controller
     // restarted beside a running plant that was killed later).
     common::alloc_count::arm_pool();
-    let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
+    let mut ports = ports::open(&spec.prefix, spec.wait, timing.hybrid)?;
     let mut rt_report = RtReport::apply(spec.cores.controller, spec.rt, spec.priority)
         .hold_cpu_latency(spec.cpu_latency);
     rt_report.steps.insert(0, helpers);
@@ -88,6 +88,7 @@ fn run(args: Args) -> Result<ExitCode, ControllerError> {
         })?;
     let mut rep = ControllerReport {
         rt: rt_report.steps,
+        hybrid: ports.cycle.sensor.hybrid_report(),
         ..Default::default()
     };
     run.fill(&mut rep);

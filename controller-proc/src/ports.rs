@@ -6,6 +6,7 @@ use common::channel::{ChannelError, Claim, LoopServices, PeerClaim, Role};
 use common::msg::{SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
 use common::rt;
+use common::rt::nap::Hybrid;
 use common::wait::{Receiver, WaitStrategy};
 
 use crate::args::ControllerError;
@@ -39,14 +40,14 @@ pub struct Ports {
     services: LoopServices,
 }
 
-pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
+pub fn open(prefix: &str, strategy: WaitStrategy, hybrid: Hybrid) -> Result<Ports, ChannelError> {
     let svc = LoopServices::open(Role::Controller, prefix, |n| &n.telemetry)?;
     let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
     let (node, names) = (&svc.node, &svc.names);
     let cycle = CyclePorts {
         torque: Sender::open(node, &svc.torque, &names.torque_event, strategy)?,
         telemetry: Sender::plain(&telemetry)?,
-        sensor: Receiver::open(node, &svc.sensor, &names.sensor_event, strategy, margin_ns)?,
+        sensor: Receiver::open(node, &svc.sensor, &names.sensor_event, strategy, hybrid)?,
     };
     Ok(Ports {
         cycle,

@@ -40,6 +40,9 @@ row = dict(
     compute50=cl["compute"]["p50"] / 1e3, misses=p["deadline_misses"],
     cpu=p["cpu"]["cpu_per_s"] + c["cpu"]["cpu_per_s"], pp50=pp / 1e3,
     ratio=l["round_trip"]["p50"] / pp,
+    plant_cpu=p["cpu"]["cpu_per_s"], controller_cpu=c["cpu"]["cpu_per_s"],
+    causes={k: v for k, v in p["misses_by_cause"].items() if v},
+    choice=s.get("wait_choice"),
 )
 print(json.dumps(row))
 PY
@@ -55,4 +58,12 @@ for v in sorted({r["v"] for r in rows}):
     med = {k: statistics.median(r[k] for r in rs) for k in keys}
     print(f"{rs[0]['flags'][:28]:28}" + "".join(f"{med[k]:10.2f}" for k in keys))
 print(f"({len(rows)} runs, medians per variant; runs in {sys.argv[1]})")
+print("misses by cause, summed over the rounds:")
+for v in sorted({r["v"] for r in rows}):
+    rs = [r for r in rows if r["v"] == v]
+    total = {}
+    for r in rs:
+        for k, n in r.get("causes", {}).items():
+            total[k] = total.get(k, 0) + n
+    print(f"  {rs[0]['flags'][:28]:28} {dict(sorted(total.items()))}")
 PY

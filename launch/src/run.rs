@@ -165,8 +165,10 @@ impl Launch {
     /// Checks the spec as both processes will, prepares the folder, runs
     /// the ping-pong, and starts the logger and then the loop (the
     /// controller first: the plant waits for it).
-    pub fn start(self) -> Result<RunningLoop, LaunchError> {
+    pub fn start(mut self) -> Result<RunningLoop, LaunchError> {
         self.spec.scenario.validate()?;
+        // Once for both processes, before the spec is written for them.
+        self.spec.choose_wait();
         let period_ns = self.spec.check()?.period_ns;
         let bins = match self.binaries {
             Some(b) => b,

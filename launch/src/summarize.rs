@@ -134,6 +134,7 @@ pub fn summarize(
         steal_ms_per_s: ended.steal_ms_per_s.clone(),
         files_missing: ended.missing.clone(),
         rss_kb: ended.rss.clone(),
+        wait_choice: spec.wait_choice.clone(),
     };
     Ok((s, r.rows))
 }

@@ -9,6 +9,7 @@ use common::channel::{self, Kind, ServiceName};
 use common::cli::CoreArg;
 use common::msg::{flags, SensorSample, TorqueSample};
 use common::rt;
+use common::rt::nap::Hybrid;
 use common::stats::LatencyHistogram;
 use common::wait::{self, Receiver, WaitStrategy, Waited};
 
@@ -51,7 +52,13 @@ pub fn echo(args: &EchoArgs) -> Result<(), MeasureError> {
     let pong_svc = channel::pubsub::<TorqueSample>(&node, &n.pong, Kind::Loop)?;
     let publisher = channel::publisher(&pong_svc)?;
     let notifier = wait::notifier_for(&node, &n.pong_event, args.wait)?;
-    let mut rx = Receiver::open(&node, &ping_svc, &n.ping_event, args.wait, 0)?;
+    let mut rx = Receiver::open(
+        &node,
+        &ping_svc,
+        &n.ping_event,
+        args.wait,
+        Hybrid::default(),
+    )?;
     if let Some(c) = args.core.get() {
         rt::pin_to_core(c);
     }
@@ -141,7 +148,7 @@ fn ping(
     let pong_svc = channel::pubsub::<TorqueSample>(&node, &n.pong, Kind::Loop)?;
     let publisher = channel::publisher(&ping_svc)?;
     let notifier = wait::notifier_for(&node, &n.ping_event, wait)?;
-    let mut rx = Receiver::open(&node, &pong_svc, &n.pong_event, wait, 0)?;
+    let mut rx = Receiver::open(&node, &pong_svc, &n.pong_event, wait, Hybrid::default())?;
     let deadline = rt::now_ns() + 10_000_000_000;
     while channel::publishers(&pong_svc) == 0 || channel::subscribers(&ping_svc) == 0 {
         if rt::now_ns() > deadline {

@@ -45,7 +45,7 @@ fn run(args: Args) -> Result<ExitCode, PlantError> {
     // when its peer left (a system free: `bench chaos`, a controller
     // restarted beside a running plant that was killed later).
     common::alloc_count::arm_pool();
-    let mut ports = ports::open(&spec.prefix, spec.wait, timing.spin_margin_ns)?;
+    let mut ports = ports::open(&spec.prefix, spec.wait, timing.hybrid)?;
     if !ports.wait_for_controller(
         &spec.prefix,
         args.wait_for_controller,
@@ -171,9 +171,10 @@ fn schedule(spec: &LoopSpec, timing: &Timing) -> PlantSchedule {
         warmup_cycles: spec.warmup_cycles,
         period_ns: timing.period_ns,
         budget_ns: timing.budget_ns,
-        wake: ports::wake(spec.wait, timing.spin_margin_ns),
+        wake: ports::wake(spec.wait, timing.hybrid),
         lead_ns: 2_000_000,
         warm_path: true,
+        learn_margin: timing.hybrid.learn,
         safe_after: spec.watchdog.safe_after,
         resume_after: spec.watchdog.resume_after,
         record_rows: cycles.min(flexjoint_runtime::MAX_RECORD_ROWS) as usize,

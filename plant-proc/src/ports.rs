@@ -5,6 +5,7 @@ use std::time::Duration;
 use common::channel::{ChannelError, Claim, LoopServices, PeerClaim, Role};
 use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
 use common::port::Sender;
+use common::rt::nap::Hybrid;
 use common::rt::{self, Wake};
 use common::wait::{Receiver, WaitStrategy};
 
@@ -12,11 +13,14 @@ use crate::args::PlantError;
 
 /// How the plant waits for t_k under each strategy: the event strategy
 /// sleeps (nothing notifies the plant of time).
-pub fn wake(strategy: WaitStrategy, margin_ns: u64) -> Wake {
-    match strategy {
+pub fn wake(strategy: WaitStrategy, hybrid: Hybrid) -> Wake {
+    match strategy.resolved() {
         WaitStrategy::Spin => Wake::Spin,
         WaitStrategy::Event => Wake::Sleep,
-        WaitStrategy::Hybrid => Wake::Hybrid { margin_ns },
+        _ => Wake::Hybrid {
+            margin_ns: hybrid.margin_ns,
+            slice_ns: hybrid.slice_ns,
+        },
     }
 }
 
@@ -40,7 +44,7 @@ pub struct Ports {
     services: LoopServices,
 }
 
-pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Ports, ChannelError> {
+pub fn open(prefix: &str, strategy: WaitStrategy, hybrid: Hybrid) -> Result<Ports, ChannelError> {
     let svc = LoopServices::open(Role::Plant, prefix, |n| &n.plant_state)?;
     let state = svc.observation::<PlantState>(|n| &n.plant_state)?;
     let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
@@ -48,7 +52,7 @@ pub fn open(prefix: &str, strategy: WaitStrategy, margin_ns: u64) -> Result<Port
     let cycle = CyclePorts {
         sensor: Sender::open(node, &svc.sensor, &names.sensor_event, strategy)?,
         state: Sender::plain(&state)?,
-        torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, margin_ns)?,
+        torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, hybrid)?,
         // Drained without waiting: no listener whatever the strategy.
         telemetry: Receiver::polled(&telemetry, TELEMETRY_BUFFER)?,
     };

@@ -496,6 +496,11 @@ fn bad_wait_strategies(rows: &mut FlagRows) {
             &["--spin-margin-us", v],
             &[&format!("--spin-margin-us {shown}: must be")],
         );
+        rows.row(
+            &LOOPS,
+            &["--sleep-slice-us", v],
+            &[&format!("--sleep-slice-us {shown}: must be")],
+        );
     }
     rows.row(&LOOPS, &["--priority", "0"], &["--priority", "0"]);
 }

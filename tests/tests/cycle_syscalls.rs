@@ -34,7 +34,8 @@ enum Role {
 ///
 /// - spin: nothing.
 /// - hybrid: one `clock_nanosleep` at most (the plant's wake-up; the
-///   controller's sleep until shortly before its sample).
+///   controller's sleep until shortly before its sample); in naps (auto,
+///   `--sleep-slice-us`), one a nap: the period over the slice, plus one.
 /// - event: the plant's wake-up `clock_nanosleep` as in hybrid; one
 ///   `sendto`, the notification after its one notifying send (sensor,
 ///   torque); iceoryx2 0.10's unix-socket listener: per blocking wait one
@@ -51,14 +52,15 @@ enum Role {
 ///   `fchmod` and `unlink` (the publisher removes the connection's file).
 fn check_cycle(
     role: Role,
-    wait: &str,
+    wait: &Wait,
     churn: bool,
     calls: &BTreeMap<String, u64>,
 ) -> Result<(), String> {
     let n = |name: &str| calls.get(name).copied().unwrap_or(0);
     let mut allowed: Vec<&str> = Vec::new();
-    let sleeps = match (wait, role) {
-        ("hybrid", _) | ("event", Role::Plant) => 1,
+    let sleeps = match (wait.name, role) {
+        ("hybrid" | "auto", _) => wait.naps(role),
+        ("event", Role::Plant) => 1,
         _ => 0,
     };
     if sleeps > 0 {
@@ -98,7 +100,7 @@ fn check_cycle(
             ));
         }
     }
-    if wait == "event" {
+    if wait.name == "event" {
         allowed.extend(["sendto", "setsockopt", "fcntl", "recvfrom"]);
         let waits = n("setsockopt");
         if n("sendto") > 1 {
@@ -123,16 +125,35 @@ fn check_cycle(
     }
     match calls.keys().find(|k| !allowed.contains(&k.as_str())) {
         Some(other) => Err(format!(
-            "{} {other}, which no wait of {wait} makes",
-            n(other)
+            "{} {other}, which no wait of {} makes",
+            n(other),
+            wait.name
         )),
         None => Ok(()),
     }
 }
 
+/// The wait a run was given, and each process's hybrid naps as its report says.
+struct Wait {
+    name: &'static str,
+    period_ns: u64,
+    /// The plant's and the controller's longest sleep (0: one sleep).
+    slices_ns: [u64; 2],
+}
+
+impl Wait {
+    /// Sleeps one wait of `role` makes at most: one, or one a nap.
+    fn naps(&self, role: Role) -> u64 {
+        match self.slices_ns[role as usize] {
+            0 => 1,
+            slice => self.period_ns.div_ceil(slice) + 1,
+        }
+    }
+}
+
 /// Holds one process's tally to the rule, every shape of cycle it made.
-fn check_tally(role: Role, wait: &str, churn: bool, t: &SyscallTally, measured: u64) {
-    let who = format!("{role:?} with --wait {wait}");
+fn check_tally(role: Role, wait: &Wait, churn: bool, t: &SyscallTally, measured: u64) {
+    let who = format!("{role:?} with --wait {}", wait.name);
     assert_eq!(t.gave_up, None, "{who}: the audit stopped early");
     assert_eq!(t.dropped, 0, "{who}: calls past the log");
     assert!(t.cycles > 0, "{who}: no cycle audited");
@@ -184,8 +205,17 @@ fn reports(dir: &Path) -> (PlantReport, ControllerReport) {
     )
 }
 
-fn check_run(wait: &str, churn: bool, dir: &Path) -> (SyscallTally, SyscallTally) {
+fn check_run(wait: &'static str, churn: bool, dir: &Path) -> (SyscallTally, SyscallTally) {
     let (plant, controller) = reports(dir);
+    let slice = |h: Option<&common::rt::nap::HybridReport>| h.map_or(0, |h| h.sleep_slice_ns);
+    let wait = &Wait {
+        name: wait,
+        period_ns: (1e9 / plant.rate_hz) as u64,
+        slices_ns: [
+            slice(plant.hybrid.as_ref()),
+            slice(controller.hybrid.as_ref()),
+        ],
+    };
     let measured = plant.cycles - plant.warmup_cycles;
     let p = plant.syscalls.expect("plant.json has the audit");
     let c = controller.syscalls.expect("controller.json has the audit");
@@ -198,7 +228,7 @@ fn check_run(wait: &str, churn: bool, dir: &Path) -> (SyscallTally, SyscallTally
 #[test]
 fn each_wait_makes_its_own_syscalls_in_every_cycle_and_nothing_else() {
     let _one = integration_tests::one_loop();
-    for wait in ["spin", "hybrid", "event"] {
+    for wait in ["spin", "hybrid", "event", "auto"] {
         let mut args = vec!["--duration", "1", "--wait", wait];
         args.extend(AUDIT);
         let run: Run = pair(&format!("syscalls-{wait}"), &args);
@@ -258,7 +288,7 @@ fn peers_joining_and_leaving_cost_their_cycles_their_connections_only() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let (p, c) = check_run("hybrid", true, dir.path());
+    let (p, c) = check_run("auto", true, dir.path());
     // The joins were seen, in the cycles they happened in, and the
     // barrier's leaving in the plant's.
     let calls = |t: &SyscallTally, name: &str| t.per_cycle.get(name).map_or(0, |o| o.calls);

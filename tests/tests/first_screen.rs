@@ -11,6 +11,7 @@ use std::time::Duration;
 use common::msg::MissCause;
 use common::report::summary::PingPongSummary;
 use common::report::{self, PairSummary, Verdict};
+use common::wait::WaitStrategy;
 use flexjoint_launch::{Launch, Role};
 use integration_tests::{answered_at_or_after, bin, wait_for_plant_state};
 
@@ -75,6 +76,61 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
     // The tables come after it.
     let table = screen.find("  leg ").expect("the latency table");
     assert!(screen.find("verdict: ").unwrap() < table, "{screen}");
+}
+
+/// `--wait auto` (the default) says what it chose and why in one line, and
+/// both processes ran that: hybrid, the same naps, a margin each learned
+/// within its clamp. A wait given is run as given, and says nothing.
+#[test]
+fn auto_says_what_it_chose_and_both_processes_run_it() {
+    let _one = integration_tests::one_loop();
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-screen-auto-{}", std::process::id());
+    let (screen, s) = pair_screen(dir.path(), &["--prefix", &prefix, "--duration", "1"]);
+    let why = s.wait_choice.as_deref().expect("auto says why");
+    assert!(why.starts_with("auto chose hybrid"), "{why}");
+    let line = screen
+        .lines()
+        .find(|l| l.trim_start().starts_with("wait: "))
+        .expect("the wait line");
+    assert!(line.contains(why), "{screen}");
+    assert_eq!(s.plant.wait, WaitStrategy::Hybrid);
+    let c = s.controller.as_ref().expect("controller.json");
+    let (p, ch) = (s.plant.hybrid.unwrap(), c.hybrid.unwrap());
+    assert_eq!(p.sleep_slice_ns, ch.sleep_slice_ns, "one choice for both");
+    let spec = common::spec::LoopSpec::from_file(&dir.path().join(report::SPEC)).unwrap();
+    assert_eq!((spec.sleep_slice_us * 1e3) as u64, p.sleep_slice_ns);
+    assert_eq!(
+        why.contains("naps of at most"),
+        p.sleep_slice_ns > 0,
+        "{why}"
+    );
+    for (who, h) in [("plant", p), ("controller", ch)] {
+        let l = h
+            .learned
+            .unwrap_or_else(|| panic!("{who} learned no margin"));
+        assert!(l.windows >= 1, "{who}: {l:?}");
+        assert!(
+            (l.floor_ns..=l.ceiling_ns).contains(&l.margin_ns),
+            "{who}: {l:?}"
+        );
+        assert!(
+            line.contains(&format!("{who} {:.1} µs", l.margin_ns as f64 / 1e3)),
+            "{screen}"
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (screen, s) = pair_screen(
+        dir.path(),
+        &["--prefix", &prefix, "--duration", "0.5", "--wait", "hybrid"],
+    );
+    assert_eq!(s.wait_choice, None);
+    let h = s.plant.hybrid.unwrap();
+    assert_eq!(
+        (h.sleep_slice_ns, h.margin_ns, h.learned),
+        (0, 200_000, None)
+    );
+    assert!(!screen.contains("  wait: "), "{screen}");
 }
 
 /// A loop that stopped early is not the offline loop bit for bit, though

@@ -52,6 +52,28 @@ pub fn print_pair_summary(s: &PairSummary, out: &Path) {
     print_processes(s, out);
 }
 
+/// What auto chose and why, with the margins the hybrid waits learned, in
+/// one line.
+fn print_wait(s: &PairSummary) {
+    let learned = |h: Option<&common::rt::nap::HybridReport>| {
+        h.and_then(|h| h.learned).map_or("none".into(), |l| {
+            format!("{:.1} µs", l.margin_ns as f64 / 1e3)
+        })
+    };
+    let plant = learned(s.plant.hybrid.as_ref());
+    let controller = learned(s.controller.as_ref().and_then(|c| c.hybrid.as_ref()));
+    let margins = format!(
+        "margins learned from each process's wake-ups: plant {plant}, controller {controller}"
+    );
+    match &s.wait_choice {
+        Some(why) => println!("  wait: {why}; {margins}"),
+        None if s.plant.hybrid.is_some_and(|h| h.learned.is_some()) => {
+            println!("  wait: {margins}")
+        }
+        None => {}
+    }
+}
+
 fn print_latencies(s: &PairSummary) {
     println!(
         "\n  {:<22}{:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>11}   (µs)",
@@ -179,6 +201,7 @@ fn print_processes(s: &PairSummary, out: &Path) {
         per_s(cpu.controller.map(|c| c.cpu_per_s)),
         json(&cpu.controller.map(|c| c.involuntary_switches))
     );
+    print_wait(s);
     // What each process held of the CPU wake-up latency request (its rt step).
     let held = |steps: Option<&Vec<common::rt::RtStep>>| {
         steps

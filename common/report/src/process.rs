@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use flexjoint_control::{guard, watchdog};
 use flexjoint_rt::cpu::CpuReport;
+use flexjoint_rt::nap::HybridReport;
 use flexjoint_rt::sched::RtStep;
 use flexjoint_rt::stats::Summary;
 use flexjoint_rt::syscall_audit::SyscallTally;
@@ -77,6 +78,10 @@ pub struct PlantReport {
     pub rt: Vec<RtStep>,
     /// CPU used from the end of warm-up to the end of the loop.
     pub cpu: CpuReport,
+    /// The hybrid wake's naps and margin (none for spin and event; none in
+    /// a report written before they were reported).
+    #[serde(default)]
+    pub hybrid: Option<HybridReport>,
     /// The watchdog's safe-state counts.
     pub watchdog: watchdog::WatchdogReport,
     /// The safe torque law.
@@ -167,6 +172,9 @@ pub struct ControllerReport {
     /// CPU used from the last warm-up answer (without warm-up: the wait for
     /// the first sample) to the end of the loop.
     pub cpu: CpuReport,
+    /// As the plant's: the hybrid wait's naps and margin.
+    #[serde(default)]
+    pub hybrid: Option<HybridReport>,
     pub latency_ns: BTreeMap<Leg, Summary>,
     /// As the plant's: the cycle thread's syscalls (`--audit-syscalls`).
     #[serde(deserialize_with = "required")]

@@ -81,6 +81,10 @@ pub struct PairSummary {
     pub files_missing: Vec<String>,
     /// Each process's resident memory, by name.
     pub rss_kb: BTreeMap<String, RssTrack>,
+    /// What `--wait auto` chose and why, in one line (none when the wait
+    /// was given, or in a summary written before it was kept).
+    #[serde(default)]
+    pub wait_choice: Option<String>,
 }
 
 /// A figure of the plant and, when its report is there, of the controller.
@@ -371,6 +375,7 @@ pub(crate) mod tests {
             steal_ms_per_s: [("0".to_string(), 1.5)].into(),
             files_missing: Vec::new(),
             rss_kb: [("plant-proc".to_string(), RssTrack::default())].into(),
+            wait_choice: None,
         }
     }
 

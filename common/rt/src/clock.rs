@@ -10,8 +10,9 @@ pub enum Wake {
     Spin,
     /// Sleep to the instant (clock_nanosleep, absolute).
     Sleep,
-    /// Sleep to `margin_ns` before it, then spin.
-    Hybrid { margin_ns: u64 },
+    /// Sleep to `margin_ns` before it (in sleeps of at most `slice_ns`; 0:
+    /// one sleep, see [`crate::nap`]), then spin.
+    Hybrid { margin_ns: u64, slice_ns: u64 },
 }
 
 /// A monotonic clock in nanoseconds that can wait for an instant and tells
@@ -25,17 +26,35 @@ pub trait Clock {
     /// [`Self::wait_until`], running `warm` once before it spins or sleeps
     /// to `t_ns`; a hybrid wait sleeps first, then warms, then spins, so
     /// that what runs at `t_ns` (the sample's loan) is hot after the sleep.
+    /// Returns how late the hybrid's sleep woke (none when it did not
+    /// sleep: the instant less the margin had passed), for a learned margin.
     #[inline]
-    fn wait_until_warm(&self, t_ns: u64, how: Wake, warm: impl FnOnce()) {
+    fn wait_until_warm(&self, t_ns: u64, how: Wake, warm: impl FnOnce()) -> Option<u64> {
         match how {
-            Wake::Hybrid { margin_ns } => {
-                self.wait_until(t_ns.saturating_sub(margin_ns), Wake::Sleep);
+            Wake::Hybrid {
+                margin_ns,
+                slice_ns,
+            } => {
+                let wake = t_ns.saturating_sub(margin_ns);
+                let mut late = None;
+                if self.now_ns() < wake {
+                    self.wait_until(
+                        wake,
+                        Wake::Hybrid {
+                            margin_ns: 0,
+                            slice_ns,
+                        },
+                    );
+                    late = Some(self.now_ns().saturating_sub(wake));
+                }
                 warm();
                 self.wait_until(t_ns, Wake::Spin);
+                late
             }
             _ => {
                 warm();
                 self.wait_until(t_ns, how);
+                None
             }
         }
     }
@@ -56,8 +75,11 @@ impl Clock for Monotonic {
         match how {
             Wake::Spin => time::spin_until_ns(t_ns),
             Wake::Sleep => time::sleep_until_ns(t_ns),
-            Wake::Hybrid { margin_ns } => {
-                time::sleep_until_ns(t_ns.saturating_sub(margin_ns));
+            Wake::Hybrid {
+                margin_ns,
+                slice_ns,
+            } => {
+                crate::nap::nap_until_ns(t_ns.saturating_sub(margin_ns), slice_ns);
                 time::spin_until_ns(t_ns);
             }
         }

@@ -1,5 +1,6 @@
 //! Real-time practice as small functions that report what they could do:
-//! the injected loop clock ([`clock`]); scheduling, pinning, `mlockall` and
+//! the injected loop clock ([`clock`]); sleeps that fit the machine and the
+//! learned spin margin ([`nap`]); scheduling, pinning, `mlockall` and
 //! the stack prefault and the heap reserve ([`sched`]); the CPU wake-up latency request
 //! ([`pm_qos`]); the monotonic clock and absolute-time
 //! waits ([`time`]); the stop flag of SIGINT/SIGTERM ([`signals`]); what
@@ -11,6 +12,7 @@
 pub mod alloc_count;
 pub mod clock;
 pub mod cpu;
+pub mod nap;
 pub mod pm_qos;
 pub mod probe;
 pub mod sched;

@@ -14,6 +14,7 @@ use flexjoint_control::guard::{TorqueRejections, TorqueVerdict};
 use flexjoint_control::watchdog::{SafeTorque, Watchdog, WatchdogReport};
 use flexjoint_report::{PlantReport, PortFailures, PLANT_HISTOGRAMS};
 use flexjoint_rt::clock::{Clock, Wake};
+use flexjoint_rt::nap::{Hybrid, HybridReport, MarginLearner};
 use flexjoint_rt::stats::LatencyHistogram;
 use flexjoint_rt::steal;
 use flexjoint_wire::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
@@ -140,6 +141,9 @@ pub struct PlantSchedule {
     pub lead_ns: u64,
     /// Loan each sensor sample ahead, before spinning to its instant.
     pub warm_path: bool,
+    /// A hybrid wake learns its margin from its own wake-ups
+    /// ([`flexjoint_rt::nap::MarginLearner`]; the wake's margin is its ceiling).
+    pub learn_margin: bool,
     pub safe_after: u32,
     pub resume_after: u32,
     /// Rows of the record (rows past it are counted as dropped).
@@ -239,6 +243,8 @@ pub struct PlantRun {
     pub record: Record<PlantState>,
     pub measured: Measured,
     pub port_failures: PortFailures,
+    /// What the hybrid wake did (none for the other wakes).
+    pub hybrid: Option<HybridReport>,
 }
 
 impl PlantRun {
@@ -261,6 +267,7 @@ impl PlantRun {
         rep.torque_rejections = self.torque_rejections;
         rep.stale_torques = self.torque_rejections.late;
         rep.watchdog = self.watchdog;
+        rep.hybrid = self.hybrid;
         fill_counts!(self, rep, PLANT_HISTOGRAMS);
     }
 }
@@ -280,6 +287,8 @@ struct Cycle {
     /// Misses in a row with no answer at all (ControllerSilent at the threshold).
     silent_run: u64,
     telemetry: [Telemetry; TELEMETRY_SLOTS],
+    /// The learned margin of a hybrid wake with `learn_margin`.
+    margin: Option<MarginLearner>,
 }
 
 /// How one cycle ended.
@@ -353,6 +362,13 @@ impl<C: Clock> Runner<C> {
                 record: Record::with_capacity(schedule.record_rows),
                 measured: Measured::default(),
                 port_failures: PortFailures::default(),
+                hybrid: None,
+            },
+            margin: match schedule.wake {
+                Wake::Hybrid { margin_ns, .. } if schedule.learn_margin => {
+                    Some(MarginLearner::new(margin_ns, Hybrid::FLOOR_NS))
+                }
+                _ => None,
             },
         };
         let t0 = self.clock.now_ns() + schedule.lead_ns;
@@ -379,6 +395,18 @@ impl<C: Clock> Runner<C> {
         let now = self.clock.now_ns();
         self.publish_pending(ports, schedule, sink, &mut c, now, None);
         c.run.cycles = k;
+        if let Wake::Hybrid {
+            margin_ns,
+            slice_ns,
+        } = schedule.wake
+        {
+            let h = Hybrid {
+                margin_ns,
+                slice_ns,
+                learn: c.margin.is_some(),
+            };
+            c.run.hybrid = Some(HybridReport::of(&h, c.margin.as_ref()));
+        }
         c.run.controller_episodes = ports.torque.publishers_seen();
         c.run.measured = self.meter.finish();
         c.run.measured.tally_syscalls(
@@ -401,14 +429,25 @@ impl<C: Clock> Runner<C> {
         &mut self,
         sensor: &mut impl Outbox<SensorSample>,
         schedule: &PlantSchedule,
+        margin: &mut Option<MarginLearner>,
         t_k: u64,
     ) -> u64 {
         let meter = &mut self.meter;
-        self.clock.wait_until_warm(t_k, schedule.wake, || {
+        let wake = match (schedule.wake, margin.as_ref()) {
+            (Wake::Hybrid { slice_ns, .. }, Some(m)) => Wake::Hybrid {
+                margin_ns: m.margin_ns(),
+                slice_ns,
+            },
+            (w, _) => w,
+        };
+        let late = self.clock.wait_until_warm(t_k, wake, || {
             if schedule.warm_path {
                 meter.loaned_ahead(sensor.prepare());
             }
         });
+        if let (Some(late), Some(m)) = (late, margin.as_mut()) {
+            m.record(late);
+        }
         t_k
     }
 
@@ -440,7 +479,7 @@ impl<C: Clock> Runner<C> {
             Some(_) => self.clock.now_ns(),
             None => {
                 let t_k = t0 + k * schedule.period_ns;
-                self.wait_for_instant(&mut ports.sensor, schedule, t_k)
+                self.wait_for_instant(&mut ports.sensor, schedule, &mut c.margin, t_k)
             }
         };
         if let Some(w) = schedule.late_wake.filter(|w| k.is_multiple_of(w.every)) {

@@ -7,6 +7,7 @@ use std::rc::Rc;
 use flexjoint_control::config::Config;
 use flexjoint_control::watchdog::SafeTorque;
 use flexjoint_rt::clock::Wake;
+use flexjoint_rt::nap::{Hybrid, MarginLearner};
 use flexjoint_wire::channel::SendFailure;
 use flexjoint_wire::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
 
@@ -44,6 +45,7 @@ fn schedule(cycles: u64, warmup: u64) -> PlantSchedule {
         wake: Wake::Spin,
         lead_ns: LEAD,
         warm_path: true,
+        learn_margin: false,
         safe_after: 3,
         resume_after: 2,
         record_rows: 1000,
@@ -201,7 +203,10 @@ fn run_custom(
 fn each_sensor_sample_is_loaned_before_its_instant_unless_the_path_is_cold() {
     // Hybrid: the loan comes after the sleep, before the spin.
     let hybrid = PlantSchedule {
-        wake: Wake::Hybrid { margin_ns: T / 5 },
+        wake: Wake::Hybrid {
+            margin_ns: T / 5,
+            slice_ns: 0,
+        },
         ..schedule(20, 5)
     };
     let warm = run_with(hybrid, answer_all(), vec![]);
@@ -218,6 +223,43 @@ fn each_sensor_sample_is_loaned_before_its_instant_unless_the_path_is_cold() {
     );
     assert_eq!(cold.sensor_loaned_ahead, 0);
     assert_eq!(warm.rows, cold.rows, "the same loop either way");
+}
+
+#[test]
+fn a_learned_margin_follows_the_wake_ups_and_leaves_the_loop_as_it_was() {
+    // The fake clock wakes on the instant: the margin falls to its floor
+    // after one window, and every cycle is the same as with the fixed one.
+    let cycles = MarginLearner::WINDOW as u64 + 20;
+    let fixed = PlantSchedule {
+        wake: Wake::Hybrid {
+            margin_ns: T / 5,
+            slice_ns: T / 10,
+        },
+        ..schedule(cycles, 5)
+    };
+    let learning = PlantSchedule {
+        learn_margin: true,
+        ..fixed
+    };
+    let (a, b) = (
+        run_with(fixed, answer_all(), vec![]),
+        run_with(learning, answer_all(), vec![]),
+    );
+    assert_eq!(a.rows, b.rows, "the same loop either way");
+    let report = |o: &Outcome| o.run.hybrid.expect("a hybrid wake reports itself");
+    assert_eq!(report(&a).learned, None);
+    assert_eq!(
+        (report(&a).margin_ns, report(&a).sleep_slice_ns),
+        (T / 5, T / 10)
+    );
+    let learned = report(&b).learned.expect("it learned");
+    assert_eq!(learned.windows, 1);
+    assert_eq!(learned.wake_late_p99_ns, 0);
+    assert_eq!(learned.margin_ns, Hybrid::FLOOR_NS);
+    assert_eq!(
+        run_with(schedule(5, 0), answer_all(), vec![]).run.hybrid,
+        None
+    );
 }
 
 #[test]

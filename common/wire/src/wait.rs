@@ -7,8 +7,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
+use flexjoint_rt::nap::{nap_until_ns, Hybrid, HybridReport, MarginLearner};
 use flexjoint_rt::signals::stop_requested;
-use flexjoint_rt::time::{now_ns, sleep_until_ns};
+use flexjoint_rt::time::now_ns;
 
 use crate::channel::Ipc;
 
@@ -24,6 +25,21 @@ pub enum WaitStrategy {
     /// Sleeps until shortly before the sample is expected, then spins.
     #[default]
     Hybrid,
+    /// Chosen at start-up from what this machine's sleeps cost
+    /// ([`flexjoint_rt::nap::WakeProfile`]): hybrid, sleeping in naps
+    /// short enough to wake hot, with a learned margin. Resolved before
+    /// any port opens; a port never sees it. The command line's default.
+    Auto,
+}
+
+impl WaitStrategy {
+    /// What a port runs: auto unresolved (a bug upstream) runs as hybrid.
+    pub fn resolved(self) -> Self {
+        match self {
+            Self::Auto => Self::Hybrid,
+            s => s,
+        }
+    }
 }
 
 impl std::str::FromStr for WaitStrategy {
@@ -33,8 +49,9 @@ impl std::str::FromStr for WaitStrategy {
             "spin" => Ok(Self::Spin),
             "event" => Ok(Self::Event),
             "hybrid" => Ok(Self::Hybrid),
+            "auto" => Ok(Self::Auto),
             o => Err(format!(
-                "unknown wait strategy '{o}' (expected spin, event or hybrid)"
+                "unknown wait strategy '{o}' (expected auto, spin, event or hybrid)"
             )),
         }
     }
@@ -46,6 +63,7 @@ impl std::fmt::Display for WaitStrategy {
             Self::Spin => "spin",
             Self::Event => "event",
             Self::Hybrid => "hybrid",
+            Self::Auto => "auto",
         })
     }
 }
@@ -68,8 +86,11 @@ pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     pub subscriber: Subscriber<Ipc, T, ()>,
     pub listener: Option<Listener<Ipc>>,
     pub strategy: WaitStrategy,
-    /// Hybrid: how long before the expected arrival to stop sleeping.
-    pub spin_margin_ns: u64,
+    /// Hybrid: how long before the expected arrival to stop sleeping (the
+    /// ceiling of a learned margin), and the longest single sleep.
+    pub hybrid: Hybrid,
+    /// Hybrid with `learn`: the margin from this wait's own wake-ups.
+    learner: Option<MarginLearner>,
     /// Samples received and not accepted (stale or foreign).
     pub discarded: u64,
     /// The publisher of the last sample received (its iceoryx2 id).
@@ -80,6 +101,20 @@ pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// What the hybrid wait did (none for the other strategies).
+    pub fn hybrid_report(&self) -> Option<HybridReport> {
+        (self.strategy == WaitStrategy::Hybrid)
+            .then(|| HybridReport::of(&self.hybrid, self.learner.as_ref()))
+    }
+
+    /// The margin in force: the learned one, or the fixed one.
+    #[inline]
+    fn margin_ns(&self) -> u64 {
+        self.learner
+            .as_ref()
+            .map_or(self.hybrid.margin_ns, MarginLearner::margin_ns)
+    }
+
     /// Publishers whose samples came one after the other (0 before the
     /// first sample): 1 for one peer for the whole run, 2 after a restart.
     #[inline]
@@ -114,7 +149,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     /// Waits until `accept` takes a sample, `deadline_ns` passes
     /// (CLOCK_MONOTONIC; `u64::MAX` for none) or a stop is requested.
     /// `expected_ns` is when the sample should arrive (hybrid sleeps until
-    /// `expected_ns - spin_margin_ns`).
+    /// the margin before it).
     #[inline]
     pub fn wait(
         &mut self,
@@ -140,6 +175,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         mut warm: impl FnMut(),
     ) -> Waited<T> {
         let mut warmed = false;
+        let mut slept_to = None;
         loop {
             match self.poll(&mut accept) {
                 Ok(Some(v)) => return Waited::Got(v),
@@ -153,7 +189,10 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             if now >= deadline_ns {
                 return Waited::Timeout;
             }
-            let wake = expected_ns.saturating_sub(self.spin_margin_ns);
+            let wake = expected_ns.saturating_sub(self.margin_ns());
+            if let (Some(to), Some(learner)) = (slept_to.take(), self.learner.as_mut()) {
+                learner.record(now.saturating_sub(to));
+            }
             if !warmed && (self.strategy != WaitStrategy::Hybrid || now >= wake) {
                 warm();
                 warmed = true;
@@ -172,7 +211,10 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                 }
                 (WaitStrategy::Hybrid, _) => {
                     if now < wake {
-                        sleep_until_ns(wake.min(deadline_ns).min(now + 100_000_000));
+                        let to = wake.min(deadline_ns).min(now + 100_000_000);
+                        nap_until_ns(to, self.hybrid.slice_ns);
+                        // Only a sleep to the margin says how late a wake-up is.
+                        slept_to = (to == wake).then_some(to);
                     } else {
                         std::hint::spin_loop();
                     }
@@ -191,7 +233,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         service: &crate::channel::PubSubFactory<Ipc, T, ()>,
         event: &iceoryx2::prelude::ServiceName,
         strategy: WaitStrategy,
-        spin_margin_ns: u64,
+        hybrid: Hybrid,
     ) -> Result<Self, crate::channel::ChannelError> {
         Ok(Self {
             subscriber: crate::channel::subscriber(service, 1)?,
@@ -199,8 +241,11 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                 WaitStrategy::Event => Some(crate::channel::listener(node, event)?),
                 _ => None,
             },
-            strategy,
-            spin_margin_ns,
+            strategy: strategy.resolved(),
+            hybrid,
+            learner: hybrid
+                .learner()
+                .filter(|_| strategy.resolved() == WaitStrategy::Hybrid),
             discarded: 0,
             last_publisher: None,
             publishers_seen: 0,
@@ -219,7 +264,8 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             subscriber: crate::channel::subscriber(service, buffer)?,
             listener: None,
             strategy: WaitStrategy::Spin,
-            spin_margin_ns: 0,
+            hybrid: Hybrid::default(),
+            learner: None,
             discarded: 0,
             last_publisher: None,
             publishers_seen: 0,

@@ -48,8 +48,10 @@ enum Role {
 /// - a peer joining (iceoryx2 0.10 connects a new subscriber inside the
 ///   publisher's send): per connection one `openat`, two `newfstatat`,
 ///   one `fcntl` and one `mmap` of the peer's shared memory; a peer gone,
-///   found by the next send: per connection one `munmap`, `close`,
-///   `fchmod` and `unlink` (the publisher removes the connection's file).
+///   found by the next send: per connection one `munmap` and `close`, and
+///   an `fchmod` and `unlink` when the publisher removes the connection's
+///   file (a subscriber that left may have removed it first: a CI run
+///   saw one `munmap` and `close` alone).
 fn check_cycle(
     role: Role,
     wait: &Wait,
@@ -91,12 +93,12 @@ fn check_cycle(
             ));
         }
         let gone = n("munmap");
-        if [n("close"), n("fchmod"), n("unlink")] != [gone; 3] {
+        let removed = n("unlink");
+        if n("close") != gone || n("fchmod") != removed || removed > gone {
             return Err(format!(
-                "{gone} munmap with {} close, {} fchmod and {} unlink (1 each a connection gone)",
+                "{gone} munmap with {} close, {} fchmod and {removed} unlink (a close each a connection gone, an fchmod and an unlink each it removed)",
                 n("close"),
                 n("fchmod"),
-                n("unlink")
             ));
         }
     }

@@ -26,10 +26,11 @@ pub trait Clock {
     /// [`Self::wait_until`], running `warm` once before it spins or sleeps
     /// to `t_ns`; a hybrid wait sleeps first, then warms, then spins, so
     /// that what runs at `t_ns` (the sample's loan) is hot after the sleep.
-    /// Returns how late the hybrid's sleep woke (none when it did not
-    /// sleep: the instant less the margin had passed), for a learned margin.
+    /// `warm` is told how late the hybrid's sleep woke (none when it did
+    /// not sleep: the instant less the margin had passed), for a learned
+    /// margin: what it does with it is done before the spin, off the path.
     #[inline]
-    fn wait_until_warm(&self, t_ns: u64, how: Wake, warm: impl FnOnce()) -> Option<u64> {
+    fn wait_until_warm(&self, t_ns: u64, how: Wake, warm: impl FnOnce(Option<u64>)) {
         match how {
             Wake::Hybrid {
                 margin_ns,
@@ -47,14 +48,12 @@ pub trait Clock {
                     );
                     late = Some(self.now_ns().saturating_sub(wake));
                 }
-                warm();
+                warm(late);
                 self.wait_until(t_ns, Wake::Spin);
-                late
             }
             _ => {
-                warm();
+                warm(None);
                 self.wait_until(t_ns, how);
-                None
             }
         }
     }

@@ -422,8 +422,8 @@ impl<C: Clock> Runner<C> {
         c.run
     }
 
-    /// Waits for `t_k`, the sample's loan taken ahead (after a hybrid
-    /// sleep, before the spin); `t_k`.
+    /// Waits for `t_k`, the sample's loan taken ahead and the wake-up's
+    /// lateness learned from (after a hybrid sleep, before the spin); `t_k`.
     #[inline]
     fn wait_for_instant(
         &mut self,
@@ -440,14 +440,14 @@ impl<C: Clock> Runner<C> {
             },
             (w, _) => w,
         };
-        let late = self.clock.wait_until_warm(t_k, wake, || {
+        self.clock.wait_until_warm(t_k, wake, |late| {
+            if let (Some(late), Some(m)) = (late, margin.as_mut()) {
+                m.record(late);
+            }
             if schedule.warm_path {
                 meter.loaned_ahead(sensor.prepare());
             }
         });
-        if let (Some(late), Some(m)) = (late, margin.as_mut()) {
-            m.record(late);
-        }
         t_k
     }
 

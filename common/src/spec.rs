@@ -123,8 +123,8 @@ pub struct LoopSpec {
 }
 
 /// Sleeps of each length [`LoopSpec::choose_wait`] times on each core:
-/// twice, about a third of a second in all.
-const WAKE_PROFILE_SLEEPS: usize = 60;
+/// about a ninth of a second in all (it runs at every launch).
+const WAKE_PROFILE_SLEEPS: usize = 40;
 
 fn default_controller_timeout() -> f64 {
     1.0

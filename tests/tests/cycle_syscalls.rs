@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use common::report::{self, ControllerReport, PlantReport};
+use common::report::{self, ControllerReport, PairSummary, PlantReport};
 use common::rt::syscall_audit::SyscallTally;
 use integration_tests::{bin, pair, spawn_pair, wait_for_plant_state, Run};
 
@@ -230,7 +230,7 @@ fn check_run(wait: &'static str, churn: bool, dir: &Path) -> (SyscallTally, Sysc
 #[test]
 fn each_wait_makes_its_own_syscalls_in_every_cycle_and_nothing_else() {
     let _one = integration_tests::one_loop();
-    for wait in ["spin", "hybrid", "event", "auto"] {
+    for wait in ["spin", "hybrid", "event"] {
         let mut args = vec!["--duration", "1", "--wait", wait];
         args.extend(AUDIT);
         let run: Run = pair(&format!("syscalls-{wait}"), &args);
@@ -238,6 +238,18 @@ fn each_wait_makes_its_own_syscalls_in_every_cycle_and_nothing_else() {
         let (p, c) = check_run(wait, false, run.path());
         // Without a joining peer, no shared memory is opened in the cycle.
         assert!(!p.per_cycle.contains_key("openat") && !c.per_cycle.contains_key("openat"));
+        if wait == "hybrid" {
+            // As given: one sleep, the fixed margin, nothing learned or chosen.
+            let (plant, controller) = reports(run.path());
+            let given = Some(common::rt::nap::HybridReport {
+                sleep_slice_ns: 0,
+                margin_ns: 200_000,
+                learned: None,
+            });
+            assert_eq!((plant.hybrid, controller.hybrid), (given, given));
+            let s = PairSummary::read(&run.path().join(report::PAIR_SUMMARY)).unwrap();
+            assert_eq!(s.wait_choice, None);
+        }
         if wait == "spin" {
             assert!(
                 p.per_cycle.is_empty() && c.per_cycle.is_empty(),

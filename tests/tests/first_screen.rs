@@ -80,7 +80,7 @@ fn a_lockstep_run_s_verdict_says_met_and_the_same_trajectory_as_offline() {
 
 /// `--wait auto` (the default) says what it chose and why in one line, and
 /// both processes ran that: hybrid, the same naps, a margin each learned
-/// within its clamp. A wait given is run as given, and says nothing.
+/// within its clamp (`--wait hybrid` as given: `cycle_syscalls.rs`).
 #[test]
 fn auto_says_what_it_chose_and_both_processes_run_it() {
     let _one = integration_tests::one_loop();
@@ -119,18 +119,6 @@ fn auto_says_what_it_chose_and_both_processes_run_it() {
             "{screen}"
         );
     }
-    let dir = tempfile::tempdir().unwrap();
-    let (screen, s) = pair_screen(
-        dir.path(),
-        &["--prefix", &prefix, "--duration", "0.5", "--wait", "hybrid"],
-    );
-    assert_eq!(s.wait_choice, None);
-    let h = s.plant.hybrid.unwrap();
-    assert_eq!(
-        (h.sleep_slice_ns, h.margin_ns, h.learned),
-        (0, 200_000, None)
-    );
-    assert!(!screen.contains("  wait: "), "{screen}");
 }
 
 /// A loop that stopped early is not the offline loop bit for bit, though

@@ -109,34 +109,19 @@ pub const PROFILE_LENGTHS_US: [u64; 9] = [25, 50, 100, 150, 200, 250, 300, 500, 
 
 impl WakeProfile {
     /// Sleeps `n` times for each of [`PROFILE_LENGTHS_US`] on this thread
-    /// (pin it first: the core is what is measured), in a block a length
-    /// after a few unrecorded ones: a host's halt polling adapts to the
-    /// halts it sees (KVM's window shrinks after a long one and grows back
-    /// over a few short ones), and a loop sleeps the same length cycle
-    /// after cycle, so the steady state of each length is what counts
-    /// (interleaved, every length was measured as if after a long one).
-    /// Twice, shortest first then longest first, keeping each length's
-    /// lower p50 and higher p99: a burst of other work in one block then
-    /// moves the choice less. About `n` × 5 ms.
+    /// (pin it first: the core is what is measured), in a block a length,
+    /// shortest first, after a few unrecorded sleeps: a host's halt
+    /// polling adapts to the halts it sees (KVM's window shrinks after a
+    /// long one and grows back over a few short ones), and a loop sleeps
+    /// the same length cycle after cycle, so the steady state of each
+    /// length is what counts (interleaved, every length was measured as if
+    /// after a long one). About `n` × 2.5 ms.
     pub fn measure(n: usize) -> Self {
+        const SETTLE: usize = 6;
         let n = n.max(1);
-        let up = Self::blocks(n, PROFILE_LENGTHS_US.iter().copied());
-        let down = Self::blocks(n, PROFILE_LENGTHS_US.iter().rev().copied());
-        let by_length = up
-            .iter()
-            .map(|&(l, p50, p99)| {
-                let &(_, p50b, p99b) = down.iter().find(|d| d.0 == l).expect("same lengths");
-                (l, p50.min(p50b), p99.max(p99b))
-            })
-            .collect();
-        Self { by_length }
-    }
-
-    /// One pass over `lengths_us`, a block each: (length, p50, p99) in ns.
-    fn blocks(n: usize, lengths_us: impl Iterator<Item = u64>) -> Vec<(u64, u64, u64)> {
-        const SETTLE: usize = 10;
         let mut late = vec![0u64; n];
-        lengths_us
+        let by_length = PROFILE_LENGTHS_US
+            .iter()
             .map(|us| {
                 for i in 0..SETTLE + n {
                     let t = now_ns() + us * 1000;
@@ -148,7 +133,8 @@ impl WakeProfile {
                 late.sort_unstable();
                 (us * 1000, late[n / 2], late[n * 99 / 100])
             })
-            .collect()
+            .collect();
+        Self { by_length }
     }
 
     /// A profile of p50s only (tests, docs).
@@ -181,16 +167,17 @@ impl WakeProfile {
             .collect()
     }
 
-    /// The first length up to `period_ns` that woke later than the
-    /// shortest by more than a quarter and 1 µs: the step a host's halt
-    /// polling makes was +35 % to +150 % here, the p50s of lengths inside
-    /// its window within 10 % of each other.
+    /// The first length up to `period_ns` from which every length woke
+    /// later than the shortest by more than a quarter and 1 µs: the step a
+    /// host's halt polling makes was +35 % to +150 % here, the p50s of
+    /// lengths inside its window within 10 % of each other, and a length
+    /// late with a longer one on time after it was a burst of other work.
     fn first_late(&self, period_ns: u64) -> Option<usize> {
         let tried = self.tried(period_ns);
         let &(_, base, _) = tried.first()?;
-        tried
-            .iter()
-            .position(|(_, p50, _)| *p50 > base + base / 4 + 1_000)
+        let late = |p50: u64| p50 > base + base / 4 + 1_000;
+        let on_time_after = tried.iter().rposition(|(_, p50, _)| !late(*p50))?;
+        (on_time_after + 1 < tried.len()).then_some(on_time_after + 1)
     }
 
     /// Why [`Self::slice_ns`] chose what it did, for a person: `on core 1
@@ -337,6 +324,17 @@ mod tests {
             p(&[(25_000, 5_000), (50_000, 30_000)]).slice_ns(1_000_000),
             25_000
         );
+        // One late block with a longer one on time after it is noise.
+        let noisy = p(&[
+            (25_000, 6_000),
+            (50_000, 6_000),
+            (100_000, 6_000),
+            (150_000, 12_000),
+            (200_000, 6_200),
+            (250_000, 12_200),
+            (500_000, 20_500),
+        ]);
+        assert_eq!(noisy.slice_ns(1_000_000), 150_000);
         assert_eq!(p(&[]).slice_ns(1_000_000), 0);
     }
 

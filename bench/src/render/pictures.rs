@@ -41,6 +41,7 @@ pub fn draw(run: &mut Finished) {
 fn latency_plot(out: &Path, path: &Path) -> Result<(), Failure> {
     let names = Leg::ALL
         .iter()
+        .filter(|l| !l.is_part())
         .map(|l| l.name())
         .chain(report::PINGPONG_HISTOGRAMS);
     let mut curves = Vec::new();

@@ -80,9 +80,14 @@ fn print_latencies(s: &PairSummary) {
         "leg", "min", "p50", "p90", "p99", "p99.9", "p99.99", "max"
     );
     for leg in Leg::ALL {
-        print_row(leg.name(), s.leg(leg));
+        match leg.is_part() {
+            // A plant or controller that is not ours measures no parts.
+            true if s.leg(leg).is_none_or(|l| l.count == 0) => {}
+            true => print_row(&format!("  {}", leg.name()), s.leg(leg)),
+            false => print_row(leg.name(), s.leg(leg)),
+        }
     }
-    println!("  (round_trip: answers in time only; round_trip_all_cycles: every measured cycle, late answers at when the plant had them, unanswered ones at the next sample)");
+    println!("  (round_trip: answers in time only; round_trip_all_cycles: every measured cycle, late answers at when the plant had them, unanswered ones at the next sample; a leg's publish and receive: the sender's stamp to its send's return, and the start of the poll that found the sample to the receiver's stamp; the rest of the leg is the handover)");
     if let Some(pp) = &s.pingpong {
         print_row("ping-pong, loop's pace", Some(&pp.round_trip));
         print_row("ping-pong, back to back", Some(&pp.back_to_back));

@@ -16,9 +16,22 @@ pub enum Leg {
     /// unanswered cycles at the time to the next sample (at least).
     RoundTripAllCycles,
     PlantToController,
+    /// The sensor leg's first part, on the plant's clock: from the
+    /// sample's stamp until its send returned (the write into the loaned
+    /// sample and iceoryx2's publish).
+    SensorPublish,
+    /// The sensor leg's last part, on the controller's clock: from the
+    /// start of the poll that found the sample until its stamp (iceoryx2's
+    /// receive, the copy out and the sample's release). What is left of
+    /// the leg is the handover between the processes.
+    SensorReceive,
     /// Sample received to torque sent, in the controller.
     Compute,
     ControllerToPlant,
+    /// The torque leg's first part, in the controller: as [`Leg::SensorPublish`].
+    TorquePublish,
+    /// The torque leg's last part, in the plant: as [`Leg::SensorReceive`].
+    TorqueReceive,
     /// The plant's wake-up: actual minus scheduled t_k.
     PlantWakeJitter,
     /// The controller's inter-arrival time minus the period.
@@ -27,12 +40,16 @@ pub enum Leg {
 
 impl Leg {
     /// Every leg, in the order the summary shows them.
-    pub const ALL: [Leg; 7] = [
+    pub const ALL: [Leg; 11] = [
         Leg::RoundTrip,
         Leg::RoundTripAllCycles,
         Leg::PlantToController,
+        Leg::SensorPublish,
+        Leg::SensorReceive,
         Leg::Compute,
         Leg::ControllerToPlant,
+        Leg::TorquePublish,
+        Leg::TorqueReceive,
         Leg::PlantWakeJitter,
         Leg::ControllerJitter,
     ];
@@ -43,8 +60,12 @@ impl Leg {
             Leg::RoundTrip => "round_trip",
             Leg::RoundTripAllCycles => "round_trip_all_cycles",
             Leg::PlantToController => "plant_to_controller",
+            Leg::SensorPublish => "sensor_publish",
+            Leg::SensorReceive => "sensor_receive",
             Leg::Compute => "compute",
             Leg::ControllerToPlant => "controller_to_plant",
+            Leg::TorquePublish => "torque_publish",
+            Leg::TorqueReceive => "torque_receive",
             Leg::PlantWakeJitter => "plant_wake_jitter",
             Leg::ControllerJitter => "controller_jitter",
         }
@@ -58,11 +79,26 @@ impl Leg {
             Leg::RoundTrip => "round trip",
             Leg::RoundTripAllCycles => "round trip (all cycles)",
             Leg::PlantToController => "plant→controller",
+            Leg::SensorPublish => "sensor publish",
+            Leg::SensorReceive => "sensor receive",
             Leg::Compute => "compute",
             Leg::ControllerToPlant => "controller→plant",
+            Leg::TorquePublish => "torque publish",
+            Leg::TorqueReceive => "torque receive",
             Leg::PlantWakeJitter => "plant wake-up jitter",
             Leg::ControllerJitter => "controller jitter",
         }
+    }
+}
+
+impl Leg {
+    /// A part of a leg (its publish or its receive), not a leg of its own:
+    /// on the first screen's table, not on the latency plot.
+    pub fn is_part(self) -> bool {
+        matches!(
+            self,
+            Leg::SensorPublish | Leg::SensorReceive | Leg::TorquePublish | Leg::TorqueReceive
+        )
     }
 }
 
@@ -76,17 +112,24 @@ impl std::fmt::Display for Leg {
 pub const PLANT_REPORT: &str = "plant.json";
 pub const PLANT_TRAJECTORY: &str = "plant-trajectory.csv";
 /// plant-proc's histograms, each in `<name>.hgrm` and under its name in `latency_ns`.
-pub const PLANT_HISTOGRAMS: [Leg; 5] = [
+pub const PLANT_HISTOGRAMS: [Leg; 7] = [
     Leg::RoundTrip,
     Leg::RoundTripAllCycles,
     Leg::PlantToController,
     Leg::ControllerToPlant,
     Leg::PlantWakeJitter,
+    Leg::SensorPublish,
+    Leg::TorqueReceive,
 ];
 /// What controller-proc writes into its `--out` folder.
 pub const CONTROLLER_REPORT: &str = "controller.json";
 pub const CONTROLLER_TELEMETRY: &str = "controller-telemetry.csv";
-pub const CONTROLLER_HISTOGRAMS: [Leg; 2] = [Leg::Compute, Leg::ControllerJitter];
+pub const CONTROLLER_HISTOGRAMS: [Leg; 4] = [
+    Leg::Compute,
+    Leg::ControllerJitter,
+    Leg::SensorReceive,
+    Leg::TorquePublish,
+];
 
 fn files(report: &str, histograms: &[Leg], csv: &str) -> Vec<String> {
     std::iter::once(report.to_string())

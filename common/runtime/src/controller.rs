@@ -244,7 +244,7 @@ pub struct ControllerRun {
     pub mismatch: Option<(u64, f64)>,
     pub sensor_rejections: SensorRejections,
     /// In [`CONTROLLER_HISTOGRAMS`] order.
-    pub histograms: [LatencyHistogram; 2],
+    pub histograms: [LatencyHistogram; 4],
     pub record: Record<Telemetry>,
     pub measured: Measured,
     pub port_failures: PortFailures,
@@ -268,8 +268,61 @@ impl ControllerRun {
     }
 }
 
-const COMPUTE: usize = 0;
-const JITTER: usize = 1;
+/// One answer's stamps: when the poll that found its sample began (if the
+/// inbox tells), the sample's, the torque's and when its send returned (if
+/// it went out).
+struct Stamps {
+    polled: Option<u64>,
+    recv: u64,
+    send: u64,
+    sent: Option<u64>,
+}
+
+impl ControllerRun {
+    /// Counts `s`, an episode's first or its END, and the periods never
+    /// seen before it: before the first sample (a late start) and, at END
+    /// (whose seq is the number of cycles), after the last one; between
+    /// two samples they are coasted over instead. Whether `s` is the END.
+    #[inline]
+    fn arrived(&mut self, s: &SensorSample, next_seq: Option<u64>) -> bool {
+        let end = s.flags & flags::END != 0;
+        match next_seq {
+            None => {
+                self.plant_episodes += 1;
+                self.gaps += s.seq;
+            }
+            Some(expect) if end => self.gaps += s.seq.saturating_sub(expect),
+            _ => {}
+        }
+        if end {
+            self.end_samples += 1;
+        }
+        end
+    }
+
+    /// Times one measured answer into the histograms; `jitter`, its
+    /// inter-arrival time off the period, when it followed the last one.
+    #[inline]
+    fn time(&mut self, s: &Stamps, jitter: Option<u64>) {
+        let h = &mut self.histograms;
+        h[COMPUTE].record(s.send - s.recv);
+        if let Some(p) = s.polled {
+            h[SENSOR_RECEIVE].record(s.recv.saturating_sub(p));
+        }
+        if let Some(sent) = s.sent {
+            h[TORQUE_PUBLISH].record(sent - s.send);
+        }
+        if let Some(j) = jitter {
+            h[JITTER].record(j);
+        }
+    }
+}
+
+/// Indices of the controller's histograms, in [`CONTROLLER_HISTOGRAMS`] order.
+pub(crate) const COMPUTE: usize = 0;
+pub(crate) const JITTER: usize = 1;
+pub(crate) const SENSOR_RECEIVE: usize = 2;
+pub(crate) const TORQUE_PUBLISH: usize = 3;
 
 /// Where the controller stands between two samples.
 struct Cursor {
@@ -407,24 +460,12 @@ impl<C: Clock> Runner<C> {
         s: SensorSample,
     ) -> Option<EndReason>
     where
+        S: Inbox<SensorSample>,
         T: Outbox<TorqueSample>,
         M: Outbox<Telemetry>,
     {
         let t_recv = self.clock.now_ns();
-        let end = s.flags & flags::END != 0;
-        // Periods never seen: before the first sample (a late start) and,
-        // at END (whose seq is the number of cycles), after the last one.
-        // Between two samples they are coasted over below.
-        match at.next_seq {
-            None => {
-                run.plant_episodes += 1;
-                run.gaps += s.seq;
-            }
-            Some(expect) if end => run.gaps += s.seq.saturating_sub(expect),
-            _ => {}
-        }
-        if end {
-            run.end_samples += 1;
+        if run.arrived(&s, at.next_seq) {
             return Some(EndReason::End);
         }
         let Some(sim_time) = task.sim_time(&s) else {
@@ -455,7 +496,13 @@ impl<C: Clock> Runner<C> {
         if let (Some(bad), true) = (tools.bad_torque, tooled) {
             bad.corrupt(&mut torque);
         }
-        self.meter.sent_ahead(ports.torque.send(torque));
+        let sent = self.meter.sent_ahead(ports.torque.send(torque));
+        let stamps = Stamps {
+            polled: ports.sensor.polled_at_ns(),
+            recv: t_recv,
+            send: t_send,
+            sent: sent.then(|| self.clock.now_ns()),
+        };
         task.advance(s.y, &out);
         let tel = Telemetry {
             seq: s.seq,
@@ -477,10 +524,8 @@ impl<C: Clock> Runner<C> {
             coasted,
         });
         if !warm {
-            run.histograms[COMPUTE].record(t_send - t_recv);
-            if consecutive {
-                run.histograms[JITTER].record((t_recv - at.last_recv).abs_diff(schedule.period_ns));
-            }
+            let jitter = consecutive.then(|| (t_recv - at.last_recv).abs_diff(schedule.period_ns));
+            run.time(&stamps, jitter);
         }
         run.record.push(tel);
         // After the answer, outside the timed legs: the counts start

@@ -8,6 +8,7 @@ use flexjoint_wire::msg::{flags, SensorSample, Telemetry, TorqueSample};
 
 use crate::controller::{
     ControllerPorts, ControllerRun, ControllerSchedule, ControllerTask, NoPlant, TestTools,
+    COMPUTE, SENSOR_RECEIVE, TORQUE_PUBLISH,
 };
 use crate::fake::{Arrivals, FakeClock, Published};
 use crate::Runner;
@@ -53,25 +54,29 @@ fn run_with_publishers(
     fail_on_wait: Option<u64>,
     new_publisher_from: &[u64],
 ) -> Outcome {
-    run_with(samples, fail_on_wait, new_publisher_from, true)
+    run_with(samples, fail_on_wait, new_publisher_from, true, (0, 0))
 }
 
+/// `(receive_ns, publish_ns)`: how long the sensor receive and the
+/// torque's send take.
 fn run_with(
     samples: &[SensorSample],
     fail_on_wait: Option<u64>,
     new_publisher_from: &[u64],
     warm_path: bool,
+    (receive_ns, publish_ns): (u64, u64),
 ) -> Outcome {
     let clock = FakeClock::at(START);
     let mut sensor = Arrivals::new(&clock);
     sensor.fail_on_wait = fail_on_wait;
+    sensor.receive_ns = receive_ns;
     for &at in new_publisher_from {
         sensor.new_publisher_from(at);
     }
     for s in samples {
         sensor.push(s.t_sample_ns + 1_000, *s);
     }
-    let torque = Published::new();
+    let torque = Published::new().taking(&clock, publish_ns);
     let telemetry = Published::new();
     let (torques, tel) = (Rc::clone(&torque.sent), Rc::clone(&telemetry.sent));
     let loaned_ahead = Rc::clone(&torque.sent_prepared);
@@ -108,13 +113,32 @@ fn y(k: u64) -> f64 {
 fn each_torque_is_loaned_while_its_sample_is_awaited_unless_the_path_is_cold() {
     let mut s: Vec<_> = (0..10).map(|k| sample(k, y(k))).collect();
     s.push(end(10));
-    let warm = run_with(&s, None, &[], true);
+    let warm = run_with(&s, None, &[], true, (0, 0));
     assert_eq!((warm.torques.len(), warm.torques_loaned_ahead), (10, 10));
-    let cold = run_with(&s, None, &[], false);
+    let cold = run_with(&s, None, &[], false, (0, 0));
     assert_eq!((cold.torques.len(), cold.torques_loaned_ahead), (10, 0));
     // The law run ahead is pure: the answers are the same.
     assert_eq!(warm.torques, cold.torques);
     assert_eq!(warm.telemetry, cold.telemetry);
+}
+
+#[test]
+fn the_sensor_receive_and_the_torque_publish_are_timed_apart_from_the_compute() {
+    let mut s: Vec<_> = (0..10).map(|k| sample(k, y(k))).collect();
+    s.push(end(10));
+    let o = run_with(&s, None, &[], true, (400, 250));
+    let run = o.run.unwrap();
+    let h = |i: usize| run.histograms[i].summary();
+    for (part, ns) in [(SENSOR_RECEIVE, 400), (TORQUE_PUBLISH, 250)] {
+        assert_eq!(h(part).count, 10, "END is not answered");
+        assert_eq!((h(part).min, h(part).max), (ns, ns), "{:?}", h(part));
+    }
+    // The receive ends at the sample's stamp; the publish after t_send.
+    for (k, t) in o.torques.iter().enumerate() {
+        assert_eq!(t.t_recv_ns, START + k as u64 * T + 1_000 + 400, "seq {k}");
+        assert_eq!(t.t_send_ns, t.t_recv_ns, "no compute on a fake clock");
+    }
+    assert_eq!(h(COMPUTE).max, 1, "the publish is not in the compute");
 }
 
 #[test]

@@ -56,6 +56,10 @@ pub struct Arrivals<T> {
     new_publisher_from: Vec<u64>,
     /// When the last sample taken had arrived.
     last_taken: Option<u64>,
+    /// How long the poll that returns a sample takes (the clock moves on
+    /// by it): the receive's part of a leg.
+    pub receive_ns: u64,
+    polled_at: Option<u64>,
 }
 
 impl<T> Arrivals<T> {
@@ -67,6 +71,8 @@ impl<T> Arrivals<T> {
             waits: 0,
             new_publisher_from: Vec::new(),
             last_taken: None,
+            receive_ns: 0,
+            polled_at: None,
         }
     }
     /// The samples arriving at `at` or later come from a new publisher.
@@ -101,6 +107,8 @@ impl<T: Copy> Inbox<T> for Arrivals<T> {
                     self.clock.reach(at);
                     self.last_taken = Some(at);
                     if accept(&v) {
+                        self.polled_at = Some(self.clock.now_ns());
+                        self.clock.advance(self.receive_ns);
                         return Waited::Got(v);
                     }
                 }
@@ -117,6 +125,10 @@ impl<T: Copy> Inbox<T> for Arrivals<T> {
             1 + self.new_publisher_from.iter().filter(|&&c| c <= t).count() as u64
         })
     }
+
+    fn polled_at_ns(&self) -> Option<u64> {
+        self.polled_at
+    }
 }
 
 /// Records what is published; calls `peer` with each sample first, and
@@ -129,6 +141,9 @@ pub struct Published<T> {
     /// Sends whose sample was loaned ahead ([`Outbox::prepare`] before them).
     pub sent_prepared: Rc<std::cell::Cell<u64>>,
     prepared: bool,
+    /// A send that takes time: the clock moves on by it (the publish's
+    /// part of a leg).
+    cost: Option<(FakeClock, u64)>,
 }
 
 impl<T> Published<T> {
@@ -143,7 +158,13 @@ impl<T> Published<T> {
             sends: 0,
             sent_prepared: Rc::default(),
             prepared: false,
+            cost: None,
         }
+    }
+    /// Each send moves `clock` on by `ns`.
+    pub fn taking(mut self, clock: &FakeClock, ns: u64) -> Self {
+        self.cost = Some((clock.clone(), ns));
+        self
     }
 }
 
@@ -158,6 +179,9 @@ impl<T: Copy> Outbox<T> for Published<T> {
         }
         (self.peer)(&value);
         self.sent.borrow_mut().push(value);
+        if let Some((clock, ns)) = &self.cost {
+            clock.advance(*ns);
+        }
         Ok(())
     }
 

@@ -181,6 +181,8 @@ pub(crate) const ROUND_TRIP_ALL: usize = 1;
 pub(crate) const TO_CONTROLLER: usize = 2;
 pub(crate) const TO_PLANT: usize = 3;
 pub(crate) const WAKE_JITTER: usize = 4;
+pub(crate) const SENSOR_PUBLISH: usize = 5;
+pub(crate) const TORQUE_RECEIVE: usize = 6;
 
 /// The cause of a miss that had no refused answer: `late` is the answer to
 /// it that came after the deadline (before the end of the next cycle's
@@ -239,7 +241,7 @@ pub struct PlantRun {
     pub torque_rejections: TorqueRejections,
     pub watchdog: WatchdogReport,
     /// In [`PLANT_HISTOGRAMS`] order.
-    pub histograms: [LatencyHistogram; 5],
+    pub histograms: [LatencyHistogram; 7],
     pub record: Record<PlantState>,
     pub measured: Measured,
     pub port_failures: PortFailures,
@@ -489,9 +491,7 @@ impl<C: Clock> Runner<C> {
         let woke = self.clock.now_ns();
         let t_sample = self.clock.now_ns();
         let sample = task.sample(k, t_sample, warm);
-        if schedule.skip_publish == Some(k) || self.meter.sent_ahead(ports.sensor.send(sample)) {
-            c.run.sensor_published += 1;
-        }
+        self.publish_sample(&mut ports.sensor, schedule, c, sample, warm);
         let mut row = PlantCycle {
             t_scheduled_ns: t_k,
             sample,
@@ -523,7 +523,10 @@ impl<C: Clock> Runner<C> {
                 state_flags |= self.seen_too_late(c, &mut row, t, schedule.budget_ns);
                 (0, None)
             }
-            Waited::Got(t) => self.take_answer(task, c, &mut row, &mut state_flags, t, warm),
+            Waited::Got(t) => {
+                let found = (t, ports.torque.polled_at_ns());
+                self.take_answer(task, c, &mut row, &mut state_flags, found, warm)
+            }
             Waited::Stopped => return Step::Stopped,
             Waited::Timeout if schedule.lockstep.is_some() => return Step::ControllerGone,
             Waited::Timeout => {
@@ -577,9 +580,32 @@ impl<C: Clock> Runner<C> {
         flags::MISS | cause.bits()
     }
 
-    /// The answer to this cycle came: applied (timed into the histograms)
-    /// or refused. Returns when it was applied (0: refused) and its round
-    /// trip for the all-cycles histogram.
+    /// Publishes the cycle's sample (or skips it, a test tool), timing the
+    /// send from the sample's stamp.
+    #[inline]
+    fn publish_sample(
+        &mut self,
+        sensor: &mut impl Outbox<SensorSample>,
+        schedule: &PlantSchedule,
+        c: &mut Cycle,
+        sample: SensorSample,
+        warm: bool,
+    ) {
+        if schedule.skip_publish == Some(sample.seq) {
+            c.run.sensor_published += 1;
+        } else if self.meter.sent_ahead(sensor.send(sample)) {
+            c.run.sensor_published += 1;
+            if !warm {
+                let published = self.clock.now_ns();
+                c.run.histograms[SENSOR_PUBLISH].record(published - sample.t_sample_ns);
+            }
+        }
+    }
+
+    /// The answer to this cycle came (`found`: it, and when the poll that
+    /// found it began, if the inbox tells): applied (timed into the
+    /// histograms) or refused. Returns when it was applied (0: refused)
+    /// and its round trip for the all-cycles histogram.
     #[inline]
     fn take_answer(
         &mut self,
@@ -587,7 +613,7 @@ impl<C: Clock> Runner<C> {
         c: &mut Cycle,
         row: &mut PlantCycle,
         state_flags: &mut u32,
-        t: TorqueSample,
+        (t, polled): (TorqueSample, Option<u64>),
         warm: bool,
     ) -> (u64, Option<u64>) {
         row.answer = t;
@@ -609,6 +635,9 @@ impl<C: Clock> Runner<C> {
             h[ROUND_TRIP].record(t_torque - t_sample);
             h[TO_CONTROLLER].record(t.t_recv_ns.saturating_sub(t_sample));
             h[TO_PLANT].record(t_torque.saturating_sub(t.t_send_ns));
+            if let Some(p) = polled {
+                h[TORQUE_RECEIVE].record(t_torque.saturating_sub(p));
+            }
         }
         (t_torque, Some(t_torque - t_sample))
     }

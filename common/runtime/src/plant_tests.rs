@@ -14,7 +14,7 @@ use flexjoint_wire::msg::{flags, MissCause, PlantState, SensorSample, Telemetry,
 use crate::fake::{Arrivals, FakeClock, Published};
 use crate::plant::{
     classify, PlantPorts, PlantRun, PlantSchedule, PlantTask, ROUND_TRIP, ROUND_TRIP_ALL,
-    WAKE_JITTER,
+    SENSOR_PUBLISH, TORQUE_RECEIVE, WAKE_JITTER,
 };
 use crate::sink::{has, Incident, PlantCycle, PlantSink};
 use crate::Runner;
@@ -143,12 +143,30 @@ fn scripted(
 
 fn run_custom(
     schedule: PlantSchedule,
-    mut script: impl FnMut(&SensorSample, &FakeClock) -> Vec<(u64, u64, f64)> + 'static,
+    script: impl FnMut(&SensorSample, &FakeClock) -> Vec<(u64, u64, f64)> + 'static,
     fail_sensor: Vec<(u64, SendFailure)>,
     safe: SafeTorque,
 ) -> Outcome {
+    run_costing(schedule, script, fail_sensor, safe, Costs::default())
+}
+
+/// How long the plant's sensor send and its torque receive take.
+#[derive(Clone, Copy, Default)]
+struct Costs {
+    publish_ns: u64,
+    receive_ns: u64,
+}
+
+fn run_costing(
+    schedule: PlantSchedule,
+    mut script: impl FnMut(&SensorSample, &FakeClock) -> Vec<(u64, u64, f64)> + 'static,
+    fail_sensor: Vec<(u64, SendFailure)>,
+    safe: SafeTorque,
+    costs: Costs,
+) -> Outcome {
     let clock = FakeClock::at(START);
-    let torque = Arrivals::<TorqueSample>::new(&clock);
+    let mut torque = Arrivals::<TorqueSample>::new(&clock);
+    torque.receive_ns = costs.receive_ns;
     let telemetry = Arrivals::<Telemetry>::new(&clock);
     let queue: Rc<RefCell<VecDeque<(u64, TorqueSample)>>> = torque.queue();
     let tel_queue = telemetry.queue();
@@ -170,6 +188,7 @@ fn run_custom(
         }
     });
     sensor.fail = fail_sensor;
+    let sensor = sensor.taking(&clock, costs.publish_ns);
     let sent = Rc::clone(&sensor.sent);
     let loaned_ahead = Rc::clone(&sensor.sent_prepared);
     let state = Published::new();
@@ -223,6 +242,46 @@ fn each_sensor_sample_is_loaned_before_its_instant_unless_the_path_is_cold() {
     );
     assert_eq!(cold.sensor_loaned_ahead, 0);
     assert_eq!(warm.rows, cold.rows, "the same loop either way");
+}
+
+#[test]
+fn the_sensor_publish_and_the_torque_receive_are_timed_apart_from_their_legs() {
+    let costs = Costs {
+        publish_ns: 700,
+        receive_ns: 300,
+    };
+    let o = run_costing(
+        schedule(20, 5),
+        answer_all(),
+        vec![],
+        SafeTorque::Zero,
+        costs,
+    );
+    let h = |i: usize| o.run.histograms[i].summary();
+    for (part, ns) in [(SENSOR_PUBLISH, 700), (TORQUE_RECEIVE, 300)] {
+        assert_eq!(h(part).count, 15, "warm-up is left out");
+        assert!(within_histogram_precision(h(part).min, ns), "{:?}", h(part));
+        assert!(within_histogram_precision(h(part).max, ns), "{:?}", h(part));
+    }
+    // The receive ends the round trip; the publish runs inside the wait.
+    assert!(
+        within_histogram_precision(h(ROUND_TRIP).min, DELAY + 300),
+        "{:?}",
+        h(ROUND_TRIP)
+    );
+    assert_eq!(o.rows[7].t_torque_ns, T0 + 7 * T + DELAY + 300);
+    // Not sent, not timed: the skipped sample and a failed send.
+    let skipped = run_costing(
+        PlantSchedule {
+            skip_publish: Some(9),
+            ..schedule(20, 5)
+        },
+        answer_all(),
+        vec![(12, SendFailure::Send)],
+        SafeTorque::Zero,
+        costs,
+    );
+    assert_eq!(skipped.run.histograms[SENSOR_PUBLISH].summary().count, 13);
 }
 
 #[test]

@@ -40,6 +40,13 @@ pub trait Inbox<T> {
     /// the first sample): each change is a restarted peer.
     fn publishers_seen(&self) -> u64;
 
+    /// When the poll that found the last sample returned began (on the
+    /// clock the process stamps with): the receive's part of a leg starts
+    /// there. `None` where the inbox cannot tell.
+    fn polled_at_ns(&self) -> Option<u64> {
+        None
+    }
+
     /// [`Self::wait`], calling `warm` once before it spins or blocks (for
     /// a hybrid wait, after its sleep): see [`Receiver::wait_warm`].
     fn wait_warm(
@@ -123,6 +130,11 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> for Receiver<T
     #[inline]
     fn publishers_seen(&self) -> u64 {
         Receiver::publishers_seen(self)
+    }
+
+    #[inline]
+    fn polled_at_ns(&self) -> Option<u64> {
+        Some(self.polled_at_ns)
     }
 
     #[inline]

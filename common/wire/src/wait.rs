@@ -98,6 +98,8 @@ pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     /// Publishers seen one after the other: a restarted peer opens a new
     /// publisher on the same service, so each change is a new episode.
     publishers_seen: u64,
+    /// When the poll that returned the last sample began (CLOCK_MONOTONIC).
+    pub polled_at_ns: u64,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
@@ -177,15 +179,21 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         let mut warmed = false;
         let mut slept_to = None;
         loop {
+            // Read before the poll, not after: the one clock read a turn
+            // then also says when the poll that finds the sample began
+            // (the receive's part of the leg), at no extra cost.
+            let now = now_ns();
             match self.poll(&mut accept) {
-                Ok(Some(v)) => return Waited::Got(v),
+                Ok(Some(v)) => {
+                    self.polled_at_ns = now;
+                    return Waited::Got(v);
+                }
                 Ok(None) => {}
                 Err(()) => return Waited::Failed,
             }
             if stop_requested() {
                 return Waited::Stopped;
             }
-            let now = now_ns();
             if now >= deadline_ns {
                 return Waited::Timeout;
             }
@@ -249,6 +257,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             discarded: 0,
             last_publisher: None,
             publishers_seen: 0,
+            polled_at_ns: 0,
         })
     }
 }
@@ -269,6 +278,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             discarded: 0,
             last_publisher: None,
             publishers_seen: 0,
+            polled_at_ns: 0,
         })
     }
 }

@@ -8,6 +8,7 @@ use flexjoint_control::compare::{nan_max, Difference};
 use flexjoint_wire::msg::MissCause;
 
 use crate::files::Leg;
+use crate::process::EndReason;
 use crate::summary::PairSummary;
 
 /// `bench pair`'s first lines (see [`Verdict::of`]).
@@ -229,6 +230,13 @@ fn advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
                 s.plant.wait
             )
         }
+        // A controller that served to the plant's END did not stop: its
+        // unanswered cycles are stalls of its core, as late wake-ups are.
+        MissCause::NoAnswer
+            if s.controller.as_ref().is_some_and(|c| c.end_reason == EndReason::End) =>
+        {
+            wake_up_advice(s, lead, share)
+        }
         MissCause::NoAnswer => format!(
             "next: the controller stopped answering ({}); its log ({}) in the results folder says why",
             s.controller.as_ref().map(|c| c.end_reason)
@@ -244,10 +252,10 @@ fn advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
 /// steps the processes reported.
 fn wake_up_advice(s: &PairSummary, lead: MissCause, share: &str) -> String {
     let e = &s.environment;
-    let who = if lead == MissCause::PlantWokeLate {
-        "the plant's own late wake-ups"
-    } else {
-        "the controller's late wake-ups"
+    let who = match lead {
+        MissCause::PlantWokeLate => "the plant's own late wake-ups",
+        MissCause::SensorLate => "the controller's late wake-ups",
+        _ => "cycles the controller never answered though it served to the end (its core stalled for longer than a period)",
     };
     let mut facts = Vec::new();
     if e.preemption != "PREEMPT_RT" {
@@ -470,6 +478,19 @@ mod tests {
         let next = Verdict::of(&s).next.unwrap();
         assert!(next.contains("it ended: plant-gone"), "{next}");
         assert!(next.contains(crate::files::CONTROLLER_LOG), "{next}");
+    }
+
+    #[test]
+    fn no_answer_from_a_controller_that_served_to_the_end_is_a_stall_not_a_stop() {
+        let mut s = with_misses(&[(MissCause::NoAnswer, 9), (MissCause::PlantWokeLate, 5)]);
+        s.controller.as_mut().unwrap().end_reason = EndReason::End;
+        let next = Verdict::of(&s).next.unwrap();
+        assert!(
+            next.starts_with("next: 9 of the 14 misses are cycles the controller never answered though it served to the end"),
+            "{next}"
+        );
+        assert!(!next.contains("stopped answering"), "{next}");
+        assert!(next.contains("a PREEMPT_RT kernel"), "{next}");
     }
 
     #[test]

@@ -475,7 +475,8 @@ impl RunningLoop {
             &mut self.unwritten,
         );
         if let Some(meta) = self.recording.take() {
-            record::merge(&self.label, &self.out, meta, &mut self.unwritten);
+            let cycles = record::cycles_bound(&self.spec, self.loop_started.elapsed());
+            record::merge(&self.label, &self.out, meta, cycles, &mut self.unwritten);
         }
         let summary = summarize::summarize(
             &self.label,

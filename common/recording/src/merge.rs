@@ -18,6 +18,15 @@ pub enum MergeError {
     Recording(#[from] RecordingError),
     #[error("{}: seq {got} after {after}: a spool's rows must go up", path.display())]
     OutOfOrder { path: PathBuf, got: u64, after: u64 },
+    /// A seq the run cannot have reached: merged, it would have the
+    /// recording write a row for every seq up to it (a corrupt or foreign
+    /// spool's claim of 2^60 would fill the disk).
+    #[error("{}: seq {got}, past the {cycles} cycles the run can have had", path.display())]
+    PastTheRun {
+        path: PathBuf,
+        got: u64,
+        cycles: u64,
+    },
 }
 
 /// How one process's stream ended.
@@ -48,10 +57,12 @@ struct Stream<T: SpoolRow> {
     next: Option<Slot<T>>,
     last_seq: Option<u64>,
     end: StreamEnd,
+    /// Seqs from here on are refused.
+    cycles: u64,
 }
 
 impl<T: SpoolRow> Stream<T> {
-    fn open(path: &Path) -> Result<Self, MergeError> {
+    fn open(path: &Path, cycles: u64) -> Result<Self, MergeError> {
         let reader = SpoolReader::<T>::open(path)?;
         let end = StreamEnd {
             closed: reader.trailer.is_some(),
@@ -64,6 +75,7 @@ impl<T: SpoolRow> Stream<T> {
             next: None,
             last_seq: None,
             end,
+            cycles,
         };
         s.advance()?;
         Ok(s)
@@ -73,6 +85,13 @@ impl<T: SpoolRow> Stream<T> {
         self.next = self.reader.next().transpose()?;
         if let Some(slot) = &self.next {
             let seq = slot.row.seq();
+            if seq >= self.cycles {
+                return Err(MergeError::PastTheRun {
+                    path: self.path.clone(),
+                    got: seq,
+                    cycles: self.cycles,
+                });
+            }
             if let Some(after) = self.last_seq.filter(|&l| seq <= l) {
                 return Err(MergeError::OutOfOrder {
                     path: self.path.clone(),
@@ -111,15 +130,19 @@ impl<T: SpoolRow> Stream<T> {
 /// Merges `plant` and `controller` (the processes' `--record` spools) into
 /// the recording `out`, seq 0 to the last either stream has. A seq where
 /// the controller's stream dropped rows, or after its end if it was cut
-/// short or dropped its last rows, is marked lost.
+/// short or dropped its last rows, is marked lost. `cycles` is the most
+/// the run can have had (its schedule's, or its time's at its rate): a
+/// row of either stream past it is refused, so that the work and the file
+/// stay what the run could make, whatever a spool claims.
 pub fn merge(
     plant: &Path,
     controller: &Path,
     mut meta: Meta,
     out: &Path,
+    cycles: u64,
 ) -> Result<Merged, MergeError> {
-    let mut p = Stream::<PlantCycle>::open(plant)?;
-    let mut c = Stream::<ControllerCycle>::open(controller)?;
+    let mut p = Stream::<PlantCycle>::open(plant, cycles)?;
+    let mut c = Stream::<ControllerCycle>::open(controller, cycles)?;
     let c_tail_unknown = c.reader.trailer.is_none_or(|t| t.dropped_at_end > 0);
     for (who, s) in [("plant", p.end), ("controller", c.end)] {
         if !s.closed {

@@ -232,7 +232,7 @@ fn the_merge_joins_by_seq_and_marks_what_the_controller_stream_dropped() {
     });
     ctl.push(&controller_cycle(9));
     ctl.finish().unwrap();
-    let m = merge(&pp, &cp, meta(), &out).unwrap();
+    let m = merge(&pp, &cp, meta(), &out, 1000).unwrap();
     assert_eq!(m.trailer.rows, 10);
     assert_eq!(m.trailer.lost, 2);
     assert_eq!(m.controller.dropped, 1);
@@ -281,7 +281,7 @@ fn after_a_controller_stream_cut_short_every_seq_is_lost() {
         .unwrap()
         .set_len(len - 32)
         .unwrap();
-    let m = merge(&pp, &cp, meta(), &out).unwrap();
+    let m = merge(&pp, &cp, meta(), &out, 1000).unwrap();
     assert!(!m.controller.closed && m.plant.closed);
     let rows: Vec<Row> = Recording::open(&out)
         .unwrap()
@@ -294,13 +294,51 @@ fn after_a_controller_stream_cut_short_every_seq_is_lost() {
 }
 
 #[test]
+fn a_seq_past_the_run_is_refused_before_the_merge_writes_up_to_it() {
+    // Found by the merge fuzz target: a slot claiming seq 2^60 had the
+    // merge write a row for every seq up to it (a hang, then a full disk).
+    let (pp, cp, out) = (temp("p.plant.fjs"), temp("p.ctl.fjs"), temp("p.fjr"));
+    let mut plant = Spool::<PlantCycle>::create(&pp, 64).unwrap();
+    for k in [0, 1, 1 << 60] {
+        plant.push(&plant_cycle(k));
+    }
+    plant.finish().unwrap();
+    let mut ctl = Spool::<ControllerCycle>::create(&cp, 64).unwrap();
+    ctl.push(&controller_cycle(0));
+    ctl.finish().unwrap();
+    let e = merge(&pp, &cp, meta(), &out, 1000).unwrap_err();
+    assert!(
+        matches!(e, MergeError::PastTheRun { got, cycles: 1000, .. } if got == 1 << 60),
+        "{e}"
+    );
+    assert!(
+        e.to_string()
+            .contains("past the 1000 cycles the run can have had"),
+        "{e}"
+    );
+    assert!(
+        std::fs::metadata(&out).unwrap().len() < 64 * 1024,
+        "it stopped there"
+    );
+    // The controller's stream is held to the same bound.
+    let mut ctl = Spool::<ControllerCycle>::create(&cp, 64).unwrap();
+    ctl.push(&controller_cycle(1000));
+    ctl.finish().unwrap();
+    let mut plant = Spool::<PlantCycle>::create(&pp, 64).unwrap();
+    plant.push(&plant_cycle(0));
+    plant.finish().unwrap();
+    let e = merge(&pp, &cp, meta(), &out, 1000).unwrap_err().to_string();
+    assert!(e.contains("seq 1000, past the 1000 cycles"), "{e}");
+}
+
+#[test]
 fn a_spool_of_the_wrong_kind_is_refused() {
     let (pp, out) = (temp("w.plant.fjs"), temp("w.fjr"));
     Spool::<PlantCycle>::create(&pp, 4)
         .unwrap()
         .finish()
         .unwrap();
-    let e = merge(&pp, &pp, meta(), &out).unwrap_err().to_string();
+    let e = merge(&pp, &pp, meta(), &out, 1000).unwrap_err().to_string();
     assert!(e.contains("not a controller spool file"), "{e}");
 }
 

@@ -127,7 +127,8 @@ impl ControllerTask {
     pub fn coast(&mut self, periods: u64) {
         if periods > MAX_COAST_PERIODS {
             self.resyncs += 1;
-            self.resynced_periods += periods;
+            // Saturating: a corrupt or rogue seq may claim any gap.
+            self.resynced_periods = self.resynced_periods.saturating_add(periods);
             return;
         }
         if let Some((y, out)) = &self.last {
@@ -289,9 +290,11 @@ impl ControllerRun {
         match next_seq {
             None => {
                 self.plant_episodes += 1;
-                self.gaps += s.seq;
+                self.gaps = self.gaps.saturating_add(s.seq);
             }
-            Some(expect) if end => self.gaps += s.seq.saturating_sub(expect),
+            Some(expect) if end => {
+                self.gaps = self.gaps.saturating_add(s.seq.saturating_sub(expect));
+            }
             _ => {}
         }
         if end {
@@ -475,7 +478,7 @@ impl<C: Clock> Runner<C> {
         let warm = s.flags & flags::WARMUP != 0;
         let coasted = at.next_seq.map_or(0, |expect| s.seq - expect);
         task.coast(coasted);
-        run.gaps += coasted;
+        run.gaps = run.gaps.saturating_add(coasted);
         let consecutive = at.next_seq == Some(s.seq);
         let out = task.law(sim_time);
         let tools = &schedule.tools;
@@ -538,7 +541,7 @@ impl<C: Clock> Runner<C> {
         run.answered += 1;
         at.last_recv = t_recv;
         at.last_sample_ns = s.t_sample_ns;
-        at.next_seq = Some(s.seq + 1);
+        at.next_seq = Some(s.seq.saturating_add(1));
         None
     }
 }

@@ -343,3 +343,44 @@ fn a_gap_past_the_coasting_bound_resynchronises_keeping_the_estimate() {
     let got: Vec<f64> = o.torques.iter().map(|t| t.u).collect();
     assert_eq!(got, expected, "bit for bit");
 }
+
+#[test]
+fn gaps_that_a_rogue_seq_claims_saturate_instead_of_wrapping() {
+    // Found by the fuzz target `tasks`: two episodes whose seqs jump by
+    // 2^63 each overflowed the resynchronised periods (in a release build,
+    // a count wrapped to a small wrong number).
+    let big = |seq: u64, k: u64| SensorSample {
+        seq,
+        t_sample_ns: START + k * T,
+        sim_time: seq as f64 * 1e-3,
+        ..sample(0, 0.0)
+    };
+    let samples = [big(0, 0), big(1 << 63, 1), big(0, 2), big((1 << 63) + 5, 3)];
+    let clock = FakeClock::at(START);
+    let sensor = Arrivals::new(&clock);
+    for (k, s) in samples.iter().enumerate() {
+        sensor.push(START + k as u64 * T + 1_000, *s);
+    }
+    let mut sensor = sensor;
+    sensor.new_publisher_from(START + 2 * T);
+    let mut ports = ControllerPorts {
+        sensor,
+        torque: Published::new(),
+        telemetry: Published::new(),
+    };
+    let schedule = ControllerSchedule {
+        period_ns: T,
+        first_sample_ns: 100 * T,
+        plant_timeout_ns: 50 * T,
+        record_rows: 16,
+        tools: TestTools::default(),
+        warm_path: true,
+    };
+    let mut task = ControllerTask::new(&Config::default()).unwrap();
+    let run = Runner::new(clock)
+        .run_controller(&mut task, &mut ports, &schedule, &mut ())
+        .unwrap();
+    assert_eq!((run.plant_episodes, run.resyncs, run.answered), (2, 2, 4));
+    assert_eq!(run.resynced_periods, u64::MAX);
+    assert_eq!(run.gaps, u64::MAX);
+}

@@ -1,4 +1,5 @@
-//! A hand-driven clock and scripted peers, for the runner's tests.
+//! A hand-driven clock and scripted peers, for the runner's tests (and,
+//! with the feature `fakes`, the fuzz targets').
 
 use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
@@ -144,6 +145,12 @@ pub struct Published<T> {
     /// A send that takes time: the clock moves on by it (the publish's
     /// part of a leg).
     cost: Option<(FakeClock, u64)>,
+}
+
+impl<T> Default for Published<T> {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl<T> Published<T> {

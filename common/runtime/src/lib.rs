@@ -38,8 +38,10 @@ pub mod blackbox;
 pub mod controller;
 #[cfg(test)]
 mod controller_tests;
-#[cfg(test)]
-mod fake;
+/// The runner's fake clock and scripted peers: its tests', and the fuzz
+/// targets' (feature `fakes`), which feed the real cycle hostile samples.
+#[cfg(any(test, feature = "fakes"))]
+pub mod fake;
 pub mod meter;
 pub mod plant;
 #[cfg(test)]

@@ -99,7 +99,7 @@ pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     /// publisher on the same service, so each change is a new episode.
     publishers_seen: u64,
     /// When the poll that returned the last sample began (CLOCK_MONOTONIC).
-    pub polled_at_ns: u64,
+    pub(crate) polled_at_ns: u64,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {

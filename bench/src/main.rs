@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    chaos, chaos_load, clean, design, export, foxglove, jitter, link, pair, replay, robust,
-    rtcheck, sim, soak, sweep, top, transports, tune,
+    chaos, chaos_load, clean, design, export, foxglove, hostile, jitter, link, pair, replay,
+    robust, rtcheck, sim, soak, sweep, top, transports, tune,
 };
 use bench::Failure;
 
@@ -50,6 +50,8 @@ enum Command {
     Top(top::TopArgs),
     /// Serves the running loop to Foxglove over its WebSocket protocol, live, from the wire.
     Foxglove(foxglove::FoxgloveArgs),
+    /// Hostile clients against a live server (bench foxglove): silent, dripped, oversized, flooding, garbage, a storm.
+    Hostile(hostile::HostileArgs),
     /// One-way delay, loss and throughput of the loop's samples as received here (run on a domain a link bridges the loop to).
     Link(link::LinkArgs),
     /// Waits until the iceoryx2 links to another domain on this machine carry the loop's samples across (start the plant after it).
@@ -86,6 +88,7 @@ fn main() -> ExitCode {
         Command::Clean(args) => clean::run(&args),
         Command::Top(args) => top::run(&args),
         Command::Foxglove(args) => foxglove::run(&args),
+        Command::Hostile(args) => hostile::run(&args),
         Command::Link(args) => link::run(&args),
         Command::LinkReady(args) => link::ready::run(&args),
         Command::Robust(args) => robust::run(&args),

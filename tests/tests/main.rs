@@ -19,6 +19,7 @@ mod faults;
 mod first_screen;
 mod frozen_controller;
 mod guards;
+mod hostile_clients;
 mod iox2_cli;
 mod launch;
 mod link;

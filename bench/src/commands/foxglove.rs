@@ -25,6 +25,7 @@ use common::channel::{self, ServiceNames};
 use common::config::Config;
 use common::observe::LoopTaps;
 use common::report::Document;
+use flexjoint_export::live::{CutOff, CutOffs, TurnedAway};
 use flexjoint_export::{ClientServed, Facts, LiveServed, LiveServer, McapCounts};
 use flexjoint_recording::assemble::Assembler;
 use flexjoint_recording::{Meta, Row};
@@ -36,6 +37,8 @@ use crate::Failure;
 /// batch a drain (a wake-up of the server thread per drain, not per row):
 /// 2.5 s at one drain every 10 ms.
 const QUEUE_BATCHES: usize = 256;
+/// Clients told one a line at the end, the last ones.
+const CLIENTS_TOLD: usize = 16;
 
 #[derive(clap::Args)]
 pub struct FoxgloveArgs {
@@ -85,13 +88,18 @@ pub struct Served {
     pub rows_dropped: u64,
     /// The most clients connected at once.
     pub clients_max: usize,
-    /// Each client, in the order they left: what it was offered, sent,
-    /// dropped (its outbox full) and never got.
+    /// Every client that came, its handshake done.
+    pub clients_total: u64,
+    /// Each client, in the order they left (the last 256): what it was
+    /// offered, sent, dropped (its outbox full) and never got, and why the
+    /// server ended it if it did.
     pub clients: Vec<ClientServed>,
-    /// Connections refused: not a Foxglove client, or one too many.
-    pub refused: u64,
+    /// Connections that never became clients, by why.
+    pub turned_away: TurnedAway,
+    /// Clients the server cut off, by why.
+    pub cut_off: CutOffs,
 }
-common::report::document!(Served, "bench foxglove --json", 2);
+common::report::document!(Served, "bench foxglove --json", 3);
 
 pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
     for (flag, v, zero_ok) in [
@@ -159,8 +167,10 @@ pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
             counts: live.counts,
             rows_dropped,
             clients_max: live.clients_max,
+            clients_total: live.clients_total,
             clients: live.clients,
-            refused: live.refused,
+            turned_away: live.turned_away,
+            cut_off: live.cut_off,
         };
         let json = serde_json::to_string_pretty(&served).map_err(|source| Failure::Json {
             what: "what was served",
@@ -175,13 +185,43 @@ pub fn run(args: &FoxgloveArgs) -> Result<(), Failure> {
 fn tell(live: &LiveServed, rows_dropped: u64) {
     let c = &live.counts;
     eprintln!(
-        "bench foxglove: served {} rows: {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents; {rows_dropped} rows dropped; at most {} clients, {} refused",
-        c.rows, c.sensor, c.torque, c.plant_state, c.telemetry, c.incidents, live.clients_max, live.refused
+        "bench foxglove: served {} rows: {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents; {rows_dropped} rows dropped; {} clients, at most {} at once",
+        c.rows, c.sensor, c.torque, c.plant_state, c.telemetry, c.incidents, live.clients_total, live.clients_max
     );
-    for c in &live.clients {
+    let t = &live.turned_away;
+    if t.total() > 0 {
         eprintln!(
-            "  client {} ({}): offered {}, sent {}, dropped {} (its outbox full), unsent {}",
+            "  turned away {}: {} not Foxglove, {} while full, {} malformed, {} abandoned, {} late, {} crowded out",
+            t.total(), t.not_foxglove, t.full, t.malformed, t.abandoned, t.late, t.crowded_out
+        );
+    }
+    let k = &live.cut_off;
+    if k.total() > 0 {
+        eprintln!(
+            "  cut off {}: {} flooding, {} garbage, {} oversized",
+            k.total(),
+            k.flooding,
+            k.garbage,
+            k.oversized
+        );
+    }
+    let shown = live.clients.len();
+    for c in &live.clients[shown.saturating_sub(CLIENTS_TOLD)..] {
+        let why = match c.cut_off {
+            None => "",
+            Some(CutOff::Flooding) => ", cut off: flooding",
+            Some(CutOff::Garbage) => ", cut off: garbage",
+            Some(CutOff::Oversized) => ", cut off: oversized",
+        };
+        eprintln!(
+            "  client {} ({}): offered {}, sent {}, dropped {} (its outbox full), unsent {}{why}",
             c.addr, c.subprotocol, c.offered, c.sent, c.dropped, c.unsent
+        );
+    }
+    if shown > CLIENTS_TOLD {
+        eprintln!(
+            "  (the last {CLIENTS_TOLD} clients of {}: --json has {shown})",
+            live.clients_total
         );
     }
 }

@@ -6,6 +6,7 @@ pub mod clean;
 pub mod design;
 pub mod export;
 pub mod foxglove;
+pub mod hostile;
 pub mod jitter;
 pub mod link;
 pub mod pair;

@@ -33,7 +33,80 @@ pub struct ClientServed {
     pub dropped: u64,
     /// Still queued when it left, or when the server stopped.
     pub unsent: u64,
+    /// Why the server ended it, if the server did.
+    #[serde(default)]
+    pub cut_off: Option<CutOff>,
 }
+
+/// Why the server ended a client's connection: it broke the limits a
+/// publish-only server sets on what a client sends ([`super::client`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CutOff {
+    /// More messages than a viewer sends: past its burst, then its rate.
+    Flooding,
+    /// Too many messages that are not of the protocol.
+    Garbage,
+    /// A frame or a message larger than any the protocol needs.
+    Oversized,
+}
+
+/// Clients the server ended, by why.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CutOffs {
+    pub flooding: u64,
+    pub garbage: u64,
+    pub oversized: u64,
+}
+
+impl CutOffs {
+    pub fn total(&self) -> u64 {
+        self.flooding + self.garbage + self.oversized
+    }
+
+    fn count(&mut self, why: CutOff) {
+        match why {
+            CutOff::Flooding => self.flooding += 1,
+            CutOff::Garbage => self.garbage += 1,
+            CutOff::Oversized => self.oversized += 1,
+        }
+    }
+}
+
+/// Connections turned away before they were clients, by why
+/// ([`super::gate`]). None holds a client's slot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TurnedAway {
+    /// Its handshake offered no Foxglove subprotocol (answered 400).
+    pub not_foxglove: u64,
+    /// It came while [`super::MAX_CLIENTS`] were served (answered 503).
+    pub full: u64,
+    /// Not a WebSocket handshake, or one past tungstenite's own limits
+    /// (64 KiB of request, or too many small packets).
+    pub malformed: u64,
+    /// Closed before its handshake was done.
+    pub abandoned: u64,
+    /// Its handshake was not done [`super::gate::HANDSHAKE`] after its accept.
+    pub late: u64,
+    /// The oldest of [`super::gate::MAX_HANDSHAKES`] under way when one
+    /// more came.
+    pub crowded_out: u64,
+}
+
+impl TurnedAway {
+    pub fn total(&self) -> u64 {
+        self.not_foxglove
+            + self.full
+            + self.malformed
+            + self.abandoned
+            + self.late
+            + self.crowded_out
+    }
+}
+
+/// Clients gone that [`Fanout::served`] keeps, the last ones: a storm of
+/// clients that connect and leave must not grow the server without end.
+pub const LEFT_KEPT: usize = 256;
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
@@ -58,6 +131,7 @@ impl Queue {
         self.served.offered += 1;
     }
 
+    /// The client's own subscription of `channel`, if it has one.
     fn subscription(&self, channel: u64) -> Option<u32> {
         self.subs.iter().find(|s| s.0 == channel).map(|s| s.1)
     }
@@ -103,6 +177,10 @@ pub(crate) enum SubscribeError {
     NoChannel(u64),
     #[error("subscription {0} is already in use")]
     IdInUse(u32),
+    /// One a channel: more would send the client each message again, and
+    /// a client could make the server encode one message thousands of times.
+    #[error("channel {channel} is already subscribed (subscription {sub})")]
+    Subscribed { channel: u64, sub: u32 },
 }
 
 /// The sink, the channels it was told of, and its clients.
@@ -115,10 +193,13 @@ pub(crate) struct Fanout {
     /// Clients subscribed, by channel id: the context sends a channel to
     /// this sink only while that is above 0.
     watching: Mutex<HashMap<u64, usize>>,
-    /// Clients gone, and what each was served.
-    left: Mutex<Vec<ClientServed>>,
+    /// The last [`LEFT_KEPT`] clients gone, and what each was served.
+    left: Mutex<VecDeque<ClientServed>>,
+    /// Every client that came (its handshake done).
+    joined: AtomicU64,
     clients_max: AtomicUsize,
-    refused: AtomicU64,
+    turned_away: Mutex<TurnedAway>,
+    cut_off: Mutex<CutOffs>,
     pub stopping: AtomicBool,
 }
 
@@ -132,8 +213,10 @@ impl Fanout {
             clients: Mutex::default(),
             watching: Mutex::default(),
             left: Mutex::default(),
+            joined: AtomicU64::new(0),
             clients_max: AtomicUsize::new(0),
-            refused: AtomicU64::new(0),
+            turned_away: Mutex::default(),
+            cut_off: Mutex::default(),
             stopping: AtomicBool::new(false),
         });
         ctx.add_sink(fanout.clone());
@@ -159,6 +242,7 @@ impl Fanout {
             }),
             ready: Condvar::new(),
         });
+        self.joined.fetch_add(1, Ordering::Relaxed);
         let mut clients = lock(&self.clients);
         clients.push(outbox.clone());
         self.clients_max.fetch_max(clients.len(), Ordering::Relaxed);
@@ -178,7 +262,14 @@ impl Fanout {
         for c in channels {
             self.unwatch(c);
         }
-        lock(&self.left).push(served);
+        if let Some(why) = served.cut_off {
+            lock(&self.cut_off).count(why);
+        }
+        let mut left = lock(&self.left);
+        if left.len() == LEFT_KEPT {
+            left.pop_front();
+        }
+        left.push_back(served);
     }
 
     pub fn subscribe(&self, outbox: &Outbox, sub: u32, channel: u64) -> Result<(), SubscribeError> {
@@ -189,6 +280,9 @@ impl Fanout {
             let mut q = outbox.lock();
             if q.subs.iter().any(|s| s.1 == sub) {
                 return Err(SubscribeError::IdInUse(sub));
+            }
+            if let Some(sub) = q.subscription(channel) {
+                return Err(SubscribeError::Subscribed { channel, sub });
             }
             q.subs.push((channel, sub));
         }
@@ -243,14 +337,22 @@ impl Fanout {
         self.clients_max.load(Ordering::Relaxed)
     }
 
-    /// A connection that was not a Foxglove client (or came past the
-    /// limit of clients).
-    pub fn refused(&self) {
-        self.refused.fetch_add(1, Ordering::Relaxed);
+    /// Counts a connection turned away.
+    pub fn turn_away(&self, count: impl FnOnce(&mut TurnedAway)) {
+        count(&mut lock(&self.turned_away));
     }
 
-    pub fn refusals(&self) -> u64 {
-        self.refused.load(Ordering::Relaxed)
+    pub fn turned_away(&self) -> TurnedAway {
+        *lock(&self.turned_away)
+    }
+
+    pub fn cut_offs(&self) -> CutOffs {
+        *lock(&self.cut_off)
+    }
+
+    /// Clients that came, whether kept in [`Fanout::served`] or not.
+    pub fn joined(&self) -> u64 {
+        self.joined.load(Ordering::Relaxed)
     }
 
     pub fn stop_requested(&self) -> bool {
@@ -265,9 +367,9 @@ impl Fanout {
             .collect()
     }
 
-    /// Every client that came, in the order they left.
+    /// The last [`LEFT_KEPT`] clients that left, in the order they left.
     pub fn served(&self) -> Vec<ClientServed> {
-        lock(&self.left).clone()
+        lock(&self.left).iter().cloned().collect()
     }
 }
 
@@ -375,6 +477,13 @@ mod tests {
         assert_eq!(
             fanout.subscribe(&slow, 3, 999),
             Err(SubscribeError::NoChannel(999))
+        );
+        assert_eq!(
+            fanout.subscribe(&slow, 4, ida),
+            Err(SubscribeError::Subscribed {
+                channel: ida,
+                sub: 1
+            })
         );
         assert!(a.has_sinks() && b.has_sinks());
         let mut taken = VecDeque::new();

@@ -11,7 +11,11 @@
 //! ([`client`]) on a non-blocking socket, and what each was offered,
 //! sent, dropped and never got comes back from [`LiveServer::stop`]. It
 //! needs no async runtime: a thread per client, asleep unless a batch
-//! came or 10 ms passed.
+//! came or 10 ms passed, and one for the door ([`gate`]), where every
+//! handshake runs against one deadline so that connections which never
+//! finish theirs keep no client out. Hostile clients are bounded in what
+//! they cost and cut off, counted by why ([`TurnedAway`], [`CutOffs`]);
+//! [`hostile`] plays them.
 //!
 //! ```no_run
 //! use flexjoint_export::{Facts, LiveServer};
@@ -30,6 +34,8 @@
 
 mod client;
 mod fanout;
+mod gate;
+pub mod hostile;
 pub mod protocol;
 
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, TcpListener, TcpStream};
@@ -47,9 +53,11 @@ use crate::facts::Facts;
 use crate::mcap::{Channels, McapCounts};
 use crate::ExportError;
 
-pub use fanout::ClientServed;
+pub use client::{BURST, MAX_MESSAGE, PER_SECOND, STRIKES};
+pub use fanout::{ClientServed, CutOff, CutOffs, TurnedAway, LEFT_KEPT};
+pub use gate::{HANDSHAKE, MAX_HANDSHAKES};
 
-/// Clients served at once; one more is refused (a thread each).
+/// Clients served at once; one more is answered 503 (a thread each).
 pub const MAX_CLIENTS: usize = 32;
 
 /// What a server served, at its end.
@@ -58,12 +66,16 @@ pub struct LiveServed {
     /// Messages logged on the channels (each offered to every client
     /// subscribed to it).
     pub counts: McapCounts,
-    /// Each client, in the order they left.
+    /// Each client, in the order they left (the last [`LEFT_KEPT`]).
     pub clients: Vec<ClientServed>,
+    /// Every client that came, its handshake done.
+    pub clients_total: u64,
     /// The most clients connected at once.
     pub clients_max: usize,
-    /// Connections refused: not a Foxglove client, or past [`MAX_CLIENTS`].
-    pub refused: u64,
+    /// Connections that never became clients, by why.
+    pub turned_away: TurnedAway,
+    /// Clients the server ended, by why.
+    pub cut_off: CutOffs,
 }
 
 /// A server of the loop's channels.
@@ -91,6 +103,7 @@ impl LiveServer {
         };
         let listener = TcpListener::bind((bind, port)).map_err(serve_error)?;
         let addr = listener.local_addr().map_err(serve_error)?;
+        listener.set_nonblocking(true).map_err(serve_error)?;
         let ctx = Context::new();
         let fanout = fanout::Fanout::new(&ctx, backlog.max(1));
         let channels = Channels::new(&ctx, meta, facts);
@@ -101,7 +114,7 @@ impl LiveServer {
         let f = fanout.clone();
         let acceptor = std::thread::Builder::new()
             .name("foxglove-accept".into())
-            .spawn(move || accept(&listener, &f, &info))
+            .spawn(move || gate::run(&listener, &f, &info, client::config()))
             .map_err(serve_error)?;
         Ok(Self {
             channels,
@@ -150,8 +163,10 @@ impl LiveServer {
         LiveServed {
             counts: self.channels.counts,
             clients: self.fanout.served(),
+            clients_total: self.fanout.joined(),
             clients_max: self.fanout.clients_max(),
-            refused: self.fanout.refusals(),
+            turned_away: self.fanout.turned_away(),
+            cut_off: self.fanout.cut_offs(),
         }
     }
 
@@ -162,7 +177,7 @@ impl LiveServer {
         };
         self.fanout.stopping.store(true, Ordering::Release);
         self.fanout.wake_all();
-        // accept() returns for a connection: make one.
+        // The door wakes for a connection: make one.
         let _ = TcpStream::connect_timeout(&reachable(self.addr), Duration::from_secs(1));
         let _ = acceptor.join();
     }
@@ -186,32 +201,7 @@ fn reachable(mut addr: SocketAddr) -> SocketAddr {
     addr
 }
 
-/// Accepts connections, a thread each, until the server stops; then
-/// waits for them.
-fn accept(listener: &TcpListener, fanout: &Arc<fanout::Fanout>, info: &str) {
-    let mut threads: Vec<JoinHandle<()>> = Vec::new();
-    for stream in listener.incoming() {
-        if fanout.stop_requested() {
-            break;
-        }
-        threads.retain(|t| !t.is_finished());
-        let Ok(stream) = stream else { continue };
-        if threads.len() >= MAX_CLIENTS {
-            fanout.refused();
-            continue;
-        }
-        let (f, info) = (fanout.clone(), info.to_owned());
-        if let Ok(t) = std::thread::Builder::new()
-            .name("foxglove-client".into())
-            .spawn(move || client::serve(stream, &f, &info))
-        {
-            threads.push(t);
-        }
-    }
-    for t in threads {
-        let _ = t.join();
-    }
-}
-
+#[cfg(test)]
+mod hostile_tests;
 #[cfg(test)]
 mod tests;

@@ -140,7 +140,12 @@ fn a_client_without_foxglove_s_subprotocol_is_refused_by_name() {
         other => panic!("not refused: {other:?}"),
     }
     let served = s.stop();
-    assert_eq!((served.refused, served.clients.len()), (1, 0));
+    let t = served.turned_away;
+    assert_eq!(
+        (t.not_foxglove, t.total(), served.clients.len()),
+        (1, 1, 0),
+        "{t:?}"
+    );
 }
 
 #[test]

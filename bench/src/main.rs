@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    chaos, chaos_load, clean, design, export, foxglove, hostile, jitter, link, pair, replay,
-    robust, rtcheck, sim, soak, sweep, top, transports, tune,
+    chaos, chaos_flood, chaos_load, clean, design, export, foxglove, hostile, jitter, link, pair,
+    replay, robust, rtcheck, sim, soak, sweep, top, transports, tune,
 };
 use bench::Failure;
 
@@ -65,6 +65,9 @@ enum Command {
     /// The built-in CPU load of bench chaos (a spinning thread on each core).
     #[command(hide = true)]
     ChaosLoad(chaos_load::ChaosLoadArgs),
+    /// A rogue peer on one of the loop's services (forged samples, a hoarding subscriber, publisher churn).
+    #[command(hide = true)]
+    ChaosFlood(chaos_flood::ChaosFloodArgs),
     /// Prints the full configuration (defaults, or what --config and flags give) as TOML.
     Config(sim::ConfigArgs),
 }
@@ -95,6 +98,7 @@ fn main() -> ExitCode {
         Command::Tune(args) => tune::run(&args),
         Command::Chaos(args) => chaos::run(&args),
         Command::ChaosLoad(args) => chaos_load::run(&args),
+        Command::ChaosFlood(args) => chaos_flood::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -36,6 +36,7 @@
 //! the same audit, judged as a [`SoakPoint`] (`bench soak`).
 
 pub mod audit;
+pub mod flood;
 mod invariant;
 pub mod judge;
 pub mod lives;

@@ -163,7 +163,7 @@ mod tests {
         assert!(matches!(
             short.schedule(),
             Err(OptionsError::Schedule(ScheduleError::TooShort {
-                kinds: 12,
+                kinds: 14,
                 ..
             }))
         ));

@@ -48,6 +48,14 @@ pub enum Disruption {
     RoguePlant,
     /// A subscriber that never reads (a logger-proc frozen once subscribed).
     RogueSubscriber,
+    /// Forged samples as fast as a process can on one of the loop's
+    /// services (by the injection's number: sensor, torque, plant-state,
+    /// telemetry), each claiming the seq after the latest real one
+    /// (`bench chaos-flood`): all set aside, none taken.
+    RoguePublisher,
+    /// A publisher opened, one forged sample, closed, again and again, on
+    /// sensor or torque (by the injection's number).
+    RogueChurn,
 }
 
 /// Which process a fault acts on; two faults of one target never overlap.
@@ -61,7 +69,7 @@ pub enum Target {
 }
 
 impl Disruption {
-    pub const ALL: [Disruption; 13] = [
+    pub const ALL: [Disruption; 15] = [
         Disruption::ControllerKill,
         Disruption::ControllerStopShort,
         Disruption::ControllerStopLong,
@@ -75,6 +83,8 @@ impl Disruption {
         Disruption::RogueController,
         Disruption::RoguePlant,
         Disruption::RogueSubscriber,
+        Disruption::RoguePublisher,
+        Disruption::RogueChurn,
     ];
 
     /// The default set: everything this project brings (not stress-ng).
@@ -100,6 +110,8 @@ impl Disruption {
             Disruption::RogueController => "rogue-controller",
             Disruption::RoguePlant => "rogue-plant",
             Disruption::RogueSubscriber => "rogue-subscriber",
+            Disruption::RoguePublisher => "rogue-publisher",
+            Disruption::RogueChurn => "rogue-churn",
         }
     }
 
@@ -109,7 +121,8 @@ impl Disruption {
             ControllerKill | ControllerStopShort | ControllerStopLong => Target::Controller,
             PlantKill | PlantStop => Target::Plant,
             LoggerStop | LoggerKill | LoggerDiskFull => Target::Logger,
-            Load | Stress | RogueController | RoguePlant | RogueSubscriber => Target::Outside,
+            Load | Stress | RogueController | RoguePlant | RogueSubscriber | RoguePublisher
+            | RogueChurn => Target::Outside,
         }
     }
 
@@ -146,7 +159,8 @@ impl Disruption {
             // A rogue is refused at its start; by the hold's end it must
             // have been.
             RogueController | RoguePlant => (2.0, 2.0),
-            RogueSubscriber => (1.0, 5.0),
+            RogueSubscriber | RoguePublisher => (1.0, 5.0),
+            RogueChurn => (1.0, 3.0),
         }
     }
 }
@@ -532,7 +546,7 @@ mod tests {
         }
         assert_eq!(
             "disk-full".parse::<Disruption>().unwrap_err().to_string(),
-            "unknown fault 'disk-full' (known: controller-kill, controller-stop-short, controller-stop-long, plant-kill, plant-stop, logger-stop, logger-kill, logger-disk-full, load, stress, rogue-controller, rogue-plant, rogue-subscriber)"
+            "unknown fault 'disk-full' (known: controller-kill, controller-stop-short, controller-stop-long, plant-kill, plant-stop, logger-stop, logger-kill, logger-disk-full, load, stress, rogue-controller, rogue-plant, rogue-subscriber, rogue-publisher, rogue-churn)"
         );
     }
 }

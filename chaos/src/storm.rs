@@ -241,6 +241,8 @@ impl<'a> Storm<'a> {
                     | RogueController
                     | RoguePlant
                     | RogueSubscriber
+                    | RoguePublisher
+                    | RogueChurn
             );
             flux && d.began_ns != 0 && (d.ended_ns == 0 || now < d.ended_ns + 1_000_000_000)
         })
@@ -317,6 +319,21 @@ impl<'a> Storm<'a> {
                     .args(["--wait-for-controller", "2", "--duration", "1"]);
                 self.helper(inj, c, None)
             }
+            RoguePublisher | RogueChurn => {
+                let (service, mode) = if inj.kind == RoguePublisher {
+                    (
+                        ["sensor", "torque", "plant-state", "telemetry"][inj.id % 4],
+                        "flood",
+                    )
+                } else {
+                    (["sensor", "torque"][inj.id % 2], "churn")
+                };
+                let mut c = Command::new(&self.bench);
+                c.args(["chaos-flood", "--prefix", &self.run.spec().prefix])
+                    .args(["--service", service, "--mode", mode])
+                    .args(["--seconds", &format!("{:.3}", inj.hold_s)]);
+                self.helper(inj, c, None)
+            }
             RogueSubscriber => {
                 let dir = self.run.out().join("rogue");
                 let _ = std::fs::create_dir_all(&dir);
@@ -342,7 +359,7 @@ impl<'a> Storm<'a> {
                 self.run.limit_file_size(Role::Logger, None)?;
                 self.restart(inj.id, Role::Logger)
             }
-            Load | Stress | RogueSubscriber => {
+            Load | Stress | RogueSubscriber | RoguePublisher | RogueChurn => {
                 self.end_helper(inj.id, None);
                 Ok(())
             }

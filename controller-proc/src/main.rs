@@ -120,6 +120,9 @@ fn finish(
         "controller-proc: {}",
         report::lines::sensor_rejections(&rep.sensor_rejections)
     );
+    if let Some(l) = report::lines::foreign("sensor samples", &rep.foreign_sensors) {
+        common::say!("controller-proc: {l}");
+    }
     let mut failed = Vec::new();
     if let Some(spool) = spool {
         let path = spool.path().display().to_string();

@@ -47,7 +47,10 @@ pub fn open(prefix: &str, strategy: WaitStrategy, hybrid: Hybrid) -> Result<Port
     let cycle = CyclePorts {
         torque: Sender::open(node, &svc.torque, &names.torque_event, strategy)?,
         telemetry: Sender::plain(&telemetry)?,
-        sensor: Receiver::open(node, &svc.sensor, &names.sensor_event, strategy, hybrid)?,
+        // Only the plant's samples: any process of the same user may
+        // publish on sensor (docs/reliability.md §12).
+        sensor: Receiver::open(node, &svc.sensor, &names.sensor_event, strategy, hybrid)?
+            .only_from(svc.peer_publishers()?),
     };
     Ok(Ports {
         cycle,
@@ -67,7 +70,7 @@ impl Ports {
     /// That is refused unless `allow_remote`; no plant at all within
     /// `limit_s` is [`ControllerError::NoPlant`].
     pub fn wait_for_plant(
-        &self,
+        &mut self,
         limit_s: f64,
         allow_remote: bool,
     ) -> Result<PlantAt, ControllerError> {
@@ -78,6 +81,8 @@ impl Ports {
             }
             if self.cycle.sensor.subscriber.has_samples().unwrap_or(false) {
                 if allow_remote {
+                    // The link's relay publishes here, and holds no claim.
+                    self.cycle.sensor.from_anyone();
                     return Ok(PlantAt::AnotherHost);
                 }
                 return Err(ControllerError::RemotePlant {

@@ -232,6 +232,11 @@ impl Recorder<'_> {
         let (fjr, mcap) = written.map_or((Vec::new(), Vec::new()), |w| (w.fjr, w.mcap));
         self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
         self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
+        let c = &mut self.counts;
+        c.sensor.foreign = self.ports.sensor.foreign().0;
+        c.torque.foreign = self.ports.torque.foreign().0;
+        c.plant_state.foreign = self.ports.state.foreign().0;
+        c.telemetry.foreign = self.ports.telemetry.foreign().0;
         Recorded {
             counts: self.counts,
             end,

@@ -130,6 +130,13 @@ fn say_summary(args: &Args, rep: &LoggerReport) {
         rep.telemetry.missed,
         rep.end_reason
     );
+    let foreign = [&rep.sensor, &rep.torque, &rep.plant_state, &rep.telemetry].map(|s| s.foreign);
+    if foreign.iter().any(|&n| n > 0) {
+        common::say!(
+            "logger-proc: set aside as not the loop's (a publisher not of the plant's or controller's process): sensor {} torque {} plant-state {} telemetry {}",
+            foreign[0], foreign[1], foreign[2], foreign[3]
+        );
+    }
 }
 
 #[cfg(test)]

@@ -243,6 +243,14 @@ fn finish(args: &Args, rep: &PlantReport, run: PlantRun, mut failed: Vec<String>
         "plant-proc: {}",
         report::lines::torque_rejections(&rep.torque_rejections)
     );
+    for (what, f) in [
+        ("torques", &rep.foreign_torques),
+        ("telemetry samples", &rep.foreign_telemetry),
+    ] {
+        if let Some(l) = report::lines::foreign(what, f) {
+            common::say!("plant-proc: {l}");
+        }
+    }
     if rep.controller_episodes != 1 {
         common::say!(
             "plant-proc: answers came from {} controllers one after the other",

@@ -52,9 +52,13 @@ pub fn open(prefix: &str, strategy: WaitStrategy, hybrid: Hybrid) -> Result<Port
     let cycle = CyclePorts {
         sensor: Sender::open(node, &svc.sensor, &names.sensor_event, strategy)?,
         state: Sender::plain(&state)?,
-        torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, hybrid)?,
+        // Only the controller's samples: any process of the same user may
+        // publish on these services (docs/reliability.md §12).
+        torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, hybrid)?
+            .only_from(svc.peer_publishers()?),
         // Drained without waiting: no listener whatever the strategy.
-        telemetry: Receiver::polled(&telemetry, TELEMETRY_BUFFER)?,
+        telemetry: Receiver::polled(&telemetry, TELEMETRY_BUFFER)?
+            .only_from(svc.peer_publishers()?),
     };
     Ok(Ports {
         cycle,
@@ -72,7 +76,7 @@ impl Ports {
     /// relays: with `allow_remote` they are taken as a controller on
     /// another host, otherwise the wait ends refusing them by name.
     pub fn wait_for_controller(
-        &self,
+        &mut self,
         prefix: &str,
         limit_s: f64,
         allow_remote: bool,
@@ -87,6 +91,9 @@ impl Ports {
                     common::say!(
                         "plant-proc: no local controller: served through an iceoryx2 link (--allow-remote-controller), the loop closes over the network"
                     );
+                    // The link's relays publish here, and hold no claim.
+                    self.cycle.torque.from_anyone();
+                    self.cycle.telemetry.from_anyone();
                 }
                 return Ok(true);
             }

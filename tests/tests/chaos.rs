@@ -18,7 +18,7 @@ fn schedule_lines(text: &str) -> Vec<String> {
 fn a_seeded_minute_of_chaos_keeps_every_invariant_and_accounts_every_cycle() {
     let _one = one_loop();
     let dir = tempfile::tempdir().unwrap();
-    let args = ["chaos", "--duration", "50", "--seed", "3"];
+    let args = ["chaos", "--duration", "56", "--seed", "3"];
     let dry = Command::new(bin("bench"))
         .args(args)
         .arg("--dry-run")
@@ -53,7 +53,7 @@ fn a_seeded_minute_of_chaos_keeps_every_invariant_and_accounts_every_cycle() {
     let typed: flexjoint_chaos::ChaosReport =
         common::report::document::read(&dir.path().join(flexjoint_chaos::CHAOS_REPORT)).unwrap();
     let options = flexjoint_chaos::ChaosOptions {
-        duration_s: 50.0,
+        duration_s: 56.0,
         seed: 3,
         ..Default::default()
     };
@@ -98,7 +98,7 @@ fn an_unknown_fault_or_a_run_too_short_is_refused_by_name() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("--duration 20: too short for one fault of each of the 12 kinds"),
+        err.contains("--duration 20: too short for one fault of each of the 14 kinds"),
         "{err}"
     );
 }
@@ -144,13 +144,13 @@ fn alive(pid: u32) -> bool {
     })
 }
 
-/// `bench chaos` for 50 s, stopped by `sig` once its loop runs and its
-/// first fault (the load, 5.4 s in) has started its helper: the outputs,
+/// `bench chaos` for 56 s, stopped by `sig` once its loop runs and its
+/// first fault (the load, 5.1 s in) has started its helper: the outputs,
 /// the folder, the prefix and the helper's pid.
 fn stopped_by(sig: libc::c_int) -> (std::process::Output, tempfile::TempDir, String, u32) {
     let dir = tempfile::tempdir().unwrap();
     let child = Command::new(bin("bench"))
-        .args(["chaos", "--duration", "50", "--seed", "3", "--out"])
+        .args(["chaos", "--duration", "56", "--seed", "3", "--out"])
         .arg(dir.path())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

@@ -36,6 +36,7 @@ mod remote;
 mod replay;
 mod restart;
 mod robust;
+mod rogue_peers;
 mod same_rows;
 mod sample_accounting;
 mod signals;

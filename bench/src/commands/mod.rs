@@ -1,6 +1,7 @@
 //! One module per subcommand: its arguments and the order of its work.
 
 pub mod chaos;
+pub mod chaos_flood;
 pub mod chaos_load;
 pub mod clean;
 pub mod design;

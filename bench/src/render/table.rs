@@ -162,6 +162,17 @@ fn print_guards(s: &PairSummary) {
             sr.map_or("-".into(), common::report::lines::sensor_rejections)
         );
     }
+    let c = s.controller.as_ref();
+    for line in [
+        common::report::lines::foreign("torques", &s.plant.foreign_torques),
+        common::report::lines::foreign("telemetry samples", &s.plant.foreign_telemetry),
+        c.and_then(|c| common::report::lines::foreign("sensor samples", &c.foreign_sensors)),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        println!("  rogue peers: {line}");
+    }
     print_port_failures(&s.port_failures());
 }
 

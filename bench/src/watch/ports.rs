@@ -3,7 +3,7 @@
 //! them; when a buffer is full between two drains its oldest sample is
 //! overwritten, and the stats count the gap.
 
-use common::channel::{self, ChannelError, Ipc, Kind, ServiceNames};
+use common::channel::{self, ChannelError, Ipc, Kind, Role, ServiceNames};
 use common::msg::{PlantState, Telemetry};
 use common::observe::{Node, Tap};
 
@@ -30,9 +30,11 @@ impl Watch {
         }
         let node = channel::node_for(node, &services)?;
         let buffer = channel::OBSERVER_BUFFER;
-        let state = Tap::open(&node, &names.plant_state, Kind::Observation, buffer)?;
+        // Only the loop's own: a rogue's samples would be drawn as its.
+        let (o, plant, controller) = (Kind::Observation, Role::Plant, Role::Controller);
+        let state = Tap::of_role(&node, names, plant, &names.plant_state, o, buffer)?;
         let telemetry = with_telemetry
-            .then(|| Tap::open(&node, &names.telemetry, Kind::Observation, buffer))
+            .then(|| Tap::of_role(&node, names, controller, &names.telemetry, o, buffer))
             .transpose()?;
         Ok(Self {
             state,

@@ -4,6 +4,7 @@
 
 use flexjoint_control::guard::{SensorRejections, TorqueRejections};
 use flexjoint_control::watchdog::WatchdogReport;
+use flexjoint_wire::wait::Foreign;
 
 /// The watchdog's safe state: entries, cycles in it, exits.
 pub fn safe_state(w: &WatchdogReport, safe_torque: &str) -> String {
@@ -38,6 +39,17 @@ pub fn sensor_rejections(r: &SensorRejections) -> String {
         "sensor samples: {} non-finite angles held over, {} non-finite times replaced by seq·T, {} stale not answered",
         r.non_finite_y, r.non_finite_time, r.stale
     )
+}
+
+/// What a receiver set aside as not its peer's (`what`: "sensor samples"),
+/// or `None` when it set nothing aside.
+pub fn foreign(what: &str, f: &Foreign) -> Option<String> {
+    (f.samples + f.drains_cut > 0).then(|| {
+        format!(
+            "{} {what} set aside from {} publisher(s) not of the peer's process, {} polls cut short by a flood",
+            f.samples, f.publishers, f.drains_cut
+        )
+    })
 }
 
 #[cfg(test)]
@@ -90,5 +102,19 @@ mod tests {
                 && l.contains("9 stale"),
             "{l}"
         );
+    }
+
+    #[test]
+    fn a_receiver_that_set_nothing_aside_says_nothing_and_one_that_did_names_each_count() {
+        assert_eq!(foreign("torques", &Foreign::default()), None);
+        let f = Foreign {
+            samples: 17,
+            publishers: 2,
+            drains_cut: 3,
+        };
+        let l = foreign("torques", &f).unwrap();
+        for part in ["17 torques", "2 publisher(s)", "3 polls cut"] {
+            assert!(l.contains(part), "{part} not in {l}");
+        }
     }
 }

@@ -13,7 +13,7 @@ use flexjoint_rt::syscall_audit::SyscallTally;
 
 use flexjoint_wire::channel::SendFailure;
 use flexjoint_wire::msg::MissCause;
-use flexjoint_wire::wait::WaitStrategy;
+use flexjoint_wire::wait::{Foreign, WaitStrategy};
 
 use crate::document::required;
 
@@ -60,6 +60,13 @@ pub struct PlantReport {
     pub stale_torques: u64,
     /// Torque samples not applied as sent, by kind.
     pub torque_rejections: guard::TorqueRejections,
+    /// Torque samples from publishers that are not the controller's (no
+    /// process of the controller's claim), set aside unread.
+    #[serde(default)]
+    pub foreign_torques: Foreign,
+    /// Telemetry from publishers that are not the controller's.
+    #[serde(default)]
+    pub foreign_telemetry: Foreign,
     /// Calls into the system allocator between the end of warm-up and the
     /// end of the loop (must be 0).
     pub allocations_in_cycle: u64,
@@ -159,6 +166,10 @@ pub struct ControllerReport {
     pub resynced_periods: u64,
     /// Sensor samples not used as sent, by kind.
     pub sensor_rejections: guard::SensorRejections,
+    /// Sensor samples from publishers that are not the plant's (no
+    /// process of the plant's claim), set aside unread.
+    #[serde(default)]
+    pub foreign_sensors: Foreign,
     pub allocations_in_cycle: u64,
     pub pool_allocations_in_cycle: u64,
     pub transport_loans_in_cycle: u64,
@@ -288,6 +299,10 @@ pub struct LoggerReport {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct StreamCount {
     pub received: u64,
+    /// Samples set aside unread: from a publisher not of the process that
+    /// holds the role's claim (a rogue on the service).
+    #[serde(default)]
+    pub foreign: u64,
     /// Sequence numbers skipped between two received samples: lost to a
     /// full buffer (or never sent, e.g. torques for missed cycles).
     pub missed: u64,

@@ -11,7 +11,7 @@ use flexjoint_rt::clock::{Clock, Wake};
 use flexjoint_rt::stats::LatencyHistogram;
 use flexjoint_wire::msg::{flags, SensorSample, Telemetry, TorqueSample};
 use flexjoint_wire::port::{Inbox, Outbox};
-use flexjoint_wire::wait::Waited;
+use flexjoint_wire::wait::{Foreign, Waited};
 
 use crate::meter::{Measured, Meter};
 use crate::sink::{ControllerCycle, ControllerSink};
@@ -244,6 +244,8 @@ pub struct ControllerRun {
     /// The sample that showed another rate: (seq, sim_time).
     pub mismatch: Option<(u64, f64)>,
     pub sensor_rejections: SensorRejections,
+    /// Sensor samples set aside as not the plant's.
+    pub foreign_sensors: Foreign,
     /// In [`CONTROLLER_HISTOGRAMS`] order.
     pub histograms: [LatencyHistogram; 4],
     pub record: Record<Telemetry>,
@@ -265,6 +267,7 @@ impl ControllerRun {
         rep.end_reason = self.end;
         rep.stopped_by_signal = self.end == EndReason::Signal;
         rep.sensor_rejections = self.sensor_rejections;
+        rep.foreign_sensors = self.foreign_sensors;
         fill_counts!(self, rep, CONTROLLER_HISTOGRAMS);
     }
 }
@@ -389,6 +392,7 @@ impl<C: Clock> Runner<C> {
             end: EndReason::End,
             mismatch: None,
             sensor_rejections: SensorRejections::default(),
+            foreign_sensors: Foreign::default(),
             histograms: std::array::from_fn(|_| LatencyHistogram::new()),
             record: Record::with_capacity(schedule.record_rows),
             measured: Measured::default(),
@@ -437,6 +441,7 @@ impl<C: Clock> Runner<C> {
             }
         }
         run.sensor_rejections = task.rejections;
+        run.foreign_sensors = ports.sensor.foreign();
         run.resyncs = task.resyncs;
         run.resynced_periods = task.resynced_periods;
         run.measured = self.meter.finish();

@@ -19,7 +19,7 @@ use flexjoint_rt::stats::LatencyHistogram;
 use flexjoint_rt::steal;
 use flexjoint_wire::msg::{flags, MissCause, PlantState, SensorSample, Telemetry, TorqueSample};
 use flexjoint_wire::port::{Inbox, Outbox};
-use flexjoint_wire::wait::Waited;
+use flexjoint_wire::wait::{Foreign, Waited};
 
 use crate::meter::Measured;
 use crate::sink::{has, Incident, PlantCycle, PlantSink, CONTROLLER_SILENT_CYCLES};
@@ -239,6 +239,9 @@ pub struct PlantRun {
     /// Misses after warm-up in a second with hypervisor steal.
     pub misses_with_steal: u64,
     pub torque_rejections: TorqueRejections,
+    /// Torques and telemetry set aside as not the controller's.
+    pub foreign_torques: Foreign,
+    pub foreign_telemetry: Foreign,
     pub watchdog: WatchdogReport,
     /// In [`PLANT_HISTOGRAMS`] order.
     pub histograms: [LatencyHistogram; 7],
@@ -258,6 +261,8 @@ impl PlantRun {
         rep.stopped_by_signal = self.stopped_by_signal;
         rep.controller_gone = self.controller_gone;
         rep.controller_episodes = self.controller_episodes;
+        rep.foreign_torques = self.foreign_torques;
+        rep.foreign_telemetry = self.foreign_telemetry;
         rep.deadline_misses = self.deadline_misses;
         rep.warmup_misses = self.warmup_misses;
         rep.longest_miss_run = self.longest_miss_run;
@@ -359,6 +364,8 @@ impl<C: Clock> Runner<C> {
                 misses_by_cause: [0; 6],
                 misses_with_steal: 0,
                 torque_rejections: TorqueRejections::default(),
+                foreign_torques: Foreign::default(),
+                foreign_telemetry: Foreign::default(),
                 watchdog: WatchdogReport::default(),
                 histograms: std::array::from_fn(|_| LatencyHistogram::new()),
                 record: Record::with_capacity(schedule.record_rows),
@@ -397,6 +404,23 @@ impl<C: Clock> Runner<C> {
         let now = self.clock.now_ns();
         self.publish_pending(ports, schedule, sink, &mut c, now, None);
         c.run.cycles = k;
+        self.tally(ports, schedule, &mut c);
+        // After the count: the cycle is over. The controller may be gone
+        // already, so END is best effort.
+        let end = task.end_sample(k, self.clock.now_ns());
+        let _ = ports.sensor.send(end);
+        c.run
+    }
+
+    /// What the run measured, once its cycles are over: the hybrid wake's
+    /// report, the controllers seen, what was set aside as not theirs, the
+    /// meter's counts.
+    fn tally<S, P, T: Inbox<TorqueSample>, M: Inbox<Telemetry>>(
+        &mut self,
+        ports: &PlantPorts<S, P, T, M>,
+        schedule: &PlantSchedule,
+        c: &mut Cycle,
+    ) {
         if let Wake::Hybrid {
             margin_ns,
             slice_ns,
@@ -410,6 +434,8 @@ impl<C: Clock> Runner<C> {
             c.run.hybrid = Some(HybridReport::of(&h, c.margin.as_ref()));
         }
         c.run.controller_episodes = ports.torque.publishers_seen();
+        c.run.foreign_torques = ports.torque.foreign();
+        c.run.foreign_telemetry = ports.telemetry.foreign();
         c.run.measured = self.meter.finish();
         c.run.measured.tally_syscalls(
             c.run.record.rows().iter().map(|s| (s.seq, s.t_sample_ns)),
@@ -417,11 +443,6 @@ impl<C: Clock> Runner<C> {
         );
         c.run.port_failures = self.meter.port_failures;
         c.run.watchdog = c.watchdog.report;
-        // After the count: the cycle is over. The controller may be gone
-        // already, so END is best effort.
-        let end = task.end_sample(k, self.clock.now_ns());
-        let _ = ports.sensor.send(end);
-        c.run
     }
 
     /// Waits for `t_k`, the sample's loan taken ahead and the wake-up's

@@ -401,6 +401,77 @@ impl PeerClaim {
     }
 }
 
+/// Which publishers of the loop's services are the peer's: those of the
+/// process that holds the peer's claim on this machine. Any process of the same
+/// user may open a publisher on the loop's services (iceoryx2 admits
+/// [`MAX_PUBLISHERS`], for links' relays); only the claim says which one
+/// is the plant or the controller.
+pub struct PeerPublishers {
+    claim: PubSubFactory<Ipc, crate::msg::Owner, ()>,
+}
+
+impl PeerPublishers {
+    /// The publishers of `role`'s process, on any of the prefix's services.
+    pub fn open(node: &Node<Ipc>, names: &ServiceNames, role: Role) -> Result<Self, ChannelError> {
+        Ok(Self {
+            claim: owner_service(node, names, role)?,
+        })
+    }
+
+    /// Whether publisher `id` (iceoryx2's value of its unique id) is of the
+    /// process that holds the peer's claim now; `None` while no process on
+    /// this machine holds it. An iceoryx2 id is made of its process's pid
+    /// (and a time and a counter), so only the claim's one publisher is
+    /// listed; called once a new publisher, not a sample.
+    pub fn owns(&self, id: u128) -> Option<bool> {
+        let mut owner = None;
+        self.claim.dynamic_config().list_publishers(|d| {
+            owner = Some(pid_of(d.publisher_id.value()));
+            CallbackProgression::Stop
+        });
+        Some(pid_of(id) == owner?)
+    }
+}
+
+/// The process an iceoryx2 id (of a publisher, a node) was made in.
+fn pid_of(id: u128) -> u32 {
+    iceoryx2_bb_posix::unique_system_id::UniqueSystemId::from(id)
+        .pid()
+        .value() as u32
+}
+
+/// Publishers whose verdict a receiver remembers.
+const VERDICTS: usize = 8;
+
+/// Publishers judged, each the peer's or not, remembered so that a
+/// publisher is looked up once, not each sample. A verdict reached while
+/// no process held the claim is not kept: the peer may be about to take it.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Verdicts {
+    seen: [Option<(u128, bool)>; VERDICTS],
+    next: usize,
+    /// Publishers judged not the peer's, each counted once.
+    pub foreign: u64,
+}
+
+impl Verdicts {
+    /// Whether publisher `id` is the peer's; `None` while no process on
+    /// this machine holds the claim.
+    #[inline]
+    pub fn judge(&mut self, peer: &PeerPublishers, id: u128) -> Option<bool> {
+        if let Some((_, ours)) = self.seen.iter().flatten().find(|v| v.0 == id) {
+            return Some(*ours);
+        }
+        let ours = peer.owns(id)?;
+        self.seen[self.next % VERDICTS] = Some((id, ours));
+        self.next += 1;
+        if !ours {
+            self.foreign += 1;
+        }
+        Some(ours)
+    }
+}
+
 /// Which QoS a service gets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
@@ -582,6 +653,11 @@ impl LoopServices {
         Ok(PeerClaim {
             service: owner_service(&self.node, &self.names, self.role.peer())?,
         })
+    }
+
+    /// The publishers that are the peer's.
+    pub fn peer_publishers(&self) -> Result<PeerPublishers, ChannelError> {
+        PeerPublishers::open(&self.node, &self.names, self.role.peer())
     }
 
     /// A controller's ports on the cycle's services now: one publishes

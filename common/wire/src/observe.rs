@@ -22,7 +22,9 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::prelude::*;
 
-use crate::channel::{self, ChannelError, Ipc, Kind, PubSubFactory, Subscriber};
+use crate::channel::{
+    self, ChannelError, Ipc, Kind, PeerPublishers, PubSubFactory, Role, Subscriber, Verdicts,
+};
 
 pub use crate::channel::Node;
 pub use iceoryx2::identifiers::UniqueNodeId as NodeId;
@@ -39,6 +41,12 @@ pub struct Tap<T: Payload> {
     buffer: usize,
     /// The publisher of the last sample drained (its iceoryx2 id).
     last_publisher: std::cell::Cell<Option<u128>>,
+    /// Whose samples count: those of the process holding a role's claim
+    /// (while one on this machine holds it), or (`None`) any.
+    peer: Option<PeerPublishers>,
+    verdicts: std::cell::Cell<Verdicts>,
+    /// Samples set aside: from a publisher not of the claim's process.
+    foreign: std::cell::Cell<u64>,
 }
 
 impl<T: Payload> Tap<T> {
@@ -56,7 +64,51 @@ impl<T: Payload> Tap<T> {
             service,
             buffer,
             last_publisher: std::cell::Cell::new(None),
+            peer: None,
+            verdicts: std::cell::Cell::new(Verdicts::default()),
+            foreign: std::cell::Cell::new(0),
         })
+    }
+
+    /// [`Tap::open`], taking only the samples of `role`'s process
+    /// ([`Tap::only_from`]).
+    pub fn of_role(
+        node: &Node<Ipc>,
+        names: &channel::ServiceNames,
+        role: Role,
+        name: &ServiceName,
+        kind: Kind,
+        buffer: usize,
+    ) -> Result<Self, ChannelError> {
+        let peer = PeerPublishers::open(node, names, role)?;
+        Ok(Self::open(node, name, kind, buffer)?.only_from(peer))
+    }
+
+    /// Takes only the samples of `peer`'s publishers while a process on
+    /// this machine holds its claim; with no claim here (a loop on another
+    /// host, through a link; or none yet), any publisher's.
+    pub fn only_from(mut self, peer: PeerPublishers) -> Self {
+        self.peer = Some(peer);
+        self
+    }
+
+    /// Samples set aside so far, and the publishers they came from.
+    pub fn foreign(&self) -> (u64, u64) {
+        (self.foreign.get(), self.verdicts.get().foreign)
+    }
+
+    /// Whether a sample of `publisher` counts.
+    fn counts(&self, publisher: u128) -> bool {
+        let Some(peer) = &self.peer else {
+            return true;
+        };
+        let mut v = self.verdicts.get();
+        let ours = v.judge(peer, publisher) != Some(false);
+        self.verdicts.set(v);
+        if !ours {
+            self.foreign.set(self.foreign.get() + 1);
+        }
+        ours
     }
 
     /// The samples its buffer holds: a drain that takes as many may have
@@ -82,6 +134,9 @@ impl<T: Payload> Tap<T> {
             .map_err(channel::receive_failed(self.service.name()))?
         {
             let publisher = s.header().publisher_id().value();
+            if !self.counts(publisher) {
+                continue;
+            }
             let new = self.last_publisher.replace(Some(publisher)) != Some(publisher);
             each(&s, new);
             n += 1;
@@ -214,21 +269,49 @@ impl LoopTaps {
         // The sensor's last: what the others carry of a seq from the first
         // sample received on was published after they joined (the row
         // assembly of flexjoint-recording relies on it).
-        let telemetry = Tap::open(&node, &names.telemetry, Kind::Observation, observer_buffer)?;
-        let state = Tap::open(
+        // Each only from the process of its role's claim: any process of
+        // the same user may publish on them (docs/reliability.md §12).
+        let (o, l) = (Kind::Observation, Kind::Loop);
+        let telemetry = Tap::of_role(
             &node,
-            &names.plant_state,
-            Kind::Observation,
+            names,
+            Role::Controller,
+            &names.telemetry,
+            o,
             observer_buffer,
         )?;
-        let torque = Tap::open(&node, &names.torque, Kind::Loop, loop_buffer)?;
+        let state = Tap::of_role(
+            &node,
+            names,
+            Role::Plant,
+            &names.plant_state,
+            o,
+            observer_buffer,
+        )?;
+        let torque = Tap::of_role(
+            &node,
+            names,
+            Role::Controller,
+            &names.torque,
+            l,
+            loop_buffer,
+        )?;
+        let sensor = Tap::of_role(&node, names, Role::Plant, &names.sensor, l, loop_buffer)?;
         Ok(Self {
-            sensor: Tap::open(&node, &names.sensor, Kind::Loop, loop_buffer)?,
+            sensor,
             torque,
             state,
             telemetry,
             _node: node,
         })
+    }
+
+    /// Samples set aside as not the loop's, on the four taps.
+    pub fn foreign(&self) -> u64 {
+        self.sensor.foreign().0
+            + self.torque.foreign().0
+            + self.state.foreign().0
+            + self.telemetry.foreign().0
     }
 
     /// Whether a plant publishes the sensor samples.

@@ -9,7 +9,7 @@ use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use std::mem::MaybeUninit;
 
 use crate::channel::{self, Ipc, SendFailure};
-use crate::wait::{Receiver, Waited};
+use crate::wait::{Foreign, Receiver, Waited};
 
 /// Where the cycle publishes one kind of sample.
 pub trait Outbox<T> {
@@ -45,6 +45,11 @@ pub trait Inbox<T> {
     /// there. `None` where the inbox cannot tell.
     fn polled_at_ns(&self) -> Option<u64> {
         None
+    }
+
+    /// What was set aside as not the peer's (a rogue publisher's samples).
+    fn foreign(&self) -> Foreign {
+        Foreign::default()
     }
 
     /// [`Self::wait`], calling `warm` once before it spins or blocks (for
@@ -135,6 +140,11 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> for Receiver<T
     #[inline]
     fn polled_at_ns(&self) -> Option<u64> {
         Some(self.polled_at_ns)
+    }
+
+    #[inline]
+    fn foreign(&self) -> Foreign {
+        Receiver::foreign(self)
     }
 
     #[inline]

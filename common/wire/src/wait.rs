@@ -11,7 +11,22 @@ use flexjoint_rt::nap::{nap_until_ns, Hybrid, HybridReport, MarginLearner};
 use flexjoint_rt::signals::stop_requested;
 use flexjoint_rt::time::now_ns;
 
-use crate::channel::Ipc;
+use crate::channel::{Ipc, PeerPublishers, Verdicts, MAX_PUBLISHERS};
+
+/// Samples a receiver set aside because they were not its peer's, and
+/// polls a flood cut short: what a rogue publisher on the service did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Foreign {
+    /// Samples from publishers not of the node that holds the peer's
+    /// claim (or sent while no process held it): discarded unread.
+    pub samples: u64,
+    /// Those publishers, each counted once.
+    pub publishers: u64,
+    /// Polls that stopped at their bound (a sample a connection, one
+    /// round) with samples still coming: the wait then looked at its
+    /// deadline instead of draining on.
+    pub drains_cut: u64,
+}
 
 /// How to wait for a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -91,8 +106,17 @@ pub struct Receiver<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     pub hybrid: Hybrid,
     /// Hybrid with `learn`: the margin from this wait's own wake-ups.
     learner: Option<MarginLearner>,
-    /// Samples received and not accepted (stale or foreign).
+    /// Samples of the peer's received and not accepted (stale, or not
+    /// what the caller waits for).
     pub discarded: u64,
+    /// Whose samples count: the peer's publishers only, or (`None`) any.
+    peer: Option<PeerPublishers>,
+    /// Publishers judged, and whether each is the peer's.
+    verdicts: Verdicts,
+    /// What was set aside as not the peer's.
+    foreign: Foreign,
+    /// Samples one poll takes at most.
+    drain_max: usize,
     /// The publisher of the last sample received (its iceoryx2 id).
     last_publisher: Option<u128>,
     /// Publishers seen one after the other: a restarted peer opens a new
@@ -124,16 +148,55 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         self.publishers_seen
     }
 
-    /// Drains the subscriber and returns the first sample `accept` takes.
+    /// Takes only the samples of the peer's publishers (the node that
+    /// holds `peer`'s claim); the others are counted in [`Self::foreign`].
+    pub fn only_from(mut self, peer: PeerPublishers) -> Self {
+        self.peer = Some(peer);
+        self
+    }
+
+    /// Takes any publisher's samples again (a plant across a link: its
+    /// samples come from the link's relay, whose node holds no claim).
+    pub fn from_anyone(&mut self) {
+        self.peer = None;
+    }
+
+    /// What was set aside as not the peer's so far.
+    #[inline]
+    pub fn foreign(&self) -> Foreign {
+        Foreign {
+            publishers: self.verdicts.foreign,
+            ..self.foreign
+        }
+    }
+
+    /// Whether `publisher` is the peer's (any is, without a peer); not
+    /// while no process holds the peer's claim.
+    #[inline]
+    fn is_peers(&mut self, publisher: u128) -> bool {
+        match &self.peer {
+            None => true,
+            Some(peer) => self.verdicts.judge(peer, publisher) == Some(true),
+        }
+    }
+
+    /// Drains the subscriber and returns the first sample `accept` takes,
+    /// at most [`Self::drain_max`] samples a call: a publisher that floods
+    /// the service cannot keep a poll from returning, so the wait looks
+    /// at its deadline at least that often.
     #[inline]
     fn poll(&mut self, accept: &mut impl FnMut(&T) -> bool) -> Result<Option<T>, ()> {
-        loop {
+        for _ in 0..self.drain_max {
             match self.subscriber.receive() {
                 Ok(Some(sample)) => {
                     let value = *sample;
                     let publisher = sample.header().publisher_id().value();
                     drop(sample);
                     if self.last_publisher != Some(publisher) {
+                        if !self.is_peers(publisher) {
+                            self.foreign.samples += 1;
+                            continue;
+                        }
                         self.last_publisher = Some(publisher);
                         self.publishers_seen += 1;
                     }
@@ -146,6 +209,8 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                 Err(_) => return Err(()),
             }
         }
+        self.foreign.drains_cut += 1;
+        Ok(None)
     }
 
     /// Waits until `accept` takes a sample, `deadline_ns` passes
@@ -255,6 +320,10 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
                 .learner()
                 .filter(|_| strategy.resolved() == WaitStrategy::Hybrid),
             discarded: 0,
+            peer: None,
+            verdicts: Verdicts::default(),
+            foreign: Foreign::default(),
+            drain_max: MAX_PUBLISHERS,
             last_publisher: None,
             publishers_seen: 0,
             polled_at_ns: 0,
@@ -276,6 +345,10 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             hybrid: Hybrid::default(),
             learner: None,
             discarded: 0,
+            peer: None,
+            verdicts: Verdicts::default(),
+            foreign: Foreign::default(),
+            drain_max: buffer.max(1) * MAX_PUBLISHERS,
             last_publisher: None,
             publishers_seen: 0,
             polled_at_ns: 0,

@@ -233,10 +233,10 @@ impl Recorder<'_> {
         self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
         self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
         let c = &mut self.counts;
-        c.sensor.foreign = self.ports.sensor.foreign().0;
-        c.torque.foreign = self.ports.torque.foreign().0;
-        c.plant_state.foreign = self.ports.state.foreign().0;
-        c.telemetry.foreign = self.ports.telemetry.foreign().0;
+        c.sensor.foreign = self.ports.sensor.foreign();
+        c.torque.foreign = self.ports.torque.foreign();
+        c.plant_state.foreign = self.ports.state.foreign();
+        c.telemetry.foreign = self.ports.telemetry.foreign();
         Recorded {
             counts: self.counts,
             end,

@@ -92,9 +92,9 @@ impl<T: Payload> Tap<T> {
         self
     }
 
-    /// Samples set aside so far, and the publishers they came from.
-    pub fn foreign(&self) -> (u64, u64) {
-        (self.foreign.get(), self.verdicts.get().foreign)
+    /// Samples set aside so far.
+    pub fn foreign(&self) -> u64 {
+        self.foreign.get()
     }
 
     /// Whether a sample of `publisher` counts.
@@ -304,14 +304,6 @@ impl LoopTaps {
             telemetry,
             _node: node,
         })
-    }
-
-    /// Samples set aside as not the loop's, on the four taps.
-    pub fn foreign(&self) -> u64 {
-        self.sensor.foreign().0
-            + self.torque.foreign().0
-            + self.state.foreign().0
-            + self.telemetry.foreign().0
     }
 
     /// Whether a plant publishes the sensor samples.

@@ -17,7 +17,7 @@ use crate::channel::{Ipc, PeerPublishers, Verdicts, MAX_PUBLISHERS};
 /// polls a flood cut short: what a rogue publisher on the service did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Foreign {
-    /// Samples from publishers not of the node that holds the peer's
+    /// Samples from publishers not of the process that holds the peer's
     /// claim (or sent while no process held it): discarded unread.
     pub samples: u64,
     /// Those publishers, each counted once.
@@ -148,7 +148,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         self.publishers_seen
     }
 
-    /// Takes only the samples of the peer's publishers (the node that
+    /// Takes only the samples of the peer's publishers (the process that
     /// holds `peer`'s claim); the others are counted in [`Self::foreign`].
     pub fn only_from(mut self, peer: PeerPublishers) -> Self {
         self.peer = Some(peer);
@@ -156,7 +156,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     }
 
     /// Takes any publisher's samples again (a plant across a link: its
-    /// samples come from the link's relay, whose node holds no claim).
+    /// samples come from the link's relay, whose process holds no claim).
     pub fn from_anyone(&mut self) {
         self.peer = None;
     }

@@ -177,13 +177,10 @@ impl Gate<'_> {
 
     /// One step of each handshake whose socket has something to read.
     fn step_ready(&mut self) {
-        let ready: Vec<bool> = self.fds.iter().skip(1).map(|f| f.revents != 0).collect();
+        // `fds[i + 1]` is `pending[i]`'s, as `wait` laid them out.
         let pending = std::mem::take(&mut self.pending);
-        for (p, ready) in pending
-            .into_iter()
-            .zip(ready.into_iter().chain(std::iter::repeat(false)))
-        {
-            if ready {
+        for (i, p) in pending.into_iter().enumerate() {
+            if self.fds.get(i + 1).is_some_and(|f| f.revents != 0) {
                 self.settle(step(p.mid.handshake(), p.since, p.chosen));
             } else {
                 self.pending.push_back(p);

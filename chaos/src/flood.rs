@@ -116,6 +116,10 @@ pub struct Flooded {
     pub publishers: u64,
     /// Samples it took and held.
     pub held: u64,
+    /// Publishers it asked for and was refused: the service had no slot
+    /// for it (no link slots, `channel::LINK_SLOTS_VAR`).
+    #[serde(default)]
+    pub refused: u64,
 }
 
 /// Runs a rogue on `service` of `prefix` for `duration`, or until a stop
@@ -157,17 +161,24 @@ fn run<T: Forge>(
     let going = || Instant::now() < until && !common::rt::stop_requested();
     match mode {
         Mode::Flood => {
-            let publisher = channel::publisher(&service)?;
-            done.publishers = 1;
-            let own = publisher.id().value();
+            // Refused while the service has no free slot: it asks again
+            // each millisecond, and floods once one frees.
+            let mut publisher = None;
             while going() {
+                let Some(p) = publisher.as_ref() else {
+                    match open_publisher(&service, &mut done) {
+                        Some(p) => publisher = Some(p),
+                        None => std::thread::sleep(Duration::from_millis(1)),
+                    }
+                    continue;
+                };
+                let own = p.id().value();
                 while let Ok(Some(s)) = eyes.receive() {
                     if s.header().publisher_id().value() != own {
                         latest = latest.max(s.seq());
                     }
                 }
-                if channel::publish(&publisher, T::forged(latest + 1, common::rt::now_ns())).is_ok()
-                {
+                if channel::publish(p, T::forged(latest + 1, common::rt::now_ns())).is_ok() {
                     done.sent += 1;
                 }
             }
@@ -187,10 +198,9 @@ fn run<T: Forge>(
                 while let Ok(Some(s)) = eyes.receive() {
                     latest = latest.max(s.seq());
                 }
-                let Ok(publisher) = channel::publisher(&service) else {
+                let Some(publisher) = open_publisher(&service, &mut done) else {
                     continue;
                 };
-                done.publishers += 1;
                 if channel::publish(&publisher, T::forged(latest + 1, common::rt::now_ns())).is_ok()
                 {
                     done.sent += 1;
@@ -199,4 +209,21 @@ fn run<T: Forge>(
         }
     }
     Ok(done)
+}
+
+/// A publisher on `service`, counted as opened or refused.
+fn open_publisher<T: Forge>(
+    service: &channel::PubSubFactory<channel::Ipc, T, ()>,
+    done: &mut Flooded,
+) -> Option<channel::Publisher<channel::Ipc, T, ()>> {
+    match channel::publisher(service) {
+        Ok(p) => {
+            done.publishers += 1;
+            Some(p)
+        }
+        Err(_) => {
+            done.refused += 1;
+            None
+        }
+    }
 }

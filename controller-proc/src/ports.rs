@@ -44,9 +44,16 @@ pub fn open(prefix: &str, strategy: WaitStrategy, hybrid: Hybrid) -> Result<Port
     let svc = LoopServices::open(Role::Controller, prefix, |n| &n.telemetry)?;
     let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
     let (node, names) = (&svc.node, &svc.names);
+    let senders = (|| {
+        Ok((
+            Sender::open(node, &svc.torque, &names.torque_event, strategy)?,
+            Sender::plain(&telemetry)?,
+        ))
+    })();
+    let (torque, telemetry) = senders.map_err(|e| svc.second_of_role(e))?;
     let cycle = CyclePorts {
-        torque: Sender::open(node, &svc.torque, &names.torque_event, strategy)?,
-        telemetry: Sender::plain(&telemetry)?,
+        torque,
+        telemetry,
         // Only the plant's samples: any process of the same user may
         // publish on sensor (docs/reliability.md §12).
         sensor: Receiver::open(node, &svc.sensor, &names.sensor_event, strategy, hybrid)?

@@ -7,6 +7,7 @@ the Rust crate). Timestamps are CLOCK_MONOTONIC nanoseconds.
 """
 
 import ctypes
+import os
 import time
 
 import iceoryx2 as iox2
@@ -46,9 +47,32 @@ def miss_cause(flags: int):
     return CAUSE_NAMES.get(code, f"unknown({code})")
 
 # QoS every peer opens the services with (docs/wire-contract.md, "QoS").
-# Four publishers: the loop's own and the relays of up to three iceoryx2
-# links; one plant and one controller per prefix is the claim's job.
-MAX_PUBLISHERS = 4
+# Publishers: the loop's own one, and room for the relays of as many
+# iceoryx2 links as FLEXJOINT_LINK_SLOTS says (0 to 3; unset, none: no
+# other process can publish there). One plant and one controller per
+# prefix is the claim's job.
+LINK_SLOTS_VAR = "FLEXJOINT_LINK_SLOTS"
+MAX_LINK_SLOTS = 3
+
+
+def link_slots() -> int:
+    """The relay slots FLEXJOINT_LINK_SLOTS asks for, or exit naming it."""
+    text = os.environ.get(LINK_SLOTS_VAR)
+    if text is None:
+        return 0
+    try:
+        n = int(text.strip())
+    except ValueError:
+        n = -1
+    if not 0 <= n <= MAX_LINK_SLOTS:
+        raise SystemExit(
+            f"error: {LINK_SLOTS_VAR}='{text}': must be a number of iceoryx2 "
+            f"link relays from 0 to {MAX_LINK_SLOTS}"
+        )
+    return n
+
+
+MAX_PUBLISHERS = 1 + link_slots()
 MAX_SUBSCRIBERS = 8
 MAX_NODES = 16
 LOOP_MAX_BUFFER = 64

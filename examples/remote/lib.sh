@@ -2,6 +2,11 @@
 # both do to run the two tunnels of examples/remote on one machine. Needs
 # $ex (this folder). `name` prefixes the messages.
 
+# Room for one link's relay on each data service, in every process of the
+# loop (unset, a service admits the loop's own publisher only and the
+# tunnel could bridge nothing a loop process made: docs/remote.md).
+export FLEXJOINT_LINK_SLOTS=${FLEXJOINT_LINK_SLOTS:-1}
+
 # Exits 2 unless `iox2 link tunnel zenoh` 0.10.0 is installed.
 need_tunnel() {
   local name=$1 v

@@ -49,9 +49,16 @@ pub fn open(prefix: &str, strategy: WaitStrategy, hybrid: Hybrid) -> Result<Port
     let state = svc.observation::<PlantState>(|n| &n.plant_state)?;
     let telemetry = svc.observation::<Telemetry>(|n| &n.telemetry)?;
     let (node, names) = (&svc.node, &svc.names);
+    let senders = (|| {
+        Ok((
+            Sender::open(node, &svc.sensor, &names.sensor_event, strategy)?,
+            Sender::plain(&state)?,
+        ))
+    })();
+    let (sensor, state) = senders.map_err(|e| svc.second_of_role(e))?;
     let cycle = CyclePorts {
-        sensor: Sender::open(node, &svc.sensor, &names.sensor_event, strategy)?,
-        state: Sender::plain(&state)?,
+        sensor,
+        state,
         // Only the controller's samples: any process of the same user may
         // publish on these services (docs/reliability.md §12).
         torque: Receiver::open(node, &svc.torque, &names.torque_event, strategy, hybrid)?

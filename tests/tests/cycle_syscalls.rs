@@ -208,6 +208,12 @@ fn reports(dir: &Path) -> (PlantReport, ControllerReport) {
 }
 
 fn check_run(wait: &'static str, churn: bool, dir: &Path) -> (SyscallTally, SyscallTally) {
+    check_run_as(wait, [churn, churn], dir)
+}
+
+/// [`check_run`] with peers joining the plant's side, the controller's,
+/// or both (`churn`: plant, controller).
+fn check_run_as(wait: &'static str, churn: [bool; 2], dir: &Path) -> (SyscallTally, SyscallTally) {
     let (plant, controller) = reports(dir);
     let slice = |h: Option<&common::rt::nap::HybridReport>| h.map_or(0, |h| h.sleep_slice_ns);
     let wait = &Wait {
@@ -222,8 +228,8 @@ fn check_run(wait: &'static str, churn: bool, dir: &Path) -> (SyscallTally, Sysc
     let p = plant.syscalls.expect("plant.json has the audit");
     let c = controller.syscalls.expect("controller.json has the audit");
     assert_eq!(p.cycles, measured, "the plant audits every measured cycle");
-    check_tally(Role::Plant, wait, churn, &p, measured);
-    check_tally(Role::Controller, wait, churn, &c, measured);
+    check_tally(Role::Plant, wait, churn[0], &p, measured);
+    check_tally(Role::Controller, wait, churn[1], &c, measured);
     (p, c)
 }
 
@@ -315,5 +321,91 @@ fn peers_joining_and_leaving_cost_their_cycles_their_connections_only() {
     assert!(
         calls(&p, "unlink") >= 1,
         "plant: no connection torn down: {p:?}"
+    );
+}
+
+/// A rogue churning publishers on sensor (`bench chaos-flood --mode
+/// churn`) for 1.5 s of an audited 3 s loop, the data services made with
+/// `slots` link slots: the controller's tally (every cycle of it checked
+/// to make its wait's calls only, unless `joins`), and what the rogue said.
+fn controller_beside_a_churn(slots: &str, joins: bool) -> (SyscallTally, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("test-syscalls-churn{slots}-{}", std::process::id());
+    let mut args = vec!["--prefix", &prefix, "--duration", "3"];
+    args.extend(AUDIT);
+    let pair = Command::new(bin("bench"))
+        .args(["pair", "--json", "--out"])
+        .arg(dir.path())
+        .args(&args)
+        .env(common::channel::LINK_SLOTS_VAR, slots)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Opened, not made, until the plant has made it with the slots asked
+    // for (an observer that made it first would make it with none).
+    integration_tests::wait_for_ports::<common::msg::PlantState>(
+        &common::channel::ServiceNames::new(&prefix)
+            .unwrap()
+            .plant_state,
+        "the plant's publisher",
+        Duration::from_secs(30),
+        |publishers, _| publishers >= 1,
+    );
+    wait_for_plant_state(
+        &prefix,
+        "the loop past warm-up",
+        Duration::from_secs(30),
+        |p| p.seq >= 800,
+    );
+    let rogue = Command::new(bin("bench"))
+        .args(["chaos-flood", "--prefix", &prefix, "--service", "sensor"])
+        .args(["--mode", "churn", "--seconds", "1.5"])
+        .output()
+        .unwrap();
+    assert!(
+        rogue.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rogue.stderr)
+    );
+    let out = pair.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let said = serde_json::from_slice(&rogue.stdout).unwrap();
+    if joins {
+        // Connections to publishers made and unmade in the receiver's
+        // cycle are not the shapes `check_cycle` knows (a subscriber's
+        // joining): only their presence is checked.
+        let (_, c) = reports(dir.path());
+        return (c.syscalls.expect("controller.json has the audit"), said);
+    }
+    // The rogue's own subscriber (it reads the seq to forge) joins the
+    // plant's side.
+    let (_, c) = check_run_as("auto", [true, false], dir.path());
+    (c, said)
+}
+
+/// With no free publisher slot (the default) a churning rogue is refused
+/// before it has a publisher, and every cycle of the controller makes
+/// only its wait's calls; with room for links the same rogue makes the
+/// controller's `receive()` connect to its publishers in the cycle.
+#[test]
+fn a_churned_publisher_costs_the_cycle_no_syscall_unless_the_service_has_room_for_it() {
+    let _one = integration_tests::one_loop();
+    let (_, said) = controller_beside_a_churn("0", false);
+    assert!(
+        said["publishers"] == 0 && said["refused"].as_u64().unwrap() > 0,
+        "{said}"
+    );
+    let (open, said) = controller_beside_a_churn("3", true);
+    assert!(said["publishers"].as_u64().unwrap() > 1, "{said}");
+    let connected = open.per_cycle.get("openat").map_or(0, |o| o.calls);
+    assert!(
+        connected >= 1,
+        "with room for the rogue, no connection in the controller's cycle: {:?}",
+        open.per_cycle
     );
 }

@@ -115,9 +115,14 @@ fn link_ready(prefix: &str) {
     assert!(out.status.success(), "bench link-ready: {}", stderr(&out));
 }
 
+/// Room for one link's relay on every data service a process makes
+/// (docs/remote.md): unset, the tunnel could bridge none of them.
+const LINK_SLOTS: (&str, &str) = (common::channel::LINK_SLOTS_VAR, "1");
+
 fn spawn(exe: &str, cwd: &Path, args: &[&str]) -> Child {
     Command::new(bin(exe))
         .args(args)
+        .env(LINK_SLOTS.0, LINK_SLOTS.1)
         .current_dir(cwd)
         .stderr(Stdio::piped())
         .spawn()
@@ -199,6 +204,7 @@ impl LoggersOnB {
             .arg(integration_tests::python_example("logger.py"))
             .args(["--prefix", prefix, "--every", "0", "--wait-for-loop", "60"])
             .args(["--csv", &csv("remote-py.csv")])
+            .env(LINK_SLOTS.0, LINK_SLOTS.1)
             .current_dir(domain_b())
             .stderr(Stdio::piped())
             .spawn()

@@ -7,14 +7,19 @@
 //! relays). The loop must take none of it for its own: every forged
 //! sample set aside and counted in each process's report, no restart
 //! seen where there was none, nothing forged in what the logger wrote or
-//! the plant applied. The misses beside them, with --rt, are a benchmark
+//! the plant applied. That is the defence where a deployment leaves room
+//! for iceoryx2 links' relays (`FLEXJOINT_LINK_SLOTS`); by default a
+//! data service admits the loop's one publisher and the rogues are
+//! refused theirs. The misses beside them, with --rt, are a benchmark
 //! (docs/reliability.md §12), not asserted here.
 
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use flexjoint_launch::{Launch, LoopSpec};
 use integration_tests::{bin, read_logger_rows};
+
+use common::channel::LINK_SLOTS_VAR;
+use common::report::PairSummary;
 
 fn rogue(prefix: &str, service: &str, mode: &str, seconds: f64) -> Child {
     Command::new(bin("bench"))
@@ -45,25 +50,36 @@ fn did(child: Child) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-#[test]
-fn forged_samples_on_every_service_are_set_aside_counted_and_reach_nothing() {
+/// `bench pair --logger` for 5 s with `slots` link slots (None: the
+/// variable unset, the default), and the six rogues of the module's doc
+/// from 1.5 s in for 2 s: what each rogue said it did, and the summary.
+fn loop_beside_rogues(
+    tag: &str,
+    slots: Option<&str>,
+) -> (Vec<serde_json::Value>, PairSummary, tempfile::TempDir) {
     let _one = integration_tests::one_loop();
     let dir = tempfile::tempdir().unwrap();
-    let mut spec = LoopSpec {
-        prefix: format!("test-rogue-peers-{}", std::process::id()),
-        warmup_cycles: 0,
-        ..LoopSpec::default()
-    };
-    spec.scenario.sim.duration = 5.0;
-    let prefix = spec.prefix.clone();
-    let run = Launch::new(spec)
-        .out(dir.path())
-        .logger(true)
-        .start()
-        .unwrap();
+    let prefix = format!("test-rogue-{tag}-{}", std::process::id());
+    let mut pair = Command::new(bin("bench"));
+    pair.args([
+        "pair",
+        "--prefix",
+        &prefix,
+        "--duration",
+        "5",
+        "--warmup-cycles",
+        "0",
+    ])
+    .args(["--logger", "--json", "--out"])
+    .arg(dir.path())
+    .env_remove(LINK_SLOTS_VAR)
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    if let Some(n) = slots {
+        pair.env(LINK_SLOTS_VAR, n);
+    }
+    let pair = pair.spawn().unwrap();
     std::thread::sleep(Duration::from_millis(1500));
-    // At nice 19 beside the loop, as chaos-load is not: the point is what
-    // their samples do, not the CPU they take.
     let rogues: Vec<Child> = [
         ("sensor", "flood"),
         ("torque", "flood"),
@@ -76,8 +92,19 @@ fn forged_samples_on_every_service_are_set_aside_counted_and_reach_nothing() {
     .map(|(service, mode)| rogue(&prefix, service, mode, 2.0))
     .collect();
     let said: Vec<serde_json::Value> = rogues.into_iter().map(did).collect();
-    let done = run.wait(&mut |_| {});
-    let summary = done.summary.as_ref().unwrap_or_else(|e| panic!("{e:?}"));
+    let out = pair.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = PairSummary::read(&dir.path().join(common::report::PAIR_SUMMARY)).unwrap();
+    (said, summary, dir)
+}
+
+#[test]
+fn forged_samples_on_every_service_are_set_aside_counted_and_reach_nothing() {
+    let (said, summary, dir) = loop_beside_rogues("slots", Some("3"));
     for s in &said[..5] {
         assert!(s["sent"].as_u64().unwrap() > 0, "{said:?}");
     }
@@ -108,7 +135,50 @@ fn forged_samples_on_every_service_are_set_aside_counted_and_reach_nothing() {
         "{:?}",
         plant.foreign_telemetry
     );
-    // No rogue was taken for a restarted peer.
+    no_restart_and_nothing_applied(&summary);
+    nothing_forged_in_the_logger(
+        summary.logger.as_ref().unwrap(),
+        &dir.path().join("logger.csv"),
+        true,
+    );
+}
+
+/// The default: no slot for anyone but the loop's own publisher, so every
+/// rogue publisher is refused (over and over: a flood asks again each
+/// millisecond, a churn as fast as it can) and nothing forged arrives.
+#[test]
+fn without_link_slots_no_rogue_gets_a_publisher_on_the_loops_services() {
+    let (said, summary, dir) = loop_beside_rogues("closed", None);
+    for s in &said[..5] {
+        assert_eq!(
+            (s["sent"].as_u64(), s["publishers"].as_u64()),
+            (Some(0), Some(0)),
+            "a rogue published: {said:?}"
+        );
+        assert!(s["refused"].as_u64().unwrap() > 0, "{said:?}");
+    }
+    // The hoarder is a subscriber: a subscriber has room (loggers, views).
+    assert!(said[5]["held"].as_u64().unwrap() > 0, "{said:?}");
+    let (plant, controller) = (&summary.plant, summary.controller.as_ref().unwrap());
+    assert_eq!(
+        (
+            controller.foreign_sensors.samples,
+            plant.foreign_torques.samples,
+            plant.foreign_telemetry.samples
+        ),
+        (0, 0, 0)
+    );
+    no_restart_and_nothing_applied(&summary);
+    nothing_forged_in_the_logger(
+        summary.logger.as_ref().unwrap(),
+        &dir.path().join("logger.csv"),
+        false,
+    );
+}
+
+/// No rogue was taken for a restarted peer, nor its torque applied.
+fn no_restart_and_nothing_applied(summary: &PairSummary) {
+    let (plant, controller) = (&summary.plant, summary.controller.as_ref().unwrap());
     assert_eq!(
         (controller.plant_episodes, plant.controller_episodes),
         (1, 1)
@@ -117,21 +187,22 @@ fn forged_samples_on_every_service_are_set_aside_counted_and_reach_nothing() {
         plant.torque_rejections.saturated, 0,
         "a forged torque of 1000 N·m was applied"
     );
-    nothing_forged_in_the_logger(
-        summary.logger.as_ref().unwrap(),
-        &dir.path().join("logger.csv"),
-    );
 }
 
-/// Every stream's forged samples counted, and none of them in a row.
-fn nothing_forged_in_the_logger(logger: &common::report::LoggerReport, csv: &std::path::Path) {
+/// Every stream's forged samples counted (`sent`: there were some), and
+/// none of them in a row.
+fn nothing_forged_in_the_logger(
+    logger: &common::report::LoggerReport,
+    csv: &std::path::Path,
+    sent: bool,
+) {
     for (name, s) in [
         ("sensor", &logger.sensor),
         ("torque", &logger.torque),
         ("plant-state", &logger.plant_state),
         ("telemetry", &logger.telemetry),
     ] {
-        assert!(s.foreign > 0, "the logger's {name}: {s:?}");
+        assert_eq!(s.foreign > 0, sent, "the logger's {name}: {s:?}");
     }
     let rows = read_logger_rows(csv);
     assert!(rows.len() >= 4900, "{} rows", rows.len());
@@ -163,7 +234,9 @@ fn a_wait_beside_a_flooding_rogue_ends_at_its_deadline_and_takes_only_the_plants
     // The rogue spins a core for 3 s: no loop of another test beside it.
     let _one = integration_tests::one_loop();
     let prefix = format!("test-rogue-wait-{}", std::process::id());
-    let plant = LoopServices::open(Role::Plant, &prefix, |n| &n.plant_state).unwrap();
+    // Room for the rogue: a deployment with iceoryx2 links.
+    let plant =
+        LoopServices::open_with_link_slots(Role::Plant, &prefix, |n| &n.plant_state, 3).unwrap();
     let plant_out = channel::publisher(&plant.sensor).unwrap();
     let _claim = plant.claim().unwrap();
     let ctl = LoopServices::open(Role::Controller, &prefix, |n| &n.telemetry).unwrap();

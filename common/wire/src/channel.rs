@@ -32,12 +32,40 @@ pub const OBSERVER_BUFFER: usize = 1024;
 pub const LOOP_MAX_BUFFER: usize = 64;
 pub const MAX_SUBSCRIBERS: usize = 8;
 pub const MAX_NODES: usize = 16;
-/// Publishers a data service admits: the loop's own one and the relays of
-/// up to three iceoryx2 links (`iox2 link tunnel`, one per remote domain),
-/// each of which opens a publisher and a subscriber on every service it
-/// bridges. One plant and one controller per prefix is guarded by
-/// [`claim`], not by this number.
-pub const MAX_PUBLISHERS: usize = 4;
+/// The environment variable that leaves room on every data service for
+/// the relay publishers of iceoryx2 links (`iox2 link tunnel`, one per
+/// remote domain, each opening a publisher and a subscriber on every
+/// service it bridges). Unset, a data service admits its one publisher
+/// and no other: a process of the same user can then neither forge a
+/// sample nor make the loop's `receive()` map a new publisher's segment
+/// in its cycle (a publisher churned at full speed cost hundreds of
+/// misses a 12 s run, docs/reliability.md §12). A deployment setting, not
+/// a flag, because every process of the loop on a machine must agree (the
+/// first to create a service sets its size) and spawned ones inherit it.
+pub const LINK_SLOTS_VAR: &str = "FLEXJOINT_LINK_SLOTS";
+/// Most relays [`LINK_SLOTS_VAR`] may ask room for.
+pub const MAX_LINK_SLOTS: usize = 3;
+/// Most publishers a data service may admit: the loop's own one and
+/// [`MAX_LINK_SLOTS`] relays. One plant and one controller per prefix is
+/// guarded by [`claim`], not by this number.
+pub const MAX_PUBLISHERS: usize = 1 + MAX_LINK_SLOTS;
+
+/// The relay slots [`LINK_SLOTS_VAR`] asks for (0 when unset), or why its
+/// value is not one.
+pub fn link_slots() -> Result<usize, ChannelError> {
+    parse_link_slots(std::env::var_os(LINK_SLOTS_VAR).as_deref())
+}
+
+fn parse_link_slots(value: Option<&std::ffi::OsStr>) -> Result<usize, ChannelError> {
+    let Some(value) = value else { return Ok(0) };
+    let text = value.to_string_lossy();
+    match text.trim().parse::<usize>() {
+        Ok(n) if n <= MAX_LINK_SLOTS => Ok(n),
+        _ => Err(ChannelError::LinkSlots {
+            value: text.into_owned(),
+        }),
+    }
+}
 
 /// Why a channel could not be opened.
 #[derive(Debug, thiserror::Error)]
@@ -70,6 +98,19 @@ pub enum ChannelError {
         #[source]
         source: Cause,
     },
+    #[error("{LINK_SLOTS_VAR}='{value}': must be a number of iceoryx2 link relays from 0 to {MAX_LINK_SLOTS}")]
+    LinkSlots { value: String },
+    /// A data service made with fewer publisher slots than this process asks.
+    #[error("service '{service}' was made with room for {made} link relays, this process asks for {asked} ({LINK_SLOTS_VAR}): start every process of the loop with the same {LINK_SLOTS_VAR}, or stop them all so the service goes")]
+    FewerLinkSlots {
+        service: String,
+        made: usize,
+        asked: usize,
+    },
+    /// A publisher slot of a data service is taken by a process that is
+    /// not of the loop.
+    #[error("service '{service}': its {slots} publisher slot(s) are taken (`iox2 service details {service}` lists who holds them); a loop process started twice, or a process that is not of the loop; for iceoryx2 links set {LINK_SLOTS_VAR} in every process of the loop")]
+    PublisherSlotsTaken { service: String, slots: usize },
     /// iceoryx2 could not list its nodes (or services) under its root.
     #[error("cannot list the iceoryx2 {what} under {root}: {source:?}")]
     List {
@@ -402,10 +443,10 @@ impl PeerClaim {
 }
 
 /// Which publishers of the loop's services are the peer's: those of the
-/// process that holds the peer's claim on this machine. Any process of the same
-/// user may open a publisher on the loop's services (iceoryx2 admits
-/// [`MAX_PUBLISHERS`], for links' relays); only the claim says which one
-/// is the plant or the controller.
+/// process that holds the peer's claim on this machine. Where a service
+/// has room for links' relays ([`LINK_SLOTS_VAR`]), any process of the
+/// same user may take a slot and publish; only the claim says which
+/// publisher is the plant or the controller.
 pub struct PeerPublishers {
     claim: PubSubFactory<Ipc, crate::msg::Owner, ()>,
 }
@@ -487,24 +528,58 @@ pub fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
     name: &ServiceName,
     kind: Kind,
 ) -> Result<PubSubFactory<Ipc, T, ()>, ChannelError> {
+    pubsub_with_slots(node, name, kind, link_slots()?)
+}
+
+fn pubsub_with_slots<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+    kind: Kind,
+    slots: usize,
+) -> Result<PubSubFactory<Ipc, T, ()>, ChannelError> {
     let max_buffer = match kind {
         Kind::Loop => LOOP_MAX_BUFFER,
         Kind::Observation => OBSERVER_BUFFER,
     };
-    node.service_builder(name)
+    let opened = node
+        .service_builder(name)
         .publish_subscribe::<T>()
-        .max_publishers(MAX_PUBLISHERS)
+        .max_publishers(1 + slots)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .history_size(0)
         .subscriber_max_buffer_size(max_buffer)
         .subscriber_max_borrowed_samples(2)
         .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(service_error(
+        .open_or_create();
+    use iceoryx2::service::builder::publish_subscribe::{
+        PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+    };
+    match opened {
+        Ok(service) => Ok(service),
+        Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            PublishSubscribeOpenError::DoesNotSupportRequestedAmountOfPublishers,
+        )) => Err(ChannelError::FewerLinkSlots {
+            service: name.to_string(),
+            made: made_slots::<T>(node, name),
+            asked: slots,
+        }),
+        Err(e) => Err(service_error(
             name,
             "cannot open or create the publish-subscribe service",
-        ))
+        )(e)),
+    }
+}
+
+/// The link relay slots an existing service of `name` was made with.
+fn made_slots<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &ServiceName,
+) -> usize {
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .open()
+        .map_or(0, |s| s.static_config().max_publishers().saturating_sub(1))
 }
 
 /// Opens (or creates) a request-response service of `Req` and `Resp`
@@ -561,11 +636,20 @@ pub fn subscribers<T: std::fmt::Debug + ZeroCopySend + 'static>(
 pub fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
     service: &PubSubFactory<Ipc, T, ()>,
 ) -> Result<Publisher<Ipc, T, ()>, ChannelError> {
+    use iceoryx2::port::publisher::PublisherCreateError;
     service
         .publisher_builder()
         .max_loaned_samples(2)
         .create()
-        .map_err(service_error(service.name(), "cannot create the publisher"))
+        .map_err(|e| match e {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                ChannelError::PublisherSlotsTaken {
+                    service: service.name().to_string(),
+                    slots: service.static_config().max_publishers(),
+                }
+            }
+            e => service_error(service.name(), "cannot create the publisher")(e),
+        })
 }
 
 /// A subscriber holding at most `buffer` samples (1 on the loop: latest wins).
@@ -629,6 +713,18 @@ impl LoopServices {
         prefix: &str,
         observation: fn(&ServiceNames) -> &ServiceName,
     ) -> Result<Self, ChannelError> {
+        Self::open_with_link_slots(role, prefix, observation, link_slots()?)
+    }
+
+    /// [`LoopServices::open`] with room for `slots` link relays on the
+    /// two services, whatever [`LINK_SLOTS_VAR`] says (a test that needs
+    /// a rogue's publisher beside the loop's).
+    pub fn open_with_link_slots(
+        role: Role,
+        prefix: &str,
+        observation: fn(&ServiceNames) -> &ServiceName,
+        slots: usize,
+    ) -> Result<Self, ChannelError> {
         let names = ServiceNames::new(prefix)?;
         let node = node_for(
             role.name(),
@@ -636,8 +732,8 @@ impl LoopServices {
         )?;
         Ok(Self {
             role,
-            sensor: pubsub(&node, &names.sensor, Kind::Loop)?,
-            torque: pubsub(&node, &names.torque, Kind::Loop)?,
+            sensor: pubsub_with_slots(&node, &names.sensor, Kind::Loop, slots)?,
+            torque: pubsub_with_slots(&node, &names.torque, Kind::Loop, slots)?,
             node,
             names,
         })
@@ -653,6 +749,27 @@ impl LoopServices {
         Ok(PeerClaim {
             service: owner_service(&self.node, &self.names, self.role.peer())?,
         })
+    }
+
+    /// `e`, or, when it is a publisher slot taken while another process
+    /// holds this process's own role's claim, the refusal of a second
+    /// plant or controller ([`ChannelError::Claimed`]): with no link slots
+    /// a second one is refused its publisher before it gets to the claim.
+    pub fn second_of_role(&self, e: ChannelError) -> ChannelError {
+        let ChannelError::PublisherSlotsTaken { .. } = e else {
+            return e;
+        };
+        let held = owner_service(&self.node, &self.names, self.role)
+            .is_ok_and(|s| s.dynamic_config().number_of_publishers() >= 1);
+        if !held {
+            return e;
+        }
+        ChannelError::Claimed {
+            role: self.role,
+            prefix: self.names.prefix.clone(),
+            service: self.names.owner(self.role).to_string(),
+            source: Box::new(e),
+        }
     }
 
     /// The publishers that are the peer's.
@@ -761,5 +878,52 @@ mod tests {
                 "{bad:?}: {e}"
             );
         }
+    }
+
+    #[test]
+    fn link_slots_are_a_small_number_or_refused_by_name() {
+        use std::ffi::OsStr;
+        assert_eq!(parse_link_slots(None).unwrap(), 0);
+        assert_eq!(parse_link_slots(Some(OsStr::new("2"))).unwrap(), 2);
+        assert_eq!(parse_link_slots(Some(OsStr::new(" 3 "))).unwrap(), 3);
+        for bad in ["4", "-1", "one", ""] {
+            let e = parse_link_slots(Some(OsStr::new(bad)))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.starts_with(&format!("{LINK_SLOTS_VAR}='{bad}'")) && e.contains("0 to 3"),
+                "{bad:?}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_data_service_admits_its_publisher_and_the_link_slots_asked_no_more() {
+        let node = node("test-slots").unwrap();
+        let closed = service_name(&format!("test-slots-{}", std::process::id()), "closed").unwrap();
+        let open = service_name(&format!("test-slots-{}", std::process::id()), "open").unwrap();
+        let s0 =
+            pubsub_with_slots::<crate::msg::SensorSample>(&node, &closed, Kind::Loop, 0).unwrap();
+        let _ours = publisher(&s0).unwrap();
+        let e = publisher(&s0).err().unwrap().to_string();
+        assert!(
+            e.contains("publisher slot(s) are taken") && e.contains(LINK_SLOTS_VAR),
+            "{e}"
+        );
+        // A process asking for more room than the service was made with.
+        let e = pubsub_with_slots::<crate::msg::SensorSample>(&node, &closed, Kind::Loop, 2)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("room for 0 link relays") && e.contains("asks for 2"),
+            "{e}"
+        );
+        // Asking for less than there is opens it.
+        let s1 =
+            pubsub_with_slots::<crate::msg::SensorSample>(&node, &open, Kind::Loop, 1).unwrap();
+        pubsub_with_slots::<crate::msg::SensorSample>(&node, &open, Kind::Loop, 0).unwrap();
+        let (_a, _b) = (publisher(&s1).unwrap(), publisher(&s1).unwrap());
+        assert!(publisher(&s1).is_err());
     }
 }

@@ -73,6 +73,20 @@ impl Domain {
         })
     }
 
+    /// The publishers `service` admits here beside the loop's own one (its
+    /// room for links' relays, `channel::LINK_SLOTS_VAR`); `None` while it
+    /// does not exist.
+    pub fn relay_room(&self, service: &ServiceName) -> Option<usize> {
+        let details = Ipc::details(service, &self.0, MessagingPattern::PublishSubscribe).ok()??;
+        Some(
+            details
+                .static_details
+                .publish_subscribe()
+                .max_publishers()
+                .saturating_sub(1),
+        )
+    }
+
     fn node(&self, name: &str) -> Result<Node<Ipc>, ChannelError> {
         NodeBuilder::new()
             .name(&NodeName::new(name).expect("a valid node name"))

@@ -77,9 +77,15 @@ pub fn run(args: &ReadyArgs) -> Result<(), Failure> {
                     config.prefix()
                 ),
                 within_s: args.within,
-                why: format!(
-                    "{why}: are the tunnels running with --allow for it (docs/remote.md)?"
-                )
+                why: match config.relay_room(service) {
+                    Some(0) => format!(
+                        "{why}: it was made with room for no link relay: start every process of the loop with {}=1 (docs/remote.md)",
+                        channel::LINK_SLOTS_VAR
+                    ),
+                    _ => format!(
+                        "{why}: are the tunnels running with --allow for it (docs/remote.md)?"
+                    ),
+                }
                 .into(),
             })?;
         }

@@ -318,8 +318,12 @@ fn peers_joining_and_leaving_cost_their_cycles_their_connections_only() {
             "{who}: no connection set up in the cycle: {t:?}"
         );
     }
+    // Torn down: unmapped. Whether the plant or the leaving subscriber
+    // removes the connection's file (`unlink`) is a race `check_cycle`
+    // allows either way (a fresh-clone CI run of 415c954 saw the
+    // subscriber win: `munmap` and `close` alone).
     assert!(
-        calls(&p, "unlink") >= 1,
+        calls(&p, "munmap") >= 1,
         "plant: no connection torn down: {p:?}"
     );
 }

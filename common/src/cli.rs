@@ -114,6 +114,11 @@ pub struct ParamArgs {
     /// λ-modification of θ and η: on or off (off freezes the gains).
     #[arg(long, value_parser = parse_on_off)]
     pub adapt: Option<bool>,
+    /// The controller law: paper (the default), paper-frozen-gains,
+    /// paper-no-sliding, pd-gravity, lqg or adrc (a baseline's gains in
+    /// --config's [controller.<law>], designed on the model where unset).
+    #[arg(long, value_parser = |s: &str| s.parse::<crate::law::LawKind>())]
+    pub law: Option<crate::law::LawKind>,
     /// Reference: cosine (1 + cos 2t), step or chirp.
     #[arg(long, value_parser = parse_reference)]
     pub reference: Option<Reference>,
@@ -178,6 +183,9 @@ impl ParamArgs {
         }
         if let Some(r) = self.reference {
             cfg.reference = r;
+        }
+        if let Some(law) = self.law {
+            cfg.controller.law = law;
         }
         cfg.faults.extend(self.fault.iter().copied());
         cfg.validate()?;

@@ -25,8 +25,8 @@ pub mod cli;
 pub mod spec;
 
 pub use flexjoint_control::{
-    adapt, arm, compare, config, controller, design, fault, guard, integrate, mjcf, model, names,
-    observer, quantile, reference, robust, sim, step, switching, transform, watchdog, Vec4,
+    adapt, arm, compare, config, controller, design, fault, guard, integrate, law, mjcf, model,
+    names, observer, quantile, reference, robust, sim, step, switching, transform, watchdog, Vec4,
 };
 pub use flexjoint_report as report;
 pub use flexjoint_rt::{alloc_count, clock, say, stats};

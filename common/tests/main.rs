@@ -6,5 +6,6 @@
 mod closed_loop;
 mod faults;
 mod iceoryx2_imports;
+mod laws;
 mod layers;
 mod wire_contract;

@@ -55,3 +55,21 @@ fn step_and_plant_allocate_nothing() {
         );
     }
 }
+
+#[test]
+fn every_laws_step_allocates_nothing() {
+    for (name, law) in common::law::LAWS {
+        let mut cfg = Config::default();
+        cfg.controller.law = law;
+        let mut oc = cfg.build_law().unwrap();
+        let mut plant = cfg.build_plant();
+        let period = oc.period();
+        let n = count_in(|| {
+            for k in 0..20_000u64 {
+                let out = oc.step(k as f64 * period, plant.output());
+                plant.step(out.u, period);
+            }
+        });
+        assert_eq!(n, 0, "{name}: {n} allocations in the cycle");
+    }
+}

@@ -15,53 +15,67 @@ use integration_tests::{answered_at_or_after, bin, pair, signal, wait_for_plant_
 fn a_lockstep_loop_equals_the_offline_simulation_bit_for_bit() {
     let _one = integration_tests::one_loop();
     for wait in ["spin", "hybrid", "event"] {
-        let run = pair(
-            &format!("lockstep-{wait}"),
-            &[
-                "--lockstep",
-                "--wait",
-                wait,
-                "--rate",
-                "1000",
-                "--duration",
-                "1",
-            ],
-        );
-        assert!(run.ok, "{wait}: {}", run.stderr);
-        let s = &run.summary;
-        assert!(s.plant.lockstep);
-        assert_eq!(
-            (s.plant.deadline_misses, s.plant.warmup_misses),
-            (0, 0),
-            "{wait}"
-        );
-        assert!(s.same_as_offline(), "{wait}: {:?}", s.offline_difference);
-        let plant = report::read_plant_csv(&run.path().join(report::PLANT_TRAJECTORY)).unwrap();
-        let tel =
-            report::read_telemetry_csv(&run.path().join(report::CONTROLLER_TELEMETRY)).unwrap();
-        assert_eq!(plant.len(), 1000, "{wait}");
-        assert_eq!(tel.len(), 1000, "{wait}: every sample answered");
-        let cfg = Config::from_file(&run.path().join(report::CONFIG)).unwrap();
-        let sim = Simulation::new(&cfg).unwrap().run();
-        for (k, (p, t)) in plant.iter().zip(&tel).enumerate() {
-            assert_eq!((p.seq, t.seq), (k as u64, k as u64), "{wait}");
-            assert_eq!(p.flags & flags::MISS, 0, "{wait}: cycle {k}");
-            assert_eq!(p.x[2], sim.rows[k].y, "{wait}: y at cycle {k}");
-            assert_eq!(t.u, sim.rows[k].u, "{wait}: u at cycle {k}");
-            assert_eq!(p.u, sim.rows[k].u, "{wait}: applied u at cycle {k}");
-        }
-        // The counting allocator covers lockstep too.
-        let a = &s.allocations();
-        assert_eq!((a.plant, a.controller), (0, Some(0)), "{wait}: {a:?}");
-        // Sample k+1 after answer k: the plant's own stamps say so.
-        for w in plant.windows(2) {
-            assert!(
-                w[1].t_sample_ns >= w[0].t_torque_ns,
-                "{wait}: seq {}",
-                w[1].seq
-            );
-        }
+        equals_offline(&format!("lockstep-{wait}"), &["--wait", wait]);
     }
+}
+
+/// Every other law of `[controller] law`, through the same processes.
+#[test]
+fn every_law_in_lockstep_equals_its_offline_simulation_bit_for_bit() {
+    let _one = integration_tests::one_loop();
+    for (name, law) in common::law::LAWS {
+        if law.is_paper() {
+            continue;
+        }
+        let cfg = equals_offline(
+            &format!("lockstep-{name}"),
+            &["--wait", "spin", "--law", name],
+        );
+        assert_eq!(cfg.controller.law, law);
+    }
+}
+
+/// `bench pair --lockstep` at 1 kHz for 1 s with `extra`: every cycle
+/// is the offline run's, bit for bit; its configuration.
+fn equals_offline(tag: &str, extra: &[&str]) -> Config {
+    let mut args = vec!["--lockstep", "--rate", "1000", "--duration", "1"];
+    args.extend(extra);
+    let run = pair(tag, &args);
+    assert!(run.ok, "{tag}: {}", run.stderr);
+    let s = &run.summary;
+    assert!(s.plant.lockstep);
+    assert_eq!(
+        (s.plant.deadline_misses, s.plant.warmup_misses),
+        (0, 0),
+        "{tag}"
+    );
+    assert!(s.same_as_offline(), "{tag}: {:?}", s.offline_difference);
+    let plant = report::read_plant_csv(&run.path().join(report::PLANT_TRAJECTORY)).unwrap();
+    let tel = report::read_telemetry_csv(&run.path().join(report::CONTROLLER_TELEMETRY)).unwrap();
+    assert_eq!(plant.len(), 1000, "{tag}");
+    assert_eq!(tel.len(), 1000, "{tag}: every sample answered");
+    let cfg = Config::from_file(&run.path().join(report::CONFIG)).unwrap();
+    let sim = Simulation::new(&cfg).unwrap().run();
+    for (k, (p, t)) in plant.iter().zip(&tel).enumerate() {
+        assert_eq!((p.seq, t.seq), (k as u64, k as u64), "{tag}");
+        assert_eq!(p.flags & flags::MISS, 0, "{tag}: cycle {k}");
+        assert_eq!(p.x[2], sim.rows[k].y, "{tag}: y at cycle {k}");
+        assert_eq!(t.u, sim.rows[k].u, "{tag}: u at cycle {k}");
+        assert_eq!(p.u, sim.rows[k].u, "{tag}: applied u at cycle {k}");
+        assert_eq!(t.eta, sim.rows[k].eta, "{tag}: η at cycle {k}");
+    }
+    // The counting allocator covers lockstep too.
+    let a = &s.allocations();
+    assert_eq!((a.plant, a.controller), (0, Some(0)), "{tag}: {a:?}");
+    // Sample k+1 after answer k: the plant's own stamps say so.
+    for w in plant.windows(2) {
+        assert!(
+            w[1].t_sample_ns >= w[0].t_torque_ns,
+            "{tag}: seq {}",
+            w[1].seq
+        );
+    }
+    cfg
 }
 
 #[test]

@@ -18,6 +18,10 @@ use serde::{Deserialize, Serialize};
 use crate::adapt::LambdaModification;
 use crate::controller::SlidingController;
 use crate::design::{self, Design, DesignError, Uncertainty};
+use crate::law::adrc::{AdrcConfig, AdrcGains};
+use crate::law::lqg::{LqgConfig, LqgWeights};
+use crate::law::pd_gravity::{GravityCompensation, PdGravityConfig, PdGravityGains};
+use crate::law::{Adrc, Law, LawKind, Lqg, PdGravity};
 use crate::model::{FlexJointCoeffs, ParameterTerm, PhysicalParams, Plant, Preset};
 use crate::observer::SlidingObserver;
 use crate::reference::Reference;
@@ -220,8 +224,22 @@ pub struct ControllerConfig {
     pub adapt: bool,
     pub lambda: f64,
     pub vartheta: f64,
-    /// Torque limit (N·m); `inf` for none. Not given in the paper.
+    /// Torque limit (N·m); `inf` for none. Not given in the paper. Every
+    /// law's.
     pub u_max: f64,
+    /// The law (`paper` unless set: then the key is not written, and a
+    /// configuration of the paper's law reads and writes as it always did).
+    #[serde(skip_serializing_if = "LawKind::is_paper")]
+    pub law: LawKind,
+    /// `[controller.pd-gravity]`: that law's gains (designed when unset).
+    #[serde(rename = "pd-gravity", skip_serializing_if = "Option::is_none")]
+    pub pd_gravity: Option<PdGravityConfig>,
+    /// `[controller.lqg]`: that law's weights (the literature's when unset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lqg: Option<LqgConfig>,
+    /// `[controller.adrc]`: that law's bandwidths (designed when unset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adrc: Option<AdrcConfig>,
 }
 
 impl Default for ControllerConfig {
@@ -236,6 +254,10 @@ impl Default for ControllerConfig {
             lambda: 1.0,
             vartheta: 1.0,
             u_max: DEFAULT_U_MAX,
+            law: LawKind::Paper,
+            pd_gravity: None,
+            lqg: None,
+            adrc: None,
         }
     }
 }
@@ -522,6 +544,58 @@ impl Config {
             c.u_max > 0.0,
             "must be a positive number (inf for no limit)",
         )?;
+        self.validate_baselines()
+    }
+
+    /// Each baseline's table: refused when it is not the law's, so that a
+    /// gain set for another law is not silently unused; the law's gains
+    /// checked as they will run (designed ones too).
+    fn validate_baselines(&self) -> Result<(), ConfigError> {
+        let c = &self.controller;
+        for (table, key, law) in [
+            (
+                c.pd_gravity.is_some(),
+                "controller.pd-gravity",
+                LawKind::PdGravity,
+            ),
+            (c.lqg.is_some(), "controller.lqg", LawKind::Lqg),
+            (c.adrc.is_some(), "controller.adrc", LawKind::Adrc),
+        ] {
+            if table && c.law != law {
+                return Err(ConfigError::Invalid {
+                    key,
+                    value: format!("(a table, with controller.law = {})", c.law.name()),
+                    why: "is another law's table: set controller.law to its law or leave it out",
+                });
+            }
+        }
+        if c.law == LawKind::Lqg {
+            for (key, v) in LqgWeights::from_config(&c.lqg.unwrap_or_default()).entries() {
+                positive(key, v)?;
+            }
+        }
+        if c.law == LawKind::Adrc {
+            let g = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &self.model.coeffs());
+            for (key, v) in g.entries() {
+                positive(key, v)?;
+            }
+        }
+        if c.law == LawKind::PdGravity {
+            let g = PdGravityGains::from_config(
+                &c.pd_gravity.unwrap_or_default(),
+                &self.model.coeffs(),
+            );
+            positive("controller.pd-gravity.kp", g.kp)?;
+            non_negative("controller.pd-gravity.kd", g.kd)?;
+            positive("controller.pd-gravity.bandwidth", g.bandwidth)?;
+            let ratio = GravityCompensation::new(&self.model.coeffs()).ratio;
+            check(
+                "model (M̂a Ĵa / k̂ of pd-gravity's compensation)",
+                ratio,
+                ratio < 1.0,
+                "must be < 1: the on-line gravity compensation needs a joint stiffer than gravity (k̂ > M̂gl)",
+            )?;
+        }
         Ok(())
     }
 
@@ -680,7 +754,79 @@ impl Config {
         }
     }
 
-    /// The observer-controller the controller process and `bench sim` run.
+    /// The law `[controller] law` chooses, the one the controller process
+    /// and `bench sim` run.
+    pub fn build_law(&self) -> Result<Law, ConfigError> {
+        self.validate()?;
+        let c = &self.controller;
+        let z0 = Vec4::from(self.observer.z0);
+        let mut observer = self.build_observer();
+        let mut controller = self.build_controller();
+        match c.law {
+            LawKind::Paper => {}
+            LawKind::PaperFrozenGains => {
+                observer.adapt.enabled = false;
+                controller.adapt.enabled = false;
+            }
+            LawKind::PaperNoSliding => {
+                controller.eta0 = 0.0;
+                controller.adapt.enabled = false;
+            }
+            LawKind::PdGravity => {
+                let m = self.model.coeffs();
+                let gains = PdGravityGains::from_config(&c.pd_gravity.unwrap_or_default(), &m);
+                return Ok(Law::PdGravity(PdGravity::new(
+                    gains,
+                    &m,
+                    self.reference,
+                    c.u_max,
+                    z0,
+                    self.sim.period(),
+                )));
+            }
+            LawKind::Lqg => {
+                let weights = LqgWeights::from_config(&c.lqg.unwrap_or_default());
+                let m = self.model.coeffs();
+                let lqg = Lqg::new(
+                    &weights,
+                    &m,
+                    self.reference,
+                    c.u_max,
+                    z0,
+                    self.sim.period(),
+                    self.observer.substeps,
+                )
+                .map_err(|_| ConfigError::Invalid {
+                    key: "controller.lqg",
+                    value: format!("{weights:?}"),
+                    why: "gives no stabilising design on the model (its Riccati iteration did not converge)",
+                })?;
+                return Ok(Law::Lqg(lqg));
+            }
+            LawKind::Adrc => {
+                let m = self.model.coeffs();
+                let gains = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &m);
+                return Ok(Law::Adrc(Adrc::new(
+                    gains,
+                    &m,
+                    self.reference,
+                    c.u_max,
+                    z0,
+                    self.sim.period(),
+                )));
+            }
+        }
+        Ok(Law::Paper(ObserverController::new(
+            observer,
+            controller,
+            self.reference,
+            z0,
+            self.sim.period(),
+            self.observer.substeps,
+        )))
+    }
+
+    /// The paper's observer-controller as configured, whatever the law.
     pub fn build_observer_controller(&self) -> Result<ObserverController, ConfigError> {
         self.validate()?;
         Ok(ObserverController::new(

@@ -40,6 +40,7 @@ pub mod design;
 pub mod fault;
 pub mod guard;
 pub mod integrate;
+pub mod law;
 pub mod mjcf;
 pub mod model;
 pub mod names;

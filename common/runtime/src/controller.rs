@@ -5,7 +5,8 @@
 
 use flexjoint_control::config::{Config, ConfigError};
 use flexjoint_control::guard::SensorRejections;
-use flexjoint_control::step::{ObserverController, StepOutput};
+use flexjoint_control::law::Law;
+use flexjoint_control::step::StepOutput;
 use flexjoint_report::{ControllerReport, EndReason, PortFailures, CONTROLLER_HISTOGRAMS};
 use flexjoint_rt::clock::{Clock, Wake};
 use flexjoint_rt::stats::LatencyHistogram;
@@ -70,10 +71,10 @@ pub const MAX_COAST_PERIODS: u64 = 32;
 /// The controller's part of one cycle: the observer-controller and the
 /// last answer, free of I/O and of time.
 pub struct ControllerTask {
-    oc: ObserverController,
+    oc: Law,
     /// The observer-controller as configured, before any sample: a
     /// restarted plant starts from it again.
-    initial: ObserverController,
+    initial: Law,
     period_s: f64,
     /// The last valid sample's angle and answer, to coast over gaps.
     last: Option<(f64, StepOutput)>,
@@ -85,7 +86,7 @@ pub struct ControllerTask {
 
 impl ControllerTask {
     pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
-        let oc = cfg.build_observer_controller()?;
+        let oc = cfg.build_law()?;
         Ok(Self {
             initial: oc.clone(),
             oc,

@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 use crate::arm::Arm;
 use crate::compare::nan_max;
 use crate::config::{Config, ConfigError};
+use crate::law::Law;
 use crate::model::FlexJointCoeffs;
-use crate::step::ObserverController;
 use crate::transform;
 
 /// One control period of a run (the CSV's row, plus the observer error).
@@ -102,7 +102,7 @@ pub struct SimRun {
 /// Plant and observer-controller, ready to run.
 pub struct Simulation {
     arm: Arm,
-    oc: ObserverController,
+    oc: Law,
     true_coeffs: FlexJointCoeffs,
     model_coeffs: FlexJointCoeffs,
     cycles: u64,
@@ -112,7 +112,7 @@ pub struct Simulation {
 impl Simulation {
     pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
         Ok(Self {
-            oc: cfg.build_observer_controller()?,
+            oc: cfg.build_law()?,
             arm: Arm::new(cfg),
             true_coeffs: cfg.plant.coeffs(),
             model_coeffs: cfg.model.coeffs(),

@@ -1,0 +1,150 @@
+//! The linear algebra of the baselines' design, done once before the
+//! first cycle: the zero-order-hold discretisation of a linear model and
+//! the discrete algebraic Riccati equation of an LQR or a Kalman filter.
+
+use nalgebra::{Matrix4, Matrix5, Vector4};
+
+/// `(Φ, Γ)` of `x' = A x + b u` with `u` held over `period`: the
+/// exponential of the augmented matrix `[[A, b], [0, 0]] T`.
+pub fn zoh(a: &Matrix4<f64>, b: &Vector4<f64>, period: f64) -> (Matrix4<f64>, Vector4<f64>) {
+    let mut m = Matrix5::zeros();
+    m.fixed_view_mut::<4, 4>(0, 0).copy_from(a);
+    m.fixed_view_mut::<4, 1>(0, 4).copy_from(b);
+    let e = (m * period).exp();
+    (
+        e.fixed_view::<4, 4>(0, 0).into_owned(),
+        e.fixed_view::<4, 1>(0, 4).into_owned(),
+    )
+}
+
+/// Why a Riccati equation has no stabilising solution here.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the Riccati iteration of the {what} did not converge (a weight of 0 on a mode the law cannot see or move?)")]
+pub struct NoSolution {
+    pub what: &'static str,
+}
+
+/// The stabilising solution P of the discrete algebraic Riccati equation
+/// `P = Aᵀ P A − Aᵀ P b (r + bᵀ P b)⁻¹ bᵀ P A + Q` for one input, by the
+/// structured doubling algorithm (quadratic convergence: a few dozen
+/// iterations where the plain recursion takes thousands at kHz rates).
+pub fn dare(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+    what: &'static str,
+) -> Result<Matrix4<f64>, NoSolution> {
+    let fail = NoSolution { what };
+    let (mut ak, mut gk, mut hk) = (*a, b * b.transpose() / r, *q);
+    let id = Matrix4::identity();
+    for _ in 0..200 {
+        let w = (id + gk * hk).try_inverse().ok_or(fail.clone())?;
+        let next_a = ak * w * ak;
+        let next_g = gk + ak * w * gk * ak.transpose();
+        let next_h = hk + ak.transpose() * hk * w * ak;
+        let change = (next_h - hk).norm() / next_h.norm().max(f64::MIN_POSITIVE);
+        (ak, gk, hk) = (next_a, next_g, next_h);
+        if !hk.iter().all(|v| v.is_finite()) {
+            return Err(fail);
+        }
+        if change < 1e-13 {
+            return Ok((hk + hk.transpose()) * 0.5);
+        }
+    }
+    Err(fail)
+}
+
+/// The LQR gain `k = (r + bᵀ P b)⁻¹ bᵀ P A` (`u = −k x`).
+pub fn lqr_gain(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+) -> Result<Vector4<f64>, NoSolution> {
+    let p = dare(a, b, q, r, "LQR")?;
+    let den = r + (b.transpose() * p * b)[0];
+    Ok((b.transpose() * p * a).transpose() / den)
+}
+
+/// The steady Kalman predictor's gain for `y = c x + v`: `l = A P cᵀ (c P
+/// cᵀ + r)⁻¹` with P of the dual Riccati equation (process noise
+/// covariance `w`, measurement variance `r`), so that `x̂⁺ = Φ x̂ + Γ u + l
+/// (y − c x̂)`.
+pub fn kalman_predictor_gain(
+    a: &Matrix4<f64>,
+    c: &Vector4<f64>,
+    w: &Matrix4<f64>,
+    r: f64,
+) -> Result<Vector4<f64>, NoSolution> {
+    let p = dare(&a.transpose(), c, w, r, "Kalman filter")?;
+    let den = r + (c.transpose() * p * c)[0];
+    Ok(a * p * c / den)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A lightly damped fourth-order system, as the arm's.
+    fn system() -> (Matrix4<f64>, Vector4<f64>) {
+        let a = Matrix4::new(
+            0.0, 1.0, 0.0, 0.0, -300.0, 0.0, 300.0, 0.0, 0.0, 0.0, 0.0, 1.0, 4500.0, 0.0, -4500.0,
+            -1.5,
+        );
+        zoh(&a, &Vector4::new(0.0, 0.0, 0.0, 1.0 / 0.06), 1e-3)
+    }
+
+    #[test]
+    fn the_zoh_model_matches_a_fine_integration() {
+        let a = Matrix4::new(
+            0.0, 1.0, 0.0, 0.0, -300.0, 0.0, 300.0, 0.0, 0.0, 0.0, 0.0, 1.0, 4500.0, 0.0, -4500.0,
+            -1.5,
+        );
+        let b = Vector4::new(0.0, 0.0, 0.0, 1.0 / 0.06);
+        let (phi, gamma) = zoh(&a, &b, 1e-3);
+        let (x0, u) = (Vector4::new(0.1, -0.2, 0.3, 0.5), 2.0);
+        let mut x = x0;
+        let n = 20_000;
+        let h = 1e-3 / n as f64;
+        for _ in 0..n {
+            let f = |x: Vector4<f64>| a * x + b * u;
+            let (k1, k2) = (f(x), f(x + f(x) * (h / 2.0)));
+            let k3 = f(x + k2 * (h / 2.0));
+            let k4 = f(x + k3 * h);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        assert!((phi * x0 + gamma * u - x).norm() < 1e-10);
+    }
+
+    #[test]
+    fn the_riccati_solution_satisfies_its_equation_and_stabilises() {
+        let (phi, gamma) = system();
+        let q = Matrix4::from_diagonal(&Vector4::new(1e4, 1.0, 1e4, 1.0));
+        let r = 1e-3;
+        let p = dare(&phi, &gamma, &q, r, "LQR").unwrap();
+        let pb = p * gamma;
+        let residual = phi.transpose() * p * phi
+            - phi.transpose() * pb * (pb.transpose() * phi) / (r + (gamma.transpose() * pb)[0])
+            + q
+            - p;
+        assert!(residual.norm() / p.norm() < 1e-9, "{}", residual.norm());
+        let k = lqr_gain(&phi, &gamma, &q, r).unwrap();
+        let closed = phi - gamma * k.transpose();
+        let radius = closed
+            .complex_eigenvalues()
+            .iter()
+            .map(|e| e.norm())
+            .fold(0.0, f64::max);
+        assert!(radius < 1.0, "spectral radius {radius}");
+        let c = Vector4::new(0.0, 0.0, 1.0, 0.0);
+        let l = kalman_predictor_gain(&phi, &c, &(gamma * gamma.transpose()), 1e-6).unwrap();
+        let estimator = phi - l * c.transpose();
+        let radius = estimator
+            .complex_eigenvalues()
+            .iter()
+            .map(|e| e.norm())
+            .fold(0.0, f64::max);
+        assert!(radius < 1.0, "estimator spectral radius {radius}");
+    }
+}

@@ -115,7 +115,7 @@ pub struct ParamArgs {
     #[arg(long, value_parser = parse_on_off)]
     pub adapt: Option<bool>,
     /// The controller law: paper (the default), paper-frozen-gains,
-    /// paper-no-sliding, pd-gravity, lqg or adrc (a baseline's gains in
+    /// paper-no-sliding, pd-gravity, lqg, adrc or singular-perturbation (a baseline's gains in
     /// --config's [controller.<law>], designed on the model where unset).
     #[arg(long, value_parser = |s: &str| s.parse::<crate::law::LawKind>())]
     pub law: Option<crate::law::LawKind>,

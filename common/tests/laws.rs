@@ -56,7 +56,12 @@ fn frozen_gains_hold_theta_and_eta_and_no_sliding_holds_eta_at_zero() {
 
 #[test]
 fn each_baseline_closes_the_loop_on_the_papers_arm_with_its_literature_gains() {
-    for law in [LawKind::PdGravity, LawKind::Lqg, LawKind::Adrc] {
+    for law in [
+        LawKind::PdGravity,
+        LawKind::Lqg,
+        LawKind::Adrc,
+        LawKind::SingularPerturbation,
+    ] {
         let r = run(law, 10.0);
         let m = &r.metrics;
         assert!(m.finite, "{law:?}");

@@ -134,7 +134,9 @@ fn iox2_lists_details_and_measures_the_running_loop() {
     let sensor = details_once_joined(&exe, names.sensor.as_str());
     assert_eq!(sensor["service_name"], names.sensor.as_str());
     let qos = &sensor["pattern"]["PublishSubscribe"];
-    assert_eq!(qos["max_publishers"], 4, "{sensor:#}");
+    // The loop's own publisher and the link slots the environment asks.
+    let slots = channel::link_slots().unwrap();
+    assert_eq!(qos["max_publishers"], 1 + slots, "{sensor:#}");
     assert_eq!(
         qos["max_subscribers"],
         channel::MAX_SUBSCRIBERS,

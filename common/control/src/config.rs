@@ -19,9 +19,10 @@ use crate::adapt::LambdaModification;
 use crate::controller::SlidingController;
 use crate::design::{self, Design, DesignError, Uncertainty};
 use crate::law::adrc::{AdrcConfig, AdrcGains};
+use crate::law::composite::{CompositeConfig, CompositeGains};
 use crate::law::lqg::{LqgConfig, LqgWeights};
 use crate::law::pd_gravity::{GravityCompensation, PdGravityConfig, PdGravityGains};
-use crate::law::{Adrc, Law, LawKind, Lqg, PdGravity};
+use crate::law::{Adrc, Composite, Law, LawKind, Lqg, PdGravity};
 use crate::model::{FlexJointCoeffs, ParameterTerm, PhysicalParams, Plant, Preset};
 use crate::observer::SlidingObserver;
 use crate::reference::Reference;
@@ -240,6 +241,12 @@ pub struct ControllerConfig {
     /// `[controller.adrc]`: that law's bandwidths (designed when unset).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adrc: Option<AdrcConfig>,
+    /// `[controller.singular-perturbation]`: that law's gains (designed when unset).
+    #[serde(
+        rename = "singular-perturbation",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub singular_perturbation: Option<CompositeConfig>,
 }
 
 impl Default for ControllerConfig {
@@ -258,6 +265,7 @@ impl Default for ControllerConfig {
             pd_gravity: None,
             lqg: None,
             adrc: None,
+            singular_perturbation: None,
         }
     }
 }
@@ -560,6 +568,11 @@ impl Config {
             ),
             (c.lqg.is_some(), "controller.lqg", LawKind::Lqg),
             (c.adrc.is_some(), "controller.adrc", LawKind::Adrc),
+            (
+                c.singular_perturbation.is_some(),
+                "controller.singular-perturbation",
+                LawKind::SingularPerturbation,
+            ),
         ] {
             if table && c.law != law {
                 return Err(ConfigError::Invalid {
@@ -576,6 +589,15 @@ impl Config {
         }
         if c.law == LawKind::Adrc {
             let g = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &self.model.coeffs());
+            for (key, v) in g.entries() {
+                positive(key, v)?;
+            }
+        }
+        if c.law == LawKind::SingularPerturbation {
+            let g = CompositeGains::from_config(
+                &c.singular_perturbation.unwrap_or_default(),
+                &self.model.coeffs(),
+            );
             for (key, v) in g.entries() {
                 positive(key, v)?;
             }
@@ -758,31 +780,53 @@ impl Config {
     /// and `bench sim` run.
     pub fn build_law(&self) -> Result<Law, ConfigError> {
         self.validate()?;
-        let c = &self.controller;
-        let z0 = Vec4::from(self.observer.z0);
+        match self.controller.law {
+            LawKind::Paper | LawKind::PaperFrozenGains | LawKind::PaperNoSliding => {
+                Ok(self.papers_law())
+            }
+            _ => self.build_baseline(),
+        }
+    }
+
+    /// The paper's law, its adaptations or sliding term taken out as the
+    /// ablation `[controller] law` names says.
+    fn papers_law(&self) -> Law {
         let mut observer = self.build_observer();
         let mut controller = self.build_controller();
+        if self.controller.law == LawKind::PaperFrozenGains {
+            observer.adapt.enabled = false;
+            controller.adapt.enabled = false;
+        }
+        if self.controller.law == LawKind::PaperNoSliding {
+            controller.eta0 = 0.0;
+            controller.adapt.enabled = false;
+        }
+        Law::Paper(ObserverController::new(
+            observer,
+            controller,
+            self.reference,
+            Vec4::from(self.observer.z0),
+            self.sim.period(),
+            self.observer.substeps,
+        ))
+    }
+
+    /// A law that is not the paper's, on the model, from ẑ(0).
+    fn build_baseline(&self) -> Result<Law, ConfigError> {
+        let c = &self.controller;
+        let z0 = Vec4::from(self.observer.z0);
         match c.law {
-            LawKind::Paper => {}
-            LawKind::PaperFrozenGains => {
-                observer.adapt.enabled = false;
-                controller.adapt.enabled = false;
-            }
-            LawKind::PaperNoSliding => {
-                controller.eta0 = 0.0;
-                controller.adapt.enabled = false;
-            }
             LawKind::PdGravity => {
                 let m = self.model.coeffs();
                 let gains = PdGravityGains::from_config(&c.pd_gravity.unwrap_or_default(), &m);
-                return Ok(Law::PdGravity(PdGravity::new(
+                Ok(Law::PdGravity(PdGravity::new(
                     gains,
                     &m,
                     self.reference,
                     c.u_max,
                     z0,
                     self.sim.period(),
-                )));
+                )))
             }
             LawKind::Lqg => {
                 let weights = LqgWeights::from_config(&c.lqg.unwrap_or_default());
@@ -801,29 +845,44 @@ impl Config {
                     value: format!("{weights:?}"),
                     why: "gives no stabilising design on the model (its Riccati iteration did not converge)",
                 })?;
-                return Ok(Law::Lqg(lqg));
+                Ok(Law::Lqg(lqg))
             }
-            LawKind::Adrc => {
+            LawKind::SingularPerturbation => {
                 let m = self.model.coeffs();
-                let gains = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &m);
-                return Ok(Law::Adrc(Adrc::new(
+                let gains =
+                    CompositeGains::from_config(&c.singular_perturbation.unwrap_or_default(), &m);
+                let law = Composite::new(
                     gains,
                     &m,
                     self.reference,
                     c.u_max,
                     z0,
                     self.sim.period(),
-                )));
+                    self.observer.substeps,
+                )
+                .map_err(|_| ConfigError::Invalid {
+                    key: "controller.singular-perturbation",
+                    value: format!("{gains:?}"),
+                    why: "gives no stabilising predictor on the model (its Riccati iteration did not converge)",
+                })?;
+                Ok(Law::SingularPerturbation(law))
+            }
+            LawKind::Adrc => {
+                let m = self.model.coeffs();
+                let gains = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &m);
+                Ok(Law::Adrc(Adrc::new(
+                    gains,
+                    &m,
+                    self.reference,
+                    c.u_max,
+                    z0,
+                    self.sim.period(),
+                )))
+            }
+            LawKind::Paper | LawKind::PaperFrozenGains | LawKind::PaperNoSliding => {
+                Ok(self.papers_law())
             }
         }
-        Ok(Law::Paper(ObserverController::new(
-            observer,
-            controller,
-            self.reference,
-            z0,
-            self.sim.period(),
-            self.observer.substeps,
-        )))
     }
 
     /// The paper's observer-controller as configured, whatever the law.

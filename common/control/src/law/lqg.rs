@@ -28,9 +28,9 @@ use nalgebra::Vector4;
 use serde::{Deserialize, Serialize};
 
 use super::pd_gravity::GravityCompensation;
+use super::predictor::{linear_arm, ArmPredictor};
 use super::riccati::{self, NoSolution};
 use super::Feedforward;
-use crate::integrate::rk4_span;
 use crate::model::FlexJointCoeffs;
 use crate::reference::Reference;
 use crate::step::StepOutput;
@@ -102,24 +102,8 @@ impl LqgWeights {
     }
 }
 
-/// The gravity-free nominal arm, `x' = A x + b u`.
-fn linear_arm(m: &FlexJointCoeffs) -> (nalgebra::Matrix4<f64>, Vector4<f64>) {
-    #[rustfmt::skip]
-    let a = nalgebra::Matrix4::new(
-        0.0, 1.0, 0.0, 0.0,
-        -m.ka, -m.ba, m.ka, 0.0,
-        0.0, 0.0, 0.0, 1.0,
-        m.km, 0.0, -m.km, -m.bm,
-    );
-    (a, Vector4::new(0.0, 0.0, 0.0, 1.0 / m.jm))
-}
-
-/// The gains of the design: LQR `k`, predictor `l`.
-pub fn design(
-    w: &LqgWeights,
-    m: &FlexJointCoeffs,
-    period: f64,
-) -> Result<(Vector4<f64>, Vector4<f64>), NoSolution> {
+/// The LQR gain of the design (`u = −k (x − x_r)`).
+pub fn lqr(w: &LqgWeights, m: &FlexJointCoeffs, period: f64) -> Result<Vector4<f64>, NoSolution> {
     let (a, b) = linear_arm(m);
     let (phi, gamma) = riccati::zoh(&a, &b, period);
     let (e, v) = (w.angle_tolerance, w.velocity_tolerance);
@@ -130,31 +114,18 @@ pub fn design(
         1.0 / (v * v),
     ));
     let r = 1.0 / (w.torque_tolerance * w.torque_tolerance);
-    let k = riccati::lqr_gain(&phi, &gamma, &q, r)?;
-    // The disturbance torque enters as the input does; a trace of it on
-    // every state keeps the covariance full rank.
-    let process = gamma * gamma.transpose() * (w.disturbance * w.disturbance)
-        + nalgebra::Matrix4::identity() * 1e-12;
-    let c = Vector4::new(0.0, 0.0, 1.0, 0.0);
-    let l = riccati::kalman_predictor_gain(&phi, &c, &process, w.sensor_noise * w.sensor_noise)?;
-    Ok((k, l))
+    riccati::lqr_gain(&phi, &gamma, &q, r)
 }
 
 /// The law with its estimate.
 #[derive(Clone, Debug)]
 pub struct Lqg {
-    model: FlexJointCoeffs,
     k: Vector4<f64>,
-    l: Vector4<f64>,
+    predictor: ArmPredictor,
     feedforward: Feedforward,
     gravity: GravityCompensation,
     reference: Reference,
     u_max: f64,
-    period: f64,
-    substeps: u32,
-    /// x̂ at the next sample time.
-    x: Vec4,
-    last_y: Option<f64>,
 }
 
 impl Lqg {
@@ -168,81 +139,56 @@ impl Lqg {
         period: f64,
         substeps: u32,
     ) -> Result<Self, NoSolution> {
-        let (k, l) = design(weights, m, period)?;
+        let x0 = crate::transform::to_x(m, z0);
         Ok(Self {
-            model: *m,
-            k,
-            l,
+            k: lqr(weights, m, period)?,
+            predictor: ArmPredictor::new(
+                m,
+                weights.disturbance,
+                weights.sensor_noise,
+                x0,
+                period,
+                substeps,
+            )?,
             feedforward: super::feedforward(m),
             gravity: GravityCompensation::new(m),
             reference,
             u_max,
-            period,
-            substeps: substeps.max(1),
-            x: crate::transform::to_x(m, z0),
-            last_y: None,
         })
     }
 
     /// The design's gains: LQR, predictor.
     pub fn gains(&self) -> (Vector4<f64>, Vector4<f64>) {
-        (self.k, self.l)
+        (self.k, self.predictor.gain())
     }
 
     #[inline(always)]
     pub fn output(&self, t: f64) -> StepOutput {
         let r = self.reference.sample(t);
+        let x = self.predictor.estimate();
         let x_r = Vec4::new(self.gravity.link_angle(r.r), r.rd, r.r, r.rd);
-        let feedback = self.k.dot(&(self.x - x_r));
-        let raw = self.feedforward.torque(&r) + self.gravity.mgl * self.x[0].sin() - feedback;
+        let feedback = self.k.dot(&(x - x_r));
+        let raw = self.feedforward.torque(&r) + self.gravity.mgl * x[0].sin() - feedback;
         let u = raw.clamp(-self.u_max, self.u_max);
         StepOutput {
             u,
             saturated: u != raw,
             s: feedback,
             r,
-            z_hat: crate::transform::to_z(&self.model, self.x),
+            z_hat: crate::transform::to_z(self.predictor.model(), x),
             theta: Vec4::zeros(),
             eta: 0.0,
         }
     }
 
-    /// The predictor over the period with `y` and the torque held (a
-    /// non-finite `y` refused: the last finite one held; before any, the
-    /// prediction's own angle, no innovation).
+    /// The predictor over the period with `y` and the applied torque held.
     #[inline(always)]
     pub fn advance(&mut self, y: f64, out: &StepOutput) -> bool {
-        let valid = y.is_finite();
-        let y = if valid {
-            self.last_y = Some(y);
-            y
-        } else {
-            self.last_y.unwrap_or(self.x[2])
-        };
-        let m = self.model;
-        let u = out.u;
-        let innovation = y - self.x[2];
-        let predicted = rk4_span(
-            |_, x: Vec4| {
-                let spring = x[0] - x[2];
-                Vec4::new(
-                    x[1],
-                    -m.ma * x[0].sin() - m.ka * spring - m.ba * x[1],
-                    x[3],
-                    -m.bm * x[3] + m.km * spring + u / m.jm,
-                )
-            },
-            0.0,
-            self.x,
-            self.period,
-            self.substeps,
-        );
-        self.x = predicted + self.l * innovation;
-        valid
+        self.predictor.advance(y, out.u)
     }
 
     pub fn period(&self) -> f64 {
-        self.period
+        self.predictor.period()
     }
 }
 
@@ -253,13 +199,16 @@ mod tests {
     #[test]
     fn the_designed_loop_and_estimator_are_stable_on_the_nominal_arm() {
         let m = FlexJointCoeffs::paper_estimates();
-        let (k, l) = design(&LqgWeights::DESIGNED, &m, 1e-3).unwrap();
+        let w = LqgWeights::DESIGNED;
+        let k = lqr(&w, &m, 1e-3).unwrap();
+        let p =
+            ArmPredictor::new(&m, w.disturbance, w.sensor_noise, Vec4::zeros(), 1e-3, 1).unwrap();
         let (a, b) = linear_arm(&m);
         let (phi, gamma) = riccati::zoh(&a, &b, 1e-3);
         let c = Vector4::new(0.0, 0.0, 1.0, 0.0);
         for (what, closed) in [
             ("loop", phi - gamma * k.transpose()),
-            ("estimator", phi - l * c.transpose()),
+            ("estimator", phi - p.gain() * c.transpose()),
         ] {
             let radius = closed
                 .complex_eigenvalues()

@@ -18,9 +18,11 @@
 //! docs/wire-contract.md.
 
 pub mod adrc;
+pub mod composite;
 pub mod kinematic;
 pub mod lqg;
 pub mod pd_gravity;
+pub mod predictor;
 pub mod riccati;
 
 use serde::{Deserialize, Serialize};
@@ -29,6 +31,7 @@ use crate::reference::RefSample;
 use crate::step::{ObserverController, StepOutput};
 
 pub use adrc::Adrc;
+pub use composite::Composite;
 pub use lqg::Lqg;
 pub use pd_gravity::PdGravity;
 
@@ -53,16 +56,20 @@ pub enum LawKind {
     /// Linear ADRC (Han 2009, Gao 2003): an extended state observer of
     /// the motor angle's total disturbance, cancelled.
     Adrc,
+    /// The singular-perturbation composite law (Spong, Khorasani and
+    /// Kokotović 1987) on `lqg`'s predictor.
+    SingularPerturbation,
 }
 
 /// Every law by its configuration name.
-pub const LAWS: [(&str, LawKind); 6] = [
+pub const LAWS: [(&str, LawKind); 7] = [
     ("paper", LawKind::Paper),
     ("paper-frozen-gains", LawKind::PaperFrozenGains),
     ("paper-no-sliding", LawKind::PaperNoSliding),
     ("pd-gravity", LawKind::PdGravity),
     ("lqg", LawKind::Lqg),
     ("adrc", LawKind::Adrc),
+    ("singular-perturbation", LawKind::SingularPerturbation),
 ];
 
 impl LawKind {
@@ -110,6 +117,7 @@ pub enum Law {
     PdGravity(PdGravity),
     Lqg(Lqg),
     Adrc(Adrc),
+    SingularPerturbation(Composite),
 }
 
 impl Law {
@@ -129,6 +137,7 @@ impl Law {
             Law::PdGravity(pd) => pd.output(t),
             Law::Lqg(lqg) => lqg.output(t),
             Law::Adrc(adrc) => adrc.output(t),
+            Law::SingularPerturbation(sp) => sp.output(t),
         }
     }
 
@@ -142,6 +151,7 @@ impl Law {
             Law::PdGravity(pd) => pd.advance(y, out),
             Law::Lqg(lqg) => lqg.advance(y, out),
             Law::Adrc(adrc) => adrc.advance(y, out),
+            Law::SingularPerturbation(sp) => sp.advance(y, out),
         }
     }
 
@@ -151,6 +161,7 @@ impl Law {
             Law::PdGravity(pd) => pd.period(),
             Law::Lqg(lqg) => lqg.period(),
             Law::Adrc(adrc) => adrc.period(),
+            Law::SingularPerturbation(sp) => sp.period(),
         }
     }
 }

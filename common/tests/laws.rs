@@ -123,6 +123,29 @@ fn a_laws_name_and_table_are_checked_by_name() {
     )
     .unwrap();
     assert_eq!(ok.controller.pd_gravity.unwrap().kp, Some(300.0));
+    // A bandwidth far past the sampling rate is refused by name, neither
+    // exponentiated for ever nor run as NaN.
+    let build = |text: &str| {
+        Config::from_toml_str(text)
+            .unwrap()
+            .build_law()
+            .err()
+            .unwrap()
+            .to_string()
+    };
+    let e =
+        build("[controller]\nlaw = \"pd-gravity\"\n[controller.pd-gravity]\nbandwidth = 1e300\n");
+    assert!(
+        e.contains("controller.pd-gravity.bandwidth") && e.contains("far past"),
+        "{e}"
+    );
+    let e = build("[controller]\nlaw = \"adrc\"\n[controller.adrc]\nobserver_bandwidth = 1e200\n");
+    assert!(
+        e.contains("controller.adrc") && e.contains("far past"),
+        "{e}"
+    );
+    let e = build("[controller]\nlaw = \"lqg\"\n[model]\nkm = 1e300\n");
+    assert!(e.contains("controller.lqg"), "{e}");
     // Every law's name parses back to it, and round-trips through TOML.
     for (name, law) in LAWS {
         assert_eq!(name.parse::<LawKind>().unwrap(), law);

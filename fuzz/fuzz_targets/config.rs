@@ -1,5 +1,7 @@
 //! `--config` TOML (and `spec.toml`'s scenario): parsed, validated, and the
-//! observer-controller built from what was accepted.
+//! observer-controller and the law it chooses built from what was accepted
+//! (a baseline's design solves a Riccati equation and exponentiates its
+//! model: neither may panic nor hang on what a table says).
 #![no_main]
 use flexjoint_control::config::Config;
 use libfuzzer_sys::fuzz_target;
@@ -12,4 +14,5 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let _ = cfg.build_observer_controller();
+    let _ = cfg.build_law();
 });

@@ -336,6 +336,10 @@ fn bad_gains_axes_and_bounds_are_refused_by_name() {
             (&["tune", "--cvar", "0"][..], "--cvar 0: must be in (0, 1]"),
             (&["tune", "--held-out", "0"][..], "--held-out 0"),
             (
+                &["tune", "--law", "lqg"][..],
+                "--law lqg: bench tune moves the paper's gains only",
+            ),
+            (
                 &["tune", "--screen-radius", "wide"][..],
                 "'wide' is neither 'bounds' nor",
             ),

@@ -819,14 +819,13 @@ impl Config {
             LawKind::PdGravity => {
                 let m = self.model.coeffs();
                 let gains = PdGravityGains::from_config(&c.pd_gravity.unwrap_or_default(), &m);
-                Ok(Law::PdGravity(PdGravity::new(
-                    gains,
-                    &m,
-                    self.reference,
-                    c.u_max,
-                    z0,
-                    self.sim.period(),
-                )))
+                let law = PdGravity::new(gains, &m, self.reference, c.u_max, z0, self.sim.period())
+                    .map_err(|_| ConfigError::Invalid {
+                        key: "controller.pd-gravity.bandwidth",
+                        value: gains.bandwidth.to_string(),
+                        why: "is far past the sampling rate: its filter cannot be discretised",
+                    })?;
+                Ok(Law::PdGravity(law))
             }
             LawKind::Lqg => {
                 let weights = LqgWeights::from_config(&c.lqg.unwrap_or_default());
@@ -843,7 +842,7 @@ impl Config {
                 .map_err(|_| ConfigError::Invalid {
                     key: "controller.lqg",
                     value: format!("{weights:?}"),
-                    why: "gives no stabilising design on the model (its Riccati iteration did not converge)",
+                    why: "gives no design on the model (its Riccati iteration did not converge, or the model is far past the sampling rate)",
                 })?;
                 Ok(Law::Lqg(lqg))
             }
@@ -863,21 +862,20 @@ impl Config {
                 .map_err(|_| ConfigError::Invalid {
                     key: "controller.singular-perturbation",
                     value: format!("{gains:?}"),
-                    why: "gives no stabilising predictor on the model (its Riccati iteration did not converge)",
+                    why: "gives no predictor on the model (its Riccati iteration did not converge, or the model is far past the sampling rate)",
                 })?;
                 Ok(Law::SingularPerturbation(law))
             }
             LawKind::Adrc => {
                 let m = self.model.coeffs();
                 let gains = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &m);
-                Ok(Law::Adrc(Adrc::new(
-                    gains,
-                    &m,
-                    self.reference,
-                    c.u_max,
-                    z0,
-                    self.sim.period(),
-                )))
+                let law = Adrc::new(gains, &m, self.reference, c.u_max, z0, self.sim.period())
+                    .map_err(|_| ConfigError::Invalid {
+                        key: "controller.adrc",
+                        value: format!("{gains:?}"),
+                        why: "is far past the sampling rate: its observer cannot be discretised",
+                    })?;
+                Ok(Law::Adrc(law))
             }
             LawKind::Paper | LawKind::PaperFrozenGains | LawKind::PaperNoSliding => {
                 Ok(self.papers_law())

@@ -95,6 +95,16 @@ impl TuneOptions {
         if self.gains.is_empty() {
             return Err(StudyError::input("--gains", "name at least one gain"));
         }
+        let law = self.base.controller.law;
+        if !law.is_papers_own() {
+            // Its gains are not among those a tuner moves yet: tuning the
+            // paper's would change nothing of this law's.
+            return Err(StudyError::input(
+                format!("--law {}", law.name()),
+                "bench tune moves the paper's gains only, which this law does not use \
+                 (tuning every law with the same budget is issue 41's second item)",
+            ));
+        }
         if !(1..=MOST).contains(&self.iters) || self.plants > MOST || self.held_out > MOST {
             return Err(StudyError::input(
                 format!(

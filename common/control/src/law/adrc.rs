@@ -23,6 +23,7 @@
 use nalgebra::{Matrix3, Matrix5, Vector3};
 use serde::{Deserialize, Serialize};
 
+use super::riccati::{bounded_exp, NoSolution};
 use super::Feedforward;
 use crate::model::FlexJointCoeffs;
 use crate::reference::Reference;
@@ -118,7 +119,7 @@ impl Adrc {
         u_max: f64,
         z0: Vec4,
         period: f64,
-    ) -> Self {
+    ) -> Result<Self, NoSolution> {
         let w = gains.observer_bandwidth;
         let beta = Vector3::new(3.0 * w, 3.0 * w * w, w * w * w);
         let mut a = Matrix5::zeros();
@@ -127,8 +128,8 @@ impl Adrc {
         ));
         a.fixed_view_mut::<3, 1>(0, 3).copy_from(&beta);
         a[(1, 4)] = gains.b0;
-        let e = (a * period).exp();
-        Self {
+        let e = bounded_exp(&(a * period))?;
+        Ok(Self {
             gains,
             feedforward: super::feedforward(m),
             reference,
@@ -139,7 +140,7 @@ impl Adrc {
             gamma_u: e.fixed_view::<3, 1>(0, 4).into_owned(),
             z: Vector3::new(z0[0], z0[1], 0.0),
             last_y: None,
-        }
+        })
     }
 
     #[inline(always)]
@@ -196,7 +197,8 @@ mod tests {
             f64::INFINITY,
             Vec4::zeros(),
             1e-3,
-        );
+        )
+        .unwrap();
         // y held at 0.4 against u = 1: y'' = 0 = f + b0 u, so f = −b0.
         let out = StepOutput {
             u: 1.0,
@@ -221,7 +223,8 @@ mod tests {
             f64::INFINITY,
             Vec4::zeros(),
             1e-3,
-        );
+        )
+        .unwrap();
         adrc.z = Vector3::new(0.1, -0.5, 2.0);
         let (y, u) = (0.3, -4.0);
         let w = g.observer_bandwidth;

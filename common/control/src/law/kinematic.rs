@@ -15,6 +15,8 @@
 
 use nalgebra::{Matrix2, Vector2};
 
+use super::riccati::{bounded_exp, NoSolution};
+
 /// The filter's constants for one period.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KinematicFilter {
@@ -25,20 +27,21 @@ pub struct KinematicFilter {
 }
 
 impl KinematicFilter {
-    /// The filter of bandwidth `bandwidth` (rad/s, > 0) over `period` (s).
-    pub fn new(bandwidth: f64, period: f64) -> Self {
+    /// The filter of bandwidth `bandwidth` (rad/s, > 0) over `period`
+    /// (s), or why not (a bandwidth far past the sampling rate).
+    pub fn new(bandwidth: f64, period: f64) -> Result<Self, NoSolution> {
         let (l1, l2) = (2.0 * bandwidth, bandwidth * bandwidth);
         let a = Matrix2::new(-l1, 1.0, -l2, 0.0);
         let b = Vector2::new(l1, l2);
-        let phi = (a * period).exp();
-        // A is invertible (det = ω² > 0): Γ = A⁻¹ (Φ − I) b.
-        let a_inv = a.try_inverse().expect("det A = ω² > 0");
+        let phi = bounded_exp(&(a * period))?;
+        // Γ = A⁻¹ (Φ − I) b, with A⁻¹ = [[0, −1], [ω², −2ω]] / ω².
+        let a_inv = Matrix2::new(0.0, -1.0, l2, -l1) / l2;
         let gamma = a_inv * (phi - Matrix2::identity()) * b;
-        Self {
+        Ok(Self {
             phi,
             gamma,
             bandwidth,
-        }
+        })
     }
 
     /// The state one period on, with `y` held.
@@ -54,7 +57,7 @@ mod tests {
 
     #[test]
     fn a_constant_angle_is_held_and_a_ramp_followed_with_its_slope() {
-        let f = KinematicFilter::new(100.0, 1e-3);
+        let f = KinematicFilter::new(100.0, 1e-3).unwrap();
         let mut x = Vector2::new(0.0, 0.0);
         for _ in 0..2000 {
             x = f.advance(x, 0.7);
@@ -82,7 +85,7 @@ mod tests {
     #[test]
     fn the_exact_discretisation_matches_a_fine_integration() {
         let (w, t) = (80.0, 1e-3);
-        let f = KinematicFilter::new(w, t);
+        let f = KinematicFilter::new(w, t).unwrap();
         let (x0, y) = (Vector2::new(0.3, -1.0), 1.1);
         let mut x = x0;
         let n = 100_000;

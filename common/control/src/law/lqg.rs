@@ -105,7 +105,7 @@ impl LqgWeights {
 /// The LQR gain of the design (`u = −k (x − x_r)`).
 pub fn lqr(w: &LqgWeights, m: &FlexJointCoeffs, period: f64) -> Result<Vector4<f64>, NoSolution> {
     let (a, b) = linear_arm(m);
-    let (phi, gamma) = riccati::zoh(&a, &b, period);
+    let (phi, gamma) = riccati::zoh(&a, &b, period)?;
     let (e, v) = (w.angle_tolerance, w.velocity_tolerance);
     let q = nalgebra::Matrix4::from_diagonal(&Vector4::new(
         1.0 / (e * e),
@@ -204,7 +204,7 @@ mod tests {
         let p =
             ArmPredictor::new(&m, w.disturbance, w.sensor_noise, Vec4::zeros(), 1e-3, 1).unwrap();
         let (a, b) = linear_arm(&m);
-        let (phi, gamma) = riccati::zoh(&a, &b, 1e-3);
+        let (phi, gamma) = riccati::zoh(&a, &b, 1e-3).unwrap();
         let c = Vector4::new(0.0, 0.0, 1.0, 0.0);
         for (what, closed) in [
             ("loop", phi - gamma * k.transpose()),

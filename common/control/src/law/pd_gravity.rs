@@ -25,6 +25,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::kinematic::KinematicFilter;
+use super::riccati::NoSolution;
 use super::Feedforward;
 use crate::model::FlexJointCoeffs;
 use crate::reference::Reference;
@@ -153,18 +154,18 @@ impl PdGravity {
         u_max: f64,
         z0: Vec4,
         period: f64,
-    ) -> Self {
-        Self {
+    ) -> Result<Self, NoSolution> {
+        Ok(Self {
             feedforward: super::feedforward(m),
             gravity: GravityCompensation::new(m),
-            filter: KinematicFilter::new(gains.bandwidth, period),
+            filter: KinematicFilter::new(gains.bandwidth, period)?,
             gains,
             reference,
             u_max,
             period,
             x: Vector2::new(z0[0], z0[1]),
             last_y: None,
-        }
+        })
     }
 
     #[inline(always)]
@@ -255,7 +256,8 @@ mod tests {
             f64::INFINITY,
             Vec4::new(r.r, r.rd, 0.0, 0.0),
             1e-3,
-        );
+        )
+        .unwrap();
         let out = pd.output(t);
         let want =
             super::super::feedforward(&m).torque(&r) + GravityCompensation::new(&m).torque(r.r);
@@ -269,7 +271,8 @@ mod tests {
             5.0,
             Vec4::new(r.r - 1.0, r.rd, 0.0, 0.0),
             1e-3,
-        );
+        )
+        .unwrap();
         let o = low.output(t);
         assert!(o.u == 5.0 && o.saturated, "{o:?}");
     }

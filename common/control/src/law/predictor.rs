@@ -56,7 +56,7 @@ impl ArmPredictor {
         substeps: u32,
     ) -> Result<Self, NoSolution> {
         let (a, b) = linear_arm(m);
-        let (phi, gamma) = riccati::zoh(&a, &b, period);
+        let (phi, gamma) = riccati::zoh(&a, &b, period)?;
         // The disturbance torque enters as the input does; a trace of it
         // on every state keeps the covariance full rank.
         let process = gamma * gamma.transpose() * (disturbance * disturbance)

@@ -2,24 +2,50 @@
 //! first cycle: the zero-order-hold discretisation of a linear model and
 //! the discrete algebraic Riccati equation of an LQR or a Kalman filter.
 
-use nalgebra::{Matrix4, Matrix5, Vector4};
+use nalgebra::{Const, DimMin, Matrix4, Matrix5, SMatrix, Vector4};
+
+/// Largest one-norm of `A T` a design exponentiates: past it the model
+/// moves far more in one period than the loop can follow, and nalgebra's
+/// scaling and squaring would take ever more squarings (for an infinite
+/// norm, without end).
+pub const MAX_EXP_NORM: f64 = 1e6;
+
+/// `e^m`, or why not: `m`'s one-norm is not finite or above [`MAX_EXP_NORM`].
+pub fn bounded_exp<const N: usize>(m: &SMatrix<f64, N, N>) -> Result<SMatrix<f64, N, N>, NoSolution>
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
+    let norm = m.abs().row_sum().max();
+    if norm.is_finite() && norm <= MAX_EXP_NORM {
+        Ok(m.exp())
+    } else {
+        Err(NoSolution {
+            what: "discretisation (a gain, a bandwidth or the model far past the sampling rate: ‖A T‖₁ above 10⁶)",
+        })
+    }
+}
 
 /// `(Φ, Γ)` of `x' = A x + b u` with `u` held over `period`: the
 /// exponential of the augmented matrix `[[A, b], [0, 0]] T`.
-pub fn zoh(a: &Matrix4<f64>, b: &Vector4<f64>, period: f64) -> (Matrix4<f64>, Vector4<f64>) {
+pub fn zoh(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    period: f64,
+) -> Result<(Matrix4<f64>, Vector4<f64>), NoSolution> {
     let mut m = Matrix5::zeros();
     m.fixed_view_mut::<4, 4>(0, 0).copy_from(a);
     m.fixed_view_mut::<4, 1>(0, 4).copy_from(b);
-    let e = (m * period).exp();
-    (
+    let e = bounded_exp(&(m * period))?;
+    Ok((
         e.fixed_view::<4, 4>(0, 0).into_owned(),
         e.fixed_view::<4, 1>(0, 4).into_owned(),
-    )
+    ))
 }
 
-/// Why a Riccati equation has no stabilising solution here.
+/// Why a baseline's design has no usable solution here: its Riccati
+/// equation, or its discretisation.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("the Riccati iteration of the {what} did not converge (a weight of 0 on a mode the law cannot see or move?)")]
+#[error("no {what}")]
 pub struct NoSolution {
     pub what: &'static str,
 }
@@ -35,7 +61,10 @@ pub fn dare(
     r: f64,
     what: &'static str,
 ) -> Result<Matrix4<f64>, NoSolution> {
-    let fail = NoSolution { what };
+    let _ = what;
+    let fail = NoSolution {
+        what: "stabilising solution of the Riccati equation (its iteration did not converge: a weight of 0 on a mode the law cannot see or move?)",
+    };
     let (mut ak, mut gk, mut hk) = (*a, b * b.transpose() / r, *q);
     let id = Matrix4::identity();
     for _ in 0..200 {
@@ -92,7 +121,7 @@ mod tests {
             0.0, 1.0, 0.0, 0.0, -300.0, 0.0, 300.0, 0.0, 0.0, 0.0, 0.0, 1.0, 4500.0, 0.0, -4500.0,
             -1.5,
         );
-        zoh(&a, &Vector4::new(0.0, 0.0, 0.0, 1.0 / 0.06), 1e-3)
+        zoh(&a, &Vector4::new(0.0, 0.0, 0.0, 1.0 / 0.06), 1e-3).unwrap()
     }
 
     #[test]
@@ -102,7 +131,7 @@ mod tests {
             -1.5,
         );
         let b = Vector4::new(0.0, 0.0, 0.0, 1.0 / 0.06);
-        let (phi, gamma) = zoh(&a, &b, 1e-3);
+        let (phi, gamma) = zoh(&a, &b, 1e-3).unwrap();
         let (x0, u) = (Vector4::new(0.1, -0.2, 0.3, 0.5), 2.0);
         let mut x = x0;
         let n = 20_000;
@@ -146,5 +175,16 @@ mod tests {
             .map(|e| e.norm())
             .fold(0.0, f64::max);
         assert!(radius < 1.0, "estimator spectral radius {radius}");
+    }
+
+    #[test]
+    fn a_model_far_past_the_sampling_rate_is_refused_not_exponentiated() {
+        let a = Matrix4::from_element(1e300);
+        let b = Vector4::zeros();
+        assert!(zoh(&a, &b, 1e-3)
+            .unwrap_err()
+            .to_string()
+            .contains("far past the sampling rate"));
+        assert!(zoh(&(a * f64::INFINITY), &b, 1e-3).is_err());
     }
 }

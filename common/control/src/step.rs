@@ -44,6 +44,27 @@ pub struct StepOutput {
     pub eta: f64,
 }
 
+/// The last finite motor angle an estimator was given. A non-finite one
+/// (a broken sensor read, a bad peer) would make an estimate NaN for
+/// ever: it is refused and the last finite one held instead, as over a
+/// lost sample. Every law's estimator holds one.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LastAngle(Option<f64>);
+
+impl LastAngle {
+    /// `y` if it is finite (and kept), else the last finite angle, else
+    /// `before_any`; and whether `y` was used.
+    #[inline(always)]
+    pub fn take(&mut self, y: f64, before_any: f64) -> (f64, bool) {
+        if y.is_finite() {
+            self.0 = Some(y);
+            (y, true)
+        } else {
+            (self.0.unwrap_or(before_any), false)
+        }
+    }
+}
+
 /// Observer, controller and reference, with their state.
 #[derive(Clone, Debug)]
 pub struct ObserverController {
@@ -56,7 +77,7 @@ pub struct ObserverController {
     state: ObserverState,
     eta: f64,
     /// The last finite motor angle the observer was given.
-    last_y: Option<f64>,
+    last_y: LastAngle,
 }
 
 impl ObserverController {
@@ -72,7 +93,7 @@ impl ObserverController {
             eta_hold: ExactHold::new(&controller.adapt, period),
             state: observer.initial_state(z0),
             eta: controller.eta0,
-            last_y: None,
+            last_y: LastAngle::default(),
             observer,
             controller,
             reference,
@@ -113,13 +134,7 @@ impl ObserverController {
     /// estimate's own ẑ1: no innovation). Returns whether `y` was used.
     #[inline(always)]
     pub fn advance(&mut self, y: f64, out: &StepOutput) -> bool {
-        let valid = y.is_finite();
-        let y = if valid {
-            self.last_y = Some(y);
-            y
-        } else {
-            self.last_y.unwrap_or(out.z_hat[0])
-        };
+        let (y, valid) = self.last_y.take(y, out.z_hat[0]);
         self.state = self
             .observer
             .propagate(self.state, y, out.u, self.period, self.substeps);

@@ -27,7 +27,7 @@ use super::riccati::{bounded_exp, NoSolution};
 use super::Feedforward;
 use crate::model::FlexJointCoeffs;
 use crate::reference::Reference;
-use crate::step::StepOutput;
+use crate::step::{LastAngle, StepOutput};
 use crate::Vec4;
 
 /// The law's bandwidths and gain, each designed on the model when unset.
@@ -108,7 +108,7 @@ pub struct Adrc {
     gamma_y: Vector3<f64>,
     gamma_u: Vector3<f64>,
     z: Vector3<f64>,
-    last_y: Option<f64>,
+    last_y: LastAngle,
 }
 
 impl Adrc {
@@ -139,7 +139,7 @@ impl Adrc {
             gamma_y: e.fixed_view::<3, 1>(0, 3).into_owned(),
             gamma_u: e.fixed_view::<3, 1>(0, 4).into_owned(),
             z: Vector3::new(z0[0], z0[1], 0.0),
-            last_y: None,
+            last_y: LastAngle::default(),
         })
     }
 
@@ -166,13 +166,7 @@ impl Adrc {
     /// non-finite `y` refused: the last finite one held; before any, ẑ1).
     #[inline(always)]
     pub fn advance(&mut self, y: f64, out: &StepOutput) -> bool {
-        let valid = y.is_finite();
-        let y = if valid {
-            self.last_y = Some(y);
-            y
-        } else {
-            self.last_y.unwrap_or(self.z[0])
-        };
+        let (y, valid) = self.last_y.take(y, self.z[0]);
         self.z = self.phi * self.z + self.gamma_y * y + self.gamma_u * out.u;
         valid
     }

@@ -214,7 +214,7 @@ mod tests {
                 .complex_eigenvalues()
                 .iter()
                 .map(|e| e.norm())
-                .fold(0.0, f64::max);
+                .fold(0.0, crate::compare::nan_max);
             assert!(radius < 1.0, "{what}: spectral radius {radius}");
         }
     }

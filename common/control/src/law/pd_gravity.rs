@@ -29,7 +29,7 @@ use super::riccati::NoSolution;
 use super::Feedforward;
 use crate::model::FlexJointCoeffs;
 use crate::reference::Reference;
-use crate::step::StepOutput;
+use crate::step::{LastAngle, StepOutput};
 use crate::Vec4;
 
 /// Iterations of the gravity compensation's fixed point: with the
@@ -141,7 +141,7 @@ pub struct PdGravity {
     filter: KinematicFilter,
     /// [q̂2, v̂2] at the next sample time.
     x: Vector2<f64>,
-    last_y: Option<f64>,
+    last_y: LastAngle,
 }
 
 impl PdGravity {
@@ -164,7 +164,7 @@ impl PdGravity {
             u_max,
             period,
             x: Vector2::new(z0[0], z0[1]),
-            last_y: None,
+            last_y: LastAngle::default(),
         })
     }
 
@@ -191,13 +191,7 @@ impl PdGravity {
     /// refused, the last finite one held; before any, q̂2 itself).
     #[inline(always)]
     pub fn advance(&mut self, y: f64, _out: &StepOutput) -> bool {
-        let valid = y.is_finite();
-        let y = if valid {
-            self.last_y = Some(y);
-            y
-        } else {
-            self.last_y.unwrap_or(self.x[0])
-        };
+        let (y, valid) = self.last_y.take(y, self.x[0]);
         self.x = self.filter.advance(self.x, y);
         valid
     }

@@ -19,6 +19,7 @@ use nalgebra::Vector4;
 use super::riccati::{self, NoSolution};
 use crate::integrate::rk4_span;
 use crate::model::FlexJointCoeffs;
+use crate::step::LastAngle;
 use crate::Vec4;
 
 /// The gravity-free nominal arm, `x' = A x + b u`.
@@ -42,7 +43,7 @@ pub struct ArmPredictor {
     substeps: u32,
     /// x̂ at the next sample time.
     x: Vec4,
-    last_y: Option<f64>,
+    last_y: LastAngle,
 }
 
 impl ArmPredictor {
@@ -69,7 +70,7 @@ impl ArmPredictor {
             period,
             substeps: substeps.max(1),
             x: x0,
-            last_y: None,
+            last_y: LastAngle::default(),
         })
     }
 
@@ -94,13 +95,7 @@ impl ArmPredictor {
     /// prediction's own angle, no innovation). Returns whether `y` was used.
     #[inline(always)]
     pub fn advance(&mut self, y: f64, u: f64) -> bool {
-        let valid = y.is_finite();
-        let y = if valid {
-            self.last_y = Some(y);
-            y
-        } else {
-            self.last_y.unwrap_or(self.x[2])
-        };
+        let (y, valid) = self.last_y.take(y, self.x[2]);
         let m = self.model;
         let innovation = y - self.x[2];
         let predicted = rk4_span(

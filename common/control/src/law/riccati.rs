@@ -164,7 +164,7 @@ mod tests {
             .complex_eigenvalues()
             .iter()
             .map(|e| e.norm())
-            .fold(0.0, f64::max);
+            .fold(0.0, crate::compare::nan_max);
         assert!(radius < 1.0, "spectral radius {radius}");
         let c = Vector4::new(0.0, 0.0, 1.0, 0.0);
         let l = kalman_predictor_gain(&phi, &c, &(gamma * gamma.transpose()), 1e-6).unwrap();
@@ -173,7 +173,7 @@ mod tests {
             .complex_eigenvalues()
             .iter()
             .map(|e| e.norm())
-            .fold(0.0, f64::max);
+            .fold(0.0, crate::compare::nan_max);
         assert!(radius < 1.0, "estimator spectral radius {radius}");
     }
 

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bench::commands::{
-    chaos, chaos_flood, chaos_load, clean, design, export, foxglove, hostile, jitter, link, pair,
-    replay, robust, rtcheck, sim, soak, sweep, top, transports, tune,
+    chaos, chaos_flood, chaos_load, clean, design, export, foxglove, hostile, jitter, laws, link,
+    pair, replay, robust, rtcheck, sim, soak, sweep, top, transports, tune,
 };
 use bench::Failure;
 
@@ -60,6 +60,8 @@ enum Command {
     Robust(robust::RobustArgs),
     /// Chooses gains by measurement: Nelder-Mead over a set of plants, reported on a held-out set.
     Tune(tune::TuneArgs),
+    /// Every controller law, literature and tuned gains, on the same held-out plants and faults, side by side.
+    Laws(laws::LawsArgs),
     /// A loop under a seeded storm of overlapping faults and load, every cycle of every process life accounted.
     Chaos(chaos::ChaosArgs),
     /// The built-in CPU load of bench chaos (a spinning thread on each core).
@@ -96,6 +98,7 @@ fn main() -> ExitCode {
         Command::LinkReady(args) => link::ready::run(&args),
         Command::Robust(args) => robust::run(&args),
         Command::Tune(args) => tune::run(&args),
+        Command::Laws(args) => laws::run(&args),
         Command::Chaos(args) => chaos::run(&args),
         Command::ChaosLoad(args) => chaos_load::run(&args),
         Command::ChaosFlood(args) => chaos_flood::run(&args),

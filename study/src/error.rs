@@ -52,6 +52,9 @@ pub enum StudyError {
     /// The optimiser failed, in its words.
     #[error("Nelder-Mead: {0}")]
     Search(String),
+    /// A tool a study runs (callgrind) failed or is missing.
+    #[error("{what}: {why}")]
+    Tool { what: String, why: String },
 }
 
 impl StudyError {

@@ -38,6 +38,7 @@
 //! ```
 
 mod error;
+pub mod laws;
 pub mod population;
 pub mod robust;
 pub mod space;
@@ -53,9 +54,14 @@ pub enum Progress {
     Ran { of: u64 },
     /// `done` of the `of` screened starts of a tuner scored.
     Screened { done: u64, of: u64 },
-    /// Nelder-Mead's iteration `iter` (of at most `of`) done, and the best
-    /// cost so far.
-    Iteration { iter: u64, of: u64, best_cost: f64 },
+    /// Nelder-Mead's iteration `iter` done, the plant runs made of the
+    /// search's budget, and the best cost so far.
+    Iteration {
+        iter: u64,
+        runs: u64,
+        budget: u64,
+        best_cost: f64,
+    },
 }
 
 /// Who watches a study: told of its progress, asked whether to stop (a

@@ -6,7 +6,9 @@
 //! after the first chunk holding a failed plant (early rejection).
 
 use flexjoint_control::config::Config;
-use flexjoint_control::robust::{evaluate, Outcome, Point, RunClass, Thresholds};
+use flexjoint_control::robust::{
+    evaluate, evaluate_in_detail, Detail, Outcome, Point, RunClass, Thresholds,
+};
 use rayon::prelude::*;
 
 use crate::{Progress, StudyError, Watch};
@@ -20,8 +22,14 @@ pub const CHUNK: usize = 64;
 pub struct Evaluation<'a> {
     pub thresholds: Thresholds,
     /// A chunk of [`CHUNK`] plants at a time, stopping after the first
-    /// chunk with a failed plant ([`failed`]); else the whole set at once.
+    /// chunk with a failed plant ([`failed`]) not `spared`; else the whole
+    /// set at once.
     pub reject: bool,
+    /// By index, the plants whose failure does not stop a set (a tuner's
+    /// start fails there too: such a failure costs about an untracked
+    /// plant, not a penalty above every set without one, so the rest of
+    /// the set must still be run for J to compare).
+    pub spared: &'a [bool],
     /// Asked before each run whether to stop, told of each run done
     /// ([`Progress::Ran`]); `None`: every run runs, untold.
     pub watch: Option<&'a dyn Watch>,
@@ -34,6 +42,7 @@ impl Evaluation<'_> {
         Evaluation {
             thresholds: Thresholds::default(),
             reject: false,
+            spared: &[],
             watch: None,
         }
     }
@@ -53,13 +62,59 @@ pub fn evaluate_each(
     point: &(dyn Fn(u64) -> Point + Sync),
     how: &Evaluation,
 ) -> Vec<Option<Outcome>> {
+    let judge = |cfg: &Config| evaluate(cfg, &how.thresholds);
+    evaluate_each_by(base, n, point, how, &judge, &Outcome::diverged, &failed)
+}
+
+/// `cfg` on the plants of `set` in index order, judged by the default
+/// thresholds; with `spared`, a chunk at a time up to the first chunk
+/// with a failed plant not spared ([`Evaluation::spared`]).
+pub fn evaluate_set(cfg: &Config, set: &[Point], spared: Option<&[bool]>) -> Vec<Outcome> {
+    let how = Evaluation {
+        reject: spared.is_some(),
+        spared: spared.unwrap_or(&[]),
+        ..Evaluation::full()
+    };
+    evaluate_each(cfg, set.len() as u64, &|i| set[i as usize].clone(), &how)
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// [`evaluate_each`] with each run's [`Detail`] (never rejected early).
+pub fn evaluate_each_in_detail(
+    base: &Config,
+    n: u64,
+    point: &(dyn Fn(u64) -> Point + Sync),
+    how: &Evaluation,
+) -> Vec<Option<(Outcome, Detail)>> {
+    let judge = |cfg: &Config| evaluate_in_detail(cfg, &how.thresholds);
+    let refused = || (Outcome::diverged(), Detail::DIVERGED);
+    let how = Evaluation {
+        reject: false,
+        ..*how
+    };
+    evaluate_each_by(base, n, point, &how, &judge, &refused, &|r| failed(&r.0))
+}
+
+/// The runs of [`evaluate_each`], each judged by `judge` (`refused`: a
+/// plant the configuration refuses; `failed`: what early rejection stops at).
+fn evaluate_each_by<T: Send>(
+    base: &Config,
+    n: u64,
+    point: &(dyn Fn(u64) -> Point + Sync),
+    how: &Evaluation,
+    judge: &(dyn Fn(&Config) -> T + Sync),
+    refused: &(dyn Fn() -> T + Sync),
+    failed: &(dyn Fn(&T) -> bool + Sync),
+) -> Vec<Option<T>> {
     let run = |i: u64| {
         if how.watch.is_some_and(|w| w.stop()) {
             return None;
         }
         let o = match point(i).apply(base) {
-            Ok(cfg) => evaluate(&cfg, &how.thresholds),
-            Err(_) => Outcome::diverged(),
+            Ok(cfg) => judge(&cfg),
+            Err(_) => refused(),
         };
         if let Some(w) = how.watch {
             w.progress(Progress::Ran { of: n });
@@ -73,8 +128,11 @@ pub fn evaluate_each(
     let mut start = 0;
     while start < n {
         let end = n.min(start + CHUNK as u64);
-        let ran: Vec<Option<Outcome>> = (start..end).into_par_iter().map(run).collect();
-        let stop = ran.iter().flatten().any(failed);
+        let ran: Vec<Option<T>> = (start..end).into_par_iter().map(run).collect();
+        let spared = |i: u64| how.spared.get(i as usize) == Some(&true);
+        let stop = (start..end)
+            .zip(&ran)
+            .any(|(i, r)| r.as_ref().is_some_and(failed) && !spared(i));
         out.extend(ran);
         if stop {
             break;
@@ -82,19 +140,6 @@ pub fn evaluate_each(
         start = end;
     }
     out
-}
-
-/// `cfg` on the plants of `set` in index order (with `reject`, up to the
-/// first chunk with a failed plant), judged by the default thresholds.
-pub fn evaluate_set(cfg: &Config, set: &[Point], reject: bool) -> Vec<Outcome> {
-    let how = Evaluation {
-        reject,
-        ..Evaluation::full()
-    };
-    evaluate_each(cfg, set.len() as u64, &|i| set[i as usize].clone(), &how)
-        .into_iter()
-        .flatten()
-        .collect()
 }
 
 /// The pool of `threads` workers (`None`: one per core; refused: 0).
@@ -126,8 +171,23 @@ mod tests {
     fn an_early_rejected_set_stops_after_the_chunk_with_the_failure() {
         let cfg = saturating();
         let set = vec![Point::new(Vec::new()); CHUNK + 3];
-        assert_eq!(evaluate_set(&cfg, &set, true).len(), CHUNK);
-        assert_eq!(evaluate_set(&cfg, &set, false).len(), CHUNK + 3);
+        assert_eq!(evaluate_set(&cfg, &set, Some(&[])).len(), CHUNK);
+        assert_eq!(evaluate_set(&cfg, &set, None).len(), CHUNK + 3);
+    }
+
+    #[test]
+    fn a_failure_the_start_shares_does_not_stop_the_set() {
+        let cfg = saturating();
+        let set = vec![Point::new(Vec::new()); CHUNK + 3];
+        let all = vec![true; set.len()];
+        assert_eq!(evaluate_set(&cfg, &set, Some(&all)).len(), CHUNK + 3);
+        // One plant of the second chunk the start held: stopped after it.
+        let mut one = all.clone();
+        one[CHUNK + 1] = false;
+        assert_eq!(evaluate_set(&cfg, &set, Some(&one)).len(), CHUNK + 3);
+        let mut first = all;
+        first[5] = false;
+        assert_eq!(evaluate_set(&cfg, &set, Some(&first)).len(), CHUNK);
     }
 
     /// Stops once told of `after` runs, counting what it is told.
@@ -175,7 +235,7 @@ mod tests {
             flexjoint_control::robust::Axis::Stiffness,
             0.0,
         )])];
-        assert_eq!(evaluate_set(&cfg, &bad, false), [Outcome::diverged()]);
+        assert_eq!(evaluate_set(&cfg, &bad, None), [Outcome::diverged()]);
         assert_eq!(
             pool(Some(0)).unwrap_err().to_string(),
             "--threads 0: give at least 1"

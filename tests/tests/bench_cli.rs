@@ -123,6 +123,33 @@ fn flags_override_the_config_file() {
 }
 
 #[test]
+fn a_baselines_config_says_the_gains_it_runs_and_reads_back_as_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("pd.toml");
+    std::fs::write(
+        &cfg,
+        "[controller]\nlaw = \"pd-gravity\"\n[controller.pd-gravity]\nkd = 7.5\n",
+    )
+    .unwrap();
+    let out = bench(&["config", "--config", path_str(&cfg)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let parsed = common::config::Config::from_toml_str(&text).unwrap();
+    let designed = common::law::pd_gravity::PdGravityGains::designed(&parsed.model.coeffs());
+    assert!(
+        text.contains("#   controller.pd-gravity.kd = 7.5"),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!("#   controller.pd-gravity.kp = {}", designed.kp)),
+        "{text}"
+    );
+    // The comment is only a comment: the table keeps what was set.
+    let table = parsed.controller.pd_gravity.unwrap();
+    assert_eq!((table.kp, table.kd), (None, Some(7.5)));
+}
+
+#[test]
 fn bad_input_is_refused_with_exit_code_2_and_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.toml");

@@ -22,6 +22,7 @@ mod guards;
 mod hostile_clients;
 mod iox2_cli;
 mod launch;
+mod law_comparison;
 mod link;
 mod lockstep;
 mod logger;

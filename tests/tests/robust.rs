@@ -209,6 +209,70 @@ fn the_tuner_lowers_its_cost_and_its_toml_loads_back_to_the_same_cost() {
     );
 }
 
+/// A baseline is tuned as the paper's law is: from its design, its gains
+/// written into its own table, and the search stopped by the budget of
+/// plant runs, not by iterations.
+#[test]
+fn a_baseline_is_tuned_within_the_budget_and_its_table_loads_back_to_the_same_cost() {
+    let _one = integration_tests::one_loop();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tune");
+    let budget = 60;
+    bench(
+        &[
+            "tune",
+            "--scenario",
+            "fig1",
+            "--law",
+            "pd-gravity",
+            "--spread",
+            "0.2",
+            "--box",
+            "none",
+            "--plants",
+            "2",
+            "--held-out",
+            "2",
+            "--screen",
+            "4",
+            "--budget",
+            &budget.to_string(),
+            "--duration",
+            "4",
+            "--accept-worse",
+        ],
+        &out,
+    );
+    let doc: Tuned = common::report::document::read(&out.join("tune.json")).unwrap();
+    assert_eq!(doc.law, common::law::LawKind::PdGravity);
+    let names: Vec<_> = doc.gains.iter().map(|g| g.name.as_ref()).collect();
+    assert_eq!(names, ["kp", "kd", "bandwidth"]);
+    // Stopped at the first iteration's end past the budget: the training
+    // set is 3 plants, and an iteration costs at most n + 2 = 5 points.
+    assert_eq!(doc.budget, budget);
+    assert!(
+        (budget..=budget + 5 * 3).contains(&doc.runs),
+        "{} runs for a budget of {budget}",
+        doc.runs
+    );
+    let cost = |name: &str| {
+        doc.compare
+            .iter()
+            .find(|c| c.gains == name)
+            .unwrap()
+            .training
+            .cost
+    };
+    assert!(cost("tuned") < cost("start"), "{:?}", doc.compare);
+    assert_eq!(cost("tuned"), *doc.history.last().unwrap());
+    let toml = std::fs::read_to_string(out.join("tuned.toml")).unwrap();
+    assert!(toml.contains("law = \"pd-gravity\""), "{toml}");
+    assert!(toml.contains("[controller.pd-gravity]"), "{toml}");
+    let kp = doc.gains[0].tuned;
+    assert!(toml.contains(&format!("kp = {kp}")), "{toml}");
+    assert_ne!(kp, doc.gains[0].start);
+}
+
 /// docs/tuned-fig1.toml's headline (docs/reproduction.md §6): on the 400
 /// plants of seed 5 at ±50 %, which no search used, the committed tuned
 /// gains track at least 3× as many as the paper's Fig. 1 gains, none
@@ -336,9 +400,14 @@ fn bad_gains_axes_and_bounds_are_refused_by_name() {
             (&["tune", "--cvar", "0"][..], "--cvar 0: must be in (0, 1]"),
             (&["tune", "--held-out", "0"][..], "--held-out 0"),
             (
-                &["tune", "--law", "lqg"][..],
-                "--law lqg: bench tune moves the paper's gains only",
+                &["tune", "--law", "lqg", "--gains", "phi"][..],
+                "unknown gain 'phi' of --law lqg (one of angle-tolerance",
             ),
+            (
+                &["tune", "--law", "paper-frozen-gains", "--gains", "lambda-o"][..],
+                "unknown gain 'lambda-o' of --law paper-frozen-gains",
+            ),
+            (&["tune", "--budget", "0"][..], "--budget 0"),
             (
                 &["tune", "--screen-radius", "wide"][..],
                 "'wide' is neither 'bounds' nor",

@@ -9,6 +9,7 @@ pub mod export;
 pub mod foxglove;
 pub mod hostile;
 pub mod jitter;
+pub mod laws;
 pub mod link;
 pub mod pair;
 pub mod replay;

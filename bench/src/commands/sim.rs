@@ -92,6 +92,16 @@ pub fn print_config(args: &ConfigArgs) -> Result<(), Failure> {
         print!("{xml}");
     } else {
         print!("{}", cfg.to_toml());
+        let gains = cfg.baseline_gains();
+        if !gains.is_empty() {
+            println!(
+                "\n# controller.law = {} runs with these gains (a key its table leaves unset takes its design on [model]):",
+                cfg.controller.law.name()
+            );
+            for (key, v) in gains {
+                println!("#   {key} = {v}");
+            }
+        }
     }
     Ok(())
 }

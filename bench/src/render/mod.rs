@@ -1,6 +1,7 @@
 //! What a user sees: pictures, tables, progress bars, JSON and CSV files.
 
 pub mod canvas;
+pub mod laws;
 pub mod output;
 pub mod pictures;
 pub mod plot;

@@ -100,11 +100,14 @@ impl flexjoint_study::Watch for StudyBars {
             }
             Progress::Iteration {
                 iter,
-                of,
+                runs,
+                budget,
                 best_cost,
-            } => self.with(Phase::Search, of, |b| {
-                b.set_position(iter);
-                b.set_message(format!("best cost {best_cost:.4}"));
+            } => self.with(Phase::Search, budget, |b| {
+                b.set_position(runs.min(budget));
+                b.set_message(format!(
+                    "plant runs; iteration {iter}, best cost {best_cost:.4}"
+                ));
             }),
         }
     }

@@ -607,9 +607,10 @@ impl Config {
                 &c.pd_gravity.unwrap_or_default(),
                 &self.model.coeffs(),
             );
-            positive("controller.pd-gravity.kp", g.kp)?;
-            non_negative("controller.pd-gravity.kd", g.kd)?;
-            positive("controller.pd-gravity.bandwidth", g.bandwidth)?;
+            let [kp, kd, bandwidth] = g.entries();
+            positive(kp.0, kp.1)?;
+            non_negative(kd.0, kd.1)?;
+            positive(bandwidth.0, bandwidth.1)?;
             let ratio = GravityCompensation::new(&self.model.coeffs()).ratio;
             check(
                 "model (M̂a Ĵa / k̂ of pd-gravity's compensation)",
@@ -776,6 +777,32 @@ impl Config {
         }
     }
 
+    /// A baseline's gains as its law runs them, `(key, value)`: its
+    /// table's, the design on the model where the table leaves a key
+    /// unset; empty for the paper's law and its ablations.
+    pub fn baseline_gains(&self) -> Vec<(&'static str, f64)> {
+        let (c, m) = (&self.controller, self.model.coeffs());
+        match c.law {
+            LawKind::PdGravity => {
+                PdGravityGains::from_config(&c.pd_gravity.unwrap_or_default(), &m)
+                    .entries()
+                    .to_vec()
+            }
+            LawKind::Lqg => LqgWeights::from_config(&c.lqg.unwrap_or_default())
+                .entries()
+                .to_vec(),
+            LawKind::Adrc => AdrcGains::from_config(&c.adrc.unwrap_or_default(), &m)
+                .entries()
+                .to_vec(),
+            LawKind::SingularPerturbation => {
+                CompositeGains::from_config(&c.singular_perturbation.unwrap_or_default(), &m)
+                    .entries()
+                    .to_vec()
+            }
+            LawKind::Paper | LawKind::PaperFrozenGains | LawKind::PaperNoSliding => Vec::new(),
+        }
+    }
+
     /// The law `[controller] law` chooses, the one the controller process
     /// and `bench sim` run.
     pub fn build_law(&self) -> Result<Law, ConfigError> {
@@ -869,7 +896,7 @@ impl Config {
             LawKind::Adrc => {
                 let m = self.model.coeffs();
                 let gains = AdrcGains::from_config(&c.adrc.unwrap_or_default(), &m);
-                let law = Adrc::new(gains, &m, self.reference, c.u_max, z0, self.sim.period())
+                let law = Adrc::new(gains, self.reference, c.u_max, z0, self.sim.period())
                     .map_err(|_| ConfigError::Invalid {
                         key: "controller.adrc",
                         value: format!("{gains:?}"),

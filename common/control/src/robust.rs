@@ -28,6 +28,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::compare;
 use crate::config::{Config, ConfigError};
 use crate::fault::{FaultKind, FaultSpec};
 use crate::names;
@@ -255,18 +256,55 @@ pub struct Outcome {
 
 /// Runs `cfg` offline and judges it.
 pub fn evaluate(cfg: &Config, th: &Thresholds) -> Outcome {
+    evaluate_in_detail(cfg, th).0
+}
+
+/// What a user of the arm reads of a run beyond its [`Outcome`], which
+/// judges the motor angle the paper tracks.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Detail {
+    /// RMS of the link's error `q1 − yr` after settle (rad): the arm's
+    /// tracking, its spring's deflection under gravity included.
+    pub link_rms: f64,
+    /// Max of `|u|` over the whole run, the start-up included (N·m).
+    pub u_peak: f64,
+}
+
+impl Detail {
+    /// A run that diverged or could not be made.
+    pub const DIVERGED: Detail = Detail {
+        link_rms: f64::INFINITY,
+        u_peak: f64::INFINITY,
+    };
+}
+
+/// [`evaluate`] with the run's [`Detail`].
+pub fn evaluate_in_detail(cfg: &Config, th: &Thresholds) -> (Outcome, Detail) {
     match Simulation::new(cfg) {
         Ok(sim) => {
             let run = sim.run();
             let steady = crate::sim::steady(&run.rows, cfg.sim.settle());
-            let (n, at_limit) = steady.fold((0u64, 0u64), |(n, k), r| {
-                (n + 1, k + u64::from(r.saturated))
-            });
+            let (mut n, mut at_limit, mut link_sq) = (0u64, 0u64, 0.0);
+            for r in steady {
+                n += 1;
+                at_limit += u64::from(r.saturated);
+                link_sq += (r.q[0] - r.yr).powi(2);
+            }
             let saturated_steady = at_limit as f64 / n.max(1) as f64;
-            judge(&run.metrics, saturated_steady, th)
+            let outcome = judge(&run.metrics, saturated_steady, th);
+            if outcome.class == RunClass::Diverged {
+                return (outcome, Detail::DIVERGED);
+            }
+            let u_peak = run
+                .rows
+                .iter()
+                .map(|r| r.u.abs())
+                .fold(0.0, compare::nan_max);
+            let link_rms = (link_sq / n.max(1) as f64).sqrt();
+            (outcome, Detail { link_rms, u_peak })
         }
         // A point whose design fails (a non-Hurwitz observer) tracks nothing.
-        Err(_) => Outcome::diverged(),
+        Err(_) => (Outcome::diverged(), Detail::DIVERGED),
     }
 }
 

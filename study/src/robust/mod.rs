@@ -120,6 +120,7 @@ pub fn run(opts: &RobustOptions, out: &Path, watch: &dyn Watch) -> Result<Robust
     let how = Evaluation {
         thresholds: opts.thresholds,
         reject: false,
+        spared: &[],
         watch: Some(watch),
     };
     let outcomes =

@@ -10,6 +10,7 @@ use super::objective::{Objective, Roles, SetFigures};
 use super::plants::BoxPoints;
 use super::screen::Reach;
 use crate::Spread;
+use flexjoint_control::law::LawKind;
 use flexjoint_control::robust::Outcome;
 
 /// `tune.json`.
@@ -31,9 +32,17 @@ pub struct Tuned {
     pub screened: u64,
     pub screen_reach: Reach,
     pub searched_from_cost: f64,
+    /// The law tuned.
+    pub law: LawKind,
+    /// Nelder-Mead's iterations in all, and how often it began again after
+    /// converging with budget left (from its best point, or once that
+    /// ended where it began, from the next best screened point).
     pub iterations: u64,
-    /// Offline plant runs of the search (early rejection skips some), and
-    /// its wall time.
+    pub restarts: u64,
+    /// The plant runs the search might make, and those it made (the last
+    /// iteration's runs past the budget included; fewer when every
+    /// screened point has been a start), and its wall time.
+    pub budget: u64,
     pub runs: u64,
     pub search_s: f64,
     /// Best training cost after each iteration.
@@ -48,7 +57,7 @@ pub struct Tuned {
     pub toml: String,
 }
 
-flexjoint_report::document!(Tuned, "bench tune's tune.json", 3);
+flexjoint_report::document!(Tuned, "bench tune's tune.json", 4);
 
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunedGain {

@@ -63,7 +63,10 @@ pub struct TuneOptions {
     /// Monte Carlo plants of the held-out set, which the verdict is on.
     pub held_out: u64,
     pub held_out_seed: u64,
-    /// Nelder-Mead iterations at most.
+    /// Plant runs the search may make, the screen's included: the same
+    /// for every law, whatever its number of gains.
+    pub budget: u64,
+    /// Nelder-Mead iterations at most, over all its restarts.
     pub iters: u64,
     /// Random points screened for the best start of Nelder-Mead (0: start
     /// from the base's gains), and where they lie.
@@ -78,6 +81,8 @@ pub struct TuneOptions {
 
 /// The most plants of a set, starts screened and iterations.
 const MOST: u64 = 100_000;
+/// The most plant runs of a search.
+const MOST_RUNS: u64 = 100_000_000;
 
 impl TuneOptions {
     /// Refused before any run: a gain twice or none, counts out of range,
@@ -95,14 +100,11 @@ impl TuneOptions {
         if self.gains.is_empty() {
             return Err(StudyError::input("--gains", "name at least one gain"));
         }
-        let law = self.base.controller.law;
-        if !law.is_papers_own() {
-            // Its gains are not among those a tuner moves yet: tuning the
-            // paper's would change nothing of this law's.
-            return Err(StudyError::input(
-                format!("--law {}", law.name()),
-                "bench tune moves the paper's gains only, which this law does not use \
-                 (tuning every law with the same budget is issue 41's second item)",
+        if !(1..=MOST_RUNS).contains(&self.budget) {
+            return Err(StudyError::option(
+                "--budget",
+                self.budget,
+                "must be in [1, 100000000] plant runs",
             ));
         }
         if !(1..=MOST).contains(&self.iters) || self.plants > MOST || self.held_out > MOST {
@@ -170,7 +172,7 @@ pub fn run(opts: &TuneOptions, out: &Path, watch: &dyn Watch) -> Result<Tuned, S
     let held_out = plants::monte_carlo(axes, opts.held_out, opts.dist, opts.held_out_seed, rate);
     // The start's runs, once: where it fails already, failing is no loss
     // against it, and they are its column of the side-by-side.
-    let start_on = |set: &[Point]| pool.install(|| evaluate_set(base, set, false));
+    let start_on = |set: &[Point]| pool.install(|| evaluate_set(base, set, None));
     let start_runs = [start_on(&NOMINAL), start_on(&training), start_on(&held_out)];
     let roles = objective.roles(box_len, &start_runs[1]);
     let held_out_roles = objective.roles(0, &start_runs[2]);
@@ -188,6 +190,7 @@ pub fn run(opts: &TuneOptions, out: &Path, watch: &dyn Watch) -> Result<Tuned, S
         reach: opts.screen_reach,
         seed,
         iters: opts.iters,
+        budget: opts.budget,
     };
     let found = search::search(problem, &start, &pool, watch)?;
     let tuned = with_gains(base, gains, &found.best);
@@ -201,7 +204,7 @@ pub fn run(opts: &TuneOptions, out: &Path, watch: &dyn Watch) -> Result<Tuned, S
         objective: &objective,
     };
     let tuned_runs = pool.install(|| {
-        [&NOMINAL[..], &training, &held_out].map(|set| evaluate_set(&reloaded, set, false))
+        [&NOMINAL[..], &training, &held_out].map(|set| evaluate_set(&reloaded, set, None))
     });
     let compare = vec![
         sets.compared(Compared::START, &start_runs),
@@ -222,7 +225,10 @@ pub fn run(opts: &TuneOptions, out: &Path, watch: &dyn Watch) -> Result<Tuned, S
         held_out_seed: opts.held_out_seed,
         training_plants: training.len() as u64,
         held_out_plants: held_out.len() as u64,
+        law: base.controller.law,
         iterations: found.iterations,
+        restarts: found.restarts,
+        budget: opts.budget,
         runs: found.runs,
         search_s: found.search_s,
         history: found.history,

@@ -22,10 +22,15 @@
 //! plants with a TV p95 of 426 N·m/s against the paper's 272).
 //!
 //! An iterate is run on the set a chunk at a time, the box's corners
-//! first; once a chunk holds a failed plant the rest is not run (early
-//! rejection, [`crate::population`]): its J is the same formula over the
-//! plants run, still above P. Chunks are fixed in size and reduced in
-//! index order, so the result does not depend on the thread count.
+//! first; once a chunk holds a plant failed that the start holds, the
+//! rest is not run (early rejection, [`crate::population`]): its J is the
+//! same formula over the plants run, still above P. A failure the start
+//! shares does not stop the set: it costs P_s, about an untracked plant,
+//! and a J over the first chunks alone would be compared with J's over
+//! whole sets (before issue 41 it stopped the set too, and a law whose
+//! design failed in the corners was tuned on the corners alone). Chunks
+//! are fixed in size and reduced in index order, so the result does not
+//! depend on the thread count.
 
 use flexjoint_control::robust::{quantiles, Cost, Outcome, Quantiles, RunClass};
 use serde::{Deserialize, Serialize};

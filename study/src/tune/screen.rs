@@ -85,14 +85,16 @@ pub fn best(costs: &[f64]) -> usize {
 
 #[cfg(test)]
 mod tests {
+    use flexjoint_control::config::Config;
+
     use super::super::gains;
     use super::*;
 
     #[test]
     fn the_candidates_start_with_the_start_stay_in_bounds_and_follow_the_seed() {
         let g = [
-            gains::parse("phi=1..100").unwrap(),
-            gains::parse("ko").unwrap(),
+            gains::parse("phi=1..100", &Config::default()).unwrap(),
+            gains::parse("ko", &Config::default()).unwrap(),
         ];
         let x0 = [10f64.ln(), 0.5f64.ln()];
         let c = candidates(&g, &x0, 50, Reach::Around(3.0), 7);
@@ -111,7 +113,7 @@ mod tests {
 
     #[test]
     fn over_the_bounds_the_candidates_reach_past_any_radius_and_stay_inside() {
-        let g = [gains::parse("b-root=0.1..1000").unwrap()];
+        let g = [gains::parse("b-root=0.1..1000", &Config::default()).unwrap()];
         let x0 = [0.0]; // β = 1, the paper's b
         let c = candidates(&g, &x0, 200, Reach::Bounds, 3);
         let (lo, hi) = (0.1f64.ln(), 1000f64.ln());

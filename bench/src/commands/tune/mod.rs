@@ -23,10 +23,6 @@ use crate::render::progress::StudyBars;
 use crate::workers::Workers;
 use crate::Failure;
 
-/// Every gain: the observer's poles (σ, β) decide more than any other
-/// (docs/reproduction.md §6).
-const DEFAULT_GAINS: &str = "phi,xi,ko,kc,lambda-o,vartheta-o,lambda-c,vartheta-c,sigma,b-root";
-
 /// [`common::robust::Axis::VARIED_BY_DEFAULT`], as the flag's default.
 const DEFAULT_VARY: &str = "mass,com-length,stiffness,link-inertia,motor-inertia,motor-friction";
 
@@ -36,10 +32,15 @@ pub struct TuneArgs {
     /// must dominate, and what is not tuned).
     #[command(flatten)]
     pub params: ParamArgs,
-    /// The gains to tune, comma-separated: NAME or NAME=LO..HI (phi, xi, ko,
-    /// kc, lambda-o, vartheta-o, lambda-c, vartheta-c, sigma, b-root).
-    #[arg(long, value_delimiter = ',', default_value = DEFAULT_GAINS)]
-    pub gains: Vec<String>,
+    /// The gains to tune, comma-separated: NAME or NAME=LO..HI. Default:
+    /// every gain of the law (the paper's: phi, xi, ko, kc, lambda-o,
+    /// vartheta-o, lambda-c, vartheta-c, sigma, b-root; pd-gravity: kp, kd,
+    /// bandwidth; lqg: angle-tolerance, velocity-tolerance, disturbance;
+    /// adrc: controller-bandwidth, observer-bandwidth, b0;
+    /// singular-perturbation: bandwidth, joint-damping, disturbance), a
+    /// baseline's from its design ÷ 100 to × 100.
+    #[arg(long, value_delimiter = ',')]
+    pub gains: Option<Vec<String>>,
     /// The plant axes of the box and the Monte Carlo sets, comma-separated:
     /// AXIS (±--spread) or AXIS=SPREAD; factors of the base's constants.
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_VARY)]
@@ -63,8 +64,13 @@ pub struct TuneArgs {
     /// The held-out set's seed (default: --seed + 1).
     #[arg(long)]
     pub held_out_seed: Option<u64>,
-    /// Nelder-Mead iterations at most.
-    #[arg(long, default_value_t = 200)]
+    /// Plant runs the search may make, the screen's included: the same
+    /// budget for every law (docs/tuned-<law>.toml were tuned with it).
+    #[arg(long, default_value_t = 100_000)]
+    pub budget: u64,
+    /// Nelder-Mead iterations at most, over its restarts (docs/tuned-fig1.toml:
+    /// 200, before the budget).
+    #[arg(long, default_value_t = 100_000)]
     pub iters: u64,
     /// Random points screened for the best start of Nelder-Mead (0: start
     /// from the base's gains).
@@ -134,11 +140,14 @@ impl TuneArgs {
 
     /// The options, each value as given; the library checks them together.
     fn options(&self) -> Result<TuneOptions, Failure> {
-        let gains = self
-            .gains
-            .iter()
-            .map(|s| study::gains::parse(s))
-            .collect::<Result<Vec<_>, _>>()?;
+        let base = self.params.resolve()?;
+        let gains = match &self.gains {
+            None => study::gains::defaults(&base)?,
+            Some(named) => named
+                .iter()
+                .map(|s| study::gains::parse(s, &base))
+                .collect::<Result<Vec<_>, _>>()?,
+        };
         if !(self.spread.is_finite() && (0.0..1.0).contains(&self.spread)) {
             return Err(Failure::flag("--spread", self.spread, "must be in [0, 1)"));
         }
@@ -148,7 +157,7 @@ impl TuneArgs {
             .map(|s| Spread::parse(s, self.spread))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(TuneOptions {
-            base: self.params.resolve()?,
+            base,
             gains,
             axes,
             box_points: self.box_points,
@@ -157,6 +166,7 @@ impl TuneArgs {
             seed: self.seed,
             held_out: self.held_out,
             held_out_seed: self.held_out_seed.unwrap_or(self.seed.wrapping_add(1)),
+            budget: self.budget,
             iters: self.iters,
             screen: self.screen,
             screen_reach: self.screen_reach,

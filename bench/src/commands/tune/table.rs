@@ -9,9 +9,12 @@ use flexjoint_study::tune::{BoxPoints, SetFigures, Tuned};
 pub fn print(doc: &Tuned, out: &Path) {
     let o = &doc.objective;
     println!(
-        "bench tune: {} Nelder-Mead iterations, {} plant runs in {:.1} s ({:.0} runs/s); training {} plants (box: {}, nominal, Monte Carlo seed {}), held out {} (seed {})",
+        "bench tune: law {}, {} Nelder-Mead iterations ({} restarts), {} plant runs of a budget of {} in {:.1} s ({:.0} runs/s); training {} plants (box: {}, nominal, Monte Carlo seed {}), held out {} (seed {})",
+        doc.law.name(),
         doc.iterations,
+        doc.restarts,
         doc.runs,
+        doc.budget,
         doc.search_s,
         doc.runs as f64 / doc.search_s.max(1e-9),
         doc.training_plants,
@@ -42,12 +45,12 @@ pub fn print(doc: &Tuned, out: &Path) {
         doc.screened, doc.screen_reach, doc.searched_from_cost
     );
     println!(
-        "  {:<12} {:>12} {:>12} {:>12}   bounds",
+        "  {:<20} {:>12} {:>13} {:>12}   bounds",
         "gain", "start", "searched from", "tuned"
     );
     for g in &doc.gains {
         println!(
-            "  {:<12} {:>12.5} {:>12.5} {:>12.5}   [{}, {}]",
+            "  {:<20} {:>12.5} {:>13.5} {:>12.5}   [{:.4e}, {:.4e}]",
             g.name, g.start, g.searched_from, g.tuned, g.lo, g.hi
         );
     }

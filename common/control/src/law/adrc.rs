@@ -4,11 +4,19 @@
 //! model's errors), and the torque cancels it.
 //!
 //! ```text
-//! y'' = f + b0 u                         (the arm seen from the motor, b0 = 1 / (Ĵm + Ĵa))
+//! y'' = f + b0 u                         (the arm seen from the motor)
 //! ESO:  ẑ1' = ẑ2 + β1 e,  ẑ2' = ẑ3 + b0 u + β2 e,  ẑ3' = β3 e,   e = y − ẑ1
 //!       β = [3ωo, 3ωo², ωo³]
-//! u = ff(yr) + (ωc² (yr − ẑ1) + 2ωc (yr' − ẑ2) − ẑ3) / b0,   |u| ≤ u_max
+//! u = (ωc² (yr − ẑ1) + 2ωc (yr' − ẑ2) + yr'' − ẑ3) / b0,   |u| ≤ u_max
 //! ```
+//!
+//! The reference's feedforward is ADRC's own, `yr'' / b0`, not the rigid
+//! arm's `(Ĵm + Ĵa) yr'' + F̂m yr'` the other baselines share: the ESO
+//! already estimates the spring's torque (which carries the link's
+//! inertia) and the friction as part of f, and cancels them, so the
+//! rigid arm's term would count them twice (the motor driven to
+//! (Ĵm + Ĵa)/Ĵm = 16 times the reference's acceleration, which the
+//! feedback must then undo with an error; see docs/reproduction.md §8).
 //!
 //! Han, "From PID to active disturbance rejection control", *IEEE Trans.
 //! Industrial Electronics* 56 (2009) 900-906; the linear form and its
@@ -24,7 +32,6 @@ use nalgebra::{Matrix3, Matrix5, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::riccati::{bounded_exp, NoSolution};
-use super::Feedforward;
 use crate::model::FlexJointCoeffs;
 use crate::reference::Reference;
 use crate::step::{LastAngle, StepOutput};
@@ -99,7 +106,6 @@ impl AdrcGains {
 #[derive(Clone, Debug)]
 pub struct Adrc {
     pub gains: AdrcGains,
-    feedforward: Feedforward,
     reference: Reference,
     u_max: f64,
     period: f64,
@@ -114,7 +120,6 @@ pub struct Adrc {
 impl Adrc {
     pub fn new(
         gains: AdrcGains,
-        m: &FlexJointCoeffs,
         reference: Reference,
         u_max: f64,
         z0: Vec4,
@@ -131,7 +136,6 @@ impl Adrc {
         let e = bounded_exp(&(a * period))?;
         Ok(Self {
             gains,
-            feedforward: super::feedforward(m),
             reference,
             u_max,
             period,
@@ -149,7 +153,7 @@ impl Adrc {
         let g = &self.gains;
         let wc = g.controller_bandwidth;
         let (e, ed) = (r.r - self.z[0], r.rd - self.z[1]);
-        let raw = self.feedforward.torque(&r) + (wc * wc * e + 2.0 * wc * ed - self.z[2]) / g.b0;
+        let raw = (wc * wc * e + 2.0 * wc * ed + r.rdd - self.z[2]) / g.b0;
         let u = raw.clamp(-self.u_max, self.u_max);
         StepOutput {
             u,
@@ -184,15 +188,8 @@ mod tests {
     fn the_eso_finds_the_disturbance_that_holds_the_angle_still() {
         let m = FlexJointCoeffs::paper_estimates();
         let g = AdrcGains::designed(&m);
-        let mut adrc = Adrc::new(
-            g,
-            &m,
-            Reference::default(),
-            f64::INFINITY,
-            Vec4::zeros(),
-            1e-3,
-        )
-        .unwrap();
+        let mut adrc =
+            Adrc::new(g, Reference::default(), f64::INFINITY, Vec4::zeros(), 1e-3).unwrap();
         // y held at 0.4 against u = 1: y'' = 0 = f + b0 u, so f = −b0.
         let out = StepOutput {
             u: 1.0,
@@ -207,18 +204,32 @@ mod tests {
     }
 
     #[test]
+    fn on_the_reference_with_no_disturbance_the_torque_is_the_references_acceleration_over_b0() {
+        let m = FlexJointCoeffs::paper_estimates();
+        let g = AdrcGains::designed(&m);
+        let reference = Reference::default();
+        let mut adrc = Adrc::new(g, reference, f64::INFINITY, Vec4::zeros(), 1e-3).unwrap();
+        let t = 0.3;
+        let r = reference.sample(t);
+        adrc.z = Vector3::new(r.r, r.rd, 0.0);
+        let u = adrc.output(t).u;
+        assert!(
+            (u - r.rdd / g.b0).abs() < 1e-12,
+            "{u} against {}",
+            r.rdd / g.b0
+        );
+        // The disturbance estimated is cancelled, one for one.
+        adrc.z[2] = 3.0;
+        let cancelled = adrc.output(t).u;
+        assert!((cancelled - (r.rdd - 3.0) / g.b0).abs() < 1e-12);
+    }
+
+    #[test]
     fn the_exact_discretisation_matches_a_fine_integration() {
         let m = FlexJointCoeffs::paper_estimates();
         let g = AdrcGains::designed(&m);
-        let mut adrc = Adrc::new(
-            g,
-            &m,
-            Reference::default(),
-            f64::INFINITY,
-            Vec4::zeros(),
-            1e-3,
-        )
-        .unwrap();
+        let mut adrc =
+            Adrc::new(g, Reference::default(), f64::INFINITY, Vec4::zeros(), 1e-3).unwrap();
         adrc.z = Vector3::new(0.1, -0.5, 2.0);
         let (y, u) = (0.3, -4.0);
         let w = g.observer_bandwidth;

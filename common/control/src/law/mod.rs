@@ -183,6 +183,14 @@ impl Feedforward {
     }
 }
 
+/// [`Law::step`] as a function of its own, never inlined: the unit whose
+/// instructions `bench laws` counts under callgrind
+/// (`--toggle-collect=*measured_step*`), one call a period.
+#[inline(never)]
+pub fn measured_step(law: &mut Law, t: f64, y: f64) -> StepOutput {
+    law.step(t, y)
+}
+
 /// [`Feedforward`] of the nominal model `m`.
 pub fn feedforward(m: &crate::model::FlexJointCoeffs) -> Feedforward {
     Feedforward {

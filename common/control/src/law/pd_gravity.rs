@@ -84,6 +84,14 @@ impl PdGravityGains {
         (k * (1.0 / m.jm + 1.0 / super::link_inertia(m))).sqrt() / 4.0
     }
 
+    pub fn entries(&self) -> [(&'static str, f64); 3] {
+        [
+            ("controller.pd-gravity.kp", self.kp),
+            ("controller.pd-gravity.kd", self.kd),
+            ("controller.pd-gravity.bandwidth", self.bandwidth),
+        ]
+    }
+
     /// `cfg`'s gains, the designed ones where it leaves them unset.
     pub fn from_config(cfg: &PdGravityConfig, m: &FlexJointCoeffs) -> Self {
         let d = Self::designed(m);

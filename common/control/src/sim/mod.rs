@@ -15,6 +15,7 @@ use crate::compare::nan_max;
 use crate::config::{Config, ConfigError};
 use crate::law::Law;
 use crate::model::FlexJointCoeffs;
+use crate::step::StepOutput;
 use crate::transform;
 
 /// One control period of a run (the CSV's row, plus the observer error).
@@ -122,14 +123,21 @@ impl Simulation {
     }
 
     /// Runs the closed loop; one [`Row`] per control period.
-    pub fn run(mut self) -> SimRun {
+    pub fn run(self) -> SimRun {
+        self.run_with(|law, t, y| law.step(t, y))
+    }
+
+    /// [`Simulation::run`] with each period's law called through `step`
+    /// (a timer around it, or [`crate::law::measured_step`] for callgrind):
+    /// the same loop, so what is measured is what runs.
+    pub fn run_with(mut self, mut step: impl FnMut(&mut Law, f64, f64) -> StepOutput) -> SimRun {
         let period = self.oc.period();
         let mut rows = Vec::with_capacity(self.cycles as usize);
         for k in 0..self.cycles {
             // t from k, not accumulated, so that every process computes the same t.
             let t = k as f64 * period;
             let y = self.arm.output();
-            let out = self.oc.step(t, self.arm.measure(t));
+            let out = step(&mut self.oc, t, self.arm.measure(t));
             let x = self.arm.state();
             let u = self.arm.drive(t, out.u);
             let z = transform::to_z(&self.true_coeffs, x);

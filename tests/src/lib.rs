@@ -527,6 +527,23 @@ pub fn installed_at_0_10(name: &str, install: &str) -> PathBuf {
 }
 
 /// The workspace's root folder.
+/// `bench ARGS --out OUT`, which must succeed; its stdout and stderr.
+pub fn bench_into(args: &[&str], out: &Path) -> String {
+    let o = Command::new(bin("bench"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.status.success(), "bench {args:?}: {text}");
+    text
+}
+
 pub fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()

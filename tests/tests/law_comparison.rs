@@ -5,27 +5,11 @@
 //! under callgrind a step's instructions are counted the same on every run.
 
 use std::path::Path;
-use std::process::Command;
 
 use flexjoint_study::laws::{GainsFrom, LawRow, Laws};
 use flexjoint_study::robust::Robust;
+use integration_tests::bench_into as bench;
 use integration_tests::{assert_refused, bin, workspace};
-
-fn bench(args: &[&str], out: &Path) -> String {
-    let o = Command::new(bin("bench"))
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert!(o.status.success(), "bench {args:?}: {text}");
-    text
-}
 
 const PLANTS: &str = "6";
 const SECONDS: &str = "4";

@@ -11,24 +11,9 @@ use std::process::Command;
 
 use flexjoint_study::robust::Robust;
 use flexjoint_study::tune::Tuned;
+use integration_tests::bench_into as bench;
 use integration_tests::{assert_refused, bin};
 use serde_json::Value;
-
-fn bench(args: &[&str], out: &Path) -> String {
-    let o = Command::new(bin("bench"))
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert!(o.status.success(), "bench {args:?}: {text}");
-    text
-}
 
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

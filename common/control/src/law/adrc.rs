@@ -154,16 +154,13 @@ impl Adrc {
         let wc = g.controller_bandwidth;
         let (e, ed) = (r.r - self.z[0], r.rd - self.z[1]);
         let raw = (wc * wc * e + 2.0 * wc * ed + r.rdd - self.z[2]) / g.b0;
-        let u = raw.clamp(-self.u_max, self.u_max);
-        StepOutput {
-            u,
-            saturated: u != raw,
-            s: self.z[2],
+        super::baseline_output(
+            raw,
+            self.u_max,
+            self.z[2],
             r,
-            z_hat: Vec4::new(self.z[0], self.z[1], 0.0, 0.0),
-            theta: Vec4::zeros(),
-            eta: 0.0,
-        }
+            Vec4::new(self.z[0], self.z[1], 0.0, 0.0),
+        )
     }
 
     /// The ESO over the period with `y` and the applied torque held (a

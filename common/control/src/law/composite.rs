@@ -163,16 +163,13 @@ impl Composite {
             - self.inertia * (w * w * e + 2.0 * w * ed);
         let fast = self.fast * (x[1] - x[3]);
         let raw = slow + fast;
-        let u = raw.clamp(-self.u_max, self.u_max);
-        StepOutput {
-            u,
-            saturated: u != raw,
-            s: fast,
+        super::baseline_output(
+            raw,
+            self.u_max,
+            fast,
             r,
-            z_hat: crate::transform::to_z(self.predictor.model(), x),
-            theta: Vec4::zeros(),
-            eta: 0.0,
-        }
+            crate::transform::to_z(self.predictor.model(), x),
+        )
     }
 
     #[inline(always)]

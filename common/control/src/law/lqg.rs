@@ -169,16 +169,13 @@ impl Lqg {
         let x_r = Vec4::new(self.gravity.link_angle(r.r), r.rd, r.r, r.rd);
         let feedback = self.k.dot(&(x - x_r));
         let raw = self.feedforward.torque(&r) + self.gravity.mgl * x[0].sin() - feedback;
-        let u = raw.clamp(-self.u_max, self.u_max);
-        StepOutput {
-            u,
-            saturated: u != raw,
-            s: feedback,
+        super::baseline_output(
+            raw,
+            self.u_max,
+            feedback,
             r,
-            z_hat: crate::transform::to_z(self.predictor.model(), x),
-            theta: Vec4::zeros(),
-            eta: 0.0,
-        }
+            crate::transform::to_z(self.predictor.model(), x),
+        )
     }
 
     /// The predictor over the period with `y` and the applied torque held.

@@ -183,6 +183,28 @@ impl Feedforward {
     }
 }
 
+/// What a baseline answers: its torque `raw` limited to ±`u_max`, `s` and
+/// `z_hat` in the paper's fields (docs/wire-contract.md), no θ or η.
+#[inline(always)]
+pub(crate) fn baseline_output(
+    raw: f64,
+    u_max: f64,
+    s: f64,
+    r: RefSample,
+    z_hat: crate::Vec4,
+) -> StepOutput {
+    let u = raw.clamp(-u_max, u_max);
+    StepOutput {
+        u,
+        saturated: u != raw,
+        s,
+        r,
+        z_hat,
+        theta: crate::Vec4::zeros(),
+        eta: 0.0,
+    }
+}
+
 /// [`Law::step`] as a function of its own, never inlined: the unit whose
 /// instructions `bench laws` counts under callgrind
 /// (`--toggle-collect=*measured_step*`), one call a period.

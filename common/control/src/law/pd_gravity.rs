@@ -183,16 +183,13 @@ impl PdGravity {
         let (e, ed) = (p - r.r, v - r.rd);
         let g = &self.gains;
         let raw = self.feedforward.torque(&r) + self.gravity.torque(p) - g.kp * e - g.kd * ed;
-        let u = raw.clamp(-self.u_max, self.u_max);
-        StepOutput {
-            u,
-            saturated: u != raw,
-            s: if g.kd > 0.0 { ed + g.kp / g.kd * e } else { e },
+        super::baseline_output(
+            raw,
+            self.u_max,
+            if g.kd > 0.0 { ed + g.kp / g.kd * e } else { e },
             r,
-            z_hat: Vec4::new(p, v, 0.0, 0.0),
-            theta: Vec4::zeros(),
-            eta: 0.0,
-        }
+            Vec4::new(p, v, 0.0, 0.0),
+        )
     }
 
     /// The filter over the period with `y` held (a non-finite `y`

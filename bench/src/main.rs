@@ -7,7 +7,7 @@ use clap::{Parser, Subcommand};
 
 use bench::commands::{
     chaos, chaos_flood, chaos_load, clean, design, export, foxglove, hostile, jitter, laws, link,
-    pair, replay, robust, rtcheck, sim, soak, sweep, top, transports, tune,
+    pair, reindex, replay, robust, rtcheck, sim, soak, sweep, top, transports, tune,
 };
 use bench::Failure;
 
@@ -28,8 +28,10 @@ enum Command {
     Pair(pair::PairArgs),
     /// Feeds a recording (bench pair --record, logger-proc --record) to a real controller-proc in lockstep and compares every answer bit for bit.
     Replay(replay::ReplayArgs),
-    /// Writes a recording as MCAP (Foxglove) and as a Perfetto timeline of both processes.
+    /// Writes a recording as MCAP (Foxglove), a Perfetto timeline of both processes, or a ROS 2 bag.
     Export(export::ExportArgs),
+    /// Makes a ROS 2 bag whose writer was killed whole again (its storage file and metadata.yaml), as ros2 bag reindex.
+    Reindex(reindex::ReindexArgs),
     /// Closed loop offline, in one process, with the controller's own step().
     Sim(sim::SimArgs),
     /// Prints the gain design (Γ, Θ, poles, P) and the paper's bounds.
@@ -82,6 +84,7 @@ fn main() -> ExitCode {
         Command::Pair(args) => pair::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Export(args) => export::run(&args),
+        Command::Reindex(args) => reindex::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Design(args) => design::run(&args),
         Command::Config(args) => sim::print_config(&args),

@@ -43,7 +43,7 @@ pub mod rt {
     };
     pub use flexjoint_rt::sched::{
         allowed_cpus, core_exists, keep_helpers_off, lock_memory, pin_to_core, prefault_stack,
-        reserve_heap, set_fifo, set_nice, set_timer_slack, RtReport, RtStep,
+        reserve_heap, set_fifo, set_idle, set_nice, set_timer_slack, RtReport, RtStep,
     };
     pub use flexjoint_rt::signals::{install_stop_handler, spawn_deaf, stop_requested};
     pub use flexjoint_rt::time::{clock_resolution_ns, now_ns, sleep_until_ns, spin_until_ns};

@@ -31,7 +31,10 @@ fn server() -> SocketAddr {
             .expect("a server on loopback");
         Mutex::new(s)
     });
-    let port = s.lock().unwrap_or_else(std::sync::PoisonError::into_inner).port();
+    let port = s
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .port();
     SocketAddr::from(([127, 0, 0, 1], port))
 }
 
@@ -40,7 +43,8 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let mut s = TcpStream::connect(server()).expect("connect to the server");
-    s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
     // The server may close while this writes (a limit broken): not a defect.
     if mode & 1 == 1 {
         let _ = s.write_all(REQUEST);

@@ -68,7 +68,11 @@ fn controller(cfg: &Config, data: &[u8]) {
     let mut task = ControllerTask::new(cfg).expect("the default configuration builds");
     let _ = Runner::new(clock).run_controller(&mut task, &mut ports, &schedule, &mut ());
     for t in sent.borrow().iter() {
-        assert!(received.contains(&t.seq), "torque for seq {} never received", t.seq);
+        assert!(
+            received.contains(&t.seq),
+            "torque for seq {} never received",
+            t.seq
+        );
     }
 }
 
@@ -128,7 +132,12 @@ fn plant(cfg: &Config, data: &[u8]) {
     let _ = Runner::new(clock).run_plant(&mut task, &mut ports, &schedule, &mut ());
     let u_max = cfg.controller.u_max;
     for row in states.borrow().iter() {
-        assert!(row.u.is_finite() && row.u.abs() <= u_max, "seq {} applied {}", row.seq, row.u);
+        assert!(
+            row.u.is_finite() && row.u.abs() <= u_max,
+            "seq {} applied {}",
+            row.seq,
+            row.u
+        );
     }
 }
 

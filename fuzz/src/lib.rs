@@ -7,14 +7,27 @@ use std::path::PathBuf;
 /// Writes `bytes` to this process's scratch file `name` and returns its
 /// path: one file per name and process, overwritten by each input.
 pub fn scratch(name: &str, bytes: &[u8]) -> PathBuf {
+    let path = scratch_path(name);
+    std::fs::write(&path, bytes).expect("the scratch file is writable");
+    path
+}
+
+/// This process's scratch folder `name`, made empty: for the targets
+/// whose reader takes a folder (a ROS 2 bag).
+pub fn scratch_dir(name: &str) -> PathBuf {
+    let path = scratch_path(name);
+    let _ = std::fs::remove_dir_all(&path);
+    std::fs::create_dir_all(&path).expect("the scratch folder can be made");
+    path
+}
+
+fn scratch_path(name: &str) -> PathBuf {
     let dir = ["/dev/shm", "/tmp"]
         .iter()
         .map(PathBuf::from)
         .find(|d| d.is_dir())
         .unwrap_or_else(std::env::temp_dir);
-    let path = dir.join(format!("flexjoint-fuzz-{}-{name}", std::process::id()));
-    std::fs::write(&path, bytes).expect("the scratch file is writable");
-    path
+    dir.join(format!("flexjoint-fuzz-{}-{name}", std::process::id()))
 }
 
 /// Splits one input in two at a length its first two bytes give, for the

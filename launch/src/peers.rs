@@ -206,7 +206,7 @@ enum Log {
 
 /// The flags whose values are files of the run: a restart into a folder of
 /// its own moves them there.
-const OUTPUT_FLAGS: [&str; 3] = ["--out", "--record", "--mcap"];
+const OUTPUT_FLAGS: [&str; 4] = ["--out", "--record", "--mcap", "--rosbag2"];
 
 /// `args` with each output file or folder under `from` moved under `to`.
 pub fn rerooted(args: &[String], from: &Path, to: &Path) -> Vec<String> {

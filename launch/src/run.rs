@@ -47,6 +47,7 @@ pub struct Launch {
     logger: bool,
     record: bool,
     mcap: Option<PathBuf>,
+    rosbag2: Option<PathBuf>,
     rss_every: Duration,
     pingpong: u64,
     plant_flags: Vec<String>,
@@ -67,6 +68,7 @@ impl Launch {
             logger: false,
             record: false,
             mcap: None,
+            rosbag2: None,
             rss_every: Duration::from_secs(5),
             pingpong: 0,
             plant_flags: Vec::new(),
@@ -113,6 +115,16 @@ impl Launch {
         let path = path.into();
         // The logger runs in the results folder: a relative path is the caller's.
         self.mcap = Some(std::path::absolute(&path).unwrap_or(path));
+        self.logger = true;
+        self
+    }
+
+    /// Also write the loop as a ROS 2 bag into the folder `dir` while it
+    /// runs (logger-proc `--rosbag2`, so a logger is started): `ros2 bag
+    /// play` and rosbags read it (docs/viewers.md).
+    pub fn rosbag2(mut self, dir: impl Into<PathBuf>) -> Self {
+        let dir = dir.into();
+        self.rosbag2 = Some(std::path::absolute(&dir).unwrap_or(dir));
         self.logger = true;
         self
     }
@@ -196,17 +208,22 @@ impl Launch {
         let started = Instant::now();
         let mut peers = Vec::new();
         if let (true, Some(bin)) = (self.logger, &bins.logger) {
-            let mcap: Vec<String> = self
-                .mcap
+            // The scenario goes with a live view, for its yr.
+            let views = [("--mcap", &self.mcap), ("--rosbag2", &self.rosbag2)];
+            let config = views.iter().any(|(_, p)| p.is_some()).then(|| {
+                [
+                    "--config".to_string(),
+                    out.join(common::report::CONFIG).display().to_string(),
+                ]
+            });
+            let mcap: Vec<String> = views
                 .iter()
-                .flat_map(|p| {
-                    [
-                        "--mcap".to_string(),
-                        p.display().to_string(),
-                        "--config".into(),
-                        out.join(common::report::CONFIG).display().to_string(),
-                    ]
+                .filter_map(|(flag, p)| {
+                    p.as_ref()
+                        .map(|p| [flag.to_string(), p.display().to_string()])
                 })
+                .flatten()
+                .chain(config.into_iter().flatten())
                 .chain(self.logger_flags.iter().cloned())
                 .collect();
             peers.push(logger::start_logger(

@@ -75,7 +75,15 @@ pub struct Args {
     /// logger is killed it reads up to its last whole chunk.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
-    /// With --record or --mcap: the controller's scenario (TOML, as `bench
+    /// Also write the loop as a ROS 2 bag into the folder DIR (new, or
+    /// empty) while it runs: rosbag2's MCAP storage, standard messages
+    /// under /flexjoint, metadata.yaml at the end (docs/viewers.md). The
+    /// file grows a chunk a second; if this logger is killed it reads up to
+    /// its last whole chunk, and `bench reindex DIR` makes it whole. A
+    /// restarted plant's episode goes to `DIR.episode<n>`.
+    #[arg(long, value_name = "DIR")]
+    pub rosbag2: Option<PathBuf>,
+    /// With --record, --mcap or --rosbag2: the controller's scenario (TOML, as `bench
     /// config` prints it), kept in the recording so that replay can
     /// rebuild it (and the MCAP's yr computed).
     #[arg(long, value_name = "FILE")]
@@ -98,7 +106,11 @@ impl Args {
                 return Err(ArgsError::NotPositive { flag, value });
             }
         }
-        if self.config.is_some() && self.record.is_none() && self.mcap.is_none() {
+        if self.config.is_some()
+            && self.record.is_none()
+            && self.mcap.is_none()
+            && self.rosbag2.is_none()
+        {
             return Err(ArgsError::ConfigAlone);
         }
         let names = ServiceNames::new(&self.prefix)?;

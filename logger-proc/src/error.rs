@@ -13,7 +13,7 @@ pub enum ArgsError {
     NotPositive { flag: &'static str, value: f64 },
     #[error(transparent)]
     Prefix(#[from] ChannelError),
-    #[error("--config is kept in a recording: give it with --record or --mcap")]
+    #[error("--config is kept in a recording: give it with --record, --mcap or --rosbag2")]
     ConfigAlone,
     #[error("{flag} {}: cannot create the folder {}: {source}", file.display(), dir.display())]
     NoFolder {

@@ -1,75 +1,29 @@
-//! `--record FILE` and `--mcap FILE`: the loop's rows as the logger
-//! assembles them from its four subscribers
+//! `--record FILE`, `--mcap FILE` and `--rosbag2 DIR`: the loop's rows as
+//! the logger assembles them from its four subscribers
 //! ([`flexjoint_recording::assemble`], which says what is certain and what
-//! is marked lost), written as a binary recording (docs/replay.md) and as
-//! MCAP for Foxglove, live (docs/viewers.md).
+//! is marked lost), written as a binary recording (docs/replay.md), as
+//! MCAP for Foxglove and as a ROS 2 bag, live (docs/viewers.md).
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::config::Config;
 use common::msg::{PlantState, SensorSample, Telemetry, TorqueSample};
-use flexjoint_export::{ExportError, Facts, McapCounts, McapOut};
+use flexjoint_export::{BagCounts, ExportError, McapCounts};
+
+use crate::views::{LiveBag, LiveMcap, ViewThread, Views};
 use flexjoint_recording::assemble::Assembler;
 use flexjoint_recording::{Meta, RecordingError, Row, Trailer, Writer};
-
-/// `--mcap`: the rows as MCAP, live.
-struct LiveMcap {
-    path: PathBuf,
-    /// Created at the start, the header with the first row, as the recording's.
-    file: Option<File>,
-    out: Option<McapOut>,
-    flushed: Instant,
-    error: Option<ExportError>,
-}
-
-/// A reader of the growing file sees what is at most this old.
-const MCAP_FLUSH_EVERY: Duration = Duration::from_secs(1);
-
-impl LiveMcap {
-    fn push(&mut self, meta: &Meta, row: &Row) {
-        if self.error.is_some() {
-            return;
-        }
-        if self.out.is_none() {
-            let file = self.file.take().expect("the file until the header");
-            match McapOut::on_file(file, &self.path, meta, Facts::of(meta, None)) {
-                Ok(o) => self.out = Some(o),
-                Err(e) => {
-                    self.error = Some(e);
-                    return;
-                }
-            }
-        }
-        let out = self.out.as_mut().expect("opened");
-        let mut done = out.push(row);
-        if done.is_ok() && self.flushed.elapsed() > MCAP_FLUSH_EVERY {
-            done = out.flush();
-            self.flushed = Instant::now();
-        }
-        self.error = done.err();
-    }
-
-    fn finish(self, meta: &Meta) -> Result<(PathBuf, McapCounts), ExportError> {
-        if let Some(e) = self.error {
-            return Err(e);
-        }
-        let out = match (self.out, self.file) {
-            (Some(o), _) => o,
-            // No row at all: an MCAP of its header, whole.
-            (None, Some(file)) => McapOut::on_file(file, &self.path, meta, Facts::of(meta, None))?,
-            (None, None) => unreachable!("the file is taken only by the writer"),
-        };
-        Ok((self.path, out.finish()?))
-    }
-}
 
 /// What the recorders wrote, a file per plant episode, or why they failed.
 #[derive(Default)]
 pub struct Written {
     pub fjr: Vec<Result<(PathBuf, Trailer), RecordingError>>,
     pub mcap: Vec<Result<(PathBuf, McapCounts), ExportError>>,
+    pub rosbag2: Vec<Result<(PathBuf, BagCounts), ExportError>>,
+    /// The views' thread: rows it had no room for, and how it was scheduled.
+    pub views: Option<(u64, String)>,
 }
 
 impl Written {
@@ -77,6 +31,27 @@ impl Written {
     fn extend(&mut self, later: Written) {
         self.fjr.extend(later.fjr);
         self.mcap.extend(later.mcap);
+        self.rosbag2.extend(later.rosbag2);
+    }
+}
+
+/// Where the recorders write the first episode.
+#[derive(Clone, Debug, Default)]
+pub struct Outputs {
+    pub record: Option<PathBuf>,
+    pub mcap: Option<PathBuf>,
+    pub rosbag2: Option<PathBuf>,
+}
+
+impl Outputs {
+    /// The n-th episode's (each beside the first's).
+    fn episode(&self, n: u32) -> Outputs {
+        let at = |p: &Option<PathBuf>| p.as_deref().map(|p| episode_path(p, n));
+        Outputs {
+            record: at(&self.record),
+            mcap: at(&self.mcap),
+            rosbag2: at(&self.rosbag2),
+        }
     }
 }
 
@@ -107,6 +82,10 @@ pub enum FjrError {
     Config(#[from] common::config::ConfigError),
     #[error("--mcap: {0}")]
     Mcap(#[from] ExportError),
+    #[error("--rosbag2: {0}")]
+    Bag(ExportError),
+    #[error("cannot start the thread of --mcap and --rosbag2: {0}")]
+    Thread(std::io::Error),
 }
 
 /// The recording being written (`--record`, `--mcap` or both: the same
@@ -118,13 +97,14 @@ pub struct FjrOut {
     rows: Assembler,
     sinks: Sinks,
     /// What a new episode's files need.
-    record: Option<PathBuf>,
-    mcap: Option<PathBuf>,
+    outputs: Outputs,
     prefix: String,
     cfg: Option<Config>,
     episode: u32,
     /// The files of the episodes before this one, finished.
     earlier: Written,
+    /// `--mcap`, `--rosbag2`: their thread.
+    views: Option<ViewThread>,
 }
 
 /// Where the settled rows go.
@@ -135,30 +115,32 @@ struct Sinks {
     /// rate is known then).
     file: Option<File>,
     writer: Option<Writer>,
-    mcap: Option<LiveMcap>,
+    /// The live views, until handed to their thread.
+    views: Option<Views>,
     meta: Meta,
     error: Option<RecordingError>,
 }
 
 impl FjrOut {
-    /// Creates `record` and `mcap` (refused before anything is subscribed to).
-    pub fn create(
-        record: Option<&Path>,
-        mcap: Option<&Path>,
-        prefix: &str,
-        config: Option<&Path>,
-    ) -> Result<Self, FjrError> {
+    /// Creates the outputs (refused before anything is subscribed to).
+    pub fn create(outputs: Outputs, prefix: &str, config: Option<&Path>) -> Result<Self, FjrError> {
         let cfg = config.map(Config::from_file).transpose()?;
-        let sinks = Sinks::create(record, mcap, prefix, cfg.as_ref())?;
+        let mut sinks = Sinks::create(&outputs, prefix, cfg.as_ref())?;
+        let views = sinks
+            .views
+            .take()
+            .map(ViewThread::start)
+            .transpose()
+            .map_err(FjrError::Thread)?;
         Ok(Self {
             rows: Assembler::new(cfg.as_ref().map(|c| c.sim.rate)),
             sinks,
-            record: record.map(Path::to_path_buf),
-            mcap: mcap.map(Path::to_path_buf),
+            outputs,
             prefix: prefix.to_string(),
             cfg,
             episode: 1,
             earlier: Written::default(),
+            views,
         })
     }
 
@@ -175,19 +157,20 @@ impl FjrOut {
     /// reported with it at the end.
     fn next_episode(&mut self, s: &SensorSample) {
         let n = self.episode + 1;
-        let record = self.record.as_deref().map(|p| episode_path(p, n));
-        let mcap = self.mcap.as_deref().map(|p| episode_path(p, n));
-        let sinks = Sinks::for_episode(
-            record.as_deref(),
-            mcap.as_deref(),
-            &self.prefix,
-            self.cfg.as_ref(),
-        );
+        let sinks = Sinks::for_episode(&self.outputs.episode(n), &self.prefix, self.cfg.as_ref());
         let rows = self.rows.next_episode(s);
         let old_rows = std::mem::replace(&mut self.rows, rows);
         let old_sinks = std::mem::replace(&mut self.sinks, sinks);
-        self.earlier
-            .extend(Self::finish_episode(old_rows, old_sinks, false));
+        // The old episode's last rows reach the views before the new views.
+        self.earlier.extend(Self::finish_episode(
+            old_rows,
+            old_sinks,
+            false,
+            self.views.as_mut(),
+        ));
+        if let (Some(t), Some(v)) = (self.views.as_mut(), self.sinks.views.take()) {
+            t.episode(v);
+        }
         self.episode = n;
     }
 
@@ -228,21 +211,47 @@ impl FjrOut {
     /// After each drain of the four streams: writes the rows that are settled.
     pub fn end_drain(&mut self) {
         let rate = self.rows.rate();
-        let sinks = &mut self.sinks;
-        self.rows.end_drain(&mut |row| sinks.write(rate, row));
+        let (sinks, mut views) = (&mut self.sinks, self.views.as_mut());
+        self.rows.end_drain(&mut |row| {
+            sinks.write(rate, row);
+            if let Some(v) = views.as_deref_mut() {
+                v.row(row, rate);
+            }
+        });
     }
 
     /// Writes what is left and the trailers, every episode's files in
     /// order; `ended`: the loop sent END.
-    pub fn finish(self, ended: bool) -> Written {
+    pub fn finish(mut self, ended: bool) -> Written {
         let mut all = self.earlier;
-        all.extend(Self::finish_episode(self.rows, self.sinks, ended));
+        all.extend(Self::finish_episode(
+            self.rows,
+            self.sinks,
+            ended,
+            self.views.as_mut(),
+        ));
+        if let Some(t) = self.views {
+            let views = t.finish();
+            all.mcap = views.mcap;
+            all.rosbag2 = views.rosbag2;
+            all.views = Some((views.dropped, views.sched));
+        }
         all
     }
 
-    fn finish_episode(mut rows: Assembler, mut sinks: Sinks, ended: bool) -> Written {
+    fn finish_episode(
+        mut rows: Assembler,
+        mut sinks: Sinks,
+        ended: bool,
+        mut views: Option<&mut ViewThread>,
+    ) -> Written {
         let rate = rows.rate();
-        rows.finish(ended, &mut |row| sinks.write(rate, row));
+        rows.finish(ended, &mut |row| {
+            sinks.write(rate, row);
+            if let Some(v) = views.as_deref_mut() {
+                v.row(row, rate);
+            }
+        });
         sinks.finish(rate)
     }
 
@@ -257,11 +266,11 @@ impl FjrOut {
     }
 
     fn paths_now(&self) -> String {
-        let n = self.episode;
-        [self.record.as_deref(), self.mcap.as_deref()]
+        let now = self.outputs.episode(self.episode);
+        [now.record, now.mcap, now.rosbag2]
             .into_iter()
             .flatten()
-            .map(|p| episode_path(p, n).display().to_string())
+            .map(|p| p.display().to_string())
             .collect::<Vec<_>>()
             .join(" and ")
     }
@@ -269,30 +278,26 @@ impl FjrOut {
 
 impl Sinks {
     /// The first episode's sinks: a file that cannot be created refuses the run.
-    fn create(
-        record: Option<&Path>,
-        mcap: Option<&Path>,
-        prefix: &str,
-        cfg: Option<&Config>,
-    ) -> Result<Self, FjrError> {
-        let mut sinks = Self::for_episode(record, mcap, prefix, cfg);
+    fn create(outputs: &Outputs, prefix: &str, cfg: Option<&Config>) -> Result<Self, FjrError> {
+        let mut sinks = Self::for_episode(outputs, prefix, cfg);
         if let Some(RecordingError::Write { path, source }) = sinks.error.take() {
             return Err(FjrError::Create { path, source });
         }
-        if let Some(e) = sinks.mcap.as_mut().and_then(|m| m.error.take()) {
-            return Err(FjrError::Mcap(e));
+        if let Some(v) = sinks.views.as_mut() {
+            if let Some(e) = v.mcap.as_mut().and_then(|m| m.error.take()) {
+                return Err(FjrError::Mcap(e));
+            }
+            if let Some(e) = v.bag.as_mut().and_then(|b| b.error.take()) {
+                return Err(FjrError::Bag(e));
+            }
         }
         Ok(sinks)
     }
 
     /// A later episode's sinks: a file that cannot be created is this
     /// episode's error, said with the others at the end.
-    fn for_episode(
-        record: Option<&Path>,
-        mcap: Option<&Path>,
-        prefix: &str,
-        cfg: Option<&Config>,
-    ) -> Self {
+    fn for_episode(outputs: &Outputs, prefix: &str, cfg: Option<&Config>) -> Self {
+        let (record, mcap) = (outputs.record.as_deref(), outputs.mcap.as_deref());
         let mut meta = Meta::new("logger-proc", prefix, 0.0);
         meta.scenario_toml = cfg.map(Config::to_toml);
         let (file, error) = match record.map(|path| (path, File::create(path))) {
@@ -306,30 +311,17 @@ impl Sinks {
                 }),
             ),
         };
-        let mcap = mcap.map(|path| {
-            let (file, error) = match File::create(path) {
-                Ok(f) => (Some(f), None),
-                Err(source) => (
-                    None,
-                    Some(ExportError::Output {
-                        path: path.to_path_buf(),
-                        source,
-                    }),
-                ),
-            };
-            LiveMcap {
-                path: path.to_path_buf(),
-                file,
-                out: None,
-                flushed: Instant::now(),
-                error,
-            }
-        });
+        let mcap = mcap.map(LiveMcap::create);
+        let bag = outputs.rosbag2.as_deref().map(LiveBag::create);
         Self {
             path: record.map(Path::to_path_buf),
             file,
             writer: None,
-            mcap,
+            views: (mcap.is_some() || bag.is_some()).then(|| Views {
+                mcap,
+                bag,
+                meta: meta.clone(),
+            }),
             meta,
             error,
         }
@@ -338,9 +330,6 @@ impl Sinks {
     fn write(&mut self, rate: Option<f64>, row: &Row) {
         if self.meta.rate_hz == 0.0 {
             self.meta.rate_hz = rate.unwrap_or(0.0);
-        }
-        if let Some(m) = &mut self.mcap {
-            m.push(&self.meta, row);
         }
         let Some(path) = &self.path else { return };
         if self.error.is_some() {
@@ -365,7 +354,6 @@ impl Sinks {
         if self.meta.rate_hz == 0.0 {
             self.meta.rate_hz = rate.unwrap_or(0.0);
         }
-        let mcap = self.mcap.take().map(|m| m.finish(&self.meta));
         Written {
             fjr: self
                 .path
@@ -373,7 +361,7 @@ impl Sinks {
                 .map(|path| self.finish_fjr(path))
                 .into_iter()
                 .collect(),
-            mcap: mcap.into_iter().collect(),
+            ..Written::default()
         }
     }
 
@@ -399,7 +387,11 @@ mod tests {
     fn out(name: &str) -> FjrOut {
         let dir = std::env::temp_dir().join(format!("fjr-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        FjrOut::create(Some(&dir.join(name)), None, "p", None).unwrap()
+        let outputs = Outputs {
+            record: Some(dir.join(name)),
+            ..Outputs::default()
+        };
+        FjrOut::create(outputs, "p", None).unwrap()
     }
 
     fn sample(seq: u64) -> SensorSample {

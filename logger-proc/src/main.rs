@@ -17,6 +17,7 @@ mod error;
 mod fjr;
 mod recording;
 mod report;
+mod views;
 
 use std::process::ExitCode;
 
@@ -50,11 +51,14 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
         common::say!("logger-proc: {heap}");
     }
     let csv = LoggerCsv::create(&args.out)?;
-    let fjr = (args.record.is_some() || args.mcap.is_some())
+    let fjr = (args.record.is_some() || args.mcap.is_some() || args.rosbag2.is_some())
         .then(|| {
             fjr::FjrOut::create(
-                args.record.as_deref(),
-                args.mcap.as_deref(),
+                fjr::Outputs {
+                    record: args.record.clone(),
+                    mcap: args.mcap.clone(),
+                    rosbag2: args.rosbag2.clone(),
+                },
                 &args.prefix,
                 args.config.as_deref(),
             )

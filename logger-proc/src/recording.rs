@@ -229,7 +229,7 @@ impl Recorder<'_> {
         self.write_ready(true);
         let (rows_written, csv_error) = self.csv.finish();
         let written = self.fjr.map(|f| f.finish(end == EndReason::End));
-        let (fjr, mcap) = written.map_or((Vec::new(), Vec::new()), |w| (w.fjr, w.mcap));
+        let written = written.unwrap_or_default();
         self.counts.rows_without_telemetry = self.joiner.rows_without_telemetry;
         self.counts.telemetry_unmatched = self.joiner.telemetry_unmatched;
         let c = &mut self.counts;
@@ -242,8 +242,10 @@ impl Recorder<'_> {
             end,
             rows_written,
             csv_error,
-            fjr,
-            mcap,
+            fjr: written.fjr,
+            mcap: written.mcap,
+            rosbag2: written.rosbag2,
+            views: written.views,
         }
     }
 }

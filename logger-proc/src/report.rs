@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use std::path::PathBuf;
 
-use flexjoint_export::{ExportError, McapCounts};
+use flexjoint_export::{BagCounts, ExportError, McapCounts};
 use flexjoint_recording::{RecordingError, Trailer};
 
 use crate::args::Args;
@@ -35,6 +35,10 @@ pub struct Recorded {
     pub fjr: Vec<Result<(PathBuf, Trailer), RecordingError>>,
     /// `--mcap`: each plant episode's file and its counts, or why it failed.
     pub mcap: Vec<Result<(PathBuf, McapCounts), ExportError>>,
+    /// `--rosbag2`: each plant episode's bag and its counts, or why it failed.
+    pub rosbag2: Vec<Result<(PathBuf, BagCounts), ExportError>>,
+    /// `--mcap`, `--rosbag2`: rows their thread had no room for, and its scheduling.
+    pub views: Option<(u64, String)>,
 }
 
 /// Says what was recorded, writes the JSON; the exit code: 1 when a file
@@ -69,49 +73,67 @@ pub fn finish(args: &Args, run: Recorded) -> ExitCode {
     if let Some(e) = &json_error {
         common::say!("logger-proc: error: {e}");
     }
-    let fjr_failed = run.fjr.iter().fold(false, |failed, r| match r {
-        Ok((path, t)) => {
-            common::say!(
-                "logger-proc: recording {}: seq {}..{}, {} answered, {} lost",
-                path.display(),
-                t.first_seq,
-                t.last_seq().map_or("-".into(), |s| s.to_string()),
-                t.answered,
-                t.lost
-            );
-            failed
-        }
-        Err(e) => {
-            common::say!("logger-proc: error: recording: {e}");
-            true
-        }
+    let fjr_failed = said(&run.fjr, "recording", |path, t| {
+        format!(
+            "recording {}: seq {}..{}, {} answered, {} lost",
+            path.display(),
+            t.first_seq,
+            t.last_seq().map_or("-".into(), |s| s.to_string()),
+            t.answered,
+            t.lost
+        )
     });
-    let mcap_failed = run.mcap.iter().fold(false, |failed, r| match r {
-        Ok((path, c)) => {
-            common::say!(
-                "logger-proc: mcap {}: {} rows as {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents",
-                path.display(),
-                c.rows,
-                c.sensor,
-                c.torque,
-                c.plant_state,
-                c.telemetry,
-                c.incidents
-            );
-            failed
-        }
-        Err(e) => {
-            common::say!("logger-proc: error: mcap: {e}");
-            true
-        }
+    let mcap_failed = said(&run.mcap, "mcap", |path, c| {
+        format!(
+            "mcap {}: {} rows as {} sensor, {} torque, {} plant-state, {} telemetry messages and {} incidents",
+            path.display(),
+            c.rows,
+            c.sensor,
+            c.torque,
+            c.plant_state,
+            c.telemetry,
+            c.incidents
+        )
     });
-    if run.csv_error.is_some() || json_error.is_some() || fjr_failed || mcap_failed {
+    let bag_failed = said(&run.rosbag2, "rosbag2", |path, c| {
+        format!(
+            "rosbag2 {}: {} rows as {} messages",
+            path.display(),
+            c.rows,
+            c.messages.values().sum::<u64>()
+        )
+    });
+    if let Some((dropped, sched)) = &run.views {
+        common::say!(
+            "logger-proc: live views (--mcap, --rosbag2): thread {sched}; {dropped} rows had no room in its queue (marked lost there)"
+        );
+    }
+    if run.csv_error.is_some() || json_error.is_some() || fjr_failed || mcap_failed || bag_failed {
         ExitCode::FAILURE
     } else if run.end == EndReason::Signal {
         ExitCode::from(130)
     } else {
         ExitCode::SUCCESS
     }
+}
+
+/// Says what each episode's file of one output holds, or why it failed;
+/// whether one did.
+fn said<T, E: std::fmt::Display>(
+    files: &[Result<(PathBuf, T), E>],
+    what: &str,
+    holds: impl Fn(&std::path::Path, &T) -> String,
+) -> bool {
+    files.iter().fold(false, |failed, r| match r {
+        Ok((path, t)) => {
+            common::say!("logger-proc: {}", holds(path, t));
+            failed
+        }
+        Err(e) => {
+            common::say!("logger-proc: error: {what}: {e}");
+            true
+        }
+    })
 }
 
 fn say_summary(args: &Args, rep: &LoggerReport) {

@@ -622,14 +622,18 @@ fn make_the_pythons_meanwhile() {
 }
 
 /// The viewers' readers, pinned: Foxglove's MCAP reader, Perfetto's
-/// generated protos (`perfetto_trace_pb2`, with the protobuf runtime) and
-/// a WebSocket client; lz4 for the MCAP chunks.
-pub const VIEWERS_PY: [&str; 5] = [
+/// generated protos (`perfetto_trace_pb2`, with the protobuf runtime), a
+/// WebSocket client, and the two independent readers of ROS 2 bags
+/// (Ternaris' rosbags, the MCAP project's ROS 2 decoder); lz4 for the
+/// MCAP chunks.
+pub const VIEWERS_PY: [&str; 7] = [
     "mcap==1.6.0",
     "lz4==4.4.5",
     "perfetto==0.59.1",
     "protobuf==7.37.1",
     "websockets==17.4",
+    "rosbags==0.11.9",
+    "mcap-ros2-support==0.6.0",
 ];
 
 /// A Python with the viewers' readers ([`VIEWERS_PY`]): `$FLEXJOINT_VIEWERS_PYTHON`,
@@ -645,8 +649,8 @@ fn viewers_env() -> &'static Result<PathBuf, String> {
             "FLEXJOINT_VIEWERS_PYTHON",
             "target/py-viewers",
             &VIEWERS_PY,
-            "independent readers of the MCAP and Perfetto exports, from PyPI, about half a minute",
-            "import mcap, websockets; from perfetto.protos.perfetto.trace import perfetto_trace_pb2",
+            "independent readers of the MCAP, Perfetto and ROS 2 bag exports, from PyPI, about half a minute",
+            "import mcap, websockets, rosbags.highlevel, mcap_ros2.decoder; from perfetto.protos.perfetto.trace import perfetto_trace_pb2",
         )
     })
 }
@@ -687,6 +691,15 @@ fn venv_python(
         return Ok(PathBuf::from(p));
     }
     let venv = workspace().join(dir);
+    // A folder made for another list of packages (an older checkout's) is
+    // made again: `.packages` holds the list it was made with.
+    let list = workspace().join(dir).join(".packages");
+    let listed = packages.join(" ");
+    if venv.join(".installed").is_file()
+        && std::fs::read_to_string(&list).ok().as_deref() != Some(listed.as_str())
+    {
+        let _ = std::fs::remove_dir_all(&venv);
+    }
     let by_hand = format!(
         "python3 -m venv {0} && {0}/bin/pip install {1}",
         venv.display(),
@@ -702,7 +715,8 @@ fn venv_python(
         run(Command::new(dir.join("bin/python"))
             .args(["-m", "pip", "install", "-q"])
             .args(packages))?;
-        run(Command::new(dir.join("bin/python")).args(["-c", check]))
+        run(Command::new(dir.join("bin/python")).args(["-c", check]))?;
+        std::fs::write(dir.join(".packages"), &listed).map_err(|e| format!("{}: {e}", dir.display()))
     })
     .map_err(|e| {
         format!(
@@ -711,6 +725,25 @@ fn venv_python(
         )
     })?;
     Ok(venv.join("bin/python"))
+}
+
+/// The whole Chunk records in an MCAP file being written, by its record
+/// framing (the spec's opcode 0x06, a u64 length, the body), up to the
+/// first record the file does not hold whole yet.
+pub fn whole_chunks(path: &Path) -> usize {
+    const MAGIC: usize = 8;
+    const CHUNK: u8 = 0x06;
+    let b = std::fs::read(path).unwrap_or_default();
+    let (mut at, mut chunks) = (MAGIC, 0);
+    while let Some(head) = b.get(at..at + 9) {
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap()) as usize;
+        if b.len() - at - 9 < len {
+            break;
+        }
+        chunks += usize::from(head[0] == CHUNK);
+        at += 9 + len;
+    }
+    chunks
 }
 
 /// Runs `tests/viewers/<script>` with `args` under [`viewers_python`];

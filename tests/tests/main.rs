@@ -38,6 +38,7 @@ mod replay;
 mod restart;
 mod robust;
 mod rogue_peers;
+mod rosbag2;
 mod same_rows;
 mod sample_accounting;
 mod signals;

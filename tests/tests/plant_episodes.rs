@@ -85,6 +85,8 @@ fn recording_logger(prefix: &str, dir: &Path) -> Reaped {
             .arg(dir.join("logger.csv"))
             .arg("--record")
             .arg(dir.join("loop.fjr"))
+            .arg("--rosbag2")
+            .arg(dir.join("bag"))
             .stderr(Stdio::piped())
             .spawn()
             .unwrap(),
@@ -93,7 +95,8 @@ fn recording_logger(prefix: &str, dir: &Path) -> Reaped {
 
 /// The logger ended on the new plant's END, its recording in two files:
 /// the first episode's ended at the restart, the second holds only the
-/// new episode's rows, each what the offline run has.
+/// new episode's rows, each what the offline run has; and its ROS 2 bag
+/// in two bags, each holding its recording's rows exactly.
 fn assert_recorded_per_episode(logger: Reaped, dir: &Path, sim: &common::sim::SimRun) {
     let (code, err) = finished(logger);
     assert_eq!(code, Some(0), "logger-proc: {err}");
@@ -117,6 +120,12 @@ fn assert_recorded_per_episode(logger: Reaped, dir: &Path, sim: &common::sim::Si
         answered += 1;
     }
     assert!(answered > 0, "{:?}", second.trailer);
+    for (rec, bag) in [("loop.fjr", "bag"), ("loop.episode2.fjr", "bag.episode2")] {
+        integration_tests::viewers_check(
+            "check_rosbag2.py",
+            &[dir.join(rec).as_os_str(), dir.join(bag).as_os_str()],
+        );
+    }
 }
 
 #[test]

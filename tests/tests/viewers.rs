@@ -17,7 +17,9 @@ use common::msg::MissCause;
 use common::report::Document;
 use flexjoint_export::partial_path;
 use flexjoint_launch::{Finished, Launch, LoopSpec, Role};
-use integration_tests::{bin, spawn_until_said, viewers_check, viewers_python, workspace};
+use integration_tests::{
+    bin, spawn_until_said, viewers_check, viewers_python, whole_chunks, workspace,
+};
 
 fn spec(tag: &str, duration: f64) -> LoopSpec {
     let mut spec = LoopSpec {
@@ -241,25 +243,6 @@ fn a_killed_live_mcap_writer_leaves_a_file_read_up_to_the_cut() {
         sensor >= 500,
         "{sensor} /sensor messages read of the {cut_at} bytes at the kill: {read}"
     );
-}
-
-/// The whole Chunk records in an MCAP file being written, by its record
-/// framing (the spec's opcode 0x06, a u64 length, the body), up to the
-/// first record the file does not hold whole yet.
-fn whole_chunks(path: &Path) -> usize {
-    const MAGIC: usize = 8;
-    const CHUNK: u8 = 0x06;
-    let b = std::fs::read(path).unwrap_or_default();
-    let (mut at, mut chunks) = (MAGIC, 0);
-    while let Some(head) = b.get(at..at + 9) {
-        let len = u64::from_le_bytes(head[1..9].try_into().unwrap()) as usize;
-        if b.len() - at - 9 < len {
-            break;
-        }
-        chunks += usize::from(head[0] == CHUNK);
-        at += 9 + len;
-    }
-    chunks
 }
 
 /// A port nothing listens on now, on loopback.

@@ -141,14 +141,8 @@ def check_incidents(want, got, lost, partial):
 
 
 def check_layout(path, fields):
-    layout = json.load(open(path))
-    names = []
-    for cfg in layout["configById"].values():
-        names += [p["value"] for p in cfg.get("paths", [])]
-        if "topicPath" in cfg:
-            names.append(cfg["topicPath"])
-    for name in names:
-        topic, _, field = name.partition(".")
+    names = fjr.layout_paths(path)
+    for name, topic, field in names:
         if topic not in fields:
             fail(f"{path}: names topic {topic}, not in the file")
         if field and field not in fields[topic]:

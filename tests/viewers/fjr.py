@@ -80,3 +80,16 @@ def same(a, b):
     if isinstance(b, float) and not math.isfinite(b):
         return a is None
     return a == b
+
+
+def layout_paths(path):
+    """Every message path a Foxglove layout (docs/foxglove/) plots, as
+    (topic, field) pairs: the exports' tests check each against what the
+    file holds."""
+    layout = json.load(open(path))
+    names = []
+    for cfg in layout["configById"].values():
+        names += [p["value"] for p in cfg.get("paths", [])]
+        if "topicPath" in cfg:
+            names.append(cfg["topicPath"])
+    return [(name, *name.partition(".")[::2]) for name in names]

@@ -12,6 +12,7 @@ pub mod jitter;
 pub mod laws;
 pub mod link;
 pub mod pair;
+pub mod reindex;
 pub mod replay;
 pub mod robust;
 pub mod rtcheck;

@@ -2,7 +2,7 @@
 //! controller tracked (for `yr`), the period and the budget, and where
 //! CLOCK_MONOTONIC was on the wall clock. All from the recording's header.
 
-use common::config::Config;
+use common::config::{Config, ModelConfig};
 use common::reference::Reference;
 use common::spec::LoopSpec;
 use flexjoint_recording::Meta;
@@ -12,6 +12,8 @@ use flexjoint_recording::Meta;
 pub struct Facts {
     /// The scenario's reference, if the recording names its scenario.
     pub reference: Option<Reference>,
+    /// The controller's model (its hatted coefficients), from the same scenario.
+    pub model: Option<ModelConfig>,
     /// The schedule's period (ns).
     pub period_ns: u64,
     /// The plant's budget (ns), if the recording holds the loop's spec.
@@ -54,15 +56,15 @@ impl Facts {
             .as_deref()
             .map(Config::from_toml_str)
             .transpose();
-        let reference = match scenario {
-            Ok(Some(cfg)) => Some(cfg.reference),
+        let (reference, model) = match scenario {
+            Ok(Some(cfg)) => (Some(cfg.reference), Some(cfg.model)),
             Ok(None) => {
                 notes.push("the recording names no scenario: no yr".to_string());
-                None
+                (None, None)
             }
             Err(e) => {
                 notes.push(format!("its scenario does not parse ({e}): no yr"));
-                None
+                (None, None)
             }
         };
         let budget_ns = meta
@@ -90,6 +92,7 @@ impl Facts {
         };
         Self {
             reference,
+            model,
             // 0 when the rate is unknown: a lost sample is then put at the last one.
             period_ns: if meta.rate_hz > 0.0 {
                 (1e9 / meta.rate_hz).round() as u64

@@ -23,6 +23,7 @@ pub mod facts;
 pub mod live;
 pub mod mcap;
 pub mod perfetto;
+pub mod rosbag2;
 pub mod topics;
 pub mod walk;
 
@@ -35,6 +36,7 @@ pub use facts::{Facts, WallClock};
 pub use live::{ClientServed, LiveServed, LiveServer};
 pub use mcap::{McapCounts, McapOut};
 pub use perfetto::{TraceCounts, TraceOut};
+pub use rosbag2::{BagCounts, BagOut};
 
 /// Why an export failed; each names its file.
 #[derive(Debug, thiserror::Error)]
@@ -49,6 +51,13 @@ pub enum ExportError {
         #[source]
         source: std::io::Error,
     },
+    /// A folder that is not a bag this project can read or make whole.
+    #[error("{}: not a rosbag2 bag of MCAP storage: {why}", .path.display())]
+    Bag { path: PathBuf, why: String },
+    /// A bag's folder that exists already and is not empty (rosbag2
+    /// refuses to record into one too).
+    #[error("{}: the bag's folder exists and is not empty: give a new one", .path.display())]
+    BagExists { path: PathBuf },
     /// The output could not be created or written (a missing folder, no
     /// permission, a full disk); nothing is left under its name.
     #[error("cannot write {}: {source}", .path.display())]
@@ -81,6 +90,58 @@ pub fn to_mcap(rec: &Recording, out: &Path) -> Result<McapCounts, ExportError> {
         each_row(rec, |r| m.push(r))?;
         m.finish()
     })
+}
+
+/// `rec` as a rosbag2 bag in the folder `out`: written into
+/// `out.partial/`, renamed once whole (`metadata.yaml` included).
+pub fn to_rosbag2(rec: &Recording, out: &Path) -> Result<BagCounts, ExportError> {
+    let facts = facts_of(rec)?;
+    let name = bag_name(out)?;
+    let partial = partial_path(out);
+    let done = (|| {
+        if out.exists() && !empty_dir(out) {
+            return Err(ExportError::BagExists {
+                path: out.to_path_buf(),
+            });
+        }
+        let _ = std::fs::remove_dir_all(&partial);
+        std::fs::create_dir_all(&partial).map_err(|source| ExportError::Output {
+            path: partial.clone(),
+            source,
+        })?;
+        let mut bag = BagOut::create(&partial, &name, &rec.meta, facts)?;
+        each_row(rec, |r| bag.push(r))?;
+        let counts = bag.finish()?;
+        if out.exists() {
+            let _ = std::fs::remove_dir(out);
+        }
+        std::fs::rename(&partial, out).map_err(|source| ExportError::Output {
+            path: out.to_path_buf(),
+            source,
+        })?;
+        Ok(counts)
+    })();
+    if done.is_err() {
+        let _ = std::fs::remove_dir_all(&partial);
+    }
+    done
+}
+
+/// A bag's name: its folder's (rosbag2 names the storage file after it).
+pub fn bag_name(dir: &Path) -> Result<String, ExportError> {
+    dir.file_name()
+        .and_then(|n| n.to_str())
+        .filter(|n| !n.is_empty())
+        .map(str::to_string)
+        .ok_or_else(|| ExportError::Bag {
+            path: dir.to_path_buf(),
+            why: "a bag is a folder with a UTF-8 name".into(),
+        })
+}
+
+/// A folder that exists and holds nothing.
+pub fn empty_dir(dir: &Path) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none())
 }
 
 /// `rec` as a Perfetto trace at `out`: written to `out.partial`, renamed once whole.

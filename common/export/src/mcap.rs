@@ -24,7 +24,7 @@ use flexjoint_recording::{Meta, Row};
 
 use crate::facts::Facts;
 use crate::topics::{self, IncidentMsg, Messages};
-use crate::walk::Walk;
+use crate::walk::{LogTimes, Walk};
 use crate::ExportError;
 
 /// What an MCAP file holds, by channel.
@@ -50,8 +50,8 @@ pub struct Channels {
     plant_state: Channel<topics::PlantState>,
     telemetry: Channel<topics::Telemetry>,
     incidents: Channel<IncidentMsg>,
-    /// Last log time per channel (Unix ns), in [`topics::ALL`]'s order.
-    last: [u64; 5],
+    /// Log times per channel (Unix ns), in [`topics::ALL`]'s order.
+    times: LogTimes<5>,
     pub counts: McapCounts,
     walk: Walk,
 }
@@ -77,7 +77,7 @@ impl Channels {
             plant_state: channel(ctx, topics::PLANT_STATE, meta),
             telemetry: channel(ctx, topics::TELEMETRY, meta),
             incidents: channel(ctx, topics::INCIDENTS, meta),
-            last: [0; 5],
+            times: LogTimes::default(),
             counts: McapCounts::default(),
             walk: Walk::new(facts),
         }
@@ -85,12 +85,9 @@ impl Channels {
 
     /// Unix ns of a monotonic stamp, held monotonic on channel `i`.
     fn log_time(&mut self, i: usize, monotonic_ns: u64) -> PartialMetadata {
-        let t = self.walk.facts.wall.unix_ns(monotonic_ns);
-        if t < self.last[i] {
-            self.counts.held_back += 1;
-        }
-        self.last[i] = self.last[i].max(t);
-        PartialMetadata::with_log_time(self.last[i])
+        let t = self.times.at(i, self.walk.facts.wall.unix_ns(monotonic_ns));
+        self.counts.held_back = self.times.held_back;
+        PartialMetadata::with_log_time(t)
     }
 
     /// Logs one row's messages and incidents.
@@ -312,7 +309,7 @@ fn foxglove_failed(path: &Path, e: foxglove::FoxgloveError) -> ExportError {
 
 /// The recording's header as MCAP metadata: who recorded, with which
 /// build, the scenario and the spec.
-fn header(meta: &Meta) -> std::collections::BTreeMap<String, String> {
+pub(crate) fn header(meta: &Meta) -> std::collections::BTreeMap<String, String> {
     let mut m = std::collections::BTreeMap::new();
     m.insert("source".into(), meta.source.clone());
     m.insert("version".into(), meta.version.clone());

@@ -67,6 +67,35 @@ impl Walk {
     }
 }
 
+/// Log times held monotonic per channel: a message stamped before the
+/// one before it on its channel (none on one machine's clock) is logged
+/// at that one's time, and counted.
+#[derive(Debug)]
+pub struct LogTimes<const N: usize> {
+    last: [u64; N],
+    pub held_back: u64,
+}
+
+impl<const N: usize> Default for LogTimes<N> {
+    fn default() -> Self {
+        Self {
+            last: [0; N],
+            held_back: 0,
+        }
+    }
+}
+
+impl<const N: usize> LogTimes<N> {
+    /// The log time of a message of channel `i` stamped `unix_ns`.
+    pub fn at(&mut self, i: usize, unix_ns: u64) -> u64 {
+        if unix_ns < self.last[i] {
+            self.held_back += 1;
+        }
+        self.last[i] = self.last[i].max(unix_ns);
+        self.last[i]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use common::msg::{flags, MissCause};
@@ -78,6 +107,7 @@ mod tests {
     fn facts() -> Facts {
         Facts {
             reference: None,
+            model: None,
             period_ns: 1_000_000,
             budget_ns: Some(500_000),
             wall: WallClock::new(0, 0),

@@ -127,6 +127,20 @@ pub fn set_nice(nice: i32) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Puts the calling thread under SCHED_IDLE: it runs only when nothing
+/// else on its core wants to, and any other thread that wakes there
+/// preempts it at once (a nice value, even 19, still lets it finish its
+/// slice first). For an observer's heavy lifting beside a loop that shares
+/// its cores. Needs no privilege.
+pub fn set_idle() -> std::io::Result<()> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: sched_setscheduler on the calling thread with a valid param.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
 /// Whether `core` exists and may be used by this process.
 pub fn core_exists(core: usize) -> bool {
     core_affinity::get_core_ids()

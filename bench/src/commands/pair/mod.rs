@@ -65,6 +65,12 @@ pub struct PairArgs {
     /// the file grows a chunk a second.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Also write the loop as a ROS 2 bag into the folder DIR (new, or
+    /// empty) while it runs: rosbag2's MCAP storage and metadata.yaml,
+    /// standard messages under /flexjoint (docs/viewers.md); logger-proc
+    /// writes it, so a logger is started.
+    #[arg(long, value_name = "DIR")]
+    pub rosbag2: Option<PathBuf>,
     /// Sample each process's resident memory this often (s), from outside:
     /// one wake-up of the launcher each time.
     #[arg(long, default_value_t = 5.0, value_name = "S")]
@@ -97,6 +103,9 @@ pub fn run(args: &PairArgs) -> Result<(), Failure> {
         .record(args.record);
     if let Some(file) = &args.mcap {
         launch = launch.mcap(file);
+    }
+    if let Some(dir) = &args.rosbag2 {
+        launch = launch.rosbag2(dir);
     }
     let launch = launch
         .rss_every(Duration::from_secs_f64(args.rss_every))

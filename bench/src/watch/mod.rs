@@ -1,11 +1,13 @@
 //! Watching a running loop from the wire, as a logger does (the loop never
 //! waits for it): the subscribers ([`ports`]), the pure statistics they are
 //! drained into ([`stats`]), their one-line texts ([`text`]), the live
-//! plots' points ([`trace`]) and a snapshot's collection ([`collect`]). `bench
-//! top` draws them; `bench pair` shows a line of them while it waits.
+//! plots' points ([`trace`]), a snapshot's collection ([`collect`]) and the
+//! terminal screen `bench top` draws of them ([`screen`]); `bench pair`
+//! shows a line of them while it waits.
 
 pub mod collect;
 pub mod ports;
+pub mod screen;
 pub mod stats;
 pub mod text;
 pub mod trace;

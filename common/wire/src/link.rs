@@ -1,9 +1,10 @@
 //! Two iceoryx2 domains on one machine and the links between them
 //! (`iox2 link tunnel zenoh`): whether a link bridges a service, and a
-//! probe that crosses from this domain to the other. `bench link-ready`
-//! waits on these before a remote run starts its plant.
+//! probe that crosses from this domain to the other, and [`wait_ready`],
+//! which `bench link-ready` calls before a remote run starts its plant.
 
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use iceoryx2::node::NodeView as _;
 use iceoryx2::prelude::*;
@@ -161,4 +162,118 @@ impl Probe {
             _ => None,
         }
     }
+}
+
+/// Between two probes, and two looks at the services.
+const PERIOD: Duration = Duration::from_millis(5);
+
+/// When the links between two domains were ready.
+#[derive(Clone, Copy, Debug)]
+pub struct Ready {
+    /// Since the call, when a link held a port on each service in both domains.
+    pub bridged_after: Duration,
+    /// The probe that crossed (probes are numbered from 1).
+    pub probe: u64,
+    /// Since the call, when it had crossed.
+    pub crossed_after: Duration,
+}
+
+/// Why the links were not ready within the time given.
+#[derive(Debug, thiserror::Error)]
+pub enum NotReady {
+    /// No link held a port on `service` in one domain.
+    #[error("no iceoryx2 link bridges '{service}' on {domain} ({prefix})")]
+    NotBridged {
+        service: String,
+        /// "this domain" or "the other domain".
+        domain: &'static str,
+        /// That domain's iceoryx2 prefix.
+        prefix: String,
+        /// The relays the service admits there (`Domain::relay_room`): 0
+        /// means no link can ever bridge it.
+        relay_room: Option<usize>,
+        /// Ended by a signal, not by the deadline.
+        stopped: bool,
+    },
+    /// Every service was bridged, but no probe crossed.
+    #[error("the links bridge the loop's services but no probe on '{service}' crossed to the other domain")]
+    NotCrossed {
+        service: String,
+        /// The probe's ports could not be opened.
+        ports: Option<ChannelError>,
+        stopped: bool,
+    },
+}
+
+/// Waits until links between `here` and `there` carry the loop's samples
+/// across, in two steps before `within` is up (or a stop signal):
+///
+/// 1. in both domains, each of `services` has a link's port (a node
+///    without a name, [`Domain::bridges`]);
+/// 2. only then a probe, `<prefix>/link-probe`, is published here every
+///    5 ms until the other domain receives one. Its bridges open after
+///    the data services' ones and a zenoh session passes declarations in
+///    order, so its arrival means the other side's subscriptions to the
+///    data services are known here too: samples sent before that would be
+///    dropped.
+pub fn wait_ready(
+    prefix: &str,
+    here: &Domain,
+    there: &Domain,
+    services: &[ServiceName],
+    within: Duration,
+) -> Result<Ready, NotReady> {
+    let started = Instant::now();
+    let deadline = started + within;
+    for (domain, config) in [("this domain", here), ("the other domain", there)] {
+        for service in services {
+            poll_until(deadline, || config.bridges(service)).map_err(|stopped| {
+                NotReady::NotBridged {
+                    service: service.to_string(),
+                    domain,
+                    prefix: config.prefix(),
+                    relay_room: config.relay_room(service),
+                    stopped,
+                }
+            })?;
+        }
+    }
+    let bridged_after = started.elapsed();
+    let not_crossed = |ports, stopped| NotReady::NotCrossed {
+        service: probe_service(prefix),
+        ports,
+        stopped,
+    };
+    let probe = Probe::open(prefix, here, there).map_err(|e| not_crossed(Some(e), false))?;
+    let (mut sent, mut arrived) = (0u64, None);
+    poll_until(deadline, || {
+        arrived = probe.arrived();
+        if arrived.is_none() {
+            sent += 1;
+            // A failed send is one probe fewer: the deadline says the rest.
+            probe.send(sent);
+        }
+        arrived.is_some()
+    })
+    .map_err(|stopped| not_crossed(None, stopped))?;
+    Ok(Ready {
+        bridged_after,
+        probe: arrived.expect("the poll ends when a probe arrived"),
+        crossed_after: started.elapsed(),
+    })
+}
+
+/// Polls `done` every [`PERIOD`] until it holds; `Err(stopped)` at the
+/// deadline (false) or on a stop signal (true).
+fn poll_until(deadline: Instant, mut done: impl FnMut() -> bool) -> Result<(), bool> {
+    while !done() {
+        if flexjoint_rt::signals::stop_requested() {
+            return Err(true);
+        }
+        if Instant::now() >= deadline {
+            return Err(false);
+        }
+        std::thread::sleep(PERIOD);
+    }
+    Ok(())
 }

@@ -3,14 +3,12 @@
 //! It subscribes to `<prefix>/plant-state` and `<prefix>/telemetry` as a
 //! logger does (the loop never waits for it), runs unpinned at nice 19,
 //! and drains its subscribers at most 10 times a second into the pure
-//! [`crate::watch::stats::Stats`]. On a terminal it draws [`ui`] about 10 times a second
+//! [`crate::watch::stats::Stats`]. On a terminal it draws [`crate::watch::screen`] about 10 times a second
 //! until `q` (or Ctrl-C); with stdout not a terminal it prints one
 //! [`crate::watch::text::line`] a second; `--once` prints one snapshot (`--json`: the
 //! [`crate::watch::stats::Snapshot`] as JSON) after `--for-s` of collecting. It may join
 //! and leave a loop at any time; with no loop it says so and waits, and
 //! `--once` ends with exit code 2 if none publishes within `--timeout-s`.
-
-mod ui;
 
 use std::io::IsTerminal;
 use std::time::{Duration, Instant};
@@ -19,6 +17,7 @@ use common::channel::{self, ServiceNames};
 
 use crate::watch::collect::{collect, follow, Collected};
 use crate::watch::ports::Watch;
+use crate::watch::screen;
 use crate::watch::stats::{Stats, TracePoint};
 use crate::watch::{be_gentle, text, DRAIN_EVERY};
 use crate::Failure;
@@ -60,7 +59,7 @@ pub fn run(args: &TopArgs) -> Result<(), Failure> {
     if args.once {
         once(args, &watch)
     } else if std::io::stdout().is_terminal() {
-        screen(args, &watch)
+        on_terminal(args, &watch)
     } else {
         lines(args, &watch)
     }
@@ -118,7 +117,7 @@ impl Drop for Restore {
 }
 
 /// The terminal screen, ~10 frames a second, until `q`, Esc or Ctrl-C.
-fn screen(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
+fn on_terminal(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
     let tty = |e: std::io::Error| Failure::Step {
         step: "terminal",
@@ -137,12 +136,12 @@ fn screen(args: &TopArgs, watch: &Watch) -> Result<(), Failure> {
             started.elapsed().as_secs_f64(),
         );
         let trace: Vec<TracePoint> = stats.trace().copied().collect();
-        let view = ui::View {
+        let view = screen::View {
             snap: &snap,
             trace: &trace,
             watched_s: started.elapsed().as_secs_f64(),
         };
-        term.draw(|f| ui::draw(f, &view)).map_err(tty)?;
+        term.draw(|f| screen::draw(f, &view)).map_err(tty)?;
         // Keys until the next frame.
         while let Some(left) = DRAIN_EVERY.checked_sub(frame_at.elapsed()) {
             if !event::poll(left).map_err(tty)? {
